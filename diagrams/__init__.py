@@ -1,0 +1,1 @@
+"""Diagram builders of lfdia-drake (installed as ``lfdia_drake.diagrams``)."""

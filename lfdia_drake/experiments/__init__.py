@@ -1,0 +1,1 @@
+"""Reproductions of the thesis' experiments; each module has ``run(out_dir)``."""
