@@ -212,8 +212,10 @@ def from_rpy(roll, pitch, yaw) -> np.ndarray:
 
 def angle_between(p, q) -> np.ndarray:
     """Rotation angle (rad, in [0, pi]) between orientations p and q."""
-    d = np.abs(np.sum(np.asarray(p, float) * np.asarray(q, float), axis=-1))
-    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+    # atan2 of the relative rotation keeps full precision near zero, where
+    # arccos of the dot product loses half the digits.
+    rel = multiply(np.asarray(p, float), conjugate(q))
+    return 2.0 * np.arctan2(np.linalg.norm(rel[..., 1:], axis=-1), np.abs(rel[..., 0]))
 
 
 def to_drake_quaternion(q):

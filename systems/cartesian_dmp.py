@@ -1,0 +1,119 @@
+"""Transformation systems of a Cartesian DMP as a Drake LeafSystem.
+
+Thin over :class:`lfdia_drake.cdmp.CartesianDmp`: the same equations (see
+that module's docstring), with the orientation kept as a quaternion in the
+continuous state so the goal may change during a run without a jump in
+pose. With a constant goal it is the NumPy rollout's system exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from lfdia_drake import rotations as rot
+from lfdia_drake.cdmp import CartesianDmp, angular_velocity
+from lfdia_drake.dmp_basis import check_positive
+
+# Continuous state layout.
+_X, _Q, _Z = slice(0, 3), slice(3, 7), slice(7, 13)
+
+
+class CartesianDmpSystem(LeafSystem):
+    """A fitted CDMP driven by an external phase.
+
+    Input ports
+        ``phase`` (1); ``goal_pose`` (RigidTransform X_WGoal; optional, default
+        the demonstrated goal); ``coupling_acceleration`` (6) and
+        ``coupling_velocity`` (6), translation then rotation in the DMP's
+        error coordinates (optional, default zero).
+    Output ports
+        ``pose`` (RigidTransform X_WE of the reproduced frame E);
+        ``spatial_velocity`` (SpatialVelocity V_WE, world frame);
+        ``phase`` (1, passed through); ``error_state`` (12: y then z, the
+        error coordinates and tau-scaled velocities).
+    Continuous state: ``p_WE`` (3), ``q_WE`` (4), ``z`` (6).
+    Numeric parameters: ``tau`` (s), start pose (7: p, q) read by
+    :meth:`set_start`.
+    """
+
+    def __init__(self, dmp: CartesianDmp):
+        super().__init__()
+        self._dmp = dmp
+        self._tau_index = self.DeclareNumericParameter(BasicVector([dmp.tau]))
+        self._start_index = self.DeclareNumericParameter(BasicVector(np.concatenate([dmp.p_start, dmp.q_start])))
+        self.DeclareContinuousState(BasicVector(np.concatenate([dmp.p_start, dmp.q_start, np.zeros(6)])))
+        self._phase = self.DeclareVectorInputPort("phase", 1)
+        self._goal = self.DeclareAbstractInputPort("goal_pose", AbstractValue.Make(RigidTransform()))
+        self._c_acc = self.DeclareVectorInputPort("coupling_acceleration", 6)
+        self._c_vel = self.DeclareVectorInputPort("coupling_velocity", 6)
+        self._default_goal = rot.to_rigid_transform(dmp.p_goal, dmp.q_goal)
+        self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose)
+        self.DeclareAbstractOutputPort(
+            "spatial_velocity", lambda: AbstractValue.Make(SpatialVelocity()), self._calc_velocity)
+        self.DeclareVectorOutputPort("phase", 1, self._calc_phase)
+        self.DeclareVectorOutputPort("error_state", 12, self._calc_error_state)
+
+    @property
+    def dmp(self) -> CartesianDmp:
+        return self._dmp
+
+    # -- parameters and state -------------------------------------------------
+    def set_tau(self, context, tau: float) -> None:
+        context.get_mutable_numeric_parameter(self._tau_index).SetAtIndex(0, check_positive(tau, name="tau"))
+
+    def get_tau(self, context) -> float:
+        return context.get_numeric_parameter(self._tau_index).GetAtIndex(0)
+
+    def set_start(self, context, X_WStart: RigidTransform) -> None:
+        """Start pose parameter and the state at rest there."""
+        p, q = rot.from_rigid_transform(X_WStart)
+        context.get_mutable_numeric_parameter(self._start_index).SetFromVector(np.concatenate([p, q]))
+        context.SetContinuousState(np.concatenate([p, q, np.zeros(6)]))
+
+    # -- evaluation -----------------------------------------------------------
+    def _goal_pq(self, context):
+        X = self._goal.Eval(context) if self._goal.HasValue(context) else self._default_goal
+        return rot.from_rigid_transform(X)
+
+    def _vector_or_zero(self, port, context):
+        return port.Eval(context) if port.HasValue(context) else np.zeros(6)
+
+    def _errors(self, context):
+        """(y, z, s, y0, p_goal, q_goal, c_vel) of the current context."""
+        x = context.get_continuous_state_vector().CopyToVector()
+        p_goal, q_goal = self._goal_pq(context)
+        q = rot.normalize(x[_Q])
+        y = np.concatenate([x[_X] - p_goal, rot.orientation_error(q_goal, q)])
+        start = context.get_numeric_parameter(self._start_index).CopyToVector()
+        y0 = self._dmp.initial_error(start[:3], rot.normalize(start[3:]), p_goal, q_goal)
+        s = float(self._phase.Eval(context)[0])
+        return y, x[_Z], s, y0, q, self._vector_or_zero(self._c_vel, context)
+
+    def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
+        y, z, s, y0, q, c_vel = self._errors(context)
+        tau = self.get_tau(context)
+        dz = self._dmp.acceleration(y, z, s, y0, self._vector_or_zero(self._c_acc, context)) / tau
+        dy = (z + c_vel) / tau
+        omega = angular_velocity(y[3:], dy[3:])
+        dq = 0.5 * rot.multiply(np.concatenate([[0.0], omega]), q)
+        derivatives.get_mutable_vector().SetFromVector(np.concatenate([dy[:3], dq, dz]))
+
+    def _calc_pose(self, context, output) -> None:
+        x = context.get_continuous_state_vector().CopyToVector()
+        output.set_value(rot.to_rigid_transform(x[_X], x[_Q]))
+
+    def _calc_velocity(self, context, output) -> None:
+        y, z, _, _, _, c_vel = self._errors(context)
+        dy = (z + c_vel) / self.get_tau(context)
+        output.set_value(SpatialVelocity(w=angular_velocity(y[3:], dy[3:]), v=dy[:3]))
+
+    def _calc_phase(self, context, output) -> None:
+        output.SetFromVector(self._phase.Eval(context))
+
+    def _calc_error_state(self, context, output) -> None:
+        y, z, *_ = self._errors(context)
+        output.SetFromVector(np.concatenate([y, z]))
