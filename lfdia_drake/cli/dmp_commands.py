@@ -1,0 +1,110 @@
+"""``lfdia learn``, ``lfdia rollout`` and ``lfdia example`` for single CDMPs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import rotations as rot
+from ..single_cdmp import FitSettings, parse_vector
+
+# `learn --segmentation` values and `rollout` file kinds are extended by the
+# MTM task commands; `none` learns one CDMP for the whole demonstration.
+SEGMENTATIONS = ["none"]
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("learn", help="learn a CDMP from a demonstration CSV",
+                              description="Fit a Cartesian DMP to a tracked body of a demonstration.")
+    p.add_argument("demo", type=Path, help="demonstration CSV (NOTES format)")
+    p.add_argument("--out", type=Path, required=True, help="output JSON file")
+    p.add_argument("--segmentation", choices=SEGMENTATIONS, default="none",
+                   help="'none': one CDMP for the whole demonstration")
+    _add_fit_arguments(p)
+    p.set_defaults(func=cmd_learn)
+
+    p = subparsers.add_parser("rollout", help="reproduce a learned CDMP",
+                              description="Integrate a learned CDMP; writes trajectory.csv, report.json, plots.")
+    p.add_argument("model", type=Path, help="learned CDMP JSON (from `lfdia learn`)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _add_rollout_arguments(p)
+    p.set_defaults(func=cmd_rollout)
+
+    p = subparsers.add_parser(
+        "example", help="run the main job on the shipped example demonstration",
+        description="Learn from the shipped pick-and-place demonstration and reproduce it with a new "
+                    "start, goal and duration; checks the Drake Simulator against the NumPy rollout.")
+    p.add_argument("--out", type=Path, default=Path("out/example"), help="output folder")
+    p.set_defaults(func=cmd_example)
+
+
+def _add_fit_arguments(p):
+    d = FitSettings()
+    p.add_argument("--body", default="device", help="tracked body to learn (default: device)")
+    p.add_argument("--n-basis", type=int, default=d.n_basis, help=f"RBFs per dimension (default {d.n_basis})")
+    p.add_argument("--stiffness", type=float, default=d.stiffness, help=f"K (default {d.stiffness})")
+    p.add_argument("--alpha-s", type=float, default=d.alpha_s, help=f"canonical decay (default {d.alpha_s})")
+    p.add_argument("--weights", choices=["lwr", "lstsq"], default=d.weights_method,
+                   help="locally weighted regression (thesis) or global least squares")
+    p.add_argument("--differentiation", choices=["savgol", "spline", "gradient"], default=d.differentiation)
+
+
+def _add_rollout_arguments(p):
+    p.add_argument("--dt", type=float, default=0.01, help="output/integration step, s (default 0.01)")
+    p.add_argument("--tau", type=float, help="temporal scale, s (default: demonstrated duration)")
+    p.add_argument("--duration", type=float, help="time integrated, s (default: tau)")
+    p.add_argument("--start", help="new start position x,y,z in m")
+    p.add_argument("--goal", help="new goal position x,y,z in m")
+    p.add_argument("--start-rpy", help="new start orientation roll,pitch,yaw in deg")
+    p.add_argument("--goal-rpy", help="new goal orientation roll,pitch,yaw in deg")
+    p.add_argument("--method", choices=["rk4", "euler"], default="rk4")
+
+
+def _settings(args) -> FitSettings:
+    return FitSettings(n_basis=args.n_basis, stiffness=args.stiffness, alpha_s=args.alpha_s,
+                       weights_method=args.weights, differentiation=args.differentiation)
+
+
+def cmd_learn(args) -> int:
+    from ..cdmp_io import save_cdmp
+    from ..single_cdmp import learn_from_file
+
+    dmp = learn_from_file(args.demo, body=args.body, settings=_settings(args))
+    save_cdmp(args.out, dmp)
+    print(f"learned CDMP of '{args.body}' from {args.demo}: tau {dmp.tau:.3f} s, N {dmp.n_basis}; wrote {args.out}")
+    return 0
+
+
+def _rpy_quaternion(text, name):
+    return rot.from_rpy(*np.radians(parse_vector(text, n=3, name=name)))
+
+
+def cmd_rollout(args) -> int:
+    from ..cdmp_io import load_cdmp
+    from ..single_cdmp import rollout_report, write_rollout_outputs
+
+    dmp = load_cdmp(args.model)
+    p_start = None if args.start is None else parse_vector(args.start, n=3, name="--start")
+    p_goal = dmp.p_goal if args.goal is None else parse_vector(args.goal, n=3, name="--goal")
+    q_start = None if args.start_rpy is None else _rpy_quaternion(args.start_rpy, "--start-rpy")
+    q_goal = dmp.q_goal if args.goal_rpy is None else _rpy_quaternion(args.goal_rpy, "--goal-rpy")
+    r = dmp.rollout(dt=args.dt, tau=args.tau, duration=args.duration, p_start=p_start, q_start=q_start,
+                    p_goal=p_goal, q_goal=q_goal, method=args.method)
+    report = write_rollout_outputs(args.out, dmp, r, rollout_report(dmp, r, p_goal=p_goal, q_goal=q_goal))
+    print(json.dumps({k: report[k] for k in ("duration_s", "final_position_error_m", "peak_speed_m_per_s")}))
+    print(f"wrote {args.out}/")
+    return 0
+
+
+def cmd_example(args) -> int:
+    from ..example_job import run_example
+
+    report = run_example(args.out)
+    print(f"imitation RMS {report['imitation']['rms_position_m'] * 1e3:.2f} mm; "
+          f"goal error {report['final_position_error_m'] * 1e3:.3f} mm; "
+          f"Drake vs NumPy max {report['drake_check']['max_position_difference_m']:.2e} m")
+    print(f"wrote {args.out}/ ({', '.join(report['files'])})")
+    return 0
