@@ -1,0 +1,39 @@
+"""Example data shipped with lfdia-drake.
+
+``demonstrations/`` holds synthetic pick-and-place demonstrations in the
+project's CSV format; its README states the command that regenerates each.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import InputError
+
+DEMONSTRATIONS = Path(__file__).resolve().parent / "demonstrations"
+
+
+def list_examples() -> list:
+    """Names (with ``.csv``) of the shipped example demonstrations, sorted."""
+    return sorted(p.name for p in DEMONSTRATIONS.glob("*.csv"))
+
+
+def example_path(name: str) -> Path:
+    """Path of a shipped example demonstration.
+
+    Parameters
+    ----------
+    name : str
+        File name, with or without ``.csv``, e.g. ``"pick_and_place"``.
+
+    Raises
+    ------
+    InputError
+        If no such example is shipped (the message lists the available ones).
+    """
+    file = name if str(name).endswith(".csv") else f"{name}.csv"
+    path = DEMONSTRATIONS / file
+    if Path(file).name != file or not path.is_file():
+        available = ", ".join(list_examples()) or "none"
+        raise InputError(f"no example demonstration '{name}' (available: {available})")
+    return path
