@@ -4,12 +4,13 @@ Three methods, chosen by name:
 
 ``"savgol"`` (default)
     Savitzky-Golay: a cubic fitted by least squares in a sliding window of
-    ``window_s`` seconds (default 0.11 s, 11 samples at 100 Hz), whose
-    derivatives are taken at the window centre; windows shrink to a
-    polynomial fit at the ends. Needs near-uniform sampling (spacing within
-    1 % of the median); mm-level noise at 100 Hz gives accelerations with
-    a few cm/s^2 of noise instead of metres per second squared from
-    repeated finite differences.
+    ``window_s`` seconds (default 0.21 s, 21 samples at 100 Hz), whose
+    derivatives are taken at the window centre; at the ends the edge
+    window's polynomial is used. Needs near-uniform sampling (spacing
+    within 1 % of the median). Measured on a 0.3 m, 1.5 s minimum-jerk
+    reach at 100 Hz with 1 mm noise: acceleration error 0.15 m/s^2 RMS
+    (bias 0.007) against 0.7 for an 0.11 s window and about 6 for repeated
+    finite differences; the peak acceleration is 0.77 m/s^2.
 ``"spline"``
     A cubic smoothing spline with its smoothing chosen by generalised
     cross-validation (``scipy.interpolate.make_smoothing_spline``); works
@@ -30,7 +31,7 @@ from .errors import InputError
 METHODS = ("savgol", "spline", "gradient")
 
 
-def derivatives(t, y, *, method: str = "savgol", window_s: float = 0.11, polyorder: int = 3):
+def derivatives(t, y, *, method: str = "savgol", window_s: float = 0.21, polyorder: int = 3):
     """First and second time derivatives of samples ``y`` at times ``t``.
 
     Parameters

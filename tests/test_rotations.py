@@ -1,0 +1,76 @@
+"""Quaternion helpers against closed forms, rotation matrices and Drake."""
+
+import numpy as np
+import pytest
+
+from lfdia_drake import rotations as rot
+
+RNG = np.random.default_rng(7)
+
+
+def random_quaternions(n):
+    q = RNG.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def test_product_matches_rotation_matrices():
+    p, q = random_quaternions(50), random_quaternions(50)
+    np.testing.assert_allclose(rot.to_rotation_matrix(rot.multiply(p, q)),
+                               rot.to_rotation_matrix(p) @ rot.to_rotation_matrix(q), atol=1e-12)
+
+
+def test_exp_log_round_trip_and_rotation_vector():
+    q = rot.shortest(random_quaternions(200))
+    np.testing.assert_allclose(rot.exp(rot.log(q)), q, atol=1e-12)
+    r = rot.quaternion_to_rotation_vector(q)
+    assert np.all(np.linalg.norm(r, axis=1) <= np.pi + 1e-12)
+    np.testing.assert_allclose(rot.rotation_vector_to_quaternion(r), q, atol=1e-12)
+    tiny = np.array([[1e-14, -2e-14, 3e-15]])
+    np.testing.assert_allclose(rot.quaternion_to_rotation_vector(rot.rotation_vector_to_quaternion(tiny)), tiny,
+                               rtol=1e-6)
+
+
+def test_rotation_matrix_round_trip_and_drake_agreement():
+    from pydrake.math import RotationMatrix, RollPitchYaw
+
+    q = random_quaternions(100)
+    R = rot.to_rotation_matrix(q)
+    np.testing.assert_allclose(rot.to_rotation_matrix(rot.from_rotation_matrix(R)), R, atol=1e-12)
+    for qi, Ri in zip(q[:10], R[:10]):
+        np.testing.assert_allclose(RotationMatrix(rot.to_drake_quaternion(qi)).matrix(), Ri, atol=1e-12)
+    rpy = RNG.uniform(-1, 1, 3)
+    np.testing.assert_allclose(rot.to_rotation_matrix(rot.from_rpy(*rpy)),
+                               RotationMatrix(RollPitchYaw(rpy)).matrix(), atol=1e-12)
+
+
+def test_make_continuous_undoes_flips():
+    axis = np.array([0.0, 0.6, 0.8])
+    q = rot.from_axis_angle(np.broadcast_to(axis, (100, 3)), np.linspace(0, 3.0, 100))
+    flipped = q.copy()
+    flipped[RNG.random(100) < 0.4] *= -1
+    flipped[0] = q[0]
+    np.testing.assert_allclose(rot.make_continuous(flipped), q, atol=1e-15)
+
+
+def test_orientation_error_is_goal_minus_current_for_fixed_axis():
+    axis = np.array([1.0, 0, 0])
+    e = rot.orientation_error(rot.from_axis_angle(axis, 1.0), rot.from_axis_angle(axis, 0.25))
+    np.testing.assert_allclose(e, 0.75 * axis, atol=1e-14)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_left_jacobian_maps_rotation_vector_rate_to_angular_velocity(seed):
+    rng = np.random.default_rng(seed)
+    r, dr = rng.normal(size=3), rng.normal(size=3)
+    h = 1e-6
+    q0 = rot.rotation_vector_to_quaternion(r - h * dr)
+    q1 = rot.rotation_vector_to_quaternion(r + h * dr)
+    qm = rot.rotation_vector_to_quaternion(r)
+    omega_fd = 2 * rot.multiply((q1 - q0) / (2 * h), rot.conjugate(qm))[1:]
+    np.testing.assert_allclose(rot.left_jacobian(r) @ dr, omega_fd, atol=1e-7)
+
+
+def test_angle_between_precise_near_zero():
+    q = rot.from_axis_angle([0, 0, 1], 1e-9)
+    assert rot.angle_between(q, [1, 0, 0, 0]) == pytest.approx(1e-9, rel=1e-6)
+    assert rot.angle_between(q, -q) == pytest.approx(0.0, abs=1e-15)
