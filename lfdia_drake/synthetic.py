@@ -187,11 +187,11 @@ class GroundTruth:
 
 
 def _tremor(t, rng, span, amplitude):
-    """Displacements (n, 3), m: 1.5 cycles of oscillation in a Hann window over ``span``."""
+    """Displacements (n, 3), m: 1.5 cycles in a Hann window over ``span``, peak ``amplitude`` mid-span."""
     direction = rng.normal(size=3)
     direction /= np.linalg.norm(direction)
     u = np.clip((t - span[0]) / (span[1] - span[0]), 0.0, 1.0)
-    shape = np.sin(3.0 * np.pi * u) * np.sin(np.pi * u) ** 2 / 0.77  # peak ~1
+    shape = np.sin(3.0 * np.pi * u) * np.sin(np.pi * u) ** 2
     return amplitude * shape[:, None] * direction
 
 
