@@ -1,0 +1,180 @@
+"""Exact distances between convex superquadrics, via support functions.
+
+For a convex set K the support function is ``h_K(n) = max_{x in K} n.x``.
+A superellipsoid's gauge is a nested norm (an l_{2/eps2} norm in the
+scaled x-y plane inside an l_{2/eps1} norm with z), so its support function
+is the nested *dual* norm with exponents ``q = p / (p - 1)``::
+
+    h(n) = n.p_WS + || ( ||(a m_x, b m_y)||_{q2}, c m_z ) ||_{q1},  m = R_WS^T n
+
+and the support point (the surface point with outward normal n) is its
+gradient. With these closed forms:
+
+* signed distance of two shapes A, B::
+
+      sd = max_{|n| = 1}  -h_A(n) - h_B(-n)
+
+  positive: the separation distance, every n giving a *certified lower
+  bound* (a separating plane); negative: minus the penetration depth.
+  The support points of the maximiser are the closest points, so their
+  distance is an upper bound; :func:`signed_distance` returns both.
+* clearance of a shape K inside a workspace W::
+
+      t = min_{|n| = 1}  h_W(n) - h_K(n)
+
+  (the largest ball radius that can be added to K staying inside W);
+  negative when K sticks out, by that much along the worst normal.
+
+Both are found by multi-start quasi-Newton on the sphere, started from the
+best of a Fibonacci set of directions and the centre line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .superquadric import Superquadric
+
+_Q_INF = 1e6  # dual exponents above this are treated as the max norm
+
+
+def _dual_exponent(eps: float) -> float:
+    p = 2.0 / eps
+    return np.inf if p <= 1.0 + 1.0 / _Q_INF else p / (p - 1.0)
+
+
+def _norm_and_grad(w, q):
+    """l_q norm over the last axis of (..., k) and its gradient; q may be inf."""
+    aw = np.abs(w)
+    m = aw.max(axis=-1)
+    ms = np.where(m > 0.0, m, 1.0)
+    if np.isinf(q):
+        g = np.where(aw >= m[..., None], 1.0, 0.0) * np.sign(w)
+        g = g / np.maximum(np.count_nonzero(g, axis=-1), 1)[..., None]
+        return m, g
+    r = aw / ms[..., None]
+    s = np.sum(r**q, axis=-1)
+    norm = ms * s ** (1.0 / q)
+    g = np.sign(w) * (r / s[..., None] ** (1.0 / q)) ** (q - 1.0)
+    return np.where(m > 0.0, norm, 0.0), g
+
+
+def support(shape: Superquadric, n_W):
+    """Support function and support point of ``shape`` for directions (k, 3).
+
+    Returns ``h`` (k,) m and ``x`` (k, 3) m (world surface points with
+    outward normal ``n_W``). ``n_W`` need not be unit (h is degree 1).
+    """
+    n_W = np.atleast_2d(np.asarray(n_W, dtype=float))
+    R = shape.R_WS
+    w = (n_W @ R) * shape.radii
+    q1, q2 = _dual_exponent(shape.eps[0]), _dual_exponent(shape.eps[1])
+    alpha, g12 = _norm_and_grad(w[:, :2], q2)
+    outer, g_out = _norm_and_grad(np.stack([alpha, w[:, 2]], axis=-1), q1)
+    grad_w = np.concatenate([g_out[:, :1] * g12, g_out[:, 1:]], axis=-1)
+    x_S = grad_w * shape.radii
+    return n_W @ shape.p_WS + outer, x_S @ R.T + shape.p_WS
+
+
+def fibonacci_sphere(k: int) -> np.ndarray:
+    """k roughly uniform unit vectors (k, 3)."""
+    i = np.arange(k) + 0.5
+    z = 1.0 - 2.0 * i / k
+    phi = np.pi * (1.0 + 5.0**0.5) * i
+    r = np.sqrt(1.0 - z * z)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)
+
+
+@dataclass
+class DistanceResult:
+    """Signed distance (m) and the points and normal that certify it.
+
+    ``distance`` is the dual (lower) bound ``-h_A(n) - h_B(-n)``;
+    ``upper_bound`` the distance of the support points ``point_A``,
+    ``point_B`` (only meaningful when separated); ``normal`` points from A
+    to B. ``gap = upper_bound - distance`` measures convergence.
+    """
+
+    distance: float
+    upper_bound: float
+    point_A: np.ndarray
+    point_B: np.ndarray
+    normal: np.ndarray
+
+    @property
+    def gap(self) -> float:
+        return self.upper_bound - self.distance
+
+
+def _maximise_on_sphere(f_and_grad, starts, n_starts):
+    """Maximise f over unit vectors; f_and_grad(n (k,3)) -> (f (k,), grad (k,3))."""
+    f0, _ = f_and_grad(starts)
+    order = np.argsort(-f0)[:n_starts]
+    best_n, best_f = starts[order[0]], f0[order[0]]
+
+    def neg(v):
+        nv = np.linalg.norm(v)
+        n = v / nv
+        f, g = f_and_grad(n[None, :])
+        gv = (g[0] - n * (n @ g[0])) / nv
+        return -f[0], -gv
+
+    for i in order:
+        res = minimize(neg, starts[i], jac=True, method="BFGS", options={"gtol": 1e-10, "maxiter": 200})
+        n = res.x / np.linalg.norm(res.x)
+        f = f_and_grad(n[None, :])[0][0]
+        if f > best_f:
+            best_f, best_n = f, n
+    return best_n, best_f
+
+
+def signed_distance(A: Superquadric, B: Superquadric, *, n_samples: int = 400, n_starts: int = 4,
+                    warm_start=None) -> DistanceResult:
+    """Exact signed distance between convex superquadrics A and B (m).
+
+    ``warm_start`` (3,): a normal from a nearby configuration (e.g. the
+    previous sample of a trajectory); then only it and 20 directions are
+    tried, with one refinement.
+    """
+
+    def f_and_grad(n):
+        hA, xA = support(A, n)
+        hB, xB = support(B, -n)
+        return -hA - hB, xB - xA
+
+    starts = _starts(B.p_WS - A.p_WS, n_samples, warm_start)
+    n, f = _maximise_on_sphere(f_and_grad, starts, 1 if warm_start is not None else n_starts)
+    _, xA = support(A, n)
+    _, xB = support(B, -n)
+    return DistanceResult(distance=float(f), upper_bound=float(np.linalg.norm(xB[0] - xA[0])),
+                          point_A=xA[0], point_B=xB[0], normal=n)
+
+
+def containment_clearance(K: Superquadric, W: Superquadric, *, n_samples: int = 400, n_starts: int = 4,
+                          warm_start=None):
+    """Clearance (m) of K inside W: > 0 inside with margin, < 0 sticking out.
+
+    Returns ``(clearance, normal)``; the normal is W's outward normal where
+    the margin is smallest. ``warm_start`` as in :func:`signed_distance`.
+    """
+
+    def f_and_grad(n):
+        hW, xW = support(W, n)
+        hK, xK = support(K, n)
+        return -(hW - hK), -(xW - xK)
+
+    starts = _starts(K.p_WS - W.p_WS, n_samples, warm_start)
+    n, f = _maximise_on_sphere(f_and_grad, starts, 1 if warm_start is not None else n_starts)
+    return float(-f), n
+
+
+def _starts(centre_line, n_samples, warm_start):
+    if warm_start is not None:
+        w = np.asarray(warm_start, dtype=float).reshape(1, 3)
+        return np.vstack([w / np.linalg.norm(w), fibonacci_sphere(20)])
+    starts = fibonacci_sphere(n_samples)
+    nc = np.linalg.norm(centre_line)
+    return np.vstack([centre_line / nc, starts]) if nc > 0 else starts
