@@ -7,11 +7,12 @@ demonstration tool's TCP frame; for pick-and-place also ``"workpiece"`` and
 Positions are in metres in the world frame of the scene, orientations are
 unit quaternions (w, x, y, z) made sign-continuous on construction.
 
-The CSV interchange format (``docs``: NOTES "Demonstration file format") is
+The CSV interchange format (spec NOTES.md, "Demonstration file format") is
 read and written by :func:`read_demonstration` and
 :func:`write_demonstration`, implemented in :mod:`lfdia_drake.demonstration_csv`.
 
-Quaternion norm thresholds (used by the file reader and :meth:`from_arrays`):
+Quaternion norm thresholds (:mod:`lfdia_drake.demonstration_checks`; the
+file reader and :meth:`Demonstration.from_arrays` are lenient):
 
 * ``|norm - 1| <= QUAT_NORM_EXACT`` (1e-6): accepted as is; this covers the
   rounding of the file format (9 significant digits);
@@ -25,84 +26,28 @@ The plain constructors are strict: they accept only quaternions within
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import rotations
-from .errors import DemonstrationError, LfdiaWarning
+from .demonstration_checks import (
+    QUAT_NORM_EXACT,
+    QUAT_NORM_WARN,
+    check_finite,
+    check_gripper,
+    check_quaternion_norms,
+    check_times,
+)
+from .errors import DemonstrationError
 
 DEVICE = "device"
 POSE_FIELDS = ("x", "y", "z", "qw", "qx", "qy", "qz")
-QUAT_NORM_EXACT = 1e-6
-QUAT_NORM_WARN = 1e-2
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
-
-
-def _first_bad(mask: np.ndarray) -> int:
-    """1-based row of the first True in ``mask``."""
-    return int(np.flatnonzero(mask)[0]) + 1
-
-
-def check_quaternion_norms(q, *, body: str, path=None, rows=None, lenient: bool = False) -> np.ndarray:
-    """Check (and if ``lenient``, repair) the norms of a quaternion series.
-
-    Parameters
-    ----------
-    q : array_like, shape (n, 4)
-        Quaternions (w, x, y, z).
-    body : str
-        Body name, used in messages.
-    path : str or Path, optional
-        File name for messages.
-    rows : array_like of int, shape (n,), optional
-        1-based file row of each sample (default ``1..n``).
-    lenient : bool
-        If True, norms within ``QUAT_NORM_WARN`` of 1 are normalised with a
-        warning; if False only ``QUAT_NORM_EXACT`` is tolerated.
-
-    Returns
-    -------
-    ndarray, shape (n, 4)
-        Quaternions, normalised where their norm was off by more than
-        ``QUAT_NORM_EXACT``.
-    """
-    q = np.array(q, dtype=float)
-    dev = np.abs(np.linalg.norm(q, axis=1) - 1.0)
-    limit = QUAT_NORM_WARN if lenient else QUAT_NORM_EXACT
-    bad = dev > limit
-    if np.any(bad):
-        i = int(np.flatnonzero(bad)[0])
-        row = i + 1 if rows is None else int(rows[i])
-        hint = "" if lenient else " (use Demonstration.from_arrays to normalise small errors)"
-        raise DemonstrationError(
-            f"quaternion ({body}.qw, {body}.qx, {body}.qy, {body}.qz) has norm "
-            f"{np.linalg.norm(q[i]):.6g}, more than {limit:g} from 1{hint}",
-            path=path, row=row, column=f"{body}.qw",
-        )
-    off = dev > QUAT_NORM_EXACT
-    if np.any(off):
-        warnings.warn(
-            f"{'file ' + str(path) + ': ' if path else ''}body '{body}': {int(off.sum())} "
-            f"quaternion(s) normalised (largest |norm - 1| = {dev.max():.3g})",
-            LfdiaWarning, stacklevel=3,
-        )
-        q[off] /= np.linalg.norm(q[off], axis=1, keepdims=True)
-    return q
-
-
-def _check_finite(a: np.ndarray, columns, *, path=None, rows=None) -> None:
-    """Raise naming row and column of the first NaN/inf in a (n, k) array."""
-    bad = ~np.isfinite(a)
-    if np.any(bad):
-        i, j = (int(v) for v in np.argwhere(bad)[0])
-        row = i + 1 if rows is None else int(rows[i])
-        raise DemonstrationError(f"value {a[i, j]} is not finite", path=path, row=row, column=columns[j])
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,8 +82,8 @@ class BodyTrajectory:
             raise DemonstrationError(
                 f"body '{self.name}': quaternions must have shape ({len(p)}, 4); got {q.shape}"
             )
-        _check_finite(p, [f"{self.name}.{c}" for c in "xyz"])
-        _check_finite(q, [f"{self.name}.q{c}" for c in "wxyz"])
+        check_finite(p, [f"{self.name}.{c}" for c in "xyz"])
+        check_finite(q, [f"{self.name}.q{c}" for c in "wxyz"])
         q = check_quaternion_norms(q, body=self.name)
         object.__setattr__(self, "positions", _frozen(p))
         object.__setattr__(self, "quaternions", _frozen(rotations.make_continuous(q)))
@@ -147,10 +92,10 @@ class BodyTrajectory:
             if v.shape != (len(p),):
                 raise DemonstrationError(f"body '{self.name}': visible must have shape ({len(p)},); got {v.shape}")
             if v.dtype != bool:
-                if not np.all((v == 0) | (v == 1)):
-                    raise DemonstrationError(
-                        "visible must be 0 or 1", row=_first_bad((v != 0) & (v != 1)), column=f"{self.name}.visible"
-                    )
+                bad = np.flatnonzero((v != 0) & (v != 1))
+                if len(bad):
+                    raise DemonstrationError("visible must be 0 or 1", row=int(bad[0]) + 1,
+                                             column=f"{self.name}.visible")
                 v = v.astype(bool)
             object.__setattr__(self, "visible", _frozen(v.copy()))
 
@@ -189,7 +134,7 @@ class Demonstration:
         t = np.array(self.t, dtype=float)
         if t.ndim != 1 or len(t) < 1:
             raise DemonstrationError(f"t must have shape (n,) with n >= 1; got {t.shape}", path=self.source)
-        _check_finite(t[:, None], ["t"], path=self.source)
+        check_finite(t[:, None], ["t"], path=self.source)
         check_times(t, path=self.source)
         if not isinstance(self.bodies, dict) or DEVICE not in self.bodies:
             raise DemonstrationError("bodies must be a dict containing 'device'", path=self.source)
@@ -327,32 +272,6 @@ class Demonstration:
             if body.visible is not None and not np.all(body.visible):
                 out.append(f"body '{name}' not visible in {int((~body.visible).sum())} sample(s)")
         return out
-
-
-def check_times(t: np.ndarray, *, path=None, rows=None) -> None:
-    """Raise naming the row where ``t`` (s) stops increasing strictly."""
-    bad = np.diff(t) <= 0.0
-    if np.any(bad):
-        i = int(np.flatnonzero(bad)[0]) + 1
-        row = i + 1 if rows is None else int(rows[i])
-        what = "duplicates" if t[i] == t[i - 1] else "is smaller than"
-        raise DemonstrationError(
-            f"time {t[i]!r} s {what} the previous time {t[i - 1]!r} s; times must increase strictly",
-            path=path, row=row, column="t")
-
-
-def check_gripper(g, n: int, *, path=None, rows=None) -> np.ndarray:
-    """Gripper series as float (n,) in [0, 1], or raise naming the row."""
-    g = np.array(g, dtype=float)
-    if g.shape != (n,):
-        raise DemonstrationError(f"gripper must have shape ({n},); got {g.shape}", path=path)
-    _check_finite(g[:, None], ["gripper"], path=path, rows=rows)
-    bad = (g < 0.0) | (g > 1.0)
-    if np.any(bad):
-        i = int(np.flatnonzero(bad)[0])
-        row = i + 1 if rows is None else int(rows[i])
-        raise DemonstrationError(f"gripper value {g[i]!r} is outside [0, 1]", path=path, row=row, column="gripper")
-    return g
 
 
 def read_demonstration(path, *, min_samples: int = 2, required_bodies=(DEVICE,)) -> Demonstration:
