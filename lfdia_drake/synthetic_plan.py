@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import rotations
+from .errors import InputError
 from .minimum_jerk import pose_segment
 
 DICE_EDGE = 0.08  # m
@@ -84,7 +85,8 @@ def sample_scene(rng, params) -> Scene:
         if np.hypot(wx - ax, wy - ay) >= params.min_separation:
             break
     else:
-        raise ValueError("could not place workpiece and jig min_separation apart within the bounds")
+        raise InputError(f"workpiece and jig centres must be at least min_separation = "
+                         f"{params.min_separation} m apart; placements {(wx, wy)} and {(ax, ay)}")
     wyaw = rng.uniform(-np.pi / 4, np.pi / 4) if wyaw is None else wyaw
     ayaw = rng.uniform(-np.pi / 6, np.pi / 6) if ayaw is None else ayaw
     z0 = params.table_z

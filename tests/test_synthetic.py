@@ -229,6 +229,8 @@ def test_invalid_parameters():
         SyntheticParams(pause_range=(1.0, 0.5))
     with pytest.raises(InputError, match="workpiece_pose must be three"):
         SyntheticParams(workpiece_pose=(0.4, 0.1))
+    with pytest.raises(InputError, match="at least min_separation"):
+        generate_pick_and_place(workpiece_pose=(0.4, 0.0, 0.0), assembly_pose=(0.45, 0.0, 0.0))
     with pytest.raises(TypeError):
         generate_pick_and_place(sed=3)
 
