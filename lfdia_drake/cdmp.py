@@ -223,7 +223,7 @@ class CartesianDmp:
 
     def forcing(self, s) -> np.ndarray:
         """Forcing term ``f(s)`` (m, 6) for phases ``s`` (m,)."""
-        return self.basis.features(s) @ self.weights
+        return self.basis.evaluate(np.atleast_1d(np.asarray(s, dtype=float)), self.weights)
 
     def rollout(self, *, dt, tau=None, p_start=None, q_start=None, p_goal=None, q_goal=None,
                 duration=None, coupling=None, method: str = "rk4") -> Rollout:

@@ -56,6 +56,14 @@ def rbf_widths(centers: np.ndarray) -> np.ndarray:
 class RbfBasis:
     """Normalised RBFs times phase: ``Phi(s)[n] = psi_n(s) s / sum_m psi_m(s)``.
 
+    Only the ``2 * WINDOW + 1`` basis functions whose centres are nearest to
+    a phase value are evaluated for it; the others are below ``exp(-45)`` of
+    the nearest one for every N (the centres' spacing grows geometrically,
+    so ``h_n (s - c_n)^2 > 45`` outside the window), which is below double
+    precision once normalised. The normalisation is done relative to the
+    largest activation, so phases beyond the last centre (a rollout longer
+    than tau) keep the last basis' weight instead of underflowing to 0/0.
+
     Parameters
     ----------
     n_basis : int
@@ -64,6 +72,8 @@ class RbfBasis:
         Canonical-system decay rate; fixes the centres.
     """
 
+    WINDOW = 20
+
     def __init__(self, n_basis: int, *, alpha_s: float = ALPHA_S_DEFAULT):
         if isinstance(n_basis, bool) or not isinstance(n_basis, (int, np.integer)) or n_basis < 1:
             raise InputError(f"n_basis must be an integer >= 1; got {n_basis!r}")
@@ -71,20 +81,52 @@ class RbfBasis:
         self.alpha_s = check_positive(alpha_s, name="alpha_s")
         self.centers = rbf_centers(self.n_basis, alpha_s=self.alpha_s)
         self.widths = rbf_widths(self.centers)
+        self._ascending = self.centers[::-1].copy()
+
+    def _window(self, s):
+        """Indices (m, k) of the basis functions near each phase and their
+        exponents ``-h (s - c)^2`` (m, k)."""
+        n, k = self.n_basis, min(self.n_basis, 2 * self.WINDOW + 1)
+        nearest = n - 1 - np.clip(np.searchsorted(self._ascending, s), 0, n - 1)
+        lo = np.clip(nearest - self.WINDOW, 0, n - k)
+        idx = lo[:, None] + np.arange(k)
+        return idx, -self.widths[idx] * (s[:, None] - self.centers[idx]) ** 2
+
+    def _normalised(self, s):
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        idx, a = self._window(s)
+        e = np.exp(a - a.max(axis=1, keepdims=True))
+        return idx, e * (s / e.sum(axis=1))[:, None]
 
     def activations(self, s) -> np.ndarray:
-        """Unnormalised ``psi_n(s)``, shape (m, N) for s of shape (m,)."""
+        """Unnormalised ``psi_n(s)``, dense (m, N) for s of shape (m,)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         return np.exp(-self.widths * (s[:, None] - self.centers) ** 2)
 
     def features(self, s) -> np.ndarray:
-        """Features ``psi_n(s) s / sum psi(s)``, shape (m, N); ``f = features @ w``."""
+        """Features ``psi_n(s) s / sum psi(s)``, dense (m, N); ``f = features @ w``."""
+        idx, phi = self._normalised(s)
+        out = np.zeros((len(phi), self.n_basis))
+        np.put_along_axis(out, idx, phi, axis=1)
+        return out
+
+    def evaluate(self, s, weights) -> np.ndarray:
+        """Forcing ``f(s) = features(s) @ weights``, (m, d), without the dense matrix."""
+        idx, phi = self._normalised(s)
+        return np.einsum("mk,mkd->md", phi, weights[idx])
+
+    def lwr_sums(self, s, values):
+        """``sum_i psi_n(s_i) s_i values_i`` (N, d) and ``sum_i psi_n(s_i) s_i^2`` (N,)
+        over the window of each sample (the kernel sums of LWR)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        psi = self.activations(s)
-        # Far outside the centres every psi underflows; a tiny floor keeps
-        # the normalisation finite (the factor s makes the feature ~0 there).
-        total = np.maximum(psi.sum(axis=1, keepdims=True), 1e-300)
-        return psi * (s[:, None] / total)
+        idx, a = self._window(s)
+        psi = np.exp(a)
+        flat = idx.ravel()
+        den = np.bincount(flat, weights=(psi * (s * s)[:, None]).ravel(), minlength=self.n_basis)
+        ps = (psi * s[:, None]).ravel()
+        num = np.stack([np.bincount(flat, weights=ps * np.repeat(values[:, d], idx.shape[1]),
+                                    minlength=self.n_basis) for d in range(values.shape[1])], axis=1)
+        return num, den
 
 
 def fit_weights_lwr(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray) -> np.ndarray:
@@ -94,9 +136,7 @@ def fit_weights_lwr(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray) -> np.
     weighted least-squares fit of ``f ~ w_n s`` under kernel ``psi_n``.
     ``s`` (m,), ``f_target`` (m, d); returns (N, d).
     """
-    psi = basis.activations(s)  # (m, N)
-    num = psi.T @ (s[:, None] * f_target)
-    den = psi.T @ (s * s)
+    num, den = basis.lwr_sums(s, f_target)
     return num / np.maximum(den, 1e-300)[:, None]
 
 
