@@ -159,23 +159,28 @@ def _coupled_rollout(dmp, y0, t, s, tau, dt, method, coupling, p_goal, q_goal):
     c_acc = np.zeros((n + 1, 6))
     c_vel = np.zeros((n + 1, 6))
     y[0], z[0] = y0, 0.0
+    K, D = dmp.stiffness, dmp.damping
+    # The phase is known in closed form at every stage, so the goal-scaling
+    # and forcing terms are evaluated for all stages at once, up front.
+    b = K * (np.outer(s, y0) + dmp.forcing(s))
+    s_mid = s[:-1] * np.exp(-dmp.alpha_s * dt / (2.0 * tau))
+    b_mid = K * (np.outer(s_mid, y0) + dmp.forcing(s_mid)) if method == "rk4" else None
 
-    def deriv(tk, sk, yk, zk):
+    def deriv(tk, sk, bk, yk, zk):
         ca, cv = _call_coupling(coupling, DmpState(tk, sk, yk, zk, tau, p_goal, q_goal))
-        return (zk + cv) / tau, dmp.acceleration(yk, zk, sk, y0, ca) / tau, ca, cv
+        return (zk + cv) / tau, (bk - K * yk - D * zk + ca) / tau, ca, cv
 
-    decay_half = np.exp(-dmp.alpha_s * dt / (2.0 * tau))
     for k in range(n):
-        dy1, dz1, ca, cv = deriv(t[k], s[k], y[k], z[k])
+        dy1, dz1, ca, cv = deriv(t[k], s[k], b[k], y[k], z[k])
         c_acc[k], c_vel[k] = ca, cv
         if method == "euler":
             y[k + 1] = y[k] + dt * dy1
             z[k + 1] = z[k] + dt * dz1
             continue
-        sm = s[k] * decay_half
-        dy2, dz2, _, _ = deriv(t[k] + dt / 2, sm, y[k] + dt / 2 * dy1, z[k] + dt / 2 * dz1)
-        dy3, dz3, _, _ = deriv(t[k] + dt / 2, sm, y[k] + dt / 2 * dy2, z[k] + dt / 2 * dz2)
-        dy4, dz4, _, _ = deriv(t[k + 1], s[k + 1], y[k] + dt * dy3, z[k] + dt * dz3)
+        h2 = dt / 2
+        dy2, dz2, _, _ = deriv(t[k] + h2, s_mid[k], b_mid[k], y[k] + h2 * dy1, z[k] + h2 * dz1)
+        dy3, dz3, _, _ = deriv(t[k] + h2, s_mid[k], b_mid[k], y[k] + h2 * dy2, z[k] + h2 * dz2)
+        dy4, dz4, _, _ = deriv(t[k + 1], s[k + 1], b[k + 1], y[k] + dt * dy3, z[k] + dt * dz3)
         y[k + 1] = y[k] + dt / 6 * (dy1 + 2 * dy2 + 2 * dy3 + dy4)
         z[k + 1] = z[k] + dt / 6 * (dz1 + 2 * dz2 + 2 * dz3 + dz4)
     ca, cv = _call_coupling(coupling, DmpState(t[n], s[n], y[n], z[n], tau, p_goal, q_goal))
@@ -191,6 +196,6 @@ def _call_coupling(coupling, state):
         cv = np.asarray(cv, dtype=float).reshape(6)
     except (TypeError, ValueError):
         raise InputError("coupling must return (c_acc (6,), c_vel (6,))") from None
-    if not (np.all(np.isfinite(ca)) and np.all(np.isfinite(cv))):
+    if not np.isfinite(ca.sum() + cv.sum()):
         raise InputError(f"coupling returned non-finite values at t = {state.t:.6g} s")
     return ca, cv
