@@ -71,6 +71,22 @@ def _check_pose_series(t, positions, quaternions):
     return t, positions, rot.make_continuous(quaternions / norms[:, None])
 
 
+def _rest_padded(t, y, hold_s):
+    """``(t', y', keep)``: y held constant for ``hold_s`` seconds before and
+    after, at the median sample step; ``keep`` selects the original samples
+    and the trailing hold (the leading one only serves differentiation)."""
+    h = float(np.median(np.diff(t)))
+    n = int(round(hold_s / h)) if hold_s > 0 else 0
+    if n == 0:
+        return t, y, np.ones(len(t), dtype=bool)
+    steps = h * np.arange(1, n + 1)
+    t_pad = np.concatenate([t[0] - steps[::-1], t, t[-1] + steps])
+    y_pad = np.concatenate([np.repeat(y[:1], n, axis=0), y, np.repeat(y[-1:], n, axis=0)])
+    keep = np.ones(len(t_pad), dtype=bool)
+    keep[:n] = False
+    return t_pad, y_pad, keep
+
+
 class DmpState:
     """State of a CDMP at one instant, as handed to coupling terms.
 
@@ -181,6 +197,7 @@ class CartesianDmp:
     def fit(
         cls, t, positions, quaternions, *, n_basis: int, stiffness, alpha_s: float = ALPHA_S_DEFAULT,
         damping=None, weights_method: str = "lwr", differentiation: str = "savgol",
+        rest_padding: float = 0.1,
     ) -> "CartesianDmp":
         """Learn a CDMP from one demonstrated pose trajectory.
 
@@ -196,6 +213,17 @@ class CartesianDmp:
         damping : D, default critical ``2 sqrt(K)``.
         weights_method : "lwr" (locally weighted regression, thesis) or "lstsq".
         differentiation : see :mod:`lfdia_drake.differentiation`.
+        rest_padding : fraction of tau. A DMP starts and ends at rest, so the
+            demonstration is padded with its first pose held before the start
+            and its last pose held after the end, each for
+            ``rest_padding * tau``. The padding makes the derivatives at the
+            ends interior estimates, and the samples after the end enter the
+            regression: beyond ``t = tau`` the last basis function alone drives
+            the forcing term (for ``s < c_N``), and without rest samples its
+            weight carries the differentiation noise of the final samples,
+            amplified by ``tau^2 / K``, so the motion wanders after ``tau``
+            (measured: 12 cm at N = 60 on the shipped 30 s example; 2 mm
+            with padding). 0 disables it.
         """
         t, positions, quaternions = _check_pose_series(t, positions, quaternions)
         basis = RbfBasis(n_basis, alpha_s=alpha_s)
@@ -211,13 +239,15 @@ class CartesianDmp:
         if np.max(np.linalg.norm(y[:, 3:], axis=1)) > 0.95 * np.pi:
             warnings.warn("demonstration rotates close to 180 deg away from its goal; the "
                           "orientation error is ill-defined there", LfdiaWarning, stacklevel=2)
-        dy, ddy = derivatives(t, y, method=differentiation)
-        s = np.exp(-basis.alpha_s * (t - t[0]) / tau)
-        f_target = (tau * tau * ddy + D * tau * dy) / K + y - np.outer(s, y[0])
+        t_fit, y_fit, keep = _rest_padded(t, y, rest_padding * tau)
+        dy, ddy = derivatives(t_fit, y_fit, method=differentiation)
+        t_fit, y_fit, dy, ddy = t_fit[keep], y_fit[keep], dy[keep], ddy[keep]
+        s = np.exp(-basis.alpha_s * (t_fit - t[0]) / tau)
+        f_target = (tau * tau * ddy + D * tau * dy) / K + y_fit - np.outer(s, y[0])
         fitter = fit_weights_lwr if weights_method == "lwr" else fit_weights_lstsq
         weights = fitter(basis, s, f_target)
         info = {"weights_method": weights_method, "differentiation": differentiation,
-                "n_samples": int(len(t)), "t0": float(t[0])}
+                "rest_padding": float(rest_padding), "n_samples": int(len(t)), "t0": float(t[0])}
         return cls(basis=basis, weights=weights, stiffness=K, damping=D, tau=tau, p_start=positions[0],
                    q_start=quaternions[0], p_goal=p_goal, q_goal=q_goal, info=info)
 

@@ -186,3 +186,28 @@ def test_angular_velocity_matches_finite_difference_of_quaternions(dmp30):
     np.testing.assert_allclose(omega_fd, r.angular_velocities[k], atol=1e-5)
     v_fd = (r.positions[k + 1] - r.positions[k - 1]) / 0.002
     np.testing.assert_allclose(v_fd, r.velocities[k], atol=1e-5)
+
+
+def test_noisy_demo_settles_after_tau_thanks_to_rest_padding():
+    """On the shipped noisy 30 s demonstration the motion must not wander
+    away from the goal after t = tau (see CartesianDmp.fit, rest_padding)."""
+    from lfdia_drake.data import example_path
+    from lfdia_drake.demonstration import read_demonstration
+
+    demo = read_demonstration(example_path("pick_and_place.csv"))
+    dev = demo.device
+
+    def wander(rest_padding, n_basis):
+        dmp = CartesianDmp.fit(demo.t, dev.positions, dev.quaternions, n_basis=n_basis, stiffness=100,
+                               rest_padding=rest_padding)
+        r = dmp.rollout(dt=0.01, tau=20.0, duration=50.0)
+        after = r.t >= 25.0
+        return np.linalg.norm(r.positions[after] - dmp.p_goal, axis=1).max()
+
+    # Measured: 1.6 mm (N=60) and 12 mm (N=200) padded, against 12 cm and
+    # 41 cm without. At N=200 the last basis spans only ~0.15 s of the
+    # demonstration, whose acceleration noise tau^2/K amplifies (30 s demo).
+    for n, limit in ((60, 5e-3), (200, 2e-2)):
+        padded, bare = wander(0.1, n), wander(0.0, n)
+        assert padded < limit
+        assert bare > 5 * padded

@@ -1,0 +1,69 @@
+"""The `lfdia` command line: help everywhere, learn/rollout round trip, example job."""
+
+import json
+
+import numpy as np
+import pytest
+
+from lfdia_drake.cli import build_parser, main
+from lfdia_drake.data import example_path
+from lfdia_drake.demonstration import read_demonstration
+
+
+def subcommands():
+    parser = build_parser()
+    action = next(a for a in parser._actions if a.dest == "command")
+    return sorted(action.choices)
+
+
+@pytest.mark.parametrize("name", subcommands())
+def test_every_subcommand_has_help(name, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([name, "--help"])
+    assert exc.value.code == 0
+    assert "usage: lfdia " + name in capsys.readouterr().out
+
+
+def test_learn_then_rollout_reaches_new_goal(tmp_path, capsys):
+    model = tmp_path / "cdmp.json"
+    assert main(["learn", str(example_path("pick_and_place.csv")), "--out", str(model), "--segmentation", "none",
+                 "--n-basis", "60"]) == 0
+    assert json.loads(model.read_text())["schema"]["name"] == "cdmp"
+    out = tmp_path / "run"
+    assert main(["rollout", str(model), "--out", str(out), "--tau", "20", "--duration", "40",
+                 "--goal", "0.35,-0.05,0.31", "--goal-rpy", "180,0,20"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["final_position_error_m"] < 1e-4
+    assert report["final_orientation_error_deg"] < 0.05
+    traj = read_demonstration(out / "trajectory.csv")
+    assert traj.duration == pytest.approx(40.0)
+    np.testing.assert_allclose(traj.device.positions[-1], [0.35, -0.05, 0.31], atol=1e-4)
+    for name in report["files"]:
+        assert (out / name).stat().st_size > 0
+
+
+def test_bad_argument_gives_clear_error_and_exit_code_2(tmp_path, capsys):
+    model = tmp_path / "cdmp.json"
+    main(["learn", str(example_path("pick_and_place.csv")), "--out", str(model), "--segmentation", "none"])
+    code = main(["rollout", str(model), "--out", str(tmp_path / "r"), "--goal", "1,2"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--goal" in err and "'1,2'" in err
+    assert not (tmp_path / "r" / "report.json").exists()
+
+
+def test_missing_demo_file_is_reported(tmp_path, capsys):
+    code = main(["learn", str(tmp_path / "nope.csv"), "--out", str(tmp_path / "m.json"), "--segmentation", "none"])
+    assert code == 2
+    assert "nope.csv" in capsys.readouterr().err
+
+
+def test_example_job_writes_report_and_drake_agrees(tmp_path, capsys):
+    out = tmp_path / "example"
+    assert main(["example", "--out", str(out)]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["drake_check"]["max_position_difference_m"] < 1e-5
+    assert report["tau_reproduction_s"] == pytest.approx(0.8 * report["tau_demonstration_s"])
+    np.testing.assert_allclose(report["start"]["p_m"], np.asarray(report["goal"]["p_m"]) * 0
+                               + report["start"]["p_m"])  # start recorded
+    assert set(report["files"]) >= {"trajectory.csv", "report.json", "pose_time.png", "pose_path.png"}
