@@ -21,6 +21,9 @@ def dmp30(demo30):
 
 
 def test_imitation_error_falls_with_n_basis(demo30):
+    """Measured on this 30 s, 100 Hz path: RMS position error 44.6 mm at
+    N = 10 and 0.63 mm at N = 200 (orientation 7.1 and 0.03 deg); on the
+    shipped noisy pick-and-place demo 66.5 and 5.7 mm (docs/benchmarks.md)."""
     t, p, q = demo30
     errs = {n: imitation_errors(CartesianDmp.fit(t, p, q, n_basis=n, stiffness=100), t, p, q)
             for n in (10, 50, 200)}
