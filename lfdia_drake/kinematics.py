@@ -271,7 +271,7 @@ class RobotKinematics:
     ) -> IkResult:
         """Drake ``InverseKinematics`` for one pose, seeded.
 
-        Constraints: position of T within ``position_tolerance`` (m, box),
+        Constraints: position of T within ``position_tolerance`` (m),
         orientation within ``orientation_tolerance`` (rad), joint limits,
         and, if ``min_distance`` (m) is given, every unfiltered geometry
         pair at least that far apart (``MinimumDistanceLowerBoundConstraint``
@@ -295,7 +295,8 @@ class RobotKinematics:
         plant, W = self.plant, self.plant.world_frame()
         ik = InverseKinematics(plant, self.context, with_joint_limits=True)
         p = X_WT.translation()
-        ik.AddPositionConstraint(self.flange, X_FT.translation(), W, p - position_tolerance, p + position_tolerance)
+        box = position_tolerance / math.sqrt(3.0)  # box inside the tolerance ball
+        ik.AddPositionConstraint(self.flange, X_FT.translation(), W, p - box, p + box)
         ik.AddOrientationConstraint(W, X_WT.rotation(), self.flange, X_FT.rotation(), orientation_tolerance)
         if min_distance is not None:
             ik.AddMinimumDistanceLowerBoundConstraint(min_distance, influence_distance)
@@ -313,6 +314,8 @@ class RobotKinematics:
             raise KinematicsError(f"solver '{solver}' is not available in this Drake build")
         result = impl.Solve(prog)
         q = result.GetSolution(qv)[self.arm_position_indices]
+        if not np.all(np.isfinite(q)):
+            return IkResult(q=q, success=False, position_error=math.inf, orientation_error=math.inf, solver=solver)
         X = self.fk(q, frame)
         pos_err = float(np.linalg.norm(X.translation() - p))
         rot_err = float(X.rotation().InvertAndCompose(X_WT.rotation()).ToAngleAxis().angle())

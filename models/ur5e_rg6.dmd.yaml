@@ -35,3 +35,10 @@ directives:
 - add_weld:
     parent: ur5e::tool0
     child: rg6::rg6_base_link
+# The RG6's quick changer stays 0.0396 m from the wrist-2 module and about
+# 0.05 m from the wrist-1 module in every pose: filter those pairs so that
+# clearance constraints above 4 cm remain feasible.
+- add_collision_filter_group:
+    name: tool_mount
+    members: [ur5e::wrist_1_link, ur5e::wrist_2_link, rg6::rg6_base_link]
+    ignored_collision_filter_groups: [tool_mount]

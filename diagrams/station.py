@@ -1,0 +1,177 @@
+"""The station: the UR5e, its RG6 gripper and the scene as one Diagram.
+
+``MakeStation(scenario, *, meshcat=None, hardware=False)`` follows
+RussTedrake/manipulation's ``MakeHardwareStation``: the same port names for
+the simulated and (later) the real arm, so controllers and reproduction
+diagrams do not care which one they drive. The ports are listed in
+:data:`STATION_PORTS`.
+
+Simulated station
+-----------------
+- MultibodyPlant (discrete, ``scenario.plant_time_step``, SAP "lagged"
+  contact approximation) + SceneGraph built from the scenario's
+  directives; enabled dynamic objects become anchored scene geometry.
+- The arm is position-commanded with Drake's PD-controlled joint actuators
+  (gains from the URDF's ``drake:controller_gains``) plus model-based
+  gravity compensation (Drake's ``InverseDynamics`` in gravity mode on the
+  same plant) as feed-forward. Why this and not an
+  InverseDynamicsController: SAP integrates the PD terms implicitly, so the
+  stiff position loop of a UR controller is stable at a 1 ms step; torque
+  limits of the URDF clamp it like the real drives; there is no separate
+  controller plant to keep in sync with the gripper payload; and the
+  command is a joint position, exactly what UR RTDE ``servoJ`` takes.
+  Desired velocities come from a discrete derivative of the commanded
+  positions (``StateInterpolatorWithDiscreteDerivative``).
+- The gripper opening command w (m) sets each finger's desired position to
+  w / 2 (PD actuators, 60 N force limit per finger).
+
+Hardware station: the UR RTDE branch comes with a later issue and must
+export :data:`STATION_PORTS` unchanged; until then ``hardware=True`` raises
+:class:`~lfdia_drake.errors.HardwareError`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lfdia_drake.errors import HardwareError
+from lfdia_drake.scenario import Scenario, add_scenario_models, set_default_state, validate_scenario
+
+#: name -> (direction, size, meaning with unit); both branches export these.
+STATION_PORTS = {
+    "ur5e.position": ("input", 6, "commanded joint positions, rad"),
+    "gripper.command": ("input", 1, "commanded finger opening, m (0..0.16)"),
+    "ur5e.position_measured": ("output", 6, "measured joint positions, rad"),
+    "ur5e.velocity_estimated": ("output", 6, "joint velocities, rad/s"),
+    "gripper.state": ("output", 2, "finger opening, m, and its rate, m/s"),
+}
+
+
+def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False):
+    """Build the station Diagram of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Robot, gripper, scene directives, dynamic objects, time step.
+    meshcat : pydrake.geometry.Meshcat, optional
+        If given, a MeshcatVisualizer (illustration role) is added.
+    hardware : bool
+        False: simulated station. True: the UR RTDE station (not yet).
+
+    Returns
+    -------
+    Diagram
+        Named "station", with the ports of :data:`STATION_PORTS`; its plant
+        is the subsystem named "plant".
+    """
+    if hardware:
+        raise HardwareError(
+            "MakeStation(hardware=True): the UR RTDE station is not yet available (it comes with the RTDE "
+            f"issue); it will export the same ports: {', '.join(STATION_PORTS)}"
+        )
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.multibody.parsing import Parser
+    from pydrake.systems.controllers import InverseDynamics
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Demultiplexer, MatrixGain, StateInterpolatorWithDiscreteDerivative
+
+    validate_scenario(scenario, where=f"scenario '{scenario.name}'")
+    builder = DiagramBuilder()
+    config = MultibodyPlantConfig(time_step=scenario.plant_time_step, discrete_contact_approximation="lagged")
+    plant, scene_graph = AddMultibodyPlant(config, builder)
+    instances = add_scenario_models(scenario, plant, Parser(plant))
+    _add_dynamic_objects(scenario, plant)
+    plant.Finalize()
+    set_default_state(scenario, plant, instances)
+    arm, gripper = instances.robot, instances.gripper
+    dt = scenario.plant_time_step
+
+    # arm: commanded positions -> desired state of the PD actuators
+    interp = builder.AddSystem(StateInterpolatorWithDiscreteDerivative(6, dt, suppress_initial_transient=True))
+    interp.set_name("ur5e.desired_state")
+    builder.Connect(interp.get_output_port(), plant.get_desired_state_input_port(arm))
+    builder.ExportInput(interp.get_input_port(), "ur5e.position")
+
+    # gravity compensation as feed-forward actuation of every instance
+    gravity = builder.AddSystem(InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    gravity.set_name("gravity_compensation")
+    builder.Connect(plant.get_state_output_port(), gravity.get_input_port_estimated_state())
+    for instance in (arm, gripper):
+        if instance is None or plant.num_actuators(instance) == 0:
+            continue
+        select = builder.AddSystem(MatrixGain(_actuation_selector(plant, instance)))
+        select.set_name(f"{plant.GetModelInstanceName(instance)}.gravity_feedforward")
+        builder.Connect(gravity.get_output_port_generalized_force(), select.get_input_port())
+        builder.Connect(select.get_output_port(), plant.get_actuation_input_port(instance))
+
+    demux = builder.AddSystem(Demultiplexer([6, 6]))
+    demux.set_name("ur5e.state_split")
+    builder.Connect(plant.get_state_output_port(arm), demux.get_input_port())
+    builder.ExportOutput(demux.get_output_port(0), "ur5e.position_measured")
+    builder.ExportOutput(demux.get_output_port(1), "ur5e.velocity_estimated")
+
+    if gripper is not None and plant.num_actuators(gripper) == 2:
+        # opening w -> finger positions (w/2, w/2), velocities 0
+        command = builder.AddSystem(MatrixGain(np.array([[0.5], [0.5], [0.0], [0.0]])))
+        command.set_name("gripper.desired_state")
+        builder.Connect(command.get_output_port(), plant.get_desired_state_input_port(gripper))
+        builder.ExportInput(command.get_input_port(), "gripper.command")
+        state = builder.AddSystem(MatrixGain(np.array([[1.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0]])))
+        state.set_name("gripper.state_measured")
+        builder.Connect(plant.get_state_output_port(gripper), state.get_input_port())
+        builder.ExportOutput(state.get_output_port(), "gripper.state")
+    else:
+        _export_absent_gripper(builder)
+
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
+
+        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return diagram
+
+
+def station_plant(station):
+    """The MultibodyPlant inside a simulated station."""
+    return station.GetSubsystemByName("plant")
+
+
+def _actuation_selector(plant, instance) -> np.ndarray:
+    """Matrix mapping the plant's generalized forces to ``instance``'s actuators."""
+    idx = plant.GetJointActuatorIndices(instance)
+    S = np.zeros((len(idx), plant.num_velocities()))
+    for row, a in enumerate(idx):
+        joint = plant.get_joint_actuator(a).joint()
+        S[row, joint.velocity_start()] = 1.0
+    return S
+
+
+def _add_dynamic_objects(scenario: Scenario, plant) -> None:
+    """Register the enabled dynamic objects as anchored scene geometry."""
+    from pydrake.geometry import ProximityProperties
+
+    from lfdia_drake.collision import make_shape
+    from lfdia_drake.rotations import to_rigid_transform
+
+    for obj in scenario.dynamic_objects:
+        if not obj.enabled:
+            continue
+        X_WO = to_rigid_transform(obj.position, obj.quaternion)
+        shape = make_shape(obj)
+        world = plant.world_body()
+        plant.RegisterCollisionGeometry(world, X_WO, shape, f"dynamic::{obj.name}", ProximityProperties())
+        plant.RegisterVisualGeometry(world, X_WO, shape, f"dynamic::{obj.name}", np.array([0.9, 0.5, 0.1, 1.0]))
+
+
+def _export_absent_gripper(builder) -> None:
+    """Keep the port set when the scenario has no gripper: command ignored, state zero."""
+    from pydrake.systems.primitives import ConstantVectorSource, PassThrough
+
+    sink = builder.AddSystem(PassThrough(1))
+    sink.set_name("gripper.absent")
+    builder.ExportInput(sink.get_input_port(), "gripper.command")
+    zero = builder.AddSystem(ConstantVectorSource(np.zeros(2)))
+    builder.ExportOutput(zero.get_output_port(), "gripper.state")
