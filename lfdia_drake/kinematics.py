@@ -268,6 +268,7 @@ class RobotKinematics:
         position_tolerance: float = 1e-4,
         orientation_tolerance: float = 1e-3,
         solver: str = "snopt",
+        restarts: int = 2,
     ) -> IkResult:
         """Drake ``InverseKinematics`` for one pose, seeded.
 
@@ -278,20 +279,46 @@ class RobotKinematics:
         with ``influence_distance`` m beyond the bound). Cost: squared
         distance to ``q_ref`` (default ``q_seed``). Non-arm positions stay
         at their context values. ``solver``: "snopt", "ipopt" or "nlopt".
+
+        ``success`` is verified, not the solver's word: FK errors within the
+        tolerances, joint limits and the distance bound are re-measured. If
+        the first solve fails, up to ``restarts`` more start from the seed
+        perturbed by N(0, 0.1 rad) (fixed random stream, so repeatable).
         """
-        from pydrake.math import RigidTransform
-        from pydrake.multibody.inverse_kinematics import InverseKinematics
         from pydrake.solvers import IpoptSolver, NloptSolver, SnoptSolver
 
         solvers = {"snopt": SnoptSolver, "ipopt": IpoptSolver, "nlopt": NloptSolver}
         if solver not in solvers:
             raise InputError(f"solver '{solver}' unknown; expected one of {', '.join(solvers)}")
-        X_WT = RigidTransform(_as_matrix(X_WT))
-        X_FT = self.tool_transform(frame)
+        impl = solvers[solver]()
+        if not impl.available() or not impl.enabled():
+            raise KinematicsError(f"solver '{solver}' is not available in this Drake build")
         q_seed = np.asarray(q_seed, dtype=float)
         q_ref = q_seed if q_ref is None else np.asarray(q_ref, dtype=float)
         if q_seed.shape != (6,) or q_ref.shape != (6,):
             raise InputError(f"q_seed and q_ref must have shape (6,); got {q_seed.shape}, {q_ref.shape}")
+        prog, qv, X_WT = self._ik_program(X_WT, frame, q_ref, min_distance, influence_distance,
+                                          position_tolerance, orientation_tolerance)
+        rng = np.random.default_rng(0)
+        seed = q_seed
+        for attempt in range(restarts + 1):
+            full = self.plant.GetPositions(self.context)
+            full[self.arm_position_indices] = np.clip(seed, self.lower, self.upper)
+            prog.SetInitialGuess(qv, full)
+            q = impl.Solve(prog).GetSolution(qv)[self.arm_position_indices]
+            result = self._verify(q, X_WT, frame, solver, min_distance, position_tolerance, orientation_tolerance)
+            if result.success:
+                break
+            seed = q_seed + rng.normal(0.0, 0.1, 6)
+        return result
+
+    def _ik_program(self, X_WT, frame, q_ref, min_distance, influence_distance, position_tolerance,
+                    orientation_tolerance):
+        from pydrake.math import RigidTransform
+        from pydrake.multibody.inverse_kinematics import InverseKinematics
+
+        X_WT = RigidTransform(_as_matrix(X_WT))
+        X_FT = self.tool_transform(frame)
         plant, W = self.plant, self.plant.world_frame()
         ik = InverseKinematics(plant, self.context, with_joint_limits=True)
         p = X_WT.translation()
@@ -307,17 +334,18 @@ class RobotKinematics:
         if len(others):
             prog.AddBoundingBoxConstraint(full[others], full[others], qv[others])
         prog.AddQuadraticErrorCost(np.eye(6), q_ref, qv[self.arm_position_indices])
-        full[self.arm_position_indices] = q_seed
-        prog.SetInitialGuess(qv, full)
-        impl = solvers[solver]()
-        if not impl.available() or not impl.enabled():
-            raise KinematicsError(f"solver '{solver}' is not available in this Drake build")
-        result = impl.Solve(prog)
-        q = result.GetSolution(qv)[self.arm_position_indices]
+        return prog, qv, X_WT
+
+    def _verify(self, q, X_WT, frame, solver, min_distance, position_tolerance, orientation_tolerance) -> IkResult:
         if not np.all(np.isfinite(q)):
             return IkResult(q=q, success=False, position_error=math.inf, orientation_error=math.inf, solver=solver)
         X = self.fk(q, frame)
-        pos_err = float(np.linalg.norm(X.translation() - p))
+        pos_err = float(np.linalg.norm(X.translation() - X_WT.translation()))
         rot_err = float(X.rotation().InvertAndCompose(X_WT.rotation()).ToAngleAxis().angle())
-        return IkResult(q=q, success=bool(result.is_success()), position_error=pos_err, orientation_error=rot_err,
-                        solver=solver)
+        ok = pos_err <= position_tolerance * (1 + 1e-6) and rot_err <= orientation_tolerance + 1e-9
+        ok = ok and bool(np.all(q >= self.lower - 1e-9) and np.all(q <= self.upper + 1e-9))
+        if ok and min_distance is not None:
+            qo = self.plant.get_geometry_query_input_port().Eval(self.context)
+            pairs = qo.ComputeSignedDistancePairwiseClosestPoints(min_distance)
+            ok = all(d.distance >= min_distance - 1e-6 for d in pairs)
+        return IkResult(q=q, success=ok, position_error=pos_err, orientation_error=rot_err, solver=solver)
