@@ -41,6 +41,10 @@ ARM_JOINTS = (
     "wrist_3_joint",
 )
 FLANGE_FRAME = "tool0"  # in the robot's model instance
+# Slack (m or rad) when re-checking a Drake IK answer: the solvers meet
+# active constraints to their feasibility tolerance (about 1e-6), so an
+# answer on the tolerance boundary may exceed it by ~1e-7.
+_FEASIBILITY_SLACK = 1e-6
 TCP_FRAME = "tcp"  # in the gripper's model instance
 
 
@@ -114,7 +118,10 @@ def closed_form_ik(X_BF) -> np.ndarray:
     if not sols:
         return np.empty((0, 6))
     Q = np.array(sols)
-    Q[:, 5] = wrap_to_pi(Q[:, 5] - delta)
+    q6 = Q[:, 5] - delta
+    q6[q6 <= -math.pi] += 2 * math.pi
+    q6[q6 > math.pi] -= 2 * math.pi
+    Q[:, 5] = q6
     return Q
 
 
@@ -210,6 +217,9 @@ class RobotKinematics:
         X_WB = plant.CalcRelativeTransform(plant_context, plant.world_frame(), self.base)
         self._X_BW = X_WB.inverse().GetAsMatrix4()
         self._X_TF = {k: v.inverse().GetAsMatrix4() for k, v in self._X_FT.items()}
+        # closed-form branches lie in (-pi, pi]; with limits covering that
+        # box (the UR5e's +-2 pi, elbow +-pi) no branch needs filtering
+        self._limits_hold_all_branches = bool(np.all(self.lower <= -math.pi) and np.all(self.upper >= math.pi))
 
     # -- frames -------------------------------------------------------------
 
@@ -249,7 +259,7 @@ class RobotKinematics:
             self.tool_transform(frame)  # raises with the known names
         X_BF = self._X_BW @ _as_matrix(X_WT) @ self._X_TF[frame]
         Q = closed_form_ik(X_BF)
-        if len(Q):
+        if len(Q) and not self._limits_hold_all_branches:
             inside = np.all((Q >= self.lower - 1e-12) & (Q <= self.upper + 1e-12), axis=1)
             Q = Q[inside]
         return Q
@@ -281,7 +291,8 @@ class RobotKinematics:
         at their context values. ``solver``: "snopt", "ipopt" or "nlopt".
 
         ``success`` is verified, not the solver's word: FK errors within the
-        tolerances, joint limits and the distance bound are re-measured. If
+        tolerances, joint limits and the distance bound are re-measured
+        (with 1e-6 m or rad slack for the solvers' feasibility tolerance). If
         the first solve fails, up to ``restarts`` more start from the seed
         perturbed by N(0, 0.1 rad) (fixed random stream, so repeatable).
         """
@@ -342,10 +353,11 @@ class RobotKinematics:
         X = self.fk(q, frame)
         pos_err = float(np.linalg.norm(X.translation() - X_WT.translation()))
         rot_err = float(X.rotation().InvertAndCompose(X_WT.rotation()).ToAngleAxis().angle())
-        ok = pos_err <= position_tolerance * (1 + 1e-6) and rot_err <= orientation_tolerance + 1e-9
-        ok = ok and bool(np.all(q >= self.lower - 1e-9) and np.all(q <= self.upper + 1e-9))
+        slack = _FEASIBILITY_SLACK
+        ok = pos_err <= position_tolerance + slack and rot_err <= orientation_tolerance + slack
+        ok = ok and bool(np.all(q >= self.lower - slack) and np.all(q <= self.upper + slack))
         if ok and min_distance is not None:
             qo = self.plant.get_geometry_query_input_port().Eval(self.context)
             pairs = qo.ComputeSignedDistancePairwiseClosestPoints(min_distance)
-            ok = all(d.distance >= min_distance - 1e-6 for d in pairs)
+            ok = all(d.distance >= min_distance - slack for d in pairs)
         return IkResult(q=q, success=ok, position_error=pos_err, orientation_error=rot_err, solver=solver)
