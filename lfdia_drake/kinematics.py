@@ -7,9 +7,10 @@ pads) or "workpiece" (F translated by the scenario's ``workpiece_offset``,
 thesis Section 6.2). Joint positions q are (6,) in rad, in the order
 shoulder_pan, shoulder_lift, elbow, wrist_1, wrist_2, wrist_3.
 
-The closed form is the PyPI package ``ur-analytic-ik`` (Kebria-style UR
-solution, all up to 8 branches, angles in (-pi, pi]); the tests check it
-against our plant's FK. :class:`RobotKinematics` wraps a MultibodyPlant
+The closed form is the PyPI package ``ur-analytic-ik`` (all up to 8
+branches, angles in (-pi, pi]), called with a rolled flange frame to avoid a
+degenerate case of its wrist formula (see :func:`closed_form_ik`); the
+tests check it against the DH FK and our plant's FK. :class:`RobotKinematics` wraps a MultibodyPlant
 context for FK, world-frame closed-form IK and Drake's
 ``InverseKinematics`` with a clearance (minimum distance) constraint.
 """
@@ -41,11 +42,11 @@ ARM_JOINTS = (
     "wrist_3_joint",
 )
 FLANGE_FRAME = "tool0"  # in the robot's model instance
+TCP_FRAME = "tcp"  # in the gripper's model instance
 # Slack (m or rad) when re-checking a Drake IK answer: the solvers meet
 # active constraints to their feasibility tolerance (about 1e-6), so an
 # answer on the tolerance boundary may exceed it by ~1e-7.
 _FEASIBILITY_SLACK = 1e-6
-TCP_FRAME = "tcp"  # in the gripper's model instance
 
 
 def dh_forward_kinematics(q) -> np.ndarray:
