@@ -1,0 +1,281 @@
+"""Stillness of tracked bodies: smoothed speeds, pauses, and segmentation by pauses.
+
+A body is *still* at a sample when its smoothed translational speed and its
+smoothed angular speed are both below their thresholds. Speeds are the
+first derivative of a quadratic Savitzky-Golay fit over ``window_s``; the
+thresholds adapt to the tracking noise: ``max(floor, noise_factor * sigma_v)``
+where ``sigma_v`` is the standard deviation per axis that the noise alone
+gives the smoothed speed (noise level estimated from second differences,
+robustly). A *pause* is a maximal run of still samples lasting at least
+``min_duration_s``; runs separated by less than ``merge_gap_s`` are merged.
+
+Detection lags the true start and end of a rest by the time the motion
+takes to exceed the threshold; for the rest-to-rest (minimum-jerk) motions
+of a human hand the lags at both ends of a pause are similar, so the middle
+of a detected pause is a good estimate of the middle of the true one.
+
+:func:`segment_by_pauses` is the kinaesthetic segmentation of thesis
+Section 4.4: the operator marks each transition between skills by briefly
+stopping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import savgol_coeffs, savgol_filter
+
+from . import rotations as rot
+from .errors import InputError
+
+
+@dataclass(frozen=True)
+class StillnessSettings:
+    """Thresholds of stillness detection (SI units).
+
+    Attributes
+    ----------
+    window_s : float
+        Savitzky-Golay window of the smoothed speeds, s.
+    speed_floor_m_s : float
+        Smallest translational speed threshold, m/s.
+    angular_floor_rad_s : float
+        Smallest angular speed threshold, rad/s.
+    noise_factor : float
+        Threshold in units of the noise-only speed std per axis.
+    merge_gap_s : float
+        Still runs separated by a gap shorter than this are merged, s.
+    rest_sigmas : float
+        A body rests at a pose while its smoothed position stays within
+        ``rest_sigmas * sqrt(3)`` noise stds (of a smoothed coordinate) of
+        it; this refines the ends of pauses (see :func:`pauses`).
+    """
+
+    window_s: float = 0.5
+    speed_floor_m_s: float = 0.002
+    angular_floor_rad_s: float = 0.02
+    noise_factor: float = 4.5
+    merge_gap_s: float = 0.05
+    rest_sigmas: float = 3.0
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Smoothed speeds of one body and the stillness mask.
+
+    ``t`` (n,) s; ``speed`` (n,) m/s; ``angular_speed`` (n,) rad/s;
+    ``still`` (n,) bool; ``speed_threshold`` m/s and
+    ``angular_threshold`` rad/s in effect; ``noise_m`` estimated position
+    noise std per axis, m; ``smooth`` (n, 3) smoothed positions, m;
+    ``smooth_rotation`` (n, 3) smoothed integrated rotation, rad;
+    ``rest_limit_m`` (m) and ``rest_limit_rad`` (rad): largest distance of a
+    smoothed position (rotation) from a rest pose that still counts as
+    resting there.
+    """
+
+    t: np.ndarray
+    speed: np.ndarray
+    angular_speed: np.ndarray
+    still: np.ndarray
+    speed_threshold: float
+    angular_threshold: float
+    noise_m: float
+    smooth: np.ndarray
+    smooth_rotation: np.ndarray
+    rest_limit_m: float
+    rest_limit_rad: float
+
+
+def noise_std(values: np.ndarray) -> float:
+    """Robust white-noise std per column of samples (n, d), largest over columns.
+
+    From the median absolute second difference (``Var(d2) = 6 sigma^2`` for
+    white noise); smooth motion contributes little at tracker rates.
+    """
+    values = np.asarray(values, float)
+    if len(values) < 5:
+        return 0.0
+    d2 = np.diff(values, n=2, axis=0)
+    mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    return float(np.max(1.4826 * mad / np.sqrt(6.0)))
+
+
+def integrated_rotation(quaternions) -> np.ndarray:
+    """Cumulative sum (n, 3) rad of the world-frame rotation vectors between
+    consecutive samples: its time derivative is the angular velocity, with no
+    wrap-around however far the body turns."""
+    q = np.asarray(quaternions, float)
+    steps = rot.orientation_error(q[1:], q[:-1])
+    return np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
+
+
+def _window(n_samples: int, dt: float, window_s: float) -> int:
+    w = max(5, int(round(window_s / dt)) | 1)
+    return min(w, n_samples if n_samples % 2 else n_samples - 1)
+
+
+def smoothed_rate(t, values, window_s: float) -> tuple:
+    """Savitzky-Golay (quadratic) derivative of uniformly sampled ``values`` (n, d).
+
+    Returns ``(rate (n, d) in units/s, gain)`` where ``gain`` is the noise
+    amplification: rate noise std = gain * value noise std.
+    """
+    t = np.asarray(t, float)
+    dt = float(np.median(np.diff(t)))
+    w = _window(len(t), dt, window_s)
+    if w < 5:
+        raise InputError(f"need at least 5 samples to estimate speeds; got {len(t)}")
+    rate = savgol_filter(values, w, 2, deriv=1, delta=dt, axis=0, mode="interp")
+    return rate, float(np.linalg.norm(savgol_coeffs(w, 2, deriv=1, delta=dt)))
+
+
+def smoothed(t, values, window_s: float) -> tuple:
+    """Savitzky-Golay (quadratic) smoothing of ``values`` (n, d) and its noise gain."""
+    dt = float(np.median(np.diff(np.asarray(t, float))))
+    w = _window(len(values), dt, window_s)
+    return (savgol_filter(values, w, 2, axis=0, mode="interp"), float(np.linalg.norm(savgol_coeffs(w, 2))))
+
+
+def body_motion(t, positions, quaternions, settings: StillnessSettings = StillnessSettings()) -> Motion:
+    """Smoothed speeds and stillness of one body (positions (n,3) m, quaternions (n,4))."""
+    t = np.asarray(t, float)
+    v, gain = smoothed_rate(t, positions, settings.window_s)
+    rv = integrated_rotation(quaternions)
+    w, _ = smoothed_rate(t, rv, settings.window_s)
+    sigma_p, sigma_r = noise_std(positions), noise_std(rv)
+    v_thr = max(settings.speed_floor_m_s, settings.noise_factor * gain * sigma_p)
+    w_thr = max(settings.angular_floor_rad_s, settings.noise_factor * gain * sigma_r)
+    speed, ang = np.linalg.norm(v, axis=1), np.linalg.norm(w, axis=1)
+    still = (speed < v_thr) & (ang < w_thr)
+    # The polynomial of the end windows extrapolates noise into the first and
+    # last half-windows: take their flags from the first/last full window.
+    half = min(_window(len(t), float(np.median(np.diff(t))), settings.window_s) // 2, (len(t) - 1) // 2)
+    if half > 0:
+        still[:half], still[-half:] = still[half], still[-half - 1]
+    smooth, s_gain = smoothed(t, positions, settings.window_s)
+    smooth_r, _ = smoothed(t, rv, settings.window_s)
+    k = settings.rest_sigmas * np.sqrt(3.0) * s_gain
+    return Motion(t, speed, ang, still, v_thr, w_thr, sigma_p, smooth, smooth_r,
+                  float(k * sigma_p + 1e-9), float(k * sigma_r + 1e-9))
+
+
+def runs(mask: np.ndarray) -> list:
+    """Index ranges ``[(i0, i1)]`` (inclusive) of the True runs of a boolean mask."""
+    padded = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def rest_around(motion: Motion, t_ref: float):
+    """The pause (t0, t1) in s of the body resting at instant ``t_ref`` (s), found by
+    distance from the rest position (see :func:`_refine`); None if it moves then."""
+    i = int(np.clip(np.searchsorted(motion.t, t_ref), 0, len(motion.t) - 1))
+    r = _refine(motion, i, i)
+    return None if r is None else (float(motion.t[r[0]]), float(motion.t[r[1]]))
+
+
+def _refine(motion: Motion, i0: int, i1: int, iterations: int = 3) -> tuple:
+    """Grow or shrink a still run ``[i0, i1]`` to the samples whose smoothed
+    position lies within ``rest_limit_m`` of the run's mean rest position.
+
+    The speed threshold admits the slow ends of the motions around a pause
+    and they are not alike (a long move starts more slowly than a short
+    grasp ends), so pauses from speeds alone are lopsided; distance from the
+    rest position treats both ends alike.
+    """
+    p, r, n = motion.smooth, motion.smooth_rotation, len(motion.t)
+    core = (i0 + (i1 - i0) // 4, i1 - (i1 - i0) // 4)
+    rest = np.median(p[core[0]:core[1] + 1], axis=0)
+    rest_r = np.median(r[core[0]:core[1] + 1], axis=0)
+    for _ in range(iterations):
+        near = ((np.linalg.norm(p - rest, axis=1) <= motion.rest_limit_m)
+                & (np.linalg.norm(r - rest_r, axis=1) <= motion.rest_limit_rad))
+        c = (core[0] + core[1]) // 2
+        if not near[c]:
+            return None
+        a, b = c, c
+        while a > 0 and near[a - 1]:
+            a -= 1
+        while b < n - 1 and near[b + 1]:
+            b += 1
+        rest, rest_r = p[a:b + 1].mean(axis=0), r[a:b + 1].mean(axis=0)
+    return a, b
+
+
+def pauses(motion: Motion, *, min_duration_s: float, merge_gap_s: float = 0.05, t_from=None, t_to=None) -> list:
+    """Pauses ``[(t_start, t_end)]`` in s of a body, optionally within ``[t_from, t_to]``.
+
+    Still runs (speed below threshold) closer than ``merge_gap_s`` are
+    merged; each is then refined by the distance from its rest position
+    (:func:`_refine`) and overlapping results are merged. Pauses that touch
+    the ends of the series are kept (clipped to the window).
+    """
+    t = motion.t
+    cores = []
+    for i0, i1 in runs(motion.still):
+        if cores and t[i0] - t[cores[-1][1]] < merge_gap_s:
+            cores[-1] = (cores[-1][0], i1)
+        else:
+            cores.append((i0, i1))
+    refined = []
+    for i0, i1 in cores:
+        r = _refine(motion, i0, i1)
+        if r is None:
+            continue
+        if refined and t[r[0]] - t[refined[-1][1]] < merge_gap_s:
+            refined[-1] = (refined[-1][0], max(r[1], refined[-1][1]))
+        else:
+            refined.append(r)
+    lo = -np.inf if t_from is None else t_from
+    hi = np.inf if t_to is None else t_to
+    out = []
+    for i0, i1 in refined:
+        a, b = max(t[i0], lo), min(t[i1], hi)
+        if b - a >= min_duration_s:
+            out.append((float(a), float(b)))
+    return out
+
+
+def slowest_instant(motion: Motion, t_from: float, t_to: float) -> float:
+    """Time (s) of the lowest smoothed speed strictly inside ``(t_from, t_to)``."""
+    inside = np.flatnonzero((motion.t > t_from) & (motion.t < t_to))
+    if len(inside) == 0:
+        return 0.5 * (t_from + t_to)
+    return float(motion.t[inside[np.argmin(motion.speed[inside])]])
+
+
+def mid(span) -> float:
+    return 0.5 * (span[0] + span[1])
+
+
+@dataclass(frozen=True)
+class PauseResult:
+    """Transitions found by :func:`segment_by_pauses`.
+
+    ``boundaries`` (k,) s: middles of the marking pauses; ``pauses`` the
+    pauses used [(t0, t1)] s; ``all_pauses`` every pause found; ``reason``
+    None when the count fits, else why it does not.
+    """
+
+    boundaries: list
+    pauses: list
+    all_pauses: list
+    reason: str | None
+
+
+def segment_by_pauses(motion: Motion, t_start: float, t_end: float, *, min_pause_s: float,
+                      expected=(5, 4)) -> PauseResult:
+    """Transitions marked by stops of the device between ``t_start`` and ``t_end`` (s).
+
+    Pauses touching the ends of the window (the rests before and after the
+    demonstration) are ignored. ``expected``: accepted numbers of marking
+    pauses (5 for reach .. release, reach; 4 without the final reach).
+    """
+    found = [p for p in pauses(motion, min_duration_s=min_pause_s, t_from=t_start, t_to=t_end)
+             if p[0] > t_start and p[1] < t_end]
+    if len(found) not in expected:
+        reason = (f"found {len(found)} pause(s) of at least min_pause_s = {min_pause_s:g} s "
+                  f"(expected {' or '.join(str(e) for e in expected)})")
+        return PauseResult([], [], found, reason)
+    return PauseResult([mid(p) for p in found], found, found, None)
