@@ -104,6 +104,10 @@ class RadialDistances:
         self.params = GaugeParams(radii, eps) if n else None
         signs = np.array([_SIGNS[r] for r in roles], float).reshape(n, 3)
         self.sL, self.sE, self.si = signs[:, 0], signs[:, 1], signs[:, 2]
+        self._x = np.empty((2 * n, 3))
+        self._offset = bool(np.any(end_effector.p_TE != 0.0))
+        self._tilted = not np.array_equal(end_effector.R_TE, np.eye(3))
+        self.s2 = np.concatenate([self.sE, self.si])
 
     def evaluate(self, p_WT, R_WT, *, with_gradient: bool = True):
         """Distances (and gradients) for tool pose ``p_WT`` (3,) m, ``R_WT`` (3, 3).
@@ -117,38 +121,52 @@ class RadialDistances:
         """
         n = self.n
         ee = self.end_effector
-        o_W = R_WT @ ee.p_TE
-        p_WE = p_WT + o_W
-        R_WE = R_WT @ ee.R_TE
-        c = p_WE - self.p_Wi
+        if self._offset:
+            o_W = R_WT @ ee.p_TE
+            c = (p_WT + o_W) - self.p_Wi
+        else:
+            c = p_WT - self.p_Wi
+        R_WE = R_WT @ ee.R_TE if self._tilted else R_WT
         L = np.sqrt(np.einsum("ij,ij->i", c, c))
-        tiny = L < L_MIN
-        if np.any(tiny):
-            c = c.copy()
+        if L.min() < L_MIN:
+            tiny = L < L_MIN
             c[tiny] = (L_MIN, 0.0, 0.0)
-            L = np.where(tiny, L_MIN, L)
-        x = np.empty((2 * n, 3))
+            L[tiny] = L_MIN
+        x = self._x
         x[:n] = c @ R_WE
-        x[n:] = (self.R_iW @ c[:, :, None])[:, :, 0]
+        x[n:] = np.einsum("nji,nj->ni", self.R_Wi, c)
         if not with_gradient:
-            rho = gauge(x, self.params)
-            d = self.sL * L + L * (self.sE / rho[:n] + self.si / rho[n:])
-            return d, L
+            k = self.s2 / gauge(x, self.params)  # sign / rho
+            return L * (self.sL + k[:n] + k[n:]), L
         rho, g = gauge(x, self.params, with_gradient=True)
-        rho_E, rho_i = rho[:n], rho[n:]
+        inv = 1.0 / rho
+        k = self.s2 * inv  # sign / rho, EE rows then shape rows
+        ksum = self.sL + k[:n] + k[n:]
+        d = L * ksum
+        # grad_c (s r) = s u / rho - s L R g / rho^2 ;  grad_theta (s r_E) = -(s L / rho_E^2) (R_WE g_E) x c
+        g *= (k * inv)[:, None]
         g_E = g[:n] @ R_WE.T
-        g_i = (self.R_Wi @ g[n:, :, None])[:, :, 0]
-        d = self.sL * L + L * (self.sE / rho_E + self.si / rho_i)
-        u = c / L[:, None]
-        # grad_c r = u/rho - L g_w / rho^2 ;  grad_theta r_E = -(L / rho_E^2) g_E x c
-        kE = self.sE / rho_E
-        ki = self.si / rho_i
-        qE = L * kE / rho_E
-        qi = L * ki / rho_i
-        grad_p = (self.sL + kE + ki)[:, None] * u - qE[:, None] * g_E - qi[:, None] * g_i
-        grad_thE = -qE[:, None] * np.cross(g_E, c)
-        grad_theta = grad_thE + np.cross(o_W, grad_p)
+        g_sum = g_E + np.einsum("nij,nj->ni", self.R_Wi, g[n:])
+        Lc = L[:, None]
+        grad_p = (ksum / L)[:, None] * c - Lc * g_sum
+        grad_theta = _cross(c, g_E)
+        grad_theta *= Lc
+        if self._offset:
+            grad_theta += grad_p @ _skew(o_W).T
         return d, L, grad_p, grad_theta
+
+
+def _cross(a, b):
+    """Row-wise cross product of (n, 3) arrays (faster than np.cross for small n)."""
+    return a.take(_I1, axis=1) * b.take(_I2, axis=1) - a.take(_I2, axis=1) * b.take(_I1, axis=1)
+
+
+_I1 = np.array([1, 2, 0])
+_I2 = np.array([2, 0, 1])
+
+
+def _skew(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def radial_distance(end_effector: EndEffectorShape, shape: Superquadric, role: str, p_WT, q_WT) -> float:

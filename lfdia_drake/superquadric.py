@@ -39,6 +39,7 @@ from .errors import InputError, LfdiaWarning
 
 F_MAX = 1e300  # saturation of the inside-outside function F
 QUATERNION_TOL = 1e-6  # |norm - 1| accepted as unit without renormalising
+_TINY = 1e-300
 
 
 def check_radii(radii, *, name: str = "radii") -> np.ndarray:
@@ -86,10 +87,11 @@ class GaugeParams:
     """Per-row constants of the gauge for a stack of shapes (vectorised use).
 
     ``inv_radii`` (n, 3) 1/m; exponents ``p1 = 2/eps1``, ``p2 = 2/eps2``,
-    ``r21 = eps2/eps1``, ``h1 = eps1/2``, each (n,).
+    ``r21 = eps2/eps1``, ``h1 = eps1/2``, each (n,); ``E = (p2, p2, p1)``
+    and ``Em = E - 1``, (n, 3).
     """
 
-    __slots__ = ("inv_radii", "p1", "p2", "r21", "h1", "p1m", "p2m", "r21m", "h1m")
+    __slots__ = ("inv_radii", "p1", "p2", "r21", "h1", "E", "Em")
 
     def __init__(self, radii, eps):
         radii = np.atleast_2d(check_radii(radii))
@@ -97,7 +99,8 @@ class GaugeParams:
         self.inv_radii = 1.0 / radii
         e1, e2 = eps[:, 0], eps[:, 1]
         self.p1, self.p2, self.r21, self.h1 = 2.0 / e1, 2.0 / e2, e2 / e1, e1 / 2.0
-        self.p1m, self.p2m, self.r21m, self.h1m = self.p1 - 1.0, self.p2 - 1.0, self.r21 - 1.0, self.h1 - 1.0
+        self.E = np.stack([self.p2, self.p2, self.p1], axis=-1)  # exponents of (T_x, T_y, X_z)
+        self.Em = self.E - 1.0
 
     def take(self, index) -> "GaugeParams":
         """The rows ``index`` as a new GaugeParams."""
@@ -112,41 +115,53 @@ def gauge(p_S, params: GaugeParams, *, with_gradient: bool = False):
 
     Parameters
     ----------
-    p_S : (n, 3) m, point i in the frame of shape i (rows match ``params``).
+    p_S : (n, 3) m, point i in the frame of shape i (rows match ``params``;
+        a single-row ``params`` broadcasts).
     params : GaugeParams of n shapes (or of one shape, broadcast).
-    with_gradient : also return ``d rho / d p_S`` (n, 3), 1/m * m = unitless.
+    with_gradient : also return ``d rho / d p_S`` (n, 3) in 1/m.
 
     Returns
     -------
     rho : (n,) unitless, 0 at the centre, 1 on the surface, degree-1
-        homogeneous in ``p_S``. With ``with_gradient``, ``(rho, grad)``;
-        the gradient of a point at the centre is 0 (rho is not
-        differentiable there).
+        homogeneous in ``p_S`` (1e-300 at the centre). With
+        ``with_gradient``, ``(rho, grad)``; the gradient of a point at the
+        centre is 0 (rho is not differentiable there).
+
+    Notes
+    -----
+    With ``X = |p_S| / radii / m`` (``m`` its largest entry, so max X = 1),
+    ``n12 = max(X_x, X_y)``, ``T = (X_x, X_y) / n12`` and
+    ``S = T_x^p2 + T_y^p2`` (>= 1), ``F(X) = n12^p1 S^(eps2/eps1) + X_z^p1``
+    lies in [1, 1 + 2^(eps2/eps1)] and ``rho = m F(X)^(eps1/2)``. Every
+    power has a base in [0, 2] and an exponent >= 0 except ``S`` (>= 1).
     """
     xs = np.abs(p_S) * params.inv_radii
-    m = xs.max(axis=-1)
-    centre = m <= 0.0
-    ms = np.where(centre, 1.0, m)
-    X = xs / ms[..., None]
-    X0, X1, X2 = X[..., 0], X[..., 1], X[..., 2]
-    n12 = np.maximum(X0, X1)
-    flat = n12 <= 0.0  # point on the shape's z axis
-    n12s = np.where(flat, 1.0, n12)
-    t0, t1 = X0 / n12s, X1 / n12s
-    Sp = t0**params.p2 + t1**params.p2  # in [1, 2] unless flat
-    Sp = np.where(flat, 1.0, Sp)
-    G12 = n12**params.p1 * Sp**params.r21
-    FX = np.where(centre, 1.0, G12 + X2**params.p1)  # in [1, 1 + 2^(eps2/eps1)]
-    rho = m * FX**params.h1
+    # Zero bases are floored at _TINY instead of branching: at the centre
+    # this gives rho = 1e-300 (i.e. 0) and a zero gradient; on the z axis
+    # (n12 = 0) the x-y terms vanish exactly as they should.
+    x0, x1, x2 = xs[:, 0], xs[:, 1], xs[:, 2]
+    n12 = np.maximum(x0, x1)
+    m = np.maximum(np.maximum(n12, x2), _TINY)
+    Y = xs / m[:, None]  # (X_x, X_y, X_z), max entry 1
+    n12 = np.maximum(n12 / m, _TINY)
+    Y[:, :2] /= n12[:, None]  # (T_x, T_y, X_z)
+    A = Y**params.E
+    S = np.maximum(A[:, 0] + A[:, 1], 1.0)  # exact unless n12 == 0 (then G12 = 0)
+    G12 = n12**params.p1 * S**params.r21
+    FX = np.maximum(G12 + A[:, 2], 1.0)  # exact except at the centre
+    FXh = FX**params.h1
+    rho = m * FXh
     if not with_gradient:
         return rho
-    c12 = params.p1 * n12**params.p1m * Sp**params.r21m
-    dF = np.stack([c12 * t0**params.p2m, c12 * t1**params.p2m, params.p1 * X2**params.p1m], axis=-1)
-    dF[flat, :2] = 0.0
-    drho = (params.h1 * FX**params.h1m)[..., None] * dF
-    grad = drho * np.sign(p_S) * params.inv_radii
-    grad[centre] = 0.0
-    return rho, grad
+    # dF/dX_x = p1 n12^(p1-1) S^(r21-1) T_x^(p2-1) and n12^(p1-1) S^(r21-1) = G12 / (n12 S)
+    M = np.empty_like(xs)
+    M[:, 0] = params.p1 * G12 / (n12 * S)
+    M[:, 1] = M[:, 0]
+    M[:, 2] = params.p1
+    M *= Y**params.Em  # dF/dX
+    M *= (params.h1 * FXh / FX)[:, None] * params.inv_radii
+    M *= np.sign(p_S)
+    return rho, M
 
 
 @dataclass(frozen=True)
@@ -210,7 +225,7 @@ class Superquadric:
     def beta(self, p_W) -> np.ndarray:
         """Surface scaling ``beta = F^(-eps1/2)`` (erratum 1); InputError at the centre."""
         rho = self.gauge(p_W)
-        if np.any(rho <= 0.0):
+        if np.any(rho <= 1e-250):
             raise InputError(f"beta is undefined at the centre of shape '{self.name}' p_WS = {self.p_WS.tolist()}")
         return 1.0 / rho
 

@@ -131,25 +131,91 @@ def _maximise_on_sphere(f_and_grad, starts, n_starts):
     return best_n, best_f
 
 
-def signed_distance(A: Superquadric, B: Superquadric, *, n_samples: int = 400, n_starts: int = 4,
-                    warm_start=None) -> DistanceResult:
+def _min_norm_point(P):
+    """Min-norm point of conv(P) for P (k<=4, 3): (x (3,), weights (k,))."""
+    k = len(P)
+    best_x, best_w, best_n = None, None, np.inf
+    for mask in range(1, 1 << k):
+        idx = [i for i in range(k) if mask >> i & 1]
+        Q = P[idx]
+        m = len(idx)
+        kkt = np.zeros((m + 1, m + 1))
+        kkt[:m, :m] = Q @ Q.T
+        kkt[:m, m] = kkt[m, :m] = 1.0
+        rhs = np.zeros(m + 1)
+        rhs[m] = 1.0
+        sol, *_ = np.linalg.lstsq(kkt, rhs, rcond=1e-13)
+        lam = sol[:m]
+        if np.any(lam < -1e-12) or abs(lam.sum() - 1.0) > 1e-9:
+            continue
+        x = lam @ Q
+        nx = float(x @ x)
+        if nx < best_n - 1e-18:
+            w = np.zeros(k)
+            w[idx] = lam
+            best_x, best_w, best_n = x, w, nx
+    return best_x, best_w
+
+
+def _gjk(A, B, d0, tol, max_iter):
+    """GJK on M = A - B; returns (lower, upper, point_A, point_B, normal) or None on overlap."""
+    def s_M(v):
+        _, xa = support(A, -v)
+        _, xb = support(B, v)
+        return xa[0] - xb[0], xa[0], xb[0]
+
+    m, a, b = s_M(-d0)
+    simplex, pa, pb = [m], [a], [b]
+    x, lam = m, np.array([1.0])
+    lower = -np.inf
+    for _ in range(max_iter):
+        nx = np.linalg.norm(x)
+        if nx < 1e-12:
+            return None
+        w, a, b = s_M(x)
+        lower = max(lower, float(w @ x) / nx)
+        if nx - lower <= tol:
+            break
+        simplex.append(w), pa.append(a), pb.append(b)
+        x, lam = _min_norm_point(np.array(simplex))
+        keep = lam > 0.0
+        simplex = [p for p, k in zip(simplex, keep) if k]
+        pa = [p for p, k in zip(pa, keep) if k]
+        pb = [p for p, k in zip(pb, keep) if k]
+        lam = lam[keep]
+    point_A, point_B = lam @ np.array(pa), lam @ np.array(pb)
+    nx = np.linalg.norm(x)
+    if lower <= 0.0 and nx < tol:
+        return None
+    return lower, float(nx), point_A, point_B, -x / nx
+
+
+def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_iter: int = 200,
+                    n_samples: int = 400, n_starts: int = 4, warm_start=None) -> DistanceResult:
     """Exact signed distance between convex superquadrics A and B (m).
 
-    ``warm_start`` (3,): a normal from a nearby configuration (e.g. the
-    previous sample of a trajectory); then only it and 20 directions are
-    tried, with one refinement.
+    Separated shapes: GJK on the Minkowski difference with the closed-form
+    support maps, to ``upper_bound - distance <= tol`` (m). Overlapping
+    shapes: the penetration depth by maximising the dual bound over the
+    sphere (multi-start quasi-Newton), returned negative. ``warm_start``
+    (3,): a normal from a nearby configuration.
     """
+    c = B.p_WS - A.p_WS
+    d0 = np.asarray(warm_start, float) if warm_start is not None else (c if np.linalg.norm(c) > 0 else np.array([1.0, 0, 0]))
+    res = _gjk(A, B, d0 / np.linalg.norm(d0), tol, max_iter)
+    if res is not None and res[0] > 0.0:
+        return DistanceResult(distance=res[0], upper_bound=res[1], point_A=res[2], point_B=res[3], normal=res[4])
 
     def f_and_grad(n):
         hA, xA = support(A, n)
         hB, xB = support(B, -n)
         return -hA - hB, xB - xA
 
-    starts = _starts(B.p_WS - A.p_WS, n_samples, warm_start)
+    starts = _starts(c, n_samples, warm_start)
     n, f = _maximise_on_sphere(f_and_grad, starts, 1 if warm_start is not None else n_starts)
     _, xA = support(A, n)
     _, xB = support(B, -n)
-    return DistanceResult(distance=float(f), upper_bound=float(np.linalg.norm(xB[0] - xA[0])),
+    return DistanceResult(distance=float(min(f, 0.0)), upper_bound=float(np.linalg.norm(xB[0] - xA[0])),
                           point_A=xA[0], point_B=xB[0], normal=n)
 
 
