@@ -12,6 +12,8 @@ place where Drake's own quaternion order enters; Drake also uses (w, x, y, z).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import InputError
@@ -48,6 +50,11 @@ def multiply(p, q) -> np.ndarray:
     """Hamilton product ``p * q``; rotation q is applied first, then p."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
+    if p.ndim == 1 and q.ndim == 1:  # single quaternions: skip the broadcasting machinery
+        pw, px, py, pz = p.tolist()
+        qw, qx, qy, qz = q.tolist()
+        return np.array([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+                         pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw])
     pw, px, py, pz = np.moveaxis(p, -1, 0)
     qw, qx, qy, qz = np.moveaxis(q, -1, 0)
     return np.stack(
@@ -69,6 +76,11 @@ def log(q) -> np.ndarray:
     the shortest rotation pass ``q`` with ``w >= 0`` (see :func:`shortest`).
     """
     q = np.asarray(q, dtype=float)
+    if q.ndim == 1:
+        w, x, y, z = q.tolist()
+        nv = math.sqrt(x * x + y * y + z * z)
+        scale = math.atan2(nv, w) / nv if nv > _SMALL else (1.0 / w if w != 0 else 1.0)
+        return np.array([x * scale, y * scale, z * scale])
     w = q[..., 0]
     v = q[..., 1:]
     nv = np.linalg.norm(v, axis=-1)
@@ -81,6 +93,11 @@ def log(q) -> np.ndarray:
 def exp(r) -> np.ndarray:
     """Quaternion exponential of a pure (half-angle) vector, (..., 3) -> (..., 4)."""
     r = np.asarray(r, dtype=float)
+    if r.ndim == 1:
+        x, y, z = r.tolist()
+        a = math.sqrt(x * x + y * y + z * z)
+        sinc = math.sin(a) / a if a > _SMALL else 1.0 - a * a / 6.0
+        return np.array([math.cos(a), x * sinc, y * sinc, z * sinc])
     a = np.linalg.norm(r, axis=-1)
     sinc = np.where(a > _SMALL, np.sin(a) / np.where(a > _SMALL, a, 1.0), 1.0 - a * a / 6.0)
     return np.concatenate([np.cos(a)[..., None], r * sinc[..., None]], axis=-1)
@@ -137,6 +154,8 @@ def left_jacobian(r) -> np.ndarray:
     ``omega = J_l(r) @ dr/dt``.
     """
     r = np.asarray(r, dtype=float)
+    if r.ndim == 1:
+        return _left_jacobian_single(r)
     a = np.linalg.norm(r, axis=-1)
     K = skew(r)
     small = a < 1e-6
@@ -145,6 +164,18 @@ def left_jacobian(r) -> np.ndarray:
     c2 = np.where(small, 1.0 / 6.0 - a * a / 120.0, (a - np.sin(a)) / a_safe**3)
     eye = np.broadcast_to(np.eye(3), K.shape)
     return eye + c1[..., None, None] * K + c2[..., None, None] * (K @ K)
+
+
+def _left_jacobian_single(r) -> np.ndarray:
+    x, y, z = r.tolist()
+    a2 = x * x + y * y + z * z
+    a = math.sqrt(a2)
+    if a < 1e-6:
+        c1, c2 = 0.5 - a2 / 24.0, 1.0 / 6.0 - a2 / 120.0
+    else:
+        c1, c2 = (1.0 - math.cos(a)) / a2, (a - math.sin(a)) / (a2 * a)
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + c1 * K + c2 * (K @ K)
 
 
 def skew(v) -> np.ndarray:

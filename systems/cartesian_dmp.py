@@ -33,6 +33,7 @@ class CartesianDmpSystem(LeafSystem):
     Output ports
         ``pose`` (RigidTransform X_WE of the reproduced frame E);
         ``spatial_velocity`` (SpatialVelocity V_WE, world frame);
+        ``pose_vector`` (7: p_WE then q_WE as w, x, y, z; for logging);
         ``phase`` (1, passed through); ``error_state`` (12: y then z, the
         error coordinates and tau-scaled velocities).
     Continuous state: ``p_WE`` (3), ``q_WE`` (4), ``z`` (6).
@@ -51,9 +52,14 @@ class CartesianDmpSystem(LeafSystem):
         self._c_acc = self.DeclareVectorInputPort("coupling_acceleration", 6)
         self._c_vel = self.DeclareVectorInputPort("coupling_velocity", 6)
         self._default_goal = rot.to_rigid_transform(dmp.p_goal, dmp.q_goal)
+        # Goal-dependent terms are cached by value; the cache only saves
+        # work (results are a pure function of the key), so sharing it
+        # between contexts is safe.
+        self._cache_key, self._cache = None, None
         self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose)
         self.DeclareAbstractOutputPort(
             "spatial_velocity", lambda: AbstractValue.Make(SpatialVelocity()), self._calc_velocity)
+        self.DeclareVectorOutputPort("pose_vector", 7, self._calc_pose_vector)
         self.DeclareVectorOutputPort("phase", 1, self._calc_phase)
         self.DeclareVectorOutputPort("error_state", 12, self._calc_error_state)
 
@@ -75,9 +81,16 @@ class CartesianDmpSystem(LeafSystem):
         context.SetContinuousState(np.concatenate([p, q, np.zeros(6)]))
 
     # -- evaluation -----------------------------------------------------------
-    def _goal_pq(self, context):
+    def _goal_terms(self, context):
+        """(p_goal, q_goal, y0), recomputed only when the goal or start changes."""
         X = self._goal.Eval(context) if self._goal.HasValue(context) else self._default_goal
-        return rot.from_rigid_transform(X)
+        start = context.get_numeric_parameter(self._start_index).CopyToVector()
+        key = X.GetAsMatrix34().tobytes() + start.tobytes()
+        if key != self._cache_key:
+            p_goal, q_goal = rot.from_rigid_transform(X)
+            y0 = self._dmp.initial_error(start[:3], rot.normalize(start[3:]), p_goal, q_goal)
+            self._cache_key, self._cache = key, (p_goal, q_goal, y0)
+        return self._cache
 
     def _vector_or_zero(self, port, context):
         return port.Eval(context) if port.HasValue(context) else np.zeros(6)
@@ -85,11 +98,9 @@ class CartesianDmpSystem(LeafSystem):
     def _errors(self, context):
         """(y, z, s, y0, p_goal, q_goal, c_vel) of the current context."""
         x = context.get_continuous_state_vector().CopyToVector()
-        p_goal, q_goal = self._goal_pq(context)
-        q = rot.normalize(x[_Q])
+        p_goal, q_goal, y0 = self._goal_terms(context)
+        q = x[_Q] / np.linalg.norm(x[_Q])
         y = np.concatenate([x[_X] - p_goal, rot.orientation_error(q_goal, q)])
-        start = context.get_numeric_parameter(self._start_index).CopyToVector()
-        y0 = self._dmp.initial_error(start[:3], rot.normalize(start[3:]), p_goal, q_goal)
         s = float(self._phase.Eval(context)[0])
         return y, x[_Z], s, y0, q, self._vector_or_zero(self._c_vel, context)
 
@@ -105,6 +116,10 @@ class CartesianDmpSystem(LeafSystem):
     def _calc_pose(self, context, output) -> None:
         x = context.get_continuous_state_vector().CopyToVector()
         output.set_value(rot.to_rigid_transform(x[_X], x[_Q]))
+
+    def _calc_pose_vector(self, context, output) -> None:
+        x = context.get_continuous_state_vector().CopyToVector()
+        output.SetFromVector(np.concatenate([x[_X], rot.normalize(x[_Q])]))
 
     def _calc_velocity(self, context, output) -> None:
         y, z, _, _, _, c_vel = self._errors(context)

@@ -30,7 +30,7 @@ def test_ports_and_sizes(dmp):
     outputs = {system.get_output_port(i).get_name(): system.get_output_port(i)
                for i in range(system.num_output_ports())}
     assert set(inputs) == {"phase", "goal_pose", "coupling_acceleration", "coupling_velocity"}
-    assert set(outputs) == {"pose", "spatial_velocity", "phase", "error_state"}
+    assert set(outputs) == {"pose", "pose_vector", "spatial_velocity", "phase", "error_state"}
     assert inputs["coupling_acceleration"].size() == 6 and inputs["coupling_velocity"].size() == 6
     assert outputs["error_state"].size() == 12
     canonical = CanonicalSystem(tau=2.0)

@@ -74,3 +74,18 @@ def test_angle_between_precise_near_zero():
     q = rot.from_axis_angle([0, 0, 1], 1e-9)
     assert rot.angle_between(q, [1, 0, 0, 0]) == pytest.approx(1e-9, rel=1e-6)
     assert rot.angle_between(q, -q) == pytest.approx(0.0, abs=1e-15)
+
+
+def test_single_quaternion_fast_paths_match_batched():
+    q = random_quaternions(30)
+    p = random_quaternions(30)
+    batched = rot.multiply(p, q)
+    single = np.array([rot.multiply(a, b) for a, b in zip(p, q)])
+    np.testing.assert_allclose(single, batched, atol=1e-15)
+    qs = rot.shortest(q)
+    np.testing.assert_allclose(np.array([rot.log(a) for a in qs]), rot.log(qs), atol=1e-15)
+    r = RNG.normal(size=(30, 3))
+    np.testing.assert_allclose(np.array([rot.exp(a) for a in r]), rot.exp(r), atol=1e-15)
+    np.testing.assert_allclose(np.array([rot.left_jacobian(a) for a in r]), rot.left_jacobian(r), atol=1e-14)
+    tiny = np.array([1e-8, 0, 0])
+    np.testing.assert_allclose(rot.left_jacobian(tiny), rot.left_jacobian(tiny[None])[0], atol=1e-15)
