@@ -84,9 +84,12 @@ class SegmentationSettings:
         Displacement from its initial (final) position beyond which the
         workpiece has left its initial (not reached its final) state, m.
     min_pause_s : float
-        Shortest stop that marks a transition for ``"pauses"``, s (as
-        detected: the detected stop is shorter than the true one by the
-        detection lags, about 0.1 to 0.3 s).
+        Shortest stop that marks a transition for ``"pauses"``, s, as
+        detected: a detected stop includes the slow ends of the motions
+        around it and lasts about 0.2 to 0.5 s longer than the true stop
+        (measured on the synthetic demonstrations: deliberate stops of
+        0.5 s and more are detected as 0.7 s and more, slow stretches of a
+        motion as at most 0.52 s).
     min_dwell_pause_s : float
         Shortest stop counted as a pause by ``"auto"``, s.
     min_skill_s : float
@@ -106,7 +109,7 @@ class SegmentationSettings:
     workpiece_proximity_m: float = 0.12
     assembly_proximity_m: float = 0.12
     moved_m: float = 0.01
-    min_pause_s: float = 0.25
+    min_pause_s: float = 0.6
     min_dwell_pause_s: float = 0.02
     min_skill_s: float = 0.2
     carry_tolerance_m: float = 0.03

@@ -1,4 +1,9 @@
-"""``lfdia learn``, ``lfdia rollout`` and ``lfdia example`` for single CDMPs."""
+"""``lfdia learn``, ``lfdia rollout`` and ``lfdia example``.
+
+``learn --segmentation auto|pauses`` (default auto) learns an MTM-1 task
+(:mod:`lfdia_drake.cli.task_commands`); ``--segmentation none`` learns one
+CDMP. ``rollout`` dispatches on the file's schema name: ``cdmp`` or ``task``.
+"""
 
 from __future__ import annotations
 
@@ -10,27 +15,32 @@ import numpy as np
 
 from .. import rotations as rot
 from ..single_cdmp import FitSettings, parse_vector
+from . import task_commands
 
-# `learn --segmentation` values and `rollout` file kinds are extended by the
-# MTM task commands; `none` learns one CDMP for the whole demonstration.
-SEGMENTATIONS = ["none"]
+# `none` learns one CDMP for the whole demonstration; the others an MTM-1 task.
+SEGMENTATIONS = ["auto", "pauses", "none"]
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("learn", help="learn a CDMP from a demonstration CSV",
-                              description="Fit a Cartesian DMP to a tracked body of a demonstration.")
+    p = subparsers.add_parser("learn", help="learn MTM-1 skills (or one CDMP) from a demonstration CSV",
+                              description="Segment a demonstration into MTM-1 skills and fit one CDMP per skill "
+                                          "(task JSON), or with --segmentation none fit one CDMP to a body.")
     p.add_argument("demo", type=Path, help="demonstration CSV (NOTES format)")
     p.add_argument("--out", type=Path, required=True, help="output JSON file")
-    p.add_argument("--segmentation", choices=SEGMENTATIONS, default="none",
-                   help="'none': one CDMP for the whole demonstration")
+    p.add_argument("--segmentation", choices=SEGMENTATIONS, default="auto",
+                   help="'auto': from object distances (default); 'pauses': transitions marked by stops; "
+                        "'none': one CDMP for the whole demonstration")
+    task_commands.add_learn_arguments(p)
     _add_fit_arguments(p)
     p.set_defaults(func=cmd_learn)
 
-    p = subparsers.add_parser("rollout", help="reproduce a learned CDMP",
-                              description="Integrate a learned CDMP; writes trajectory.csv, report.json, plots.")
-    p.add_argument("model", type=Path, help="learned CDMP JSON (from `lfdia learn`)")
+    p = subparsers.add_parser("rollout", help="reproduce a learned task or CDMP",
+                              description="Reproduce a learned task (schema 'task') or CDMP (schema 'cdmp'); "
+                                          "writes trajectory.csv, report.json, plots.")
+    p.add_argument("model", type=Path, help="learned task or CDMP JSON (from `lfdia learn`)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _add_rollout_arguments(p)
+    task_commands.add_rollout_arguments(p)
     p.set_defaults(func=cmd_rollout)
 
     p = subparsers.add_parser(
@@ -43,10 +53,13 @@ def register(subparsers) -> None:
 
 def _add_fit_arguments(p):
     d = FitSettings()
-    p.add_argument("--body", default="device", help="tracked body to learn (default: device)")
-    p.add_argument("--n-basis", type=int, default=d.n_basis, help=f"RBFs per dimension (default {d.n_basis})")
-    p.add_argument("--stiffness", type=float, default=d.stiffness, help=f"K (default {d.stiffness})")
-    p.add_argument("--alpha-s", type=float, default=d.alpha_s, help=f"canonical decay (default {d.alpha_s})")
+    p.add_argument("--body", default="device", help="--segmentation none: tracked body to learn (default: device)")
+    p.add_argument("--n-basis", type=int, default=d.n_basis,
+                   help=f"--segmentation none: RBFs per dimension (default {d.n_basis})")
+    p.add_argument("--stiffness", type=float, default=d.stiffness,
+                   help=f"--segmentation none: K (default {d.stiffness})")
+    p.add_argument("--alpha-s", type=float, default=d.alpha_s,
+                   help=f"--segmentation none: canonical decay (default {d.alpha_s})")
     p.add_argument("--weights", choices=["lwr", "lstsq"], default=d.weights_method,
                    help="locally weighted regression (thesis) or global least squares")
     p.add_argument("--differentiation", choices=["savgol", "spline", "gradient"], default=d.differentiation)
@@ -54,10 +67,10 @@ def _add_fit_arguments(p):
 
 def _add_rollout_arguments(p):
     p.add_argument("--dt", type=float, default=0.01, help="output/integration step, s (default 0.01)")
-    p.add_argument("--tau", type=float, help="temporal scale, s (default: demonstrated duration)")
-    p.add_argument("--duration", type=float, help="time integrated, s (default: tau)")
-    p.add_argument("--start", help="new start position x,y,z in m")
-    p.add_argument("--goal", help="new goal position x,y,z in m")
+    p.add_argument("--tau", type=float, help="CDMP files: temporal scale, s (default: demonstrated duration)")
+    p.add_argument("--duration", type=float, help="CDMP files: time integrated, s (default: tau)")
+    p.add_argument("--start", help="new start position x,y,z in m (task: of the first reach)")
+    p.add_argument("--goal", help="new goal position x,y,z in m (task: of the last skill)")
     p.add_argument("--start-rpy", help="new start orientation roll,pitch,yaw in deg")
     p.add_argument("--goal-rpy", help="new goal orientation roll,pitch,yaw in deg")
     p.add_argument("--method", choices=["rk4", "euler"], default="rk4")
@@ -72,6 +85,8 @@ def cmd_learn(args) -> int:
     from ..cdmp_io import save_cdmp
     from ..single_cdmp import learn_from_file
 
+    if args.segmentation != "none":
+        return task_commands.learn_task_command(args)
     dmp = learn_from_file(args.demo, body=args.body, settings=_settings(args))
     save_cdmp(args.out, dmp)
     print(f"learned CDMP of '{args.body}' from {args.demo}: tau {dmp.tau:.3f} s, N {dmp.n_basis}; wrote {args.out}")
@@ -82,10 +97,32 @@ def _rpy_quaternion(text, name):
     return rot.from_rpy(*np.radians(parse_vector(text, n=3, name=name)))
 
 
+def _schema_name(path) -> str:
+    from ..errors import SchemaError
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SchemaError(f"{path}: file not found") from None
+    except json.JSONDecodeError as exc:
+        raise SchemaError(f"{path}: not valid JSON ({exc})") from None
+    name = data.get("schema", {}).get("name") if isinstance(data, dict) and isinstance(data.get("schema"), dict) \
+        else None
+    if name not in ("cdmp", "task"):
+        raise SchemaError(f"{path}: schema name is {name!r}; expected 'cdmp' or 'task'")
+    return name
+
+
 def cmd_rollout(args) -> int:
     from ..cdmp_io import load_cdmp
+    from ..errors import InputError
     from ..single_cdmp import rollout_report, write_rollout_outputs
 
+    if _schema_name(args.model) == "task":
+        return task_commands.rollout_task_command(args)
+    for flag in ("mode", "taus", "workpiece", "assembly_point"):
+        if getattr(args, flag) is not None:
+            raise InputError(f"--{flag.replace('_', '-')} applies to task files, not to the CDMP {args.model}")
     dmp = load_cdmp(args.model)
     p_start = None if args.start is None else parse_vector(args.start, n=3, name="--start")
     p_goal = dmp.p_goal if args.goal is None else parse_vector(args.goal, n=3, name="--goal")

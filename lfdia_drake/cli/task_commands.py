@@ -1,0 +1,124 @@
+"""The MTM-1 task forms of ``lfdia learn`` and ``lfdia rollout`` (issue 5).
+
+``lfdia learn DEMO.csv --out TASK.json --segmentation auto|pauses
+[--accuracy low|moderate|high]`` segments the demonstration into skills and
+prints them with their intervals; ``lfdia rollout TASK.json [--mode ...]
+[--workpiece x,y,z,yaw_deg] [--assembly-point x,y,z,yaw_deg] --out DIR``
+reproduces the task. :mod:`lfdia_drake.cli.dmp_commands` owns the parsers
+and dispatches here (``--segmentation none`` and ``cdmp`` files stay
+single-CDMP).
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+from ..errors import InputError
+from ..single_cdmp import parse_vector
+
+ACCURACIES = ["low", "moderate", "high"]
+MODES = ["testing", "collaborative", "industrial", "parameters"]
+# single-CDMP rollout options that have no meaning for a task, with their task counterparts
+_CDMP_ONLY = {"tau": "--taus", "duration": None, "start_rpy": None, "goal_rpy": None}
+
+
+def add_learn_arguments(p) -> None:
+    p.add_argument("--accuracy", choices=ACCURACIES, default="moderate",
+                   help="RBFs per second for grasp, position, release: 1/5/10 (default moderate)")
+    p.add_argument("--parameters", choices=["table-b5", "table-4.4"], default="table-b5",
+                   help="skill parameter table (default table-b5, Appendix B.5)")
+    p.add_argument("--plots", type=Path, help="also write verification plots (Fig. 6.4, 6.5) into this folder")
+
+
+def add_rollout_arguments(p) -> None:
+    p.add_argument("--mode", choices=MODES, help="task files: reproduction mode (default industrial)")
+    p.add_argument("--taus", help="task files: custom tau per skill, s, comma-separated (overrides --mode)")
+    p.add_argument("--workpiece", help="task files: new workpiece position and yaw, x,y,z,yaw_deg")
+    p.add_argument("--assembly-point", help="task files: new assembly point position and yaw, x,y,z,yaw_deg")
+    p.add_argument("--no-speedup", action="store_true",
+                   help="task files, collaborative mode: never faster than demonstrated")
+
+
+def _print_skills(task) -> None:
+    print(f"{'skill':<10} {'start (s)':>9} {'end (s)':>9} {'human (s)':>9} {'MTM-1 (s)':>9} {'N':>4}  gripper")
+    for s in task.skills:
+        grip = ", ".join(f"{g.action} at {g.t_s:.2f} s (phase {g.phase:.4f})" for g in s.gripper)
+        print(f"{s.name:<10} {s.t_start_s:9.2f} {s.t_end_s:9.2f} {s.t_end_s - s.t_start_s:9.2f} "
+              f"{s.mtm.get('seconds', float('nan')):9.2f} {s.dmp.n_basis:4d}  {grip}")
+
+
+def learn_task_command(args) -> int:
+    from ..demonstration import read_demonstration
+    from ..task import save_task
+    from ..task_learning import learn_task
+
+    demo = read_demonstration(args.demo, min_samples=10)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        task = learn_task(demo, segmentation=args.segmentation, accuracy=args.accuracy, parameters=args.parameters)
+    for w in caught:
+        print(f"warning: {w.message}")
+    save_task(args.out, task)
+    seg = task.segmentation
+    print(f"segmentation '{seg['method']}' of {args.demo}: {len(task.skills)} skill(s), motion "
+          f"{seg['crop_s'][0]:.2f} .. {seg['crop_s'][1]:.2f} s, gripper from {seg['gripper_source'] or '-'}")
+    _print_skills(task)
+    if args.plots is not None:
+        from ..task_plots import plot_learning
+
+        paths = plot_learning(demo, task, args.plots)
+        print(f"wrote {', '.join(str(p) for p in paths)}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _object_pose(text, name, like_q):
+    from ..task import pose_from_xyz_yaw
+
+    v = parse_vector(text, n=4, name=name)
+    return pose_from_xyz_yaw(v[:3], v[3], like_q)
+
+
+def relocation_from_args(task, args):
+    """A :class:`~lfdia_drake.task.Relocation` from the rollout options."""
+    from ..task import Relocation
+
+    def obj(attr, name, key):
+        text = getattr(args, attr)
+        if text is None:
+            return None
+        if key not in task.objects:
+            raise InputError(f"{name}: the task has no {key} (objects: {', '.join(task.objects) or 'none'})")
+        return _object_pose(text, name, task.objects[key][1])
+
+    start = None if args.start is None else (parse_vector(args.start, n=3, name="--start"), task.start[1])
+    end = None if args.goal is None else (parse_vector(args.goal, n=3, name="--goal"), task.end[1])
+    return Relocation(workpiece=obj("workpiece", "--workpiece", "workpiece"),
+                      assembly_point=obj("assembly_point", "--assembly-point", "assembly_point"),
+                      start=start, end=end)
+
+
+def rollout_task_command(args) -> int:
+    from ..task import load_task
+    from ..task_output import write_task_outputs
+    from ..task_rollout import reproduce
+
+    for attr, alt in _CDMP_ONLY.items():
+        if getattr(args, attr, None) is not None:
+            flag = "--" + attr.replace("_", "-")
+            hint = f"; use {alt}" if alt else ""
+            raise InputError(f"{flag} applies to single-CDMP files, not to task {args.model}{hint}")
+    task = load_task(args.model)
+    relocation = relocation_from_args(task, args)
+    taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
+    run = reproduce(task, mode=args.mode or "industrial", taus=taus, relocation=relocation, dt=args.dt,
+                    method=args.method, allow_speedup=not args.no_speedup)
+    report = write_task_outputs(args.out, task, run, relocation=relocation)
+    print(f"{'skill':<10} {'human (s)':>9} {'MTM-1 (s)':>9} {'robot (s)':>9} {'peak (m/s)':>10} {'goal err (mm)':>13}")
+    for s in report["skills"]:
+        print(f"{s['name']:<10} {s['demonstrated_s']:9.2f} {s['mtm_s']:9.2f} {s['reproduced_s']:9.2f} "
+              f"{s['peak_speed_m_s']:10.3f} {1e3 * s['goal_position_error_m']:13.2f}")
+    print(f"mode {report['mode']}: {report['reproduced_s']:.2f} s (demonstrated {report['demonstrated_s']:.2f} s, "
+          f"MTM-1 {report['mtm_s']:.2f} s); wrote {args.out}/")
+    return 0
