@@ -56,7 +56,8 @@ def learn_task_command(args) -> int:
     demo = read_demonstration(args.demo, min_samples=10)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        task = learn_task(demo, segmentation=args.segmentation, accuracy=args.accuracy, parameters=args.parameters)
+        task = learn_task(demo, segmentation=args.segmentation, accuracy=args.accuracy, parameters=args.parameters,
+                          weights_method=args.weights, differentiation=args.differentiation)
     for w in caught:
         print(f"warning: {w.message}")
     save_task(args.out, task)

@@ -1,0 +1,226 @@
+"""Experiment of thesis Section 4.4: MTM-inspired CDMPs vs one-model-fits-all CDMPs.
+
+On the shipped ``pick_and_place_no_gripper.csv`` (synthetic, about 30 s; the
+worker marks the transitions by brief stops, as in the thesis' kinaesthetic
+demonstration, so it is segmented by pauses):
+
+* **MTM framework** (Table 4.4 via :data:`lfdia_drake.skills.TABLE_4_4`):
+  one CDMP per skill, K = 100, N = 10 (reach, move) or 200 (grasp,
+  position, release), ``tau_rep = tau_dem / 2`` for reach and move, start
+  offset +3 cm per axis, each skill starting where the previous ended;
+* **single N = 10 and N = 200**: one CDMP over the whole motion with N RBFs
+  *per skill*, i.e. ``N x (number of skills)`` in total, K = 100, no
+  spatial or temporal scaling.
+
+Reported (thesis values beside): reproduction time saved (10 s), the start
+offset removed during reaching, position error in the grasp, position and
+release windows (the single N = 10 model's "dips"), the tremor of the
+demonstration (Fig. 4.8's jerk, from the generator's ground truth) and its
+size in each reproduction, fit-time ratios (+36 % for N = 200, +6 % for
+MTM over N = 10), plus Fig. 4.8, its all-models version (Appendix B.3) and
+Fig. 6.6 (learning outcome, Table B.5 low accuracy, no scaling).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..cdmp import CartesianDmp
+from ..data import example_path
+from ..demo_processing import resample_uniform
+from ..demonstration import read_demonstration
+from ..io_utils import schema, write_json
+from ..plotting import _pyplot, save_figure
+from ..skills import TABLE_4_4
+from ..task import Relocation
+from ..task_learning import learn_task
+from ..task_rollout import reproduce
+
+NAME = "ch4-mtm"
+DEMO_FILE = "pick_and_place_no_gripper.csv"
+GENERATOR = {"seed": 3, "gripper_signal": False, "stop_pauses": True}  # regenerates DEMO_FILE (data README)
+THESIS = {"time_saved_s": 10.0, "fit_ratio_n200_over_n10": 1.36, "fit_ratio_mtm_over_n10": 1.06,
+          "start_offset_m": [0.03, 0.03, 0.03]}
+FINE = ("grasp", "position", "release")
+FIT_REPEATS = 7
+
+
+def _interp(t_src, values, t):
+    return np.stack([np.interp(t, t_src, values[:, j]) for j in range(values.shape[1])], axis=1)
+
+
+def _median_time(fn, repeats=FIT_REPEATS):
+    times = []
+    for _ in range(repeats):
+        tic = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - tic)
+    return float(np.median(times)), out
+
+
+def _single(demo, t0, t1, n_basis):
+    part = demo.slice_time(t0, t1)
+    p = TABLE_4_4["reach"]
+    return lambda: CartesianDmp.fit(part.t, part.device.positions, part.device.quaternions, n_basis=n_basis,
+                                    stiffness=p.stiffness, alpha_s=p.alpha_s)
+
+
+def _mtm_fits(demo, task):
+    """Callable fitting every skill's CDMP as :func:`learn_task` does (for timing)."""
+    parts = [(demo.slice_time(s.t_start_s, s.t_end_s), s) for s in task.skills]
+
+    def fit_all():
+        return [CartesianDmp.fit(p.t, p.device.positions, p.device.quaternions, n_basis=s.dmp.n_basis,
+                                 stiffness=s.dmp.stiffness, alpha_s=s.dmp.alpha_s) for p, s in parts]
+
+    return fit_all
+
+
+def _tremor_size(t, positions, window, margin=0.3):
+    """Largest distance (m) of the positions from a per-axis cubic fitted over the
+    tremor window widened by ``margin`` s: the size of a short disturbance."""
+    keep = (t >= window[0] - margin) & (t <= window[1] + margin)
+    tt = t[keep] - t[keep].mean()
+    res = [positions[keep, j] - np.polyval(np.polyfit(tt, positions[keep, j], 3), tt) for j in range(3)]
+    inside = (t[keep] >= window[0]) & (t[keep] <= window[1])
+    return float(np.linalg.norm(np.stack(res, 1)[inside], axis=1).max())
+
+
+def _tremor_window():
+    from ..synthetic import generate_pick_and_place
+
+    _, truth = generate_pick_and_place(**GENERATOR)
+    return truth.events.get("jerk")
+
+
+def _skill_errors(demo, task, run):
+    """Per skill: RMS / max position error and max |z| error (m) of the MTM
+    reproduction against the demonstration, aligned by phase within the skill."""
+    out = {}
+    for k, (skill, sr) in enumerate(zip(task.skills, run.skills)):
+        part = demo.slice_time(skill.t_start_s, skill.t_end_s)
+        u = (part.t - skill.t_start_s) * sr.tau_s / skill.dmp.tau
+        p = _interp(sr.rollout.t, sr.rollout.positions, u)
+        e = p - part.device.positions
+        out[f"{k}:{skill.name}"] = {"rms_m": float(np.sqrt(np.mean(np.sum(e**2, 1)))),
+                                    "max_m": float(np.linalg.norm(e, axis=1).max()),
+                                    "max_z_m": float(np.abs(e[:, 2]).max())}
+    return out
+
+
+def _window_errors(demo, t_rel, positions, task):
+    """Same measures for a single model (time-aligned) in each skill window."""
+    out = {}
+    t0 = task.skills[0].t_start_s
+    for k, skill in enumerate(task.skills):
+        part = demo.slice_time(skill.t_start_s, skill.t_end_s)
+        e = _interp(t_rel, positions, part.t - t0) - part.device.positions
+        out[f"{k}:{skill.name}"] = {"rms_m": float(np.sqrt(np.mean(np.sum(e**2, 1)))),
+                                    "max_m": float(np.linalg.norm(e, axis=1).max()),
+                                    "max_z_m": float(np.abs(e[:, 2]).max())}
+    return out
+
+
+def _offset_removal(demo, task, run):
+    """Distance (m) of the MTM reach from the demonstrated reach, phase-aligned."""
+    skill, sr = task.skills[0], run.skills[0]
+    part = demo.slice_time(skill.t_start_s, skill.t_end_s)
+    u = (part.t - skill.t_start_s) * sr.tau_s / skill.dmp.tau
+    d = np.linalg.norm(_interp(sr.rollout.t, sr.rollout.positions, u) - part.device.positions, axis=1)
+    below = np.flatnonzero(d < 0.005)
+    return {"offset_at_start_m": float(d[0]), "offset_at_reach_end_m": float(d[-1]),
+            "first_below_5mm_fraction_of_reach": None if len(below) == 0 else float(below[0] / (len(d) - 1))}
+
+
+def _plots(out, demo, task, run, singles, t_ref):
+    plt = _pyplot()
+    paths = []
+    for stem, models in (("fig_4_8", ("N = 10",)), ("fig_b3_all_models", ("N = 10", "N = 200"))):
+        fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True)
+        for j, ax in enumerate(axes):
+            ax.plot(demo.t - t_ref, demo.device.positions[:, j], color="0.55", lw=2, label="demonstration")
+            ax.plot(run.t, run.positions[:, j], label="MTM framework (Table 4.4)")
+            for name in models:
+                r = singles[name]["rollout"]
+                ax.plot(r.t, r.positions[:, j], label=f"one model, {name} per skill")
+            for s in run.skills:
+                ax.axvline(s.t_start_s, color="tab:blue", lw=0.6, ls=":")
+            for s in task.skills:
+                ax.axvline(s.t_start_s - t_ref, color="0.5", lw=0.6, ls="--")
+            ax.set_ylabel(f"{'xyz'[j]} (m)")
+        axes[0].legend(fontsize=8, loc="best")
+        axes[-1].set_xlabel("t (s) from the start of the motion")
+        fig.suptitle("translational dimensions: demonstration vs MTM-inspired and one-model-fits-all CDMPs")
+        paths.append(save_figure(fig, out / f"{stem}.png"))
+    return paths
+
+
+def run(out_dir) -> dict:
+    """Run the experiment, write its figures and ``report.json`` into ``out_dir``."""
+    from ..task_plots import plot_learned
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    demo = resample_uniform(read_demonstration(example_path(DEMO_FILE)))
+    task = learn_task(demo, segmentation="pauses", parameters=TABLE_4_4)
+    mtm_fit_s, _ = _median_time(_mtm_fits(demo, task))
+    t0, t1 = task.segmentation["crop_s"]
+    n_skills = len(task.skills)
+    start = (task.start[0] + np.asarray(TABLE_4_4.start_offset_m), task.start[1])
+    mtm = reproduce(task, mode="parameters", relocation=Relocation(start=start), dt=1.0 / demo.sample_rate)
+    singles = {}
+    for label, n in (("N = 10", 10), ("N = 200", 200)):
+        fit_s, dmp = _median_time(_single(demo, t0, t1, n * n_skills))
+        r = dmp.rollout(dt=1.0 / demo.sample_rate)
+        singles[label] = {"n_basis": n * n_skills, "fit_s": fit_s, "rollout": r,
+                          "errors": _window_errors(demo, r.t, r.positions, task)}
+    window = _tremor_window()
+    demonstrated = float(sum(s.t_end_s - s.t_start_s for s in task.skills))
+    report = {
+        "schema": schema("experiment-ch4-mtm", 1), "experiment": NAME, "demonstration": DEMO_FILE,
+        "skills": [{"name": s.name, "t_start_s": s.t_start_s, "t_end_s": s.t_end_s, "n_basis": s.dmp.n_basis,
+                    "tau_rep_s": sr.tau_s} for s, sr in zip(task.skills, mtm.skills)],
+        "time": {"demonstrated_s": demonstrated, "mtm_reproduction_s": mtm.duration,
+                 "time_saved_s": demonstrated - mtm.duration, "thesis_time_saved_s": THESIS["time_saved_s"]},
+        "start_offset": {"offset_m": list(TABLE_4_4.start_offset_m), **_offset_removal(demo, task, mtm)},
+        "tracking_errors": {"mtm": _skill_errors(demo, task, mtm),
+                            **{k: v["errors"] for k, v in singles.items()}},
+        "fit_time": {"repeats": FIT_REPEATS, "mtm_s": mtm_fit_s,
+                     **{f"single_{k.replace(' ', '')}_s": v["fit_s"] for k, v in singles.items()},
+                     "ratio_n200_over_n10": singles["N = 200"]["fit_s"] / singles["N = 10"]["fit_s"],
+                     "ratio_mtm_over_n10": mtm_fit_s / singles["N = 10"]["fit_s"],
+                     "thesis_ratio_n200_over_n10": THESIS["fit_ratio_n200_over_n10"],
+                     "thesis_ratio_mtm_over_n10": THESIS["fit_ratio_mtm_over_n10"]},
+        "single_model_n_basis": {k: v["n_basis"] for k, v in singles.items()},
+    }
+    report["dips"] = _dips(report["tracking_errors"])
+    if window is not None:
+        report["tremor"] = _tremor_report(demo, task, mtm, singles, window, t0)
+    figs = _plots(out, demo, task, mtm, singles, t0)
+    low = learn_task(demo, segmentation="pauses", accuracy="low")
+    figs.append(plot_learned(demo, low, out / "fig_6_6_learned_low_accuracy.png"))
+    report["files"] = [p.name for p in figs] + ["report.json"]
+    write_json(out / "report.json", report)
+    return report
+
+
+def _dips(errors):
+    """Largest |z| error (m) over the grasp, position and release windows, per model."""
+    return {model: max(v["max_z_m"] for k, v in errs.items() if k.split(":")[1] in FINE)
+            for model, errs in errors.items()}
+
+
+def _tremor_report(demo, task, mtm, singles, window, t0):
+    size = {"demonstration": _tremor_size(demo.t, demo.device.positions, window)}
+    move = next(k for k, s in enumerate(task.skills) if s.name == "move")
+    skill, sr = task.skills[move], mtm.skills[move]
+    scale = sr.tau_s / skill.dmp.tau
+    w = tuple(sr.t_start_s + (x - skill.t_start_s) * scale for x in window)
+    size["mtm"] = _tremor_size(mtm.t, mtm.positions, w, margin=0.3 * scale)
+    for k, v in singles.items():
+        r = v["rollout"]
+        size[k] = _tremor_size(r.t, r.positions, (window[0] - t0, window[1] - t0))
+    return {"window_s": list(window), "size_m": size}
