@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
+from scipy.signal import find_peaks, savgol_coeffs, savgol_filter
 
 from . import rotations as rot
 from .errors import InputError
@@ -56,7 +56,7 @@ class StillnessSettings:
     speed_floor_m_s: float = 0.002
     angular_floor_rad_s: float = 0.02
     noise_factor: float = 4.5
-    merge_gap_s: float = 0.05
+    merge_gap_s: float = 0.1
     rest_sigmas: float = 3.0
 
 
@@ -203,7 +203,7 @@ def _refine(motion: Motion, i0: int, i1: int, iterations: int = 3) -> tuple:
     return a, b
 
 
-def pauses(motion: Motion, *, min_duration_s: float, merge_gap_s: float = 0.05, t_from=None, t_to=None) -> list:
+def pauses(motion: Motion, *, min_duration_s: float, merge_gap_s: float = 0.1, t_from=None, t_to=None) -> list:
     """Pauses ``[(t_start, t_end)]`` in s of a body, optionally within ``[t_from, t_to]``.
 
     Still runs (speed below threshold) closer than ``merge_gap_s`` are
@@ -238,11 +238,21 @@ def pauses(motion: Motion, *, min_duration_s: float, merge_gap_s: float = 0.05, 
 
 
 def slowest_instant(motion: Motion, t_from: float, t_to: float) -> float:
-    """Time (s) of the lowest smoothed speed strictly inside ``(t_from, t_to)``."""
+    """Time (s) of the most prominent speed minimum strictly inside ``(t_from, t_to)``.
+
+    A short stop that the smoothing hides still leaves a dip in the smoothed
+    speed; the dip with the largest prominence (its depth below the lower of
+    the highest speeds on either side within the window) is taken, so the
+    slow ends of the window itself do not count. Without a dip: the middle.
+    """
     inside = np.flatnonzero((motion.t > t_from) & (motion.t < t_to))
-    if len(inside) == 0:
+    if len(inside) < 3:
         return 0.5 * (t_from + t_to)
-    return float(motion.t[inside[np.argmin(motion.speed[inside])]])
+    v = motion.speed[inside]
+    dips, props = find_peaks(-v, prominence=0.0)
+    if len(dips) == 0:
+        return 0.5 * (t_from + t_to)
+    return float(motion.t[inside[dips[np.argmax(props["prominences"])]]])
 
 
 def mid(span) -> float:
