@@ -58,7 +58,7 @@ from scipy.signal import savgol_filter
 
 from .demonstration import DEVICE, Demonstration
 from .demo_processing import crop_stationary, motion_span
-from .errors import LfdiaWarning, SegmentationError
+from .errors import DemonstrationError, LfdiaWarning, SegmentationError
 from .segmentation_pauses import (
     StillnessSettings, body_motion, mid, pauses, rest_around, runs, segment_by_pauses, slowest_instant,
 )
@@ -67,6 +67,7 @@ SEQUENCE = ("reach", "grasp", "move", "position", "release", "reach")
 GENERIC = "generic"
 METHODS = ("auto", "pauses")
 WORKPIECE, ASSEMBLY = "workpiece", "assembly_point"
+MIN_SAMPLES = 10
 
 
 @dataclass(frozen=True)
@@ -246,6 +247,9 @@ def _workpiece_span(demo, d, settings):
     while i_seat < len(t) - 1 and d["workpiece_final"][i_seat] > limit:
         i_seat += 1
     t_lift, t_seat = float(t[i_lift]), float(t[i_seat])
+    if t_seat > t[-1] - settings.min_skill_s:
+        raise _Fallback(f"the workpiece is still moving at the end of the demonstration (t = {t[-1]:.2f} s): "
+                        "it is never placed")
     carried = d["device_workpiece"][(t >= t_lift) & (t <= t_seat)]
     if carried.max() - carried.min() > settings.carry_tolerance_m:
         raise _Fallback(f"the device-workpiece distance varies by {carried.max() - carried.min():.3f} m while "
@@ -389,7 +393,13 @@ def segment_pauses(demo: Demonstration, settings: SegmentationSettings = Segment
 
 def segment(demo: Demonstration, method: str = "auto",
             settings: SegmentationSettings = SegmentationSettings()) -> Segmentation:
-    """Segment with ``method`` in ``("auto", "pauses", "none")``; ``"none"`` gives one generic skill."""
+    """Segment with ``method`` in ``("auto", "pauses", "none")``; ``"none"`` gives one generic skill.
+
+    Raises DemonstrationError for fewer than ``MIN_SAMPLES`` samples.
+    """
+    if demo.n_samples < MIN_SAMPLES:
+        raise DemonstrationError(f"{demo.n_samples} samples, at least {MIN_SAMPLES} needed to segment",
+                                 path=demo.source)
     if method == "auto":
         return segment_auto(demo, settings)
     if method == "pauses":
