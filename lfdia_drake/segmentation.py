@@ -143,7 +143,8 @@ class Segmentation:
     method : str
         ``"auto"``, ``"pauses"`` or ``"none"`` (one generic skill asked for).
     intervals : list of SkillInterval
-        Contiguous, covering ``[crop.t_start, crop.t_end]``.
+        Contiguous, covering ``[crop.t_start, crop.t_end]``; the transitions
+        are sample times of the demonstration.
     grasp_time, release_time : float or None
         Gripper close and open instants, s.
     gripper_source : str or None
@@ -304,8 +305,10 @@ def _auto_boundaries(demo, d, motion, settings, events):
     return bounds
 
 
-def _intervals(bounds, crop, names, min_skill_s):
-    cuts = [crop.t_start, *bounds, crop.t_end]
+def _intervals(bounds, crop, names, min_skill_s, t):
+    """Contiguous intervals between the crop ends, cut at ``bounds`` snapped to samples of ``t``."""
+    snapped = [float(t[int(np.argmin(np.abs(t - b)))]) for b in bounds]
+    cuts = [crop.t_start, *snapped, crop.t_end]
     if np.any(np.diff(cuts) < min_skill_s):
         k = int(np.argmin(np.diff(cuts)))
         raise _Fallback(f"skill '{names[k]}' would last {cuts[k + 1] - cuts[k]:.3f} s, less than "
@@ -358,7 +361,7 @@ def segment_auto(demo: Demonstration, settings: SegmentationSettings = Segmentat
     events = {}
     try:
         bounds = _auto_boundaries(cropped, d, motion, settings, events)
-        intervals = _intervals(bounds, crop, SEQUENCE[:len(bounds) + 1], settings.min_skill_s)
+        intervals = _intervals(bounds, crop, SEQUENCE[:len(bounds) + 1], settings.min_skill_s, demo.t)
     except _Fallback as exc:
         return _generic(demo, crop, "auto", str(exc), events)
     close, open_ = _gripper_edges(demo, crop.t_start, crop.t_end)
@@ -380,7 +383,8 @@ def segment_pauses(demo: Demonstration, settings: SegmentationSettings = Segment
     if res.reason is not None:
         return _generic(demo, crop, "pauses", res.reason, events)
     try:
-        intervals = _intervals(res.boundaries, crop, SEQUENCE[:len(res.boundaries) + 1], settings.min_skill_s)
+        intervals = _intervals(res.boundaries, crop, SEQUENCE[:len(res.boundaries) + 1], settings.min_skill_s,
+                               demo.t)
     except _Fallback as exc:
         return _generic(demo, crop, "pauses", str(exc), events)
     close, open_ = _gripper_edges(demo, crop.t_start, crop.t_end)
