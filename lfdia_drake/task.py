@@ -212,10 +212,14 @@ class LearnedTask:
 
     def goals(self, relocation: Relocation = Relocation()) -> list:
         """World goal pose of every skill after ``relocation``."""
-        for name in ("workpiece", "assembly_point"):
-            if getattr(relocation, name) is not None and name not in self.objects:
+        for name in (WORKPIECE, ASSEMBLY):
+            if getattr(relocation, name) is None:
+                continue
+            if name not in self.objects:
                 raise InputError(f"relocation of '{name}': the task has no such object "
                                  f"(objects: {', '.join(self.objects) or 'none'})")
+            if not any(s.goal_frame == name for s in self.skills):
+                raise InputError(f"relocation of '{name}' moves no skill goal (skills: {', '.join(self.names)})")
         out = []
         for skill in self.skills:
             X_WF = self.frame_pose(skill.goal_frame, relocation)
