@@ -35,6 +35,7 @@ from .skills import REPRODUCTION_MODES, nominal_tau, parameter_set
 from .task import LearnedTask, Relocation
 
 MAX_TAU_ITERATIONS = 12
+MAX_SLOWDOWN = 20.0    # collaborative: tau_rep never above 20 tau_dem
 SPEED_RTOL = 0.01      # collaborative: accept a peak within 1 % below the cap
 STILL_SPEED_M_S = 1e-3  # a skill whose peak speed is below this keeps tau_dem in collaborative mode
 
@@ -139,8 +140,9 @@ def collaborative_tau(dmp, cap_m_s: float, *, dt: float, coupling=None, method: 
     at ``tau_dem`` gives ``tau = tau_dem v_peak / cap`` and a second
     verifies it. With coupling the scaling is not exact: ``tau`` is updated
     by the same rule until the peak is within ``SPEED_RTOL`` below the cap
-    (at most ``MAX_TAU_ITERATIONS`` rollouts), and if still above the cap
-    it is increased until it is not, or a warning says the cap is not met.
+    (at most ``MAX_TAU_ITERATIONS`` rollouts, ``tau <= MAX_SLOWDOWN tau_dem``);
+    when slowing down no longer lowers the peak (a coupling velocity that
+    does not scale with ``tau``) or the cap cannot be met, a warning says so.
     ``allow_speedup=False`` never makes a skill faster than demonstrated.
     ``poses``: ``p_start``, ``q_start``, ``p_goal``, ``q_goal``.
     """
@@ -149,20 +151,27 @@ def collaborative_tau(dmp, cap_m_s: float, *, dt: float, coupling=None, method: 
     v = peak_speed(r)
     if v < STILL_SPEED_M_S:
         return tau, r, 1
-    for k in range(1, MAX_TAU_ITERATIONS):
+    rollouts = 1
+    for _ in range(1, MAX_TAU_ITERATIONS):
         if v <= cap_m_s and (v >= (1 - SPEED_RTOL) * cap_m_s or (not allow_speedup and tau <= dmp.tau)):
-            return tau, r, k
+            return tau, r, rollouts
         # aim 0.2 % below the cap so that sampling differences do not overshoot it
-        tau = tau * v / cap_m_s * (1 + 0.2 * SPEED_RTOL)
+        new_tau = min(tau * v / cap_m_s * (1 + 0.2 * SPEED_RTOL), MAX_SLOWDOWN * dmp.tau)
         if not allow_speedup:
-            tau = max(tau, dmp.tau)
-        r = dmp.rollout(dt=dt, tau=tau, coupling=coupling, method=method, **poses)
-        v = peak_speed(r)
+            new_tau = max(new_tau, dmp.tau)
+        if new_tau == tau:
+            break
+        r_new = dmp.rollout(dt=dt, tau=new_tau, coupling=coupling, method=method, **poses)
+        v_new, rollouts = peak_speed(r_new), rollouts + 1
+        if new_tau > tau and v_new > v * (1 - 0.5 * (1 - tau / new_tau)):
+            tau, r, v = new_tau, r_new, v_new  # slowing down barely helps: the coupling sets the speed
+            break
+        tau, r, v = new_tau, r_new, v_new
     if v > cap_m_s:
-        warnings.warn(f"collaborative mode: peak speed {v:.4f} m/s still above the cap {cap_m_s:g} m/s after "
-                      f"{MAX_TAU_ITERATIONS} rollouts (tau {tau:.3f} s); the coupling adds speed that "
+        warnings.warn(f"collaborative mode: peak speed {v:.4f} m/s still above the cap {cap_m_s:g} m/s "
+                      f"(tau {tau:.3f} s = {tau / dmp.tau:.2f} tau_dem); the coupling adds speed that "
                       "temporal scaling cannot remove", LfdiaWarning, stacklevel=2)
-    return tau, r, MAX_TAU_ITERATIONS
+    return tau, r, rollouts
 
 
 def _check_taus(taus, n):
