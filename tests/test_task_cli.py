@@ -114,3 +114,19 @@ def test_learn_auto_needs_the_objects(tmp_path, capsys):
     assert main(["learn", str(only), "--out", str(tmp_path / "t.json")]) == 2
     err = capsys.readouterr().err
     assert "workpiece" in err and "pauses" in err
+
+
+def test_learn_reports_nan_and_too_short_files(tmp_path, capsys):
+    lines = (example_path("pick_and_place.csv")).read_text().splitlines()
+    cells = lines[101].split(",")
+    cells[3] = "nan"
+    bad = tmp_path / "nan.csv"
+    bad.write_text("\n".join(lines[:101] + [",".join(cells)] + lines[102:]) + "\n")
+    assert main(["learn", str(bad), "--out", str(tmp_path / "t.json")]) == 2
+    err = capsys.readouterr().err
+    assert "row 101" in err and "device.z" in err and "not finite" in err
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[:6]) + "\n")
+    assert main(["learn", str(short), "--out", str(tmp_path / "s.json")]) == 2
+    assert "at least 10 needed" in capsys.readouterr().err
+    assert not (tmp_path / "t.json").exists() and not (tmp_path / "s.json").exists()
