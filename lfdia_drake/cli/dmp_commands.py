@@ -71,8 +71,8 @@ def _add_rollout_arguments(p):
     p.add_argument("--duration", type=float, help="CDMP files: time integrated, s (default: tau)")
     p.add_argument("--start", help="new start position x,y,z in m (task: of the first reach)")
     p.add_argument("--goal", help="new goal position x,y,z in m (task: of the last skill)")
-    p.add_argument("--start-rpy", help="new start orientation roll,pitch,yaw in deg")
-    p.add_argument("--goal-rpy", help="new goal orientation roll,pitch,yaw in deg")
+    p.add_argument("--start-rpy", help="CDMP files: new start orientation roll,pitch,yaw in deg")
+    p.add_argument("--goal-rpy", help="CDMP files: new goal orientation roll,pitch,yaw in deg")
     p.add_argument("--method", choices=["rk4", "euler"], default="rk4")
 
 
