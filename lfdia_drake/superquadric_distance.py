@@ -79,6 +79,32 @@ def support(shape: Superquadric, n_W):
     return n_W @ shape.p_WS + outer, x_S @ R.T + shape.p_WS
 
 
+class _SupportValue:
+    """Scalar support function ``h(n)`` of one shape for one direction (fast path)."""
+
+    def __init__(self, shape: Superquadric):
+        self.Rt = [list(map(float, row)) for row in shape.R_WS.T]
+        self.r = list(map(float, shape.radii))
+        self.p = list(map(float, shape.p_WS))
+        self.q1, self.q2 = _dual_exponent(shape.eps[0]), _dual_exponent(shape.eps[1])
+
+    @staticmethod
+    def _norm(a, b, q):
+        a, b = abs(a), abs(b)
+        m = a if a > b else b
+        if m == 0.0 or q == np.inf:
+            return m
+        return m * ((a / m) ** q + (b / m) ** q) ** (1.0 / q)
+
+    def __call__(self, n) -> float:
+        x, y, z = n
+        Rt, r = self.Rt, self.r
+        w0 = (Rt[0][0] * x + Rt[0][1] * y + Rt[0][2] * z) * r[0]
+        w1 = (Rt[1][0] * x + Rt[1][1] * y + Rt[1][2] * z) * r[1]
+        w2 = (Rt[2][0] * x + Rt[2][1] * y + Rt[2][2] * z) * r[2]
+        return x * self.p[0] + y * self.p[1] + z * self.p[2] + self._norm(self._norm(w0, w1, self.q2), w2, self.q1)
+
+
 def fibonacci_sphere(k: int) -> np.ndarray:
     """k roughly uniform unit vectors (k, 3)."""
     i = np.arange(k) + 0.5
@@ -109,11 +135,17 @@ class DistanceResult:
         return self.upper_bound - self.distance
 
 
-def _maximise_on_sphere(f_and_grad, starts, n_starts):
-    """Maximise f over unit vectors; f_and_grad(n (k,3)) -> (f (k,), grad (k,3))."""
+def _maximise_on_sphere(f_and_grad, starts, n_starts, f_scalar, *, polish_only: bool = False):
+    """Maximise f over unit vectors.
+
+    ``f_and_grad(n (k,3)) -> (f (k,), grad (k,3))``; ``f_scalar(n (3,))`` the
+    same value for one direction. Quasi-Newton from the ``n_starts`` best
+    ``starts`` (skipped with ``polish_only``), then Nelder-Mead polishing.
+    """
     f0, _ = f_and_grad(starts)
-    order = np.argsort(-f0)[:n_starts]
-    best_n, best_f = starts[order[0]], f0[order[0]]
+    order = np.argsort(-f0)[: (0 if polish_only else n_starts)]
+    best = int(np.argmax(f0))
+    best_n, best_f = starts[best], f0[best]
 
     def neg(v):
         nv = np.linalg.norm(v)
@@ -128,6 +160,21 @@ def _maximise_on_sphere(f_and_grad, starts, n_starts):
         f = f_and_grad(n[None, :])[0][0]
         if f > best_f:
             best_f, best_n = f, n
+    # Polish in a tangent chart with Nelder-Mead: box-like shapes (eps ~ 0.1)
+    # make f nearly non-smooth at the optimum, where BFGS stops early.
+    e1 = np.cross(best_n, [1.0, 0.0, 0.0] if abs(best_n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(best_n, e1)
+
+    def chart(uv):
+        v = best_n + uv[0] * e1 + uv[1] * e2
+        return v / np.linalg.norm(v)
+
+    res = minimize(lambda uv: -f_scalar(chart(uv)), np.zeros(2), method="Nelder-Mead",
+                   options={"xatol": 1e-8, "fatol": 1e-11, "initial_simplex": [[0, 0], [1e-3, 0], [0, 1e-3]],
+                            "maxiter": 400})
+    if -res.fun > best_f:
+        best_f, best_n = float(-res.fun), chart(res.x)
     return best_n, best_f
 
 
@@ -211,8 +258,10 @@ def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_
         hB, xB = support(B, -n)
         return -hA - hB, xB - xA
 
+    hA, hB = _SupportValue(A), _SupportValue(B)
     starts = _starts(c, n_samples, warm_start)
-    n, f = _maximise_on_sphere(f_and_grad, starts, 1 if warm_start is not None else n_starts)
+    n, f = _maximise_on_sphere(f_and_grad, starts, 1 if warm_start is not None else n_starts,
+                               lambda n: -hA(n) - hB(-n))
     _, xA = support(A, n)
     _, xB = support(B, -n)
     return DistanceResult(distance=float(min(f, 0.0)), upper_bound=float(np.linalg.norm(xB[0] - xA[0])),
@@ -232,8 +281,10 @@ def containment_clearance(K: Superquadric, W: Superquadric, *, n_samples: int = 
         hK, xK = support(K, n)
         return -(hW - hK), -(xW - xK)
 
+    hW, hK = _SupportValue(W), _SupportValue(K)
     starts = _starts(K.p_WS - W.p_WS, n_samples, warm_start)
-    n, f = _maximise_on_sphere(f_and_grad, starts, 1 if warm_start is not None else n_starts)
+    n, f = _maximise_on_sphere(f_and_grad, starts, n_starts, lambda n: hK(n) - hW(n),
+                               polish_only=warm_start is not None)
     return float(-f), n
 
 

@@ -76,13 +76,15 @@ def ee_poses(ee, positions, quaternions):
     return p_WE, rot.from_rotation_matrix(R_WE)
 
 
-def path_clearance(ee, shape, role: str, positions, quaternions, *, stride: int = 10):
+def path_clearance(ee, shape, role: str, positions, quaternions, *, stride: int = 50):
     """Exact minimum clearance (m) of the end-effector shape along a path.
 
     ``role`` "obstacle": signed distance (> 0 separated); "workspace":
     containment clearance (> 0 inside). Returns a dict with
     ``min_m``, ``index`` (sample of the minimum), ``all_positive`` (every
-    sample certified > 0) and ``n_exact`` (exact queries made).
+    sample certified > 0; for a workspace only the minimum is sought, so
+    this may be False while ``min_m`` > 0 is the answer) and ``n_exact``
+    (exact queries made).
     """
     p_WE, q_WE = ee_poses(ee, np.asarray(positions, float), np.asarray(quaternions, float))
     n = len(p_WE)
@@ -103,6 +105,7 @@ def path_clearance(ee, shape, role: str, positions, quaternions, *, stride: int 
     for i in coarse:
         query(i, warm)
         warm = normals[i]
+    certify = role == "obstacle"
     while True:
         done = np.flatnonzero(~np.isnan(exact))
         # Lipschitz bound from the nearest exactly evaluated sample on each side
@@ -112,10 +115,17 @@ def path_clearance(ee, shape, role: str, positions, quaternions, *, stride: int 
         bound = np.maximum(_bound(exact, p_WE, q_WE, r_max, lo), _bound(exact, p_WE, q_WE, r_max, hi))
         bound[done] = exact[done]
         best = np.nanmin(exact)
-        todo = np.flatnonzero(np.isnan(exact) & ((bound < best) | (bound <= 0.0)))
+        open_ = np.isnan(exact) & ((bound < best) | ((bound <= 0.0) & certify))
+        todo = np.flatnonzero(open_)
         if len(todo) == 0:
             break
-        for i in todo:
+        # per contiguous run of open samples: its lowest bound and every 8th sample
+        runs = np.split(todo, np.flatnonzero(np.diff(todo) > 1) + 1)
+        picks = set()
+        for r in runs:
+            picks.add(int(r[np.argmin(bound[r])]))
+            picks.update(int(i) for i in r[::8])
+        for i in sorted(picks):
             j = lo[i] if abs(lo[i] - i) <= abs(hi[i] - i) else hi[i]
             query(i, normals[j])
     k = int(np.nanargmin(exact))
