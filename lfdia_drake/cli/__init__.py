@@ -18,6 +18,7 @@ from ..errors import LfdiaError
 SUBCOMMAND_MODULES = [
     "lfdia_drake.cli.dmp_commands",
     "lfdia_drake.cli.demo_commands",
+    "lfdia_drake.cli.experiment_commands",
 ]
 
 

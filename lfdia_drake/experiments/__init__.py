@@ -1,1 +1,12 @@
-"""Reproductions of the thesis' experiments; each module has ``run(out_dir)``."""
+"""Reproductions of the thesis' experiments; each module has ``run(out_dir)``.
+
+:data:`EXPERIMENTS` is the registry behind ``lfdia experiment NAME --out DIR``:
+experiment name -> module path. Each module's ``run(out_dir)`` writes
+``out_dir/report.json`` (with a ``schema`` field) and its plots, and returns
+the report dict. To add an experiment, add one line here.
+"""
+
+EXPERIMENTS = {
+    "ch5-exp1": "lfdia_drake.experiments.ch5_exp1",
+    "ch5-exp2": "lfdia_drake.experiments.ch5_exp2",
+}
