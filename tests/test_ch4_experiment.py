@@ -23,7 +23,7 @@ def test_report_and_figures_are_written(report):
     assert on_disk["schema"] == {"name": "experiment-ch4-mtm", "version": 1}
     for name in report["files"]:
         assert (out / name).stat().st_size > 1000
-    assert {"fig_4_8.png", "fig_b3_all_models.png", "fig_6_6_learned_low_accuracy.png"} <= set(report["files"])
+    assert {"fig_4_8.png", "fig_b3_all_models.png", "fig_6_6_learned_low_accuracy.png"} == set(report["plots"])
 
 
 def test_time_saved_is_half_of_reach_and_move(report):

@@ -202,7 +202,8 @@ def run(out_dir) -> dict:
     figs = _plots(out, demo, task, mtm, singles, t0)
     low = learn_task(demo, segmentation="pauses", accuracy="low")
     figs.append(plot_learned(demo, low, out / "fig_6_6_learned_low_accuracy.png"))
-    report["files"] = [p.name for p in figs] + ["report.json"]
+    report["plots"] = [p.name for p in figs]
+    report["files"] = report["plots"] + ["report.json"]
     write_json(out / "report.json", report)
     return report
 
