@@ -57,3 +57,11 @@ def test_fit_times_are_reported(report):
     fit = report["fit_time"]
     assert fit["mtm_s"] > 0 and fit["ratio_n200_over_n10"] > 0 and fit["ratio_mtm_over_n10"] > 0
     assert fit["thesis_ratio_n200_over_n10"] == 1.36
+
+
+def test_lfdia_experiment_runs_ch4_mtm(tmp_path, capsys):
+    from lfdia_drake.cli import main
+
+    assert main(["experiment", "ch4-mtm", "--out", str(tmp_path)]) == 0
+    assert "fig_4_8.png" in capsys.readouterr().out
+    assert json.loads((tmp_path / "report.json").read_text())["experiment"] == "ch4-mtm"
