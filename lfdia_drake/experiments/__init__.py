@@ -10,4 +10,5 @@ EXPERIMENTS = {
     "ch4-mtm": "lfdia_drake.experiments.ch4_mtm",
     "ch5-exp1": "lfdia_drake.experiments.ch5_exp1",
     "ch5-exp2": "lfdia_drake.experiments.ch5_exp2",
+    "radial-vs-exact": "lfdia_drake.experiments.radial_vs_exact",
 }
