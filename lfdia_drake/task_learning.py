@@ -63,9 +63,13 @@ def _objects(demo, seg):
     return objs
 
 
+#: Forcing-term fit used for skills unless asked otherwise (see learn_task).
+SKILL_WEIGHTS_METHOD = "lstsq"
+
+
 def learn_task(demo: Demonstration, *, segmentation: str = "auto", accuracy: str = "moderate",
                parameters="table-b5", settings: SegmentationSettings = SegmentationSettings(),
-               weights_method: str = "lwr", differentiation: str = "savgol") -> LearnedTask:
+               weights_method: str = SKILL_WEIGHTS_METHOD, differentiation: str = "savgol") -> LearnedTask:
     """Segment ``demo`` and fit one CDMP per skill.
 
     Parameters
@@ -77,6 +81,13 @@ def learn_task(demo: Demonstration, *, segmentation: str = "auto", accuracy: str
         Accuracy mode: RBFs per second for grasp, position and release.
     parameters : str or ParameterSet
         ``"table-b5"`` (default) or ``"table-4.4"``.
+    weights_method : {"lstsq", "lwr"}
+        Forcing-term fit of every skill. Default global least squares: at the
+        5 to 9 RBFs of a low-accuracy reach or move, the thesis' LWR lets the
+        first basis function carry mid-motion forcing into the skill's start,
+        a 4 to 8 cm excursion the wrong way (78 mm worst on the shipped
+        demonstrations, 9 mm with least squares). ``"lwr"`` reproduces the
+        thesis (the ch4-mtm experiment uses it).
 
     Raises
     ------

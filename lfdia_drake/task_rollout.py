@@ -133,7 +133,7 @@ def peak_speed(r) -> float:
 
 
 def collaborative_tau(dmp, cap_m_s: float, *, dt: float, coupling=None, method: str = "rk4",
-                      allow_speedup: bool = True, **poses) -> tuple:
+                      allow_speedup: bool = False, **poses) -> tuple:
     """``(tau, rollout, iterations)`` with the rollout's peak TCP speed at ``cap_m_s`` (m/s).
 
     Without coupling the speed scales exactly as ``1/tau``, so one rollout
@@ -143,7 +143,10 @@ def collaborative_tau(dmp, cap_m_s: float, *, dt: float, coupling=None, method: 
     (at most ``MAX_TAU_ITERATIONS`` rollouts, ``tau <= MAX_SLOWDOWN tau_dem``);
     when slowing down no longer lowers the peak (a coupling velocity that
     does not scale with ``tau``) or the cap cannot be met, a warning says so.
-    ``allow_speedup=False`` never makes a skill faster than demonstrated.
+    ``allow_speedup=False`` (default) never makes a skill faster than
+    demonstrated: NOTES erratum 5 reads the collaborative speeds as caps.
+    ``True`` also scales slower skills up to their cap (the thesis' "scales
+    the reproduction speed to a maximum speed").
     ``poses``: ``p_start``, ``q_start``, ``p_goal``, ``q_goal``.
     """
     tau = dmp.tau
@@ -183,7 +186,7 @@ def _check_taus(taus, n):
 
 def reproduce(task: LearnedTask, *, mode: str = "industrial", taus=None, relocation: Relocation = Relocation(),
               dt: float = 0.01, method: str = "rk4", wrench=None, force_hook: ForceHook = ForceHook(),
-              couplings=None, allow_speedup: bool = True) -> TaskRollout:
+              couplings=None, allow_speedup: bool = False) -> TaskRollout:
     """Reproduce ``task``; see the module docstring.
 
     Parameters

@@ -46,8 +46,8 @@ def test_testing_is_four_times_slower(task):
         assert b.peak_speed_m_s == pytest.approx(a.peak_speed_m_s / 4, rel=0.01)
 
 
-def test_collaborative_peak_speeds_sit_at_the_caps(task):
-    run = reproduce(task, mode="collaborative")
+def test_collaborative_speedup_puts_peak_speeds_at_the_caps(task):
+    run = reproduce(task, mode="collaborative", allow_speedup=True)
     measured = _measured_peaks(run)
     for sr, v_fd in zip(run.skills, measured):
         cap = TABLE_B5[sr.role].speed_cap_m_s
@@ -58,8 +58,8 @@ def test_collaborative_peak_speeds_sit_at_the_caps(task):
         assert sr.tau_iterations <= 3  # uncoupled: speed scales as 1/tau, one correction suffices
 
 
-def test_collaborative_without_speedup_only_slows_down(task):
-    run = reproduce(task, mode="collaborative", allow_speedup=False)
+def test_collaborative_default_only_slows_down(task):
+    run = reproduce(task, mode="collaborative")
     for skill, sr in zip(task.skills, run.skills):
         assert sr.tau_s >= skill.dmp.tau
         assert sr.peak_speed_m_s <= TABLE_B5[sr.role].speed_cap_m_s

@@ -7,7 +7,6 @@ CDMP. ``rollout`` dispatches on the file's schema name: ``cdmp`` or ``task``.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -60,8 +59,10 @@ def _add_fit_arguments(p):
                    help=f"--segmentation none: K (default {d.stiffness})")
     p.add_argument("--alpha-s", type=float, default=d.alpha_s,
                    help=f"--segmentation none: canonical decay (default {d.alpha_s})")
-    p.add_argument("--weights", choices=["lwr", "lstsq"], default=d.weights_method,
-                   help="locally weighted regression (thesis) or global least squares")
+    p.add_argument("--weights", choices=["lwr", "lstsq"],
+                   help="locally weighted regression (thesis) or global least squares; default lwr for "
+                        "--segmentation none, lstsq for skills (with the 5 to 9 RBFs of a low-accuracy skill "
+                        "LWR swings up to 8 cm the wrong way at the skill's start)")
     p.add_argument("--differentiation", choices=["savgol", "spline", "gradient"], default=d.differentiation)
 
 
@@ -78,7 +79,7 @@ def _add_rollout_arguments(p):
 
 def _settings(args) -> FitSettings:
     return FitSettings(n_basis=args.n_basis, stiffness=args.stiffness, alpha_s=args.alpha_s,
-                       weights_method=args.weights, differentiation=args.differentiation)
+                       weights_method=args.weights or FitSettings().weights_method, differentiation=args.differentiation)
 
 
 def cmd_learn(args) -> int:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..single_cdmp import parse_vector
+from ..task_learning import SKILL_WEIGHTS_METHOD
 
 ACCURACIES = ["low", "moderate", "high"]
 MODES = ["testing", "collaborative", "industrial", "parameters"]
@@ -36,8 +37,9 @@ def add_rollout_arguments(p) -> None:
     p.add_argument("--taus", help="task files: custom tau per skill, s, comma-separated (overrides --mode)")
     p.add_argument("--workpiece", help="task files: new workpiece position and yaw, x,y,z,yaw_deg")
     p.add_argument("--assembly-point", help="task files: new assembly point position and yaw, x,y,z,yaw_deg")
-    p.add_argument("--no-speedup", action="store_true",
-                   help="task files, collaborative mode: never faster than demonstrated")
+    p.add_argument("--speedup", action="store_true",
+                   help="task files, collaborative mode: also speed slower skills up to their cap "
+                        "(default: the cap only slows skills down, NOTES erratum 5)")
 
 
 def _print_skills(task) -> None:
@@ -57,7 +59,8 @@ def learn_task_command(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         task = learn_task(demo, segmentation=args.segmentation, accuracy=args.accuracy, parameters=args.parameters,
-                          weights_method=args.weights, differentiation=args.differentiation)
+                          weights_method=args.weights or SKILL_WEIGHTS_METHOD,
+                          differentiation=args.differentiation)
     for w in caught:
         print(f"warning: {w.message}")
     save_task(args.out, task)
@@ -114,7 +117,7 @@ def rollout_task_command(args) -> int:
     relocation = relocation_from_args(task, args)
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
     run = reproduce(task, mode=args.mode or "industrial", taus=taus, relocation=relocation, dt=args.dt,
-                    method=args.method, allow_speedup=not args.no_speedup)
+                    method=args.method, allow_speedup=args.speedup)
     report = write_task_outputs(args.out, task, run, relocation=relocation)
     print(f"{'skill':<10} {'human (s)':>9} {'MTM-1 (s)':>9} {'robot (s)':>9} {'peak (m/s)':>10} {'goal err (mm)':>13}")
     for s in report["skills"]:

@@ -165,7 +165,7 @@ def run(out_dir) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     demo = resample_uniform(read_demonstration(example_path(DEMO_FILE)))
-    task = learn_task(demo, segmentation="pauses", parameters=TABLE_4_4)
+    task = learn_task(demo, segmentation="pauses", parameters=TABLE_4_4, weights_method="lwr")
     mtm_fit_s, _ = _median_time(_mtm_fits(demo, task))
     t0, t1 = task.segmentation["crop_s"]
     n_skills = len(task.skills)
@@ -200,7 +200,7 @@ def run(out_dir) -> dict:
     if window is not None:
         report["tremor"] = _tremor_report(demo, task, mtm, singles, window, t0)
     figs = _plots(out, demo, task, mtm, singles, t0)
-    low = learn_task(demo, segmentation="pauses", accuracy="low")
+    low = learn_task(demo, segmentation="pauses", accuracy="low", weights_method="lwr")
     figs.append(plot_learned(demo, low, out / "fig_6_6_learned_low_accuracy.png"))
     report["plots"] = [p.name for p in figs]
     report["files"] = report["plots"] + ["report.json"]
