@@ -1,11 +1,13 @@
-"""A CDMP driving the UR5e station: CDMP -> motion generator -> station.
+"""Reproductions driving the UR5e station: pose source -> motion generator -> station.
 
-``build_cdmp_station`` wires :class:`CanonicalSystem` and
-:class:`CartesianDmpSystem` (the reproduced tool pose), a
-:class:`MotionGenerator` (closed-form IK, branch continuity) and the
-station of :func:`MakeStation`; ``simulate_cdmp_on_station`` runs it and
-measures how well the arm's tool follows the CDMP, with Drake's FK of the
-measured joints as the independent check.
+The pose source is either a CDMP in the diagram (:func:`build_cdmp_station`:
+:class:`CanonicalSystem` + :class:`CartesianDmpSystem`) or a sampled
+trajectory such as a reproduced MTM task (:func:`build_trajectory_station`:
+:class:`PoseTrajectorySource`, which also commands the gripper). A
+:class:`MotionGenerator` (closed-form IK, branch continuity) turns poses
+into joint commands for the station of :func:`MakeStation`. The
+``simulate_*`` functions run them and measure how well the arm's tool
+follows, with Drake's FK of the measured joints as the independent check.
 """
 
 from __future__ import annotations
@@ -24,29 +26,32 @@ from lfdia_drake.motion import choose_branch
 from lfdia_drake.diagrams.cdmp_diagram import add_cdmp
 from lfdia_drake.diagrams.station import MakeStation, station_plant
 from lfdia_drake.systems.motion_generator import MotionGenerator
+from lfdia_drake.systems.pose_trajectory_source import PoseTrajectorySource
 
 
 @dataclass
 class StationRun:
     """Logged run: ``t`` (n,) s; ``q`` (n, 6) measured joints, rad;
     ``tool_positions`` (n, 3) m and ``tool_quaternions`` (n, 4) from FK of
-    ``q``; ``cdmp_positions``/``cdmp_quaternions`` the commanded poses;
-    ``ik_ok`` False if the motion generator ever held its command."""
+    ``q``; ``commanded_positions``/``commanded_quaternions`` the poses the
+    source commanded; ``gripper_opening`` (n,) m measured; ``ik_ok`` False
+    if the motion generator ever held its command."""
 
     t: np.ndarray
     q: np.ndarray
     tool_positions: np.ndarray
     tool_quaternions: np.ndarray
-    cdmp_positions: np.ndarray
-    cdmp_quaternions: np.ndarray
+    commanded_positions: np.ndarray
+    commanded_quaternions: np.ndarray
     ik_ok: bool
+    gripper_opening: np.ndarray | None = None
     html_path: str | None = None
 
     def tracking_error(self, *, skip_s: float = 0.0):
         """(max position error m, max orientation error rad) after ``skip_s``."""
         keep = self.t >= skip_s
-        dp = np.linalg.norm(self.tool_positions[keep] - self.cdmp_positions[keep], axis=1)
-        dq = rot.angle_between(self.tool_quaternions[keep], self.cdmp_quaternions[keep])
+        dp = np.linalg.norm(self.tool_positions[keep] - self.commanded_positions[keep], axis=1)
+        dq = rot.angle_between(self.tool_quaternions[keep], self.commanded_quaternions[keep])
         return float(dp.max()), float(dq.max())
 
 
@@ -58,28 +63,81 @@ def start_configuration(kinematics, p_start, q_start, *, frame, q_near):
     return choose_branch(branches, np.asarray(q_near, float))[1]
 
 
-def build_cdmp_station(dmp, scenario, *, q_initial, frame="tcp", period=0.002, log_period=0.01, meshcat=None):
-    """Diagram and handles ``(diagram, parts)``; ``parts`` names the subsystems."""
-    builder = DiagramBuilder()
+def _add_follower(builder, scenario, *, pose_port, pose_vector_port, opening_port, q_initial, frame, period,
+                  log_period, meshcat):
+    """Add station, motion generator and logs behind a pose source; returns the parts."""
     station = builder.AddNamedSystem("station", MakeStation(scenario, meshcat=meshcat))
-    canonical, cdmp = add_cdmp(builder, dmp)
     kinematics = CollisionModel(scenario).kinematics
     mg = builder.AddNamedSystem("motion_generator",
                                 MotionGenerator(kinematics, q_initial=q_initial, frame=frame, period=period))
-    builder.Connect(cdmp.GetOutputPort("pose"), mg.GetInputPort("pose"))
+    builder.Connect(pose_port, mg.GetInputPort("pose"))
     builder.Connect(mg.GetOutputPort("position"), station.GetInputPort("ur5e.position"))
-    opening = builder.AddSystem(ConstantVectorSource([scenario.initial_gripper_opening]))
-    builder.Connect(opening.get_output_port(), station.GetInputPort("gripper.command"))
-    q_log = builder.AddNamedSystem("q_log", VectorLogSink(6, log_period))
-    builder.Connect(station.GetOutputPort("ur5e.position_measured"), q_log.get_input_port())
-    pose_log = builder.AddNamedSystem("pose_log", VectorLogSink(7, log_period))
-    builder.Connect(cdmp.GetOutputPort("pose_vector"), pose_log.get_input_port())
-    status_log = builder.AddNamedSystem("status_log", VectorLogSink(1, log_period))
-    builder.Connect(mg.GetOutputPort("status"), status_log.get_input_port())
-    diagram = builder.Build()
-    parts = dict(station=station, canonical=canonical, cdmp=cdmp, motion_generator=mg, kinematics=kinematics,
-                 q_log=q_log, pose_log=pose_log, status_log=status_log)
-    return diagram, parts
+    if opening_port is None:
+        opening_port = builder.AddSystem(ConstantVectorSource([scenario.initial_gripper_opening])).get_output_port()
+    builder.Connect(opening_port, station.GetInputPort("gripper.command"))
+    logs = {}
+    for name, port, size in (("q_log", station.GetOutputPort("ur5e.position_measured"), 6),
+                             ("pose_log", pose_vector_port, 7), ("status_log", mg.GetOutputPort("status"), 1),
+                             ("gripper_log", station.GetOutputPort("gripper.state"), 2)):
+        logs[name] = builder.AddNamedSystem(name, VectorLogSink(size, log_period))
+        builder.Connect(port, logs[name].get_input_port())
+    return dict(station=station, motion_generator=mg, kinematics=kinematics, **logs)
+
+
+def build_cdmp_station(dmp, scenario, *, q_initial, frame="tcp", period=0.002, log_period=0.01, meshcat=None):
+    """Diagram and handles ``(diagram, parts)``; ``parts`` names the subsystems."""
+    builder = DiagramBuilder()
+    canonical, cdmp = add_cdmp(builder, dmp)
+    parts = _add_follower(builder, scenario, pose_port=cdmp.GetOutputPort("pose"),
+                          pose_vector_port=cdmp.GetOutputPort("pose_vector"), opening_port=None,
+                          q_initial=q_initial, frame=frame, period=period, log_period=log_period, meshcat=meshcat)
+    return builder.Build(), dict(parts, canonical=canonical, cdmp=cdmp)
+
+
+def build_trajectory_station(source, scenario, *, q_initial, frame="tcp", period=0.002, log_period=0.01,
+                             meshcat=None):
+    """Like :func:`build_cdmp_station` for a :class:`PoseTrajectorySource`."""
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("trajectory", source)
+    parts = _add_follower(builder, scenario, pose_port=source.GetOutputPort("pose"),
+                          pose_vector_port=source.GetOutputPort("pose_vector"),
+                          opening_port=source.GetOutputPort("gripper_opening"), q_initial=q_initial, frame=frame,
+                          period=period, log_period=log_period, meshcat=meshcat)
+    return builder.Build(), dict(parts, source=source)
+
+
+def simulate_trajectory_on_station(t, positions, quaternions, scenario, *, gripper=None, frame="tcp",
+                                   settle_s: float = 0.5, meshcat=None, html_path=None) -> StationRun:
+    """Play a sampled tool-pose trajectory (e.g. a reproduced task) on the
+    simulated station, the arm starting at rest at its first pose; runs
+    ``settle_s`` beyond the last sample."""
+    kin = CollisionModel(scenario).kinematics
+    q0 = start_configuration(kin, positions[0], quaternions[0], frame=frame, q_near=scenario.initial_position)
+    source = PoseTrajectorySource(np.asarray(t, float) - t[0], positions, quaternions, gripper,
+                                  open_width=scenario.initial_gripper_opening)
+    diagram, parts = build_trajectory_station(source, scenario, q_initial=q0, frame=frame, meshcat=meshcat)
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    _set_arm(parts, root, q0)
+    simulator.Initialize()
+    _advance(simulator, meshcat, html_path, source.end_time + settle_s)
+    return _collect(parts, root, frame, html_path)
+
+
+def _advance(simulator, meshcat, html_path, until):
+    if meshcat is not None and html_path is not None:
+        from lfdia_drake.diagrams.meshcat_tools import simulate_and_record
+
+        simulate_and_record(simulator, meshcat, until=until, html_path=html_path)
+    else:
+        simulator.AdvanceTo(until)
+
+
+def _set_arm(parts, root, q0):
+    plant = station_plant(parts["station"])
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(root), plant.GetModelInstanceByName("ur5e"), q0)
+    mg = parts["motion_generator"]
+    mg.set_initial_position(mg.GetMyMutableContextFromRoot(root), q0)
 
 
 def simulate_cdmp_on_station(dmp, scenario, *, tau=None, p_start=None, q_start=None, p_goal=None, q_goal=None,
@@ -97,12 +155,7 @@ def simulate_cdmp_on_station(dmp, scenario, *, tau=None, p_start=None, q_start=N
     root = simulator.get_mutable_context()
     _set_start(parts, root, dmp, tau, p_start, q_start, p_goal, q_goal, q0)
     simulator.Initialize()
-    if meshcat is not None and html_path is not None:
-        from lfdia_drake.diagrams.meshcat_tools import simulate_and_record
-
-        simulate_and_record(simulator, meshcat, until=duration, html_path=html_path)
-    else:
-        simulator.AdvanceTo(duration)
+    _advance(simulator, meshcat, html_path, duration)
     return _collect(parts, root, frame, html_path)
 
 
@@ -115,25 +168,21 @@ def _set_start(parts, root, dmp, tau, p_start, q_start, p_goal, q_goal, q0):
     if p_goal is not None or q_goal is not None:
         goal = rot.to_rigid_transform(dmp.p_goal if p_goal is None else p_goal, dmp.q_goal if q_goal is None else q_goal)
         cdmp.GetInputPort("goal_pose").FixValue(cdmp_ctx, goal)
-    station = parts["station"]
-    plant = station_plant(station)
-    plant_ctx = plant.GetMyMutableContextFromRoot(root)
-    arm = plant.GetModelInstanceByName("ur5e")
-    plant.SetPositions(plant_ctx, arm, q0)
-    mg = parts["motion_generator"]
-    mg.set_initial_position(mg.GetMyMutableContextFromRoot(root), q0)
+    _set_arm(parts, root, q0)
 
 
 def _collect(parts, root, frame, html_path) -> StationRun:
     q_log = parts["q_log"].FindLog(root)
     pose_log = parts["pose_log"].FindLog(root)
     status = parts["status_log"].FindLog(root).data()
+    opening = parts["gripper_log"].FindLog(root).data()[0]
     kin = parts["kinematics"]
     q = q_log.data().T
     tool = [rot.from_rigid_transform(kin.fk(qi, frame)) for qi in q]
     poses = pose_log.data().T
     n = min(len(q), len(poses))
     return StationRun(t=q_log.sample_times()[:n], q=q[:n], tool_positions=np.array([p for p, _ in tool])[:n],
-                      tool_quaternions=np.array([qq for _, qq in tool])[:n], cdmp_positions=poses[:n, :3],
-                      cdmp_quaternions=poses[:n, 3:], ik_ok=bool(status.min() > 0.5),
+                      tool_quaternions=np.array([qq for _, qq in tool])[:n], commanded_positions=poses[:n, :3],
+                      commanded_quaternions=poses[:n, 3:], ik_ok=bool(status.min() > 0.5),
+                      gripper_opening=opening[:n],
                       html_path=None if html_path is None else str(html_path))

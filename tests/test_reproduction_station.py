@@ -55,4 +55,24 @@ def test_cdmp_on_station_tracks_within_a_millimetre(dmp, scenario):
     assert run.ik_ok
     dp, dq = run.tracking_error()
     assert dp < 2e-3 and dq < 5e-3  # 1 ms plant, 2 ms IK period, PD position control
-    np.testing.assert_allclose(run.cdmp_positions[0], dmp.p_start, atol=1e-9)
+    np.testing.assert_allclose(run.commanded_positions[0], dmp.p_start, atol=1e-9)
+
+
+def test_reproduced_task_plays_on_station_with_gripper(scenario):
+    from lfdia_drake.demonstration import read_demonstration
+    from lfdia_drake.diagrams.reproduction import simulate_trajectory_on_station
+    from lfdia_drake.task_learning import learn_task
+    from lfdia_drake.task_rollout import reproduce
+
+    demo = read_demonstration(example_path("pick_and_place.csv"))
+    run = reproduce(learn_task(demo, segmentation="auto"), mode="industrial")
+    keep = run.t <= 12.0  # through the grasp: reach, grasp and the start of move
+    station = simulate_trajectory_on_station(run.t[keep], run.positions[keep], run.quaternions[keep], scenario,
+                                             gripper=run.gripper[keep])
+    assert station.ik_ok
+    dp, dq = station.tracking_error()
+    assert dp < 3e-3 and dq < 1e-2
+    closed_at = run.t[keep][np.argmax(run.gripper[keep] > 0.5)]
+    before = station.gripper_opening[station.t < closed_at - 0.05]
+    after = station.gripper_opening[station.t > closed_at + 1.0]
+    assert before.min() > 0.095 and after.max() < 0.085  # opened at 0.1 m, closed towards 0.075 m
