@@ -100,8 +100,8 @@ def test_drake_diagram_matches_numpy_rollout(straight):
     assert rot.angle_between(sim.quaternions, ref.quaternions[k]).max() < np.radians(0.1)
     # the obstacle switched off through the coupling's parameter: the uncoupled CDMP
     off = simulate_coupled_cdmp(dmp, field, dt=0.1, duration=T, disabled=["obstacle"])
-    free = dmp.rollout(dt=0.1, duration=T, method="rk4")
-    np.testing.assert_allclose(off.positions, free.positions, atol=1e-4)
+    free = dmp.rollout(dt=0.002, duration=T, method="rk4")
+    np.testing.assert_allclose(off.positions, free.positions[k], atol=1e-5)
     assert off.distances.shape == (len(off.t), 1) and np.all(np.isfinite(off.distances))
 
 
