@@ -104,17 +104,27 @@ class FieldShape:
         return self.shape.name
 
 
-@dataclass
 class FieldResult:
     """One evaluation: ``c_acc``, ``c_vel`` (6,); per enabled shape
     ``distances`` (n,) m, ``wrenches`` (n, 6) (repulsive: acceleration
-    term, goal: velocity term), ``names`` (n,)."""
+    term, goal: velocity term; assembled on first access), ``names`` (n,)."""
 
-    c_acc: np.ndarray
-    c_vel: np.ndarray
-    distances: np.ndarray
-    wrenches: np.ndarray
-    names: list
+    __slots__ = ("c_acc", "c_vel", "distances", "names", "_parts", "_w")
+
+    def __init__(self, c_acc, c_vel, distances, wrenches=None, names=(), *, parts=None):
+        self.c_acc, self.c_vel, self.distances, self.names = c_acc, c_vel, distances, list(names)
+        self._w, self._parts = wrenches, parts
+
+    @property
+    def wrenches(self) -> np.ndarray:
+        if self._w is None:
+            n, nr, wr, wg = self._parts
+            self._w = np.zeros((n, 6))
+            if wr is not None:
+                self._w[:nr] = wr
+            if wg is not None:
+                self._w[nr:] = wg
+        return self._w
 
 
 class PotentialField:
@@ -208,14 +218,13 @@ class PotentialField:
         if n == 0:
             return FieldResult(np.zeros(6), np.zeros(6), np.zeros(0), np.zeros((0, 6)), [])
         d, L, g = self.gradients(p_WT, R_WT, e_q, J)
-        w = np.zeros((n, 6))
         nr = self.n_rep
         c_vel = _ZERO6
+        wr = wg = None
         if nr < n:
             inside = L[nr:] <= self.c0_g
             if inside.any():
                 wg = (-2.0 * d[nr:] * inside)[:, None] * self.kappa_g * g[nr:]
-                w[nr:] = wg
                 c_vel = wg.sum(axis=0)
         v = dy if tau is None else dy + c_vel / tau
         speed = math.sqrt(v @ v)
@@ -235,9 +244,8 @@ class PotentialField:
                 else:
                     mag = (neg / (gn * speed)) ** self.iota_r * (self.eta_r * speed) * dr**self.eta_r1
                 wr = (mag[:, None] * self.lam_r) * gr
-                w[:nr] = wr
                 c_acc = wr.sum(axis=0)
-        return FieldResult(c_acc.copy(), c_vel.copy(), d, w, self.names)
+        return FieldResult(c_acc.copy(), c_vel.copy(), d, names=self.names, parts=(n, nr, wr, wg))
 
     def evaluate_dmp(self, y, z, tau, p_goal, R_goal) -> FieldResult:
         """Coupling terms at a CDMP state: ``y = [x - x_T, e_q]``, ``z`` (6,)
@@ -300,10 +308,10 @@ def rotation_terms(e_q):
         s, c, c2 = sa / a, (1.0 - ca) / a2, (a - sa) / (a2 * a)
     xx, yy, zz, xy, xz, yz = x * x - a2, y * y - a2, z * z - a2, x * y, x * z, y * z
     return np.array([
-        [[1.0 + c * xx, s * z + c * xy, -s * y + c * xz],
-         [-s * z + c * xy, 1.0 + c * yy, s * x + c * yz],
-         [s * y + c * xz, -s * x + c * yz, 1.0 + c * zz]],
-        [[1.0 + c2 * xx, c * z + c2 * xy, -c * y + c2 * xz],
-         [-c * z + c2 * xy, 1.0 + c2 * yy, c * x + c2 * yz],
-         [c * y + c2 * xz, -c * x + c2 * yz, 1.0 + c2 * zz]],
-    ])
+        1.0 + c * xx, s * z + c * xy, -s * y + c * xz,
+        -s * z + c * xy, 1.0 + c * yy, s * x + c * yz,
+        s * y + c * xz, -s * x + c * yz, 1.0 + c * zz,
+        1.0 + c2 * xx, c * z + c2 * xy, -c * y + c2 * xz,
+        -c * z + c2 * xy, 1.0 + c2 * yy, c * x + c2 * yz,
+        c * y + c2 * xz, -c * x + c2 * yz, 1.0 + c2 * zz,
+    ]).reshape(2, 3, 3)

@@ -134,7 +134,7 @@ class RadialDistances:
             L[tiny] = L_MIN
         x = self._x
         x[:n] = c @ R_WE
-        x[n:] = np.einsum("nji,nj->ni", self.R_Wi, c)
+        x[n:] = (self.R_iW @ c[:, :, None])[:, :, 0]
         if not with_gradient:
             k = self.s2 / gauge(x, self.params)  # sign / rho
             return L * (self.sL + k[:n] + k[n:]), L
@@ -146,7 +146,7 @@ class RadialDistances:
         # grad_c (s r) = s u / rho - s L R g / rho^2 ;  grad_theta (s r_E) = -(s L / rho_E^2) (R_WE g_E) x c
         g *= (k * inv)[:, None]
         g_E = g[:n] @ R_WE.T
-        g_sum = g_E + np.einsum("nij,nj->ni", self.R_Wi, g[n:])
+        g_sum = g_E + (self.R_Wi @ g[n:, :, None])[:, :, 0]
         Lc = L[:, None]
         grad_p = (ksum / L)[:, None] * c - Lc * g_sum
         grad_theta = _cross(c, g_E)
