@@ -48,7 +48,7 @@ class LoopField:
         for part, g in zip(self.parts, self.goal):
             if not g:
                 c_acc += part.evaluate(p, R, e_q, v, J=J).c_acc
-        return FieldResult(c_acc, c_vel, None, None, None)
+        return FieldResult(c_acc, c_vel, None)
 
     def coupling(self):
         cache = {}
