@@ -1,50 +1,148 @@
-"""The README's main job on the shipped example demonstration.
+"""The README's main job: one demonstration, a changed scene, a simulated UR5e.
 
-Learn a CDMP from ``pick_and_place.csv`` (device body), reproduce it from a
-start shifted by +3 cm in each axis (the offset of thesis Section 4.4), to a
-goal moved by 5 cm and turned by 20 degrees about world z, in 80 % of the
-demonstrated time; run the same reproduction through the Drake diagram and
-report both, with plots, in the output folder.
+1. Learn the MTM-1 task (reach, grasp, move, position, release, reach; one
+   CDMP each) from the shipped ``pick_and_place.csv`` (automatic
+   segmentation, Table B.5 parameters).
+2. Change the scene (scenario ``pick_place_example``): the workpiece moves
+   5 cm in -x and +5 cm in y and turns 20 deg about z, the jig moves 4 cm in
+   +y and turns -15 deg.
+3. Reproduce in collaborative mode (speed caps of Section 6.4) and check
+   the result independently: grasp and release poses against the moved
+   objects, and Drake's collision model of the whole arm along the joint
+   path (closed-form IK with branch continuity).
+4. Cross-check the Drake systems: the reach skill's CDMP run as
+   ``CanonicalSystem`` + ``CartesianDmpSystem`` in Drake's Simulator
+   against the NumPy rollout.
+5. Play the reproduction on the simulated UR5e station (motion generator
+   with closed-form IK, PD joint control, gripper) and save a Meshcat replay
+   (``replay.html``, self-contained) when ``record=True``.
+
+Everything is written to the output folder; ``report.json`` (schema
+``task-rollout-report`` plus an ``example`` section) has the figures.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 
 from . import rotations as rot
 from .data import example_path
 from .demonstration import read_demonstration
-from .single_cdmp import FitSettings, fit_body, imitation_errors, rollout_report, write_rollout_outputs
+from .scenario import load_builtin_scenario
+from .task import Relocation, save_task
+from .task_learning import learn_task
+from .task_output import write_task_outputs
+from .task_rollout import reproduce
 
-START_OFFSET_M = np.array([0.03, 0.03, 0.03])
-GOAL_OFFSET_M = np.array([0.05, -0.05, 0.0])
-GOAL_YAW_DEG = 20.0
-TAU_FACTOR = 0.8
+SCENARIO = "pick_place_example"
+WORKPIECE_SHIFT_M, WORKPIECE_YAW_DEG = np.array([-0.05, 0.05, 0.0]), 20.0
+ASSEMBLY_SHIFT_M, ASSEMBLY_YAW_DEG = np.array([0.0, 0.04, 0.0]), -15.0
+def relocation_of(task) -> Relocation:
+    """The example's new object poses (shift in the world frame, extra yaw about world z)."""
+    def moved(pose, shift, yaw_deg):
+        return pose[0] + shift, rot.multiply(rot.from_axis_angle([0, 0, 1], np.radians(yaw_deg)), pose[1])
+
+    return Relocation(workpiece=moved(task.objects["workpiece"], WORKPIECE_SHIFT_M, WORKPIECE_YAW_DEG),
+                      assembly_point=moved(task.objects["assembly_point"], ASSEMBLY_SHIFT_M, ASSEMBLY_YAW_DEG))
 
 
-def run_example(out_dir, *, demo_name: str = "pick_and_place.csv", settings: FitSettings = FitSettings()) -> dict:
-    from lfdia_drake.cdmp_io import save_cdmp
-    from lfdia_drake.diagrams.cdmp_diagram import simulate_cdmp
+def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_place.csv") -> dict:
+    from .collision import CollisionModel
 
+    out = Path(out_dir)
     demo = read_demonstration(example_path(demo_name))
-    dmp = fit_body(demo, settings=settings)
-    save_cdmp(f"{out_dir}/cdmp.json", dmp)
-    dev = demo.device
-    errors = imitation_errors(dmp, demo.t, dev.positions, dev.quaternions)
-    p_start = dmp.p_start + START_OFFSET_M
-    p_goal = dmp.p_goal + GOAL_OFFSET_M
-    q_goal = rot.multiply(rot.from_axis_angle([0, 0, 1], np.radians(GOAL_YAW_DEG)), dmp.q_goal)
-    tau = TAU_FACTOR * dmp.tau
-    kwargs = dict(tau=tau, p_start=p_start, p_goal=p_goal, q_goal=q_goal)
-    r = dmp.rollout(dt=0.01, **kwargs)
-    sim = simulate_cdmp(dmp, dt=0.01, accuracy=1e-6, **kwargs)
-    report = rollout_report(dmp, r, p_goal=p_goal, q_goal=q_goal, demo_errors=errors)
-    report["example"] = {"demonstration": demo_name, "start_offset_m": START_OFFSET_M,
-                         "goal_offset_m": GOAL_OFFSET_M, "goal_yaw_deg": GOAL_YAW_DEG, "tau_factor": TAU_FACTOR}
-    report["drake_check"] = {
-        "integrator": "Drake default (RK3, error-controlled), target accuracy 1e-6",
-        "max_position_difference_m": float(np.abs(sim.positions - r.positions).max()),
-        "max_orientation_difference_deg": float(np.degrees(rot.angle_between(sim.quaternions, r.quaternions)).max()),
+    task = learn_task(demo, segmentation="auto")
+    save_task(out / "task.json", task)
+    scenario = load_builtin_scenario(SCENARIO)
+    model = CollisionModel(scenario)
+    relocation = relocation_of(task)
+    run = reproduce(task, mode="collaborative", relocation=relocation)
+    report = write_task_outputs(out, task, run, relocation=relocation, demo=demo)
+    report["example"] = {
+        "demonstration": demo_name, "scenario": SCENARIO,
+        "relocation": {"workpiece_shift_m": WORKPIECE_SHIFT_M, "workpiece_yaw_deg": WORKPIECE_YAW_DEG,
+                       "assembly_point_shift_m": ASSEMBLY_SHIFT_M, "assembly_point_yaw_deg": ASSEMBLY_YAW_DEG},
+        "object_offsets": _object_check(task, demo, run, relocation),
+        "arm_path": _arm_path_check(model, run),
+        "drake_check": _drake_check(task),
     }
-    report = write_rollout_outputs(out_dir, dmp, r, report, demo=demo)
+    if record:
+        report["example"]["station"] = _station_run(run, scenario, out / "replay.html")
+        report["files"].append("replay.html")
+    from .io_utils import write_json
+
+    write_json(out / "report.json", report)
     return report
+
+
+def _object_check(task, demo, run, relocation) -> dict:
+    """The tool's pose at the gripper's close and open instants, in the frame
+    of the workpiece and of the assembly point: reproduced (moved objects)
+    against demonstrated (the recorded device pose at the demonstration's
+    own instant). Relocation keeps these offsets (Section 4.3.3)."""
+    out = {}
+    for name, obj, action in (("grasp", "workpiece", "close"), ("release", "assembly_point", "open")):
+        t_dem = next(g.t_s for s in task.skills for g in s.gripper if g.action == action)
+        i = int(np.argmin(np.abs(demo.t - t_dem)))
+        k = _gripper_switch(run.gripper, closing=(action == "close"))
+        p_dem, q_dem = _pose_in(*task.objects[obj], demo.device.positions[i], demo.device.quaternions[i])
+        p_new, q_new = _pose_in(*getattr(relocation, obj), run.positions[k], run.quaternions[k])
+        out[name] = {"t_s": float(run.t[k]), "offset_change_m": float(np.linalg.norm(p_new - p_dem)),
+                     "offset_change_deg": float(np.degrees(rot.angle_between(q_new, q_dem)))}
+    return out
+
+
+def _gripper_switch(g, *, closing: bool) -> int:
+    steps = np.diff(np.asarray(g, float))
+    k = np.flatnonzero(steps > 0.5) if closing else np.flatnonzero(steps < -0.5)
+    return int(k[0] + 1)
+
+
+def _pose_in(p_WO, q_WO, p_WT, q_WT):
+    """(p_OT, q_OT): tool pose in object frame O."""
+    q_OW = rot.conjugate(q_WO)
+    return rot.to_rotation_matrix(q_OW) @ (np.asarray(p_WT) - p_WO), rot.multiply(q_OW, q_WT)
+
+
+def _arm_path_check(model, run, stride: int = 5) -> dict:
+    """Joint path of the whole reproduction and the arm's clearance to the
+    scene (bench, post) in Drake's collision model, every ``stride`` samples."""
+    from .diagrams.reproduction import start_configuration
+    from .motion import poses_to_joint_trajectory
+
+    kin = model.kinematics
+    idx = np.arange(0, len(run.t), stride)
+    poses = [rot.to_rigid_transform(run.positions[i], run.quaternions[i]) for i in idx]
+    q0 = start_configuration(kin, run.positions[0], run.quaternions[0], frame="tcp",
+                             q_near=model.scenario.initial_position)
+    jt = poses_to_joint_trajectory(kin, run.t[idx], poses, q_start=q0, frame="tcp")
+    clearance = np.array([model.clearance(q) for q in jt.q])
+    return {"samples": int(len(idx)), "max_joint_step_rad": jt.max_step_rad, "joint_speed_ratio": jt.speed_ratio,
+            "executable": jt.executable, "warnings": jt.warnings,
+            "min_arm_clearance_m": float(np.min(clearance)), "collision_free": bool(np.min(clearance) > 0.0)}
+
+
+def _drake_check(task) -> dict:
+    from .diagrams.cdmp_diagram import simulate_cdmp
+
+    dmp = task.skills[0].dmp
+    numpy_run = dmp.rollout(dt=0.05)
+    drake_run = simulate_cdmp(dmp, dt=0.05, accuracy=1e-7)
+    return {"skill": task.skills[0].name, "integrator": "Drake default (RK3, error-controlled), accuracy 1e-7",
+            "max_position_difference_m": float(np.abs(drake_run.positions - numpy_run.positions).max()),
+            "max_orientation_difference_rad": float(rot.angle_between(drake_run.quaternions,
+                                                                      numpy_run.quaternions).max())}
+
+
+def _station_run(run, scenario, html_path) -> dict:
+    from .diagrams.meshcat_tools import start_meshcat
+    from .diagrams.reproduction import simulate_trajectory_on_station
+
+    meshcat = start_meshcat()
+    station = simulate_trajectory_on_station(run.t, run.positions, run.quaternions, scenario, gripper=run.gripper,
+                                             meshcat=meshcat, html_path=html_path)
+    dp, dq = station.tracking_error()
+    return {"ik_ok": station.ik_ok, "max_tool_position_error_m": dp, "max_tool_orientation_error_rad": dq,
+            "simulated_s": float(station.t[-1]), "replay": Path(html_path).name}

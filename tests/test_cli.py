@@ -58,12 +58,21 @@ def test_missing_demo_file_is_reported(tmp_path, capsys):
     assert "nope.csv" in capsys.readouterr().err
 
 
-def test_example_job_writes_report_and_drake_agrees(tmp_path, capsys):
+def test_example_job_reproduces_the_task_in_the_changed_scene(tmp_path, capsys):
     out = tmp_path / "example"
     assert main(["example", "--out", str(out)]) == 0
     report = json.loads((out / "report.json").read_text())
-    assert report["drake_check"]["max_position_difference_m"] < 1e-5
-    assert report["tau_reproduction_s"] == pytest.approx(0.8 * report["tau_demonstration_s"])
-    np.testing.assert_allclose(report["start"]["p_m"], np.asarray(report["goal"]["p_m"]) * 0
-                               + report["start"]["p_m"])  # start recorded
-    assert set(report["files"]) >= {"trajectory.csv", "report.json", "pose_time.png", "pose_path.png"}
+    e = report["example"]
+    assert [s["name"] for s in report["skills"]] == ["reach", "grasp", "move", "position", "release", "reach"]
+    for k in ("grasp", "release"):  # relocation keeps the tool's pose relative to the moved object
+        assert e["object_offsets"][k]["offset_change_m"] < 3e-3
+        assert e["object_offsets"][k]["offset_change_deg"] < 1.5
+    assert e["arm_path"]["collision_free"] and e["arm_path"]["executable"]
+    assert e["drake_check"]["max_position_difference_m"] < 1e-5
+    assert e["station"]["ik_ok"] and e["station"]["max_tool_position_error_m"] < 5e-3
+    html = (out / "replay.html").read_text()
+    assert len(html) > 100_000 and "<html" in html.lower()
+    for cap_skill in report["skills"]:
+        assert cap_skill["peak_speed_m_s"] <= cap_skill["speed_cap_m_s"] + 1e-9
+    assert set(report["files"]) >= {"trajectory.csv", "report.json", "replay.html"}
+    assert "simulated UR5e" in capsys.readouterr().out

@@ -44,9 +44,11 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "example", help="run the main job on the shipped example demonstration",
-        description="Learn from the shipped pick-and-place demonstration and reproduce it with a new "
-                    "start, goal and duration; checks the Drake Simulator against the NumPy rollout.")
+        description="Learn the MTM-1 task of the shipped pick-and-place demonstration, reproduce it in "
+                    "collaborative mode with the workpiece and jig moved, check it (object offsets, arm "
+                    "collisions, Drake systems vs NumPy) and play it on the simulated UR5e with a Meshcat replay.")
     p.add_argument("--out", type=Path, default=Path("out/example"), help="output folder")
+    p.add_argument("--no-replay", action="store_true", help="skip the station simulation and its replay.html")
     p.set_defaults(func=cmd_example)
 
 
@@ -140,9 +142,16 @@ def cmd_rollout(args) -> int:
 def cmd_example(args) -> int:
     from ..example_job import run_example
 
-    report = run_example(args.out)
-    print(f"imitation RMS {report['imitation']['rms_position_m'] * 1e3:.2f} mm; "
-          f"goal error {report['final_position_error_m'] * 1e3:.3f} mm; "
-          f"Drake vs NumPy max {report['drake_check']['max_position_difference_m']:.2e} m")
+    report = run_example(args.out, record=not args.no_replay)
+    e = report["example"]
+    skills = ", ".join("{} {:.1f} s".format(s["name"], s["reproduced_s"]) for s in report["skills"])
+    print(f"skills: {skills}")
+    print(f"grasp offset kept to {e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm, release to "
+          f"{e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm; arm clearance "
+          f"{e['arm_path']['min_arm_clearance_m'] * 1e3:.1f} mm; Drake vs NumPy CDMP "
+          f"{e['drake_check']['max_position_difference_m']:.1e} m")
+    if "station" in e:
+        print(f"simulated UR5e: tool within {e['station']['max_tool_position_error_m'] * 1e3:.1f} mm of the "
+              f"reproduction; replay {args.out}/{e['station']['replay']}")
     print(f"wrote {args.out}/ ({', '.join(report['files'])})")
     return 0
