@@ -56,12 +56,19 @@ class CartesianDmpSystem(LeafSystem):
         # work (results are a pure function of the key), so sharing it
         # between contexts is safe.
         self._cache_key, self._cache = None, None
-        self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose)
+        # Declared dependencies: pose and error_state do not depend on the
+        # coupling inputs, so a coupling system fed by them forms no
+        # algebraic loop; only spatial_velocity feeds coupling_velocity through.
+        state = {self.all_state_ticket()}
+        errors = state | {self.all_parameters_ticket(), self._goal.ticket()}
+        self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
+                                       prerequisites_of_calc=state)
         self.DeclareAbstractOutputPort(
-            "spatial_velocity", lambda: AbstractValue.Make(SpatialVelocity()), self._calc_velocity)
-        self.DeclareVectorOutputPort("pose_vector", 7, self._calc_pose_vector)
-        self.DeclareVectorOutputPort("phase", 1, self._calc_phase)
-        self.DeclareVectorOutputPort("error_state", 12, self._calc_error_state)
+            "spatial_velocity", lambda: AbstractValue.Make(SpatialVelocity()), self._calc_velocity,
+            prerequisites_of_calc=errors | {self._c_vel.ticket()})
+        self.DeclareVectorOutputPort("pose_vector", 7, self._calc_pose_vector, prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort("phase", 1, self._calc_phase, prerequisites_of_calc={self._phase.ticket()})
+        self.DeclareVectorOutputPort("error_state", 12, self._calc_error_state, prerequisites_of_calc=errors)
 
     @property
     def dmp(self) -> CartesianDmp:
@@ -96,16 +103,17 @@ class CartesianDmpSystem(LeafSystem):
         return port.Eval(context) if port.HasValue(context) else np.zeros(6)
 
     def _errors(self, context):
-        """(y, z, s, y0, p_goal, q_goal, c_vel) of the current context."""
+        """(y, z, y0, q) of the current context: state and goal only."""
         x = context.get_continuous_state_vector().CopyToVector()
         p_goal, q_goal, y0 = self._goal_terms(context)
         q = x[_Q] / np.linalg.norm(x[_Q])
         y = np.concatenate([x[_X] - p_goal, rot.orientation_error(q_goal, q)])
-        s = float(self._phase.Eval(context)[0])
-        return y, x[_Z], s, y0, q, self._vector_or_zero(self._c_vel, context)
+        return y, x[_Z], y0, q
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
-        y, z, s, y0, q, c_vel = self._errors(context)
+        y, z, y0, q = self._errors(context)
+        s = float(self._phase.Eval(context)[0])
+        c_vel = self._vector_or_zero(self._c_vel, context)
         tau = self.get_tau(context)
         dz = self._dmp.acceleration(y, z, s, y0, self._vector_or_zero(self._c_acc, context)) / tau
         dy = (z + c_vel) / tau
@@ -122,8 +130,8 @@ class CartesianDmpSystem(LeafSystem):
         output.SetFromVector(np.concatenate([x[_X], rot.normalize(x[_Q])]))
 
     def _calc_velocity(self, context, output) -> None:
-        y, z, _, _, _, c_vel = self._errors(context)
-        dy = (z + c_vel) / self.get_tau(context)
+        y, z, _, _ = self._errors(context)
+        dy = (z + self._vector_or_zero(self._c_vel, context)) / self.get_tau(context)
         output.set_value(SpatialVelocity(w=angular_velocity(y[3:], dy[3:]), v=dy[:3]))
 
     def _calc_phase(self, context, output) -> None:

@@ -95,3 +95,15 @@ def test_tau_parameter_scales_time(dmp):
     fast = simulate_cdmp(dmp, dt=0.1, tau=dmp.tau / 2, accuracy=1e-7)
     slow = simulate_cdmp(dmp, dt=0.2, accuracy=1e-7)
     np.testing.assert_allclose(fast.positions, slow.positions, atol=1e-6)
+
+
+def test_pose_and_error_state_have_no_feedthrough_from_coupling(dmp):
+    """A coupling system fed by pose/error_state must not form an algebraic loop."""
+    system = CartesianDmpSystem(dmp)
+    for out in ("pose", "pose_vector", "error_state"):
+        o = system.GetOutputPort(out).get_index()
+        for inp in ("coupling_acceleration", "coupling_velocity", "phase"):
+            assert not system.HasDirectFeedthrough(system.GetInputPort(inp).get_index(), o), (inp, out)
+    v = system.GetOutputPort("spatial_velocity").get_index()
+    assert system.HasDirectFeedthrough(system.GetInputPort("coupling_velocity").get_index(), v)
+    assert not system.HasDirectFeedthrough(system.GetInputPort("coupling_acceleration").get_index(), v)
