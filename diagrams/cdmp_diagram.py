@@ -52,6 +52,22 @@ class SimulatedRollout:
     phase: np.ndarray
 
 
+def configure_cdmp(root, canonical, system, dmp: CartesianDmp, *, tau=None, p_start=None, q_start=None,
+                   p_goal=None, q_goal=None):
+    """Set tau (both systems) and the start pose in a root context; return
+    the goal RigidTransform to fix on ``goal_pose`` (None: keep the
+    demonstrated goal). Defaults as :meth:`CartesianDmp.rollout`."""
+    tau = dmp.tau if tau is None else tau
+    canonical.set_tau(canonical.GetMyMutableContextFromRoot(root), tau)
+    sys_ctx = system.GetMyMutableContextFromRoot(root)
+    system.set_tau(sys_ctx, tau)
+    system.set_start(sys_ctx, rot.to_rigid_transform(dmp.p_start if p_start is None else p_start,
+                                                     dmp.q_start if q_start is None else q_start))
+    if p_goal is None and q_goal is None:
+        return None
+    return rot.to_rigid_transform(dmp.p_goal if p_goal is None else p_goal, dmp.q_goal if q_goal is None else q_goal)
+
+
 def simulate_cdmp(dmp: CartesianDmp, *, dt: float, tau=None, duration=None, p_start=None, q_start=None,
                   p_goal=None, q_goal=None, accuracy: float = 1e-8) -> SimulatedRollout:
     """Run the CDMP diagram in Drake's Simulator and sample it every ``dt`` s.
@@ -62,17 +78,10 @@ def simulate_cdmp(dmp: CartesianDmp, *, dt: float, tau=None, duration=None, p_st
     diagram, canonical, system = build_cdmp_diagram(dmp)
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
-    tau = dmp.tau if tau is None else tau
-    duration = tau if duration is None else duration
-    canonical.set_tau(canonical.GetMyMutableContextFromRoot(root), tau)
-    sys_ctx = system.GetMyMutableContextFromRoot(root)
-    system.set_tau(sys_ctx, tau)
-    p_start = dmp.p_start if p_start is None else p_start
-    q_start = dmp.q_start if q_start is None else q_start
-    system.set_start(sys_ctx, rot.to_rigid_transform(p_start, q_start))
-    if p_goal is not None or q_goal is not None:
-        goal = rot.to_rigid_transform(dmp.p_goal if p_goal is None else p_goal,
-                                      dmp.q_goal if q_goal is None else q_goal)
+    duration = (dmp.tau if tau is None else tau) if duration is None else duration
+    goal = configure_cdmp(root, canonical, system, dmp, tau=tau, p_start=p_start, q_start=q_start, p_goal=p_goal,
+                          q_goal=q_goal)
+    if goal is not None:
         diagram.GetInputPort("goal_pose").FixValue(root, goal)
     simulator.get_mutable_integrator().set_target_accuracy(accuracy)
     simulator.Initialize()

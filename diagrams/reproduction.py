@@ -23,7 +23,7 @@ from lfdia_drake import rotations as rot
 from lfdia_drake.collision import CollisionModel
 from lfdia_drake.errors import KinematicsError
 from lfdia_drake.motion import choose_branch
-from lfdia_drake.diagrams.cdmp_diagram import add_cdmp
+from lfdia_drake.diagrams.cdmp_diagram import add_cdmp, configure_cdmp
 from lfdia_drake.diagrams.station import MakeStation, station_plant
 from lfdia_drake.systems.motion_generator import MotionGenerator
 from lfdia_drake.systems.pose_trajectory_source import PoseTrajectorySource
@@ -160,14 +160,11 @@ def simulate_cdmp_on_station(dmp, scenario, *, tau=None, p_start=None, q_start=N
 
 
 def _set_start(parts, root, dmp, tau, p_start, q_start, p_goal, q_goal, q0):
-    cdmp, canonical = parts["cdmp"], parts["canonical"]
-    canonical.set_tau(canonical.GetMyMutableContextFromRoot(root), tau)
-    cdmp_ctx = cdmp.GetMyMutableContextFromRoot(root)
-    cdmp.set_tau(cdmp_ctx, tau)
-    cdmp.set_start(cdmp_ctx, rot.to_rigid_transform(p_start, q_start))
-    if p_goal is not None or q_goal is not None:
-        goal = rot.to_rigid_transform(dmp.p_goal if p_goal is None else p_goal, dmp.q_goal if q_goal is None else q_goal)
-        cdmp.GetInputPort("goal_pose").FixValue(cdmp_ctx, goal)
+    cdmp = parts["cdmp"]
+    goal = configure_cdmp(root, parts["canonical"], cdmp, dmp, tau=tau, p_start=p_start, q_start=q_start,
+                          p_goal=p_goal, q_goal=q_goal)
+    if goal is not None:
+        cdmp.GetInputPort("goal_pose").FixValue(cdmp.GetMyMutableContextFromRoot(root), goal)
     _set_arm(parts, root, q0)
 
 

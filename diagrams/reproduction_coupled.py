@@ -18,7 +18,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from lfdia_drake import rotations as rot
 from lfdia_drake.cdmp import CartesianDmp
-from lfdia_drake.diagrams.cdmp_diagram import add_cdmp
+from lfdia_drake.diagrams.cdmp_diagram import add_cdmp, configure_cdmp
 from lfdia_drake.potential_fields import PotentialField
 from lfdia_drake.systems.superquadric_coupling import SuperquadricCoupling
 
@@ -73,18 +73,13 @@ def simulate_coupled_cdmp(dmp: CartesianDmp, field: PotentialField, *, dt: float
     root = simulator.get_mutable_context()
     tau = dmp.tau if tau is None else tau
     duration = tau if duration is None else duration
-    canonical.set_tau(canonical.GetMyMutableContextFromRoot(root), tau)
-    sys_ctx = system.GetMyMutableContextFromRoot(root)
-    system.set_tau(sys_ctx, tau)
+    goal = configure_cdmp(root, canonical, system, dmp, tau=tau, p_start=p_start, q_start=q_start, p_goal=p_goal,
+                          q_goal=q_goal)
     cpl_ctx = coupling.GetMyMutableContextFromRoot(root)
     coupling.set_tau(cpl_ctx, tau)
     for name in disabled:
         coupling.set_enabled(cpl_ctx, name, False)
-    p_start = dmp.p_start if p_start is None else p_start
-    q_start = dmp.q_start if q_start is None else q_start
-    system.set_start(sys_ctx, rot.to_rigid_transform(p_start, q_start))
-    goal = rot.to_rigid_transform(dmp.p_goal if p_goal is None else p_goal, dmp.q_goal if q_goal is None else q_goal)
-    diagram.GetInputPort("goal_pose").FixValue(root, goal)
+    diagram.GetInputPort("goal_pose").FixValue(root, goal or rot.to_rigid_transform(dmp.p_goal, dmp.q_goal))
     simulator.get_mutable_integrator().set_target_accuracy(accuracy)
     simulator.Initialize()
     times = dt * np.arange(int(round(duration / dt)) + 1)
