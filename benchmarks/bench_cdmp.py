@@ -19,7 +19,6 @@ import time
 
 import numpy as np
 
-from lfdia_drake import rotations as rot
 from lfdia_drake.cdmp import CartesianDmp
 from lfdia_drake.data import example_path
 from lfdia_drake.demonstration import read_demonstration

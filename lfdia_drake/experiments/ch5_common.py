@@ -134,7 +134,6 @@ def path_clearance(ee, shape, role: str, positions, quaternions, *, stride: int 
 
 
 def _bound(exact, p, q, r_max, j):
-    i = np.arange(len(p))
     return exact[j] - np.linalg.norm(p - p[j], axis=1) - r_max * rot.angle_between(q, q[j])
 
 
