@@ -113,6 +113,9 @@ def _visible(col, *, body, path, rows):
 def read_demonstration(path, *, min_samples: int = 2, required_bodies=(_dm.DEVICE,)):
     """Read a demonstration CSV file.
 
+    Equal to ``read_demonstration_with_columns(path, ...)[0]`` with no extra
+    columns allowed.
+
     Parameters
     ----------
     path : str or Path
@@ -132,6 +135,18 @@ def read_demonstration(path, *, min_samples: int = 2, required_bodies=(_dm.DEVIC
     DemonstrationError
         On any malformed content, naming file, row and column.
     """
+    return read_demonstration_with_columns(path, min_samples=min_samples, required_bodies=required_bodies)[0]
+
+
+def read_demonstration_with_columns(path, *, extra_columns=(), min_samples: int = 2,
+                                    required_bodies=(_dm.DEVICE,)):
+    """Read a demonstration CSV that may also hold named text columns.
+
+    ``extra_columns``: names of columns outside the format (such as the
+    ``skill`` column of a reproduced task's trajectory) that are accepted
+    and returned as strings. Returns ``(Demonstration, {name: (n,) str})``;
+    an extra column absent from the file is absent from the dict.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8-sig")
@@ -144,6 +159,7 @@ def read_demonstration(path, *, min_samples: int = 2, required_bodies=(_dm.DEVIC
     lines = list(csv.reader(io.StringIO(text)))
     while lines and not any(c.strip() for c in lines[0]):
         lines.pop(0)
+    lines, extras = _split_columns(lines, extra_columns)
     layout = _parse_header(lines[0], path=path, required_bodies=required_bodies)
     data, rows = _parse_rows(lines[1:], layout["names"], path=path)
     if len(data) == 0:
@@ -168,7 +184,21 @@ def read_demonstration(path, *, min_samples: int = 2, required_bodies=(_dm.DEVIC
         if "visible" in cols:
             vis = _visible(data[:, cols["visible"]], body=body, path=path, rows=rows)
         bodies[body] = _dm.BodyTrajectory(data[:, [cols["x"], cols["y"], cols["z"]]], q, vis, name=body)
-    return _dm.Demonstration(t, bodies, gripper, str(path))
+    return _dm.Demonstration(t, bodies, gripper, str(path)), extras
+
+
+def _split_columns(lines, names):
+    """Lines without the columns ``names``, and those columns' cells of the
+    non-blank data rows; blank rows stay so that row numbers still count lines."""
+    header = [c.strip() for c in lines[0]]
+    idx = [header.index(n) for n in names if n in header]
+    if not idx:
+        return lines, {}
+    blank = [not any(c.strip() for c in r) for r in lines]
+    extras = {header[j]: np.array([r[j].strip() if j < len(r) else "" for r, b in zip(lines[1:], blank[1:])
+                                   if not b]) for j in idx}
+    stripped = [r if b else [c for j, c in enumerate(r) if j not in idx] for r, b in zip(lines, blank)]
+    return stripped, extras
 
 
 def format_demonstration(demo) -> str:

@@ -14,15 +14,12 @@ and gripper instants.
 
 from __future__ import annotations
 
-import csv
-import io
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from .demonstration import BodyTrajectory, Demonstration, read_demonstration
-from .demonstration_csv import format_demonstration
+from .demonstration import BodyTrajectory, Demonstration
+from .demonstration_csv import format_demonstration, read_demonstration_with_columns
 from .errors import DemonstrationError
 from .io_utils import atomic_write_text, schema, write_json
 
@@ -51,22 +48,10 @@ def write_rollout_csv(path, run) -> Path:
 
 def read_rollout_csv(path) -> tuple:
     """``(Demonstration, skills (n,) of str)`` of a file written by :func:`write_rollout_csv`."""
-    path = Path(path)
-    try:
-        rows = list(csv.reader(io.StringIO(path.read_text(encoding="utf-8"))))
-    except FileNotFoundError:
-        raise DemonstrationError("file not found", path=path) from None
-    if not rows or SKILL_COLUMN not in rows[0]:
+    demo, extras = read_demonstration_with_columns(path, extra_columns=(SKILL_COLUMN,))
+    if SKILL_COLUMN not in extras:
         raise DemonstrationError(f"no '{SKILL_COLUMN}' column", path=path, column=SKILL_COLUMN)
-    j = rows[0].index(SKILL_COLUMN)
-    skills = np.array([r[j] for r in rows[1:] if r])
-    with tempfile.TemporaryDirectory() as tmp:
-        plain = Path(tmp) / path.name
-        buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerows([r[:j] + r[j + 1:] for r in rows if r])
-        plain.write_text(buf.getvalue(), encoding="utf-8")
-        demo = read_demonstration(plain)
-    return Demonstration(demo.t, demo.bodies, demo.gripper, str(path)), skills
+    return demo, extras[SKILL_COLUMN]
 
 
 def _handover_speed(run, k):

@@ -320,3 +320,18 @@ def test_issues_report_gaps_and_lost_tracking():
     gappy = Demonstration(t, demo.bodies, demo.gripper)
     text = " ".join(gappy.issues())
     assert "1 gap(s)" in text and "'workpiece' not visible" in text
+
+
+def test_extra_text_columns_are_returned_and_rows_still_count_lines(tmp_path):
+    from lfdia_drake.demonstration_csv import read_demonstration_with_columns
+
+    path = tmp_path / "d.csv"
+    path.write_text("t,skill,device.x,device.y,device.z,device.qw,device.qx,device.qy,device.qz\n"
+                    "0,reach,0,0,0,1,0,0,0\n\n0.1,grasp,0,0,0,1,0,0,0\n0.2,grasp,0,0,x,1,0,0,0\n")
+    with pytest.raises(DemonstrationError, match=r"row 4.*device.z"):
+        read_demonstration_with_columns(path, extra_columns=("skill",))
+    path.write_text(path.read_text().replace(",x,", ",0,"))
+    demo, extras = read_demonstration_with_columns(path, extra_columns=("skill",))
+    assert demo.n_samples == 3 and list(extras["skill"]) == ["reach", "grasp", "grasp"]
+    with pytest.raises(DemonstrationError, match="unknown column"):
+        read_demonstration(path)

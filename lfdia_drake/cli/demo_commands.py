@@ -116,10 +116,14 @@ def describe(demo, caught=()) -> str:
 
 
 def cmd_inspect(args) -> int:
-    from ..demonstration import read_demonstration
+    from ..demonstration_csv import read_demonstration_with_columns
 
+    # a reproduced task's trajectory.csv carries a `skill` text column too
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        demo = read_demonstration(args.demo)
+        demo, extras = read_demonstration_with_columns(args.demo, extra_columns=("skill",))
     print(describe(demo, caught))
+    if "skill" in extras:
+        names = [s for i, s in enumerate(extras["skill"]) if i == 0 or s != extras["skill"][i - 1]]
+        print("skills:   " + ", ".join(names))
     return 0
