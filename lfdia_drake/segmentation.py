@@ -103,6 +103,12 @@ class SegmentationSettings:
         state (the gripper dwells), s.
     stillness : StillnessSettings
         Speed thresholds of pauses and of the crop.
+    max_release_travel_m : float
+        ``"pauses"`` with four stops reads the demonstration as reach ..
+        release without a final reach; if the device then travels farther
+        than this from where the release starts, a stop was probably missed
+        and a warning says so, m. (Generated demonstrations: releases move
+        at most 0.062 m, a release merged with the retreat at least 0.31 m.)
     """
 
     workpiece_proximity_m: float = 0.12
@@ -114,6 +120,7 @@ class SegmentationSettings:
     carry_tolerance_m: float = 0.03
     dwell_probe_s: float = 0.1
     stillness: StillnessSettings = field(default_factory=StillnessSettings)
+    max_release_travel_m: float = 0.15
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -241,12 +248,28 @@ def segment_pauses(demo: Demonstration, settings: SegmentationSettings = Segment
                                demo.t)
     except Fallback as exc:
         return _generic(demo, crop, "pauses", str(exc), events)
+    _warn_if_release_travels(demo, intervals, settings)
     close, open_ = gripper_edges(demo, crop.t_start, crop.t_end)
     source = "signal"
     if close is None:
         close, open_ = estimate_gripper(res.pauses[1], res.pauses[3])
         source = "pauses"
     return Segmentation("pauses", intervals, close, open_, source, None, crop, events)
+
+
+def _warn_if_release_travels(demo, intervals, settings) -> None:
+    last = intervals[-1]
+    if last.name != "release":
+        return
+    k = (demo.t >= last.t_start) & (demo.t <= last.t_end)
+    p = demo.device.positions[k]
+    travel = float(np.linalg.norm(p - p[0], axis=1).max()) if len(p) else 0.0
+    if travel > settings.max_release_travel_m:
+        warnings.warn(
+            f"segmentation 'pauses': the last skill 'release' ({last.t_start:.2f} .. {last.t_end:.2f} s) moves "
+            f"the device {travel:.3f} m > max_release_travel_m = {settings.max_release_travel_m:g} m; a stop "
+            f"before the final reach was probably missed (shorter than min_pause_s = {settings.min_pause_s:g} s)",
+            LfdiaWarning, stacklevel=3)
 
 
 def segment(demo: Demonstration, method: str = "auto",

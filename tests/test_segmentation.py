@@ -158,3 +158,26 @@ def test_too_short_demonstration_is_an_error():
         warnings.simplefilter("ignore")
         with pytest.raises((DemonstrationError, SegmentationError), match="samples"):
             segment(demo.take(slice(0, 3)), "auto")
+
+
+def test_pauses_warn_when_a_missed_stop_merges_release_and_final_reach():
+    """At 3x speed some stops are too short; seed 17 loses the one before the
+    final reach, and the merged 'release' must not pass silently."""
+    import warnings as _w
+
+    from lfdia_drake.errors import LfdiaWarning
+    from lfdia_drake.segmentation import segment
+    from lfdia_drake.synthetic import generate_pick_and_place
+
+    demo, _ = generate_pick_and_place(seed=17, speed=3.0, stop_pauses=True)
+    with _w.catch_warnings(record=True) as caught:
+        _w.simplefilter("always")
+        seg = segment(demo, method="pauses")
+    assert [i.name for i in seg.intervals][-1] == "release"
+    assert any(issubclass(w.category, LfdiaWarning) and "max_release_travel_m" in str(w.message) for w in caught)
+    demo, _ = generate_pick_and_place(seed=17, speed=1.0, stop_pauses=True)
+    with _w.catch_warnings(record=True) as caught:
+        _w.simplefilter("always")
+        seg = segment(demo, method="pauses")
+    assert len(seg.intervals) == 6
+    assert not any("max_release_travel_m" in str(w.message) for w in caught)
