@@ -5,11 +5,14 @@
    segmentation, Table B.5 parameters).
 2. Change the scene (scenario ``pick_place_example``): the workpiece moves
    5 cm in -x and +5 cm in y and turns 20 deg about z, the jig moves 4 cm in
-   +y and turns -15 deg.
-3. Reproduce in collaborative mode (speed caps of Section 6.4) and check
-   the result independently: grasp and release poses against the moved
-   objects, and Drake's collision model of the whole arm along the joint
-   path (closed-form IK with branch continuity).
+   +y and turns -15 deg, and a 12 cm block stands under the move.
+3. Reproduce in collaborative mode (speed caps of Section 6.4) with the
+   block's superquadric potential field coupled into the move, position
+   and final reach (the skills Section 6.4 couples), and check the result
+   independently: the exact superquadric clearance of the carried dice to
+   the block, the grasp and release poses against the moved objects, and
+   Drake's collision model of the whole arm along the joint path
+   (closed-form IK with branch continuity).
 4. Cross-check the Drake systems: the reach skill's CDMP run as
    ``CanonicalSystem`` + ``CartesianDmpSystem`` in Drake's Simulator
    against the NumPy rollout.
@@ -30,13 +33,22 @@ import numpy as np
 from . import rotations as rot
 from .data import example_path
 from .demonstration import read_demonstration
+from .potential_fields import PotentialField
+from .radial_distance import EndEffectorShape
 from .scenario import load_builtin_scenario
+from .superquadric_scene import build_field
 from .task import Relocation, save_task
 from .task_learning import learn_task
 from .task_output import write_task_outputs
 from .task_rollout import reproduce
 
 SCENARIO = "pick_place_example"
+#: Skill roles that carry the block's field (thesis Section 6.4).
+AVOIDING_ROLES = ("move", "position", "reach_final")
+#: Repulsive gains of the block (5.19): vertical only, so the field lifts the
+#: carried dice over the block instead of braking it along the way, which
+#: would leave the skill short of its goal when its tau runs out.
+BLOCK_GAINS = {"block": {"lam": [0.0, 0.0, 20.0, 0.0, 0.0, 0.0], "iota": 1.0, "eta": 1.0}}
 WORKPIECE_SHIFT_M, WORKPIECE_YAW_DEG = np.array([-0.05, 0.05, 0.0]), 20.0
 ASSEMBLY_SHIFT_M, ASSEMBLY_YAW_DEG = np.array([0.0, 0.04, 0.0]), -15.0
 def relocation_of(task) -> Relocation:
@@ -48,6 +60,17 @@ def relocation_of(task) -> Relocation:
                       assembly_point=moved(task.objects["assembly_point"], ASSEMBLY_SHIFT_M, ASSEMBLY_YAW_DEG))
 
 
+def block_field(scenario, kinematics):
+    """Potential field of the block on the carried-dice shape, in the TCP frame
+    the CDMPs reproduce (the scenario gives the shape in the flange frame)."""
+    field = build_field(scenario, BLOCK_GAINS, end_effector="ee_carrying")
+    ee = field.end_effector
+    X_TF = kinematics.tool_transform("tcp").inverse()
+    q_TE = rot.multiply(rot.from_rotation_matrix(X_TF.rotation().matrix()), rot.from_rotation_matrix(ee.R_TE))
+    ee_tcp = EndEffectorShape.make(ee.shape.radii, ee.shape.eps, X_TF.multiply(ee.p_TE), q_TE, name=ee.shape.name)
+    return PotentialField(ee_tcp, field.shapes)
+
+
 def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_place.csv") -> dict:
     from .collision import CollisionModel
 
@@ -57,13 +80,20 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
     save_task(out / "task.json", task)
     scenario = load_builtin_scenario(SCENARIO)
     model = CollisionModel(scenario)
+    field = block_field(scenario, model.kinematics)
+    avoiding = [i for i, s in enumerate(task.skills) if s.role in AVOIDING_ROLES]
     relocation = relocation_of(task)
-    run = reproduce(task, mode="collaborative", relocation=relocation)
+    plain = reproduce(task, mode="collaborative", relocation=relocation)
+    run = reproduce(task, mode="collaborative", relocation=relocation,
+                    couplings={i: field.coupling() for i in avoiding})
     report = write_task_outputs(out, task, run, relocation=relocation, demo=demo)
     report["example"] = {
         "demonstration": demo_name, "scenario": SCENARIO,
         "relocation": {"workpiece_shift_m": WORKPIECE_SHIFT_M, "workpiece_yaw_deg": WORKPIECE_YAW_DEG,
                        "assembly_point_shift_m": ASSEMBLY_SHIFT_M, "assembly_point_yaw_deg": ASSEMBLY_YAW_DEG},
+        "block_gains": BLOCK_GAINS,
+        "avoiding_skills": [task.skills[i].name for i in avoiding],
+        "block_clearance": _block_clearance(field, plain, run, avoiding),
         "object_offsets": _object_check(task, demo, run, relocation),
         "arm_path": _arm_path_check(model, run),
         "drake_check": _drake_check(task),
@@ -75,6 +105,20 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
 
     write_json(out / "report.json", report)
     return report
+
+
+def _block_clearance(field, plain, run, skills) -> dict:
+    """Exact (certified) clearance of the carried-dice shape to the block over
+    ``skills``, without and with the field."""
+    from .experiments.ch5_common import path_clearance
+
+    ee, block = field.end_effector, field.shapes[0].shape
+    out = {}
+    for name, r in (("without_field", plain), ("with_field", run)):
+        k = np.isin(r.skill_index, skills)
+        c = path_clearance(ee, block, "obstacle", r.positions[k], r.quaternions[k])
+        out[name] = {"min_exact_clearance_m": c["min_m"], "penetration_free": bool(c["min_m"] > 0.0)}
+    return out
 
 
 def _object_check(task, demo, run, relocation) -> dict:

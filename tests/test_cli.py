@@ -67,7 +67,10 @@ def test_example_job_reproduces_the_task_in_the_changed_scene(tmp_path, capsys):
     for k in ("grasp", "release"):  # relocation keeps the tool's pose relative to the moved object
         assert e["object_offsets"][k]["offset_change_m"] < 3e-3
         assert e["object_offsets"][k]["offset_change_deg"] < 1.5
-    assert e["arm_path"]["collision_free"] and e["arm_path"]["executable"]
+    # the block: hit without the field (exact superquadric distance), cleared with it
+    assert not e["block_clearance"]["without_field"]["penetration_free"]
+    assert e["block_clearance"]["with_field"]["min_exact_clearance_m"] > 0.005
+    assert e["arm_path"]["collision_free"] and e["arm_path"]["executable"]  # Drake geometry, block included
     assert e["drake_check"]["max_position_difference_m"] < 1e-5
     assert e["station"]["ik_ok"] and e["station"]["max_tool_position_error_m"] < 5e-3
     html = (out / "replay.html").read_text()

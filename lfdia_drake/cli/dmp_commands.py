@@ -45,8 +45,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "example", help="run the main job on the shipped example demonstration",
         description="Learn the MTM-1 task of the shipped pick-and-place demonstration, reproduce it in "
-                    "collaborative mode with the workpiece and jig moved, check it (object offsets, arm "
-                    "collisions, Drake systems vs NumPy) and play it on the simulated UR5e with a Meshcat replay.")
+                    "collaborative mode with the workpiece and jig moved and a block avoided by a potential field, "
+                    "check it (block clearance, object offsets, arm collisions, Drake systems vs NumPy) and play it on the simulated UR5e with a Meshcat replay.")
     p.add_argument("--out", type=Path, default=Path("out/example"), help="output folder")
     p.add_argument("--no-replay", action="store_true", help="skip the station simulation and its replay.html")
     p.set_defaults(func=cmd_example)
@@ -146,6 +146,9 @@ def cmd_example(args) -> int:
     e = report["example"]
     skills = ", ".join("{} {:.1f} s".format(s["name"], s["reproduced_s"]) for s in report["skills"])
     print(f"skills: {skills}")
+    c = e["block_clearance"]
+    print(f"block: {c['without_field']['min_exact_clearance_m'] * 1e3:.1f} mm clearance without the field, "
+          f"{c['with_field']['min_exact_clearance_m'] * 1e3:.1f} mm with it")
     print(f"grasp offset kept to {e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm, release to "
           f"{e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm; arm clearance "
           f"{e['arm_path']['min_arm_clearance_m'] * 1e3:.1f} mm; Drake vs NumPy CDMP "

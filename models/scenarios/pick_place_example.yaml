@@ -3,9 +3,11 @@
 # world frame: UR5e base at the origin, bench top at z = 0) reproduced in a
 # changed scene. The workpiece and jig are relocated by the job itself
 # (their new poses are arguments, not scene models: the station does not
-# simulate grasping yet), so the scene holds the robot and the bench.
+# simulate grasping yet); this file adds what the demonstration did not
+# have: a block standing on the bench under the move, as a dynamic object
+# of the station and as a superquadric of the potential field.
 name: pick_place_example
-description: UR5e + RG6 on the workbench (README main job)
+description: UR5e + RG6 on the workbench with a new block under the move (README main job)
 robot: ur5e
 gripper: rg6
 directives:
@@ -21,3 +23,12 @@ directives:
       translation: [0.0, -0.35, 0.0]
 initial_gripper_opening: 0.1
 workpiece_offset: [0.0, 0.0, 0.27]
+dynamic_objects:
+# a 10 x 10 x 12 cm block standing on the bench
+- {name: block, shape: box, size: [0.10, 0.10, 0.12], position: [0.50, -0.045, 0.06]}
+superquadrics:
+# the gripper's fingers holding the 8 cm dice, centred on the RG6 TCP
+# (0.23 m from the flange): a rounded box 12 x 12 x 14 cm
+- {name: ee_carrying, role: end_effector, frame: flange, skills: [moving, positioning, reaching], a: 0.06, b: 0.06, c: 0.07, eps1: 0.3, eps2: 0.3, position: [0.0, 0.0, 0.23]}
+# the block as a box-like superquadric
+- {name: block, role: obstacle, a: 0.05, b: 0.05, c: 0.06, eps1: 0.1, eps2: 0.1, position: [0.50, -0.045, 0.06]}
