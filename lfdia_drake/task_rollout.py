@@ -186,7 +186,7 @@ def _check_taus(taus, n):
 
 def reproduce(task: LearnedTask, *, mode: str = "industrial", taus=None, relocation: Relocation = Relocation(),
               dt: float = 0.01, method: str = "rk4", wrench=None, force_hook: ForceHook = ForceHook(),
-              couplings=None, allow_speedup: bool = False) -> TaskRollout:
+              couplings=None, allow_speedup: bool = False, handover_tolerance_m: float = 5e-3) -> TaskRollout:
     """Reproduce ``task``; see the module docstring.
 
     Parameters
@@ -202,6 +202,10 @@ def reproduce(task: LearnedTask, *, mode: str = "industrial", taus=None, relocat
         Measured contact wrench for the force-aware positioning hook.
     couplings : dict, optional
         Extra couplings ``{skill index: coupling}`` (e.g. collision avoidance).
+    handover_tolerance_m : float
+        A coupled skill that ends farther than this from its goal (m) hands
+        the next skill a start it did not expect (a field braked it in
+        front of an obstacle): a warning names the skill and the distance.
     """
     if taus is None and mode not in (*REPRODUCTION_MODES, "parameters"):
         raise InputError(f"mode must be one of {(*REPRODUCTION_MODES, 'parameters')}; got {mode!r}")
@@ -223,6 +227,8 @@ def reproduce(task: LearnedTask, *, mode: str = "industrial", taus=None, relocat
             tau = nominal_tau(mode, skill.dmp.tau, params[skill.role])
         if custom is not None or mode != "collaborative":
             r = skill.dmp.rollout(dt=dt, tau=tau, coupling=coupling, method=method, **poses)
+        if coupling is not None:
+            _check_handover(k, skill, r, goal, handover_tolerance_m)
         grip = [(g.action, t0 + g.time_into_skill(tau, skill.dmp.alpha_s)) for g in skill.gripper]
         runs.append(SkillRun(skill.name, skill.role, tau, skill.dmp.tau, t0, t0 + float(r.t[-1]), (p, q), goal, r,
                              peak_speed(r), cap if mode == "collaborative" and custom is None else None, grip,
@@ -230,6 +236,14 @@ def reproduce(task: LearnedTask, *, mode: str = "industrial", taus=None, relocat
         t0 += float(r.t[-1])
         p, q = r.positions[-1].copy(), rot.normalize(r.quaternions[-1])
     return _concatenate(task, runs, "custom" if custom is not None else mode)
+
+
+def _check_handover(k, skill, r, goal, tolerance) -> None:
+    miss = float(np.linalg.norm(r.positions[-1] - goal[0]))
+    if miss > tolerance:
+        warnings.warn(f"skill {k} '{skill.name}' ends {miss:.3f} m from its goal (> handover_tolerance_m = "
+                      f"{tolerance:g} m): its coupling held it back, and the next skill starts there",
+                      LfdiaWarning, stacklevel=3)
 
 
 def _coupling(k, skill, couplings, wrench, hook, t0):

@@ -135,3 +135,42 @@ def test_diagram_builds_with_sampled_coupling(straight):
     assert coupling.period == 0.002
     assert {diagram.get_output_port(i).get_name() for i in range(diagram.num_output_ports())} >= {
         "pose", "distances", "wrenches", "coupling_acceleration", "coupling_velocity"}
+
+
+def test_task_warns_when_a_coupled_skill_is_held_short_of_its_goal():
+    """A field that brakes the move in front of the example's block leaves the
+    move short of its goal; the hand-over must say so. The lifting gains of
+    the main job do not."""
+    import warnings as _w
+
+    from lfdia_drake import example_job as ej
+    from lfdia_drake.collision import CollisionModel
+    from lfdia_drake.data import example_path
+    from lfdia_drake.demonstration import read_demonstration
+    from lfdia_drake.errors import LfdiaWarning
+    from lfdia_drake.scenario import load_builtin_scenario
+    from lfdia_drake.task_learning import learn_task
+    from lfdia_drake.task_rollout import reproduce
+
+    task = learn_task(read_demonstration(example_path("pick_and_place.csv")), segmentation="auto")
+    scenario = load_builtin_scenario(ej.SCENARIO)
+    kin = CollisionModel(scenario).kinematics
+    relocation = ej.relocation_of(task)
+    move = [s.name for s in task.skills].index("move")
+
+    def handover_warnings(gains):
+        saved = dict(ej.BLOCK_GAINS["block"])
+        ej.BLOCK_GAINS["block"].update(gains)
+        try:
+            field = ej.block_field(scenario, kin)
+        finally:
+            ej.BLOCK_GAINS["block"].clear()
+            ej.BLOCK_GAINS["block"].update(saved)
+        with _w.catch_warnings(record=True) as caught:
+            _w.simplefilter("always")
+            reproduce(task, mode="industrial", relocation=relocation, couplings={move: field.coupling()})
+        return [str(w.message) for w in caught if issubclass(w.category, LfdiaWarning) and "handover" in str(w.message)]
+
+    braking = handover_warnings({"lam": [10.0] * 3 + [0.0] * 3})
+    assert braking and "'move'" in braking[0]
+    assert handover_warnings({}) == []
