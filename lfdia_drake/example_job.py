@@ -34,6 +34,7 @@ from . import rotations as rot
 from .data import example_path
 from .demonstration import read_demonstration
 from .potential_fields import PotentialField
+from .path_clearance import path_clearance
 from .radial_distance import EndEffectorShape
 from .scenario import load_builtin_scenario
 from .superquadric_scene import build_field
@@ -110,8 +111,6 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
 def _block_clearance(field, plain, run, skills) -> dict:
     """Exact (certified) clearance of the carried-dice shape to the block over
     ``skills``, without and with the field."""
-    from .experiments.ch5_common import path_clearance
-
     ee, block = field.end_effector, field.shapes[0].shape
     out = {}
     for name, r in (("without_field", plain), ("with_field", run)):

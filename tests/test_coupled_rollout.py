@@ -9,7 +9,8 @@ from lfdia_drake import rotations as rot
 from lfdia_drake.cdmp import CartesianDmp
 from lfdia_drake.diagrams.reproduction_coupled import build_coupled_cdmp_diagram, simulate_coupled_cdmp
 from lfdia_drake.errors import InputError
-from lfdia_drake.experiments.ch5_common import coupled_rollout, path_clearance
+from lfdia_drake.experiments.ch5_common import coupled_rollout
+from lfdia_drake.path_clearance import path_clearance
 from lfdia_drake.potential_fields import FieldShape, PotentialField
 from lfdia_drake.radial_distance import EndEffectorShape
 from lfdia_drake.superquadric import Superquadric

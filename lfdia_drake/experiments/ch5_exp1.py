@@ -16,16 +16,15 @@ rescaled for the e_q gradient (NOTES erratum 8; factor in
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 
 from .. import rotations as rot
 from ..io_utils import schema, write_json
-from ..scenario import load_builtin_scenario
-from ..superquadric_scene import build_field, scene_shapes
+from ..superquadric_scene import build_field
 from . import ch5_plots
-from .ch5_common import coupled_rollout, fit_cdmp, gain_ratio, path_clearance, quiet
+from ..path_clearance import path_clearance
+from .ch5_common import coupled_rollout, gain_ratio, quiet, setup
 from .ch5_tables import DT, EXP1, ROTATIONAL_GAIN_FACTOR, exp1_demonstration, rescaled
 
 NAME = "ch5-exp1"
@@ -46,14 +45,8 @@ def _deviation(P, p0, p1):
 
 def run(out_dir, *, methods=("euler", "rk4"), gain_variants=("thesis", "rescaled")) -> dict:
     """Run the experiment, write ``out_dir/report.json`` and plots; return the report."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     params = EXP1
-    scenario = load_builtin_scenario(params["scenario"])
-    t, p, q = exp1_demonstration(DT)
-    dmp = fit_cdmp(t, p, q, params["cdmp"])
-    ees, shapes = scene_shapes(scenario)
-    ee = ees["end_effector"]
+    out_dir, scenario, dmp, ee, shapes = setup(out_dir, params, exp1_demonstration)
     obstacle = shapes["obstacle"][0]
     p0, p1 = np.asarray(params["demonstration"]["p_start"]), np.asarray(params["demonstration"]["p_goal"])
     q_demo = np.asarray(params["demonstration"]["q"])

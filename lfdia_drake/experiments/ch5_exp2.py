@@ -16,16 +16,15 @@ Headline figures: explicit Euler at dt = 0.01 s with the thesis' gains;
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 
 from .. import rotations as rot
 from ..io_utils import schema, write_json
-from ..scenario import load_builtin_scenario
-from ..superquadric_scene import build_field, scene_shapes
+from ..superquadric_scene import build_field
 from . import ch5_plots
-from .ch5_common import coupled_rollout, fit_cdmp, gain_ratio, path_clearance, quiet, time_to_tolerance
+from ..path_clearance import path_clearance
+from .ch5_common import coupled_rollout, gain_ratio, quiet, setup, time_to_tolerance
 from .ch5_tables import DT, EXP2, ROTATIONAL_GAIN_FACTOR, exp2_demonstration, rescaled
 
 NAME = "ch5-exp2"
@@ -63,14 +62,8 @@ def _evaluate(run_, ee, shapes, p_goal, tol):
 
 def run(out_dir, *, methods=("euler", "rk4"), gain_variants=("thesis", "rescaled")) -> dict:
     """Run the experiment, write ``out_dir/report.json`` and plots; return the report."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     params = EXP2
-    scenario = load_builtin_scenario(params["scenario"])
-    t, p, q = exp2_demonstration(DT)
-    dmp = fit_cdmp(t, p, q, params["cdmp"])
-    ees, shapes = scene_shapes(scenario)
-    ee = ees["end_effector"]
+    out_dir, scenario, dmp, ee, shapes = setup(out_dir, params, exp2_demonstration)
     p_goal = np.asarray(params["p_goal"], float)
     tol = params["tolerance_m"]
     variants, runs, warnings_seen, ratios = {}, {}, [], {}

@@ -11,8 +11,18 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
+from ..plotting import save_figure  # noqa: E402
+
 _AXES = {"x": 0, "y": 1, "z": 2}
 _COLOURS = {"obstacle": "tab:red", "workspace": "tab:gray", "goal": "tab:green", "end_effector": "tab:blue"}
+
+
+def _finish(fig, path, title: str) -> Path:
+    """Title, layout, and the shared atomic save (:func:`lfdia_drake.plotting.save_figure`)."""
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
 
 
 def silhouette(shape, plane: str = "xz") -> np.ndarray:
@@ -57,12 +67,7 @@ def path_figure(path: Path, panels, scene, ee_world, *, planes=("xz",), title: s
             ax.set_ylabel(f"{plane[1]} (m)")
             ax.set_aspect("equal", adjustable="datalim")
             ax.set_title(f"{label} ({plane[0]}-{plane[1]})", fontsize=9)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _finish(fig, path, title)
 
 
 def wrench_figure(path: Path, runs, *, marks=(), title: str = "") -> Path:
@@ -83,12 +88,7 @@ def wrench_figure(path: Path, runs, *, marks=(), title: str = "") -> Path:
             ax.set_title(f"{label}: {part} coupling term norm", fontsize=9)
             ax.set_xlabel("t (s)")
         axes[row, 0].legend(fontsize=7, loc="upper right")
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _finish(fig, path, title)
 
 
 def distance_figure(path: Path, t, curves, *, title: str = "") -> Path:
@@ -102,7 +102,4 @@ def distance_figure(path: Path, t, curves, *, title: str = "") -> Path:
     ax.legend(fontsize=7)
     if title:
         ax.set_title(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _finish(fig, path, "")
