@@ -223,7 +223,11 @@ class CartesianDmp:
             weight carries the differentiation noise of the final samples,
             amplified by ``tau^2 / K``, so the motion wanders after ``tau``
             (measured: 12 cm at N = 60 on the shipped 30 s example; 2 mm
-            with padding). 0 disables it.
+            with padding). 0 disables it: the thesis' Table B.4 fit has no
+            padding (NOTES erratum 11; ``weights_method="lstsq"``,
+            ``differentiation="backward"``), and since that demonstration
+            still moves at 0.05 m/s at T, the trailing hold changes how the
+            motion ends (about 2.9 s later to 1 mm without goal attraction).
         """
         t, positions, quaternions = _check_pose_series(t, positions, quaternions)
         basis = RbfBasis(n_basis, alpha_s=alpha_s)

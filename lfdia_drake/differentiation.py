@@ -18,6 +18,11 @@ Three methods, chosen by name:
 ``"gradient"``
     Plain second-order finite differences (``numpy.gradient`` twice); no
     smoothing, for noise-free data.
+``"backward"``
+    First-order backward differences, ``dy_k = (y_k - y_{k-1}) / (t_k -
+    t_{k-1})`` and the same on ``dy`` for ``ddy``, with zero at the first
+    sample (start at rest): how the thesis' Table B.4 fit was computed
+    (NOTES erratum 11). Lags by half a sample; for reproducing the thesis.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from scipy.signal import savgol_filter
 
 from .errors import InputError
 
-METHODS = ("savgol", "spline", "gradient")
+METHODS = ("savgol", "spline", "gradient", "backward")
 
 
 def derivatives(t, y, *, method: str = "savgol", window_s: float = 0.21, polyorder: int = 3):
@@ -38,7 +43,7 @@ def derivatives(t, y, *, method: str = "savgol", window_s: float = 0.21, polyord
     ----------
     t : (n,) array, s, strictly increasing.
     y : (n, d) array, any unit U.
-    method : {"savgol", "spline", "gradient"}
+    method : {"savgol", "spline", "gradient", "backward"}
 
     Returns
     -------
@@ -61,7 +66,15 @@ def derivatives(t, y, *, method: str = "savgol", window_s: float = 0.21, polyord
     if method == "gradient":
         dy = np.gradient(y, t, axis=0, edge_order=2)
         return dy, np.gradient(dy, t, axis=0, edge_order=2)
+    if method == "backward":
+        return _backward(t, y), _backward(t, _backward(t, y))
     raise InputError(f"differentiation method must be one of {METHODS}; got {method!r}")
+
+
+def _backward(t, y):
+    d = np.zeros_like(y)
+    d[1:] = np.diff(y, axis=0) / np.diff(t)[:, None]
+    return d
 
 
 def _savgol(t, y, window_s, polyorder):

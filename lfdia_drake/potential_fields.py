@@ -28,10 +28,21 @@ sign but its 5.20 keeps this, the repulsive, sign). The superposition (5.22)
 sums the terms. The velocity ``v`` is the CDMP's, including the attractive
 velocity term evaluated first at the same pose.
 
-Attraction (5.23, 5.24) of a goal g, at velocity level (5.26, 5.27)::
+Attraction (5.23, 5.24) of a goal g::
 
     U_g = sum_k kappa_k d_g^2 (per dimension)  while |c_{E,g}| <= c0, else 0
-    c_vel = -2 kappa d_g dd_g/dy
+    phi_g = -dU_g/dy = -2 kappa d_g dd_g/dy     (the goal's row of ``wrenches``)
+
+added at one of two levels (``goal_attraction``, NOTES erratum 9):
+
+``"velocity"`` (default; eq. 5.26 as printed)
+    ``c_vel = phi_g``: ``tau dy/dt = z + phi_g``, i.e. the velocity gains
+    ``phi_g / tau`` (kappa acts as ``kappa / tau`` 1/s).
+``"acceleration"`` (what produced the thesis' Section 5.5 figures)
+    ``c_acc = tau^2 phi_g``: ``d^2y/dt^2`` gains ``phi_g`` unscaled by tau,
+    as the author's code integrates ``v += phi_att dt`` -- with Table B.4 a
+    ``2 kappa = 20`` 1/s^2 spring against the DMP's ``K / tau^2 = 1.25``
+    1/s^2. The repulsion then sees the CDMP's own velocity ``z / tau``.
 
 Bad input and degenerate states: an obstacle or workspace distance at or
 below ``d_min`` (penetration, or the end-effector leaving the workspace) is
@@ -55,6 +66,8 @@ from .radial_distance import ROLES, EndEffectorShape, RadialDistances
 from .superquadric import Superquadric
 
 D_MIN_DEFAULT = 1e-4  # m
+#: Levels at which the goal attraction enters the CDMP (NOTES erratum 9).
+GOAL_ATTRACTION_LEVELS = ("velocity", "acceleration")
 _ZERO6 = np.zeros(6)
 _ZERO6.flags.writeable = False
 
@@ -135,9 +148,12 @@ class PotentialField:
     end_effector : EndEffectorShape (its pose relative to the tool frame).
     shapes : sequence of FieldShape.
     d_min : float, m. Distances are clamped to at least this in the field.
+    goal_attraction : "velocity" (eq. 5.26, default) or "acceleration" (the
+        thesis' figures); see the module docstring for the tau scaling.
     """
 
-    def __init__(self, end_effector: EndEffectorShape, shapes, *, d_min: float = D_MIN_DEFAULT):
+    def __init__(self, end_effector: EndEffectorShape, shapes, *, d_min: float = D_MIN_DEFAULT,
+                 goal_attraction: str = "velocity"):
         self.end_effector = end_effector
         self.shapes = list(shapes)
         names = [s.name for s in self.shapes]
@@ -146,6 +162,9 @@ class PotentialField:
         if not (np.isfinite(d_min) and d_min > 0):
             raise InputError(f"d_min must be > 0 (m); got {d_min!r}")
         self.d_min = float(d_min)
+        if goal_attraction not in GOAL_ATTRACTION_LEVELS:
+            raise InputError(f"goal_attraction must be one of {GOAL_ATTRACTION_LEVELS}; got {goal_attraction!r}")
+        self.goal_attraction = goal_attraction
         self._warned = set()
         self._build()
 
@@ -210,8 +229,10 @@ class PotentialField:
         ----------
         p_WT : (3,) m; R_WT : (3, 3); e_q : (3,) rad, the CDMP's rotational
             state for this pose (with its goal); dy : (6,) state rate
-            ``dy/dt`` (m/s, rad/s). With ``tau`` (s), the attractive term is
-            added to the velocity as the CDMP sees it: ``dy + c_vel / tau``.
+            ``dy/dt`` (m/s, rad/s). With ``tau`` (s) and velocity-level
+            attraction, the attractive term is added to the velocity as the
+            CDMP sees it: ``dy + c_vel / tau``. Acceleration-level attraction
+            needs ``tau`` (its term is ``tau^2 phi_g``).
         J : optional ``J_l(-e_q)`` (3, 3).
         """
         n = self.model.n
@@ -219,13 +240,18 @@ class PotentialField:
             return FieldResult(np.zeros(6), np.zeros(6), np.zeros(0), np.zeros((0, 6)), [])
         d, L, g = self.gradients(p_WT, R_WT, e_q, J)
         nr = self.n_rep
-        c_vel = _ZERO6
+        c_vel = c_goal_acc = _ZERO6
         wr = wg = None
         if nr < n:
             inside = L[nr:] <= self.c0_g
             if inside.any():
                 wg = (-2.0 * d[nr:] * inside)[:, None] * self.kappa_g * g[nr:]
-                c_vel = wg.sum(axis=0)
+                if self.goal_attraction == "velocity":
+                    c_vel = wg.sum(axis=0)
+                elif tau is None:
+                    raise InputError("acceleration-level goal attraction needs tau (s) to scale its term")
+                else:
+                    c_goal_acc = (tau * tau) * wg.sum(axis=0)
         v = dy if tau is None else dy + c_vel / tau
         speed = math.sqrt(v @ v)
         c_acc = _ZERO6
@@ -245,7 +271,7 @@ class PotentialField:
                     mag = (neg / (gn * speed)) ** self.iota_r * (self.eta_r * speed) * dr**self.eta_r1
                 wr = (mag[:, None] * self.lam_r) * gr
                 c_acc = wr.sum(axis=0)
-        return FieldResult(c_acc.copy(), c_vel.copy(), d, names=self.names, parts=(n, nr, wr, wg))
+        return FieldResult(c_acc + c_goal_acc, c_vel.copy(), d, names=self.names, parts=(n, nr, wr, wg))
 
     def evaluate_dmp(self, y, z, tau, p_goal, R_goal) -> FieldResult:
         """Coupling terms at a CDMP state: ``y = [x - x_T, e_q]``, ``z`` (6,)

@@ -57,23 +57,43 @@ def test_exp2_claims(exp2):
     assert r["penetration_free"]
     assert all(v > 0.0 for k, v in r["min_exact_clearance_m"].items() if k.startswith("obstacle"))
     assert set(r["min_exact_clearance_m"]) == {"obstacle_1", "obstacle_2", "obstacle_3", "workspace"}
-    # the field keeps the radial workspace distance positive; the exact clearance
-    # is not (the radial distance of 5.13 is not conservative near the corners)
-    assert r["inside_workspace_radial"]
-    assert r["inside_workspace"] == (r["min_exact_clearance_m"]["workspace"] >= -r["parameters"]["workspace_tolerance_m"])
-    # goal attraction converges faster, both converge
+    # inside_workspace is the thesis' radial measure; by exact distance the path
+    # leaves the box by about 2 cm (NOTES erratum 10)
+    assert r["inside_workspace"] and not r["inside_workspace_exact"]
+    assert -0.03 < r["min_exact_clearance_m"]["workspace"] < -0.015
+    assert "erratum 10" in r["workspace_measure"]
     tw, two = r["time_to_1mm_with_goal_s"], r["time_to_1mm_without_goal_s"]
-    assert tw is not None and two is not None
     assert 20.0 < tw < two < r["parameters"]["rollout_duration_s"]
     assert r["goal_attraction_faster"]
+    assert set(r["variants"]) == {"thesis", "eq_5_26", "project_defaults", "rk4", "rescaled_gains"}
     for key, v in r["variants"].items():
         assert v["goal_attraction_faster"], key
         assert v["with_goal"]["penetration_free"] and v["without_goal"]["penetration_free"], key
+        assert set(v["parameters"]) == {"goal_attraction", "fit", "method", "gains"}, key
+        assert v["min_exact_workspace_clearance_m"] < 0.0, key
     # the workspace caps the height near 1 m although the demonstration rises to 1.2 m (Fig. 5.8c)
-    assert r["variants"]["euler/thesis"]["with_goal"]["max_height_m"] < 1.1
+    assert r["variants"]["thesis"]["with_goal"]["max_height_m"] < 1.1
     assert r["thesis"] == {"time_to_1mm_with_goal_s": 25.08, "time_to_1mm_without_goal_s": 36.48}
     assert all((out / p).is_file() for p in r["plots"]) and len(r["plots"]) == 3
     json.dumps(r, allow_nan=False)
+
+
+def test_exp2_thesis_configuration_reproduces_the_thesis_times_within_2_percent(exp2):
+    _, r = exp2
+    assert r["variants"]["thesis"]["parameters"]["goal_attraction"] == "acceleration"
+    assert r["variants"]["thesis"]["parameters"]["fit"]["rest_padding"] == 0.0
+    assert r["time_to_1mm_with_goal_s"] == pytest.approx(25.08, rel=0.02)
+    assert r["time_to_1mm_without_goal_s"] == pytest.approx(36.48, rel=0.02)
+
+
+def test_exp2_literal_eq_5_26_is_slower_than_the_thesis_configuration(exp2):
+    # the same fit, attraction at velocity level: kappa acts as kappa / tau, so
+    # the goal pulls less and the run with attraction takes longer; without
+    # attraction the two configurations are the same system
+    _, r = exp2
+    lit, th = r["variants"]["eq_5_26"], r["variants"]["thesis"]
+    assert lit["time_to_1mm_with_goal_s"] > th["time_to_1mm_with_goal_s"]
+    assert lit["time_to_1mm_without_goal_s"] == th["time_to_1mm_without_goal_s"]
 
 
 def test_radial_vs_exact_report(tmp_path):

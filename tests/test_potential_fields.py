@@ -308,3 +308,51 @@ def test_fields_from_scenario_files():
     bad = load_scenario(text="name: x\nsuperquadrics:\n- {name: ee, role: end_effector, frame: world}\n")
     with pytest.raises(ScenarioError, match="frame 'flange'"):
         build_field(bad, {})
+
+
+@pytest.mark.parametrize("level", ["velocity", "acceleration"])
+def test_goal_attraction_level_and_tau_scaling_match_a_hand_integrated_1d_system(level):
+    # Sphere end-effector and an equal sphere goal: d_g = |p - p_goal|, so the
+    # attraction is phi = -2 kappa (p - p_goal). With zero forcing weights the
+    # CDMP is then a linear 1-D system per axis, integrated here by hand.
+    from lfdia_drake.cdmp import CartesianDmp
+    from lfdia_drake.dmp_basis import RbfBasis, euler_phase
+
+    r, kappa, K, tau, dt, n = 0.05, 10.0, 500.0, 20.0, 0.01, 800
+    D = 2 * np.sqrt(K)
+    ee = EndEffectorShape.make([r, r, r], [1, 1])
+    goal = Superquadric.make([r, r, r], [1, 1], [1.2, 0.0, 0.2], name="goal")
+    field = PotentialField(ee, [FieldShape(goal, "goal", kappa=kappa, c0=10.0)], goal_attraction=level)
+    dmp = CartesianDmp(basis=RbfBasis(5), weights=np.zeros((5, 6)), stiffness=K, damping=D, tau=tau,
+                       p_start=[0.2, 0.0, 0.2], q_start=[1, 0, 0, 0], p_goal=goal.p_WS, q_goal=[1, 0, 0, 0])
+    out = dmp.rollout(dt=dt, duration=n * dt, method="euler", coupling=field.coupling())
+    s = euler_phase(n, dt=dt, tau=tau, alpha_s=dmp.alpha_s)
+    y0 = y = -1.0
+    z = 0.0
+    for k in range(n):
+        phi = -2 * kappa * y
+        cv, ca = (phi, 0.0) if level == "velocity" else (0.0, tau * tau * phi)
+        y, z = y + dt * (z + cv) / tau, z + dt * (K * (y0 * s[k] - y) - D * z + ca) / tau
+    assert out.positions[-1, 0] - goal.p_WS[0] == pytest.approx(y, abs=1e-12)
+    np.testing.assert_allclose(out.positions[:, 1:], np.tile(goal.p_WS[1:], (n + 1, 1)), atol=1e-12)
+
+
+def test_acceleration_level_attraction_needs_tau_and_repulsion_sees_the_dmp_velocity():
+    ee = EndEffectorShape.make([0.05, 0.05, 0.1], [1, 1])
+    goal = Superquadric.make([0.05, 0.05, 0.1], [1, 1], [1.0, 0, 0], name="goal")
+    obst = Superquadric.make([0.1, 0.1, 0.1], [1, 1], [0.5, 0.3, 0], name="o")
+    shapes = lambda: [FieldShape(obst, "obstacle", lam=2.0, iota=1.0, eta=1.0),  # noqa: E731
+                      FieldShape(goal, "goal", kappa=10.0, c0=1.0)]
+    vel = PotentialField(ee, shapes())
+    acc = PotentialField(ee, shapes(), goal_attraction="acceleration")
+    p, dy, tau = np.array([0.7, 0.0, 0.0]), np.array([-0.1, 0.2, 0, 0, 0, 0]), 20.0
+    rv = vel.evaluate(p, np.eye(3), np.zeros(3), dy, tau)
+    ra = acc.evaluate(p, np.eye(3), np.zeros(3), dy, tau)
+    rep_only = vel.evaluate(p, np.eye(3), np.zeros(3), dy)  # tau None: dy as is, no goal term in v
+    assert np.all(ra.c_vel == 0) and np.any(rv.c_vel != 0)
+    np.testing.assert_allclose(ra.c_acc, rep_only.c_acc + tau**2 * rv.c_vel, rtol=1e-12)
+    np.testing.assert_allclose(ra.wrenches[1], rv.wrenches[1])  # the goal row: phi_g in both
+    with pytest.raises(InputError, match="needs tau"):
+        acc.evaluate(p, np.eye(3), np.zeros(3), dy)
+    with pytest.raises(InputError, match="goal_attraction"):
+        PotentialField(ee, shapes(), goal_attraction="position")

@@ -19,22 +19,25 @@ from ..superquadric_scene import scene_shapes
 from .ch5_tables import DT
 
 
-def setup(out_dir, params: dict, demonstration):
+def setup(out_dir, params: dict, demonstration, *, fit: dict | None = None):
     """The steps every Chapter 5 experiment starts with: ``(out_dir, scenario,
-    dmp, end_effector, shapes)`` from a parameter table and its demonstration."""
+    dmp, end_effector, shapes)`` from a parameter table and its demonstration
+    (``fit``: options of :meth:`CartesianDmp.fit`, default the project's)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     scenario = load_builtin_scenario(params["scenario"])
     t, p, q = demonstration(DT)
-    dmp = fit_cdmp(t, p, q, params["cdmp"])
+    dmp = fit_cdmp(t, p, q, params["cdmp"], fit=fit)
     ees, shapes = scene_shapes(scenario)
     return out_dir, scenario, dmp, ees["end_effector"], shapes
 
 
-def fit_cdmp(t, p, q, cdmp_params: dict) -> CartesianDmp:
-    """CDMP of a demonstration with a table's ``alpha_s``, ``stiffness``, ``n_basis``."""
+def fit_cdmp(t, p, q, cdmp_params: dict, *, fit: dict | None = None) -> CartesianDmp:
+    """CDMP of a demonstration with a table's ``alpha_s``, ``stiffness``, ``n_basis``
+    and the fit options ``fit`` (``weights_method``, ``differentiation``,
+    ``rest_padding``; default the project's)."""
     return CartesianDmp.fit(t, p, q, n_basis=int(cdmp_params["n_basis"]), stiffness=cdmp_params["stiffness"],
-                            alpha_s=cdmp_params["alpha_s"])
+                            alpha_s=cdmp_params["alpha_s"], **(fit or {}))
 
 
 @dataclass

@@ -10,8 +10,16 @@ distance; workspace: clearance inside it), whether the path is penetration
 free and inside the workspace, by the exact distances, and the same by the
 radial distances the field uses.
 
-Headline figures: explicit Euler at dt = 0.01 s with the thesis' gains;
-``variants`` adds RK4 and rescaled rotational gains (NOTES erratum 8).
+Headline figures: the "thesis" variant -- goal attraction at acceleration
+level and the forcing-term fit without rest padding (NOTES errata 9, 11),
+explicit Euler at dt = 0.01 s, the thesis' gains. ``variants`` gives the
+same figures for eq. (5.26) as printed (velocity level), the project's
+defaults, RK4 and rescaled rotational gains (NOTES erratum 8), each with its
+parameters (:data:`~lfdia_drake.experiments.ch5_tables.EXP2_VARIANTS`).
+
+``inside_workspace`` is the thesis' radial measure (5.13);
+``inside_workspace_exact`` and the workspace's exact clearance show the
+excursion the radial measure does not see (NOTES erratum 10).
 """
 
 from __future__ import annotations
@@ -24,8 +32,8 @@ from ..io_utils import schema, write_json
 from ..superquadric_scene import build_field
 from . import ch5_plots
 from ..path_clearance import path_clearance
-from .ch5_common import coupled_rollout, gain_ratio, quiet, setup, time_to_tolerance
-from .ch5_tables import DT, EXP2, ROTATIONAL_GAIN_FACTOR, exp2_demonstration, rescaled
+from .ch5_common import coupled_rollout, fit_cdmp, gain_ratio, quiet, setup, time_to_tolerance
+from .ch5_tables import DT, EXP2, EXP2_VARIANTS, ROTATIONAL_GAIN_FACTOR, exp2_demonstration, rescaled
 
 NAME = "ch5-exp2"
 #: Allowed exact excursion (m) before "inside_workspace" is False; the
@@ -49,9 +57,9 @@ def _evaluate(run_, ee, shapes, p_goal, tol):
         "min_exact_clearance_m": {n: clear[n]["min_m"] for n in clear},
         "time_of_min_exact_clearance_s": {n: float(r.t[clear[n]["index"]]) for n in clear},
         "penetration_free": all(clear[n]["all_positive"] for n in obstacles),
-        "inside_workspace": all(clear[n]["min_m"] >= -WORKSPACE_TOLERANCE_M for n in workspaces),
+        "inside_workspace": all(radial_min[n] > 0 for n in workspaces),
+        "inside_workspace_exact": all(clear[n]["min_m"] >= -WORKSPACE_TOLERANCE_M for n in workspaces),
         "penetration_free_radial": all(radial_min[n] > 0 for n in obstacles),
-        "inside_workspace_radial": all(radial_min[n] > 0 for n in workspaces),
         "min_radial_distance_m": radial_min,
         "max_rotation_deg": float(np.degrees(rot.angle_between(r.quaternions, r.quaternions[0]).max())),
         "max_height_m": float(r.positions[:, 2].max()),
@@ -60,70 +68,89 @@ def _evaluate(run_, ee, shapes, p_goal, tol):
     }
 
 
-def run(out_dir, *, methods=("euler", "rk4"), gain_variants=("thesis", "rescaled")) -> dict:
-    """Run the experiment, write ``out_dir/report.json`` and plots; return the report."""
-    params = EXP2
-    out_dir, scenario, dmp, ee, shapes = setup(out_dir, params, exp2_demonstration)
+def _run_variant(cfg, *, scenario, dmp, ee, shapes, params, runs, key, warnings_seen):
+    gains = params["gains"] if cfg["gains"] == "thesis" else rescaled(params["gains"])
     p_goal = np.asarray(params["p_goal"], float)
-    tol = params["tolerance_m"]
-    variants, runs, warnings_seen, ratios = {}, {}, [], {}
-    for gv in gain_variants:
-        gains = params["gains"] if gv == "thesis" else rescaled(params["gains"])
-        for method in methods:
-            key = f"{method}/{gv}"
-            entry = {}
-            for goal in (True, False):
-                g = {k: v for k, v in gains.items() if goal or shapes[k][1] != "goal"}
-                field = build_field(scenario, g)
-                run_, msgs = quiet(coupled_rollout, dmp, field, method=method, dt=DT,
-                                   duration=params["rollout_duration_s"], p_goal=p_goal)
-                warnings_seen += msgs
-                runs[(key, goal)] = run_
-                entry["with_goal" if goal else "without_goal"] = _evaluate(run_, ee, shapes, p_goal, tol)
-                if goal and method == "euler":
-                    ratios[gv] = gain_ratio(field, run_)
-            w, wo = entry["with_goal"], entry["without_goal"]
-            entry["time_to_1mm_with_goal_s"] = w["time_to_1mm_s"]
-            entry["time_to_1mm_without_goal_s"] = wo["time_to_1mm_s"]
-            entry["goal_attraction_faster"] = bool(
-                w["time_to_1mm_s"] is not None and (wo["time_to_1mm_s"] is None or w["time_to_1mm_s"] < wo["time_to_1mm_s"]))
-            variants[key] = entry
-    head_key = f"{methods[0]}/{gain_variants[0]}"
-    head = variants[head_key]
+    entry = {"parameters": {k: cfg[k] for k in ("goal_attraction", "fit", "method", "gains")}, "why": cfg["why"]}
+    for goal in (True, False):
+        g = {k: v for k, v in gains.items() if goal or shapes[k][1] != "goal"}
+        field = build_field(scenario, g, goal_attraction=cfg["goal_attraction"])
+        run_, msgs = quiet(coupled_rollout, dmp, field, method=cfg["method"], dt=DT,
+                           duration=params["rollout_duration_s"], p_goal=p_goal)
+        warnings_seen += msgs
+        runs[(key, goal)] = run_
+        entry["with_goal" if goal else "without_goal"] = _evaluate(run_, ee, shapes, p_goal, params["tolerance_m"])
+        if goal and cfg["method"] == "euler":
+            entry["gradient_ratio_thesis_over_ours"] = gain_ratio(field, run_)
+    w, wo = entry["with_goal"], entry["without_goal"]
+    entry["time_to_1mm_with_goal_s"] = w["time_to_1mm_s"]
+    entry["time_to_1mm_without_goal_s"] = wo["time_to_1mm_s"]
+    entry["min_exact_workspace_clearance_m"] = min(w["min_exact_clearance_m"]["workspace"],
+                                                   wo["min_exact_clearance_m"]["workspace"])
+    entry["goal_attraction_faster"] = bool(
+        w["time_to_1mm_s"] is not None and (wo["time_to_1mm_s"] is None or w["time_to_1mm_s"] < wo["time_to_1mm_s"]))
+    return entry
+
+
+def run(out_dir, *, variants=tuple(EXP2_VARIANTS)) -> dict:
+    """Run the experiment, write ``out_dir/report.json`` and plots; return the report.
+
+    ``variants``: names in :data:`~lfdia_drake.experiments.ch5_tables.EXP2_VARIANTS`
+    ("thesis", the headline, always runs).
+    """
+    params = EXP2
+    names = ["thesis"] + [v for v in variants if v != "thesis"]
+    out_dir, scenario, _, ee, shapes = setup(out_dir, params, exp2_demonstration)
+    t, p, q = exp2_demonstration(DT)
+    dmps, report_variants, runs, warnings_seen = {}, {}, {}, []
+    for name in names:
+        cfg = EXP2_VARIANTS[name]
+        fkey = tuple(sorted(cfg["fit"].items()))
+        if fkey not in dmps:
+            dmps[fkey] = fit_cdmp(t, p, q, params["cdmp"], fit=cfg["fit"])
+        report_variants[name] = _run_variant(cfg, scenario=scenario, dmp=dmps[fkey], ee=ee, shapes=shapes,
+                                             params=params, runs=runs, key=name, warnings_seen=warnings_seen)
+    head = report_variants["thesis"]
     hw, hwo = head["with_goal"], head["without_goal"]
     report = {
         "schema": schema("ch5-exp2-report"),
         "experiment": NAME,
-        "headline": f"{head_key} (explicit Euler at dt = {DT} s, thesis gains: the thesis' setup); "
-                    "clearances, workspace and penetration of the run with goal attraction",
+        "headline": f"variant 'thesis' ({EXP2_VARIANTS['thesis']['why']}; explicit Euler at dt = {DT} s, "
+                    "thesis gains); clearances, workspace and penetration of both runs",
         "time_to_1mm_with_goal_s": head["time_to_1mm_with_goal_s"],
         "time_to_1mm_without_goal_s": head["time_to_1mm_without_goal_s"],
-        "min_exact_clearance_m": hw["min_exact_clearance_m"],
+        "min_exact_clearance_m": {n: min(hw["min_exact_clearance_m"][n], hwo["min_exact_clearance_m"][n])
+                                  for n in hw["min_exact_clearance_m"]},
         "inside_workspace": hw["inside_workspace"] and hwo["inside_workspace"],
+        "inside_workspace_exact": hw["inside_workspace_exact"] and hwo["inside_workspace_exact"],
         "penetration_free": hw["penetration_free"] and hwo["penetration_free"],
-        "inside_workspace_radial": hw["inside_workspace_radial"] and hwo["inside_workspace_radial"],
         "penetration_free_radial": hw["penetration_free_radial"] and hwo["penetration_free_radial"],
         "goal_attraction_faster": head["goal_attraction_faster"],
+        "workspace_measure": "inside_workspace is the thesis' radial measure (eq. 5.13); it does not imply "
+                             "containment: the radial distance measures along the centre line, so the path can "
+                             "leave the box by exact distance while the radial clearance is positive (NOTES "
+                             "erratum 10); see min_exact_clearance_m['workspace'] and inside_workspace_exact",
         "thesis": params["thesis"],
-        "variants": variants,
+        "variants": report_variants,
         "gain_rescaling": {
             "factor": ROTATIONAL_GAIN_FACTOR,
             "why": "thesis differentiates w.r.t. (qx, qy, qz) with qw implied, we w.r.t. e_q (NOTES erratum 8); "
                    "q_v ~ theta/2 near identity, so the thesis' rotational gradient is ~2x ours",
-            "measured_gradient_ratio_thesis_over_ours": ratios,
         },
         "parameters": {
             "table": "B.4", "scenario": f"models/scenarios/{params['scenario']}.yaml", "dt_s": DT,
             "cdmp": params["cdmp"], "demonstration": params["demonstration"], "p_goal": params["p_goal"],
-            "rollout_duration_s": params["rollout_duration_s"], "gains": params["gains"], "tau_s": dmp.tau,
+            "rollout_duration_s": params["rollout_duration_s"], "gains": params["gains"],
+            "tau_s": next(iter(dmps.values())).tau,
             "stop_criterion": "|p - p_goal| < 1 mm from then on (NOTES erratum 3)",
             "workspace_tolerance_m": WORKSPACE_TOLERANCE_M,
-            "velocity_in_field": "dy/dt of the CDMP state (m/s, rad/s of e_q), with the attractive term",
+            "velocity_in_field": "dy/dt of the CDMP state (m/s, rad/s of e_q), with the attractive term "
+                                 "when it acts at velocity level",
         },
         "warnings": sorted(set(warnings_seen)),
         "plots": [],
     }
-    _plots(out_dir, report, runs, head_key, ee, shapes)
+    _plots(out_dir, report, runs, "thesis", ee, shapes)
     write_json(out_dir / "report.json", report)
     return report
 

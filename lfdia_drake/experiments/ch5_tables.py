@@ -69,6 +69,28 @@ EXP2 = {
 }
 
 
+#: The thesis' forcing-term fit (NOTES erratum 11): global least squares on
+#: backward-difference derivatives, no rest padding.
+THESIS_FIT = {"weights_method": "lstsq", "differentiation": "backward", "rest_padding": 0.0}
+#: The project's default fit (:meth:`lfdia_drake.cdmp.CartesianDmp.fit`).
+DEFAULT_FIT = {"weights_method": "lwr", "differentiation": "savgol", "rest_padding": 0.1}
+
+#: Experiment 2's configurations. "thesis" reproduces the figures of Section
+#: 5.5 (NOTES errata 9, 11); each other one changes one or two choices.
+EXP2_VARIANTS = {
+    "thesis": {"goal_attraction": "acceleration", "fit": THESIS_FIT, "method": "euler", "gains": "thesis",
+               "why": "what produced the thesis' figures: attraction at acceleration level, fit without padding"},
+    "eq_5_26": {"goal_attraction": "velocity", "fit": THESIS_FIT, "method": "euler", "gains": "thesis",
+                "why": "eq. (5.26) as printed: attraction at velocity level, the thesis' fit"},
+    "project_defaults": {"goal_attraction": "velocity", "fit": DEFAULT_FIT, "method": "euler", "gains": "thesis",
+                         "why": "the project's defaults: eq. (5.26), LWR on Savitzky-Golay derivatives, rest padding"},
+    "rk4": {"goal_attraction": "acceleration", "fit": THESIS_FIT, "method": "rk4", "gains": "thesis",
+            "why": "as 'thesis', integrated with RK4 instead of explicit Euler"},
+    "rescaled_gains": {"goal_attraction": "acceleration", "fit": THESIS_FIT, "method": "euler", "gains": "rescaled",
+                       "why": "as 'thesis', rotational gains rescaled for the e_q gradient (NOTES erratum 8)"},
+}
+
+
 def rescaled(gains: dict, factor: float = ROTATIONAL_GAIN_FACTOR) -> dict:
     """Copy of a gains mapping with every rotational ``lam`` (and ``kappa``) times ``factor``."""
     out = {}
