@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from .errors import InputError
 from .superquadric import Superquadric
 
 _Q_INF = 1e6  # dual exponents above this are treated as the max norm
@@ -237,16 +238,30 @@ def _gjk(A, B, d0, tol, max_iter):
     return lower, float(nx), point_A, point_B, -x / nx
 
 
+BACKENDS = ("fast", "reference")
+
+
 def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_iter: int = 200,
-                    n_samples: int = 400, n_starts: int = 4, warm_start=None) -> DistanceResult:
+                    n_samples: int = 400, n_starts: int = 4, warm_start=None,
+                    backend: str = "fast") -> DistanceResult:
     """Exact signed distance between convex superquadrics A and B (m).
 
     Separated shapes: GJK on the Minkowski difference with the closed-form
     support maps, to ``upper_bound - distance <= tol`` (m). Overlapping
     shapes: the penetration depth by maximising the dual bound over the
-    sphere (multi-start quasi-Newton), returned negative. ``warm_start``
-    (3,): a normal from a nearby configuration.
+    sphere (multi-start local search), returned negative. ``warm_start``
+    (3,): a normal from a nearby configuration. ``distance`` is always a
+    certified lower bound (a dual value). ``backend``: "fast" (compiled,
+    :mod:`lfdia_drake.superquadric_distance_fast`) or "reference" (NumPy and
+    SciPy, the original implementation the fast one is tested against).
     """
+    if backend == "fast":
+        from .superquadric_distance_fast import signed_distance_fast
+
+        return signed_distance_fast(A, B, tol=tol, max_iter=max_iter, n_samples=n_samples, n_starts=n_starts,
+                                    warm_start=warm_start)
+    if backend != "reference":
+        raise InputError(f"backend must be one of {BACKENDS}; got {backend!r}")
     c = B.p_WS - A.p_WS
     d0 = np.asarray(warm_start, float) if warm_start is not None else (c if np.linalg.norm(c) > 0 else np.array([1.0, 0, 0]))
     res = _gjk(A, B, d0 / np.linalg.norm(d0), tol, max_iter)
@@ -269,12 +284,21 @@ def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_
 
 
 def containment_clearance(K: Superquadric, W: Superquadric, *, n_samples: int = 400, n_starts: int = 4,
-                          warm_start=None):
+                          warm_start=None, backend: str = "fast"):
     """Clearance (m) of K inside W: > 0 inside with margin, < 0 sticking out.
 
     Returns ``(clearance, normal)``; the normal is W's outward normal where
-    the margin is smallest. ``warm_start`` as in :func:`signed_distance`.
+    the margin is smallest. ``warm_start`` and ``backend`` as in
+    :func:`signed_distance`. Every direction gives an *upper* bound on the
+    clearance; for a certified lower bound see
+    :class:`lfdia_drake.exact_field.InnerPolytope`.
     """
+    if backend == "fast":
+        from .superquadric_distance_fast import containment_clearance_fast
+
+        return containment_clearance_fast(K, W, n_samples=n_samples, n_starts=n_starts, warm_start=warm_start)
+    if backend != "reference":
+        raise InputError(f"backend must be one of {BACKENDS}; got {backend!r}")
 
     def f_and_grad(n):
         hW, xW = support(W, n)
