@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import rotations as rot
+from .errors import InputError
 from .superquadric_distance import containment_clearance, signed_distance
 
 
@@ -27,25 +28,43 @@ def ee_poses(ee, positions, quaternions):
     return p_WE, rot.from_rotation_matrix(R_WE)
 
 
-def path_clearance(ee, shape, role: str, positions, quaternions, *, stride: int = 50):
+def path_clearance(ee, shape, role: str, positions, quaternions, *, stride: int = 50,
+                   workspace_bound: str = "estimate"):
     """Exact minimum clearance (m) of the end-effector shape along a path.
 
     ``role`` "obstacle": signed distance (> 0 separated); "workspace":
     containment clearance (> 0 inside). Returns a dict with
     ``min_m``, ``index`` (sample of the minimum), ``all_positive`` (every
-    sample certified > 0; for a workspace only the minimum is sought, so
-    this may be False while ``min_m`` > 0 is the answer) and ``n_exact``
-    (exact queries made).
+    sample certified > 0; for a workspace with the "estimate" bound only the
+    minimum is sought, so this may be False while ``min_m`` > 0 is the
+    answer) and ``n_exact`` (exact queries made).
+
+    ``workspace_bound``: "estimate" -- the containment clearance maximised
+    over directions (an upper bound, exact to the optimiser's tolerance);
+    "certified" -- the lower bound of :class:`lfdia_drake.exact_field.InnerPolytope`
+    (conservative by at most its ``gap_m``), and every sample certified.
     """
+    if workspace_bound not in ("estimate", "certified"):
+        raise InputError(f"workspace_bound must be 'estimate' or 'certified'; got {workspace_bound!r}")
     p_WE, q_WE = ee_poses(ee, np.asarray(positions, float), np.asarray(quaternions, float))
     n = len(p_WE)
     r_max = float(np.linalg.norm(ee.shape.radii))
     exact = np.full(n, np.nan)
     normals = {}
 
+    certified_ws = role == "workspace" and workspace_bound == "certified"
+    if certified_ws:
+        from .exact_field import containment_lower_bound, inner_polytope
+        from .superquadric_distance_fast import pack
+
+        poly, out = inner_polytope(shape), np.empty(12)
+
     def query(i, warm):
         A = ee.shape.moved(p_WE[i], q_WE[i])
-        if role == "obstacle":
+        if certified_ws:
+            containment_lower_bound(pack(A), poly.normals, poly.offsets, r_max, -1, out)
+            exact[i], normals[i] = out[0], None
+        elif role == "obstacle":
             res = signed_distance(A, shape, warm_start=warm)
             exact[i], normals[i] = res.distance, res.normal
         else:
@@ -56,7 +75,7 @@ def path_clearance(ee, shape, role: str, positions, quaternions, *, stride: int 
     for i in coarse:
         query(i, warm)
         warm = normals[i]
-    certify = role == "obstacle"
+    certify = role == "obstacle" or certified_ws
     while True:
         done = np.flatnonzero(~np.isnan(exact))
         # Lipschitz bound from the nearest exactly evaluated sample on each side
@@ -86,3 +105,44 @@ def path_clearance(ee, shape, role: str, positions, quaternions, *, stride: int 
 
 def _bound(exact, p, q, r_max, j):
     return exact[j] - np.linalg.norm(p - p[j], axis=1) - r_max * rot.angle_between(q, q[j])
+
+
+def time_to_tolerance(t, positions, p_goal, tol: float):
+    """First time (s) from which ``|p - p_goal| < tol`` holds to the end; None if never."""
+    err = np.linalg.norm(np.asarray(positions) - np.asarray(p_goal), axis=1)
+    bad = np.flatnonzero(err >= tol)
+    if len(bad) == 0:
+        return float(t[0])
+    if bad[-1] == len(t) - 1:
+        return None
+    return float(t[bad[-1] + 1])
+
+
+def exact_safety(ee, shapes: dict, t, positions, quaternions, p_goal, *, tol: float = 1e-3) -> dict:
+    """Exact-distance safety of a reproduced path: the report's ``exact_safety`` entry.
+
+    Parameters
+    ----------
+    ee : EndEffectorShape; shapes : name -> (Superquadric, role) (goals ignored).
+    t (n,) s; positions (n, 3) m; quaternions (n, 4) tool poses; p_goal (3,) m.
+    tol : m, the goal tolerance of ``time_to_1mm_s``.
+
+    Returns
+    -------
+    dict with ``min_exact_clearance_m`` per obstacle (certified signed
+    distance) and workspace (certified lower bound, inner polytope),
+    ``penetration_free``, ``inside_workspace_exact`` (every sample certified
+    > 0), ``time_to_1mm_s`` (None if never) and ``final_position_error_m``.
+    """
+    clear = {}
+    for name, (shape, role) in shapes.items():
+        if role in ("obstacle", "workspace"):
+            clear[name] = (role, path_clearance(ee, shape, role, positions, quaternions,
+                                                workspace_bound="certified"))
+    return {
+        "min_exact_clearance_m": {n: c["min_m"] for n, (_, c) in clear.items()},
+        "penetration_free": all(c["all_positive"] for r, c in clear.values() if r == "obstacle"),
+        "inside_workspace_exact": all(c["all_positive"] for r, c in clear.values() if r == "workspace"),
+        "time_to_1mm_s": time_to_tolerance(t, positions, p_goal, tol),
+        "final_position_error_m": float(np.linalg.norm(np.asarray(positions)[-1] - np.asarray(p_goal))),
+    }

@@ -68,6 +68,10 @@ from .superquadric import Superquadric
 D_MIN_DEFAULT = 1e-4  # m
 #: Levels at which the goal attraction enters the CDMP (NOTES erratum 9).
 GOAL_ATTRACTION_LEVELS = ("velocity", "acceleration")
+#: Distance measures of the repulsive shapes: the thesis' radial distance
+#: (5.12, 5.13) or a certified lower bound on the exact one
+#: (:mod:`lfdia_drake.exact_field`).
+DISTANCE_MODES = ("radial", "exact")
 _ZERO6 = np.zeros(6)
 _ZERO6.flags.writeable = False
 
@@ -150,10 +154,14 @@ class PotentialField:
     d_min : float, m. Distances are clamped to at least this in the field.
     goal_attraction : "velocity" (eq. 5.26, default) or "acceleration" (the
         thesis' figures); see the module docstring for the tau scaling.
+    distance : "radial" (thesis 5.12, 5.13; default) or "exact": obstacles
+        and workspaces by a certified lower bound on the exact distance, so
+        that a path whose field distances stay > 0 is penetration-free and
+        inside the workspace by exact distance (goals stay radial).
     """
 
     def __init__(self, end_effector: EndEffectorShape, shapes, *, d_min: float = D_MIN_DEFAULT,
-                 goal_attraction: str = "velocity"):
+                 goal_attraction: str = "velocity", distance: str = "radial"):
         self.end_effector = end_effector
         self.shapes = list(shapes)
         names = [s.name for s in self.shapes]
@@ -165,6 +173,9 @@ class PotentialField:
         if goal_attraction not in GOAL_ATTRACTION_LEVELS:
             raise InputError(f"goal_attraction must be one of {GOAL_ATTRACTION_LEVELS}; got {goal_attraction!r}")
         self.goal_attraction = goal_attraction
+        if distance not in DISTANCE_MODES:
+            raise InputError(f"distance must be one of {DISTANCE_MODES}; got {distance!r}")
+        self.distance = distance
         self._warned = set()
         self._build()
 
@@ -184,7 +195,12 @@ class PotentialField:
         act += [s for s in self.shapes if s.enabled and s.role == "goal"]
         self.active = act
         self.names = [s.name for s in act]
-        self.model = RadialDistances(self.end_effector, [s.shape for s in act], [s.role for s in act])
+        if self.distance == "exact":
+            from .exact_field import ExactDistances
+
+            self.model = ExactDistances(self.end_effector, [s.shape for s in act], [s.role for s in act])
+        else:
+            self.model = RadialDistances(self.end_effector, [s.shape for s in act], [s.role for s in act])
         nr = self.n_rep
         self.lam_r = np.array([s.lam for s in act[:nr]]).reshape(-1, 6)
         self.iota_r = np.array([s.iota for s in act[:nr]])
@@ -195,7 +211,7 @@ class PotentialField:
         self._iota_one = bool(np.all(self.iota_r == 1.0))
 
     def distances(self, p_WT, q_WT) -> np.ndarray:
-        """Radial distances (n,) m of the enabled shapes at a tool pose."""
+        """Field distances (n,) m of the enabled shapes at a tool pose (radial or exact lower bounds)."""
         d, _ = self.model.evaluate(np.asarray(p_WT, float), rot.to_rotation_matrix(q_WT), with_gradient=False)
         return d
 
@@ -204,7 +220,7 @@ class PotentialField:
         d = self.distances(p_WT, q_WT)
         for i in np.flatnonzero(d[: self.n_rep] <= 0.0):
             what = "inside obstacle" if self.active[i].role == "obstacle" else "outside workspace"
-            raise InputError(f"end-effector starts {what} '{self.names[i]}' (radial distance {d[i]:.6g} m) "
+            raise InputError(f"end-effector starts {what} '{self.names[i]}' ({self.distance} distance {d[i]:.6g} m) "
                              f"at p_WT = {np.round(p_WT, 6).tolist()}")
 
     def gradients(self, p_WT, R_WT, e_q, J=None):
@@ -286,7 +302,7 @@ class PotentialField:
             if self.names[i] not in self._warned:
                 self._warned.add(self.names[i])
                 what = "penetrates obstacle" if self.active[i].role == "obstacle" else "leaves workspace"
-                warnings.warn(f"end-effector {what} '{self.names[i]}' (radial distance {d[i]:.3g} m); "
+                warnings.warn(f"end-effector {what} '{self.names[i]}' ({self.distance} distance {d[i]:.3g} m); "
                               f"distance clamped to d_min = {self.d_min} m in the field", LfdiaWarning, stacklevel=3)
 
     def coupling(self, log: list | None = None):

@@ -69,7 +69,7 @@ def scene_shapes(scenario, *, skill: str | None = None, renormalize: bool = Fals
 
 def build_field(scenario, gains, *, end_effector: str | None = None, skill: str | None = None,
                 renormalize: bool = False, d_min: float = D_MIN_DEFAULT,
-                goal_attraction: str = "velocity") -> PotentialField:
+                goal_attraction: str = "velocity", distance: str = "radial") -> PotentialField:
     """The :class:`PotentialField` of a scenario with per-shape ``gains``.
 
     Parameters
@@ -82,6 +82,7 @@ def build_field(scenario, gains, *, end_effector: str | None = None, skill: str 
     renormalize : accept non-unit quaternions, renormalised with a warning.
     goal_attraction : "velocity" (eq. 5.26) or "acceleration" (the thesis'
         figures); see :class:`~lfdia_drake.potential_fields.PotentialField`.
+    distance : "radial" (thesis) or "exact" (certified lower bounds, same class).
     """
     ees, shapes = scene_shapes(scenario, skill=skill, renormalize=renormalize)
     if end_effector is None:
@@ -98,4 +99,5 @@ def build_field(scenario, gains, *, end_effector: str | None = None, skill: str 
         sq, role = shapes[name]
         field_shapes.append(FieldShape(sq, role, lam=np.asarray(g.lam, float), iota=g.iota, eta=g.eta,
                                        kappa=np.asarray(g.kappa, float), c0=g.c0, enabled=g.enabled))
-    return PotentialField(ees[end_effector], field_shapes, d_min=d_min, goal_attraction=goal_attraction)
+    return PotentialField(ees[end_effector], field_shapes, d_min=d_min, goal_attraction=goal_attraction,
+                          distance=distance)

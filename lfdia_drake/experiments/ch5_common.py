@@ -15,6 +15,7 @@ from .. import rotations as rot
 from ..cdmp import CartesianDmp
 from ..errors import LfdiaWarning
 from ..scenario import load_builtin_scenario
+from ..path_clearance import time_to_tolerance  # noqa: F401  (re-exported for the experiments)
 from ..superquadric_scene import scene_shapes
 from .ch5_tables import DT
 
@@ -65,17 +66,6 @@ def coupled_rollout(dmp, field, *, method: str, dt: float, duration: float, p_go
     res = [field.evaluate_dmp(r.y[k], r.z[k], r.tau, pg, R_goal) for k in range(len(r.t))]
     return CoupledRun(r, list(field.names), np.array([x.distances for x in res]),
                       np.array([x.wrenches for x in res]))
-
-
-def time_to_tolerance(t, positions, p_goal, tol: float):
-    """First time (s) from which ``|p - p_goal| < tol`` holds to the end; None if never."""
-    err = np.linalg.norm(np.asarray(positions) - np.asarray(p_goal), axis=1)
-    bad = np.flatnonzero(err >= tol)
-    if len(bad) == 0:
-        return float(t[0])
-    if bad[-1] == len(t) - 1:
-        return None
-    return float(t[bad[-1] + 1])
 
 
 def gain_ratio(field, run: CoupledRun) -> dict:
