@@ -105,3 +105,30 @@ def test_radial_vs_exact_report(tmp_path):
         assert row["radial_minus_exact_m"]["min"] > -1e-9  # never below the exact distance
     assert rows[(8.0, (1.0, 1.0))]["radial_minus_exact_m"]["max"] > 0.02
     assert read_json(tmp_path / "report.json", schema="radial-vs-exact-report")["rows"]
+
+
+def _check_exact_safety(block, shapes):
+    assert set(block["min_exact_clearance_m"]) == shapes
+    assert all(v > 0.0 for v in block["min_exact_clearance_m"].values())  # workspace included
+    assert block["penetration_free"] and block["inside_workspace_exact"]
+
+
+def test_exp1_exact_safety_mode(exp1):
+    _, r = exp1
+    e = r["exact_safety"]
+    _check_exact_safety(e, {"obstacle"})
+    for s in ("translational", "rotational", "both"):
+        assert e[s]["final_position_error_m"] < 1e-3 and e[s]["time_to_1mm_s"] is not None
+        assert e[s]["time_to_1mm_radial_mode_s"] is not None
+
+
+def test_exp2_exact_safety_mode_stays_inside_where_the_radial_mode_does_not(exp2):
+    _, r = exp2
+    e = r["exact_safety"]
+    _check_exact_safety(e, {"obstacle_1", "obstacle_2", "obstacle_3", "workspace"})
+    assert e["min_exact_clearance_m"]["workspace"] > 0.0 > r["min_exact_clearance_m"]["workspace"]
+    for key in ("with_goal", "without_goal"):
+        assert e[key]["time_to_1mm_s"] is not None and e[key]["final_position_error_m"] < 1e-3
+    assert e["with_goal"]["time_to_1mm_s"] < e["without_goal"]["time_to_1mm_s"]
+    assert e["with_goal"]["time_to_1mm_radial_mode_s"] == r["time_to_1mm_with_goal_s"]
+    assert 0.0 < e["polytope_gap_m"] < 2e-3

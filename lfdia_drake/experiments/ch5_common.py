@@ -5,6 +5,7 @@ The certified clearance of a whole path is :mod:`lfdia_drake.path_clearance`.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +16,9 @@ from .. import rotations as rot
 from ..cdmp import CartesianDmp
 from ..errors import LfdiaWarning
 from ..scenario import load_builtin_scenario
-from ..path_clearance import time_to_tolerance  # noqa: F401  (re-exported for the experiments)
+from ..path_clearance import exact_safety, time_to_tolerance  # noqa: F401  (re-exported for the experiments)
+from ..potential_fields import PotentialField
+from ..superquadric import Superquadric
 from ..superquadric_scene import scene_shapes
 from .ch5_tables import DT
 
@@ -105,3 +108,27 @@ def quiet(fn, *args, **kwargs):
         warnings.simplefilter("always", LfdiaWarning)
         out = fn(*args, **kwargs)
     return out, [str(w.message) for w in caught if issubclass(w.category, LfdiaWarning)]
+
+
+def exact_mode_field(radial_field, *, workspace_extension_m: float = 0.0):
+    """The exact-safety twin of a radial field: same shapes and gains,
+    ``distance="exact"``; each workspace optionally extended by
+    ``workspace_extension_m`` downwards (bottom face lowered, top kept), for
+    scenes whose start or goal already touch the bottom by exact distance."""
+    shapes = []
+    for s in radial_field.shapes:
+        sq = s.shape
+        if s.role == "workspace" and workspace_extension_m > 0.0:
+            h = workspace_extension_m / 2.0
+            sq = Superquadric.make(sq.radii + [0.0, 0.0, h], sq.eps, sq.p_WS - sq.R_WS @ [0.0, 0.0, h], sq.q_WS,
+                                   name=sq.name)
+        shapes.append(dataclasses.replace(s, shape=sq))
+    return PotentialField(radial_field.end_effector, shapes, d_min=radial_field.d_min,
+                          goal_attraction=radial_field.goal_attraction, distance="exact")
+
+
+def exact_safety_of(run_: CoupledRun, field, p_goal, tol: float) -> dict:
+    """:func:`lfdia_drake.path_clearance.exact_safety` of a coupled run, against the field's own shapes."""
+    r = run_.rollout
+    shapes = {s.name: (s.shape, s.role) for s in field.shapes}
+    return exact_safety(field.end_effector, shapes, r.t, r.positions, r.quaternions, p_goal, tol=tol)

@@ -24,11 +24,13 @@ from ..io_utils import schema, write_json
 from ..superquadric_scene import build_field
 from . import ch5_plots
 from ..path_clearance import path_clearance
-from .ch5_common import coupled_rollout, gain_ratio, quiet, setup
+from .ch5_common import (coupled_rollout, exact_mode_field, exact_safety_of, gain_ratio, quiet, setup,
+                         time_to_tolerance)
 from .ch5_tables import DT, EXP1, ROTATIONAL_GAIN_FACTOR, exp1_demonstration, rescaled
 
 NAME = "ch5-exp1"
 SETTINGS = ("translational", "rotational", "both")
+TOLERANCE_M = 1e-3  # goal tolerance of the time to 1 mm
 
 
 def _deviation(P, p0, p1):
@@ -78,6 +80,20 @@ def run(out_dir, *, methods=("euler", "rk4"), gain_variants=("thesis", "rescaled
                     ratios[f"{gv}/{setting}"] = gain_ratio(field, run_)
     head_key = f"{methods[0]}/{gain_variants[0]}"
     head = variants[head_key]
+    exact = {"field": "distance='exact': certified lower bounds on the exact distance (lfdia_drake.exact_field)",
+             "configuration": head_key}
+    for setting in SETTINGS:
+        field = exact_mode_field(build_field(scenario, params["settings"][setting]))
+        run_, msgs = quiet(coupled_rollout, dmp, field, method=methods[0], dt=DT,
+                           duration=params["rollout_duration_s"])
+        warnings_seen += msgs
+        exact[setting] = exact_safety_of(run_, field, p1, TOLERANCE_M)
+        radial = runs[(head_key, setting)].rollout
+        exact[setting]["time_to_1mm_radial_mode_s"] = time_to_tolerance(radial.t, radial.positions, p1, TOLERANCE_M)
+    exact["min_exact_clearance_m"] = {"obstacle": min(exact[s]["min_exact_clearance_m"]["obstacle"] for s in SETTINGS)}
+    exact["penetration_free"] = all(exact[s]["penetration_free"] for s in SETTINGS)
+    exact["inside_workspace_exact"] = all(exact[s]["inside_workspace_exact"] for s in SETTINGS)  # no workspace
+    exact["time_to_1mm_s"] = {s: exact[s]["time_to_1mm_s"] for s in SETTINGS}
     claims = {
         key: {
             "all_penetration_free": all(v[s]["penetration_free"] for s in SETTINGS),
@@ -94,6 +110,7 @@ def run(out_dir, *, methods=("euler", "rk4"), gain_variants=("thesis", "rescaled
         **{s: head[s] for s in SETTINGS},
         "claims": claims,
         "variants": variants,
+        "exact_safety": exact,
         "gain_rescaling": {
             "factor": ROTATIONAL_GAIN_FACTOR,
             "why": "thesis differentiates w.r.t. (qx, qy, qz) with qw implied, we w.r.t. e_q (NOTES erratum 8); "

@@ -32,10 +32,18 @@ from ..io_utils import schema, write_json
 from ..superquadric_scene import build_field
 from . import ch5_plots
 from ..path_clearance import path_clearance
-from .ch5_common import coupled_rollout, fit_cdmp, gain_ratio, quiet, setup, time_to_tolerance
+from .ch5_common import coupled_rollout, exact_mode_field, exact_safety_of, fit_cdmp, gain_ratio, quiet, setup, time_to_tolerance
 from .ch5_tables import DT, EXP2, EXP2_VARIANTS, ROTATIONAL_GAIN_FACTOR, exp2_demonstration, rescaled
 
 NAME = "ch5-exp2"
+#: The workspace's bottom face is lowered by this much (m) for the exact-safety
+#: mode: the scene's start and goal touch it (0.67 mm outside by exact
+#: distance), so no field could keep them inside.
+EXACT_WORKSPACE_EXTENSION_M = 0.02
+#: Rollout duration (s) of the exact-safety mode: without goal attraction the
+#: workspace's repulsion brakes the final descent to the goal (its bottom face
+#: is 2 cm below the end-effector there), so it takes longer than 50 s.
+EXACT_ROLLOUT_DURATION_S = 90.0
 #: Allowed exact excursion (m) before "inside_workspace" is False; the
 #: scene's start and goal poses are themselves 0.67 mm outside (see the
 #: scenario file), so a strict 0 would fail at t = 0.
@@ -92,6 +100,38 @@ def _run_variant(cfg, *, scenario, dmp, ee, shapes, params, runs, key, warnings_
     return entry
 
 
+def _exact_safety(thesis, *, scenario, dmp, params, runs, warnings_seen):
+    """The 'thesis' variant with the field on certified exact distances."""
+    cfg = EXP2_VARIANTS["thesis"]
+    p_goal = np.asarray(params["p_goal"], float)
+    out = {"field": "distance='exact': certified lower bounds on the exact distance (lfdia_drake.exact_field)",
+           "configuration": "as variant 'thesis'",
+           "scene_change": f"workspace bottom lowered by {EXACT_WORKSPACE_EXTENSION_M} m: the scene's start and goal "
+                           "touch the bottom face (0.67 mm outside by exact distance)",
+           "rollout_duration_s": EXACT_ROLLOUT_DURATION_S}
+    for goal in (True, False):
+        g = {k: v for k, v in params["gains"].items() if goal or k != "goal"}
+        field = exact_mode_field(build_field(scenario, g, goal_attraction=cfg["goal_attraction"]),
+                                 workspace_extension_m=EXACT_WORKSPACE_EXTENSION_M)
+        run_, msgs = quiet(coupled_rollout, dmp, field, method=cfg["method"], dt=DT,
+                           duration=EXACT_ROLLOUT_DURATION_S, p_goal=p_goal)
+        warnings_seen += msgs
+        runs[("exact", goal)] = run_
+        key = "with_goal" if goal else "without_goal"
+        out[key] = exact_safety_of(run_, field, p_goal, params["tolerance_m"])
+        out[key]["time_to_1mm_radial_mode_s"] = thesis[key]["time_to_1mm_s"]
+        out["polytope_gap_m"] = max(field.model.polytope_gap_m.values())
+    out["min_exact_clearance_m"] = {n: min(out["with_goal"]["min_exact_clearance_m"][n],
+                                           out["without_goal"]["min_exact_clearance_m"][n])
+                                    for n in out["with_goal"]["min_exact_clearance_m"]}
+    out["penetration_free"] = out["with_goal"]["penetration_free"] and out["without_goal"]["penetration_free"]
+    out["inside_workspace_exact"] = (out["with_goal"]["inside_workspace_exact"]
+                                     and out["without_goal"]["inside_workspace_exact"])
+    out["time_to_1mm_s"] = out["with_goal"]["time_to_1mm_s"]
+    out["time_to_1mm_without_goal_s"] = out["without_goal"]["time_to_1mm_s"]
+    return out
+
+
 def run(out_dir, *, variants=tuple(EXP2_VARIANTS)) -> dict:
     """Run the experiment, write ``out_dir/report.json`` and plots; return the report.
 
@@ -110,6 +150,9 @@ def run(out_dir, *, variants=tuple(EXP2_VARIANTS)) -> dict:
             dmps[fkey] = fit_cdmp(t, p, q, params["cdmp"], fit=cfg["fit"])
         report_variants[name] = _run_variant(cfg, scenario=scenario, dmp=dmps[fkey], ee=ee, shapes=shapes,
                                              params=params, runs=runs, key=name, warnings_seen=warnings_seen)
+    exact = _exact_safety(report_variants["thesis"], scenario=scenario,
+                          dmp=dmps[tuple(sorted(EXP2_VARIANTS["thesis"]["fit"].items()))], params=params,
+                          runs=runs, warnings_seen=warnings_seen)
     head = report_variants["thesis"]
     hw, hwo = head["with_goal"], head["without_goal"]
     report = {
@@ -132,6 +175,7 @@ def run(out_dir, *, variants=tuple(EXP2_VARIANTS)) -> dict:
                              "erratum 10); see min_exact_clearance_m['workspace'] and inside_workspace_exact",
         "thesis": params["thesis"],
         "variants": report_variants,
+        "exact_safety": exact,
         "gain_rescaling": {
             "factor": ROTATIONAL_GAIN_FACTOR,
             "why": "thesis differentiates w.r.t. (qx, qy, qz) with qw implied, we w.r.t. e_q (NOTES erratum 8); "
