@@ -34,7 +34,7 @@ from . import rotations as rot
 from .data import example_path
 from .demonstration import read_demonstration
 from .potential_fields import PotentialField
-from .path_clearance import path_clearance
+from .path_clearance import exact_safety, path_clearance, time_to_tolerance
 from .radial_distance import EndEffectorShape
 from .scenario import load_builtin_scenario
 from .superquadric_scene import build_field
@@ -95,6 +95,7 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
         "block_gains": BLOCK_GAINS,
         "avoiding_skills": [task.skills[i].name for i in avoiding],
         "block_clearance": _block_clearance(field, plain, run, avoiding),
+        "exact_safety": _exact_safety(task, field, relocation, plain, run, avoiding),
         "object_offsets": _object_check(task, demo, run, relocation),
         "arm_path": _arm_path_check(model, run),
         "drake_check": _drake_check(task),
@@ -117,6 +118,29 @@ def _block_clearance(field, plain, run, skills) -> dict:
         k = np.isin(r.skill_index, skills)
         c = path_clearance(ee, block, "obstacle", r.positions[k], r.quaternions[k])
         out[name] = {"min_exact_clearance_m": c["min_m"], "penetration_free": bool(c["min_m"] > 0.0)}
+    return out
+
+
+def _exact_safety(task, field, relocation, plain, radial, skills) -> dict:
+    """The avoiding skills reproduced with the field on certified exact distances
+    (``distance="exact"``): :func:`lfdia_drake.path_clearance.exact_safety` per
+    skill, against the skill's end without a field, beside the radial field's time."""
+    exact = PotentialField(field.end_effector, field.shapes, d_min=field.d_min, distance="exact")
+    run = reproduce(task, mode="collaborative", relocation=relocation, couplings={i: exact.coupling() for i in skills})
+    shapes = {s.name: (s.shape, s.role) for s in field.shapes}
+    out = {"field": "distance='exact' (lfdia_drake.exact_field)", "skills": {}}
+    for i in skills:
+        k, kp, kr = run.skill_index == i, plain.skill_index == i, radial.skill_index == i
+        goal = plain.positions[kp][-1]
+        s = exact_safety(field.end_effector, shapes, run.t[k] - run.t[k][0], run.positions[k], run.quaternions[k], goal)
+        s["time_to_1mm_radial_mode_s"] = time_to_tolerance(radial.t[kr] - radial.t[kr][0], radial.positions[kr],
+                                                           goal, 1e-3)
+        out["skills"][f"{i}:{task.skills[i].name}"] = s
+    per = out["skills"].values()
+    out["min_exact_clearance_m"] = {n: min(s["min_exact_clearance_m"][n] for s in per) for n in shapes}
+    out["penetration_free"] = all(s["penetration_free"] for s in per)
+    out["inside_workspace_exact"] = all(s["inside_workspace_exact"] for s in per)
+    out["time_to_1mm_s"] = {name: s["time_to_1mm_s"] for name, s in out["skills"].items()}
     return out
 
 

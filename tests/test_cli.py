@@ -70,6 +70,12 @@ def test_example_job_reproduces_the_task_in_the_changed_scene(tmp_path, capsys):
     # the block: hit without the field (exact superquadric distance), cleared with it
     assert not e["block_clearance"]["without_field"]["penetration_free"]
     assert e["block_clearance"]["with_field"]["min_exact_clearance_m"] > 0.005
+    # the same skills with the field on certified exact distances: clear, and at the goal
+    x = e["exact_safety"]
+    assert x["penetration_free"] and x["inside_workspace_exact"] and min(x["min_exact_clearance_m"].values()) > 0
+    assert set(x["skills"]) == {"2:move", "3:position", "5:reach"}
+    for name, s in x["skills"].items():  # wherever the radial field reaches 1 mm, the exact one does too
+        assert s["time_to_1mm_radial_mode_s"] is None or s["time_to_1mm_s"] is not None, name
     assert e["arm_path"]["collision_free"] and e["arm_path"]["executable"]  # Drake geometry, block included
     assert e["drake_check"]["max_position_difference_m"] < 1e-5
     assert e["station"]["ik_ok"] and e["station"]["max_tool_position_error_m"] < 5e-3
