@@ -21,9 +21,9 @@ import numpy as np
 
 from lfdia_drake.cdmp import CartesianDmp
 from lfdia_drake.data import example_path
-from lfdia_drake.demonstration import read_demonstration
+from lfdia_drake.demonstration.csv_format import read_demonstration
 from lfdia_drake.diagrams.cdmp_diagram import simulate_cdmp
-from lfdia_drake.single_cdmp import imitation_errors
+from lfdia_drake.cdmp.single import imitation_errors
 
 
 def timed(fn, repeats):

@@ -51,9 +51,9 @@ def main(argv=None) -> None:
     from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
     from ur_analytic_ik import ur5e
 
-    from lfdia_drake import kinematics as K
-    from lfdia_drake.collision import CollisionModel
-    from lfdia_drake.scenario import add_scenario_models, load_builtin_scenario, set_default_state
+    from lfdia_drake.robot import kinematics as K
+    from lfdia_drake.robot.collision import CollisionModel
+    from lfdia_drake.robot.scenario import add_scenario_models, load_builtin_scenario, set_default_state
 
     scenario = load_builtin_scenario(args.scenario)
     model = CollisionModel(scenario)

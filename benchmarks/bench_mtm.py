@@ -11,10 +11,10 @@ import warnings
 import numpy as np
 
 from lfdia_drake.data import example_path
-from lfdia_drake.demonstration import read_demonstration
-from lfdia_drake.segmentation import segment
-from lfdia_drake.task_learning import learn_task
-from lfdia_drake.task_rollout import reproduce
+from lfdia_drake.demonstration.csv_format import read_demonstration
+from lfdia_drake.mtm.segmentation import segment
+from lfdia_drake.mtm.learning import learn_task
+from lfdia_drake.mtm.reproduction import reproduce
 
 REPEATS = 5
 

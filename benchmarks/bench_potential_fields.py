@@ -24,11 +24,11 @@ import time
 
 import numpy as np
 
-from lfdia_drake import rotations as rot
+from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp import CartesianDmp
-from lfdia_drake.potential_fields import FieldResult, FieldShape, PotentialField, rotation_terms
-from lfdia_drake.radial_distance import EndEffectorShape
-from lfdia_drake.superquadric import Superquadric
+from lfdia_drake.fields.potential_fields import FieldResult, FieldShape, PotentialField, rotation_terms
+from lfdia_drake.fields.radial_distance import EndEffectorShape
+from lfdia_drake.fields.superquadric import Superquadric
 
 
 class LoopField:
@@ -125,8 +125,8 @@ def table_exp2():
     from lfdia_drake.diagrams.reproduction_coupled import simulate_coupled_cdmp
     from lfdia_drake.experiments.ch5_common import fit_cdmp
     from lfdia_drake.experiments.ch5_tables import EXP2, exp2_demonstration
-    from lfdia_drake.scenario import load_builtin_scenario
-    from lfdia_drake.superquadric_scene import build_field
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+    from lfdia_drake.fields.scene import build_field
 
     t, p, q = exp2_demonstration()
     dmp = fit_cdmp(t, p, q, EXP2["cdmp"])

@@ -14,8 +14,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.cdmp import CartesianDmp
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.cdmp.model import CartesianDmp
 from lfdia_drake.systems.canonical import CanonicalSystem
 from lfdia_drake.systems.cartesian_dmp import CartesianDmpSystem
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from lfdia_drake.errors import InputError
-from lfdia_drake.io_utils import atomic_write_text
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.atomic_io import atomic_write_text
 
 
 def start_meshcat(*, port: int | None = None):

@@ -19,10 +19,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.collision import CollisionModel
-from lfdia_drake.errors import KinematicsError
-from lfdia_drake.motion import choose_branch
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.common.errors import KinematicsError
+from lfdia_drake.robot.motion import choose_branch
 from lfdia_drake.diagrams.cdmp_diagram import add_cdmp, configure_cdmp
 from lfdia_drake.diagrams.station import MakeStation, station_plant
 from lfdia_drake.systems.motion_generator import MotionGenerator

@@ -16,10 +16,10 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.cdmp import CartesianDmp
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.cdmp.model import CartesianDmp
 from lfdia_drake.diagrams.cdmp_diagram import add_cdmp, configure_cdmp
-from lfdia_drake.potential_fields import PotentialField
+from lfdia_drake.fields.potential_fields import PotentialField
 from lfdia_drake.systems.superquadric_coupling import SuperquadricCoupling
 
 

@@ -27,15 +27,15 @@ Simulated station
 
 Hardware station: the UR RTDE branch comes with a later issue and must
 export :data:`STATION_PORTS` unchanged; until then ``hardware=True`` raises
-:class:`~lfdia_drake.errors.HardwareError`.
+:class:`~lfdia_drake.common.errors.HardwareError`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from lfdia_drake.errors import HardwareError
-from lfdia_drake.scenario import Scenario, add_scenario_models, set_default_state, validate_scenario
+from lfdia_drake.common.errors import HardwareError
+from lfdia_drake.robot.scenario import Scenario, add_scenario_models, set_default_state, validate_scenario
 
 #: name -> (direction, size, meaning with unit); both branches export these.
 STATION_PORTS = {
@@ -153,8 +153,8 @@ def _add_dynamic_objects(scenario: Scenario, plant) -> None:
     """Register the enabled dynamic objects as anchored scene geometry."""
     from pydrake.geometry import ProximityProperties
 
-    from lfdia_drake.collision import make_shape
-    from lfdia_drake.rotations import to_rigid_transform
+    from lfdia_drake.robot.collision import make_shape
+    from lfdia_drake.common.rotations import to_rigid_transform
 
     for obj in scenario.dynamic_objects:
         if not obj.enabled:

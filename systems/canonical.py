@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from lfdia_drake.dmp_basis import ALPHA_S_DEFAULT, check_positive
+from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT, check_positive
 
 
 class CanonicalSystem(LeafSystem):

@@ -1,6 +1,6 @@
 """Transformation systems of a Cartesian DMP as a Drake LeafSystem.
 
-Thin over :class:`lfdia_drake.cdmp.CartesianDmp`: the same equations (see
+Thin over :class:`lfdia_drake.cdmp.model.CartesianDmp`: the same equations (see
 that module's docstring), with the orientation kept as a quaternion in the
 continuous state so the goal may change during a run without a jump in
 pose. With a constant goal it is the NumPy rollout's system exactly.
@@ -14,9 +14,9 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.cdmp import CartesianDmp, angular_velocity
-from lfdia_drake.dmp_basis import check_positive
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.cdmp.model import CartesianDmp, angular_velocity
+from lfdia_drake.cdmp.basis import check_positive
 
 # Continuous state layout.
 _X, _Q, _Z = slice(0, 3), slice(3, 7), slice(7, 13)

@@ -1,7 +1,7 @@
 """Pose to joint positions for the UR5e, as a discrete Drake system.
 
-Thin over :func:`lfdia_drake.motion.choose_branch` and the closed-form IK
-of :class:`lfdia_drake.kinematics.RobotKinematics` (thesis Section 3.5's
+Thin over :func:`lfdia_drake.robot.motion.choose_branch` and the closed-form IK
+of :class:`lfdia_drake.robot.kinematics.RobotKinematics` (thesis Section 3.5's
 motion generator): every ``period`` seconds the commanded tool pose is
 solved for all IK branches and the branch nearest to the last command is
 kept, so the arm never jumps between branches.
@@ -14,7 +14,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from lfdia_drake.motion import MAX_JOINT_STEP_RAD, choose_branch
+from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD, choose_branch
 
 
 class MotionGenerator(LeafSystem):

@@ -8,8 +8,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 from pydrake.trajectories import PiecewisePose
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.errors import InputError
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError
 
 
 class PoseTrajectorySource(LeafSystem):

@@ -1,6 +1,6 @@
 """Superquadric potential-field coupling of a CDMP as a Drake LeafSystem.
 
-Thin over :class:`lfdia_drake.potential_fields.PotentialField`: the field's
+Thin over :class:`lfdia_drake.fields.potential_fields.PotentialField`: the field's
 math is there; this system holds the scene as parameters and maps ports.
 """
 
@@ -13,9 +13,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from lfdia_drake.dmp_basis import check_positive
-from lfdia_drake.errors import InputError
-from lfdia_drake.potential_fields import PotentialField
+from lfdia_drake.cdmp.basis import check_positive
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.fields.potential_fields import PotentialField
 
 
 class SuperquadricCoupling(LeafSystem):

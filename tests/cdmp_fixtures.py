@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lfdia_drake import rotations as rot
+from lfdia_drake.common import rotations as rot
 
 
 def min_jerk(u):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
+from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp import CartesianDmp
-from lfdia_drake.single_cdmp import imitation_errors
+from lfdia_drake.cdmp.single import imitation_errors
 from tests.cdmp_fixtures import fixed_axis_demo, min_jerk, wavy_demo
 
 
@@ -195,7 +195,7 @@ def test_noisy_demo_settles_after_tau_thanks_to_rest_padding():
     """On the shipped noisy 30 s demonstration the motion must not wander
     away from the goal after t = tau (see CartesianDmp.fit, rest_padding)."""
     from lfdia_drake.data import example_path
-    from lfdia_drake.demonstration import read_demonstration
+    from lfdia_drake.demonstration.csv_format import read_demonstration
 
     demo = read_demonstration(example_path("pick_and_place.csv"))
     dev = demo.device

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
+from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp import CartesianDmp
-from lfdia_drake.cdmp_io import load_cdmp, save_cdmp
-from lfdia_drake.errors import InputError, LfdiaError, SchemaError
+from lfdia_drake.cdmp.json_io import load_cdmp, save_cdmp
+from lfdia_drake.common.errors import InputError, LfdiaError, SchemaError
 from tests.cdmp_fixtures import wavy_demo
 
 

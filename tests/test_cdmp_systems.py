@@ -5,7 +5,7 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from lfdia_drake import rotations as rot
+from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp import CartesianDmp
 from lfdia_drake.diagrams.cdmp_diagram import build_cdmp_diagram, simulate_cdmp
 from lfdia_drake.systems.canonical import CanonicalSystem

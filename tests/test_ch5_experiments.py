@@ -6,7 +6,7 @@ import pytest
 
 from lfdia_drake.cli import main
 from lfdia_drake.experiments import EXPERIMENTS, radial_vs_exact
-from lfdia_drake.io_utils import read_json
+from lfdia_drake.common.atomic_io import read_json
 
 
 @pytest.fixture(scope="module")

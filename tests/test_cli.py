@@ -7,7 +7,7 @@ import pytest
 
 from lfdia_drake.cli import build_parser, main
 from lfdia_drake.data import example_path
-from lfdia_drake.demonstration import read_demonstration
+from lfdia_drake.demonstration.csv_format import read_demonstration
 
 
 def subcommands():

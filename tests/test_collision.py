@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
-from lfdia_drake.collision import CollisionModel
-from lfdia_drake.errors import InputError
-from lfdia_drake.scenario import DynamicObject, load_builtin_scenario
+from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.robot.scenario import DynamicObject, load_builtin_scenario
 
 DOWN = RotationMatrix.MakeXRotation(np.pi)  # tool z along -W z
 
@@ -78,7 +78,7 @@ def test_self_collision_is_found(wall):
 def test_batch_matches_single_and_drake_checker(wall):
     from pydrake.planning import RobotDiagramBuilder, SceneGraphCollisionChecker
 
-    from lfdia_drake.scenario import add_scenario_models, set_default_state
+    from lfdia_drake.robot.scenario import add_scenario_models, set_default_state
 
     rng = np.random.default_rng(3)
     Q = rng.uniform(wall.kinematics.lower, wall.kinematics.upper, size=(300, 6))

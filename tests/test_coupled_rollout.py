@@ -5,16 +5,16 @@ import warnings
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
+from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp import CartesianDmp
 from lfdia_drake.diagrams.reproduction_coupled import build_coupled_cdmp_diagram, simulate_coupled_cdmp
-from lfdia_drake.errors import InputError
-from lfdia_drake.experiments.ch5_common import coupled_rollout
-from lfdia_drake.path_clearance import path_clearance
-from lfdia_drake.potential_fields import FieldShape, PotentialField
-from lfdia_drake.radial_distance import EndEffectorShape
-from lfdia_drake.superquadric import Superquadric
-from lfdia_drake.superquadric_distance import signed_distance
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.fields.coupled_rollout import coupled_rollout
+from lfdia_drake.fields.path_clearance import path_clearance
+from lfdia_drake.fields.potential_fields import FieldShape, PotentialField
+from lfdia_drake.fields.radial_distance import EndEffectorShape
+from lfdia_drake.fields.superquadric import Superquadric
+from lfdia_drake.fields.exact_distance import signed_distance
 from lfdia_drake.systems.superquadric_coupling import SuperquadricCoupling
 
 T = 4.0
@@ -79,8 +79,8 @@ def test_start_inside_an_obstacle_is_an_error(straight):
 
 def _field_exp1():
     from lfdia_drake.experiments.ch5_tables import EXP1
-    from lfdia_drake.scenario import load_builtin_scenario
-    from lfdia_drake.superquadric_scene import build_field
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+    from lfdia_drake.fields.scene import build_field
 
     return build_field(load_builtin_scenario("ch5_exp1"), EXP1["settings"]["both"])
 
@@ -144,14 +144,14 @@ def test_task_warns_when_a_coupled_skill_is_held_short_of_its_goal():
     the main job do not."""
     import warnings as _w
 
-    from lfdia_drake import example_job as ej
-    from lfdia_drake.collision import CollisionModel
+    from lfdia_drake.apps import example_job as ej
+    from lfdia_drake.robot.collision import CollisionModel
     from lfdia_drake.data import example_path
-    from lfdia_drake.demonstration import read_demonstration
-    from lfdia_drake.errors import LfdiaWarning
-    from lfdia_drake.scenario import load_builtin_scenario
-    from lfdia_drake.task_learning import learn_task
-    from lfdia_drake.task_rollout import reproduce
+    from lfdia_drake.demonstration.csv_format import read_demonstration
+    from lfdia_drake.common.errors import LfdiaWarning
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+    from lfdia_drake.mtm.learning import learn_task
+    from lfdia_drake.mtm.reproduction import reproduce
 
     task = learn_task(read_demonstration(example_path("pick_and_place.csv")), segmentation="auto")
     scenario = load_builtin_scenario(ej.SCENARIO)

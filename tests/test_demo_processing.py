@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.demo_processing import (
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.demonstration.processing import (
     TrackedSeries, crop_stationary, motion_span, plot_verification, resample_uniform, slerp_series, synchronize,
 )
 from lfdia_drake.demonstration import BodyTrajectory, Demonstration
-from lfdia_drake.errors import DemonstrationError, InputError
-from lfdia_drake.synthetic import generate_pick_and_place
+from lfdia_drake.common.errors import DemonstrationError, InputError
+from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
 
 
 def _truth_pose(t):

@@ -7,15 +7,15 @@ import warnings
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations
+from lfdia_drake.common import rotations
 from lfdia_drake.demonstration import (
     BodyTrajectory,
     Demonstration,
     read_demonstration,
     write_demonstration,
 )
-from lfdia_drake.demonstration_csv import format_demonstration
-from lfdia_drake.errors import DemonstrationError, LfdiaWarning
+from lfdia_drake.demonstration.csv_format import format_demonstration
+from lfdia_drake.common.errors import DemonstrationError, LfdiaWarning
 
 
 def _random_demo(n=40, seed=0, *, visible=False, gripper=True):
@@ -323,7 +323,7 @@ def test_issues_report_gaps_and_lost_tracking():
 
 
 def test_extra_text_columns_are_returned_and_rows_still_count_lines(tmp_path):
-    from lfdia_drake.demonstration_csv import read_demonstration_with_columns
+    from lfdia_drake.demonstration.csv_format import read_demonstration_with_columns
 
     path = tmp_path / "d.csv"
     path.write_text("t,skill,device.x,device.y,device.z,device.qw,device.qx,device.qy,device.qz\n"

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from lfdia_drake.differentiation import derivatives
-from lfdia_drake.errors import InputError
+from lfdia_drake.cdmp.differentiation import derivatives
+from lfdia_drake.common.errors import InputError
 
 
 def test_savgol_exact_on_cubic():

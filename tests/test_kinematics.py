@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
-from lfdia_drake import kinematics as K
-from lfdia_drake.collision import CollisionModel
-from lfdia_drake.errors import InputError
-from lfdia_drake.scenario import load_builtin_scenario
+from lfdia_drake.robot import kinematics as K
+from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.robot.scenario import load_builtin_scenario
 
 N = 1000  # fixed by the issue for FK and IK round trips
 

@@ -10,9 +10,9 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 from lfdia_drake import models
-from lfdia_drake.collision import CollisionModel
-from lfdia_drake.kinematics import ARM_JOINTS
-from lfdia_drake.scenario import load_builtin_scenario
+from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.robot.kinematics import ARM_JOINTS
+from lfdia_drake.robot.scenario import load_builtin_scenario
 
 DIRECTIVES = sorted(p.relative_to(models.MODELS_DIR) for p in models.MODELS_DIR.rglob("*.dmd.yaml"))
 

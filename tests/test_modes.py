@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lfdia_drake.errors import InputError, LfdiaWarning
-from lfdia_drake.skills import TABLE_B5
-from lfdia_drake.synthetic import generate_pick_and_place
-from lfdia_drake.task import Relocation
-from lfdia_drake.task_learning import learn_task
-from lfdia_drake.task_rollout import ForceHook, collaborative_tau, force_coupling, reproduce
+from lfdia_drake.common.errors import InputError, LfdiaWarning
+from lfdia_drake.mtm.skills import TABLE_B5
+from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
+from lfdia_drake.mtm.task import Relocation
+from lfdia_drake.mtm.learning import learn_task
+from lfdia_drake.mtm.reproduction import ForceHook, collaborative_tau, force_coupling, reproduce
 
 DT = 0.01
 

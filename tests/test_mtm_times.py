@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from lfdia_drake import mtm_times as mtm
-from lfdia_drake.errors import InputError
+from lfdia_drake.mtm import times as mtm
+from lfdia_drake.common.errors import InputError
 
 INCH = 0.0254
 

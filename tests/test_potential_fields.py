@@ -5,14 +5,14 @@ import warnings
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.errors import InputError, LfdiaWarning, ScenarioError
-from lfdia_drake.potential_fields import FieldShape, PotentialField, rotation_terms
-from lfdia_drake.radial_distance import EndEffectorShape, RadialDistances
-from lfdia_drake.scenario import load_builtin_scenario, load_scenario
-from lfdia_drake.superquadric import Superquadric
-from lfdia_drake.superquadric_distance import containment_clearance, signed_distance
-from lfdia_drake.superquadric_scene import build_field
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError, LfdiaWarning, ScenarioError
+from lfdia_drake.fields.potential_fields import FieldShape, PotentialField, rotation_terms
+from lfdia_drake.fields.radial_distance import EndEffectorShape, RadialDistances
+from lfdia_drake.robot.scenario import load_builtin_scenario, load_scenario
+from lfdia_drake.fields.superquadric import Superquadric
+from lfdia_drake.fields.exact_distance import containment_clearance, signed_distance
+from lfdia_drake.fields.scene import build_field
 
 
 def _unit(rng):

@@ -12,12 +12,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.errors import InputError
-from lfdia_drake.synthetic import generate_pick_and_place
-from lfdia_drake.task import Relocation, compose, inverse, pose_from_xyz_yaw, yaw_of
-from lfdia_drake.task_learning import learn_task
-from lfdia_drake.task_rollout import reproduce
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
+from lfdia_drake.mtm.task import Relocation, compose, inverse, pose_from_xyz_yaw, yaw_of
+from lfdia_drake.mtm.learning import learn_task
+from lfdia_drake.mtm.reproduction import reproduce
 
 POS_TOL, ANG_TOL_DEG = 3e-3, 1.5
 

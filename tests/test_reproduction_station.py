@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.collision import CollisionModel
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.robot.collision import CollisionModel
 from lfdia_drake.data import example_path
-from lfdia_drake.errors import KinematicsError
-from lfdia_drake.motion import MAX_JOINT_STEP_RAD, choose_branch, poses_to_joint_trajectory
-from lfdia_drake.scenario import load_builtin_scenario
-from lfdia_drake.single_cdmp import FitSettings, learn_from_file
+from lfdia_drake.common.errors import KinematicsError
+from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD, choose_branch, poses_to_joint_trajectory
+from lfdia_drake.robot.scenario import load_builtin_scenario
+from lfdia_drake.cdmp.single import FitSettings, learn_from_file
 
 
 @pytest.fixture(scope="module")
@@ -59,10 +59,10 @@ def test_cdmp_on_station_tracks_within_a_millimetre(dmp, scenario):
 
 
 def test_reproduced_task_plays_on_station_with_gripper(scenario):
-    from lfdia_drake.demonstration import read_demonstration
+    from lfdia_drake.demonstration.csv_format import read_demonstration
     from lfdia_drake.diagrams.reproduction import simulate_trajectory_on_station
-    from lfdia_drake.task_learning import learn_task
-    from lfdia_drake.task_rollout import reproduce
+    from lfdia_drake.mtm.learning import learn_task
+    from lfdia_drake.mtm.reproduction import reproduce
 
     demo = read_demonstration(example_path("pick_and_place.csv"))
     run = reproduce(learn_task(demo, segmentation="auto"), mode="industrial")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
+from lfdia_drake.common import rotations as rot
 
 RNG = np.random.default_rng(7)
 

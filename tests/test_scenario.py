@@ -5,9 +5,9 @@ import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from lfdia_drake.collision import CollisionModel
-from lfdia_drake.errors import InputError, ScenarioError
-from lfdia_drake.scenario import (
+from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.common.errors import InputError, ScenarioError
+from lfdia_drake.robot.scenario import (
     DynamicObject,
     Scenario,
     TaskSpace,
@@ -39,7 +39,7 @@ def test_chapter3_task_space_is_the_hap_example_grid():
     np.testing.assert_allclose(P.min(axis=0), [-0.45, -0.85, 0.15])
     np.testing.assert_allclose(P.max(axis=0), [0.45, -0.25, 0.45])
     # tool axis: straight down, then four 45 degree tilts
-    from lfdia_drake.rotations import to_rotation_matrix
+    from lfdia_drake.common.rotations import to_rotation_matrix
 
     z = to_rotation_matrix(ts.quaternions())[:, :, 2]
     np.testing.assert_allclose(z[0], [0, 0, -1], atol=1e-9)

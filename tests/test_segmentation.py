@@ -1,6 +1,6 @@
 """Segmentation into MTM-1 skills against the generator's ground truth.
 
-Ground truth (lfdia_drake.synthetic): element intervals run from the first
+Ground truth (lfdia_drake.demonstration.synthetic.generator): element intervals run from the first
 to the last motion and neighbours meet mid-pause. Tolerances on the five
 transitions, stated and measured (max over 40 seeds per variant, seeds
 100..139, at the time of writing): 0.25 s at speed >= 1 with the default
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from lfdia_drake.demonstration import BodyTrajectory, Demonstration
-from lfdia_drake.errors import DemonstrationError, LfdiaWarning, SegmentationError
-from lfdia_drake.segmentation import SEQUENCE, SegmentationSettings, distances, segment
-from lfdia_drake.synthetic import generate_pick_and_place
+from lfdia_drake.common.errors import DemonstrationError, LfdiaWarning, SegmentationError
+from lfdia_drake.mtm.segmentation import SEQUENCE, SegmentationSettings, distances, segment
+from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
 
 TOL = 0.25  # s
 VARIANTS = [  # (label, generator overrides, seeds, tolerance s)
@@ -165,9 +165,9 @@ def test_pauses_warn_when_a_missed_stop_merges_release_and_final_reach():
     final reach, and the merged 'release' must not pass silently."""
     import warnings as _w
 
-    from lfdia_drake.errors import LfdiaWarning
-    from lfdia_drake.segmentation import segment
-    from lfdia_drake.synthetic import generate_pick_and_place
+    from lfdia_drake.common.errors import LfdiaWarning
+    from lfdia_drake.mtm.segmentation import segment
+    from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
 
     demo, _ = generate_pick_and_place(seed=17, speed=3.0, stop_pauses=True)
     with _w.catch_warnings(record=True) as caught:

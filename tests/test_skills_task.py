@@ -7,14 +7,14 @@ import json
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.errors import InputError, SchemaError
-from lfdia_drake.segmentation import SEQUENCE
-from lfdia_drake.skills import TABLE_4_4, TABLE_B5, nominal_tau, parameter_set, roles
-from lfdia_drake.synthetic import generate_pick_and_place
-from lfdia_drake.task import load_task, save_task, task_from_dict, task_to_dict
-from lfdia_drake.task_learning import learn_task
-from lfdia_drake.task_rollout import reproduce
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError, SchemaError
+from lfdia_drake.mtm.segmentation import SEQUENCE
+from lfdia_drake.mtm.skills import TABLE_4_4, TABLE_B5, nominal_tau, parameter_set, roles
+from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
+from lfdia_drake.mtm.task import load_task, save_task, task_from_dict, task_to_dict
+from lfdia_drake.mtm.learning import learn_task
+from lfdia_drake.mtm.reproduction import reproduce
 
 
 @pytest.fixture(scope="module")

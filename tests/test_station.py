@@ -12,9 +12,9 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from lfdia_drake.diagrams.meshcat_tools import simulate_and_record, start_meshcat
 from lfdia_drake.diagrams.station import STATION_PORTS, MakeStation, station_plant
-from lfdia_drake.errors import HardwareError
-from lfdia_drake.kinematics import ARM_JOINTS
-from lfdia_drake.scenario import load_builtin_scenario
+from lfdia_drake.common.errors import HardwareError
+from lfdia_drake.robot.kinematics import ARM_JOINTS
+from lfdia_drake.robot.scenario import load_builtin_scenario
 
 
 @pytest.fixture(scope="module")

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.errors import InputError, LfdiaWarning
-from lfdia_drake.superquadric import GaugeParams, Superquadric, gauge
-from lfdia_drake.superquadric_distance import containment_clearance, fibonacci_sphere, signed_distance, support
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError, LfdiaWarning
+from lfdia_drake.fields.superquadric import GaugeParams, Superquadric, gauge
+from lfdia_drake.fields.exact_distance import containment_clearance, fibonacci_sphere, signed_distance, support
 
 ROUNDNESS = [(1.0, 1.0), (0.1, 0.1), (0.5, 1.5), (2.0, 2.0), (0.1, 1.0), (1.9, 0.3)]
 

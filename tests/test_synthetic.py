@@ -9,14 +9,14 @@ import shlex
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations
+from lfdia_drake.common import rotations
 from lfdia_drake.cli import main as lfdia_main
 from lfdia_drake.data import DEMONSTRATIONS, example_path, list_examples
-from lfdia_drake.demonstration import read_demonstration
-from lfdia_drake.errors import InputError
-from lfdia_drake.minimum_jerk import bump, min_jerk, min_jerk_rate, pose_segment, slerp
-from lfdia_drake.synthetic import ELEMENTS, SyntheticParams, generate_pick_and_place
-from lfdia_drake.synthetic_plan import DICE_EDGE
+from lfdia_drake.demonstration.csv_format import read_demonstration
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.demonstration.synthetic.minimum_jerk import bump, min_jerk, min_jerk_rate, pose_segment, slerp
+from lfdia_drake.demonstration.synthetic.generator import ELEMENTS, SyntheticParams, generate_pick_and_place
+from lfdia_drake.demonstration.synthetic.plan import DICE_EDGE
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ import pytest
 
 from lfdia_drake.cli import main
 from lfdia_drake.data import example_path
-from lfdia_drake.task import load_task, yaw_of
-from lfdia_drake.task_output import read_rollout_csv
+from lfdia_drake.mtm.task import load_task, yaw_of
+from lfdia_drake.mtm.output import read_rollout_csv
 
 DEMO = str(example_path("pick_and_place.csv"))
 
@@ -67,7 +67,7 @@ def test_rollout_of_a_task_with_relocation_and_mode(task_file, tmp_path, capsys)
 
 
 def _world(X_OG, xyz, yaw_deg, task):
-    from lfdia_drake.task import compose, pose_from_xyz_yaw
+    from lfdia_drake.mtm.task import compose, pose_from_xyz_yaw
 
     X_WO = pose_from_xyz_yaw(xyz, yaw_deg, task.objects["workpiece"][1])
     assert np.degrees(yaw_of(X_WO[1])) == pytest.approx(yaw_deg)

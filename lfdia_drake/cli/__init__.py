@@ -12,7 +12,7 @@ import argparse
 import importlib
 import sys
 
-from ..errors import LfdiaError
+from lfdia_drake.common.errors import LfdiaError
 
 # Order is the order in `lfdia --help`. Add a module here to add commands.
 SUBCOMMAND_MODULES = [

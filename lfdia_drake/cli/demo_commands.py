@@ -46,8 +46,8 @@ def register(subparsers) -> None:
 
 
 def params_from_args(args: argparse.Namespace):
-    """:class:`~lfdia_drake.synthetic.SyntheticParams` of ``generate-demo`` arguments."""
-    from ..synthetic import SyntheticParams
+    """:class:`~lfdia_drake.demonstration.synthetic.generator.SyntheticParams` of ``generate-demo`` arguments."""
+    from lfdia_drake.demonstration.synthetic.generator import SyntheticParams
 
     given = {
         "seed": args.seed, "speed": args.speed, "rate": args.rate, "table_z": args.table_z,
@@ -65,9 +65,9 @@ def params_from_args(args: argparse.Namespace):
 
 
 def cmd_generate(args) -> int:
-    from ..demonstration import write_demonstration
-    from ..io_utils import schema, write_json
-    from ..synthetic import generate_pick_and_place
+    from lfdia_drake.demonstration.csv_format import write_demonstration
+    from lfdia_drake.common.atomic_io import schema, write_json
+    from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
 
     demo, truth = generate_pick_and_place(params_from_args(args))
     write_demonstration(args.out, demo)
@@ -89,7 +89,7 @@ def _closed_spans(t, gripper):
 
 def describe(demo, caught=()) -> str:
     """Human-readable summary of a demonstration (used by ``inspect-demo``)."""
-    from .. import rotations
+    from lfdia_drake.common import rotations
 
     lines = [f"source:   {demo.source}",
              f"samples:  {demo.n_samples}, t {demo.t[0]:.3f} .. {demo.t[-1]:.3f} s "
@@ -116,7 +116,7 @@ def describe(demo, caught=()) -> str:
 
 
 def cmd_inspect(args) -> int:
-    from ..demonstration_csv import read_demonstration_with_columns
+    from lfdia_drake.demonstration.csv_format import read_demonstration_with_columns
 
     # a reproduced task's trajectory.csv carries a `skill` text column too
     with warnings.catch_warnings(record=True) as caught:

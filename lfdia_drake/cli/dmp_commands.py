@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import rotations as rot
-from ..single_cdmp import FitSettings, parse_vector
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.cdmp.single import FitSettings, parse_vector
 from . import task_commands
 
 # `none` learns one CDMP for the whole demonstration; the others an MTM-1 task.
@@ -85,8 +85,8 @@ def _settings(args) -> FitSettings:
 
 
 def cmd_learn(args) -> int:
-    from ..cdmp_io import save_cdmp
-    from ..single_cdmp import learn_from_file
+    from lfdia_drake.cdmp.json_io import save_cdmp
+    from lfdia_drake.cdmp.single import learn_from_file
 
     if args.segmentation != "none":
         return task_commands.learn_task_command(args)
@@ -101,7 +101,7 @@ def _rpy_quaternion(text, name):
 
 
 def _schema_name(path) -> str:
-    from ..errors import SchemaError
+    from lfdia_drake.common.errors import SchemaError
 
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
@@ -117,9 +117,9 @@ def _schema_name(path) -> str:
 
 
 def cmd_rollout(args) -> int:
-    from ..cdmp_io import load_cdmp
-    from ..errors import InputError
-    from ..single_cdmp import rollout_report, write_rollout_outputs
+    from lfdia_drake.cdmp.json_io import load_cdmp
+    from lfdia_drake.common.errors import InputError
+    from lfdia_drake.cdmp.single import rollout_report, write_rollout_outputs
 
     if _schema_name(args.model) == "task":
         return task_commands.rollout_task_command(args)
@@ -140,7 +140,7 @@ def cmd_rollout(args) -> int:
 
 
 def cmd_example(args) -> int:
-    from ..example_job import run_example
+    from lfdia_drake.apps.example_job import run_example
 
     report = run_example(args.out, record=not args.no_replay)
     e = report["example"]

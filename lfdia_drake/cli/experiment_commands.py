@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-from ..errors import InputError
+from lfdia_drake.common.errors import InputError
 from ..experiments import EXPERIMENTS
 
 

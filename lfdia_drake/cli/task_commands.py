@@ -14,9 +14,9 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-from ..errors import InputError
-from ..single_cdmp import parse_vector
-from ..task_learning import SKILL_WEIGHTS_METHOD
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.cdmp.single import parse_vector
+from lfdia_drake.mtm.learning import SKILL_WEIGHTS_METHOD
 
 ACCURACIES = ["low", "moderate", "high"]
 MODES = ["testing", "collaborative", "industrial", "parameters"]
@@ -51,9 +51,9 @@ def _print_skills(task) -> None:
 
 
 def learn_task_command(args) -> int:
-    from ..demonstration import read_demonstration
-    from ..task import save_task
-    from ..task_learning import learn_task
+    from lfdia_drake.demonstration.csv_format import read_demonstration
+    from lfdia_drake.mtm.task import save_task
+    from lfdia_drake.mtm.learning import learn_task
 
     demo = read_demonstration(args.demo, min_samples=10)
     with warnings.catch_warnings(record=True) as caught:
@@ -69,7 +69,7 @@ def learn_task_command(args) -> int:
           f"{seg['crop_s'][0]:.2f} .. {seg['crop_s'][1]:.2f} s, gripper from {seg['gripper_source'] or '-'}")
     _print_skills(task)
     if args.plots is not None:
-        from ..task_plots import plot_learning
+        from lfdia_drake.mtm.plots import plot_learning
 
         paths = plot_learning(demo, task, args.plots)
         print(f"wrote {', '.join(str(p) for p in paths)}")
@@ -78,15 +78,15 @@ def learn_task_command(args) -> int:
 
 
 def _object_pose(text, name, like_q):
-    from ..task import pose_from_xyz_yaw
+    from lfdia_drake.mtm.task import pose_from_xyz_yaw
 
     v = parse_vector(text, n=4, name=name)
     return pose_from_xyz_yaw(v[:3], v[3], like_q)
 
 
 def relocation_from_args(task, args):
-    """A :class:`~lfdia_drake.task.Relocation` from the rollout options."""
-    from ..task import Relocation
+    """A :class:`~lfdia_drake.mtm.task.Relocation` from the rollout options."""
+    from lfdia_drake.mtm.task import Relocation
 
     def obj(attr, name, key):
         text = getattr(args, attr)
@@ -104,9 +104,9 @@ def relocation_from_args(task, args):
 
 
 def rollout_task_command(args) -> int:
-    from ..task import load_task
-    from ..task_output import write_task_outputs
-    from ..task_rollout import reproduce
+    from lfdia_drake.mtm.task import load_task
+    from lfdia_drake.mtm.output import write_task_outputs
+    from lfdia_drake.mtm.reproduction import reproduce
 
     for attr, alt in _CDMP_ONLY.items():
         if getattr(args, attr, None) is not None:

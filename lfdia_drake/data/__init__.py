@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
+from lfdia_drake.common.errors import InputError
 
 DEMONSTRATIONS = Path(__file__).resolve().parent / "demonstrations"
 

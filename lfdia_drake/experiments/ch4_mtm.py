@@ -4,7 +4,7 @@ On the shipped ``pick_and_place_no_gripper.csv`` (synthetic, about 30 s; the
 worker marks the transitions by brief stops, as in the thesis' kinaesthetic
 demonstration, so it is segmented by pauses):
 
-* **MTM framework** (Table 4.4 via :data:`lfdia_drake.skills.TABLE_4_4`):
+* **MTM framework** (Table 4.4 via :data:`lfdia_drake.mtm.skills.TABLE_4_4`):
   one CDMP per skill, K = 100, N = 10 (reach, move) or 200 (grasp,
   position, release), ``tau_rep = tau_dem / 2`` for reach and move, start
   offset +3 cm per axis, each skill starting where the previous ended;
@@ -28,16 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cdmp import CartesianDmp
+from lfdia_drake.cdmp.model import CartesianDmp
 from ..data import example_path
-from ..demo_processing import resample_uniform
-from ..demonstration import read_demonstration
-from ..io_utils import schema, write_json
-from ..plotting import _pyplot, save_figure
-from ..skills import TABLE_4_4
-from ..task import Relocation
-from ..task_learning import learn_task
-from ..task_rollout import reproduce
+from lfdia_drake.demonstration.processing import resample_uniform
+from lfdia_drake.demonstration.csv_format import read_demonstration
+from lfdia_drake.common.atomic_io import schema, write_json
+from lfdia_drake.common.plotting import _pyplot, save_figure
+from lfdia_drake.mtm.skills import TABLE_4_4
+from lfdia_drake.mtm.task import Relocation
+from lfdia_drake.mtm.learning import learn_task
+from lfdia_drake.mtm.reproduction import reproduce
 
 NAME = "ch4-mtm"
 DEMO_FILE = "pick_and_place_no_gripper.csv"
@@ -90,7 +90,7 @@ def _tremor_size(t, positions, window, margin=0.3):
 
 
 def _tremor_window():
-    from ..synthetic import generate_pick_and_place
+    from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
 
     _, truth = generate_pick_and_place(**GENERATOR)
     return truth.events.get("jerk")
@@ -160,7 +160,7 @@ def _plots(out, demo, task, run, singles, t_ref):
 
 def run(out_dir) -> dict:
     """Run the experiment, write its figures and ``report.json`` into ``out_dir``."""
-    from ..task_plots import plot_learned
+    from lfdia_drake.mtm.plots import plot_learned
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import rotations as rot
-from ..io_utils import schema, write_json
-from ..superquadric_scene import build_field
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.atomic_io import schema, write_json
+from lfdia_drake.fields.scene import build_field
 from . import ch5_plots
-from ..path_clearance import path_clearance
+from lfdia_drake.fields.path_clearance import path_clearance
 from .ch5_common import coupled_rollout, gain_ratio, quiet, setup
 from .ch5_tables import DT, EXP1, ROTATIONAL_GAIN_FACTOR, exp1_demonstration, rescaled
 

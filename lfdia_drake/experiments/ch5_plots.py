@@ -11,14 +11,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
-from ..plotting import save_figure  # noqa: E402
+from lfdia_drake.common.plotting import save_figure  # noqa: E402
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 _COLOURS = {"obstacle": "tab:red", "workspace": "tab:gray", "goal": "tab:green", "end_effector": "tab:blue"}
 
 
 def _finish(fig, path, title: str) -> Path:
-    """Title, layout, and the shared atomic save (:func:`lfdia_drake.plotting.save_figure`)."""
+    """Title, layout, and the shared atomic save (:func:`lfdia_drake.common.plotting.save_figure`)."""
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()

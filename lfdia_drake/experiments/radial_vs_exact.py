@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import rotations as rot
-from ..io_utils import schema, write_json
-from ..radial_distance import EndEffectorShape, RadialDistances
-from ..superquadric import Superquadric
-from ..superquadric_distance import signed_distance
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.atomic_io import schema, write_json
+from lfdia_drake.fields.radial_distance import EndEffectorShape, RadialDistances
+from lfdia_drake.fields.superquadric import Superquadric
+from lfdia_drake.fields.exact_distance import signed_distance
 
 NAME = "radial-vs-exact"
 ELONGATIONS = (1.0, 2.0, 4.0, 8.0)

@@ -1,0 +1,1 @@
+"""End-to-end jobs that the CLI runs (top layer: may use everything)."""

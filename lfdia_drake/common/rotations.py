@@ -1,0 +1,274 @@
+"""Unit quaternions (w, x, y, z) and rotation vectors: the one conversion module.
+
+All functions broadcast over leading dimensions: a quaternion array has shape
+(..., 4) ordered (w, x, y, z), a rotation vector (..., 3) in radians. The
+quaternion logarithm here is the *half-angle* log, ``log(q) = u * theta/2``
+for ``q = (cos(theta/2), u sin(theta/2))``, so ``2 * log(q)`` is the rotation
+vector ``u * theta`` used by the CDMP error (thesis eq. 3.7).
+
+Conversions to Drake types (``Quaternion``, ``RotationMatrix``) are the only
+place where Drake's own quaternion order enters; Drake also uses (w, x, y, z).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lfdia_drake.common.errors import InputError
+
+_SMALL = 1e-12  # below this norm a rotation vector counts as zero
+
+
+def as_quaternions(q, *, name: str = "q") -> np.ndarray:
+    """Return ``q`` as a float array of shape (..., 4), or raise InputError."""
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (4,):
+        raise InputError(f"{name} must have shape (..., 4) as (w, x, y, z); got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise InputError(f"{name} contains NaN or inf")
+    return q
+
+
+def normalize(q) -> np.ndarray:
+    """Unit quaternion(s) of the same direction; raises on zero norm."""
+    q = as_quaternions(q)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(n < _SMALL):
+        raise InputError("quaternion of zero norm cannot be normalised")
+    return q / n
+
+
+def conjugate(q) -> np.ndarray:
+    """Conjugate (= inverse for unit quaternions), shape (..., 4)."""
+    q = np.asarray(q, dtype=float)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def multiply(p, q) -> np.ndarray:
+    """Hamilton product ``p * q``; rotation q is applied first, then p."""
+    p = np.asarray(p, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if p.ndim == 1 and q.ndim == 1:  # single quaternions: skip the broadcasting machinery
+        pw, px, py, pz = p.tolist()
+        qw, qx, qy, qz = q.tolist()
+        return np.array([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+                         pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw])
+    pw, px, py, pz = np.moveaxis(p, -1, 0)
+    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
+
+
+def log(q) -> np.ndarray:
+    """Half-angle quaternion logarithm, (..., 4) -> (..., 3).
+
+    For ``q = (cos a, u sin a)`` returns ``u a``, with ``a`` in [0, pi]. The
+    sign of ``q`` matters (``log(-q)`` has angle ``pi - a``); callers that want
+    the shortest rotation pass ``q`` with ``w >= 0`` (see :func:`shortest`).
+    """
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 1:
+        w, x, y, z = q.tolist()
+        nv = math.sqrt(x * x + y * y + z * z)
+        scale = math.atan2(nv, w) / nv if nv > _SMALL else (1.0 / w if w != 0 else 1.0)
+        return np.array([x * scale, y * scale, z * scale])
+    w = q[..., 0]
+    v = q[..., 1:]
+    nv = np.linalg.norm(v, axis=-1)
+    angle = np.arctan2(nv, w)
+    # angle / sin(angle) written with nv so it stays exact near zero
+    scale = np.where(nv > _SMALL, angle / np.where(nv > _SMALL, nv, 1.0), 1.0 / np.where(np.abs(w) > 0, w, 1.0))
+    return v * scale[..., None]
+
+
+def exp(r) -> np.ndarray:
+    """Quaternion exponential of a pure (half-angle) vector, (..., 3) -> (..., 4)."""
+    r = np.asarray(r, dtype=float)
+    if r.ndim == 1:
+        x, y, z = r.tolist()
+        a = math.sqrt(x * x + y * y + z * z)
+        sinc = math.sin(a) / a if a > _SMALL else 1.0 - a * a / 6.0
+        return np.array([math.cos(a), x * sinc, y * sinc, z * sinc])
+    a = np.linalg.norm(r, axis=-1)
+    sinc = np.where(a > _SMALL, np.sin(a) / np.where(a > _SMALL, a, 1.0), 1.0 - a * a / 6.0)
+    return np.concatenate([np.cos(a)[..., None], r * sinc[..., None]], axis=-1)
+
+
+def shortest(q) -> np.ndarray:
+    """Same rotation with ``w >= 0`` (the shorter of the two arcs)."""
+    q = np.asarray(q, dtype=float)
+    return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def quaternion_to_rotation_vector(q) -> np.ndarray:
+    """Rotation vector (axis * angle, rad) of the shortest rotation equal to q."""
+    return 2.0 * log(shortest(q))
+
+
+def rotation_vector_to_quaternion(r) -> np.ndarray:
+    """Unit quaternion of rotation vector ``r`` (axis * angle, rad)."""
+    return exp(0.5 * np.asarray(r, dtype=float))
+
+
+def orientation_error(q_goal, q) -> np.ndarray:
+    """CDMP orientation error ``e_q = 2 log(q_goal * conj(q))`` (eq. 3.7), rad.
+
+    The rotation vector, in the world frame, that turns ``q`` into
+    ``q_goal``. It is taken on the shorter arc, so |e_q| <= pi.
+    """
+    return 2.0 * log(shortest(multiply(q_goal, conjugate(q))))
+
+
+def make_continuous(q) -> np.ndarray:
+    """Flip signs along axis 0 so consecutive quaternions have dot >= 0.
+
+    q and -q are the same rotation; trackers may switch between them. The
+    first sample keeps its sign. Input shape (n, 4).
+    """
+    q = np.array(q, dtype=float, copy=True)
+    if q.ndim != 2 or q.shape[1] != 4:
+        raise InputError(f"quaternion series must have shape (n, 4); got {q.shape}")
+    if len(q) < 2:
+        return q
+    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
+    # cumulative parity of flips: sample i flips when an odd number of
+    # negative dots precede it
+    flips = np.concatenate([[False], np.cumsum(dots < 0.0) % 2 == 1])
+    q[flips] *= -1.0
+    return q
+
+
+def left_jacobian(r) -> np.ndarray:
+    """Left Jacobian of SO(3)'s exponential at rotation vector ``r``, (...,3,3).
+
+    If ``R(t) = Exp(r(t))`` then the world-frame angular velocity is
+    ``omega = J_l(r) @ dr/dt``.
+    """
+    r = np.asarray(r, dtype=float)
+    if r.ndim == 1:
+        return _left_jacobian_single(r)
+    a = np.linalg.norm(r, axis=-1)
+    K = skew(r)
+    small = a < 1e-6
+    a_safe = np.where(small, 1.0, a)
+    c1 = np.where(small, 0.5 - a * a / 24.0, (1.0 - np.cos(a)) / a_safe**2)
+    c2 = np.where(small, 1.0 / 6.0 - a * a / 120.0, (a - np.sin(a)) / a_safe**3)
+    eye = np.broadcast_to(np.eye(3), K.shape)
+    return eye + c1[..., None, None] * K + c2[..., None, None] * (K @ K)
+
+
+def _left_jacobian_single(r) -> np.ndarray:
+    x, y, z = r.tolist()
+    a2 = x * x + y * y + z * z
+    a = math.sqrt(a2)
+    if a < 1e-6:
+        c1, c2 = 0.5 - a2 / 24.0, 1.0 / 6.0 - a2 / 120.0
+    else:
+        c1, c2 = (1.0 - math.cos(a)) / a2, (a - math.sin(a)) / (a2 * a)
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + c1 * K + c2 * (K @ K)
+
+
+def skew(v) -> np.ndarray:
+    """Cross-product matrix ``[v]x`` of shape (..., 3, 3)."""
+    v = np.asarray(v, dtype=float)
+    x, y, z = np.moveaxis(v, -1, 0)
+    o = np.zeros_like(x)
+    return np.stack(
+        [np.stack([o, -z, y], -1), np.stack([z, o, -x], -1), np.stack([-y, x, o], -1)], -2
+    )
+
+
+def to_rotation_matrix(q) -> np.ndarray:
+    """Rotation matrix R (…,3,3) of unit quaternion q; ``v_W = R @ v_B``."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
+def from_rotation_matrix(R) -> np.ndarray:
+    """Unit quaternion (w >= 0) of rotation matrix R, shape (..., 3, 3) -> (..., 4)."""
+    R = np.asarray(R, dtype=float)
+    flat = R.reshape(-1, 3, 3)
+    out = np.empty((len(flat), 4))
+    for i, m in enumerate(flat):
+        tr = np.trace(m)
+        k = int(np.argmax([tr, m[0, 0], m[1, 1], m[2, 2]]))
+        if k == 0:
+            s = 2.0 * np.sqrt(1.0 + tr)
+            out[i] = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+        elif k == 1:
+            s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+            out[i] = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+        elif k == 2:
+            s = 2.0 * np.sqrt(1.0 - m[0, 0] + m[1, 1] - m[2, 2])
+            out[i] = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+        else:
+            s = 2.0 * np.sqrt(1.0 - m[0, 0] - m[1, 1] + m[2, 2])
+            out[i] = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    return shortest(normalize(out)).reshape(R.shape[:-2] + (4,))
+
+
+def from_axis_angle(axis, angle) -> np.ndarray:
+    """Unit quaternion of a rotation by ``angle`` (rad) about unit ``axis``."""
+    axis = np.asarray(axis, dtype=float)
+    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = np.asarray(angle, dtype=float)
+    return rotation_vector_to_quaternion(axis * angle[..., None])
+
+
+def from_rpy(roll, pitch, yaw) -> np.ndarray:
+    """Quaternion of extrinsic x-y-z (roll, pitch, yaw) angles in rad, as Drake's RollPitchYaw."""
+    qx = from_axis_angle([1.0, 0.0, 0.0], roll)
+    qy = from_axis_angle([0.0, 1.0, 0.0], pitch)
+    qz = from_axis_angle([0.0, 0.0, 1.0], yaw)
+    return multiply(qz, multiply(qy, qx))
+
+
+def angle_between(p, q) -> np.ndarray:
+    """Rotation angle (rad, in [0, pi]) between orientations p and q."""
+    # atan2 of the relative rotation keeps full precision near zero, where
+    # arccos of the dot product loses half the digits.
+    rel = multiply(np.asarray(p, float), conjugate(q))
+    return 2.0 * np.arctan2(np.linalg.norm(rel[..., 1:], axis=-1), np.abs(rel[..., 0]))
+
+
+def to_drake_quaternion(q):
+    """pydrake ``Quaternion`` of a unit quaternion (w, x, y, z)."""
+    from pydrake.common.eigen_geometry import Quaternion
+
+    return Quaternion(normalize(q))
+
+
+def from_drake_quaternion(quaternion) -> np.ndarray:
+    """(w, x, y, z) array of a pydrake ``Quaternion``."""
+    return np.asarray(quaternion.wxyz(), dtype=float)
+
+
+def to_rigid_transform(p, q):
+    """pydrake ``RigidTransform`` X from position p (m) and quaternion q."""
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    return RigidTransform(RotationMatrix(to_drake_quaternion(q)), np.asarray(p, float))
+
+
+def from_rigid_transform(X):
+    """(p (3,), q (4,)) of a pydrake ``RigidTransform``; q has w >= 0."""
+    q = from_drake_quaternion(X.rotation().ToQuaternion())
+    return np.asarray(X.translation(), float).copy(), shortest(q)

@@ -1,0 +1,4 @@
+"""The demonstrator's guidance and the operator interface (thesis Sections
+3.4, 3.6.2, 6.2 to 6.4): which non-reproducible voxels to show for the
+device's pose, recording, and the interface's state.
+"""
