@@ -36,6 +36,11 @@ class SuperquadricCoupling(LeafSystem):
         ``tau`` (s, the CDMP's temporal scale), ``enabled`` (n, 1 = on),
         set with :meth:`set_tau` and :meth:`set_enabled`.
 
+    Penetration warnings (a shape's distance at or below ``d_min``): with
+    ``period``, once per shape and simulation (the shapes already reported
+    are part of the discrete state, so every context starts afresh); without,
+    at every evaluation that clamps.
+
     With ``period`` (s) the terms are computed at that rate (a discrete
     update, as a 500 Hz RTDE loop would) and held in between: the outputs
     then do not depend on the inputs directly, which breaks the loop with
@@ -64,16 +69,16 @@ class SuperquadricCoupling(LeafSystem):
             cache = self.DeclareCacheEntry(
                 "field evaluation",
                 ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(self._size)),
-                              calc=lambda ctx, out: out.set_value(self._compute(ctx))),
+                              calc=lambda ctx, out: out.set_value(self._compute(ctx, warn=True)[0])),
                 prerequisites_of_calc=deps)
             self._values = lambda ctx: cache.Eval(ctx)
             deps = {cache.ticket()}
         else:
             period = check_positive(period, name="period")
-            xd = self.DeclareDiscreteState(self._size)
+            xd = self.DeclareDiscreteState(self._size + n)  # values, then "reported" flags
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
             self.DeclareInitializationDiscreteUpdateEvent(self._update)
-            self._values = lambda ctx: ctx.get_discrete_state(xd).get_value()
+            self._values = lambda ctx: ctx.get_discrete_state(xd).get_value()[: self._size]
             deps = {self.discrete_state_ticket(xd)}
         self.period = period
         self.DeclareVectorOutputPort("coupling_acceleration", 6, lambda c, o: o.SetFromVector(self._values(c)[:6]),
@@ -106,7 +111,8 @@ class SuperquadricCoupling(LeafSystem):
             self._fields[key] = PotentialField(self._ee, shapes, d_min=self._d_min)
         return self._fields[key]
 
-    def _compute(self, context) -> np.ndarray:
+    def _compute(self, context, *, warn: bool = False):
+        """``(values, FieldResult)`` at the context's inputs."""
         X = self._pose.Eval(context)
         s = self._state.Eval(context)
         tau = context.get_numeric_parameter(self._tau).GetAtIndex(0)
@@ -114,6 +120,8 @@ class SuperquadricCoupling(LeafSystem):
         field = self._field(mask)
         p, R = X.translation(), X.rotation().matrix()
         res = field.evaluate(p, R, s[3:6], s[6:] / tau, tau)
+        if warn and res.clamped:
+            field.report_clamped(res)
         out = np.zeros(self._size)
         out[:6], out[6:12] = res.c_acc, res.c_vel
         d_all, _ = self._all.model.evaluate(p, R, with_gradient=False)
@@ -123,7 +131,14 @@ class SuperquadricCoupling(LeafSystem):
         for j, nm in enumerate(res.names):
             W[self.names.index(nm)] = res.wrenches[j]
         out[12 + self.n:] = W.ravel()
-        return out
+        return out, res
 
     def _update(self, context, discrete_state) -> None:
-        discrete_state.get_mutable_vector().SetFromVector(self._compute(context))
+        values, res = self._compute(context)
+        reported = context.get_discrete_state(0).get_value()[self._size:] > 0.5
+        new = [nm for nm in res.clamped if not reported[self.names.index(nm)]]
+        if new:
+            self._field(self.enabled(context)).report_clamped(res, set(res.clamped) - set(new))
+            for nm in new:
+                reported[self.names.index(nm)] = True
+        discrete_state.get_mutable_vector().SetFromVector(np.concatenate([values, reported.astype(float)]))

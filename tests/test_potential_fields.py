@@ -253,12 +253,15 @@ def test_penetration_is_clamped_with_one_warning_and_start_inside_is_an_error():
     ee, s = _spheres(0.1, 0.2, [0.25, 0.0, 0.0])
     s = Superquadric.make(s.radii, s.eps, s.p_WS, name="ball")
     field = PotentialField(ee, [FieldShape(s, "obstacle", lam=1.0, eta=2.0)])
-    with pytest.warns(LfdiaWarning, match="penetrates obstacle 'ball'.*clamped"):
-        res = field.evaluate(np.zeros(3), np.eye(3), np.zeros(3), np.array([0.1, 0, 0, 0, 0, 0]))
+    res = field.evaluate(np.zeros(3), np.eye(3), np.zeros(3), np.array([0.1, 0, 0, 0, 0, 0]))
+    assert res.clamped == ("ball",)
     assert np.all(np.isfinite(res.c_acc)) and res.c_acc[0] < 0
+    seen = set()
+    with pytest.warns(LfdiaWarning, match="penetrates obstacle 'ball'.*clamped"):
+        field.report_clamped(res, seen)
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # second time: no new warning
-        field.evaluate(np.zeros(3), np.eye(3), np.zeros(3), np.array([0.1, 0, 0, 0, 0, 0]))
+        warnings.simplefilter("error")  # second time in the same run: no new warning
+        field.report_clamped(field.evaluate(np.zeros(3), np.eye(3), np.zeros(3), np.array([0.1, 0, 0, 0, 0, 0])), seen)
     with pytest.raises(InputError, match="starts inside obstacle 'ball'"):
         field.check_start([0, 0, 0], [1, 0, 0, 0])
     W = Superquadric.make([0.3] * 3, [1, 1], [2.0, 0, 0], name="ws")

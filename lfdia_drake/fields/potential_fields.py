@@ -43,6 +43,8 @@ are always finite.
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -107,12 +109,16 @@ class FieldShape:
 class FieldResult:
     """One evaluation: ``c_acc``, ``c_vel`` (6,); per enabled shape
     ``distances`` (n,) m, ``wrenches`` (n, 6) (repulsive: acceleration
-    term, goal: velocity term; assembled on first access), ``names`` (n,)."""
+    term, goal: velocity term; assembled on first access), ``names`` (n,);
+    ``clamped``: names of the repulsive shapes whose distance was at or
+    below ``d_min`` (penetration or workspace exit), for the caller to
+    report (:meth:`PotentialField.report_clamped`)."""
 
-    __slots__ = ("c_acc", "c_vel", "distances", "names", "_parts", "_w")
+    __slots__ = ("c_acc", "c_vel", "distances", "names", "clamped", "_parts", "_w")
 
-    def __init__(self, c_acc, c_vel, distances, wrenches=None, names=(), *, parts=None):
+    def __init__(self, c_acc, c_vel, distances, wrenches=None, names=(), *, parts=None, clamped=()):
         self.c_acc, self.c_vel, self.distances, self.names = c_acc, c_vel, distances, list(names)
+        self.clamped = tuple(clamped)
         self._w, self._parts = wrenches, parts
 
     @property
@@ -135,25 +141,29 @@ class PotentialField:
     end_effector : EndEffectorShape (its pose relative to the tool frame).
     shapes : sequence of FieldShape.
     d_min : float, m. Distances are clamped to at least this in the field.
+
+    The field keeps its own copies of the shapes and no state between
+    evaluations, so one field can serve several rollouts, Drake contexts
+    and simulations at once; what a run has already warned about is the
+    run's business (:meth:`coupling` keeps it per rollout).
     """
 
     def __init__(self, end_effector: EndEffectorShape, shapes, *, d_min: float = D_MIN_DEFAULT):
         self.end_effector = end_effector
-        self.shapes = list(shapes)
+        self.shapes = [dataclasses.replace(s) for s in shapes]
         names = [s.name for s in self.shapes]
         if len(set(names)) != len(names):
             raise InputError(f"shape names must be unique; got {names}")
         if not (np.isfinite(d_min) and d_min > 0):
             raise InputError(f"d_min must be > 0 (m); got {d_min!r}")
         self.d_min = float(d_min)
-        self._warned = set()
         self._build()
 
     def set_enabled(self, name: str, enabled: bool) -> None:
-        """Switch one shape on or off (by name)."""
-        for s in self.shapes:
+        """Switch one shape on or off (by name), in this field only."""
+        for i, s in enumerate(self.shapes):
             if s.name == name:
-                s.enabled = bool(enabled)
+                self.shapes[i] = dataclasses.replace(s, enabled=bool(enabled))
                 self._build()
                 return
         raise InputError(f"no shape named {name!r}; have {[s.name for s in self.shapes]}")
@@ -229,10 +239,11 @@ class PotentialField:
         v = dy if tau is None else dy + c_vel / tau
         speed = math.sqrt(v @ v)
         c_acc = _ZERO6
+        clamped = ()
         if speed > 0.0 and nr:
             dr = d[:nr]
             if dr.min() <= self.d_min:
-                self._warn_low(d, np.flatnonzero(dr <= self.d_min))
+                clamped = tuple(self.names[i] for i in np.flatnonzero(dr <= self.d_min))
                 dr = np.maximum(dr, self.d_min)
             gr = g[:nr]
             neg = -np.minimum(gr @ v, 0.0)  # -<grad d, v> where approaching, else 0
@@ -245,7 +256,8 @@ class PotentialField:
                     mag = (neg / (gn * speed)) ** self.iota_r * (self.eta_r * speed) * dr**self.eta_r1
                 wr = (mag[:, None] * self.lam_r) * gr
                 c_acc = wr.sum(axis=0)
-        return FieldResult(c_acc.copy(), c_vel.copy(), d, names=self.names, parts=(n, nr, wr, wg))
+        return FieldResult(c_acc.copy(), c_vel.copy(), d, names=self.names, parts=(n, nr, wr, wg),
+                           clamped=clamped)
 
     def evaluate_dmp(self, y, z, tau, p_goal, R_goal) -> FieldResult:
         """Coupling terms at a CDMP state: ``y = [x - x_T, e_q]``, ``z`` (6,)
@@ -255,22 +267,29 @@ class PotentialField:
         R, J = rotation_terms(y[3:])
         return self.evaluate(y[:3] + p_goal, R @ R_goal, y[3:], z / tau, tau, J=J)
 
-    def _warn_low(self, d, idx):
-        for i in idx:
-            if self.names[i] not in self._warned:
-                self._warned.add(self.names[i])
-                what = "penetrates obstacle" if self.active[i].role == "obstacle" else "leaves workspace"
-                warnings.warn(f"end-effector {what} '{self.names[i]}' (radial distance {d[i]:.3g} m); "
-                              f"distance clamped to d_min = {self.d_min} m in the field", LfdiaWarning, stacklevel=3)
+    def report_clamped(self, result: FieldResult, seen: set | None = None) -> None:
+        """Warn (LfdiaWarning) about each shape in ``result.clamped`` not yet in
+        ``seen``, and add it there; ``seen=None`` warns about all of them."""
+        for name in result.clamped:
+            if seen is not None:
+                if name in seen:
+                    continue
+                seen.add(name)
+            i = self.names.index(name)
+            what = "penetrates obstacle" if self.active[i].role == "obstacle" else "leaves workspace"
+            warnings.warn(f"end-effector {what} '{name}' (radial distance {result.distances[i]:.3g} m); "
+                          f"distance clamped to d_min = {self.d_min} m in the field", LfdiaWarning, stacklevel=3)
 
     def coupling(self, log: list | None = None):
         """A coupling callable ``couple(state) -> (c_acc, c_vel)`` for
         :meth:`lfdia_drake.cdmp.model.CartesianDmp.rollout`.
 
         ``log``, if given, receives ``(t, FieldResult)`` at every call
-        (every integration stage).
+        (every integration stage). Each coupling warns once per shape that
+        the rollout penetrates; a new coupling (a new rollout) warns anew.
         """
         goal_cache = {}
+        warned = set()
 
         def couple(state):
             key = tuple(state.q_goal)
@@ -278,6 +297,8 @@ class PotentialField:
             if R_goal is None:
                 R_goal = goal_cache.setdefault(key, rot.to_rotation_matrix(state.q_goal))
             res = self.evaluate_dmp(state.y, state.z, state.tau, state.p_goal, R_goal)
+            if res.clamped:
+                self.report_clamped(res, warned)
             if log is not None:
                 log.append((state.t, res))
             return res.c_acc, res.c_vel

@@ -104,7 +104,6 @@ class RadialDistances:
         self.params = GaugeParams(radii, eps) if n else None
         signs = np.array([_SIGNS[r] for r in roles], float).reshape(n, 3)
         self.sL, self.sE, self.si = signs[:, 0], signs[:, 1], signs[:, 2]
-        self._x = np.empty((2 * n, 3))
         self._offset = bool(np.any(end_effector.p_TE != 0.0))
         self._tilted = not np.array_equal(end_effector.R_TE, np.eye(3))
         self.s2 = np.concatenate([self.sE, self.si])
@@ -132,7 +131,7 @@ class RadialDistances:
             tiny = L < L_MIN
             c[tiny] = (L_MIN, 0.0, 0.0)
             L[tiny] = L_MIN
-        x = self._x
+        x = np.empty((2 * n, 3))  # per call: the model is shared across contexts
         x[:n] = c @ R_WE
         x[n:] = (self.R_iW @ c[:, :, None])[:, :, 0]
         if not with_gradient:
