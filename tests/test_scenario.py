@@ -56,7 +56,7 @@ def test_lfdia_validation_carries_table_b5_superquadrics():
     assert sq["workspace"].role == "workspace" and sq["workspace"].position == [0.0, -0.58, 0.213]
     assert sq["goal"].role == "goal"
     ee = sq["ee_positioning"]
-    assert (ee.role, ee.frame, ee.skills, ee.position) == ("end_effector", "flange", ["positioning"], [0, 0, 0.27])
+    assert (ee.role, ee.frame, ee.skills, ee.position) == ("end_effector", "flange", ["position"], [0, 0, 0.27])
     assert [o.name for o in s.dynamic_objects] == ["obstacle"]
     assert s.task_space.frame == "workpiece"
 
@@ -85,6 +85,8 @@ def test_named_scenario_in_a_file_of_several(tmp_path):
         ("dynamic_objects:\n- {name: b, shape: cylinder, size: [0.1]}\n",
          r"dynamic_objects\[0\] \('b'\)\.size = \[0\.1\]: a cylinder needs 2 positive lengths"),
         ("task_space: {lower: [0, 0, 1], upper: [1, 1, 0]}\n", r"task_space\.lower = \[0\.0, 0\.0, 1\.0\]: must not exceed"),
+        ("superquadrics:\n- {name: e, role: end_effector, frame: flange, skills: [move, positioning]}\n",
+         r"superquadrics\[0\] \('e'\)\.skills\[1\] = 'positioning': unknown skill; expected one of reach, grasp"),
         ("plant_time_step: 0\n", r"plant_time_step = 0\.0: must be > 0 s"),
         ("initial_position: [0, 0]\n", r"initial_position = \[0\.0, 0\.0\]: needs 6 joint positions"),
         ("name: [1, 2\n", r"<text>: not valid YAML"),
@@ -136,3 +138,16 @@ def test_dataclass_defaults_are_usable_in_code():
     assert s.initial_position[1] == pytest.approx(-np.pi / 2)
     with pytest.raises(InputError):
         CollisionModel(Scenario(name="empty", directives=[]))
+
+
+def test_one_skill_vocabulary_for_field_scenes():
+    from lfdia_drake.common.errors import InputError
+    from lfdia_drake.fields.scene import scene_shapes
+    from lfdia_drake.mtm.skills import ROLES
+
+    scenario = load_builtin_scenario("pick_place_example")
+    with pytest.raises(InputError, match="skill = 'moving': unknown skill"):
+        scene_shapes(scenario, skill="moving")
+    carried = {r: "ee_carrying" in scene_shapes(scenario, skill=r)[0] for r in ROLES}
+    assert carried == {"reach": False, "grasp": False, "move": True, "position": True, "release": False,
+                       "reach_final": True, "generic": False}

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lfdia_drake.common.skill_names import check_role
 from lfdia_drake.common.errors import ScenarioError
 from lfdia_drake.fields.potential_fields import D_MIN_DEFAULT, FieldShape, PotentialField
 from lfdia_drake.fields.radial_distance import EndEffectorShape
@@ -45,8 +46,11 @@ def scene_shapes(scenario, *, skill: str | None = None, renormalize: bool = Fals
 
     ``end_effectors`` maps names to :class:`EndEffectorShape`; ``shapes``
     maps names to ``(Superquadric, role)``. With ``skill``, entries whose
-    ``skills`` list is non-empty and lacks it are left out.
+    ``skills`` list is non-empty and lacks it are left out; ``skill`` is a
+    role name of :mod:`lfdia_drake.common.skill_names`.
     """
+    if skill is not None:
+        check_role(skill, field="skill")
     ees, shapes = {}, {}
     for i, e in enumerate(scenario.superquadrics):
         if skill is not None and e.skills and skill not in e.skills:

@@ -20,13 +20,12 @@ from lfdia_drake.demonstration.processing import rest_pose, resample_uniform
 from lfdia_drake.demonstration.container import Demonstration
 from lfdia_drake.common.errors import DemonstrationError, InputError
 from lfdia_drake.mtm.times import skill_mtm
-from lfdia_drake.mtm.segmentation import SegmentationSettings, segment
+from lfdia_drake.mtm.segmentation import MIN_SAMPLES, SegmentationSettings, segment
 from lfdia_drake.demonstration.motion_signals import body_motion, smoothed
 from lfdia_drake.mtm.skills import ACCURACY_MODES, parameter_set, roles
 from lfdia_drake.mtm.task import ASSEMBLY, GOAL_FRAMES, WORKPIECE, GripperAction, LearnedTask, Skill, compose, inverse
 
 REST_WINDOW_S = 0.1  # a skill's start and goal poses are averaged over this much of its ends, s
-MIN_SAMPLES = 10     # fewest samples of a demonstration; each skill needs at least 4
 
 
 def _path_and_turn(demo, a, b, window_s):

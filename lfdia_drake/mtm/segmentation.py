@@ -58,15 +58,15 @@ import numpy as np
 from lfdia_drake.demonstration.container import Demonstration
 from lfdia_drake.demonstration.processing import crop_stationary, motion_span
 from lfdia_drake.common.errors import DemonstrationError, LfdiaWarning, SegmentationError
+from lfdia_drake.common.skill_names import GENERIC
 from lfdia_drake.demonstration.motion_signals import StillnessSettings, body_motion
 from lfdia_drake.mtm.pauses import segment_by_pauses
 from lfdia_drake.mtm.rules import ASSEMBLY, WORKPIECE, Fallback, auto_boundaries, estimate_gripper, gripper_edges
 from lfdia_drake.mtm.rules import distances as _distances
 
 SEQUENCE = ("reach", "grasp", "move", "position", "release", "reach")
-GENERIC = "generic"
 METHODS = ("auto", "pauses")
-MIN_SAMPLES = 10
+MIN_SAMPLES = 10  # fewest samples of a demonstration to segment or learn; each skill needs at least 4
 
 
 @dataclass(frozen=True)

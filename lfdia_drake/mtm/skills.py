@@ -30,14 +30,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT
 from lfdia_drake.common.errors import InputError
-
-SKILLS = ("reach", "grasp", "move", "position", "release")
-GENERIC = "generic"
-ROLES = ("reach", "grasp", "move", "position", "release", "reach_final", GENERIC)
+from lfdia_drake.common.skill_names import GENERIC, ROLES, SKILLS  # noqa: F401  (the one vocabulary)
 ACCURACY_MODES = ("low", "moderate", "high")
 REPRODUCTION_MODES = ("testing", "collaborative", "industrial")
-ALPHA_S = 6.9  # = -ln(0.001), NOTES erratum 6
+ALPHA_S = ALPHA_S_DEFAULT  # 6.9 = -ln(0.001), NOTES erratum 6
 TESTING_SLOWDOWN = 4.0  # testing mode: tau_rep = 4 tau_dem (Section 6.4, NOTES erratum 5)
 MIN_BASIS = 2  # N = sigma * T_dem is rounded, and at least this
 

@@ -33,6 +33,7 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.parsing import ModelDirective
 
+from lfdia_drake.common.skill_names import ROLES as SKILL_ROLES
 from lfdia_drake.common.errors import ScenarioError
 from lfdia_drake.common.yaml_schema import check_yaml_against_schema
 
@@ -256,6 +257,9 @@ def validate_scenario(scenario: Scenario, *, where: str = "scenario") -> None:
         for axis in ("a", "b", "c", "eps1", "eps2"):
             if not getattr(s, axis) > 0.0:
                 fail(f"{f}.{axis}", getattr(s, axis), "must be > 0")
+        for j, skill in enumerate(s.skills):
+            if skill not in SKILL_ROLES:
+                fail(f"{f}.skills[{j}]", skill, f"unknown skill; expected one of {', '.join(SKILL_ROLES)}")
         _check_pose(fail, f, s.position, s.quaternion)
     names = set()
     for i, o in enumerate(scenario.dynamic_objects):

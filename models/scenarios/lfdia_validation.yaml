@@ -30,10 +30,10 @@ dynamic_objects:
 - {name: obstacle, shape: cylinder, size: [0.033, 0.18], position: [-0.05, -0.48, 0.09]}
 superquadrics:
 # end-effector shapes per skill (frame flange)
-- {name: ee_moving, role: end_effector, frame: flange, skills: [moving], a: 0.08, b: 0.04, c: 0.06, eps1: 0.1, eps2: 0.1, position: [0.0, 0.0, 0.25]}
-- {name: ee_positioning, role: end_effector, frame: flange, skills: [positioning], a: 0.04, b: 0.04, c: 0.04, eps1: 0.1, eps2: 0.1, position: [0.0, 0.0, 0.27]}
-- {name: ee_reaching, role: end_effector, frame: flange, skills: [reaching], a: 0.106, b: 0.021, c: 0.04, eps1: 0.1, eps2: 0.1, position: [0.0, 0.0, 0.18]}
-- {name: ee_voxels, role: end_effector, frame: flange, skills: [moving, releasing], a: 0.04, b: 0.04, c: 0.04, eps1: 0.1, eps2: 0.1, position: [0.0, 0.0, 0.27]}
+- {name: ee_moving, role: end_effector, frame: flange, skills: [move], a: 0.08, b: 0.04, c: 0.06, eps1: 0.1, eps2: 0.1, position: [0.0, 0.0, 0.25]}
+- {name: ee_positioning, role: end_effector, frame: flange, skills: [position], a: 0.04, b: 0.04, c: 0.04, eps1: 0.1, eps2: 0.1, position: [0.0, 0.0, 0.27]}
+- {name: ee_reaching, role: end_effector, frame: flange, skills: [reach, reach_final], a: 0.106, b: 0.021, c: 0.04, eps1: 0.1, eps2: 0.1, position: [0.0, 0.0, 0.18]}
+- {name: ee_voxels, role: end_effector, frame: flange, skills: [move, release], a: 0.04, b: 0.04, c: 0.04, eps1: 0.1, eps2: 0.1, position: [0.0, 0.0, 0.27]}
 # environment (frame world)
 - {name: wall, role: obstacle, a: 0.3, b: 0.03, c: 0.08, eps1: 0.1, eps2: 0.1, position: [0.0, -0.35, 0.087]}
 - {name: obstacle, role: obstacle, a: 0.033, b: 0.033, c: 0.09, eps1: 0.1, eps2: 1.0, position: [-0.05, -0.48, 0.09]}

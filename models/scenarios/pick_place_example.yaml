@@ -29,6 +29,6 @@ dynamic_objects:
 superquadrics:
 # the gripper's fingers holding the 8 cm dice, centred on the RG6 TCP
 # (0.23 m from the flange): a rounded box 12 x 12 x 14 cm
-- {name: ee_carrying, role: end_effector, frame: flange, skills: [moving, positioning, reaching], a: 0.06, b: 0.06, c: 0.07, eps1: 0.3, eps2: 0.3, position: [0.0, 0.0, 0.23]}
+- {name: ee_carrying, role: end_effector, frame: flange, skills: [move, position, reach_final], a: 0.06, b: 0.06, c: 0.07, eps1: 0.3, eps2: 0.3, position: [0.0, 0.0, 0.23]}
 # the block as a box-like superquadric
 - {name: block, role: obstacle, a: 0.05, b: 0.05, c: 0.06, eps1: 0.1, eps2: 0.1, position: [0.50, -0.045, 0.06]}
