@@ -32,9 +32,6 @@ class CanonicalSystem(LeafSystem):
     def get_tau(self, context) -> float:
         return context.get_numeric_parameter(self._tau_index).GetAtIndex(0)
 
-    def set_phase(self, context, s: float) -> None:
-        context.SetContinuousState([float(s)])
-
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
         s = context.get_continuous_state_vector().GetAtIndex(0)
         derivatives.get_mutable_vector().SetAtIndex(0, -self._alpha_s * s / self.get_tau(context))

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError
 
 RNG = np.random.default_rng(7)
 
@@ -89,3 +90,38 @@ def test_single_quaternion_fast_paths_match_batched():
     np.testing.assert_allclose(np.array([rot.left_jacobian(a) for a in r]), rot.left_jacobian(r), atol=1e-14)
     tiny = np.array([1e-8, 0, 0])
     np.testing.assert_allclose(rot.left_jacobian(tiny), rot.left_jacobian(tiny[None])[0], atol=1e-15)
+
+
+def test_slerp_endpoints_constant_rate_and_shorter_arc():
+    rng = np.random.default_rng(3)
+    q0, q1 = rot.normalize(rng.normal(size=(2, 4)))
+    u = np.linspace(0.0, 1.0, 11)
+    q = rot.slerp(q0, q1, u)
+    assert rot.angle_between(q[0], q0) < 1e-9 and rot.angle_between(q[-1], q1) < 1e-9
+    steps = rot.angle_between(q[1:], q[:-1])
+    np.testing.assert_allclose(steps, steps[0], rtol=1e-9)  # constant angular rate
+    assert steps.sum() <= np.pi + 1e-9  # the shorter arc, even for q1 given with the other sign
+    np.testing.assert_allclose(rot.slerp(q0, -q1, u), q, atol=1e-12)
+
+
+def test_pose_composition_and_inverse_agree_with_drake():
+    from pydrake.math import RigidTransform
+
+    rng = np.random.default_rng(4)
+    a = (rng.normal(size=3), rot.normalize(rng.normal(size=4)))
+    b = (rng.normal(size=3), rot.normalize(rng.normal(size=4)))
+    p, q = rot.compose_poses(a, b)
+    X = rot.to_rigid_transform(*a) @ rot.to_rigid_transform(*b)
+    np.testing.assert_allclose(RigidTransform(rot.to_drake_quaternion(q), p).GetAsMatrix4(), X.GetAsMatrix4(), atol=1e-12)
+    p_i, q_i = rot.compose_poses(a, rot.invert_pose(a))
+    np.testing.assert_allclose(p_i, 0.0, atol=1e-12)
+    assert rot.angle_between(q_i, [1.0, 0, 0, 0]) < 1e-9
+
+
+def test_check_unit_is_the_one_norm_policy():
+    q = np.array([[1.0, 0, 0, 0], [0.0, 1.005, 0, 0], [0.0, 0, 1.5, 0]])
+    np.testing.assert_allclose(np.linalg.norm(rot.check_unit(q[:2], name="q"), axis=1), 1.0)
+    with pytest.raises(InputError, match="q must be unit quaternions; sample 2 has norm 1.5"):
+        rot.check_unit(q, name="q")
+    with pytest.raises(InputError, match="q_goal must be a unit quaternion .* got norm 1.005"):
+        rot.check_unit(q[1], name="q_goal", tolerance=rot.UNIT_NORM_TOL)

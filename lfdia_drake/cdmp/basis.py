@@ -12,19 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.values import check_positive  # noqa: F401  (used here and by the systems)
 
 ALPHA_S_DEFAULT = 6.9
-
-
-def check_positive(value, *, name: str) -> float:
-    """``float(value)`` if finite and > 0, else InputError naming ``name``."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number; got {value!r}") from None
-    if not np.isfinite(v) or v <= 0.0:
-        raise InputError(f"{name} must be finite and > 0; got {value!r}")
-    return v
 
 
 def phase(t, *, tau: float, alpha_s: float = ALPHA_S_DEFAULT) -> np.ndarray:
@@ -97,11 +87,6 @@ class RbfBasis:
         idx, a = self._window(s)
         e = np.exp(a - a.max(axis=1, keepdims=True))
         return idx, e * (s / e.sum(axis=1))[:, None]
-
-    def activations(self, s) -> np.ndarray:
-        """Unnormalised ``psi_n(s)``, dense (m, N) for s of shape (m,)."""
-        s = np.atleast_1d(np.asarray(s, dtype=float))
-        return np.exp(-self.widths * (s[:, None] - self.centers) ** 2)
 
     def features(self, s) -> np.ndarray:
         """Features ``psi_n(s) s / sum psi(s)``, dense (m, N); ``f = features @ w``."""

@@ -30,21 +30,11 @@ from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp.differentiation import derivatives
 from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT, RbfBasis, check_positive, fit_weights_lstsq, fit_weights_lwr
 from lfdia_drake.common.errors import InputError, LfdiaWarning
+from lfdia_drake.common.values import gain6
 from lfdia_drake.cdmp.rollout import rollout as _rollout
 from lfdia_drake.cdmp.state import DmpState, Rollout, angular_velocity  # noqa: F401  (re-exported)
 
 WEIGHT_METHODS = ("lwr", "lstsq")
-
-
-def _as_gain(value, *, name: str) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (6,)) if np.ndim(value) == 0 else np.asarray(value, float)
-    if arr.shape == (2,):
-        arr = np.repeat(arr, 3)
-    if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise InputError(
-            f"{name} must be > 0 as a scalar, (translation, rotation) or 6 values; got {value!r}"
-        )
-    return arr.astype(float).copy()
 
 
 def _check_pose_series(t, positions, quaternions):
@@ -64,11 +54,7 @@ def _check_pose_series(t, positions, quaternions):
     steps = np.diff(t)
     if np.any(steps <= 0):
         raise InputError(f"t must be strictly increasing; sample {int(np.argmax(steps <= 0)) + 1} is not")
-    norms = np.linalg.norm(quaternions, axis=1)
-    if np.any(np.abs(norms - 1.0) > 1e-2):
-        i = int(np.argmax(np.abs(norms - 1.0)))
-        raise InputError(f"quaternions must be unit; sample {i} has norm {norms[i]:.6g}")
-    return t, positions, rot.make_continuous(quaternions / norms[:, None])
+    return t, positions, rot.make_continuous(rot.check_unit(quaternions, name="quaternions"))
 
 
 def _rest_padded(t, y, hold_s):
@@ -105,8 +91,8 @@ class CartesianDmp:
     def __init__(self, *, basis, weights, stiffness, damping, tau, p_start, q_start, p_goal, q_goal, info=None):
         self.basis = basis
         self.weights = np.asarray(weights, dtype=float)
-        self.stiffness = _as_gain(stiffness, name="stiffness")
-        self.damping = _as_gain(damping, name="damping")
+        self.stiffness = gain6(stiffness, name="stiffness", positive=True)
+        self.damping = gain6(damping, name="damping", positive=True)
         self.tau = check_positive(tau, name="tau")
         self.p_start = np.asarray(p_start, float).copy()
         self.p_goal = np.asarray(p_goal, float).copy()
@@ -157,8 +143,8 @@ class CartesianDmp:
             raise InputError(f"need at least 4 samples to fit a CDMP; got {len(t)}")
         if weights_method not in WEIGHT_METHODS:
             raise InputError(f"weights_method must be one of {WEIGHT_METHODS}; got {weights_method!r}")
-        K = _as_gain(stiffness, name="stiffness")
-        D = 2.0 * np.sqrt(K) if damping is None else _as_gain(damping, name="damping")
+        K = gain6(stiffness, name="stiffness", positive=True)
+        D = 2.0 * np.sqrt(K) if damping is None else gain6(damping, name="damping", positive=True)
         tau = float(t[-1] - t[0])
         p_goal, q_goal = positions[-1], quaternions[-1]
         y = np.hstack([positions - p_goal, rot.orientation_error(q_goal, quaternions)])

@@ -52,12 +52,9 @@ def _vec3(v, name):
 
 def _unit(q, name):
     q = np.asarray(q, dtype=float)
-    if q.shape != (4,) or not np.all(np.isfinite(q)):
+    if q.shape != (4,):
         raise InputError(f"{name} must be a quaternion (w, x, y, z); got {q!r}")
-    n = np.linalg.norm(q)
-    if abs(n - 1.0) > 1e-2:
-        raise InputError(f"{name} must be a unit quaternion; got norm {n:.6g}")
-    return q / n
+    return rot.check_unit(q, name=name)
 
 
 def rollout(dmp, *, dt, tau=None, p_start=None, q_start=None, p_goal=None, q_goal=None,

@@ -40,6 +40,36 @@ def normalize(q) -> np.ndarray:
     return q / n
 
 
+
+#: ``|norm - 1|`` up to which a quaternion is a unit quaternion as it stands
+#: (covers 9-significant-digit files and chains of products).
+UNIT_NORM_TOL = 1e-6
+#: ``|norm - 1|`` up to which a quaternion is taken as a rotation and
+#: normalised (tracker output, hand-typed values); beyond, it is refused.
+NORMALIZE_NORM_TOL = 1e-2
+
+
+def check_unit(q, *, name: str, tolerance: float = NORMALIZE_NORM_TOL) -> np.ndarray:
+    """``q / |q|`` for one (4,) or many (n, 4) quaternions (w, x, y, z).
+
+    InputError naming ``name`` (and the first bad sample) if a value is not
+    finite or ``|norm - 1| > tolerance``. The one place that decides what
+    counts as a unit quaternion; see :data:`UNIT_NORM_TOL` and
+    :data:`NORMALIZE_NORM_TOL`.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (4,) or q.ndim > 2 or not np.all(np.isfinite(q)):
+        raise InputError(f"{name} must be a finite quaternion (w, x, y, z) or an (n, 4) array; got shape {q.shape}")
+    n = np.linalg.norm(q, axis=-1)
+    bad = np.abs(n - 1.0) > tolerance
+    if np.any(bad):
+        if q.ndim == 1:
+            raise InputError(f"{name} must be a unit quaternion (w, x, y, z); got norm {float(n):.6g}")
+        i = int(np.argmax(np.abs(n - 1.0)))
+        raise InputError(f"{name} must be unit quaternions; sample {i} has norm {n[i]:.6g}")
+    return q / n[..., None]
+
+
 def conjugate(q) -> np.ndarray:
     """Conjugate (= inverse for unit quaternions), shape (..., 4)."""
     q = np.asarray(q, dtype=float)
@@ -272,3 +302,27 @@ def from_rigid_transform(X):
     """(p (3,), q (4,)) of a pydrake ``RigidTransform``; q has w >= 0."""
     q = from_drake_quaternion(X.rotation().ToQuaternion())
     return np.asarray(X.translation(), float).copy(), shortest(q)
+
+
+def slerp(q0, q1, u) -> np.ndarray:
+    """Shorter-arc interpolation from ``q0`` (u = 0) to ``q1`` (u = 1).
+
+    ``q0``, ``q1`` (..., 4) broadcast against ``u`` (...,); returns unit
+    quaternions (..., 4). Vectorised: rows of ``q0``/``q1`` pair with rows
+    of ``u``, or one pair is swept over many ``u``.
+    """
+    q0, q1 = normalize(q0), normalize(q1)
+    rel = shortest(multiply(conjugate(q0), q1))
+    return normalize(multiply(q0, exp(np.asarray(u, float)[..., None] * log(rel))))
+
+
+def compose_poses(X_AB, X_BC) -> tuple:
+    """``X_AC = X_AB X_BC`` of poses given as ``(p (3,) m, q (4,) (w, x, y, z))``."""
+    return X_AB[0] + to_rotation_matrix(X_AB[1]) @ X_BC[0], normalize(multiply(X_AB[1], X_BC[1]))
+
+
+def invert_pose(X_AB) -> tuple:
+    """``X_BA`` of a pose ``(p, q)``."""
+    q = conjugate(X_AB[1])
+    return -(to_rotation_matrix(q) @ X_AB[0]), q
+

@@ -21,14 +21,11 @@ import warnings
 import numpy as np
 
 from lfdia_drake.common.errors import DemonstrationError, LfdiaWarning
+from lfdia_drake.common.rotations import NORMALIZE_NORM_TOL, UNIT_NORM_TOL
 
-QUAT_NORM_EXACT = 1e-6
-QUAT_NORM_WARN = 1e-2
+QUAT_NORM_EXACT = UNIT_NORM_TOL
+QUAT_NORM_WARN = NORMALIZE_NORM_TOL
 
-
-def _first_bad(mask: np.ndarray) -> int:
-    """1-based row of the first True in ``mask``."""
-    return int(np.flatnonzero(mask)[0]) + 1
 
 def check_quaternion_norms(q, *, body: str, path=None, rows=None, lenient: bool = False) -> np.ndarray:
     """Check (and if ``lenient``, repair) the norms of a quaternion series.

@@ -102,7 +102,9 @@ def integrated_rotation(quaternions) -> np.ndarray:
     return np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
 
 
-def _window(n_samples: int, dt: float, window_s: float) -> int:
+def savgol_window(n_samples: int, dt: float, window_s: float) -> int:
+    """Odd Savitzky-Golay window (samples) closest to ``window_s`` (s) at
+    spacing ``dt`` (s): at least 5, at most the series' length (made odd)."""
     w = max(5, int(round(window_s / dt)) | 1)
     return min(w, n_samples if n_samples % 2 else n_samples - 1)
 
@@ -115,7 +117,7 @@ def smoothed_rate(t, values, window_s: float) -> tuple:
     """
     t = np.asarray(t, float)
     dt = float(np.median(np.diff(t)))
-    w = _window(len(t), dt, window_s)
+    w = savgol_window(len(t), dt, window_s)
     if w < 5:
         raise InputError(f"need at least 5 samples to estimate speeds; got {len(t)}")
     rate = savgol_filter(values, w, 2, deriv=1, delta=dt, axis=0, mode="interp")
@@ -125,7 +127,7 @@ def smoothed_rate(t, values, window_s: float) -> tuple:
 def smoothed(t, values, window_s: float) -> tuple:
     """Savitzky-Golay (quadratic) smoothing of ``values`` (n, d) and its noise gain."""
     dt = float(np.median(np.diff(np.asarray(t, float))))
-    w = _window(len(values), dt, window_s)
+    w = savgol_window(len(values), dt, window_s)
     return (savgol_filter(values, w, 2, axis=0, mode="interp"), float(np.linalg.norm(savgol_coeffs(w, 2))))
 
 
@@ -142,7 +144,7 @@ def body_motion(t, positions, quaternions, settings: StillnessSettings = Stillne
     still = (speed < v_thr) & (ang < w_thr)
     # The polynomial of the end windows extrapolates noise into the first and
     # last half-windows: take their flags from the first/last full window.
-    half = min(_window(len(t), float(np.median(np.diff(t))), settings.window_s) // 2, (len(t) - 1) // 2)
+    half = min(savgol_window(len(t), float(np.median(np.diff(t))), settings.window_s) // 2, (len(t) - 1) // 2)
     if half > 0:
         still[:half], still[-half:] = still[half], still[-half - 1]
     smooth, s_gain = smoothed(t, positions, settings.window_s)

@@ -28,7 +28,7 @@ from scipy.signal import savgol_coeffs, savgol_filter
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.demonstration.container import DEVICE, BodyTrajectory, Demonstration
 from lfdia_drake.common.errors import DemonstrationError, InputError
-from lfdia_drake.demonstration.motion_signals import StillnessSettings, body_motion, runs
+from lfdia_drake.demonstration.motion_signals import StillnessSettings, body_motion, runs, savgol_window
 
 UNIFORM_TOLERANCE = 0.01  # relative spread of sample spacings that counts as uniform
 
@@ -52,8 +52,7 @@ def slerp_series(t_src, q_src, t_new) -> np.ndarray:
         return np.repeat(q_src, len(t_new), axis=0)
     k = np.clip(np.searchsorted(t_src, t_new, side="right") - 1, 0, len(t_src) - 2)
     u = np.clip((t_new - t_src[k]) / (t_src[k + 1] - t_src[k]), 0.0, 1.0)
-    rel = rot.shortest(rot.multiply(rot.conjugate(q_src[k]), q_src[k + 1]))
-    return rot.normalize(rot.multiply(q_src[k], rot.exp(u[:, None] * rot.log(rel))))
+    return rot.slerp(q_src[k], q_src[k + 1], u)
 
 
 def _interp_body(t_src, p_src, q_src, t_new, max_gap_s):
@@ -196,7 +195,7 @@ def _moving_span(m, positions, settings, min_motion_s, onset_sigmas):
     if not long_runs:
         return None
     dt = float(np.median(np.diff(m.t)))
-    w = min(max(5, int(round(settings.window_s / dt)) | 1), len(m.t) - (1 - len(m.t) % 2))
+    w = savgol_window(len(m.t), dt, settings.window_s)
     smooth = savgol_filter(positions, w, 2, axis=0, mode="interp")
     gain = float(np.linalg.norm(savgol_coeffs(w, 2)))  # noise std of a smoothed coordinate / raw std
     limit = onset_sigmas * m.noise_m * gain * np.sqrt(3.0) + 1e-12

@@ -53,23 +53,13 @@ import numpy as np
 
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.common.errors import InputError, LfdiaWarning
+from lfdia_drake.common.values import gain6
 from lfdia_drake.fields.radial_distance import ROLES, EndEffectorShape, RadialDistances
 from lfdia_drake.fields.superquadric import Superquadric
 
 D_MIN_DEFAULT = 1e-4  # m
 _ZERO6 = np.zeros(6)
 _ZERO6.flags.writeable = False
-
-
-def _gain6(value, name):
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(6, float(arr))
-    elif arr.shape == (2,):
-        arr = np.repeat(arr, 3)
-    if arr.shape != (6,) or not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must be a scalar, (translation, rotation) or 6 finite values; got {value!r}")
-    return arr
 
 
 @dataclass
@@ -93,8 +83,8 @@ class FieldShape:
         name = self.shape.name or "?"
         if self.role not in ROLES:
             raise InputError(f"shape '{name}': role must be one of {ROLES}; got {self.role!r}")
-        self.lam = _gain6(self.lam, f"shape '{name}' lam")
-        self.kappa = _gain6(self.kappa, f"shape '{name}' kappa")
+        self.lam = gain6(self.lam, name=f"shape '{name}' lam", positive=False)
+        self.kappa = gain6(self.kappa, name=f"shape '{name}' kappa", positive=False)
         for key in ("iota", "eta", "c0"):
             v = float(getattr(self, key))
             if not np.isfinite(v) or v < 0.0 or (key == "eta" and v <= 0.0):

@@ -38,7 +38,7 @@ from lfdia_drake.common import rotations as rot
 from lfdia_drake.common.errors import InputError, LfdiaWarning
 
 F_MAX = 1e300  # saturation of the inside-outside function F
-QUATERNION_TOL = 1e-6  # |norm - 1| accepted as unit without renormalising
+QUATERNION_TOL = rot.UNIT_NORM_TOL  # |norm - 1| accepted as unit without renormalising
 _TINY = 1e-300
 
 

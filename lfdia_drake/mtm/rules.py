@@ -14,7 +14,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from lfdia_drake.common.errors import SegmentationError
-from lfdia_drake.demonstration.motion_signals import body_motion, runs
+from lfdia_drake.demonstration.motion_signals import body_motion, runs, savgol_window
 from lfdia_drake.mtm.pauses import mid, pauses, rest_around, slowest_instant
 
 WORKPIECE, ASSEMBLY = "workpiece", "assembly_point"
@@ -22,8 +22,7 @@ WORKPIECE, ASSEMBLY = "workpiece", "assembly_point"
 
 def _smooth(demo, values, window_s):
     dt = float(np.median(np.diff(demo.t)))
-    w = max(5, int(round(window_s / dt)) | 1)
-    w = min(w, len(values) - (1 - len(values) % 2))
+    w = savgol_window(len(values), dt, window_s)
     return savgol_filter(values, w, 2, axis=0, mode="interp") if w >= 5 else np.asarray(values, float)
 
 

@@ -54,15 +54,8 @@ def pose(p, q) -> tuple:
     return p.copy(), rot.normalize(q)
 
 
-def compose(X_AB, X_BC) -> tuple:
-    """``X_AC = X_AB X_BC``."""
-    return X_AB[0] + rot.to_rotation_matrix(X_AB[1]) @ X_BC[0], rot.normalize(rot.multiply(X_AB[1], X_BC[1]))
-
-
-def inverse(X_AB) -> tuple:
-    """``X_BA``."""
-    q = rot.conjugate(X_AB[1])
-    return -(rot.to_rotation_matrix(q) @ X_AB[0]), q
+compose = rot.compose_poses  # X_AC = compose(X_AB, X_BC), poses as (p, q)
+inverse = rot.invert_pose
 
 
 def yaw_of(q) -> float:

@@ -45,13 +45,7 @@ def window(u, start: float, end: float) -> np.ndarray:
     return np.clip((np.asarray(u, dtype=float) - start) / (end - start), 0.0, 1.0)
 
 
-def slerp(q0, q1, s) -> np.ndarray:
-    """Shorter-arc interpolation from q0 (s = 0) to q1 (s = 1), shape (k, 4)."""
-    q0 = rotations.normalize(q0)
-    rel = rotations.shortest(rotations.multiply(rotations.conjugate(q0), rotations.normalize(q1)))
-    half = rotations.log(rel)  # half-angle log
-    s = np.asarray(s, dtype=float)[:, None]
-    return rotations.multiply(q0, rotations.exp(s * half))
+slerp = rotations.slerp  # q0 (s = 0) to q1 (s = 1) along the shorter arc
 
 
 def pose_segment(u, p0, p1, q0, q1, *, lift: float = 0.0, tilt=(0.0, 0.0, 0.0),

@@ -26,15 +26,8 @@ Z_AXIS = np.array([0.0, 0.0, 1.0])
 
 
 # -- pose algebra ---------------------------------------------------------------
-def compose(a, b):
-    """``a * b`` of two poses (p, q)."""
-    return a[0] + rotations.to_rotation_matrix(a[1]) @ b[0], rotations.multiply(a[1], b[1])
-
-
-def invert(a):
-    """Inverse of a pose (p, q)."""
-    qi = rotations.conjugate(a[1])
-    return -(rotations.to_rotation_matrix(qi) @ a[0]), qi
+compose = rotations.compose_poses
+invert = rotations.invert_pose
 
 
 def yaw_q(yaw: float) -> np.ndarray:

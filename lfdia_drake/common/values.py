@@ -1,0 +1,39 @@
+"""Checks of numeric arguments shared by the layers: one message per rule."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lfdia_drake.common.errors import InputError
+
+
+def check_positive(value, *, name: str) -> float:
+    """``float(value)`` if finite and > 0, else InputError naming ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number; got {value!r}") from None
+    if not np.isfinite(v) or v <= 0.0:
+        raise InputError(f"{name} must be finite and > 0; got {value!r}")
+    return v
+
+
+def gain6(value, *, name: str, positive: bool) -> np.ndarray:
+    """A per-dimension gain (6,) (3 translational, then 3 rotational) from a
+    scalar, a (translation, rotation) pair or 6 values.
+
+    InputError naming ``name`` unless every value is finite and > 0
+    (``positive``) or >= 0.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be numbers; got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(6, float(arr))
+    elif arr.shape == (2,):
+        arr = np.repeat(arr, 3)
+    bound = "> 0" if positive else ">= 0"
+    if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0 if positive else arr < 0):
+        raise InputError(f"{name} must be {bound} as a scalar, (translation, rotation) or 6 values; got {value!r}")
+    return arr.copy()
