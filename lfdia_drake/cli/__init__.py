@@ -41,7 +41,18 @@ def _version() -> str:
     return f"lfdia-drake {__version__}"
 
 
+def _choose_plot_backend() -> None:
+    """The command line has no display to draw on: Agg, unless the user set MPLBACKEND."""
+    import os
+
+    if "MPLBACKEND" not in os.environ:
+        import matplotlib
+
+        matplotlib.use("Agg")
+
+
 def main(argv=None) -> int:
+    _choose_plot_backend()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -1,4 +1,9 @@
-"""Matplotlib figures written to PNG files (Agg backend, no display needed)."""
+"""Matplotlib figures written to PNG files.
+
+Library code never chooses a backend (that would switch off inline figures
+in notebooks); the ``lfdia`` command selects Agg for itself, and without a
+display matplotlib falls back to Agg on its own.
+"""
 
 from __future__ import annotations
 
@@ -9,10 +14,8 @@ import numpy as np
 from lfdia_drake.common import rotations as rot
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
+def pyplot():
+    """``matplotlib.pyplot``, imported on first use (matplotlib is needed only for plots)."""
     import matplotlib.pyplot as plt
 
     return plt
@@ -24,7 +27,7 @@ def save_figure(fig, path) -> Path:
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     fig.savefig(tmp, dpi=110, bbox_inches="tight")
     tmp.replace(path)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return path
 
 
@@ -35,7 +38,7 @@ def plot_pose_trajectories(series, out_dir, *, stem: str = "pose") -> list:
     Orientation is drawn as the rotation vector relative to the first
     series' first orientation, in degrees. Returns the written paths.
     """
-    plt = _pyplot()
+    plt = pyplot()
     out_dir = Path(out_dir)
     q_ref = series[0][3][0]
     fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True)

@@ -235,9 +235,9 @@ def rest_pose(demo: Demonstration, body: str, t_from: float, t_to: float) -> tup
 
 def plot_verification(demo: Demonstration, crop: Crop, path, *, title=None):
     """Each body's position and rotation over time with the crop lines (Fig. 6.4)."""
-    from lfdia_drake.common.plotting import _pyplot, save_figure
+    from lfdia_drake.common.plotting import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     names = list(demo.bodies)
     fig, axes = plt.subplots(len(names), 2, figsize=(12, 2.6 * len(names)), sharex=True, squeeze=False)
     for row, name in enumerate(names):

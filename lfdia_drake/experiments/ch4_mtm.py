@@ -33,7 +33,7 @@ from ..data import example_path
 from lfdia_drake.demonstration.processing import resample_uniform
 from lfdia_drake.demonstration.csv_format import read_demonstration
 from lfdia_drake.common.atomic_io import schema, write_json
-from lfdia_drake.common.plotting import _pyplot, save_figure
+from lfdia_drake.common.plotting import pyplot, save_figure
 from lfdia_drake.mtm.skills import TABLE_4_4
 from lfdia_drake.mtm.task import Relocation
 from lfdia_drake.mtm.learning import learn_task
@@ -136,7 +136,7 @@ def _offset_removal(demo, task, run):
 
 
 def _plots(out, demo, task, run, singles, t_ref):
-    plt = _pyplot()
+    plt = pyplot()
     paths = []
     for stem, models in (("fig_4_8", ("N = 10",)), ("fig_b3_all_models", ("N = 10", "N = 200"))):
         fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True)

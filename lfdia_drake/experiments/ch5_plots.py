@@ -4,14 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from scipy.spatial import ConvexHull
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.spatial import ConvexHull  # noqa: E402
-
-from lfdia_drake.common.plotting import save_figure  # noqa: E402
+from lfdia_drake.common.plotting import save_figure
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 _COLOURS = {"obstacle": "tab:red", "workspace": "tab:gray", "goal": "tab:green", "end_effector": "tab:blue"}

@@ -98,9 +98,9 @@ def rollout_report(task, run, *, relocation=None) -> dict:
 
 def plot_task_rollout(task, run, out_dir, *, demo=None, stem: str = "task") -> list:
     """Position over time of the reproduction (and demonstration) with skill lines."""
-    from lfdia_drake.common.plotting import _pyplot, save_figure
+    from lfdia_drake.common.plotting import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True)
     if demo is not None:
         t0 = task.skills[0].t_start_s

@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from lfdia_drake.demonstration.processing import Crop, plot_verification, resample_uniform
-from lfdia_drake.common.plotting import _pyplot, save_figure
+from lfdia_drake.common.plotting import pyplot, save_figure
 from lfdia_drake.mtm.segmentation import SegmentationSettings, distances
 
 
@@ -27,7 +27,7 @@ def _skill_lines(ax, task, offset=0.0):
 
 def plot_distances(demo, task, path):
     """Fig. 6.5: distances of Table 4.3 with transitions and gripper instants."""
-    plt = _pyplot()
+    plt = pyplot()
     d = distances(demo, SegmentationSettings())
     labels = {"device_workpiece": "device - workpiece", "workpiece_initial": "workpiece - initial position",
               "workpiece_assembly": "workpiece - assembly point", "device_assembly": "device - assembly point"}
@@ -45,7 +45,7 @@ def plot_learned(demo, task, path):
     """Fig. 6.6: learned motion (industrial mode, no relocation) vs demonstration."""
     from lfdia_drake.mtm.reproduction import reproduce
 
-    plt = _pyplot()
+    plt = pyplot()
     run = reproduce(task, mode="industrial", dt=1.0 / demo.sample_rate)
     t0 = task.skills[0].t_start_s
     fig, axes = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
