@@ -8,6 +8,12 @@ vector ``u * theta`` used by the CDMP error (thesis eq. 3.7).
 
 Conversions to Drake types (``Quaternion``, ``RotationMatrix``) are the only
 place where Drake's own quaternion order enters; Drake also uses (w, x, y, z).
+
+Own code is kept where the CDMP needs it: the half-angle log/exp and the
+orientation error (eq. 3.7), the left Jacobian of the rotational
+coupling gradients, and small-array products on the control path, where a
+SciPy ``Rotation`` object costs more than it saves. Conversions with no
+such need (rotation matrix to quaternion) use SciPy's vectorised code.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lfdia_drake.common.errors import InputError
 
@@ -233,26 +240,14 @@ def to_rotation_matrix(q) -> np.ndarray:
 
 
 def from_rotation_matrix(R) -> np.ndarray:
-    """Unit quaternion (w >= 0) of rotation matrix R, shape (..., 3, 3) -> (..., 4)."""
+    """Unit quaternion (w >= 0) of rotation matrix R, shape (..., 3, 3) -> (..., 4).
+
+    SciPy's vectorised conversion (it also projects a slightly
+    non-orthogonal R onto the nearest rotation); reordered to (w, x, y, z).
+    """
     R = np.asarray(R, dtype=float)
-    flat = R.reshape(-1, 3, 3)
-    out = np.empty((len(flat), 4))
-    for i, m in enumerate(flat):
-        tr = np.trace(m)
-        k = int(np.argmax([tr, m[0, 0], m[1, 1], m[2, 2]]))
-        if k == 0:
-            s = 2.0 * np.sqrt(1.0 + tr)
-            out[i] = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-        elif k == 1:
-            s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-            out[i] = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
-        elif k == 2:
-            s = 2.0 * np.sqrt(1.0 - m[0, 0] + m[1, 1] - m[2, 2])
-            out[i] = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
-        else:
-            s = 2.0 * np.sqrt(1.0 - m[0, 0] - m[1, 1] + m[2, 2])
-            out[i] = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
-    return shortest(normalize(out)).reshape(R.shape[:-2] + (4,))
+    xyzw = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()
+    return shortest(xyzw[:, [3, 0, 1, 2]]).reshape(R.shape[:-2] + (4,))
 
 
 def from_axis_angle(axis, angle) -> np.ndarray:
