@@ -12,9 +12,31 @@ import numpy as np
 from lfdia_drake.cdmp.model import CartesianDmp
 from lfdia_drake.cdmp.basis import RbfBasis
 from lfdia_drake.common.errors import SchemaError
-from lfdia_drake.common.atomic_io import check_schema, read_json, schema, write_json
+from lfdia_drake.common.atomic_io import check_schema, schema, write_json
+from lfdia_drake.common.json_schema import load_json_text, number, validate, vector
 
 SCHEMA_NAME = "cdmp"
+
+#: JSON Schema of a CDMP file (and of a task skill's ``cdmp`` object).
+JSON_SCHEMA = {
+    "type": "object",
+    "required": ["schema", "n_basis", "alpha_s", "tau_s", "stiffness", "damping", "p_start_m", "q_start_wxyz",
+                 "p_goal_m", "q_goal_wxyz", "weights"],
+    "properties": {
+        "schema": {"type": "object", "required": ["name", "version"],
+                   "properties": {"name": {"const": SCHEMA_NAME}, "version": {"const": 1}}},
+        "n_basis": {"type": "integer", "minimum": 1},
+        "alpha_s": number(exclusive_minimum=0),
+        "tau_s": number(exclusive_minimum=0),
+        "stiffness": vector(6, exclusive_minimum=0),
+        "damping": vector(6, exclusive_minimum=0),
+        "p_start_m": vector(3), "p_goal_m": vector(3),
+        "q_start_wxyz": vector(4, minimum=-1.01, maximum=1.01),
+        "q_goal_wxyz": vector(4, minimum=-1.01, maximum=1.01),
+        "weights": {"type": "array", "minItems": 1, "items": vector(6)},
+        "info": {"type": "object"},
+    },
+}
 
 
 def cdmp_to_dict(dmp: CartesianDmp) -> dict:
@@ -38,6 +60,9 @@ def cdmp_to_dict(dmp: CartesianDmp) -> dict:
 def cdmp_from_dict(data: dict, *, where: str = "cdmp") -> CartesianDmp:
     """Inverse of :func:`cdmp_to_dict`; SchemaError on missing or bad fields."""
     check_schema(data, schema=SCHEMA_NAME, versions=(1,), where=where)
+    validate(data, JSON_SCHEMA, where=where)
+    if len(data["weights"]) != data["n_basis"]:
+        raise SchemaError(f"{where}: weights has {len(data['weights'])} rows but n_basis = {data['n_basis']}")
     try:
         basis = RbfBasis(int(data["n_basis"]), alpha_s=float(data["alpha_s"]))
         return CartesianDmp(
@@ -64,5 +89,7 @@ def save_cdmp(path, dmp: CartesianDmp):
 
 
 def load_cdmp(path) -> CartesianDmp:
-    """Read a CDMP written by :func:`save_cdmp`."""
-    return cdmp_from_dict(read_json(path, schema=SCHEMA_NAME), where=str(path))
+    """Read a CDMP written by :func:`save_cdmp`, validated as a whole (SchemaError names the bad value)."""
+    data = load_json_text(path)
+    check_schema(data, schema=SCHEMA_NAME, versions=(1,), where=str(path))
+    return cdmp_from_dict(data, where=str(path))

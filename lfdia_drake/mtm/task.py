@@ -37,7 +37,8 @@ from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp.model import CartesianDmp
 from lfdia_drake.cdmp.json_io import cdmp_from_dict, cdmp_to_dict
 from lfdia_drake.common.errors import InputError, SchemaError
-from lfdia_drake.common.atomic_io import check_schema, read_json, schema, write_json
+from lfdia_drake.common.atomic_io import check_schema, schema, write_json
+from lfdia_drake.common.json_schema import load_json_text, validate
 
 SCHEMA_NAME = "task"
 WORKPIECE, ASSEMBLY, WORLD = "workpiece", "assembly_point", "world"
@@ -268,10 +269,16 @@ def _skill_from(d: dict, where: str) -> Skill:
 
 
 def task_from_dict(data: dict, *, where: str = "task") -> LearnedTask:
-    """Inverse of :func:`task_to_dict`; SchemaError on missing or bad fields."""
+    """Inverse of :func:`task_to_dict`; SchemaError naming ``where``, the skill and
+    the path of the first missing or bad value (:mod:`lfdia_drake.mtm.task_schema`)."""
+    from lfdia_drake.mtm.task_schema import TASK, check_skill_consistency
+
     check_schema(data, schema=SCHEMA_NAME, versions=(1,), where=where)
+    validate(data, TASK, where=where)
+    for k, d in enumerate(data["skills"]):
+        check_skill_consistency(d, f"{where}: skills[{k}] ('{d['name']}')")
     try:
-        skills = [_skill_from(d, f"{where}: skills[{k}]") for k, d in enumerate(data["skills"])]
+        skills = [_skill_from(d, f"{where}: skills[{k}] ('{d['name']}')") for k, d in enumerate(data["skills"])]
         if not skills:
             raise SchemaError(f"{where}: 'skills' is empty")
         return LearnedTask(
@@ -294,5 +301,5 @@ def save_task(path, task: LearnedTask):
 
 
 def load_task(path) -> LearnedTask:
-    """Read a task written by :func:`save_task`."""
-    return task_from_dict(read_json(path, schema=SCHEMA_NAME), where=str(path))
+    """Read a task written by :func:`save_task`, validated as a whole."""
+    return task_from_dict(load_json_text(path), where=str(path))
