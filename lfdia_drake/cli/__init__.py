@@ -12,7 +12,17 @@ import argparse
 import importlib
 import sys
 
-from lfdia_drake.common.errors import LfdiaError
+from lfdia_drake.common.errors import CheckFailed, LfdiaError
+
+#: Exit codes of every subcommand (also in ``lfdia --help`` and docs/cli.md).
+EXIT_CODES = {
+    0: "success",
+    1: "the result failed its checks (nothing written unless --write-anyway)",
+    2: "bad input: a file, option or value was refused (the message names it)",
+    3: "operating-system error: a file or folder could not be read or written",
+    4: "out of memory or another resource limit",
+    130: "interrupted (Ctrl-C); nothing half-written is left behind",
+}
 
 # Order is the order in `lfdia --help`. Add a module here to add commands.
 SUBCOMMAND_MODULES = [
@@ -26,8 +36,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lfdia",
         description="Learning from demonstration for industrial assembly on a UR5e (Drake).",
+        epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()),
     )
     parser.add_argument("--version", action="version", version=_version())
+    parser.add_argument("--debug", action="store_true", help="show a traceback for every error")
+    parser.add_argument("--quiet", action="store_true", help="no progress output (also when not on a terminal)")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for name in SUBCOMMAND_MODULES:
@@ -55,15 +68,45 @@ def main(argv=None) -> int:
     _choose_plot_backend()
     parser = build_parser()
     args = parser.parse_args(argv)
+    from lfdia_drake.common import progress
+
+    progress.configure(quiet=args.quiet)
     try:
         result = args.func(args)
-    except LfdiaError as exc:
-        print(f"lfdia {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"lfdia {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except BaseException as exc:  # noqa: BLE001  (sorted into exit codes below; real bugs re-raised)
+        code = _exit_code(exc)
+        if args.debug or code is None:
+            raise
+        print(f"lfdia {args.command}: {_one_line(exc)}", file=sys.stderr)
+        return code
     return int(result or 0)
+
+
+def _exit_code(exc: BaseException):
+    """The documented exit code of an expected failure; None for a bug (traceback)."""
+    if isinstance(exc, CheckFailed):
+        return 1
+    if isinstance(exc, LfdiaError):
+        return 2
+    if isinstance(exc, KeyboardInterrupt):
+        return 130
+    if isinstance(exc, MemoryError):
+        return 4
+    if isinstance(exc, OSError):
+        return 3
+    return None
+
+
+def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted"
+    if isinstance(exc, MemoryError):
+        return ("out of memory" + (f" ({exc})" if str(exc) else "") +
+                "; try a shorter demonstration or fewer basis functions")
+    if isinstance(exc, OSError) and not isinstance(exc, LfdiaError):
+        where = f" '{exc.filename}'" if exc.filename else ""
+        return f"error:{where}: {exc.strerror or exc}"
+    return f"error: {' '.join(str(exc).split())}"
 
 
 if __name__ == "__main__":  # pragma: no cover

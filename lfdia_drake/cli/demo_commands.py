@@ -25,11 +25,12 @@ def register(subparsers) -> None:
                    help="clear stops of 0.5 to 1 s between elements (for pause-based segmentation)")
     p.add_argument("--noise-mm", type=float, help="position noise std per axis, mm (default 0.5)")
     p.add_argument("--noise-deg", type=float, help="orientation noise std per axis, deg (default 0.115)")
-    p.add_argument("--workpiece", type=float, nargs=3, metavar=("X", "Y", "YAW_DEG"),
-                   help="workpiece placement, m and deg (default: random)")
-    p.add_argument("--assembly", type=float, nargs=3, metavar=("X", "Y", "YAW_DEG"),
-                   help="jig placement, m and deg (default: random)")
-    p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "Z"), help="device start position, m")
+    p.add_argument("--workpiece", metavar="X,Y,Z,YAW_DEG",
+                   help="workpiece pose, m and deg, as for `lfdia rollout`; Z must be where the dice rests on "
+                        "the table (table height + 0.04 m) (default: random)")
+    p.add_argument("--assembly-point", "--assembly", dest="assembly", metavar="X,Y,Z,YAW_DEG",
+                   help="jig pose, m and deg; Z = table height + 0.01 m, the recess floor (default: random)")
+    p.add_argument("--start", metavar="X,Y,Z", help="device start position, m")
     p.add_argument("--table-z", type=float, help="table top height in the robot base frame, m (default 0)")
     p.add_argument("--jerk-mm", type=float, help="tremor amplitude during the move, mm (0: none; default 4)")
     p.add_argument("--failed-approach", action="store_true",
@@ -45,9 +46,25 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_inspect)
 
 
+def _placement(text, option: str, z_expected: float, what: str):
+    """(x, y, yaw_deg) of an ``x,y,z,yaw_deg`` option whose z is fixed by the table."""
+    from lfdia_drake.cdmp.single import parse_vector
+    from lfdia_drake.common.errors import InputError
+
+    x, y, z, yaw = parse_vector(text, n=4, name=option)
+    if abs(z - z_expected) > 1e-3:
+        raise InputError(f"{option} {text}: z = {z:g} m, but the {what} rests at z = {z_expected:g} m "
+                         f"(table height + its offset)")
+    return float(x), float(y), float(yaw)
+
+
 def params_from_args(args: argparse.Namespace):
     """:class:`~lfdia_drake.demonstration.synthetic.generator.SyntheticParams` of ``generate-demo`` arguments."""
+    from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.demonstration.synthetic.generator import SyntheticParams
+    from lfdia_drake.demonstration.synthetic.plan import DICE_EDGE, JIG_FLOOR
+
+    table_z = SyntheticParams().table_z if args.table_z is None else args.table_z
 
     given = {
         "seed": args.seed, "speed": args.speed, "rate": args.rate, "table_z": args.table_z,
@@ -55,9 +72,11 @@ def params_from_args(args: argparse.Namespace):
         "noise_position": None if args.noise_mm is None else args.noise_mm / 1000.0,
         "noise_orientation": None if args.noise_deg is None else float(np.radians(args.noise_deg)),
         "jerk_amplitude": None if args.jerk_mm is None else args.jerk_mm / 1000.0,
-        "workpiece_pose": None if args.workpiece is None else tuple(args.workpiece),
-        "assembly_pose": None if args.assembly is None else tuple(args.assembly),
-        "start_position": None if args.start is None else tuple(args.start),
+        "workpiece_pose": None if args.workpiece is None else
+        _placement(args.workpiece, "--workpiece", table_z + DICE_EDGE / 2, "dice"),
+        "assembly_pose": None if args.assembly is None else
+        _placement(args.assembly, "--assembly-point", table_z + JIG_FLOOR, "jig's recess floor"),
+        "start_position": None if args.start is None else tuple(parse_vector(args.start, n=3, name="--start")),
     }
     flags = {"stop_pauses": args.stop_pauses, "failed_approach": args.failed_approach,
              "gripper_signal": not args.no_gripper, "grasp": not args.no_grasp}
@@ -69,6 +88,11 @@ def cmd_generate(args) -> int:
     from lfdia_drake.common.atomic_io import schema, write_json
     from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
 
+    from lfdia_drake.common.outputs import check_output_file
+
+    check_output_file(args.out)
+    if args.truth is not None:
+        check_output_file(args.truth, option="--truth")
     demo, truth = generate_pick_and_place(params_from_args(args))
     write_demonstration(args.out, demo)
     print(f"wrote {args.out}: {demo.n_samples} samples, {demo.duration:.2f} s at {demo.sample_rate:.0f} Hz, "

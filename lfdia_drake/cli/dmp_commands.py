@@ -47,7 +47,7 @@ def register(subparsers) -> None:
         description="Learn the MTM-1 task of the shipped pick-and-place demonstration, reproduce it in "
                     "collaborative mode with the workpiece and jig moved and a block avoided by a potential field, "
                     "check it (block clearance, object offsets, arm collisions, Drake systems vs NumPy) and play it on the simulated UR5e with a Meshcat replay.")
-    p.add_argument("--out", type=Path, default=Path("out/example"), help="output folder")
+    p.add_argument("--out", type=Path, default=Path("out/example"), help="output folder (default: out/example)")
     p.add_argument("--no-replay", action="store_true", help="skip the station simulation and its replay.html")
     p.set_defaults(func=cmd_example)
 
@@ -65,7 +65,9 @@ def _add_fit_arguments(p):
                    help="locally weighted regression (thesis) or global least squares; default lwr for "
                         "--segmentation none, lstsq for skills (with the 5 to 9 RBFs of a low-accuracy skill "
                         "LWR swings up to 8 cm the wrong way at the skill's start)")
-    p.add_argument("--differentiation", choices=["savgol", "spline", "gradient"], default=d.differentiation)
+    p.add_argument("--differentiation", choices=["savgol", "spline", "gradient"], default=d.differentiation,
+                   help="velocities and accelerations of the demonstration for the fit: Savitzky-Golay "
+                        "(default), smoothing spline, or central differences")
 
 
 def _add_rollout_arguments(p):
@@ -88,6 +90,9 @@ def cmd_learn(args) -> int:
     from lfdia_drake.cdmp.json_io import save_cdmp
     from lfdia_drake.cdmp.single import learn_from_file
 
+    from lfdia_drake.common.outputs import check_output_file
+
+    check_output_file(args.out)
     if args.segmentation != "none":
         return task_commands.learn_task_command(args)
     dmp = learn_from_file(args.demo, body=args.body, settings=_settings(args))
@@ -103,12 +108,9 @@ def _rpy_quaternion(text, name):
 def _schema_name(path) -> str:
     from lfdia_drake.common.errors import SchemaError
 
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise SchemaError(f"{path}: file not found") from None
-    except json.JSONDecodeError as exc:
-        raise SchemaError(f"{path}: not valid JSON ({exc})") from None
+    from lfdia_drake.common.json_schema import load_json_text
+
+    data = load_json_text(path)
     name = data.get("schema", {}).get("name") if isinstance(data, dict) and isinstance(data.get("schema"), dict) \
         else None
     if name not in ("cdmp", "task"):
@@ -121,6 +123,9 @@ def cmd_rollout(args) -> int:
     from lfdia_drake.common.errors import InputError
     from lfdia_drake.cdmp.single import rollout_report, write_rollout_outputs
 
+    from lfdia_drake.common.outputs import check_output_dir
+
+    check_output_dir(args.out)
     if _schema_name(args.model) == "task":
         return task_commands.rollout_task_command(args)
     for flag in ("mode", "taus", "workpiece", "assembly_point"):
@@ -133,7 +138,10 @@ def cmd_rollout(args) -> int:
     q_goal = dmp.q_goal if args.goal_rpy is None else _rpy_quaternion(args.goal_rpy, "--goal-rpy")
     r = dmp.rollout(dt=args.dt, tau=args.tau, duration=args.duration, p_start=p_start, q_start=q_start,
                     p_goal=p_goal, q_goal=q_goal, method=args.method)
-    report = write_rollout_outputs(args.out, dmp, r, rollout_report(dmp, r, p_goal=p_goal, q_goal=q_goal))
+    from lfdia_drake.common.outputs import staged_output_dir
+
+    with staged_output_dir(args.out) as staging:
+        report = write_rollout_outputs(staging, dmp, r, rollout_report(dmp, r, p_goal=p_goal, q_goal=q_goal))
     print(json.dumps({k: report[k] for k in ("duration_s", "final_position_error_m", "peak_speed_m_per_s")}))
     print(f"wrote {args.out}/")
     return 0
@@ -142,7 +150,10 @@ def cmd_rollout(args) -> int:
 def cmd_example(args) -> int:
     from lfdia_drake.apps.example_job import run_example
 
-    report = run_example(args.out, record=not args.no_replay)
+    from lfdia_drake.common.outputs import staged_output_dir
+
+    with staged_output_dir(args.out) as staging:
+        report = run_example(staging, record=not args.no_replay)
     e = report["example"]
     skills = ", ".join("{} {:.1f} s".format(s["name"], s["reproduced_s"]) for s in report["skills"])
     print(f"skills: {skills}")
@@ -156,5 +167,5 @@ def cmd_example(args) -> int:
     if "station" in e:
         print(f"simulated UR5e: tool within {e['station']['max_tool_position_error_m'] * 1e3:.1f} mm of the "
               f"reproduction; replay {args.out}/{e['station']['replay']}")
-    print(f"wrote {args.out}/ ({', '.join(report['files'])})")
+    print(f"wrote {args.out}/")
     return 0

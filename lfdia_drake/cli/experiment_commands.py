@@ -32,7 +32,12 @@ def run_experiment(name: str, out_dir) -> dict:
 
 
 def cmd_experiment(args) -> int:
-    report = run_experiment(args.name, args.out)
+    from lfdia_drake.common.outputs import staged_output_dir
+
+    if args.name not in EXPERIMENTS:
+        raise InputError(f"unknown experiment {args.name!r}; known: {', '.join(sorted(EXPERIMENTS))}")
+    with staged_output_dir(args.out) as staging:
+        report = run_experiment(args.name, staging)
     print(f"{args.name}: wrote {Path(args.out) / 'report.json'}" +
           (f" and {', '.join(report.get('plots', []))}" if report.get("plots") else ""))
     return 0

@@ -118,7 +118,10 @@ def rollout_task_command(args) -> int:
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
     run = reproduce(task, mode=args.mode or "industrial", taus=taus, relocation=relocation, dt=args.dt,
                     method=args.method, allow_speedup=args.speedup)
-    report = write_task_outputs(args.out, task, run, relocation=relocation)
+    from lfdia_drake.common.outputs import staged_output_dir
+
+    with staged_output_dir(args.out) as staging:
+        report = write_task_outputs(staging, task, run, relocation=relocation)
     print(f"{'skill':<10} {'human (s)':>9} {'MTM-1 (s)':>9} {'robot (s)':>9} {'peak (m/s)':>10} {'goal err (mm)':>13}")
     for s in report["skills"]:
         print(f"{s['name']:<10} {s['demonstrated_s']:9.2f} {s['mtm_s']:9.2f} {s['reproduced_s']:9.2f} "

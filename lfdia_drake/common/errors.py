@@ -68,5 +68,18 @@ class HardwareError(LfdiaError):
     """Communication with real hardware (UR RTDE, gripper) failed."""
 
 
+class OutputError(InputError):
+    """An output path cannot be written (a file where a folder is meant, read-only, ...)."""
+
+
+class CheckFailed(LfdiaError):
+    """A result failed its checks (unreachable goal, speed over a limit, ...);
+    ``failures`` lists each failed check as a dict."""
+
+    def __init__(self, message: str, failures=()):
+        super().__init__(message)
+        self.failures = list(failures)
+
+
 class LfdiaWarning(UserWarning):
     """Base class of lfdia-drake warnings (e.g. a quaternion renormalised)."""

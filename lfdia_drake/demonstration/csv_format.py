@@ -148,6 +148,8 @@ def read_demonstration_with_columns(path, *, extra_columns=(), min_samples: int 
     an extra column absent from the file is absent from the dict.
     """
     path = Path(path)
+    if path.is_dir():
+        _fail("is a folder, not a demonstration CSV file", path=path)
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:

@@ -1,0 +1,36 @@
+"""Progress on long work: phases and bars on a terminal, silence otherwise.
+
+Shown only when stderr is a terminal and the user did not ask for quiet
+(``lfdia --quiet``), so logs, pipes and tests stay clean. Bars are tqdm's.
+"""
+
+from __future__ import annotations
+
+import sys
+
+_quiet = False
+
+
+def configure(*, quiet: bool) -> None:
+    """Switch progress output off (``quiet``) or back to automatic."""
+    global _quiet
+    _quiet = bool(quiet)
+
+
+def enabled() -> bool:
+    """True when progress is shown: not quiet and stderr is a terminal."""
+    return not _quiet and sys.stderr.isatty()
+
+
+def phase(message: str) -> None:
+    """Announce the start of a phase of a long job."""
+    if enabled():
+        print(f"... {message}", file=sys.stderr, flush=True)
+
+
+def bar(iterable=None, *, total=None, desc: str = "", unit: str = "it"):
+    """A tqdm progress bar over ``iterable`` (or a manual one with ``total``), disabled when not shown."""
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, unit=unit, disable=not enabled(), file=sys.stderr,
+                leave=False, dynamic_ncols=True)
