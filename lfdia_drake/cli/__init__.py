@@ -54,6 +54,14 @@ def _version() -> str:
     return f"lfdia-drake {__version__}"
 
 
+def _plain_numbers() -> None:
+    """Messages show NumPy scalars as ``4.0``, not ``np.float64(4.0)`` (NumPy >= 2 repr)."""
+    import numpy as np
+
+    if int(np.__version__.split(".")[0]) >= 2:
+        np.set_printoptions(legacy="1.25")
+
+
 def _choose_plot_backend() -> None:
     """The command line has no display to draw on: Agg, unless the user set MPLBACKEND."""
     import os
@@ -66,6 +74,7 @@ def _choose_plot_backend() -> None:
 
 def main(argv=None) -> int:
     _choose_plot_backend()
+    _plain_numbers()
     parser = build_parser()
     args = parser.parse_args(argv)
     from lfdia_drake.common import progress
@@ -104,8 +113,8 @@ def _one_line(exc: BaseException) -> str:
         return ("out of memory" + (f" ({exc})" if str(exc) else "") +
                 "; try a shorter demonstration or fewer basis functions")
     if isinstance(exc, OSError) and not isinstance(exc, LfdiaError):
-        where = f" '{exc.filename}'" if exc.filename else ""
-        return f"error:{where}: {exc.strerror or exc}"
+        where = f"'{exc.filename}': " if exc.filename else ""
+        return f"error: {where}{exc.strerror or exc}"
     return f"error: {' '.join(str(exc).split())}"
 
 

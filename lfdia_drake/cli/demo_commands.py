@@ -133,7 +133,10 @@ def describe(demo, caught=()) -> str:
         spans = _closed_spans(demo.t, demo.gripper)
         text = ", ".join(f"{a:.2f} .. {b:.2f} s" for a, b in spans) or "never"
         lines.append(f"gripper:  closed {text}")
-    issues = [str(w.message) for w in caught] + demo.issues()
+    from lfdia_drake.demonstration.plausibility import check_plausibility
+
+    issues = [str(w.message) for w in caught] + demo.issues() + \
+        [f"implausible ({c.check}): {c.message}" for c in check_plausibility(demo)]
     lines.append("issues:   " + ("none" if not issues else ""))
     lines += [f"  - {i}" for i in issues]
     return "\n".join(lines)

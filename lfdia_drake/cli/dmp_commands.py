@@ -31,6 +31,9 @@ def register(subparsers) -> None:
                         "'none': one CDMP for the whole demonstration")
     task_commands.add_learn_arguments(p)
     _add_fit_arguments(p)
+    p.add_argument("--allow-implausible", action="store_true",
+                   help="learn even when the demonstration fails the plausibility checks of inspect-demo "
+                        "(units, sample rate, motion)")
     p.set_defaults(func=cmd_learn)
 
     p = subparsers.add_parser("rollout", help="reproduce a learned task or CDMP",
@@ -88,14 +91,18 @@ def _settings(args) -> FitSettings:
 
 def cmd_learn(args) -> int:
     from lfdia_drake.cdmp.json_io import save_cdmp
-    from lfdia_drake.cdmp.single import learn_from_file
 
     from lfdia_drake.common.outputs import check_output_file
 
     check_output_file(args.out)
     if args.segmentation != "none":
         return task_commands.learn_task_command(args)
-    dmp = learn_from_file(args.demo, body=args.body, settings=_settings(args))
+    from lfdia_drake.cdmp.single import fit_body
+    from lfdia_drake.demonstration.csv_format import read_demonstration
+
+    demo = read_demonstration(args.demo, min_samples=4, required_bodies=(args.body,))
+    task_commands.refuse_implausible(demo, allow=args.allow_implausible)
+    dmp = fit_body(demo, body=args.body, settings=_settings(args))
     save_cdmp(args.out, dmp)
     print(f"learned CDMP of '{args.body}' from {args.demo}: tau {dmp.tau:.3f} s, N {dmp.n_basis}; wrote {args.out}")
     return 0

@@ -42,6 +42,20 @@ def add_rollout_arguments(p) -> None:
                         "(default: the cap only slows skills down, NOTES erratum 5)")
 
 
+def refuse_implausible(demo, *, allow: bool) -> None:
+    """InputError listing the failed plausibility checks, unless ``allow`` (then they are printed)."""
+    from lfdia_drake.demonstration.plausibility import check_plausibility
+
+    failed = check_plausibility(demo)
+    if not failed:
+        return
+    text = "; ".join(f"{c.check}: {c.message}" for c in failed)
+    if not allow:
+        raise InputError(f"{demo.source}: implausible demonstration ({text}); fix the file or pass "
+                         f"--allow-implausible")
+    print(f"warning: implausible demonstration, learning anyway: {text}")
+
+
 def _print_skills(task) -> None:
     print(f"{'skill':<10} {'start (s)':>9} {'end (s)':>9} {'human (s)':>9} {'MTM-1 (s)':>9} {'N':>4}  gripper")
     for s in task.skills:
@@ -56,6 +70,7 @@ def learn_task_command(args) -> int:
     from lfdia_drake.mtm.learning import learn_task
 
     demo = read_demonstration(args.demo, min_samples=10)
+    refuse_implausible(demo, allow=args.allow_implausible)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         task = learn_task(demo, segmentation=args.segmentation, accuracy=args.accuracy, parameters=args.parameters,

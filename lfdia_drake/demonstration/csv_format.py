@@ -35,6 +35,7 @@ import numpy as np
 from lfdia_drake.demonstration import container as _dm
 from lfdia_drake.common.errors import DemonstrationError
 from lfdia_drake.common.atomic_io import atomic_write_text
+from lfdia_drake.common.values import show
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
 _BODY_FIELDS = _dm.POSE_FIELDS + ("visible",)
@@ -49,6 +50,10 @@ def _fail(message, *, path, row=None, column=None):
 def _parse_header(header, *, path, required_bodies):
     """Map the header to ``{"t": j, "gripper": j, "bodies": {name: {field: j}}}``."""
     names = [h.strip() for h in header]
+    if len(names) == 1:
+        for sep, label in ((";", "';'"), ("\t", "a tab"), ("|", "'|'"), (" ", "spaces")):
+            if len(names[0].split(sep)) > 1 and names[0].split(sep)[0].strip() == "t":
+                _fail(f"the header is one column separated by {label}: the separator must be ','", path=path)
     seen, unknown = {}, []
     bodies = {}
     for j, name in enumerate(names):
@@ -105,7 +110,7 @@ def _visible(col, *, body, path, rows):
     bad = (col != 0.0) & (col != 1.0)
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
-        _fail(f"visible flag {col[i]!r} must be 0 or 1", path=path, row=int(rows[i]), column=f"{body}.visible")
+        _fail(f"visible flag {show(col[i])} must be 0 or 1", path=path, row=int(rows[i]), column=f"{body}.visible")
     return col == 1.0
 
 
@@ -211,7 +216,7 @@ def format_demonstration(demo) -> str:
     columns = [[repr(float(v)) for v in demo.t]]
     for name in sorted(demo.bodies, key=lambda b: b != _dm.DEVICE):
         if not _NAME.match(name):
-            raise DemonstrationError(f"body name {name!r} cannot be written (letters, digits, _ and - only)")
+            raise DemonstrationError(f"body name {show(name)} cannot be written (letters, digits, _ and - only)")
         body = demo.bodies[name]
         header += [f"{name}.{f}" for f in _dm.POSE_FIELDS]
         pose = np.hstack([body.positions, body.quaternions])
