@@ -37,6 +37,11 @@ def add_rollout_arguments(p) -> None:
     p.add_argument("--taus", help="task files: custom tau per skill, s, comma-separated (overrides --mode)")
     p.add_argument("--workpiece", help="task files: new workpiece position and yaw, x,y,z,yaw_deg")
     p.add_argument("--assembly-point", help="task files: new assembly point position and yaw, x,y,z,yaw_deg")
+    p.add_argument("--scenario", default="pick_place",
+                   help="task files: scenario whose robot the reproduction is checked on (goals reachable, "
+                        "above the bench, speeds within limits; default pick_place)")
+    p.add_argument("--write-anyway", action="store_true",
+                   help="task files: write the outputs even when checks fail (the report lists the failures)")
     p.add_argument("--speedup", action="store_true",
                    help="task files, collaborative mode: also speed slower skills up to their cap "
                         "(default: the cap only slows skills down, NOTES erratum 5)")
@@ -118,6 +123,19 @@ def relocation_from_args(task, args):
                       start=start, end=end)
 
 
+def _checks(run, scenario_name) -> list:
+    from lfdia_drake.robot.collision import CollisionModel
+    from lfdia_drake.robot.scenario import load_scenario
+    from lfdia_drake.robot.task_checks import check_reproduction
+
+    scenario = load_scenario(scenario_name) if scenario_name.endswith((".yaml", ".yml")) else None
+    if scenario is None:
+        from lfdia_drake.robot.scenario import load_builtin_scenario
+
+        scenario = load_builtin_scenario(scenario_name)
+    return check_reproduction(run, CollisionModel(scenario).kinematics)
+
+
 def rollout_task_command(args) -> int:
     from lfdia_drake.mtm.task import load_task
     from lfdia_drake.mtm.output import write_task_outputs
@@ -133,10 +151,19 @@ def rollout_task_command(args) -> int:
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
     run = reproduce(task, mode=args.mode or "industrial", taus=taus, relocation=relocation, dt=args.dt,
                     method=args.method, allow_speedup=args.speedup)
+    failures = _checks(run, args.scenario)
+    if failures and not args.write_anyway:
+        from lfdia_drake.common.errors import CheckFailed
+
+        lines = "; ".join(f"skill {f['index']} '{f['skill']}' (goal p = {f['goal_p_m']} m): {f['reason']}"
+                          for f in failures)
+        raise CheckFailed(f"{len(failures)} check(s) failed, nothing written: {lines}; "
+                          f"--write-anyway writes the outputs with the failures in the report", failures)
     from lfdia_drake.common.outputs import staged_output_dir
 
     with staged_output_dir(args.out) as staging:
-        report = write_task_outputs(staging, task, run, relocation=relocation)
+        report = write_task_outputs(staging, task, run, relocation=relocation,
+                                    checks={"passed": not failures, "scenario": args.scenario, "failed": failures})
     print(f"{'skill':<10} {'human (s)':>9} {'MTM-1 (s)':>9} {'robot (s)':>9} {'peak (m/s)':>10} {'goal err (mm)':>13}")
     for s in report["skills"]:
         print(f"{s['name']:<10} {s['demonstrated_s']:9.2f} {s['mtm_s']:9.2f} {s['reproduced_s']:9.2f} "

@@ -122,11 +122,17 @@ def plot_task_rollout(task, run, out_dir, *, demo=None, stem: str = "task") -> l
     return [save_figure(fig, Path(out_dir) / f"{stem}_time.png")]
 
 
-def write_task_outputs(out_dir, task, run, *, relocation=None, demo=None) -> dict:
-    """Write ``trajectory.csv``, ``report.json`` and ``task_time.png``; return the report."""
+def write_task_outputs(out_dir, task, run, *, relocation=None, demo=None, checks=None) -> dict:
+    """Write ``trajectory.csv``, ``report.json`` and ``task_time.png``; return the report.
+
+    ``checks``, if given, is recorded as the report's ``checks`` object
+    (``passed``, ``failed``: the failures of the robot checks).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report = rollout_report(task, run, relocation=relocation)
+    if checks is not None:
+        report["checks"] = checks
     write_rollout_csv(out / "trajectory.csv", run)
     plots = plot_task_rollout(task, run, out, demo=demo)
     report["files"] = ["trajectory.csv", "report.json", *[p.name for p in plots]]
