@@ -173,6 +173,7 @@ def cmd_example(args) -> int:
           f"{e['drake_check']['max_position_difference_m']:.1e} m")
     if "station" in e:
         print(f"simulated UR5e: tool within {e['station']['max_tool_position_error_m'] * 1e3:.1f} mm of the "
-              f"reproduction; replay {args.out}/{e['station']['replay']}")
+              f"reproduction; replay {args.out}/{e['station']['replay']} (the live Meshcat view announced "
+              f"above closed with the run; the replay plays it offline in any browser)")
     print(f"wrote {args.out}/")
     return 0
