@@ -335,3 +335,24 @@ def test_extra_text_columns_are_returned_and_rows_still_count_lines(tmp_path):
     assert demo.n_samples == 3 and list(extras["skill"]) == ["reach", "grasp", "grasp"]
     with pytest.raises(DemonstrationError, match="unknown column"):
         read_demonstration(path)
+
+
+def test_fast_and_exact_readers_agree_and_errors_keep_their_rows(tmp_path):
+    from lfdia_drake.data import example_path
+    from lfdia_drake.demonstration import csv_format as C
+
+    path = example_path("pick_and_place.csv")
+    fast, _ = C.read_demonstration_with_columns(path)
+    exact, _ = C._read_exactly(path, extra_columns=(), min_samples=2, required_bodies=("device",))
+    np.testing.assert_array_equal(fast.t, exact.t)
+    for name in exact.bodies:
+        np.testing.assert_array_equal(fast.body(name).positions, exact.body(name).positions)
+        np.testing.assert_array_equal(fast.body(name).quaternions, exact.body(name).quaternions)
+    lines = path.read_text().splitlines()
+    cells = lines[500].split(",")
+    cells[2] = "nan"
+    lines[500] = ",".join(cells)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DemonstrationError, match=r"row 500, column 'device.y': value nan is not finite"):
+        read_demonstration(bad)

@@ -267,7 +267,7 @@ def test_example_path_errors():
 def test_cli_generate_with_truth_and_inspect(tmp_path, capsys):
     out, truth = tmp_path / "d.csv", tmp_path / "truth.json"
     assert lfdia_main(["generate-demo", "--out", str(out), "--seed", "9", "--noise-mm", "1", "--jerk-mm", "0",
-                       "--workpiece", "0.45", "-0.2", "10", "--truth", str(truth)]) == 0
+                       "--workpiece", "0.45,-0.2,0.04,10", "--truth", str(truth)]) == 0
     data = json.loads(truth.read_text())
     assert data["schema"]["name"] == "lfdia.synthetic_truth"
     assert [i[0] for i in data["intervals"]] == list(ELEMENTS)

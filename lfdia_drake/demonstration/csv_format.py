@@ -28,6 +28,7 @@ from __future__ import annotations
 import csv
 import io
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -155,6 +156,58 @@ def read_demonstration_with_columns(path, *, extra_columns=(), min_samples: int 
     path = Path(path)
     if path.is_dir():
         _fail("is a folder, not a demonstration CSV file", path=path)
+    header = _header_row(path)
+    if header is not None and not any(c.strip() in extra_columns for c in header):
+        # fast path: the numeric block parsed in C with bounded memory (long
+        # recordings); any problem found on the way is re-read exactly below
+        layout = _parse_header(header, path=path, required_bodies=required_bodies)
+        data = _numeric_block(path, len(layout["names"]))
+        if data is not None and len(data) >= min_samples:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                try:
+                    demo = _build(data, np.arange(1, len(data) + 1), layout, path)
+                except DemonstrationError:
+                    demo = None
+            if demo is not None:
+                for w in caught:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                return demo, {}
+    return _read_exactly(path, extra_columns=extra_columns, min_samples=min_samples,
+                         required_bodies=required_bodies)
+
+
+def _header_row(path: Path):
+    """The first non-blank line's cells, or None when the file cannot be read that way."""
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as f:
+            for cells in csv.reader(f):
+                if any(c.strip() for c in cells):
+                    return cells
+                break
+    except (UnicodeDecodeError, csv.Error, FileNotFoundError):
+        return None
+    return None
+
+
+def _numeric_block(path: Path, n_columns: int):
+    """The data rows as an (n, n_columns) float array, or None if any row is
+    not a plain row of numbers (the exact reader then names it)."""
+    try:
+        with open(path, encoding="utf-8-sig") as f:
+            for line in f:  # past the header
+                if line.strip():
+                    break
+            data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=float, comments=None)
+    except (ValueError, UnicodeDecodeError, OSError):
+        return None
+    if data.size == 0 or data.shape[1] != n_columns:
+        return None
+    return data
+
+
+def _read_exactly(path: Path, *, extra_columns, min_samples, required_bodies):
+    """Row-by-row reader that locates every problem by row and column."""
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
@@ -173,6 +226,11 @@ def read_demonstration_with_columns(path, *, extra_columns=(), min_samples: int 
         _fail("header only: the file has no data rows", path=path)
     if len(data) < min_samples:
         _fail(f"{len(data)} sample(s), at least {min_samples} needed", path=path)
+    return _build(data, rows, layout, path), extras
+
+
+def _build(data, rows, layout, path):
+    """The Demonstration of parsed numeric rows (checks every value)."""
     bad = ~np.isfinite(data)
     if np.any(bad):
         i, j = (int(v) for v in np.argwhere(bad)[0])
@@ -191,7 +249,7 @@ def read_demonstration_with_columns(path, *, extra_columns=(), min_samples: int 
         if "visible" in cols:
             vis = _visible(data[:, cols["visible"]], body=body, path=path, rows=rows)
         bodies[body] = _dm.BodyTrajectory(data[:, [cols["x"], cols["y"], cols["z"]]], q, vis, name=body)
-    return _dm.Demonstration(t, bodies, gripper, str(path)), extras
+    return _dm.Demonstration(t, bodies, gripper, str(path))
 
 
 def _split_columns(lines, names):
