@@ -102,7 +102,7 @@ def test_json_errors(dmp, tmp_path):
         (lambda d: d.update(schema={"name": "cdmp", "version": 99}), "version 99"),
         (lambda d: d.update(schema={"name": "task", "version": 1}), "expected name 'cdmp'"),
         (lambda d: d.pop("weights"), "missing field 'weights'"),
-        (lambda d: d.update(weights=[[1.0, 2.0]]), "weights must have shape"),
+        (lambda d: d.update(weights=[[1.0, 2.0]]), r"weights\[0\] = \[1.0, 2.0\]: .* is too short"),
     ]:
         d = json.loads(json.dumps(data))
         mutate(d)
@@ -135,3 +135,29 @@ def test_rotation_helpers_reject_bad_shapes():
         rot.make_continuous(np.zeros((3, 3)))
     with pytest.raises(InputError, match="zero norm"):
         rot.normalize([0, 0, 0, 0])
+
+
+def test_chunked_fits_equal_the_one_shot_normal_equations(monkeypatch):
+    from lfdia_drake.cdmp import basis as B
+
+    rng = np.random.default_rng(7)
+    s = np.sort(rng.uniform(0.001, 1.0, 3000))
+    f = rng.normal(size=(3000, 6))
+    rbf = B.RbfBasis(60)
+    phi = rbf.features(s)  # the dense formula, independent of the chunking
+    gram = phi.T @ phi
+    gram[np.diag_indices_from(gram)] += 1e-10 * np.trace(gram) / len(gram)
+    w_dense = np.linalg.solve(gram, phi.T @ f)
+    psi_num = np.exp(-rbf.widths * (s[:, None] - rbf.centers) ** 2)
+    w_lwr = (psi_num * s[:, None]).T @ f / ((psi_num * (s * s)[:, None]).sum(axis=0))[:, None]
+    monkeypatch.setattr(B, "FIT_CHUNK_SAMPLES", 257)
+    np.testing.assert_allclose(B.fit_weights_lstsq(rbf, s, f), w_dense, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(B.fit_weights_lwr(rbf, s, f), w_lwr, rtol=1e-8, atol=1e-10)
+
+
+def test_too_many_basis_functions_are_refused_with_the_cap():
+    from lfdia_drake.cdmp.basis import MAX_BASIS
+
+    t = np.linspace(0, 1, 50)
+    with pytest.raises(InputError, match=f"n_basis = 5000 exceeds the cap of {MAX_BASIS}"):
+        CartesianDmp.fit(t, np.c_[t, t, t], np.tile([1.0, 0, 0, 0], (50, 1)), n_basis=5000, stiffness=100)

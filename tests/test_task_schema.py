@@ -41,7 +41,7 @@ def _set(*keys, value):
     (_set("skills", 1, "stiffness", value="high"), r"edited\.json: skills\[1\]\.stiffness = 'high': .* not of type 'number'"),
     (_set("skills", 0, "n_basis", value=-3), r"skills\[0\]\.n_basis = -3: -3 is less than the minimum of 1"),
     (_set("skills", 3, "tau_demonstration_s", value="__NaN__"), r"skills\[3\]\.tau_demonstration_s = NaN: must be a finite"),
-    (lambda d: d["skills"][4].pop("cdmp"), r"edited\.json: skills\[4\]: 'cdmp' is a required property"),
+    (lambda d: d["skills"][4].pop("cdmp"), r"edited\.json: missing field 'cdmp' in skills\[4\]"),
     (_set("skills", 0, "name", value="moving"), r"skills\[0\]\.name = 'moving': 'moving' is not one of"),
     (_set("skills", 0, "n_basis", value=7), r"skills\[0\] \('reach'\)\.n_basis = 7 disagrees with its cdmp"),
 ])

@@ -15,6 +15,13 @@ from lfdia_drake.common.errors import InputError
 from lfdia_drake.common.values import check_positive  # noqa: F401  (used here and by the systems)
 
 ALPHA_S_DEFAULT = 6.9
+#: Most basis functions per dimension a fit uses. Beyond this the forcing
+#: term resolves faster than a person moves (1,000 RBFs over even a 10 min
+#: skill are one per 0.6 s); learners cap sigma * T here and say so.
+MAX_BASIS = 1000
+#: Samples processed at once by the fits, so memory stays bounded for long
+#: demonstrations (an hour at 100 Hz and more).
+FIT_CHUNK_SAMPLES = 50_000
 
 
 def phase(t, *, tau: float, alpha_s: float = ALPHA_S_DEFAULT) -> np.ndarray:
@@ -104,13 +111,17 @@ class RbfBasis:
         """``sum_i psi_n(s_i) s_i values_i`` (N, d) and ``sum_i psi_n(s_i) s_i^2`` (N,)
         over the window of each sample (the kernel sums of LWR)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        idx, a = self._window(s)
-        psi = np.exp(a)
-        flat = idx.ravel()
-        den = np.bincount(flat, weights=(psi * (s * s)[:, None]).ravel(), minlength=self.n_basis)
-        ps = (psi * s[:, None]).ravel()
-        num = np.stack([np.bincount(flat, weights=ps * np.repeat(values[:, d], idx.shape[1]),
-                                    minlength=self.n_basis) for d in range(values.shape[1])], axis=1)
+        values = np.asarray(values, dtype=float)
+        num, den = np.zeros((self.n_basis, values.shape[1])), np.zeros(self.n_basis)
+        for a in range(0, len(s), FIT_CHUNK_SAMPLES):  # bounded memory on long demonstrations
+            sc, vc = s[a:a + FIT_CHUNK_SAMPLES], values[a:a + FIT_CHUNK_SAMPLES]
+            idx, expo = self._window(sc)
+            psi = np.exp(expo)
+            flat = idx.ravel()
+            den += np.bincount(flat, weights=(psi * (sc * sc)[:, None]).ravel(), minlength=self.n_basis)
+            ps = (psi * sc[:, None]).ravel()
+            for d in range(values.shape[1]):
+                num[:, d] += np.bincount(flat, weights=ps * np.repeat(vc[:, d], idx.shape[1]), minlength=self.n_basis)
         return num, den
 
 
@@ -126,8 +137,19 @@ def fit_weights_lwr(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray) -> np.
 
 
 def fit_weights_lstsq(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray, *, ridge: float = 1e-10) -> np.ndarray:
-    """Global (ridge-regularised) least squares of ``features(s) @ w = f``; (N, d)."""
-    phi = basis.features(s)
-    gram = phi.T @ phi
+    """Global (ridge-regularised) least squares of ``features(s) @ w = f``; (N, d).
+
+    The normal equations are accumulated over chunks of samples, so memory
+    is ``O(N^2 + chunk * N)`` whatever the demonstration's length.
+    """
+    s = np.atleast_1d(np.asarray(s, dtype=float))
+    f_target = np.asarray(f_target, dtype=float)
+    n = basis.n_basis
+    gram, rhs = np.zeros((n, n)), np.zeros((n, f_target.shape[1]))
+    chunk = max(1, min(FIT_CHUNK_SAMPLES, 20_000_000 // max(n, 1)))
+    for a in range(0, len(s), chunk):
+        phi = basis.features(s[a:a + chunk])
+        gram += phi.T @ phi
+        rhs += phi.T @ f_target[a:a + chunk]
     gram[np.diag_indices_from(gram)] += ridge * max(np.trace(gram) / len(gram), 1e-300)
-    return np.linalg.solve(gram, phi.T @ f_target)
+    return np.linalg.solve(gram, rhs)

@@ -28,7 +28,7 @@ import numpy as np
 
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp.differentiation import derivatives
-from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT, RbfBasis, check_positive, fit_weights_lstsq, fit_weights_lwr
+from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT, MAX_BASIS, RbfBasis, check_positive, fit_weights_lstsq, fit_weights_lwr
 from lfdia_drake.common.errors import InputError, LfdiaWarning
 from lfdia_drake.common.values import gain6
 from lfdia_drake.cdmp.rollout import rollout as _rollout
@@ -137,6 +137,9 @@ class CartesianDmp:
             (measured: 12 cm at N = 60 on the shipped 30 s example; 2 mm
             with padding). 0 disables it.
         """
+        if isinstance(n_basis, (int, np.integer)) and n_basis > MAX_BASIS:
+            raise InputError(f"n_basis = {int(n_basis)} exceeds the cap of {MAX_BASIS} basis functions per "
+                             f"dimension (cdmp.basis.MAX_BASIS); use fewer")
         t, positions, quaternions = _check_pose_series(t, positions, quaternions)
         basis = RbfBasis(n_basis, alpha_s=alpha_s)
         if len(t) < max(4, 2):

@@ -66,9 +66,12 @@ def validate(data, json_schema: dict, *, where: str) -> None:
         return
     err = jsonschema.exceptions.best_match(errors)
     value = err.instance
-    shown = repr(value) if not isinstance(value, (dict, list)) else type(value).__name__
+    short = isinstance(value, list) and len(value) <= 8 and not any(isinstance(v, (dict, list)) for v in value)
+    shown = repr(value) if not isinstance(value, (dict, list)) or short else type(value).__name__
     if err.validator == "required":
-        raise SchemaError(f"{where}: {_path_text(err.absolute_path)}: {err.message}")
+        missing = [k for k in err.validator_value if isinstance(value, dict) and k not in value]
+        at = f" in {_path_text(err.absolute_path)}" if err.absolute_path else ""
+        raise SchemaError(f"{where}: missing field {missing[0]!r}{at}" if missing else f"{where}: {err.message}")
     if isinstance(value, str) and value in _NON_FINITE:
         raise SchemaError(f"{where}: {_path_text(err.absolute_path)} = {value}: must be a finite number")
     raise SchemaError(f"{where}: {_path_text(err.absolute_path)} = {shown}: {err.message}")

@@ -11,14 +11,16 @@ poses and the MTM-1 time of each skill (:mod:`lfdia_drake.mtm.times`).
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 
 from lfdia_drake.common import rotations as rot
+from lfdia_drake.cdmp.basis import MAX_BASIS
 from lfdia_drake.cdmp.model import CartesianDmp
 from lfdia_drake.demonstration.processing import rest_pose, resample_uniform
 from lfdia_drake.demonstration.container import Demonstration
-from lfdia_drake.common.errors import DemonstrationError, InputError
+from lfdia_drake.common.errors import DemonstrationError, InputError, LfdiaWarning
 from lfdia_drake.mtm.times import skill_mtm
 from lfdia_drake.mtm.segmentation import MIN_SAMPLES, SegmentationSettings, segment
 from lfdia_drake.demonstration.motion_signals import body_motion, smoothed
@@ -119,6 +121,10 @@ def learn_task(demo: Demonstration, *, segmentation: str = "auto", accuracy: str
                                      path=demo.source)
         p = params[role]
         n = p.basis_count(interval.duration, accuracy)
+        if n > MAX_BASIS:
+            warnings.warn(f"skill '{interval.name}' ({interval.duration:.1f} s): {n} basis functions from "
+                          f"sigma * T capped at {MAX_BASIS}", LfdiaWarning, stacklevel=2)
+            n = MAX_BASIS
         tic = time.perf_counter()
         dmp = CartesianDmp.fit(part.t, part.device.positions, part.device.quaternions, n_basis=n,
                                stiffness=p.stiffness, alpha_s=p.alpha_s, weights_method=weights_method,
