@@ -16,9 +16,9 @@ from lfdia_drake.common.values import check_positive  # noqa: F401  (used here a
 
 ALPHA_S_DEFAULT = 6.9
 #: Most basis functions per dimension a fit uses. Beyond this the forcing
-#: term resolves faster than a person moves (1,000 RBFs over even a 10 min
-#: skill are one per 0.6 s); learners cap sigma * T here and say so.
-MAX_BASIS = 1000
+#: term resolves faster than a person moves (2,000 RBFs over even a 10 min
+#: skill are one per 0.3 s); learners cap sigma * T here and say so.
+MAX_BASIS = 2000
 #: Samples processed at once by the fits, so memory stays bounded for long
 #: demonstrations (an hour at 100 Hz and more).
 FIT_CHUNK_SAMPLES = 50_000
@@ -139,17 +139,22 @@ def fit_weights_lwr(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray) -> np.
 def fit_weights_lstsq(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray, *, ridge: float = 1e-10) -> np.ndarray:
     """Global (ridge-regularised) least squares of ``features(s) @ w = f``; (N, d).
 
-    The normal equations are accumulated over chunks of samples, so memory
-    is ``O(N^2 + chunk * N)`` whatever the demonstration's length.
+    Each sample has at most ``2 * WINDOW + 1`` non-zero features, so the
+    normal equations are accumulated as sparse products over chunks of
+    samples: memory ``O(N^2 + chunk)`` and time ``O(m * WINDOW^2)``
+    whatever the demonstration's length.
     """
+    from scipy.sparse import csr_matrix
+
     s = np.atleast_1d(np.asarray(s, dtype=float))
     f_target = np.asarray(f_target, dtype=float)
     n = basis.n_basis
     gram, rhs = np.zeros((n, n)), np.zeros((n, f_target.shape[1]))
-    chunk = max(1, min(FIT_CHUNK_SAMPLES, 20_000_000 // max(n, 1)))
-    for a in range(0, len(s), chunk):
-        phi = basis.features(s[a:a + chunk])
-        gram += phi.T @ phi
-        rhs += phi.T @ f_target[a:a + chunk]
+    for a in range(0, len(s), FIT_CHUNK_SAMPLES):
+        idx, phi = basis._normalised(s[a:a + FIT_CHUNK_SAMPLES])
+        k = idx.shape[1]
+        P = csr_matrix((phi.ravel(), idx.ravel(), np.arange(0, phi.size + 1, k)), shape=(len(phi), n))
+        gram += (P.T @ P).toarray()
+        rhs += P.T @ f_target[a:a + FIT_CHUNK_SAMPLES]
     gram[np.diag_indices_from(gram)] += ridge * max(np.trace(gram) / len(gram), 1e-300)
     return np.linalg.solve(gram, rhs)
