@@ -145,6 +145,9 @@ def describe(demo, caught=()) -> str:
 def cmd_inspect(args) -> int:
     from lfdia_drake.demonstration.csv_format import read_demonstration_with_columns
 
+    from lfdia_drake.common import progress
+
+    progress.phase(f"reading {args.demo}")
     # a reproduced task's trajectory.csv carries a `skill` text column too
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -74,8 +74,12 @@ def learn_task_command(args) -> int:
     from lfdia_drake.mtm.task import save_task
     from lfdia_drake.mtm.learning import learn_task
 
+    from lfdia_drake.common import progress
+
+    progress.phase(f"reading {args.demo}")
     demo = read_demonstration(args.demo, min_samples=10)
     refuse_implausible(demo, allow=args.allow_implausible)
+    progress.phase(f"segmenting {demo.duration:.0f} s of demonstration and fitting one CDMP per skill")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         task = learn_task(demo, segmentation=args.segmentation, accuracy=args.accuracy, parameters=args.parameters,
@@ -146,11 +150,15 @@ def rollout_task_command(args) -> int:
             flag = "--" + attr.replace("_", "-")
             hint = f"; use {alt}" if alt else ""
             raise InputError(f"{flag} applies to single-CDMP files, not to task {args.model}{hint}")
+    from lfdia_drake.common import progress
+
     task = load_task(args.model)
     relocation = relocation_from_args(task, args)
+    progress.phase(f"reproducing {len(task.skills)} skills")
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
     run = reproduce(task, mode=args.mode or "industrial", taus=taus, relocation=relocation, dt=args.dt,
                     method=args.method, allow_speedup=args.speedup)
+    progress.phase(f"checking the reproduction on the UR5e of scenario '{args.scenario}'")
     failures = _checks(run, args.scenario)
     if failures and not args.write_anyway:
         from lfdia_drake.common.errors import CheckFailed
