@@ -95,6 +95,10 @@ def cmd_learn(args) -> int:
     from lfdia_drake.common.outputs import check_output_file
 
     check_output_file(args.out)
+    if getattr(args, "plots", None) is not None:
+        from lfdia_drake.common.outputs import check_output_dir
+
+        check_output_dir(args.plots, option="--plots")
     if args.segmentation != "none":
         return task_commands.learn_task_command(args)
     from lfdia_drake.cdmp.single import fit_body
