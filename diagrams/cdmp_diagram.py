@@ -24,7 +24,8 @@ def add_cdmp(builder: DiagramBuilder, dmp: CartesianDmp, *, name: str = "cdmp"):
     """Add and connect canonical + transformation systems; returns both."""
     canonical = builder.AddNamedSystem(f"{name}.canonical", CanonicalSystem(tau=dmp.tau, alpha_s=dmp.alpha_s))
     system = builder.AddNamedSystem(name, CartesianDmpSystem(dmp))
-    builder.Connect(canonical.get_output_port(), system.GetInputPort("phase"))
+    builder.Connect(canonical.GetOutputPort("phase"), system.GetInputPort("phase"))
+    builder.Connect(canonical.GetOutputPort("tau"), system.GetInputPort("tau"))
     return canonical, system
 
 
@@ -54,13 +55,13 @@ class SimulatedRollout:
 
 def configure_cdmp(root, canonical, system, dmp: CartesianDmp, *, tau=None, p_start=None, q_start=None,
                    p_goal=None, q_goal=None):
-    """Set tau (both systems) and the start pose in a root context; return
-    the goal RigidTransform to fix on ``goal_pose`` (None: keep the
+    """Set tau (the canonical system's, the one copy every other system
+    reads through its ``tau`` port) and the start pose in a root context;
+    return the goal RigidTransform to fix on ``goal_pose`` (None: keep the
     demonstrated goal). Defaults as :meth:`CartesianDmp.rollout`."""
     tau = dmp.tau if tau is None else tau
     canonical.set_tau(canonical.GetMyMutableContextFromRoot(root), tau)
     sys_ctx = system.GetMyMutableContextFromRoot(root)
-    system.set_tau(sys_ctx, tau)
     system.set_start(sys_ctx, rot.to_rigid_transform(dmp.p_start if p_start is None else p_start,
                                                      dmp.q_start if q_start is None else q_start))
     if p_goal is None and q_goal is None:

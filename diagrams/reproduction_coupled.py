@@ -23,10 +23,12 @@ from lfdia_drake.fields.potential_fields import PotentialField
 from lfdia_drake.systems.superquadric_coupling import SuperquadricCoupling
 
 
-def add_superquadric_coupling(builder: DiagramBuilder, cdmp_system, field: PotentialField, *,
+def add_superquadric_coupling(builder: DiagramBuilder, cdmp_system, field: PotentialField, *, tau_port,
                               period: float | None = 0.002, name: str = "superquadric_coupling"):
-    """Add a coupling for ``cdmp_system`` (a CartesianDmpSystem) and connect it both ways."""
-    coupling = builder.AddNamedSystem(name, SuperquadricCoupling(field, tau=cdmp_system.dmp.tau, period=period))
+    """Add a coupling for ``cdmp_system`` (a CartesianDmpSystem) and connect it
+    both ways; its tau comes from ``tau_port`` (the canonical system's)."""
+    coupling = builder.AddNamedSystem(name, SuperquadricCoupling(field, period=period))
+    builder.Connect(tau_port, coupling.GetInputPort("tau"))
     builder.Connect(cdmp_system.GetOutputPort("pose"), coupling.GetInputPort("pose"))
     builder.Connect(cdmp_system.GetOutputPort("error_state"), coupling.GetInputPort("error_state"))
     builder.Connect(coupling.GetOutputPort("coupling_acceleration"), cdmp_system.GetInputPort("coupling_acceleration"))
@@ -39,7 +41,8 @@ def build_coupled_cdmp_diagram(dmp: CartesianDmp, field: PotentialField, *, peri
     ``(diagram, canonical, cdmp_system, coupling)``."""
     builder = DiagramBuilder()
     canonical, system = add_cdmp(builder, dmp)
-    coupling = add_superquadric_coupling(builder, system, field, period=period)
+    coupling = add_superquadric_coupling(builder, system, field, tau_port=canonical.GetOutputPort("tau"),
+                                         period=period)
     builder.ExportInput(system.GetInputPort("goal_pose"), "goal_pose")
     for port in ("pose", "phase", "error_state"):
         builder.ExportOutput(system.GetOutputPort(port), port)
@@ -76,7 +79,6 @@ def simulate_coupled_cdmp(dmp: CartesianDmp, field: PotentialField, *, dt: float
     goal = configure_cdmp(root, canonical, system, dmp, tau=tau, p_start=p_start, q_start=q_start, p_goal=p_goal,
                           q_goal=q_goal)
     cpl_ctx = coupling.GetMyMutableContextFromRoot(root)
-    coupling.set_tau(cpl_ctx, tau)
     for name in disabled:
         coupling.set_enabled(cpl_ctx, name, False)
     diagram.GetInputPort("goal_pose").FixValue(root, goal or rot.to_rigid_transform(dmp.p_goal, dmp.q_goal))

@@ -11,7 +11,9 @@ class CanonicalSystem(LeafSystem):
     """Phase ``s`` with ``tau ds/dt = -alpha_s s``, starting at 1.
 
     Continuous state: ``s`` (1). Numeric parameter: ``tau`` (s), set with
-    :meth:`set_tau`. Output port ``phase`` (1).
+    :meth:`set_tau`. Output ports ``phase`` (1) and ``tau`` (1, s): this
+    parameter is the one copy of tau in a CDMP diagram; the transformation
+    system and any coupling read it from this port.
     """
 
     def __init__(self, *, tau: float, alpha_s: float = ALPHA_S_DEFAULT):
@@ -20,6 +22,8 @@ class CanonicalSystem(LeafSystem):
         self._tau_index = self.DeclareNumericParameter(BasicVector([check_positive(tau, name="tau")]))
         state_index = self.DeclareContinuousState(BasicVector([1.0]))
         self.DeclareStateOutputPort("phase", state_index)
+        self.DeclareVectorOutputPort("tau", 1, lambda ctx, out: out.SetAtIndex(0, self.get_tau(ctx)),
+                                     prerequisites_of_calc={self.all_parameters_ticket()})
 
     @property
     def alpha_s(self) -> float:

@@ -26,7 +26,8 @@ class CartesianDmpSystem(LeafSystem):
     """A fitted CDMP driven by an external phase.
 
     Input ports
-        ``phase`` (1); ``goal_pose`` (RigidTransform X_WGoal; optional, default
+        ``phase`` (1); ``tau`` (1, s: from the canonical system, the one
+        copy of tau); ``goal_pose`` (RigidTransform X_WGoal; optional, default
         the demonstrated goal); ``coupling_acceleration`` (6) and
         ``coupling_velocity`` (6), translation then rotation in the DMP's
         error coordinates (optional, default zero).
@@ -37,17 +38,16 @@ class CartesianDmpSystem(LeafSystem):
         ``phase`` (1, passed through); ``error_state`` (12: y then z, the
         error coordinates and tau-scaled velocities).
     Continuous state: ``p_WE`` (3), ``q_WE`` (4), ``z`` (6).
-    Numeric parameters: ``tau`` (s), start pose (7: p, q) read by
-    :meth:`set_start`.
+    Numeric parameter: the start pose (7: p, q), set by :meth:`set_start`.
     """
 
     def __init__(self, dmp: CartesianDmp):
         super().__init__()
         self._dmp = dmp
-        self._tau_index = self.DeclareNumericParameter(BasicVector([dmp.tau]))
         self._start_index = self.DeclareNumericParameter(BasicVector(np.concatenate([dmp.p_start, dmp.q_start])))
         self.DeclareContinuousState(BasicVector(np.concatenate([dmp.p_start, dmp.q_start, np.zeros(6)])))
         self._phase = self.DeclareVectorInputPort("phase", 1)
+        self._tau = self.DeclareVectorInputPort("tau", 1)
         self._goal = self.DeclareAbstractInputPort("goal_pose", AbstractValue.Make(RigidTransform()))
         self._c_acc = self.DeclareVectorInputPort("coupling_acceleration", 6)
         self._c_vel = self.DeclareVectorInputPort("coupling_velocity", 6)
@@ -61,11 +61,12 @@ class CartesianDmpSystem(LeafSystem):
         # algebraic loop; only spatial_velocity feeds coupling_velocity through.
         state = {self.all_state_ticket()}
         errors = state | {self.all_parameters_ticket(), self._goal.ticket()}
+        velocity = errors | {self._tau.ticket(), self._c_vel.ticket()}
         self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
                                        prerequisites_of_calc=state)
         self.DeclareAbstractOutputPort(
             "spatial_velocity", lambda: AbstractValue.Make(SpatialVelocity()), self._calc_velocity,
-            prerequisites_of_calc=errors | {self._c_vel.ticket()})
+            prerequisites_of_calc=velocity)
         self.DeclareVectorOutputPort("pose_vector", 7, self._calc_pose_vector, prerequisites_of_calc=state)
         self.DeclareVectorOutputPort("phase", 1, self._calc_phase, prerequisites_of_calc={self._phase.ticket()})
         self.DeclareVectorOutputPort("error_state", 12, self._calc_error_state, prerequisites_of_calc=errors)
@@ -75,11 +76,9 @@ class CartesianDmpSystem(LeafSystem):
         return self._dmp
 
     # -- parameters and state -------------------------------------------------
-    def set_tau(self, context, tau: float) -> None:
-        context.get_mutable_numeric_parameter(self._tau_index).SetAtIndex(0, check_positive(tau, name="tau"))
-
     def get_tau(self, context) -> float:
-        return context.get_numeric_parameter(self._tau_index).GetAtIndex(0)
+        """tau (s) on the ``tau`` input port."""
+        return check_positive(float(self._tau.Eval(context)[0]), name="tau")
 
     def set_start(self, context, X_WStart: RigidTransform) -> None:
         """Start pose parameter and the state at rest there."""

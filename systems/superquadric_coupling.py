@@ -2,11 +2,17 @@
 
 Thin over :class:`lfdia_drake.fields.potential_fields.PotentialField`: the field's
 math is there; this system holds the scene as parameters and maps ports.
+Skill-dependent scenes (thesis Section 6.4, Fig. 6.8, Table B.5) are
+:class:`CouplingScene` s, each an end-effector shape (with or without the
+grasped workpiece, its own TCP offset) and the set of shapes switched on;
+the input ``scene`` selects one at run time, so a sequencer switches scenes
+without rebuilding the Diagram.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -16,6 +22,16 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 from lfdia_drake.cdmp.basis import check_positive
 from lfdia_drake.common.errors import InputError
 from lfdia_drake.fields.potential_fields import PotentialField
+from lfdia_drake.fields.radial_distance import EndEffectorShape
+
+
+@dataclass(frozen=True)
+class CouplingScene:
+    """One skill's scene: ``end_effector`` (None: the field's) and the names
+    of the shapes switched on (None: those enabled in the field)."""
+
+    end_effector: EndEffectorShape | None = None
+    enabled: tuple | None = None
 
 
 class SuperquadricCoupling(LeafSystem):
@@ -24,17 +40,20 @@ class SuperquadricCoupling(LeafSystem):
     Input ports
         ``pose`` (RigidTransform X_WT of the tool frame the CDMP moves);
         ``error_state`` (12: ``y = [x - x_T, e_q]`` then the tau-scaled
-        velocities ``z``; the CDMP velocity is ``z / tau``), as
-        :class:`CartesianDmpSystem`'s ``error_state`` output.
+        velocities ``z``; the CDMP velocity is ``z / tau``), as the CDMP
+        systems' ``error_state`` output; ``tau`` (1, s: the CDMP's temporal
+        scale, from the system that owns it); ``scene`` (1, optional:
+        index into ``scenes``, -1 = no coupling; default 0).
     Output ports
         ``coupling_acceleration`` (6), ``coupling_velocity`` (6): in the
         CDMP's error coordinates, to its inputs of the same names;
-        ``distances`` (n): radial distances (m) of all n scene shapes,
-        switched off or not; ``wrenches`` (6 n): each shape's term
-        (repulsive: acceleration, goal: velocity), zero when off.
-    Numeric parameters
-        ``tau`` (s, the CDMP's temporal scale), ``enabled`` (n, 1 = on),
-        set with :meth:`set_tau` and :meth:`set_enabled`.
+        ``distances`` (n): radial distances (m) of all n scene shapes to the
+        active scene's end-effector, switched off or not; ``wrenches``
+        (6 n): each shape's term (repulsive: acceleration, goal:
+        velocity), zero when off.
+    Numeric parameter
+        ``enabled`` (n, 1 = on; ANDed with the scene's set), set with
+        :meth:`set_enabled`.
 
     Penetration warnings (a shape's distance at or below ``d_min``): with
     ``period``, once per shape and simulation (the shapes already reported
@@ -43,26 +62,31 @@ class SuperquadricCoupling(LeafSystem):
 
     With ``period`` (s) the terms are computed at that rate (a discrete
     update, as a 500 Hz RTDE loop would) and held in between: the outputs
-    then do not depend on the inputs directly, which breaks the loop with
-    a CDMP system whose outputs declare feedthrough from its coupling
-    inputs. With ``period=None`` they are computed continuously (direct
-    feedthrough from both inputs).
+    then do not depend on the inputs directly. With ``period=None`` they
+    are computed from the inputs when asked (direct feedthrough), which
+    suits a discrete CDMP that reads them once per step.
     """
 
-    def __init__(self, field: PotentialField, *, tau: float, period: float | None = 0.002):
+    def __init__(self, field: PotentialField, *, scenes=None, period: float | None = 0.002):
         super().__init__()
         self._shapes = list(field.shapes)
-        self._ee = field.end_effector
         self._d_min = field.d_min
-        self._fields = {}
         n = self.n = len(self._shapes)
         self.names = [s.name for s in self._shapes]
-        self._all = PotentialField(self._ee, [dataclasses.replace(s, enabled=True) for s in self._shapes],
-                                   d_min=self._d_min)
-        self._tau = self.DeclareNumericParameter(BasicVector([check_positive(tau, name="tau")]))
-        self._enabled = self.DeclareNumericParameter(BasicVector([1.0 if s.enabled else 0.0 for s in self._shapes]))
+        default = tuple(s.name for s in self._shapes if s.enabled)
+        self.scenes = [CouplingScene(sc.end_effector or field.end_effector,
+                                     default if sc.enabled is None else tuple(sc.enabled))
+                       for sc in (scenes or [CouplingScene()])]
+        for i, sc in enumerate(self.scenes):
+            unknown = set(sc.enabled) - set(self.names)
+            if unknown:
+                raise InputError(f"scenes[{i}] enables unknown shapes {sorted(unknown)}; have {self.names}")
+        self._fields, self._all = {}, {}
+        self._enabled = self.DeclareNumericParameter(BasicVector(np.ones(n)))
         self._pose = self.DeclareAbstractInputPort("pose", AbstractValue.Make(RigidTransform()))
         self._state = self.DeclareVectorInputPort("error_state", 12)
+        self._tau = self.DeclareVectorInputPort("tau", 1)
+        self._scene = self.DeclareVectorInputPort("scene", 1)
         self._size = 12 + 7 * n
         if period is None:
             deps = {self.all_input_ports_ticket(), self.all_parameters_ticket()}
@@ -75,7 +99,7 @@ class SuperquadricCoupling(LeafSystem):
             deps = {cache.ticket()}
         else:
             period = check_positive(period, name="period")
-            xd = self.DeclareDiscreteState(self._size + n)  # values, then "reported" flags
+            xd = self._xd = self.DeclareDiscreteState(self._size + n)  # values, then "reported" flags
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
             self.DeclareInitializationDiscreteUpdateEvent(self._update)
             self._values = lambda ctx: ctx.get_discrete_state(xd).get_value()[: self._size]
@@ -91,42 +115,62 @@ class SuperquadricCoupling(LeafSystem):
                                      prerequisites_of_calc=deps)
 
     # -- parameters -----------------------------------------------------------
-    def set_tau(self, context, tau: float) -> None:
-        context.get_mutable_numeric_parameter(self._tau).SetAtIndex(0, check_positive(tau, name="tau"))
-
     def set_enabled(self, context, name: str, enabled: bool) -> None:
-        """Switch the shape ``name`` on or off in ``context``."""
+        """Switch the shape ``name`` on or off in ``context`` (all scenes)."""
         if name not in self.names:
             raise InputError(f"no shape named {name!r}; have {self.names}")
         context.get_mutable_numeric_parameter(self._enabled).SetAtIndex(self.names.index(name), float(bool(enabled)))
 
-    def enabled(self, context) -> list:
-        return [v > 0.5 for v in context.get_numeric_parameter(self._enabled).get_value()]
+    def enabled(self, context, scene: int = 0) -> list:
+        on = context.get_numeric_parameter(self._enabled).get_value()
+        allowed = set(self.scenes[scene].enabled) if scene >= 0 else set()
+        return [v > 0.5 and nm in allowed for v, nm in zip(on, self.names)]
 
     # -- evaluation -------------------------------------------------------------
-    def _field(self, mask) -> PotentialField:
-        key = tuple(mask)
+    def field(self, scene: int, mask) -> PotentialField:
+        """The field of ``scene`` with the shapes of ``mask`` switched on (cached)."""
+        key = (scene, tuple(mask))
         if key not in self._fields:
-            shapes = [dataclasses.replace(s, enabled=m) for s, m in zip(self._shapes, key)]
-            self._fields[key] = PotentialField(self._ee, shapes, d_min=self._d_min)
+            shapes = [dataclasses.replace(s, enabled=m) for s, m in zip(self._shapes, key[1])]
+            self._fields[key] = PotentialField(self.scenes[scene].end_effector, shapes, d_min=self._d_min)
         return self._fields[key]
 
+    def _all_shapes(self, scene: int) -> PotentialField:
+        if scene not in self._all:
+            self._all[scene] = PotentialField(self.scenes[scene].end_effector,
+                                              [dataclasses.replace(s, enabled=True) for s in self._shapes],
+                                              d_min=self._d_min)
+        return self._all[scene]
+
+    def _scene_index(self, context) -> int:
+        if not self._scene.HasValue(context):
+            return 0
+        k = int(round(self._scene.Eval(context)[0]))
+        if k >= len(self.scenes):
+            raise InputError(f"scene {k} out of range: {len(self.scenes)} scene(s)")
+        return k
+
     def _compute(self, context, *, warn: bool = False):
-        """``(values, FieldResult)`` at the context's inputs."""
+        """``(values, FieldResult or None)`` at the context's inputs."""
+        out = np.zeros(self._size)
+        scene = self._scene_index(context)
         X = self._pose.Eval(context)
-        s = self._state.Eval(context)
-        tau = context.get_numeric_parameter(self._tau).GetAtIndex(0)
-        mask = self.enabled(context)
-        field = self._field(mask)
         p, R = X.translation(), X.rotation().matrix()
+        everything = self._all_shapes(max(scene, 0))
+        d_all, _ = everything.model.evaluate(p, R, with_gradient=False)
+        out[12:12 + self.n] = d_all[[everything.names.index(nm) for nm in self.names]]
+        if scene < 0:
+            return out, None
+        mask = self.enabled(context, scene)
+        if not any(mask):
+            return out, None
+        s = self._state.Eval(context)
+        tau = check_positive(float(self._tau.Eval(context)[0]), name="tau")
+        field = self.field(scene, mask)
         res = field.evaluate(p, R, s[3:6], s[6:] / tau, tau)
         if warn and res.clamped:
             field.report_clamped(res)
-        out = np.zeros(self._size)
         out[:6], out[6:12] = res.c_acc, res.c_vel
-        d_all, _ = self._all.model.evaluate(p, R, with_gradient=False)
-        order = [self._all.names.index(nm) for nm in self.names]
-        out[12:12 + self.n] = d_all[order]
         W = np.zeros((self.n, 6))
         for j, nm in enumerate(res.names):
             W[self.names.index(nm)] = res.wrenches[j]
@@ -135,10 +179,12 @@ class SuperquadricCoupling(LeafSystem):
 
     def _update(self, context, discrete_state) -> None:
         values, res = self._compute(context)
-        reported = context.get_discrete_state(0).get_value()[self._size:] > 0.5
-        new = [nm for nm in res.clamped if not reported[self.names.index(nm)]]
-        if new:
-            self._field(self.enabled(context)).report_clamped(res, set(res.clamped) - set(new))
-            for nm in new:
-                reported[self.names.index(nm)] = True
-        discrete_state.get_mutable_vector().SetFromVector(np.concatenate([values, reported.astype(float)]))
+        reported = context.get_discrete_state(self._xd).get_value()[self._size:] > 0.5
+        if res is not None:
+            new = [nm for nm in res.clamped if not reported[self.names.index(nm)]]
+            if new:
+                scene = self._scene_index(context)
+                self.field(scene, self.enabled(context, scene)).report_clamped(res, set(res.clamped) - set(new))
+                for nm in new:
+                    reported[self.names.index(nm)] = True
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(np.concatenate([values, reported.astype(float)]))

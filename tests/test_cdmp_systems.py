@@ -29,12 +29,12 @@ def test_ports_and_sizes(dmp):
     inputs = {system.get_input_port(i).get_name(): system.get_input_port(i) for i in range(system.num_input_ports())}
     outputs = {system.get_output_port(i).get_name(): system.get_output_port(i)
                for i in range(system.num_output_ports())}
-    assert set(inputs) == {"phase", "goal_pose", "coupling_acceleration", "coupling_velocity"}
+    assert set(inputs) == {"phase", "tau", "goal_pose", "coupling_acceleration", "coupling_velocity"}
     assert set(outputs) == {"pose", "pose_vector", "spatial_velocity", "phase", "error_state"}
     assert inputs["coupling_acceleration"].size() == 6 and inputs["coupling_velocity"].size() == 6
     assert outputs["error_state"].size() == 12
     canonical = CanonicalSystem(tau=2.0)
-    assert canonical.get_output_port().get_name() == "phase"
+    assert canonical.GetOutputPort("phase").get_name() == "phase"
 
 
 def test_canonical_phase_matches_closed_form():
@@ -42,7 +42,7 @@ def test_canonical_phase_matches_closed_form():
     sim = Simulator(canonical)
     sim.get_mutable_integrator().set_target_accuracy(1e-10)
     sim.AdvanceTo(4.0)
-    s = canonical.get_output_port().Eval(sim.get_context())[0]
+    s = canonical.GetOutputPort("phase").Eval(sim.get_context())[0]
     assert s == pytest.approx(np.exp(-6.9), rel=1e-7)
 
 

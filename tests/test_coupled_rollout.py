@@ -108,8 +108,9 @@ def test_drake_diagram_matches_numpy_rollout(straight):
 
 def test_coupling_system_outputs_equal_the_field():
     field = _field_exp1()
-    system = SuperquadricCoupling(field, tau=10.0, period=None)
+    system = SuperquadricCoupling(field, period=None)
     ctx = system.CreateDefaultContext()
+    system.GetInputPort("tau").FixValue(ctx, [10.0])
     p, q = np.array([0.3, 0.0, 0.02]), rot.from_axis_angle([0, 1, 0], 0.2)
     q_goal = np.array([1.0, 0, 0, 0])
     e_q = rot.orientation_error(q_goal, q)

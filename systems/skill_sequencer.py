@@ -1,0 +1,260 @@
+"""The learned task's skill sequence as a Drake LeafSystem (thesis Sections 4.3.2, 6.4).
+
+:class:`SkillSequencer` is the one source of truth of a closed-loop
+reproduction: it holds each skill's temporal scale tau, goal, gripper
+phases and coupling scene as parameters, and in its discrete state the
+active skill, the time it started and the pose it started from. The CDMP
+(:class:`~lfdia_drake.systems.skill_cdmp.SkillCdmpSystem`) and the coupling
+read tau, goal, start pose and scene from its output ports; nothing else
+stores them.
+
+Switching (hand-over at near rest, Section 4.3.2): skill k hands over when
+its phase has run out (``t - t_start >= tau_k``) and the CDMP has settled
+(position within ``handover_tolerance_m`` of the goal, speed at most
+``settle_speed_m_s``). A skill that a field brakes short of its goal
+therefore runs on; when it has not settled ``timeout_s(tau_k)`` after its
+start the sequencer hands over anyway and records the reason (code
+:data:`TIMEOUT`) and the distance it was left from its goal, so the next
+skill never starts far away without saying so. A stop of the motion
+generator (input ``motion_status`` = 0) stops the sequence (:data:`STOPPED`).
+
+The decision is a pure function of the context (time, state, inputs), so
+the outputs at a switching instant already show the new skill: the CDMP
+updated at the same instant starts it without a control period of delay.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+
+from lfdia_drake import rotations as rot
+from lfdia_drake.dmp_basis import ALPHA_S_DEFAULT, check_positive
+from lfdia_drake.errors import InputError
+
+#: Per-skill end reasons recorded in the state.
+PENDING, SETTLED, TIMEOUT, STOPPED = 0, 1, 2, 3
+REASON_NAMES = {PENDING: "pending", SETTLED: "settled", TIMEOUT: "timeout", STOPPED: "stopped"}
+#: Sequence status (output ``status``).
+RUNNING, DONE, HALTED = 0.0, 1.0, 2.0
+#: Tracked objects whose pose may come from an input port.
+TRACKED_FRAMES = ("workpiece", "assembly_point")
+
+
+@dataclass(frozen=True)
+class SkillStep:
+    """One skill as the sequencer runs it.
+
+    ``tau_s`` (s) temporal scale; ``goal`` (p (3,) m, q (4,)) world goal
+    used while no tracked pose of ``goal_frame`` is connected; ``X_FGoal``
+    the goal in ``goal_frame`` (``workpiece``, ``assembly_point`` or
+    ``world``); ``gripper`` ((action, phase), ...) with action ``close`` or
+    ``open``; ``scene`` index of the coupling scene (-1: uncoupled).
+    """
+
+    name: str
+    tau_s: float
+    goal: tuple
+    goal_frame: str = "world"
+    X_FGoal: tuple | None = None
+    gripper: tuple = ()
+    scene: int = -1
+    alpha_s: float = ALPHA_S_DEFAULT
+
+
+@dataclass(frozen=True)
+class SequencerSettings:
+    """Hand-over and gripper settings.
+
+    ``handover_tolerance_m`` (m) and ``settle_speed_m_s`` (m/s): settled;
+    a skill that has not settled ``timeout_factor tau + timeout_min_s``
+    (s) after its start times out. ``open_width_m`` and
+    ``closed_width_m`` (m): gripper opening commanded open and closed.
+    """
+
+    handover_tolerance_m: float = 5e-3
+    settle_speed_m_s: float = 0.01
+    timeout_factor: float = 1.0
+    timeout_min_s: float = 2.0
+    open_width_m: float = 0.1
+    closed_width_m: float = 0.075
+
+    def timeout_s(self, tau_s: float) -> float:
+        return tau_s + self.timeout_factor * tau_s + self.timeout_min_s
+
+
+@dataclass
+class _Decision:
+    k: int
+    t_start: float
+    grip: float
+    status: float
+    start: np.ndarray
+    log: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+class SkillSequencer(LeafSystem):
+    """Runs :class:`SkillStep` s one after the other.
+
+    Input ports (all optional)
+        ``cdmp_pose`` (7: p, q of the CDMP; needed for hand-over),
+        ``cdmp_velocity`` (6: v m/s, omega rad/s), ``motion_status`` (1: 0
+        stops the sequence), ``workpiece_pose`` and ``assembly_point_pose``
+        (7 each: tracked object poses; goals in that frame follow them).
+    Output ports
+        ``skill_index`` (1), ``tau`` (1, s), ``goal_pose`` (7),
+        ``start_pose`` (7), ``gripper_opening`` (1, m), ``scene`` (1),
+        ``status`` (1: 0 running, 1 done, 2 halted).
+    Discrete state
+        ``[k, t_start, gripper at skill start, status]``, the start pose
+        (7) and per skill ``[t_start, t_end, reason, distance to goal at
+        the end (m)]``; read it with :meth:`skill_log`.
+    """
+
+    def __init__(self, steps, *, start_pose, gripper_initial: float = 0.0, period: float = 0.002,
+                 settings: SequencerSettings = SequencerSettings()):
+        super().__init__()
+        if not steps:
+            raise InputError("SkillSequencer needs at least one skill")
+        self._steps = list(steps)
+        for i, s in enumerate(self._steps):
+            check_positive(s.tau_s, name=f"steps[{i}].tau_s")
+            if s.goal_frame in TRACKED_FRAMES and s.X_FGoal is None:
+                raise InputError(f"steps[{i}] ('{s.name}'): goal_frame {s.goal_frame!r} needs X_FGoal")
+        self.settings = settings
+        self.period = check_positive(period, name="period")
+        n = self.n = len(self._steps)
+        self._goals = np.array([np.concatenate([s.goal[0], rot.normalize(s.goal[1])]) for s in self._steps])
+        p0, q0 = start_pose
+        init = np.concatenate([[0.0, 0.0, float(gripper_initial >= 0.5), RUNNING], p0, rot.normalize(q0),
+                               np.zeros(4 * n)])
+        self._xd = self.DeclareDiscreteState(BasicVector(init))
+        self._in = {name: self.DeclareVectorInputPort(name, size) for name, size in (
+            ("cdmp_pose", 7), ("cdmp_velocity", 6), ("motion_status", 1),
+            ("workpiece_pose", 7), ("assembly_point_pose", 7))}
+        decision = self.DeclareCacheEntry(
+            "decision", ValueProducer(allocate=lambda: AbstractValue.Make(None),
+                                      calc=lambda ctx, out: out.set_value(self._decide(ctx))),
+            prerequisites_of_calc={self.time_ticket(), self.all_state_ticket(), self.all_input_ports_ticket()})
+        self._decision = lambda ctx: decision.Eval(ctx)
+        for name, size, calc in (("skill_index", 1, self._calc_index), ("tau", 1, self._calc_tau),
+                                 ("goal_pose", 7, self._calc_goal), ("start_pose", 7, self._calc_start),
+                                 ("gripper_opening", 1, self._calc_gripper), ("scene", 1, self._calc_scene),
+                                 ("status", 1, self._calc_status)):
+            self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc={decision.ticket()})
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
+
+    steps = property(lambda self: list(self._steps))
+
+    # -- the decision -------------------------------------------------------------
+    def _input(self, name, context):
+        port = self._in[name]
+        return port.Eval(context) if port.HasValue(context) else None
+
+    def goal_of(self, k: int, context) -> np.ndarray:
+        """World goal (7) of skill k in ``context`` (tracked object or fixed)."""
+        step = self._steps[k]
+        if step.goal_frame in TRACKED_FRAMES:
+            tracked = self._input(f"{step.goal_frame}_pose", context)
+            if tracked is not None:
+                p_WF, q_WF = tracked[:3], rot.normalize(tracked[3:])
+                p = p_WF + rot.to_rotation_matrix(q_WF) @ step.X_FGoal[0]
+                return np.concatenate([p, rot.normalize(rot.multiply(q_WF, step.X_FGoal[1]))])
+        return self._goals[k]
+
+    def _decide(self, context) -> _Decision:
+        x = context.get_discrete_state(self._xd).get_value()
+        d = _Decision(int(x[0]), float(x[1]), float(x[2]), float(x[3]), x[4:11].copy(), x[11:].copy())
+        if d.status != RUNNING:
+            return d
+        t, k, step = context.get_time(), d.k, self._steps[d.k]
+        motion = self._input("motion_status", context)
+        pose = self._input("cdmp_pose", context)
+        if motion is not None and motion[0] < 0.5:
+            return self._end(d, k, t, STOPPED, np.nan, HALTED)
+        if pose is None:
+            return d
+        elapsed = t - d.t_start
+        dist = float(np.linalg.norm(pose[:3] - self.goal_of(k, context)[:3]))
+        v = self._input("cdmp_velocity", context)
+        speed = 0.0 if v is None else float(np.linalg.norm(v[:3]))
+        cfg = self.settings
+        if elapsed >= step.tau_s - 1e-9 and dist <= cfg.handover_tolerance_m and speed <= cfg.settle_speed_m_s:
+            reason = SETTLED
+        elif elapsed >= cfg.timeout_s(step.tau_s) - 1e-9:
+            reason = TIMEOUT
+        else:
+            return d
+        d.grip = self._gripper_after(k, d.grip, 0.0)
+        d = self._end(d, k, t, reason, dist, DONE if k == self.n - 1 else RUNNING)
+        if d.status == RUNNING:
+            d.k, d.t_start, d.start = k + 1, t, np.concatenate([pose[:3], rot.normalize(pose[3:])])
+            d.log[4 * d.k] = t
+        return d
+
+    def _end(self, d, k, t, reason, dist, status) -> _Decision:
+        d.log[4 * k + 1: 4 * k + 4] = (t, reason, dist)
+        d.status = status
+        return d
+
+    def _gripper_after(self, k, grip, s) -> float:
+        """Gripper state (0 open, 1 closed) in skill k at phase s."""
+        for action, phase in self._steps[k].gripper:
+            if s <= phase:
+                grip = 1.0 if action == "close" else 0.0
+        return grip
+
+    def _phase(self, context, d) -> float:
+        step = self._steps[d.k]
+        return float(np.exp(-step.alpha_s * max(context.get_time() - d.t_start, 0.0) / step.tau_s))
+
+    # -- outputs ------------------------------------------------------------------
+    def _calc_index(self, context, out):
+        out.SetAtIndex(0, self._decision(context).k)
+
+    def _calc_tau(self, context, out):
+        out.SetAtIndex(0, self._steps[self._decision(context).k].tau_s)
+
+    def _calc_goal(self, context, out):
+        out.SetFromVector(self.goal_of(self._decision(context).k, context))
+
+    def _calc_start(self, context, out):
+        out.SetFromVector(self._decision(context).start)
+
+    def _calc_gripper(self, context, out):
+        d = self._decision(context)
+        grip = d.grip if d.status != RUNNING else self._gripper_after(d.k, d.grip, self._phase(context, d))
+        cfg = self.settings
+        out.SetAtIndex(0, cfg.closed_width_m if grip >= 0.5 else cfg.open_width_m)
+
+    def _calc_scene(self, context, out):
+        out.SetAtIndex(0, self._steps[self._decision(context).k].scene)
+
+    def _calc_status(self, context, out):
+        out.SetAtIndex(0, self._decision(context).status)
+
+    def _update(self, context, discrete_state):
+        d = self._decision(context)
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(
+            np.concatenate([[d.k, d.t_start, d.grip, d.status], d.start, d.log]))
+
+    # -- reading the state ----------------------------------------------------------
+    def status(self, context) -> float:
+        return float(context.get_discrete_state(self._xd).get_value()[3])
+
+    def skill_log(self, context) -> list:
+        """Per skill: dict ``name``, ``t_start_s``, ``t_end_s`` (None while
+        running), ``reason`` (see :data:`REASON_NAMES`), ``end_distance_m``."""
+        x = context.get_discrete_state(self._xd).get_value()
+        k_now, log = int(x[0]), x[11:].reshape(self.n, 4)
+        out = []
+        for k, (t0, t1, reason, dist) in enumerate(log):
+            started = k <= k_now
+            out.append({"name": self._steps[k].name, "t_start_s": float(t0) if started else None,
+                        "t_end_s": float(t1) if reason != PENDING else None,
+                        "reason": REASON_NAMES[int(reason)],
+                        "end_distance_m": None if reason in (PENDING, STOPPED) else float(dist)})
+        return out
