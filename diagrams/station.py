@@ -25,17 +25,32 @@ Simulated station
 - The gripper opening command w (m) sets each finger's desired position to
   w / 2 (PD actuators, 60 N force limit per finger).
 
+Simulated workpiece (optional, ``workpiece=WorkpieceSetup(...)``): the
+8 cm dice (``workcell/dice.sdf``) as a free body resting at its start pose
+and the jig (``workcell/jig.sdf``) welded so that its recess frame is at
+the assembly point. The grasp is a SAP weld constraint between the
+gripper's base link and the dice at the nominal grasp pose, inactive until
+:class:`GraspLatch` switches it on (fingers closed on the dice, the dice
+between them) and off again (fingers opened). Why a weld and not friction:
+with point contact, two box fingers touch the box dice at one point each,
+and the dice can turn freely about the line through the two points (no
+torsional friction), so it swings in the fingers during the move and
+lands tilted; hydroelastic contact would hold it but costs far more per
+step than the 5x real time the example runs at.
+
 Hardware station: the UR RTDE branch comes with a later issue and must
 export :data:`STATION_PORTS` unchanged; until then ``hardware=True`` raises
-:class:`~lfdia_drake.common.errors.HardwareError`.
+:class:`~lfdia_drake.errors.HardwareError`.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from lfdia_drake.common.errors import HardwareError
-from lfdia_drake.robot.scenario import Scenario, add_scenario_models, set_default_state, validate_scenario
+from lfdia_drake.errors import HardwareError, InputError
+from lfdia_drake.scenario import Scenario, add_scenario_models, set_default_state, validate_scenario
 
 #: name -> (direction, size, meaning with unit); both branches export these.
 STATION_PORTS = {
@@ -47,7 +62,26 @@ STATION_PORTS = {
 }
 
 
-def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False):
+#: Edge of the simulated dice, m (workcell/dice.sdf).
+DICE_EDGE_M = 0.08
+
+
+@dataclass(frozen=True)
+class WorkpieceSetup:
+    """Poses of the simulated workpiece, each ``(p (3,) m, q (4,))`` in W.
+
+    ``X_WWorkpiece``: the dice centre at the start (resting on the bench);
+    ``X_WAssembly``: the jig's recess floor centre (the assembly point);
+    ``X_GWorkpiece``: the dice in the gripper base frame G (= the flange)
+    while grasped, the pose the weld holds.
+    """
+
+    X_WWorkpiece: tuple
+    X_WAssembly: tuple
+    X_GWorkpiece: tuple
+
+
+def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, workpiece: WorkpieceSetup | None = None):
     """Build the station Diagram of a scenario.
 
     Parameters
@@ -58,6 +92,8 @@ def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False):
         If given, a MeshcatVisualizer (illustration role) is added.
     hardware : bool
         False: simulated station. True: the UR RTDE station (not yet).
+    workpiece : WorkpieceSetup, optional
+        Simulate the dice (free body, grasp weld) and the jig.
 
     Returns
     -------
@@ -82,6 +118,8 @@ def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False):
     plant, scene_graph = AddMultibodyPlant(config, builder)
     instances = add_scenario_models(scenario, plant, Parser(plant))
     _add_dynamic_objects(scenario, plant)
+    if workpiece is not None:
+        _add_workpiece(plant, instances.gripper, workpiece)
     plant.Finalize()
     set_default_state(scenario, plant, instances)
     arm, gripper = instances.robot, instances.gripper
@@ -153,8 +191,8 @@ def _add_dynamic_objects(scenario: Scenario, plant) -> None:
     """Register the enabled dynamic objects as anchored scene geometry."""
     from pydrake.geometry import ProximityProperties
 
-    from lfdia_drake.robot.collision import make_shape
-    from lfdia_drake.common.rotations import to_rigid_transform
+    from lfdia_drake.collision import make_shape
+    from lfdia_drake.rotations import to_rigid_transform
 
     for obj in scenario.dynamic_objects:
         if not obj.enabled:
@@ -175,3 +213,86 @@ def _export_absent_gripper(builder) -> None:
     builder.ExportInput(sink.get_input_port(), "gripper.command")
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(2)))
     builder.ExportOutput(zero.get_output_port(), "gripper.state")
+
+
+def _add_workpiece(plant, gripper, setup: WorkpieceSetup) -> None:
+    """Free dice, welded jig and the (inactive) grasp weld constraint."""
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.parsing import Parser
+
+    from lfdia_drake.models import MODELS_DIR
+    from lfdia_drake.rotations import to_rigid_transform
+
+    if gripper is None:
+        raise InputError("a simulated workpiece needs a gripper in the scenario")
+    dice = Parser(plant, "workpiece").AddModels(str(MODELS_DIR / "workcell" / "dice_free.sdf"))[0]
+    jig = Parser(plant, "assembly").AddModels(str(MODELS_DIR / "workcell" / "jig.sdf"))[0]
+    body = plant.GetBodyByName("dice", dice)
+    plant.SetDefaultFloatingBaseBodyPose(body, to_rigid_transform(*setup.X_WWorkpiece))
+    recess = plant.GetFrameByName("recess", jig)
+    X_JR = recess.GetFixedPoseInBodyFrame()
+    plant.WeldFrames(plant.world_frame(), plant.GetBodyByName("jig", jig).body_frame(),
+                     to_rigid_transform(*setup.X_WAssembly) @ X_JR.inverse())
+    base = plant.GetBodyByName("rg6_base_link", gripper)
+    plant.AddWeldConstraint(base, to_rigid_transform(*setup.X_GWorkpiece), body, RigidTransform())
+
+
+def workpiece_body(station):
+    """The dice body of a station built with a workpiece."""
+    plant = station_plant(station)
+    return plant.GetBodyByName("dice", plant.GetModelInstanceByName("workpiece::dice"))
+
+
+class GraspLatch:
+    """Switches the grasp weld of a station with a workpiece, from measurements.
+
+    On when the measured finger opening is at most ``DICE_EDGE_M +
+    close_margin_m`` (fingers closed on something the dice's width) and the
+    dice centre lies within ``max_offset_m`` of its nominal grasp pose in
+    the gripper frame (the dice is between the fingers); off when the
+    opening exceeds ``DICE_EDGE_M + open_margin_m``. Constraint status is a
+    plant parameter, which no event can change, so the runner calls
+    :meth:`update` between simulation steps. Records ``events`` as
+    ``(t_s, "grasp" | "release", offset_m)``.
+    """
+
+    def __init__(self, station, setup: WorkpieceSetup, *, close_margin_m: float = 0.004,
+                 open_margin_m: float = 0.006, max_offset_m: float = 0.01):
+        from lfdia_drake.rotations import to_rigid_transform
+
+        self._station, self._plant = station, station_plant(station)
+        self._dice = workpiece_body(station)
+        gripper = self._plant.GetModelInstanceByName("rg6")
+        self._base = self._plant.GetBodyByName("rg6_base_link", gripper)
+        (self._id,) = self._plant.GetConstraintIds()
+        self._X_GD = to_rigid_transform(*setup.X_GWorkpiece)
+        self._close = DICE_EDGE_M + close_margin_m
+        self._open = DICE_EDGE_M + open_margin_m
+        self._max_offset = max_offset_m
+        self.events = []
+
+    def active(self, root) -> bool:
+        return self._plant.GetConstraintActiveStatus(self._plant.GetMyContextFromRoot(root), self._id)
+
+    def set_active(self, root, active: bool) -> None:
+        self._plant.SetConstraintActiveStatus(self._plant.GetMyMutableContextFromRoot(root), self._id, bool(active))
+
+    def offset(self, root) -> float:
+        """Distance (m) of the dice centre from its nominal grasp pose."""
+        ctx = self._plant.GetMyContextFromRoot(root)
+        X_GD = self._plant.EvalBodyPoseInWorld(ctx, self._base).inverse() @ \
+            self._plant.EvalBodyPoseInWorld(ctx, self._dice)
+        return float(np.linalg.norm(X_GD.translation() - self._X_GD.translation()))
+
+    def update(self, root) -> None:
+        opening = self._station.GetOutputPort("gripper.state").Eval(self._station.GetMyContextFromRoot(root))[0]
+        t = root.get_time()
+        if not self.active(root):
+            if opening <= self._close:
+                offset = self.offset(root)
+                if offset <= self._max_offset:
+                    self.set_active(root, True)
+                    self.events.append((t, "grasp", offset))
+        elif opening >= self._open:
+            self.set_active(root, False)
+            self.events.append((t, "release", self.offset(root)))

@@ -1,10 +1,23 @@
 """Pose to joint positions for the UR5e, as a discrete Drake system.
 
-Thin over :func:`lfdia_drake.robot.motion.choose_branch` and the closed-form IK
-of :class:`lfdia_drake.robot.kinematics.RobotKinematics` (thesis Section 3.5's
+Thin over :func:`lfdia_drake.motion.choose_branch` and the closed-form IK
+of :class:`lfdia_drake.kinematics.RobotKinematics` (thesis Section 3.5's
 motion generator): every ``period`` seconds the commanded tool pose is
-solved for all IK branches and the branch nearest to the last command is
-kept, so the arm never jumps between branches.
+solved for all IK branches and the branch nearest to the arm's measured
+configuration (input ``position_measured``; the last command while it is
+not connected) is kept, so the arm never jumps between branches.
+
+A stop latches. Once a pose has no IK solution, the nearest solution is
+more than ``max_step_rad`` from the last command, the command would put
+the arm in collision (with a ``collision`` model), or the measured arm
+lags the command by more than ``max_tracking_error_rad``, the command
+holds and stays held, whatever later poses do, until :meth:`reset` is
+called: a real arm must not resume on its own.
+
+With ``interpolate=True`` the ``position`` output ramps linearly from the
+previous to the new command over one period (as UR's ``servoJ`` smooths
+its set points), so a controller sampling faster than ``period`` sees a
+continuous command with piecewise-constant velocity, one period late.
 """
 
 from __future__ import annotations
@@ -14,44 +27,115 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD, choose_branch
+from lfdia_drake.dmp_basis import check_positive
+from lfdia_drake.kinematics import nearest_equivalent
+from lfdia_drake.motion import MAX_JOINT_STEP_RAD
+
+#: Stop reasons (output ``stop_reason``).
+OK, NO_IK, JOINT_JUMP, COLLISION, TRACKING = 0, 1, 2, 3, 4
+STOP_NAMES = {OK: "ok", NO_IK: "no IK solution", JOINT_JUMP: "joint jump beyond the limit",
+              COLLISION: "command in collision", TRACKING: "arm does not follow the command"}
 
 
 class MotionGenerator(LeafSystem):
-    """Input ``pose`` (RigidTransform X_WT of tool frame T); outputs
-    ``position`` (6, rad: the joint command) and ``status`` (1: 1 while
-    every pose so far had an IK solution within ``MAX_JOINT_STEP_RAD`` of
-    the last command, 0 after the first that did not; the command then
-    holds its last value).
+    """Input ``pose`` (RigidTransform X_WT of tool frame T) and, optionally,
+    ``position_measured`` (6, rad); outputs ``position`` (6, rad: the joint
+    command), ``status`` (1: 1 running, 0 stopped), ``stop_reason`` (1:
+    see :data:`STOP_NAMES`) and ``max_step`` (1, rad: largest joint change
+    between consecutive commands so far).
 
-    Discrete state: the joint command q (6) and the status (1), updated
-    every ``period`` s (e.g. 0.002 for a 500 Hz RTDE loop).
+    Discrete state: the command q (6), the previous command (6), status,
+    stop reason, stop time (s), the largest step and the update count,
+    updated every ``period`` s (0.002 for a 500 Hz RTDE loop). ``collision``: an object with ``in_collision(q) -> bool``
+    (e.g. :class:`lfdia_drake.collision.CollisionModel`), checked every
+    ``collision_every`` updates.
     """
 
-    def __init__(self, kinematics, *, q_initial, frame: str = "tcp", period: float = 0.002):
+    def __init__(self, kinematics, *, q_initial, frame: str = "tcp", period: float = 0.002,
+                 max_step_rad: float = MAX_JOINT_STEP_RAD, max_tracking_error_rad: float | None = 0.3,
+                 collision=None, collision_every: int = 5, interpolate: bool = False):
         super().__init__()
         self._kinematics = kinematics
         self._frame = frame
         kinematics.tool_transform(frame)  # validates the name
+        self.period = check_positive(period, name="period")
+        self.max_step_rad = check_positive(max_step_rad, name="max_step_rad")
+        self.max_tracking_error_rad = max_tracking_error_rad
+        self._collision, self._collision_every = collision, max(1, int(collision_every))
         self._pose = self.DeclareAbstractInputPort("pose", AbstractValue.Make(RigidTransform()))
-        self._q = self.DeclareDiscreteState(BasicVector(np.asarray(q_initial, float)))
-        self._ok = self.DeclareDiscreteState(BasicVector([1.0]))
-        self.DeclareStateOutputPort("position", self._q)
-        self.DeclareStateOutputPort("status", self._ok)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self._measured = self.DeclareVectorInputPort("position_measured", 6)
+        q0 = np.asarray(q_initial, float)
+        self._q = self.DeclareDiscreteState(BasicVector(np.concatenate([q0, q0, [0.0]])))
+        # status, stop reason, stop time, largest step, update count
+        self._s = self.DeclareDiscreteState(BasicVector([1.0, OK, np.nan, 0.0, 0.0]))
+        self._interpolate = bool(interpolate)
+        deps = {self.discrete_state_ticket(self._q)} | ({self.time_ticket()} if interpolate else set())
+        self.DeclareVectorOutputPort("position", 6, self._calc_position, prerequisites_of_calc=deps)
+        state = {self.discrete_state_ticket(self._s)}
+        for name, i in (("status", 0), ("stop_reason", 1), ("max_step", 3)):
+            self.DeclareVectorOutputPort(name, 1, lambda c, o, i=i: o.SetAtIndex(0, self._status(c)[i]),
+                                         prerequisites_of_calc=state)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)
 
+    def _calc_position(self, context, out):
+        x = context.get_discrete_state(self._q).get_value()
+        if not self._interpolate:
+            out.SetFromVector(x[:6])
+            return
+        # ramp from the previous command (at the last update, time x[12]) to the new one
+        a = min(1.0, max(0.0, (context.get_time() - x[12]) / self.period))
+        out.SetFromVector(x[6:12] + a * (x[:6] - x[6:12]))
+
+    def _status(self, context):
+        return context.get_discrete_state(self._s).get_value()
+
     def set_initial_position(self, context, q) -> None:
-        context.SetDiscreteState(self._q, np.asarray(q, float))
-        context.SetDiscreteState(self._ok, [1.0])
+        """Start (or restart) at q (6,) rad with the stop cleared."""
+        self.reset(context, q)
+
+    def reset(self, context, q=None) -> None:
+        """Clear a latched stop in ``context``; the command becomes ``q`` (default: held)."""
+        if q is not None:
+            q = np.asarray(q, float)
+            context.SetDiscreteState(self._q, np.concatenate([q, q, [context.get_time()]]))
+        context.SetDiscreteState(self._s, [1.0, OK, np.nan, 0.0, 0.0])
+
+    def stop_reason(self, context) -> str:
+        return STOP_NAMES[int(self._status(context)[1])]
 
     def _update(self, context, discrete_state):
-        q_prev = context.get_discrete_state(self._q).CopyToVector()
-        branches = self._kinematics.ik(self._pose.Eval(context), self._frame)
-        if len(branches):
-            _, q = choose_branch(branches, q_prev)
-            if np.max(np.abs(q - q_prev)) <= MAX_JOINT_STEP_RAD:
-                discrete_state.get_mutable_vector(self._q).SetFromVector(q)
-                return EventStatus.Succeeded()
-        discrete_state.get_mutable_vector(self._ok).SetFromVector([0.0])
+        status = self._status(context).copy()
+        if status[0] < 0.5:
+            return EventStatus.DidNothing()
+        q_prev = context.get_discrete_state(self._q).CopyToVector()[:6]
+        measured = self._measured.Eval(context) if self._measured.HasValue(context) else None
+        reason, q = self._solve(self._pose.Eval(context), q_prev, measured, int(status[4]))
+        status[4] += 1
+        if reason == OK:
+            status[3] = max(status[3], float(np.max(np.abs(q - q_prev))))
+            discrete_state.get_mutable_vector(self._q).SetFromVector(np.concatenate([q, q_prev, [context.get_time()]]))
+        else:
+            discrete_state.get_mutable_vector(self._q).SetFromVector(np.concatenate([q_prev, q_prev,
+                                                                                     [context.get_time()]]))
+        if reason != OK:
+            status[:3] = (0.0, reason, context.get_time())
+        discrete_state.get_mutable_vector(self._s).SetFromVector(status)
         return EventStatus.Succeeded()
+
+    def _solve(self, X_WT, q_prev, measured, count):
+        """``(reason, q)``: the next command, or why there is none."""
+        if measured is not None and self.max_tracking_error_rad is not None:
+            if np.max(np.abs(measured - q_prev)) > self.max_tracking_error_rad:
+                return TRACKING, q_prev
+        branches = self._kinematics.ik(X_WT, self._frame)
+        if len(branches) == 0:
+            return NO_IK, q_prev
+        ref = q_prev if measured is None else measured
+        shifted = nearest_equivalent(branches, ref)  # each branch's 2 pi shift nearest ref (choose_branch)
+        q = shifted[int(np.argmin(np.sum((shifted - ref) ** 2, axis=1)))]
+        if np.max(np.abs(q - q_prev)) > self.max_step_rad:
+            return JOINT_JUMP, q_prev
+        if self._collision is not None and count % self._collision_every == 0 and self._collision.in_collision(q):
+            return COLLISION, q_prev
+        return OK, q

@@ -15,12 +15,14 @@ tau, goal and start pose are inputs (from the :class:`SkillSequencer`), not
 parameters. The state keeps the pose (p, q), not the error, so a goal that
 changes during a skill moves the commanded pose without a jump. When
 ``skill_index`` changes the system restarts at ``start_pose`` at rest with
-phase 1 (the sequencer's start pose is the CDMP's pose at the switch).
+phase 1 (the sequencer's start pose is the CDMP's pose at the switch); at
+initialisation it rests at ``start_pose``.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -31,9 +33,20 @@ from lfdia_drake.cdmp_rollout import _step_maps, _system_matrices  # the NumPy r
 from lfdia_drake.dmp_basis import check_positive
 from lfdia_drake.errors import InputError
 
-# Discrete state layout: pose, tau-scaled velocity, phase, active skill, velocity.
-_P, _Q, _Z, _S, _K, _V = slice(0, 3), slice(3, 7), slice(7, 13), 13, 14, slice(15, 21)
-STATE_SIZE = 21
+# Discrete state layout: pose, tau-scaled velocity, phase, active skill,
+# velocity, steps taken in the skill.
+_P, _Q, _Z, _S, _K, _V, _J = slice(0, 3), slice(3, 7), slice(7, 13), 13, 14, slice(15, 21), 21
+STATE_SIZE = 22
+#: Steps of forcing values precomputed per (skill, tau) beyond tau.
+_EXTRA_STEPS_FACTOR = 2.5
+
+
+def _unit(q):
+    return q / np.sqrt(q @ q)
+
+
+_ZERO6 = np.zeros(6)
+_ZERO6.flags.writeable = False
 
 
 class SkillCdmpSystem(LeafSystem):
@@ -46,7 +59,9 @@ class SkillCdmpSystem(LeafSystem):
     Output ports (state only: no direct feedthrough)
         ``pose`` (RigidTransform X_WT), ``pose_vector`` (7), ``velocity``
         (6: v m/s then omega rad/s, world), ``phase`` (1), ``skill_index``
-        (1: the skill the state belongs to, -1 before the first update).
+        (1: the skill the state belongs to, -1 before the first update),
+        ``clock`` (3: that skill index, its phase s, and the control steps
+        taken in it; the sequencer's measure of elapsed skill time).
     Output port ``error_state`` (12: y then z with the current goal, as
         :class:`CartesianDmpSystem`; depends on ``goal_pose``).
     """
@@ -68,13 +83,15 @@ class SkillCdmpSystem(LeafSystem):
         self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
                                        prerequisites_of_calc=state)
         for name, n, calc in (("pose_vector", 7, self._calc_pose_vector), ("velocity", 6, self._calc_velocity),
-                              ("phase", 1, self._calc_phase), ("skill_index", 1, self._calc_index)):
+                              ("phase", 1, self._calc_phase), ("skill_index", 1, self._calc_index),
+                              ("clock", 3, self._calc_clock)):
             self.DeclareVectorOutputPort(name, n, calc, prerequisites_of_calc=state)
         self.DeclareVectorOutputPort("error_state", 12, self._calc_error_state,
                                      prerequisites_of_calc=state | {vec["goal_pose"].ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         # Pure functions of their keys: safe to share between contexts.
-        self._maps, self._y0 = {}, {}
+        self._maps, self._y0, self._forcing = {}, {}, {}
 
     dmps = property(lambda self: list(self._dmps))
 
@@ -87,6 +104,19 @@ class SkillCdmpSystem(LeafSystem):
             P, G0, Gm, G1 = _step_maps(_system_matrices(self._dmps[k], tau), self.period, "rk4")
             self._maps[key] = (P, G0 + Gm + G1, G0[:, :, 1], Gm[:, :, 1], G1[:, :, 1])
         return self._maps[key]
+
+    def forcing_table(self, k: int, tau: float) -> np.ndarray:
+        """Forcing f (m, 3, 6) at the phases of steps j, j + 1/2, j + 1 (cached)."""
+        key = (k, tau)
+        table = self._forcing.get(key)
+        if table is None:
+            dmp = self._dmps[k]
+            m = int(np.ceil(_EXTRA_STEPS_FACTOR * tau / self.period)) + 2
+            h = np.arange(2 * m + 1) * 0.5
+            f = dmp.forcing(np.exp(-dmp.alpha_s * h * self.period / tau))
+            j = np.arange(m)
+            table = self._forcing[key] = np.stack([f[2 * j], f[2 * j + 1], f[2 * j + 2]], axis=1)
+        return table
 
     def _initial_error(self, k, start, goal):
         key = (k, start.tobytes(), goal.tobytes())
@@ -101,6 +131,13 @@ class SkillCdmpSystem(LeafSystem):
         port = self._in[name]
         return port.Eval(context) if port.HasValue(context) else default
 
+    def _initialize(self, context, discrete_state):
+        """At rest at the ``start_pose`` input (so the pose output is valid at t = 0)."""
+        x = context.get_discrete_state(self._xd).get_value().copy()
+        start = self._in["start_pose"].Eval(context)
+        x[_P], x[_Q], x[_Z], x[_S], x[_V], x[_J] = start[:3], _unit(start[3:]), 0.0, 1.0, 0.0, 0
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+
     def _update(self, context, discrete_state):
         x = context.get_discrete_state(self._xd).get_value().copy()
         k = int(round(self._in["skill_index"].Eval(context)[0]))
@@ -110,37 +147,45 @@ class SkillCdmpSystem(LeafSystem):
         goal = self._in["goal_pose"].Eval(context)
         start = self._in["start_pose"].Eval(context)
         if k != int(x[_K]):
-            x[_P], x[_Q], x[_Z], x[_S], x[_K] = start[:3], rot.normalize(start[3:]), 0.0, 1.0, k
+            x[_P], x[_Q], x[_Z], x[_S], x[_K], x[_J] = start[:3], _unit(start[3:]), 0.0, 1.0, k, 0
         c_acc = self._vector("coupling_acceleration", context, None)
         c_vel = self._vector("coupling_velocity", context, None)
         discrete_state.get_mutable_vector(self._xd).SetFromVector(
             self.step(k, x, tau=tau, goal=goal, start=start, c_acc=c_acc, c_vel=c_vel))
 
     def step(self, k, x, *, tau, goal, start, c_acc=None, c_vel=None) -> np.ndarray:
-        """One control period from state ``x`` (21,) of skill k: the new state."""
+        """One control period from state ``x`` of skill k: the new state."""
         dmp = self._dmps[k]
-        p_goal, q_goal = goal[:3], rot.normalize(goal[3:])
-        y = np.concatenate([x[_P] - p_goal, rot.orientation_error(q_goal, x[_Q] / np.linalg.norm(x[_Q]))])
-        z, s = x[_Z], x[_S]
+        p_goal, q_goal = goal[:3], _unit(goal[3:])
+        y = np.empty(6)
+        y[:3] = x[_P] - p_goal
+        y[3:] = rot.orientation_error(q_goal, _unit(x[_Q]))
+        z, s, j = x[_Z], x[_S], int(x[_J])
         y0 = self._initial_error(k, np.asarray(start, float), np.asarray(goal, float))
         P, Gsum, G0, Gm, G1 = self.step_maps(k, tau)
         decay = np.exp(-dmp.alpha_s * self.period / tau)
-        phases = np.array([s, s * np.sqrt(decay), s * decay])
-        b = dmp.stiffness * (np.outer(phases, y0) + dmp.forcing(phases)) / tau  # (3, 6)
+        table = self.forcing_table(k, tau)
+        if j < len(table):
+            f = table[j]
+        else:  # a skill running on long after tau: evaluate the (vanishing) forcing directly
+            f = dmp.forcing(np.array([s, s * np.sqrt(decay), s * decay]))
+        phases = np.array([[s], [s * np.sqrt(decay)], [s * decay]])
+        b = dmp.stiffness * (phases * y0 + f) / tau  # (3, 6): stages k, k + 1/2, k + 1
         y_new = P[:, 0, 0] * y + P[:, 0, 1] * z + G0[:, 0] * b[0] + Gm[:, 0] * b[1] + G1[:, 0] * b[2]
         z_new = P[:, 1, 0] * y + P[:, 1, 1] * z + G0[:, 1] * b[0] + Gm[:, 1] * b[1] + G1[:, 1] * b[2]
-        cv = np.zeros(6) if c_vel is None else np.asarray(c_vel, float)
+        cv = _ZERO6 if c_vel is None else c_vel
         if c_acc is not None or c_vel is not None:
-            ca = np.zeros(6) if c_acc is None else np.asarray(c_acc, float)
+            ca = _ZERO6 if c_acc is None else c_acc
             # held inputs B = (c_vel, c_acc) / tau over the step
             y_new += (Gsum[:, 0, 0] * cv + Gsum[:, 0, 1] * ca) / tau
             z_new += (Gsum[:, 1, 0] * cv + Gsum[:, 1, 1] * ca) / tau
         out = x.copy()
         out[_P] = y_new[:3] + p_goal
-        out[_Q] = rot.normalize(rot.multiply(rot.rotation_vector_to_quaternion(-y_new[3:]), q_goal))
-        out[_Z], out[_S] = z_new, s * decay
+        out[_Q] = _unit(rot.multiply(rot.rotation_vector_to_quaternion(-y_new[3:]), q_goal))
+        out[_Z], out[_S], out[_J] = z_new, s * decay, j + 1
         dy = (z_new + cv) / tau
-        out[_V] = np.concatenate([dy[:3], angular_velocity(y_new[3:], dy[3:])])
+        out[_V][:3] = dy[:3]
+        out[_V][3:] = angular_velocity(y_new[3:], dy[3:])
         return out
 
     # -- outputs ----------------------------------------------------------------------
@@ -149,7 +194,7 @@ class SkillCdmpSystem(LeafSystem):
 
     def _calc_pose(self, context, output):
         x = self._x(context)
-        output.set_value(rot.to_rigid_transform(x[_P], x[_Q]))
+        output.set_value(RigidTransform(Quaternion(_unit(x[_Q])), x[_P]))
 
     def _calc_pose_vector(self, context, output):
         output.SetFromVector(self._x(context)[:7])
@@ -163,8 +208,12 @@ class SkillCdmpSystem(LeafSystem):
     def _calc_index(self, context, output):
         output.SetAtIndex(0, self._x(context)[_K])
 
+    def _calc_clock(self, context, output):
+        x = self._x(context)
+        output.SetFromVector([x[_K], x[_S], x[_J]])
+
     def _calc_error_state(self, context, output):
         x = self._x(context)
         goal = self._in["goal_pose"].Eval(context)
-        y = np.concatenate([x[_P] - goal[:3], rot.orientation_error(rot.normalize(goal[3:]), x[_Q])])
+        y = np.concatenate([x[_P] - goal[:3], rot.orientation_error(_unit(goal[3:]), _unit(x[_Q]))])
         output.SetFromVector(np.concatenate([y, x[_Z]]))

@@ -9,7 +9,8 @@ read tau, goal, start pose and scene from its output ports; nothing else
 stores them.
 
 Switching (hand-over at near rest, Section 4.3.2): skill k hands over when
-its phase has run out (``t - t_start >= tau_k``) and the CDMP has settled
+its phase has run out (the CDMP has taken ``round(tau_k / period)``
+control steps in it, as the NumPy rollout does) and the CDMP has settled
 (position within ``handover_tolerance_m`` of the goal, speed at most
 ``settle_speed_m_s``). A skill that a field brakes short of its goal
 therefore runs on; when it has not settled ``timeout_s(tau_k)`` after its
@@ -18,14 +19,18 @@ start the sequencer hands over anyway and records the reason (code
 skill never starts far away without saying so. A stop of the motion
 generator (input ``motion_status`` = 0) stops the sequence (:data:`STOPPED`).
 
-The decision is a pure function of the context (time, state, inputs), so
-the outputs at a switching instant already show the new skill: the CDMP
-updated at the same instant starts it without a control period of delay.
+The decision is a pure function of the state and the inputs (the skill's
+clock is the CDMP's: its phase and step count, input ``cdmp_clock``), so
+the outputs at a switching instant already show the new skill and the
+CDMP updated at the same instant starts it without a control period of
+delay; and nothing is recomputed between control steps. The gripper
+command follows the phase of the CDMP (thesis Section 6.3: gripper
+actions are stored as phases).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -93,7 +98,9 @@ class _Decision:
     grip: float
     status: float
     start: np.ndarray
-    log: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    log: np.ndarray
+    reason: int = PENDING
+    dist: float = np.nan
 
 
 class SkillSequencer(LeafSystem):
@@ -101,7 +108,9 @@ class SkillSequencer(LeafSystem):
 
     Input ports (all optional)
         ``cdmp_pose`` (7: p, q of the CDMP; needed for hand-over),
-        ``cdmp_velocity`` (6: v m/s, omega rad/s), ``motion_status`` (1: 0
+        ``cdmp_velocity`` (6: v m/s, omega rad/s), ``cdmp_clock`` (3: the
+        CDMP's skill index, phase and steps in the skill; needed for
+        hand-over and gripper), ``motion_status`` (1: 0
         stops the sequence), ``workpiece_pose`` and ``assembly_point_pose``
         (7 each: tracked object poses; goals in that frame follow them).
     Output ports
@@ -133,12 +142,12 @@ class SkillSequencer(LeafSystem):
                                np.zeros(4 * n)])
         self._xd = self.DeclareDiscreteState(BasicVector(init))
         self._in = {name: self.DeclareVectorInputPort(name, size) for name, size in (
-            ("cdmp_pose", 7), ("cdmp_velocity", 6), ("motion_status", 1),
+            ("cdmp_pose", 7), ("cdmp_velocity", 6), ("cdmp_clock", 3), ("motion_status", 1),
             ("workpiece_pose", 7), ("assembly_point_pose", 7))}
         decision = self.DeclareCacheEntry(
             "decision", ValueProducer(allocate=lambda: AbstractValue.Make(None),
                                       calc=lambda ctx, out: out.set_value(self._decide(ctx))),
-            prerequisites_of_calc={self.time_ticket(), self.all_state_ticket(), self.all_input_ports_ticket()})
+            prerequisites_of_calc={self.all_state_ticket(), self.all_input_ports_ticket()})
         self._decision = lambda ctx: decision.Eval(ctx)
         for name, size, calc in (("skill_index", 1, self._calc_index), ("tau", 1, self._calc_tau),
                                  ("goal_pose", 7, self._calc_goal), ("start_pose", 7, self._calc_start),
@@ -162,42 +171,53 @@ class SkillSequencer(LeafSystem):
             if tracked is not None:
                 p_WF, q_WF = tracked[:3], rot.normalize(tracked[3:])
                 p = p_WF + rot.to_rotation_matrix(q_WF) @ step.X_FGoal[0]
-                return np.concatenate([p, rot.normalize(rot.multiply(q_WF, step.X_FGoal[1]))])
+                q = rot.multiply(q_WF, step.X_FGoal[1])
+                return np.concatenate([p, q / np.linalg.norm(q)])
         return self._goals[k]
 
+    def _clock(self, context, k):
+        """(phase, steps) of skill k from the CDMP: (1, 0) until the CDMP runs it."""
+        clock = self._input("cdmp_clock", context)
+        if clock is None or int(round(clock[0])) != k:
+            return 1.0, 0
+        return float(clock[1]), int(round(clock[2]))
+
     def _decide(self, context) -> _Decision:
+        """The state after this control instant (``log`` entries get their times in the update)."""
         x = context.get_discrete_state(self._xd).get_value()
-        d = _Decision(int(x[0]), float(x[1]), float(x[2]), float(x[3]), x[4:11].copy(), x[11:].copy())
+        d = _Decision(int(x[0]), float(x[1]), float(x[2]), float(x[3]), x[4:11], x[11:])
+        d.reason = PENDING
         if d.status != RUNNING:
             return d
-        t, k, step = context.get_time(), d.k, self._steps[d.k]
+        k, step, cfg = d.k, self._steps[d.k], self.settings
         motion = self._input("motion_status", context)
-        pose = self._input("cdmp_pose", context)
         if motion is not None and motion[0] < 0.5:
-            return self._end(d, k, t, STOPPED, np.nan, HALTED)
-        if pose is None:
+            d.reason, d.dist, d.status = STOPPED, np.nan, HALTED
             return d
-        elapsed = t - d.t_start
-        dist = float(np.linalg.norm(pose[:3] - self.goal_of(k, context)[:3]))
+        pose = self._input("cdmp_pose", context)
+        _, steps = self._clock(context, k)
+        elapsed = steps * self.period
+        # the phase has run out at the control step nearest tau (the NumPy rollout's round(tau/dt))
+        ran_out = elapsed >= step.tau_s - 0.5 * self.period
+        timed_out = elapsed >= cfg.timeout_s(step.tau_s) - 0.5 * self.period
+        if pose is None or not (ran_out or timed_out):
+            return d
+        dp = pose[:3] - self.goal_of(k, context)[:3]
+        dist = float(np.sqrt(dp @ dp))
         v = self._input("cdmp_velocity", context)
-        speed = 0.0 if v is None else float(np.linalg.norm(v[:3]))
-        cfg = self.settings
-        if elapsed >= step.tau_s - 1e-9 and dist <= cfg.handover_tolerance_m and speed <= cfg.settle_speed_m_s:
-            reason = SETTLED
-        elif elapsed >= cfg.timeout_s(step.tau_s) - 1e-9:
-            reason = TIMEOUT
+        speed = 0.0 if v is None else float(np.sqrt(v[:3] @ v[:3]))
+        if ran_out and dist <= cfg.handover_tolerance_m and speed <= cfg.settle_speed_m_s:
+            d.reason = SETTLED
+        elif timed_out:
+            d.reason = TIMEOUT
         else:
             return d
-        d.grip = self._gripper_after(k, d.grip, 0.0)
-        d = self._end(d, k, t, reason, dist, DONE if k == self.n - 1 else RUNNING)
-        if d.status == RUNNING:
-            d.k, d.t_start, d.start = k + 1, t, np.concatenate([pose[:3], rot.normalize(pose[3:])])
-            d.log[4 * d.k] = t
-        return d
-
-    def _end(self, d, k, t, reason, dist, status) -> _Decision:
-        d.log[4 * k + 1: 4 * k + 4] = (t, reason, dist)
-        d.status = status
+        d.dist, d.grip = dist, self._gripper_after(k, d.grip, 0.0)
+        if k == self.n - 1:
+            d.status = DONE
+        else:
+            d.k = k + 1
+            d.start = np.concatenate([pose[:3], pose[3:] / np.sqrt(pose[3:] @ pose[3:])])
         return d
 
     def _gripper_after(self, k, grip, s) -> float:
@@ -207,9 +227,6 @@ class SkillSequencer(LeafSystem):
                 grip = 1.0 if action == "close" else 0.0
         return grip
 
-    def _phase(self, context, d) -> float:
-        step = self._steps[d.k]
-        return float(np.exp(-step.alpha_s * max(context.get_time() - d.t_start, 0.0) / step.tau_s))
 
     # -- outputs ------------------------------------------------------------------
     def _calc_index(self, context, out):
@@ -226,7 +243,7 @@ class SkillSequencer(LeafSystem):
 
     def _calc_gripper(self, context, out):
         d = self._decision(context)
-        grip = d.grip if d.status != RUNNING else self._gripper_after(d.k, d.grip, self._phase(context, d))
+        grip = d.grip if d.status != RUNNING else self._gripper_after(d.k, d.grip, self._clock(context, d.k)[0])
         cfg = self.settings
         out.SetAtIndex(0, cfg.closed_width_m if grip >= 0.5 else cfg.open_width_m)
 
@@ -238,8 +255,15 @@ class SkillSequencer(LeafSystem):
 
     def _update(self, context, discrete_state):
         d = self._decision(context)
+        if d.reason == PENDING:
+            return
+        t, k_old, log = context.get_time(), int(context.get_discrete_state(self._xd).get_value()[0]), d.log.copy()
+        log[4 * k_old + 1: 4 * k_old + 4] = (t, d.reason, d.dist)
+        t_start = d.t_start
+        if d.k != k_old:
+            t_start = log[4 * d.k] = t
         discrete_state.get_mutable_vector(self._xd).SetFromVector(
-            np.concatenate([[d.k, d.t_start, d.grip, d.status], d.start, d.log]))
+            np.concatenate([[d.k, t_start, d.grip, d.status], d.start, log]))
 
     # -- reading the state ----------------------------------------------------------
     def status(self, context) -> float:

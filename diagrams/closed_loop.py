@@ -1,0 +1,249 @@
+"""A learned task reproduced in one closed-loop Drake Diagram (thesis Section 6.4).
+
+::
+
+    SkillSequencer ──tau, goal, start, skill, scene──▶ SkillCdmpSystem ──pose──▶ MotionGenerator ──q──▶ station
+        ▲   ▲  └──────────────gripper opening──────────────────────────────────────────────────────────▶ │
+        │   └────────── pose, velocity ◀──────────┘  ▲  │                    ▲                             │
+        │                                            │  ▼                    └──── measured joints ◀───────┤
+        └──────── motion status ◀───── MotionGenerator   SuperquadricCoupling (tau, scene from the sequencer)
+
+All control systems update at one period (2 ms, RTDE's 500 Hz); the
+station's plant steps at the scenario's time step. The sequencer is the
+only owner of tau, goals, start pose, gripper phases and scenes.
+:func:`simulate_closed_loop` runs the Diagram in chunks of ``chunk_s``
+and between chunks lets a :class:`~lfdia_drake.diagrams.station.GraspLatch`
+switch the grasp weld from measurements; it stops when the sequence is
+done and the workpiece has had ``settle_s`` to come to rest, when the
+motion generator has latched a stop, or at ``max_time_s``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import VectorLogSink
+
+from lfdia_drake import rotations as rot
+from lfdia_drake.diagrams.reproduction import start_configuration
+from lfdia_drake.diagrams.station import GraspLatch, MakeStation, station_plant, workpiece_body
+from lfdia_drake.systems.motion_generator import MotionGenerator
+from lfdia_drake.systems.skill_cdmp import SkillCdmpSystem
+from lfdia_drake.systems.skill_sequencer import DONE, HALTED, SkillSequencer
+from lfdia_drake.systems.superquadric_coupling import SuperquadricCoupling
+
+TRACKABLE = ("workpiece", "assembly_point")
+
+
+def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 0.01, log_period: float = 0.01,
+                      meshcat=None, collision=None, tracked=()):
+    """The Diagram and a dict of its parts (``station``, ``sequencer``,
+    ``cdmp``, ``coupling`` or None, ``motion_generator``, the logs).
+
+    ``tracked``: names in :data:`TRACKABLE` whose poses become exported
+    inputs ``<name>_pose`` (7: p, q); goals in those frames follow them.
+    """
+    b = DiagramBuilder()
+    station = b.AddNamedSystem("station", MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece))
+    seq = b.AddNamedSystem("sequencer", SkillSequencer(plan.steps, start_pose=plan.start_pose,
+                                                       gripper_initial=plan.gripper_initial, period=period,
+                                                       settings=plan.settings))
+    cdmp = b.AddNamedSystem("cdmp", SkillCdmpSystem(plan.dmps, period=period))
+    for port in ("skill_index", "tau", "goal_pose", "start_pose"):
+        b.Connect(seq.GetOutputPort(port), cdmp.GetInputPort(port))
+    b.Connect(cdmp.GetOutputPort("pose_vector"), seq.GetInputPort("cdmp_pose"))
+    b.Connect(cdmp.GetOutputPort("velocity"), seq.GetInputPort("cdmp_velocity"))
+    b.Connect(cdmp.GetOutputPort("clock"), seq.GetInputPort("cdmp_clock"))
+    coupling = None
+    if plan.field is not None:
+        coupling = b.AddNamedSystem("coupling", SuperquadricCoupling(plan.field, scenes=plan.scenes, period=None))
+        b.Connect(cdmp.GetOutputPort("pose"), coupling.GetInputPort("pose"))
+        b.Connect(cdmp.GetOutputPort("error_state"), coupling.GetInputPort("error_state"))
+        b.Connect(seq.GetOutputPort("tau"), coupling.GetInputPort("tau"))
+        b.Connect(seq.GetOutputPort("scene"), coupling.GetInputPort("scene"))
+        for port in ("coupling_acceleration", "coupling_velocity"):
+            b.Connect(coupling.GetOutputPort(port), cdmp.GetInputPort(port))
+    mg = b.AddNamedSystem("motion_generator", MotionGenerator(kinematics, q_initial=q_initial, frame="tcp",
+                                                              period=period, collision=collision, interpolate=True))
+    b.Connect(cdmp.GetOutputPort("pose"), mg.GetInputPort("pose"))
+    b.Connect(station.GetOutputPort("ur5e.position_measured"), mg.GetInputPort("position_measured"))
+    b.Connect(mg.GetOutputPort("position"), station.GetInputPort("ur5e.position"))
+    b.Connect(mg.GetOutputPort("status"), seq.GetInputPort("motion_status"))
+    b.Connect(seq.GetOutputPort("gripper_opening"), station.GetInputPort("gripper.command"))
+    for name in tracked:
+        b.ExportInput(seq.GetInputPort(f"{name}_pose"), f"{name}_pose")
+    logs = {}
+    sources = [("q", station.GetOutputPort("ur5e.position_measured")),
+               ("v", station.GetOutputPort("ur5e.velocity_estimated")), ("q_cmd", mg.GetOutputPort("position")),
+               ("pose", cdmp.GetOutputPort("pose_vector")), ("skill", cdmp.GetOutputPort("skill_index")),
+               ("gripper", station.GetOutputPort("gripper.state")), ("status", mg.GetOutputPort("status"))]
+    if coupling is not None:
+        sources.append(("distances", coupling.GetOutputPort("distances")))
+    for name, port in sources:
+        logs[name] = b.AddNamedSystem(f"log.{name}", VectorLogSink(port.size(), log_period))
+        b.Connect(port, logs[name].get_input_port())
+    diagram = b.Build()
+    return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
+                         logs=logs)
+
+
+@dataclass
+class ClosedLoopRun:
+    """A closed-loop run, logged every ``log_period``.
+
+    ``t`` (n,) s; ``q``, ``v``, ``q_cmd`` (n, 6) measured joints (rad),
+    velocities (rad/s) and commands; ``pose`` (n, 7) commanded TCP pose
+    (p, q); ``skill`` (n,) int; ``gripper_opening`` (n,) m measured;
+    ``distances`` (n, m) radial distances or None; ``skills`` the
+    sequencer's log (see :meth:`SkillSequencer.skill_log`);
+    ``status`` "done", "halted" (stop latched, ``stop_reason``),
+    "timeout" (``max_time_s`` reached); ``grasp_events``; ``workpiece``
+    dict (``t`` (m,), ``p`` (m, 3), ``q`` (m, 4): the dice's measured pose
+    every chunk) or None; ``wall_s`` wall time of the simulation.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_cmd: np.ndarray
+    pose: np.ndarray
+    skill: np.ndarray
+    gripper_opening: np.ndarray
+    distances: np.ndarray | None
+    skills: list
+    status: str
+    stop_reason: str
+    max_joint_step_rad: float
+    grasp_events: list = field(default_factory=list)
+    workpiece: dict | None = None
+    wall_s: float = 0.0
+    html_path: str | None = None
+
+    @property
+    def real_time_factor(self) -> float:
+        return float(self.t[-1] / self.wall_s) if self.wall_s > 0 else float("inf")
+
+
+def initialize(diagram, parts, plan, scenario, kinematics, q0, root) -> GraspLatch | None:
+    """Arm at rest at q0, fingers at the scenario's opening, grasp off."""
+    plant = station_plant(parts["station"])
+    pctx = plant.GetMyMutableContextFromRoot(root)
+    plant.SetPositions(pctx, plant.GetModelInstanceByName("ur5e"), q0)
+    gripper = plant.GetModelInstanceByName("rg6")
+    if plant.num_positions(gripper) == 2:
+        plant.SetPositions(pctx, gripper, np.full(2, 0.5 * scenario.initial_gripper_opening))
+    mg = parts["motion_generator"]
+    mg.set_initial_position(mg.GetMyMutableContextFromRoot(root), q0)
+    if plan.workpiece is None:
+        return None
+    latch = GraspLatch(parts["station"], plan.workpiece)
+    latch.set_active(root, False)
+    return latch
+
+
+def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period: float = 0.01,
+                         plant_time_step: float | None = None,
+                         log_period: float = 0.01, chunk_s: float = 0.02, settle_s: float = 1.0,
+                         max_time_s: float | None = None, meshcat=None, html_path=None, collision=None,
+                         tracked=None, progress=None) -> ClosedLoopRun:
+    """Run ``plan`` on the simulated station; see the module docstring.
+
+    ``tracked``: optional callable ``t -> {name: (p, q)}`` giving tracked
+    object poses (names in :data:`TRACKABLE`), applied every chunk.
+    ``progress``: optional callable ``(t_s, max_time_s)``.
+    ``period`` (s): control period of sequencer, CDMP, coupling and motion
+    generator (0.01: the NumPy reproduction's dt; use 0.002 for RTDE).
+    ``plant_time_step`` (s): overrides the scenario's station step.
+    """
+    if plant_time_step is not None:
+        scenario = dataclasses.replace(scenario, plant_time_step=float(plant_time_step))
+    if kinematics is None:
+        from lfdia_drake.collision import CollisionModel
+
+        kinematics = CollisionModel(scenario).kinematics
+    q_near = scenario.initial_position if q_near is None else q_near
+    q0 = start_configuration(kinematics, *plan.start_pose, frame="tcp", q_near=q_near)
+    names = tuple(sorted(tracked(0.0))) if tracked is not None else ()
+    diagram, parts = build_closed_loop(plan, scenario, kinematics, q_initial=q0, period=period,
+                                       log_period=log_period, meshcat=meshcat, collision=collision, tracked=names)
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    latch = initialize(diagram, parts, plan, scenario, kinematics, q0, root)
+    if max_time_s is None:
+        max_time_s = sum(plan.settings.timeout_s(s.tau_s) for s in plan.steps) + settle_s
+    seq, seq_ctx = parts["sequencer"], parts["sequencer"].GetMyContextFromRoot(root)
+    dice = _DiceLog(parts["station"], root) if plan.workpiece is not None else None
+    recording = meshcat is not None and html_path is not None
+    if recording:
+        meshcat.StartRecording(frames_per_second=32.0, set_visualizations_while_recording=False)
+    wall, t, t_done, status = time.perf_counter(), 0.0, None, "timeout"
+    try:
+        simulator.Initialize()
+        while t < max_time_s - 1e-9:
+            if tracked is not None:
+                for name, (p, q) in tracked(t).items():
+                    diagram.GetInputPort(f"{name}_pose").FixValue(root, np.concatenate([p, q]))
+            t = min(t + chunk_s, max_time_s)
+            simulator.AdvanceTo(t)
+            if latch is not None:
+                latch.update(root)
+            if dice is not None:
+                dice.sample(root)
+            if progress is not None:
+                progress(t, max_time_s)
+            s = seq.status(seq_ctx)
+            if s == HALTED:
+                status = "halted"
+                break
+            if s == DONE:
+                t_done = t if t_done is None else t_done
+                if t - t_done >= settle_s - 1e-9:
+                    status = "done"
+                    break
+    finally:
+        if recording:
+            meshcat.StopRecording()
+    wall = time.perf_counter() - wall
+    if recording:
+        from lfdia_drake.diagrams.meshcat_tools import write_static_html
+
+        meshcat.PublishRecording()
+        write_static_html(meshcat, html_path)
+    return _collect(parts, root, status, latch, dice, wall, html_path)
+
+
+class _DiceLog:
+    def __init__(self, station, root):
+        self._plant, self._body = station_plant(station), workpiece_body(station)
+        self.t, self.p, self.q = [], [], []
+        self.sample(root)
+
+    def sample(self, root):
+        X = self._plant.EvalBodyPoseInWorld(self._plant.GetMyContextFromRoot(root), self._body)
+        p, q = rot.from_rigid_transform(X)
+        self.t.append(root.get_time())
+        self.p.append(p)
+        self.q.append(q)
+
+
+def _collect(parts, root, status, latch, dice, wall, html_path) -> ClosedLoopRun:
+    data = {name: log.FindLog(root) for name, log in parts["logs"].items()}
+    n = min(d.num_samples() for d in data.values())
+    arr = {name: d.data()[:, :n].T for name, d in data.items()}
+    mg = parts["motion_generator"]
+    mg_ctx = mg.GetMyContextFromRoot(root)
+    return ClosedLoopRun(
+        t=data["q"].sample_times()[:n], q=arr["q"], v=arr["v"], q_cmd=arr["q_cmd"], pose=arr["pose"],
+        skill=arr["skill"][:, 0].astype(int), gripper_opening=arr["gripper"][:, 0],
+        distances=arr.get("distances"), skills=parts["sequencer"].skill_log(parts["sequencer"].GetMyContextFromRoot(root)),
+        status=status, stop_reason=mg.stop_reason(mg_ctx),
+        max_joint_step_rad=float(mg.GetOutputPort("max_step").Eval(mg_ctx)[0]),
+        grasp_events=[] if latch is None else list(latch.events),
+        workpiece=None if dice is None else {"t": np.array(dice.t), "p": np.array(dice.p),
+                                             "q": rot.make_continuous(np.array(dice.q))},
+        wall_s=wall, html_path=None if html_path is None else str(html_path))
