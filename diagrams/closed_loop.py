@@ -32,10 +32,9 @@ from pydrake.systems.primitives import VectorLogSink
 from lfdia_drake import rotations as rot
 from lfdia_drake.diagrams.reproduction import start_configuration
 from lfdia_drake.diagrams.station import GraspLatch, MakeStation, station_plant, workpiece_body
+from lfdia_drake.diagrams.skill_controller import add_skill_controller
 from lfdia_drake.systems.motion_generator import MotionGenerator
-from lfdia_drake.systems.skill_cdmp import SkillCdmpSystem
-from lfdia_drake.systems.skill_sequencer import DONE, HALTED, SkillSequencer
-from lfdia_drake.systems.superquadric_coupling import SuperquadricCoupling
+from lfdia_drake.systems.skill_sequencer import DONE, HALTED
 
 TRACKABLE = ("workpiece", "assembly_point")
 
@@ -50,24 +49,7 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     """
     b = DiagramBuilder()
     station = b.AddNamedSystem("station", MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece))
-    seq = b.AddNamedSystem("sequencer", SkillSequencer(plan.steps, start_pose=plan.start_pose,
-                                                       gripper_initial=plan.gripper_initial, period=period,
-                                                       settings=plan.settings))
-    cdmp = b.AddNamedSystem("cdmp", SkillCdmpSystem(plan.dmps, period=period))
-    for port in ("skill_index", "tau", "goal_pose", "start_pose"):
-        b.Connect(seq.GetOutputPort(port), cdmp.GetInputPort(port))
-    b.Connect(cdmp.GetOutputPort("pose_vector"), seq.GetInputPort("cdmp_pose"))
-    b.Connect(cdmp.GetOutputPort("velocity"), seq.GetInputPort("cdmp_velocity"))
-    b.Connect(cdmp.GetOutputPort("clock"), seq.GetInputPort("cdmp_clock"))
-    coupling = None
-    if plan.field is not None:
-        coupling = b.AddNamedSystem("coupling", SuperquadricCoupling(plan.field, scenes=plan.scenes, period=None))
-        b.Connect(cdmp.GetOutputPort("pose"), coupling.GetInputPort("pose"))
-        b.Connect(cdmp.GetOutputPort("error_state"), coupling.GetInputPort("error_state"))
-        b.Connect(seq.GetOutputPort("tau"), coupling.GetInputPort("tau"))
-        b.Connect(seq.GetOutputPort("scene"), coupling.GetInputPort("scene"))
-        for port in ("coupling_acceleration", "coupling_velocity"):
-            b.Connect(coupling.GetOutputPort(port), cdmp.GetInputPort(port))
+    seq, cdmp, coupling = add_skill_controller(b, plan, period=period)
     mg = b.AddNamedSystem("motion_generator", MotionGenerator(kinematics, q_initial=q_initial, frame="tcp",
                                                               period=period, collision=collision, interpolate=True))
     b.Connect(cdmp.GetOutputPort("pose"), mg.GetInputPort("pose"))

@@ -196,10 +196,9 @@ class SkillSequencer(LeafSystem):
             return d
         pose = self._input("cdmp_pose", context)
         _, steps = self._clock(context, k)
-        elapsed = steps * self.period
-        # the phase has run out at the control step nearest tau (the NumPy rollout's round(tau/dt))
-        ran_out = elapsed >= step.tau_s - 0.5 * self.period
-        timed_out = elapsed >= cfg.timeout_s(step.tau_s) - 0.5 * self.period
+        # the phase has run out after the NumPy rollout's max(1, round(tau / dt)) steps
+        ran_out = steps >= max(1, int(round(step.tau_s / self.period)))
+        timed_out = steps >= int(round(cfg.timeout_s(step.tau_s) / self.period))
         if pose is None or not (ran_out or timed_out):
             return d
         dp = pose[:3] - self.goal_of(k, context)[:3]
