@@ -1,0 +1,156 @@
+"""Verification of a simulated reproduction before anything moves (thesis Section 6.4).
+
+The LfD-IA interface's Simulation checkbox runs the reproduction in
+simulation first. :func:`verify_run` checks the closed-loop run
+(:class:`~lfdia_drake.diagrams.closed_loop.ClosedLoopRun`) from what the
+plant measured: whole-arm clearance from Drake signed distances (the
+scenario's scene plus the jig), joint position, velocity and acceleration
+limits, the share of the path inside R* (with a HAP map, through
+:func:`in_region_fraction`), goal errors, the peak TCP speed, where the
+dice ended in the jig, and each skill's end. A run that fails any check is
+refused (``accepted: false``) with the reasons.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lfdia_drake import rotations as rot
+from lfdia_drake.kinematics import JOINT_VELOCITY_LIMIT
+from lfdia_drake.scenario import DynamicObject
+
+#: Joint acceleration limit checked on the command, rad/s^2 (UR5e: the
+#: controller's default maximum for joint moves).
+JOINT_ACCELERATION_LIMIT = 40.0
+#: The dice is seated when its centre is within this of the recess centre (m)
+#: and its yaw within this of the jig's, modulo 90 deg (recess clearance 5 mm).
+WORKPIECE_TOLERANCE_M, WORKPIECE_TOLERANCE_DEG = 5e-3, 5.0
+JIG_BOX = (0.15, 0.15, 0.02)  # m, workcell/jig.sdf outline
+
+
+def in_region_fraction(hap_map, positions, quaternions, *, orientation_weight_m_per_rad: float = 0.1):
+    """Share of flange poses whose nearest HAP map pose is in R* (None without a map).
+
+    The seam to :mod:`lfdia_drake.hap`: ``hap_map`` needs ``positions``
+    (N, 3) m, ``quaternions`` (N, 4) and ``in_r_star`` (N,) bool. The
+    nearest map pose is the one minimising ``|dp| + w angle`` among the 32
+    nearest in position (``w`` = ``orientation_weight_m_per_rad``).
+    ``positions`` (n, 3) m and ``quaternions`` (n, 4) of the path.
+    """
+    if hap_map is None:
+        return None
+    from scipy.spatial import cKDTree
+
+    P, Q = np.asarray(hap_map.positions, float), np.asarray(hap_map.quaternions, float)
+    inside = np.asarray(hap_map.in_r_star, bool)
+    if len(P) == 0:
+        return 0.0
+    k = min(32, len(P))
+    dist, idx = cKDTree(P).query(np.asarray(positions, float), k=k)
+    dist, idx = dist.reshape(len(positions), k), idx.reshape(len(positions), k)
+    q = np.asarray(quaternions, float)
+    ang = 2.0 * np.arccos(np.clip(np.abs(np.einsum("nj,nkj->nk", q, Q[idx])), 0.0, 1.0))
+    best = idx[np.arange(len(q)), np.argmin(dist + orientation_weight_m_per_rad * ang, axis=1)]
+    return float(np.mean(inside[best]))
+
+
+def _jig_object(plan) -> DynamicObject | None:
+    if plan.workpiece is None:
+        return None
+    from lfdia_drake.task import compose
+
+    p, q = compose(plan.workpiece.X_WAssembly, (np.array([0.0, 0.0, -0.01 + JIG_BOX[2] / 2]), np.array([1.0, 0, 0, 0])))
+    return DynamicObject(name="jig", shape="box", size=list(JIG_BOX), position=list(p), quaternion=list(q))
+
+
+def _clearance(model, plan, q, stride):
+    jig = _jig_object(plan)
+    if jig is not None and "jig" not in model.dynamic_objects:
+        model.add_dynamic_object(jig)
+    values = np.array([model.clearance(qi) for qi in q[::stride]])
+    return float(values.min()) if len(values) else math.inf
+
+
+def _workpiece(run, plan) -> dict:
+    if run.workpiece is None or plan.workpiece is None:
+        return {"workpiece_in_jig_error_m": None, "workpiece_in_jig_yaw_error_deg": None}
+    from lfdia_drake.diagrams.station import DICE_EDGE_M
+    from lfdia_drake.task import compose, yaw_of
+
+    X_WA = plan.workpiece.X_WAssembly
+    p_target = compose(X_WA, (np.array([0.0, 0.0, DICE_EDGE_M / 2]), np.array([1.0, 0, 0, 0])))[0]
+    p, q = run.workpiece["p"][-1], run.workpiece["q"][-1]
+    dyaw = math.degrees(yaw_of(q) - yaw_of(X_WA[1]))
+    dyaw = (dyaw + 45.0) % 90.0 - 45.0  # the dice and the recess are 4-fold symmetric
+    tilt = math.degrees(math.acos(min(1.0, abs(rot.to_rotation_matrix(q)[2, 2]))))
+    return {"workpiece_in_jig_error_m": float(np.linalg.norm(p - p_target)),
+            "workpiece_in_jig_yaw_error_deg": float(abs(dyaw)), "workpiece_tilt_deg": float(tilt),
+            "workpiece_start_to_end_m": float(np.linalg.norm(p - run.workpiece["p"][0])),
+            "grasp_events": [{"t_s": t, "event": e, "offset_m": o} for t, e, o in run.grasp_events]}
+
+
+def verify_run(run, plan, task, model, *, hap_map=None, stride: int = 5) -> dict:
+    """The ``verification`` object of a report; see the module docstring.
+
+    ``model``: :class:`lfdia_drake.collision.CollisionModel` of the scenario
+    (the jig is added to it as a dynamic object). ``stride``: clearance is
+    computed every ``stride`` log samples.
+    """
+    kin = model.kinematics
+    tcp = [kin.fk(qi, "tcp") for qi in run.q]
+    flange = [kin.fk(qi, "flange") for qi in run.q]
+    p_tcp = np.array([X.translation() for X in tcp])
+    speed = np.linalg.norm(np.diff(p_tcp, axis=0), axis=1) / np.diff(run.t) if len(run.t) > 1 else np.zeros(1)
+    acc = np.diff(run.q_cmd, 2, axis=0) / np.diff(run.t)[1:, None] ** 2 if len(run.t) > 2 else np.zeros((1, 6))
+    goal_p, goal_q = plan.steps[-1].goal
+    p_end, q_end = rot.from_rigid_transform(tcp[-1])
+    out = {
+        "collision_free": None, "min_clearance_m": _clearance(model, plan, run.q, stride),
+        "goal_position_error_m": float(np.linalg.norm(p_end - goal_p)),
+        "goal_orientation_error_deg": float(np.degrees(rot.angle_between(q_end, goal_q))),
+        "max_joint_step_rad": run.max_joint_step_rad,
+        "joint_position_within_limits": bool(np.all((run.q >= kin.lower) & (run.q <= kin.upper))),
+        "max_joint_speed_ratio": float(np.max(np.abs(run.v) / JOINT_VELOCITY_LIMIT)),
+        "max_joint_acceleration_rad_s2": float(np.abs(acc).max()),
+        "in_region_fraction": in_region_fraction(hap_map, np.array([X.translation() for X in flange]),
+                                                 np.array([rot.from_rigid_transform(X)[1] for X in flange])),
+        "peak_tcp_speed_mps": float(speed.max()),
+        **_workpiece(run, plan),
+        "status": run.status, "stop_reason": run.stop_reason,
+        "skills": [{"name": s["name"], "demonstrated_s": sk.t_end_s - sk.t_start_s,
+                    "reproduced_s": None if s["t_end_s"] is None or s["t_start_s"] is None
+                    else s["t_end_s"] - s["t_start_s"], "end": s["reason"], "end_distance_m": s["end_distance_m"]}
+                   for s, sk in zip(run.skills, task.skills)],
+    }
+    out["collision_free"] = bool(out["min_clearance_m"] > 0.0)
+    out["refused_because"] = _reasons(out, plan)
+    out["accepted"] = not out["refused_because"]
+    return out
+
+
+def _reasons(v, plan) -> list:
+    why = []
+    if v["status"] != "done":
+        why.append(f"run {v['status']}" + (f" ({v['stop_reason']})" if v["status"] == "halted" else ""))
+    if not v["collision_free"]:
+        why.append(f"arm clearance {v['min_clearance_m'] * 1e3:.1f} mm (collision)")
+    if not v["joint_position_within_limits"]:
+        why.append("joint position limit exceeded")
+    if v["max_joint_speed_ratio"] > 1.0:
+        why.append(f"joint speed {v['max_joint_speed_ratio']:.2f} x the limit")
+    if v["max_joint_acceleration_rad_s2"] > JOINT_ACCELERATION_LIMIT:
+        why.append(f"joint acceleration {v['max_joint_acceleration_rad_s2']:.1f} rad/s^2 > {JOINT_ACCELERATION_LIMIT}")
+    if v["in_region_fraction"] is not None and v["in_region_fraction"] < 1.0:
+        why.append(f"{(1 - v['in_region_fraction']) * 100:.1f} % of the path outside R*")
+    for s in v["skills"]:
+        if s["end"] != "settled":
+            dist = "" if s["end_distance_m"] is None else f", {s['end_distance_m'] * 1e3:.1f} mm from its goal"
+            why.append(f"skill '{s['name']}' {s['end']}{dist}")
+    if plan.workpiece is not None and v["workpiece_in_jig_error_m"] is not None:
+        if v["workpiece_in_jig_error_m"] > WORKPIECE_TOLERANCE_M or \
+                v["workpiece_in_jig_yaw_error_deg"] > WORKPIECE_TOLERANCE_DEG:
+            why.append(f"workpiece {v['workpiece_in_jig_error_m'] * 1e3:.1f} mm / "
+                       f"{v['workpiece_in_jig_yaw_error_deg']:.1f} deg from its place in the jig")
+    return why
