@@ -29,7 +29,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
-from lfdia_drake import rotations as rot
+from lfdia_drake.common import rotations as rot
 from lfdia_drake.diagrams.reproduction import start_configuration
 from lfdia_drake.diagrams.station import GraspLatch, MakeStation, station_plant, workpiece_body
 from lfdia_drake.diagrams.skill_controller import add_skill_controller
@@ -145,7 +145,7 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     if plant_time_step is not None:
         scenario = dataclasses.replace(scenario, plant_time_step=float(plant_time_step))
     if kinematics is None:
-        from lfdia_drake.collision import CollisionModel
+        from lfdia_drake.robot.collision import CollisionModel
 
         kinematics = CollisionModel(scenario).kinematics
     q_near = scenario.initial_position if q_near is None else q_near

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.errors import InputError
-from lfdia_drake.task import Relocation, compose, inverse
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.mtm.task import Relocation, compose, inverse
 from lfdia_drake.diagrams.station import WorkpieceSetup
 from lfdia_drake.systems.skill_sequencer import SequencerSettings, SkillStep
 from lfdia_drake.systems.superquadric_coupling import CouplingScene

@@ -49,8 +49,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lfdia_drake.errors import HardwareError, InputError
-from lfdia_drake.scenario import Scenario, add_scenario_models, set_default_state, validate_scenario
+from lfdia_drake.common.errors import HardwareError, InputError
+from lfdia_drake.robot.scenario import Scenario, add_scenario_models, set_default_state, validate_scenario
 
 #: name -> (direction, size, meaning with unit); both branches export these.
 STATION_PORTS = {
@@ -191,8 +191,8 @@ def _add_dynamic_objects(scenario: Scenario, plant) -> None:
     """Register the enabled dynamic objects as anchored scene geometry."""
     from pydrake.geometry import ProximityProperties
 
-    from lfdia_drake.collision import make_shape
-    from lfdia_drake.rotations import to_rigid_transform
+    from lfdia_drake.robot.collision import make_shape
+    from lfdia_drake.common.rotations import to_rigid_transform
 
     for obj in scenario.dynamic_objects:
         if not obj.enabled:
@@ -221,7 +221,7 @@ def _add_workpiece(plant, gripper, setup: WorkpieceSetup) -> None:
     from pydrake.multibody.parsing import Parser
 
     from lfdia_drake.models import MODELS_DIR
-    from lfdia_drake.rotations import to_rigid_transform
+    from lfdia_drake.common.rotations import to_rigid_transform
 
     if gripper is None:
         raise InputError("a simulated workpiece needs a gripper in the scenario")
@@ -258,7 +258,7 @@ class GraspLatch:
 
     def __init__(self, station, setup: WorkpieceSetup, *, close_margin_m: float = 0.004,
                  open_margin_m: float = 0.006, max_offset_m: float = 0.01):
-        from lfdia_drake.rotations import to_rigid_transform
+        from lfdia_drake.common.rotations import to_rigid_transform
 
         self._station, self._plant = station, station_plant(station)
         self._dice = workpiece_body(station)

@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.kinematics import JOINT_VELOCITY_LIMIT
-from lfdia_drake.scenario import DynamicObject
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.robot.kinematics import JOINT_VELOCITY_LIMIT
+from lfdia_drake.robot.scenario import DynamicObject
 
 #: Joint acceleration limit checked on the command, rad/s^2 (UR5e: the
 #: controller's default maximum for joint moves).
@@ -59,7 +59,7 @@ def in_region_fraction(hap_map, positions, quaternions, *, orientation_weight_m_
 def _jig_object(plan) -> DynamicObject | None:
     if plan.workpiece is None:
         return None
-    from lfdia_drake.task import compose
+    from lfdia_drake.mtm.task import compose
 
     p, q = compose(plan.workpiece.X_WAssembly, (np.array([0.0, 0.0, -0.01 + JIG_BOX[2] / 2]), np.array([1.0, 0, 0, 0])))
     return DynamicObject(name="jig", shape="box", size=list(JIG_BOX), position=list(p), quaternion=list(q))
@@ -77,7 +77,7 @@ def _workpiece(run, plan) -> dict:
     if run.workpiece is None or plan.workpiece is None:
         return {"workpiece_in_jig_error_m": None, "workpiece_in_jig_yaw_error_deg": None}
     from lfdia_drake.diagrams.station import DICE_EDGE_M
-    from lfdia_drake.task import compose, yaw_of
+    from lfdia_drake.mtm.task import compose, yaw_of
 
     X_WA = plan.workpiece.X_WAssembly
     p_target = compose(X_WA, (np.array([0.0, 0.0, DICE_EDGE_M / 2]), np.array([1.0, 0, 0, 0])))[0]

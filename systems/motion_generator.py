@@ -27,9 +27,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from lfdia_drake.dmp_basis import check_positive
-from lfdia_drake.kinematics import nearest_equivalent
-from lfdia_drake.motion import MAX_JOINT_STEP_RAD
+from lfdia_drake.common.values import check_positive
+from lfdia_drake.robot.kinematics import nearest_equivalent
+from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD
 
 #: Stop reasons (output ``stop_reason``).
 OK, NO_IK, JOINT_JUMP, COLLISION, TRACKING = 0, 1, 2, 3, 4

@@ -27,11 +27,11 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.cdmp import angular_velocity
-from lfdia_drake.cdmp_rollout import _step_maps, _system_matrices  # the NumPy rollout's RK4 maps
-from lfdia_drake.dmp_basis import check_positive
-from lfdia_drake.errors import InputError
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.cdmp.state import angular_velocity
+from lfdia_drake.cdmp.rollout import _step_maps, _system_matrices  # the NumPy rollout's RK4 maps
+from lfdia_drake.common.values import check_positive
+from lfdia_drake.common.errors import InputError
 
 # Discrete state layout: pose, tau-scaled velocity, phase, active skill,
 # velocity, steps taken in the skill.

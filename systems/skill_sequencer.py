@@ -36,9 +36,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.dmp_basis import ALPHA_S_DEFAULT, check_positive
-from lfdia_drake.errors import InputError
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT
+from lfdia_drake.common.values import check_positive
+from lfdia_drake.common.errors import InputError
 
 #: Per-skill end reasons recorded in the state.
 PENDING, SETTLED, TIMEOUT, STOPPED = 0, 1, 2, 3

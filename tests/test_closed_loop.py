@@ -14,19 +14,19 @@ import warnings
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.collision import CollisionModel
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.robot.collision import CollisionModel
 from lfdia_drake.data import example_path
 from lfdia_drake.demonstration import read_demonstration
 from lfdia_drake.diagrams.closed_loop_plan import plan_task
 from lfdia_drake.diagrams.skill_controller import build_skill_controller, simulate_skill_controller
-from lfdia_drake.errors import LfdiaWarning
-from lfdia_drake.example_job import AVOIDING_ROLES, block_field, relocation_of
-from lfdia_drake.potential_fields import PotentialField
-from lfdia_drake.scenario import load_builtin_scenario
-from lfdia_drake.superquadric_scene import build_field
-from lfdia_drake.task_learning import learn_task
-from lfdia_drake.task_rollout import reproduce
+from lfdia_drake.common.errors import LfdiaWarning
+from lfdia_drake.apps.example_job import AVOIDING_ROLES, block_field, relocation_of
+from lfdia_drake.fields.potential_fields import PotentialField
+from lfdia_drake.robot.scenario import load_builtin_scenario
+from lfdia_drake.fields.scene import build_field
+from lfdia_drake.mtm.learning import learn_task
+from lfdia_drake.mtm.reproduction import reproduce
 
 DT = 0.01
 #: Coupled skills: Diagram (coupling held over a 10 ms step) vs NumPy (RK4 stages), m.

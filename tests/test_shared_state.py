@@ -59,13 +59,13 @@ def _set_inputs(system, ctx, p, q, z, tau):
     y = np.concatenate([p - [1.0, 0, 0], rot.orientation_error(q_goal, q)])
     system.GetInputPort("pose").FixValue(ctx, rot.to_rigid_transform(p, q))
     system.GetInputPort("error_state").FixValue(ctx, np.concatenate([y, z]))
-    system.set_tau(ctx, tau)
+    system.GetInputPort("tau").FixValue(ctx, [tau])
     return y
 
 
 def test_two_contexts_of_one_coupling_system_are_independent():
     field = PotentialField(EE, _shapes())
-    system = SuperquadricCoupling(field, tau=5.0, period=None)
+    system = SuperquadricCoupling(field, period=None)
     c1, c2 = system.CreateDefaultContext(), system.CreateDefaultContext()
     cases = {id(c1): (np.array([0.25, 0.02, 0.0]), rot.from_axis_angle([0, 0, 1], 0.3),
                       np.array([1.0, 0.1, 0, 0, 0, 0.2]), 5.0),
@@ -93,7 +93,9 @@ def test_two_contexts_of_one_coupling_system_are_independent():
 def test_each_simulation_of_a_sampled_coupling_reports_penetration(period):
     field = PotentialField(EE, _shapes()[:1], d_min=0.5)
     builder = DiagramBuilder()
-    system = builder.AddSystem(SuperquadricCoupling(field, tau=1.0, period=period))
+    system = builder.AddSystem(SuperquadricCoupling(field, period=period))
+    tau = builder.AddSystem(ConstantVectorSource([1.0]))
+    builder.Connect(tau.get_output_port(), system.GetInputPort("tau"))
     pose = builder.AddSystem(ConstantValueSource(AbstractValue.Make(rot.to_rigid_transform([0.3, 0, 0], [1, 0, 0, 0]))))
     state = builder.AddSystem(ConstantVectorSource(np.r_[-0.7, 0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 0]))
     builder.Connect(pose.get_output_port(), system.GetInputPort("pose"))
