@@ -108,3 +108,21 @@ def _workpiece_setup(task, goals, relocation, X_FT) -> WorkpieceSetup:
     X_FT_pose = rot.from_rigid_transform(X_FT)
     X_TW = compose(inverse(goals[closing[0]]), X_WW)  # the dice in the TCP at the grasp goal
     return WorkpieceSetup(X_WWorkpiece=X_WW, X_WAssembly=X_WA, X_GWorkpiece=compose(X_FT_pose, X_TW))
+
+
+def scene_field(field, scene):
+    """The PotentialField a :class:`CouplingScene` makes of ``field`` (for the
+    NumPy reference: the same shapes and end-effector the coupling system uses)."""
+    import dataclasses
+
+    from lfdia_drake.fields.potential_fields import PotentialField
+
+    on = set(s.name for s in field.shapes if s.enabled) if scene.enabled is None else set(scene.enabled)
+    shapes = [dataclasses.replace(s, enabled=s.name in on) for s in field.shapes]
+    return PotentialField(scene.end_effector or field.end_effector, shapes, d_min=field.d_min)
+
+
+def numpy_couplings(plan_field, scenes, skill_scenes) -> dict:
+    """``{skill index: coupling callable}`` of the NumPy reproduction for the same scenes."""
+    fields = {j: scene_field(plan_field, scenes[j]) for j in set(skill_scenes.values())}
+    return {k: fields[j].coupling() for k, j in skill_scenes.items()}

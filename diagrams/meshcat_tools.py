@@ -20,6 +20,11 @@ def start_meshcat(*, port: int | None = None):
     return Meshcat(MeshcatParams(host="localhost", port=port))
 
 
+def frame_bench(meshcat, *, camera=(1.3, -0.9, 0.8), target=(0.35, 0.0, 0.1)) -> None:
+    """Point the camera (position ``camera``, m, in W) at the bench around ``target``."""
+    meshcat.SetCameraPose(camera_in_world=list(camera), target_in_world=list(target))
+
+
 def write_static_html(meshcat, path) -> Path:
     """Write ``meshcat``'s current scene and animation as one HTML file, atomically."""
     return atomic_write_text(Path(path), meshcat.StaticHtml())

@@ -150,4 +150,6 @@ def test_one_skill_vocabulary_for_field_scenes():
         scene_shapes(scenario, skill="moving")
     carried = {r: "ee_carrying" in scene_shapes(scenario, skill=r)[0] for r in ROLES}
     assert carried == {"reach": False, "grasp": False, "move": True, "position": True, "release": False,
-                       "reach_final": True, "generic": False}
+                       "reach_final": False, "generic": False}
+    # after the release the final reach sees the empty gripper (Section 6.4's skill-dependent scenes)
+    assert list(scene_shapes(scenario, skill="reach_final")[0]) == ["ee_gripper"]

@@ -6,22 +6,21 @@
 2. Change the scene (scenario ``pick_place_example``): the workpiece moves
    5 cm in -x and +5 cm in y and turns 20 deg about z, the jig moves 4 cm in
    +y and turns -15 deg, and a 12 cm block stands under the move.
-3. Reproduce in collaborative mode (speed caps of Section 6.4) with the
-   block's superquadric potential field coupled into the move, position
-   and final reach (the skills Section 6.4 couples), and check the result
-   independently: the exact superquadric clearance of the carried dice to
-   the block, the grasp and release poses against the moved objects, and
-   Drake's collision model of the whole arm along the joint path
-   (closed-form IK with branch continuity).
-4. Cross-check the Drake systems: the reach skill's CDMP run as
-   ``CanonicalSystem`` + ``CartesianDmpSystem`` in Drake's Simulator
-   against the NumPy rollout.
-5. Play the reproduction on the simulated UR5e station (motion generator
-   with closed-form IK, PD joint control, gripper) and save a Meshcat replay
-   (``replay.html``, self-contained) when ``record=True``.
+3. Reproduce in collaborative mode (speed caps of Section 6.4) in the
+   closed-loop Drake Diagram (:mod:`lfdia_drake.apps.reproduce_job`): the
+   block's superquadric field acts in the move and position on the
+   carried-dice shape and in the final reach on the empty-gripper shape
+   (skill-dependent scenes, Fig. 6.8, chosen by the sequencer); the dice
+   is a free body that the gripper carries from the bench into the moved
+   jig; the report's ``verification`` says where it landed (measured in
+   the plant), the whole-arm clearance, joint limits and goal errors.
+4. Check independently: the exact superquadric clearance of the carried
+   dice to the block without and with the field, and the grasp and release
+   poses against the moved objects.
 
 Everything is written to the output folder; ``report.json`` (schema
-``task-rollout-report`` plus an ``example`` section) has the figures.
+``task-rollout-report`` plus ``verification``, ``closed_loop`` and
+``example`` sections) has the figures; ``replay.html`` with ``record``.
 """
 
 from __future__ import annotations
@@ -35,12 +34,10 @@ from lfdia_drake.data import example_path
 from lfdia_drake.demonstration.csv_format import read_demonstration
 from lfdia_drake.fields.potential_fields import PotentialField
 from lfdia_drake.fields.path_clearance import path_clearance
-from lfdia_drake.fields.radial_distance import EndEffectorShape
 from lfdia_drake.robot.scenario import load_builtin_scenario
 from lfdia_drake.fields.scene import build_field
 from lfdia_drake.mtm.task import Relocation, save_task
 from lfdia_drake.mtm.learning import learn_task
-from lfdia_drake.mtm.output import write_task_outputs
 from lfdia_drake.mtm.reproduction import reproduce
 
 SCENARIO = "pick_place_example"
@@ -61,18 +58,34 @@ def relocation_of(task) -> Relocation:
                       assembly_point=moved(task.objects["assembly_point"], ASSEMBLY_SHIFT_M, ASSEMBLY_YAW_DEG))
 
 
-def block_field(scenario, kinematics):
-    """Potential field of the block on the carried-dice shape, in the TCP frame
+def tcp_field(scenario, kinematics, gains, end_effector: str) -> PotentialField:
+    """The field of ``gains`` on a scenario end-effector shape, in the TCP frame
     the CDMPs reproduce (the scenario gives the shape in the flange frame)."""
-    field = build_field(scenario, BLOCK_GAINS, end_effector="ee_carrying")
-    ee = field.end_effector
-    X_TF = kinematics.tool_transform("tcp").inverse()
-    q_TE = rot.multiply(rot.from_rotation_matrix(X_TF.rotation().matrix()), rot.from_rotation_matrix(ee.R_TE))
-    ee_tcp = EndEffectorShape.make(ee.shape.radii, ee.shape.eps, X_TF.multiply(ee.p_TE), q_TE, name=ee.shape.name)
-    return PotentialField(ee_tcp, field.shapes)
+    from lfdia_drake.apps.reproduce_job import tcp_end_effector
+
+    field = build_field(scenario, gains, end_effector=end_effector)
+    return PotentialField(tcp_end_effector(field.end_effector, kinematics), field.shapes)
 
 
-def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_place.csv") -> dict:
+def block_field(scenario, kinematics):
+    """Potential field of the block on the carried-dice shape (TCP frame)."""
+    return tcp_field(scenario, kinematics, BLOCK_GAINS, "ee_carrying")
+
+
+def example_scenes(task, scenario, kinematics):
+    """``(field, scenes, skill_scenes)``: the block with the carried dice
+    (move, position) and with the empty gripper (final reach)."""
+    from lfdia_drake.systems.superquadric_coupling import CouplingScene
+
+    field = block_field(scenario, kinematics)
+    gripper = tcp_field(scenario, kinematics, BLOCK_GAINS, "ee_gripper").end_effector
+    scenes = [CouplingScene(field.end_effector, ("block",)), CouplingScene(gripper, ("block",))]
+    roles = {"move": 0, "position": 0, "reach_final": 1}
+    return field, scenes, {i: roles[s.role] for i, s in enumerate(task.skills) if s.role in AVOIDING_ROLES}
+
+
+def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_place.csv", progress=None) -> dict:
+    from lfdia_drake.apps.reproduce_job import run_reproduction
     from lfdia_drake.robot.collision import CollisionModel
 
     out = Path(out_dir)
@@ -80,28 +93,24 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
     task = learn_task(demo, segmentation="auto")
     save_task(out / "task.json", task)
     scenario = load_builtin_scenario(SCENARIO)
-    model = CollisionModel(scenario)
-    field = block_field(scenario, model.kinematics)
-    avoiding = [i for i, s in enumerate(task.skills) if s.role in AVOIDING_ROLES]
+    kin = CollisionModel(scenario).kinematics
+    field, scenes, skill_scenes = example_scenes(task, scenario, kin)
     relocation = relocation_of(task)
+    result = run_reproduction(task, scenario, out, mode="collaborative", relocation=relocation, field=field,
+                              scenes=scenes, skill_scenes=skill_scenes, record=record, demo=demo,
+                              progress=progress)
+    report, run = result.report, result.rollout
     plain = reproduce(task, mode="collaborative", relocation=relocation)
-    run = reproduce(task, mode="collaborative", relocation=relocation,
-                    couplings={i: field.coupling() for i in avoiding})
-    report = write_task_outputs(out, task, run, relocation=relocation, demo=demo)
+    carrying = [k for k, j in skill_scenes.items() if j == 0]
     report["example"] = {
         "demonstration": demo_name, "scenario": SCENARIO,
         "relocation": {"workpiece_shift_m": WORKPIECE_SHIFT_M, "workpiece_yaw_deg": WORKPIECE_YAW_DEG,
                        "assembly_point_shift_m": ASSEMBLY_SHIFT_M, "assembly_point_yaw_deg": ASSEMBLY_YAW_DEG},
         "block_gains": BLOCK_GAINS,
-        "avoiding_skills": [task.skills[i].name for i in avoiding],
-        "block_clearance": _block_clearance(field, plain, run, avoiding),
+        "avoiding_skills": [task.skills[i].name for i in skill_scenes],
+        "block_clearance": _block_clearance(field, plain, run, carrying),
         "object_offsets": _object_check(task, demo, run, relocation),
-        "arm_path": _arm_path_check(model, run),
-        "drake_check": _drake_check(task),
     }
-    if record:
-        report["example"]["station"] = _station_run(run, scenario, out / "replay.html")
-        report["files"].append("replay.html")
     from lfdia_drake.common.atomic_io import write_json
 
     write_json(out / "report.json", report)
@@ -147,45 +156,3 @@ def _pose_in(p_WO, q_WO, p_WT, q_WT):
     """(p_OT, q_OT): tool pose in object frame O."""
     q_OW = rot.conjugate(q_WO)
     return rot.to_rotation_matrix(q_OW) @ (np.asarray(p_WT) - p_WO), rot.multiply(q_OW, q_WT)
-
-
-def _arm_path_check(model, run, stride: int = 5) -> dict:
-    """Joint path of the whole reproduction and the arm's clearance to the
-    scene (bench, post) in Drake's collision model, every ``stride`` samples."""
-    from lfdia_drake.diagrams.reproduction import start_configuration
-    from lfdia_drake.robot.motion import poses_to_joint_trajectory
-
-    kin = model.kinematics
-    idx = np.arange(0, len(run.t), stride)
-    poses = [rot.to_rigid_transform(run.positions[i], run.quaternions[i]) for i in idx]
-    q0 = start_configuration(kin, run.positions[0], run.quaternions[0], frame="tcp",
-                             q_near=model.scenario.initial_position)
-    jt = poses_to_joint_trajectory(kin, run.t[idx], poses, q_start=q0, frame="tcp")
-    clearance = np.array([model.clearance(q) for q in jt.q])
-    return {"samples": int(len(idx)), "max_joint_step_rad": jt.max_step_rad, "joint_speed_ratio": jt.speed_ratio,
-            "executable": jt.executable, "warnings": jt.warnings,
-            "min_arm_clearance_m": float(np.min(clearance)), "collision_free": bool(np.min(clearance) > 0.0)}
-
-
-def _drake_check(task) -> dict:
-    from lfdia_drake.diagrams.cdmp_diagram import simulate_cdmp
-
-    dmp = task.skills[0].dmp
-    numpy_run = dmp.rollout(dt=0.05)
-    drake_run = simulate_cdmp(dmp, dt=0.05, accuracy=1e-7)
-    return {"skill": task.skills[0].name, "integrator": "Drake default (RK3, error-controlled), accuracy 1e-7",
-            "max_position_difference_m": float(np.abs(drake_run.positions - numpy_run.positions).max()),
-            "max_orientation_difference_rad": float(rot.angle_between(drake_run.quaternions,
-                                                                      numpy_run.quaternions).max())}
-
-
-def _station_run(run, scenario, html_path) -> dict:
-    from lfdia_drake.diagrams.meshcat_tools import start_meshcat
-    from lfdia_drake.diagrams.reproduction import simulate_trajectory_on_station
-
-    meshcat = start_meshcat()
-    station = simulate_trajectory_on_station(run.t, run.positions, run.quaternions, scenario, gripper=run.gripper,
-                                             meshcat=meshcat, html_path=html_path)
-    dp, dq = station.tracking_error()
-    return {"ik_ok": station.ik_ok, "max_tool_position_error_m": dp, "max_tool_orientation_error_rad": dq,
-            "simulated_s": float(station.t[-1]), "replay": Path(html_path).name}

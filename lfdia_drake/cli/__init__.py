@@ -27,6 +27,7 @@ EXIT_CODES = {
 # Order is the order in `lfdia --help`. Add a module here to add commands.
 SUBCOMMAND_MODULES = [
     "lfdia_drake.cli.dmp_commands",
+    "lfdia_drake.cli.reproduce_commands",
     "lfdia_drake.cli.demo_commands",
     "lfdia_drake.cli.experiment_commands",
 ]

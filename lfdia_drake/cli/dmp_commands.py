@@ -49,7 +49,8 @@ def register(subparsers) -> None:
         "example", help="run the main job on the shipped example demonstration",
         description="Learn the MTM-1 task of the shipped pick-and-place demonstration, reproduce it in "
                     "collaborative mode with the workpiece and jig moved and a block avoided by a potential field, "
-                    "check it (block clearance, object offsets, arm collisions, Drake systems vs NumPy) and play it on the simulated UR5e with a Meshcat replay.")
+                    "in the closed-loop Drake Diagram on the simulated UR5e (the dice carried into the jig), "
+                    "verify it and save a Meshcat replay.")
     p.add_argument("--out", type=Path, default=Path("out/example"), help="output folder (default: out/example)")
     p.add_argument("--no-replay", action="store_true", help="skip the station simulation and its replay.html")
     p.set_defaults(func=cmd_example)
@@ -160,24 +161,17 @@ def cmd_rollout(args) -> int:
 
 def cmd_example(args) -> int:
     from lfdia_drake.apps.example_job import run_example
-
+    from lfdia_drake.apps.reproduce_job import simulation_progress
+    from lfdia_drake.cli.reproduce_commands import print_summary
     from lfdia_drake.common.outputs import staged_output_dir
 
-    with staged_output_dir(args.out) as staging:
-        report = run_example(staging, record=not args.no_replay)
+    with staged_output_dir(args.out) as staging, simulation_progress() as progress:
+        report = run_example(staging, record=not args.no_replay, progress=progress)
     e = report["example"]
-    skills = ", ".join("{} {:.1f} s".format(s["name"], s["reproduced_s"]) for s in report["skills"])
-    print(f"skills: {skills}")
     c = e["block_clearance"]
     print(f"block: {c['without_field']['min_exact_clearance_m'] * 1e3:.1f} mm clearance without the field, "
-          f"{c['with_field']['min_exact_clearance_m'] * 1e3:.1f} mm with it")
-    print(f"grasp offset kept to {e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm, release to "
-          f"{e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm; arm clearance "
-          f"{e['arm_path']['min_arm_clearance_m'] * 1e3:.1f} mm; Drake vs NumPy CDMP "
-          f"{e['drake_check']['max_position_difference_m']:.1e} m")
-    if "station" in e:
-        print(f"simulated UR5e: tool within {e['station']['max_tool_position_error_m'] * 1e3:.1f} mm of the "
-              f"reproduction; replay {args.out}/{e['station']['replay']} (the live Meshcat view announced "
-              f"above closed with the run; the replay plays it offline in any browser)")
-    print(f"wrote {args.out}/")
+          f"{c['with_field']['min_exact_clearance_m'] * 1e3:.1f} mm with it; grasp offset kept to "
+          f"{e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm, release to "
+          f"{e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm")
+    print_summary(report, args.out)
     return 0
