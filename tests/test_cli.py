@@ -70,12 +70,18 @@ def test_example_job_reproduces_the_task_in_the_changed_scene(tmp_path, capsys):
     # the block: hit without the field (exact superquadric distance), cleared with it
     assert not e["block_clearance"]["without_field"]["penetration_free"]
     assert e["block_clearance"]["with_field"]["min_exact_clearance_m"] > 0.005
-    assert e["arm_path"]["collision_free"] and e["arm_path"]["executable"]  # Drake geometry, block included
-    assert e["drake_check"]["max_position_difference_m"] < 1e-5
-    assert e["station"]["ik_ok"] and e["station"]["max_tool_position_error_m"] < 5e-3
+    # closed loop on the simulated UR5e, verified from the plant (issue 10)
+    v = report["verification"]
+    assert v["accepted"] and v["collision_free"] and v["min_clearance_m"] > 0.0, v["refused_because"]
+    assert v["workpiece_in_jig_error_m"] < 5e-3 and v["workpiece_in_jig_yaw_error_deg"] < 5.0  # dice in the jig
+    assert v["workpiece_start_to_end_m"] > 0.25  # carried, not left on the bench
+    assert v["in_region_fraction"] is None  # no HAP map
+    assert [s["end"] for s in v["skills"]] == ["settled"] * 6
+    diff = report["closed_loop"]["numpy_reference"]["max_position_difference_m"]
+    assert max(diff[:2]) < 1e-9 and max(diff) < 6e-3  # uncoupled skills exact, coupled within 6 mm
     html = (out / "replay.html").read_text()
     assert len(html) > 100_000 and "<html" in html.lower()
     for cap_skill in report["skills"]:
-        assert cap_skill["peak_speed_m_s"] <= cap_skill["speed_cap_m_s"] + 1e-9
+        assert cap_skill["peak_speed_m_s"] <= 1.02 * cap_skill["speed_cap_m_s"]  # finite differences of 10 ms
     assert set(report["files"]) >= {"trajectory.csv", "report.json", "replay.html"}
-    assert "simulated UR5e" in capsys.readouterr().out
+    assert "verification: accepted" in capsys.readouterr().out

@@ -204,3 +204,24 @@ def test_motion_generator_latches_a_stop_until_reset(example):
     assert mg.GetOutputPort("status").Eval(ctx)[0] == 1.0
     q = mg.GetOutputPort("position").Eval(ctx)
     assert np.linalg.norm(kin.fk(q, "tcp").translation() - X_near.translation()) < 1e-9
+
+
+def test_without_the_gripper_command_the_dice_stays_on_the_bench(example):
+    """The grasp weld follows measurements: fingers that never close carry nothing."""
+    import dataclasses
+
+    from lfdia_drake.diagrams.closed_loop import simulate_closed_loop
+
+    task, rel, scenario, kin = example
+    field = block_field(scenario, kin)
+    avoid = [i for i, s in enumerate(task.skills) if s.role in AVOIDING_ROLES]
+    plan = plan_task(task, taus=[s.dmp.tau for s in task.skills], relocation=rel, field=field,
+                     skill_scenes={i: 0 for i in avoid}, X_FT=kin.tool_transform("tcp"), workpiece=True,
+                     open_width_m=scenario.initial_gripper_opening)
+    plan.steps[:] = [dataclasses.replace(s, gripper=()) for s in plan.steps]
+    run = simulate_closed_loop(plan, scenario, kinematics=kin, plant_time_step=0.005, max_time_s=13.0)
+    assert run.grasp_events == []
+    assert np.all(run.gripper_opening > 0.09)
+    p = run.workpiece["p"]
+    assert np.linalg.norm(p[-1] - rel.workpiece[0]) < 2e-3  # resting where it stood
+    assert run.t[-1] > 12.0 and run.skills[2]["t_start_s"] is not None  # the arm went on to the move
