@@ -156,12 +156,11 @@ class SuperquadricCoupling(LeafSystem):
         scene = self._scene_index(context)
         X = self._pose.Eval(context)
         p, R = X.translation(), X.rotation().matrix()
-        everything = self._all_shapes(max(scene, 0))
-        d_all, _ = everything.model.evaluate(p, R, with_gradient=False)
-        out[12:12 + self.n] = d_all[[everything.names.index(nm) for nm in self.names]]
-        if scene < 0:
-            return out, None
-        mask = self.enabled(context, scene)
+        mask = self.enabled(context, scene) if scene >= 0 else [False] * self.n
+        if not all(mask):  # distances of the shapes switched off too (the active ones come with the field)
+            everything = self._all_shapes(max(scene, 0))
+            d_all, _ = everything.model.evaluate(p, R, with_gradient=False)
+            out[12:12 + self.n] = d_all[[everything.names.index(nm) for nm in self.names]]
         if not any(mask):
             return out, None
         s = self._state.Eval(context)
@@ -171,6 +170,8 @@ class SuperquadricCoupling(LeafSystem):
         if warn and res.clamped:
             field.report_clamped(res)
         out[:6], out[6:12] = res.c_acc, res.c_vel
+        if all(mask):
+            out[12:12 + self.n] = res.distances[[res.names.index(nm) for nm in self.names]]
         W = np.zeros((self.n, 6))
         for j, nm in enumerate(res.names):
             W[self.names.index(nm)] = res.wrenches[j]
