@@ -225,3 +225,25 @@ def test_without_the_gripper_command_the_dice_stays_on_the_bench(example):
     p = run.workpiece["p"]
     assert np.linalg.norm(p[-1] - rel.workpiece[0]) < 2e-3  # resting where it stood
     assert run.t[-1] > 12.0 and run.skills[2]["t_start_s"] is not None  # the arm went on to the move
+
+
+def test_in_region_fraction_is_the_share_of_poses_nearest_to_r_star_poses():
+    """The HAP seam against a brute-force nearest pose (|dp| + 0.1 m/rad x angle)."""
+    from types import SimpleNamespace
+
+    from lfdia_drake.diagrams.verification import in_region_fraction
+
+    rng = np.random.default_rng(3)
+    grid = np.stack(np.meshgrid(*[np.arange(0.0, 0.5, 0.05)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    quats = [np.array([1.0, 0, 0, 0]), rot.from_axis_angle([1, 0, 0], np.pi / 2)]
+    P = np.repeat(grid, 2, axis=0)
+    Q = np.tile(np.array(quats), (len(grid), 1))
+    hap = SimpleNamespace(positions=P, quaternions=Q, in_r_star=rng.random(len(P)) < 0.6)
+    p = rng.uniform(0.05, 0.4, (40, 3))
+    q = np.array([quats[i] for i in rng.integers(0, 2, 40)])
+    q = rot.multiply(np.array([rot.from_axis_angle([0, 0, 1], a) for a in rng.normal(0, 0.05, 40)]), q)
+    ang = 2 * np.arccos(np.clip(np.abs(q @ Q.T), 0, 1))
+    cost = np.linalg.norm(p[:, None] - P[None], axis=2) + 0.1 * ang
+    expected = np.mean(hap.in_r_star[np.argmin(cost, axis=1)])
+    assert in_region_fraction(hap, p, q) == pytest.approx(expected)
+    assert in_region_fraction(None, p, q) is None
