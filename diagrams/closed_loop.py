@@ -31,7 +31,8 @@ from pydrake.systems.primitives import VectorLogSink
 
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.diagrams.reproduction import start_configuration
-from lfdia_drake.diagrams.station import GraspLatch, MakeStation, station_plant, workpiece_body
+from lfdia_drake.diagrams.grasp import GraspLatch, workpiece_body
+from lfdia_drake.diagrams.station import MakeStation, station_plant
 from lfdia_drake.diagrams.skill_controller import add_skill_controller
 from lfdia_drake.systems.motion_generator import MotionGenerator
 from lfdia_drake.systems.skill_sequencer import DONE, HALTED
