@@ -30,13 +30,16 @@ Simulated workpiece (optional, ``workpiece=WorkpieceSetup(...)``): the
 and the jig (``workcell/jig.sdf``) welded so that its recess frame is at
 the assembly point. The grasp is a SAP weld constraint between the
 gripper's base link and the dice at the nominal grasp pose, inactive until
-:class:`lfdia_drake.diagrams.grasp.GraspLatch` switches it on (fingers closed on the dice, the dice
-between them) and off again (fingers opened). Why a weld and not friction:
-with point contact, two box fingers touch the box dice at one point each,
-and the dice can turn freely about the line through the two points (no
-torsional friction), so it swings in the fingers during the move and
-lands tilted; hydroelastic contact would hold it but costs far more per
-step than the 5x real time the example runs at.
+:class:`lfdia_drake.diagrams.grasp.GraspLatch` switches it on (fingers
+closed, the dice between them) and off again (fingers opened). Why a weld
+and not friction: with point contact two box fingers touch the box dice at
+one point each, and nothing resists a turn about the line through the two
+points (point contact has no torsional friction), so the dice would swing
+in the fingers on the move and land tilted (reasoned, not simulated);
+hydroelastic patches would resist it, at a cost per step the 5x real-time
+target leaves no room for (not tried). The dice collides through eight
+corner spheres, which the fingers pass between: they close to the
+commanded width inside its volume while the weld holds it.
 
 Hardware station: the UR RTDE branch comes with a later issue and must
 export :data:`STATION_PORTS` unchanged; until then ``hardware=True`` raises
