@@ -25,16 +25,34 @@ Simulated station
 - The gripper opening command w (m) sets each finger's desired position to
   w / 2 (PD actuators, 60 N force limit per finger).
 
+Simulated workpiece (optional, ``workpiece=WorkpieceSetup(...)``): the
+8 cm dice (``workcell/dice.sdf``) as a free body resting at its start pose
+and the jig (``workcell/jig.sdf``) welded so that its recess frame is at
+the assembly point. The grasp is a SAP weld constraint between the
+gripper's base link and the dice at the nominal grasp pose, inactive until
+:class:`lfdia_drake.diagrams.grasp.GraspLatch` switches it on (fingers
+closed, the dice between them) and off again (fingers opened). Why a weld
+and not friction: with point contact two box fingers touch the box dice at
+one point each, and nothing resists a turn about the line through the two
+points (point contact has no torsional friction), so the dice would swing
+in the fingers on the move and land tilted (reasoned, not simulated);
+hydroelastic patches would resist it, at a cost per step the 5x real-time
+target leaves no room for (not tried). The dice collides through eight
+corner spheres, which the fingers pass between: they close to the
+commanded width inside its volume while the weld holds it.
+
 Hardware station: the UR RTDE branch comes with a later issue and must
 export :data:`STATION_PORTS` unchanged; until then ``hardware=True`` raises
-:class:`~lfdia_drake.common.errors.HardwareError`.
+:class:`~lfdia_drake.errors.HardwareError`.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from lfdia_drake.common.errors import HardwareError
+from lfdia_drake.common.errors import HardwareError, InputError
 from lfdia_drake.robot.scenario import Scenario, add_scenario_models, set_default_state, validate_scenario
 
 #: name -> (direction, size, meaning with unit); both branches export these.
@@ -47,7 +65,26 @@ STATION_PORTS = {
 }
 
 
-def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False):
+#: Edge of the simulated dice, m (workcell/dice.sdf).
+DICE_EDGE_M = 0.08
+
+
+@dataclass(frozen=True)
+class WorkpieceSetup:
+    """Poses of the simulated workpiece, each ``(p (3,) m, q (4,))`` in W.
+
+    ``X_WWorkpiece``: the dice centre at the start (resting on the bench);
+    ``X_WAssembly``: the jig's recess floor centre (the assembly point);
+    ``X_GWorkpiece``: the dice in the gripper base frame G (= the flange)
+    while grasped, the pose the weld holds.
+    """
+
+    X_WWorkpiece: tuple
+    X_WAssembly: tuple
+    X_GWorkpiece: tuple
+
+
+def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, workpiece: WorkpieceSetup | None = None):
     """Build the station Diagram of a scenario.
 
     Parameters
@@ -58,6 +95,8 @@ def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False):
         If given, a MeshcatVisualizer (illustration role) is added.
     hardware : bool
         False: simulated station. True: the UR RTDE station (not yet).
+    workpiece : WorkpieceSetup, optional
+        Simulate the dice (free body, grasp weld) and the jig.
 
     Returns
     -------
@@ -82,6 +121,8 @@ def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False):
     plant, scene_graph = AddMultibodyPlant(config, builder)
     instances = add_scenario_models(scenario, plant, Parser(plant))
     _add_dynamic_objects(scenario, plant)
+    if workpiece is not None:
+        _add_workpiece(plant, instances.gripper, workpiece)
     plant.Finalize()
     set_default_state(scenario, plant, instances)
     arm, gripper = instances.robot, instances.gripper
@@ -175,3 +216,25 @@ def _export_absent_gripper(builder) -> None:
     builder.ExportInput(sink.get_input_port(), "gripper.command")
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(2)))
     builder.ExportOutput(zero.get_output_port(), "gripper.state")
+
+
+def _add_workpiece(plant, gripper, setup: WorkpieceSetup) -> None:
+    """Free dice, welded jig and the (inactive) grasp weld constraint."""
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.parsing import Parser
+
+    from lfdia_drake.models import MODELS_DIR
+    from lfdia_drake.common.rotations import to_rigid_transform
+
+    if gripper is None:
+        raise InputError("a simulated workpiece needs a gripper in the scenario")
+    dice = Parser(plant, "workpiece").AddModels(str(MODELS_DIR / "workcell" / "dice_free.sdf"))[0]
+    jig = Parser(plant, "assembly").AddModels(str(MODELS_DIR / "workcell" / "jig.sdf"))[0]
+    body = plant.GetBodyByName("dice", dice)
+    plant.SetDefaultFloatingBaseBodyPose(body, to_rigid_transform(*setup.X_WWorkpiece))
+    recess = plant.GetFrameByName("recess", jig)
+    X_JR = recess.GetFixedPoseInBodyFrame()
+    plant.WeldFrames(plant.world_frame(), plant.GetBodyByName("jig", jig).body_frame(),
+                     to_rigid_transform(*setup.X_WAssembly) @ X_JR.inverse())
+    base = plant.GetBodyByName("rg6_base_link", gripper)
+    plant.AddWeldConstraint(base, to_rigid_transform(*setup.X_GWorkpiece), body, RigidTransform())
