@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from lfdia_drake.errors import InputError
-from lfdia_drake.io_utils import atomic_write_text
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.atomic_io import atomic_write_text
 
 
 def start_meshcat(*, port: int | None = None):
@@ -18,6 +18,11 @@ def start_meshcat(*, port: int | None = None):
     from pydrake.geometry import Meshcat, MeshcatParams
 
     return Meshcat(MeshcatParams(host="localhost", port=port))
+
+
+def frame_bench(meshcat, *, camera=(1.3, -0.9, 0.8), target=(0.35, 0.0, 0.1)) -> None:
+    """Point the camera (position ``camera``, m, in W) at the bench around ``target``."""
+    meshcat.SetCameraPose(camera_in_world=list(camera), target_in_world=list(target))
 
 
 def write_static_html(meshcat, path) -> Path:

@@ -7,15 +7,15 @@ import warnings
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations
+from lfdia_drake.common import rotations
 from lfdia_drake.demonstration import (
     BodyTrajectory,
     Demonstration,
     read_demonstration,
     write_demonstration,
 )
-from lfdia_drake.demonstration_csv import format_demonstration
-from lfdia_drake.errors import DemonstrationError, LfdiaWarning
+from lfdia_drake.demonstration.csv_format import format_demonstration
+from lfdia_drake.common.errors import DemonstrationError, LfdiaWarning
 
 
 def _random_demo(n=40, seed=0, *, visible=False, gripper=True):
@@ -323,7 +323,7 @@ def test_issues_report_gaps_and_lost_tracking():
 
 
 def test_extra_text_columns_are_returned_and_rows_still_count_lines(tmp_path):
-    from lfdia_drake.demonstration_csv import read_demonstration_with_columns
+    from lfdia_drake.demonstration.csv_format import read_demonstration_with_columns
 
     path = tmp_path / "d.csv"
     path.write_text("t,skill,device.x,device.y,device.z,device.qw,device.qx,device.qy,device.qz\n"
@@ -335,3 +335,24 @@ def test_extra_text_columns_are_returned_and_rows_still_count_lines(tmp_path):
     assert demo.n_samples == 3 and list(extras["skill"]) == ["reach", "grasp", "grasp"]
     with pytest.raises(DemonstrationError, match="unknown column"):
         read_demonstration(path)
+
+
+def test_fast_and_exact_readers_agree_and_errors_keep_their_rows(tmp_path):
+    from lfdia_drake.data import example_path
+    from lfdia_drake.demonstration import csv_format as C
+
+    path = example_path("pick_and_place.csv")
+    fast, _ = C.read_demonstration_with_columns(path)
+    exact, _ = C._read_exactly(path, extra_columns=(), min_samples=2, required_bodies=("device",))
+    np.testing.assert_array_equal(fast.t, exact.t)
+    for name in exact.bodies:
+        np.testing.assert_array_equal(fast.body(name).positions, exact.body(name).positions)
+        np.testing.assert_array_equal(fast.body(name).quaternions, exact.body(name).quaternions)
+    lines = path.read_text().splitlines()
+    cells = lines[500].split(",")
+    cells[2] = "nan"
+    lines[500] = ",".join(cells)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DemonstrationError, match=r"row 500, column 'device.y': value nan is not finite"):
+        read_demonstration(bad)

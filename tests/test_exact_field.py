@@ -5,15 +5,15 @@ import warnings
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.cdmp import CartesianDmp
-from lfdia_drake.errors import InputError
-from lfdia_drake.exact_field import ExactDistances, inner_polytope
-from lfdia_drake.path_clearance import exact_safety, path_clearance
-from lfdia_drake.potential_fields import FieldShape, PotentialField
-from lfdia_drake.radial_distance import EndEffectorShape
-from lfdia_drake.superquadric import Superquadric
-from lfdia_drake.superquadric_distance import containment_clearance, signed_distance
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.cdmp.model import CartesianDmp
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.fields.exact_field import ExactDistances, inner_polytope
+from lfdia_drake.fields.path_clearance import exact_safety, path_clearance
+from lfdia_drake.fields.potential_fields import FieldShape, PotentialField
+from lfdia_drake.fields.radial_distance import EndEffectorShape
+from lfdia_drake.fields.superquadric import Superquadric
+from lfdia_drake.fields.exact_distance import containment_clearance, signed_distance
 
 DT = 0.01
 
@@ -73,7 +73,7 @@ def test_inner_polytope_is_inside_and_close():
     assert 0.0 <= poly.gap_m < 2e-3
     assert inner_polytope(W) is poly  # cached on the shape
     # every facet plane lies within W's supporting plane of the same normal
-    from lfdia_drake.superquadric_distance import support
+    from lfdia_drake.fields.exact_distance import support
     assert np.all(poly.offsets <= support(W, poly.normals)[0] + 1e-12)
 
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.errors import InputError
-from lfdia_drake.superquadric import Superquadric
-from lfdia_drake.superquadric_distance import containment_clearance, fibonacci_sphere, signed_distance
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.fields.superquadric import Superquadric
+from lfdia_drake.fields.exact_distance import containment_clearance, fibonacci_sphere, signed_distance
 
 N_PAIRS = 1000
 

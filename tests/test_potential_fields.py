@@ -5,14 +5,14 @@ import warnings
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations as rot
-from lfdia_drake.errors import InputError, LfdiaWarning, ScenarioError
-from lfdia_drake.potential_fields import FieldShape, PotentialField, rotation_terms
-from lfdia_drake.radial_distance import EndEffectorShape, RadialDistances
-from lfdia_drake.scenario import load_builtin_scenario, load_scenario
-from lfdia_drake.superquadric import Superquadric
-from lfdia_drake.superquadric_distance import containment_clearance, signed_distance
-from lfdia_drake.superquadric_scene import build_field
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError, LfdiaWarning, ScenarioError
+from lfdia_drake.fields.potential_fields import FieldShape, PotentialField, rotation_terms
+from lfdia_drake.fields.radial_distance import EndEffectorShape, RadialDistances
+from lfdia_drake.robot.scenario import load_builtin_scenario, load_scenario
+from lfdia_drake.fields.superquadric import Superquadric
+from lfdia_drake.fields.exact_distance import containment_clearance, signed_distance
+from lfdia_drake.fields.scene import build_field
 
 
 def _unit(rng):
@@ -253,12 +253,15 @@ def test_penetration_is_clamped_with_one_warning_and_start_inside_is_an_error():
     ee, s = _spheres(0.1, 0.2, [0.25, 0.0, 0.0])
     s = Superquadric.make(s.radii, s.eps, s.p_WS, name="ball")
     field = PotentialField(ee, [FieldShape(s, "obstacle", lam=1.0, eta=2.0)])
-    with pytest.warns(LfdiaWarning, match="penetrates obstacle 'ball'.*clamped"):
-        res = field.evaluate(np.zeros(3), np.eye(3), np.zeros(3), np.array([0.1, 0, 0, 0, 0, 0]))
+    res = field.evaluate(np.zeros(3), np.eye(3), np.zeros(3), np.array([0.1, 0, 0, 0, 0, 0]))
+    assert res.clamped == ("ball",)
     assert np.all(np.isfinite(res.c_acc)) and res.c_acc[0] < 0
+    seen = set()
+    with pytest.warns(LfdiaWarning, match="penetrates obstacle 'ball'.*clamped"):
+        field.report_clamped(res, seen)
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # second time: no new warning
-        field.evaluate(np.zeros(3), np.eye(3), np.zeros(3), np.array([0.1, 0, 0, 0, 0, 0]))
+        warnings.simplefilter("error")  # second time in the same run: no new warning
+        field.report_clamped(field.evaluate(np.zeros(3), np.eye(3), np.zeros(3), np.array([0.1, 0, 0, 0, 0, 0])), seen)
     with pytest.raises(InputError, match="starts inside obstacle 'ball'"):
         field.check_start([0, 0, 0], [1, 0, 0, 0])
     W = Superquadric.make([0.3] * 3, [1, 1], [2.0, 0, 0], name="ws")
@@ -315,8 +318,8 @@ def test_goal_attraction_level_and_tau_scaling_match_a_hand_integrated_1d_system
     # Sphere end-effector and an equal sphere goal: d_g = |p - p_goal|, so the
     # attraction is phi = -2 kappa (p - p_goal). With zero forcing weights the
     # CDMP is then a linear 1-D system per axis, integrated here by hand.
-    from lfdia_drake.cdmp import CartesianDmp
-    from lfdia_drake.dmp_basis import RbfBasis, euler_phase
+    from lfdia_drake.cdmp.model import CartesianDmp
+    from lfdia_drake.cdmp.basis import RbfBasis, euler_phase
 
     r, kappa, K, tau, dt, n = 0.05, 10.0, 500.0, 20.0, 0.01, 800
     D = 2 * np.sqrt(K)

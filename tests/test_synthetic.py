@@ -9,14 +9,14 @@ import shlex
 import numpy as np
 import pytest
 
-from lfdia_drake import rotations
+from lfdia_drake.common import rotations
 from lfdia_drake.cli import main as lfdia_main
 from lfdia_drake.data import DEMONSTRATIONS, example_path, list_examples
-from lfdia_drake.demonstration import read_demonstration
-from lfdia_drake.errors import InputError
-from lfdia_drake.minimum_jerk import bump, min_jerk, min_jerk_rate, pose_segment, slerp
-from lfdia_drake.synthetic import ELEMENTS, SyntheticParams, generate_pick_and_place
-from lfdia_drake.synthetic_plan import DICE_EDGE
+from lfdia_drake.demonstration.csv_format import read_demonstration
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.demonstration.synthetic.minimum_jerk import bump, min_jerk, min_jerk_rate, pose_segment, slerp
+from lfdia_drake.demonstration.synthetic.generator import ELEMENTS, SyntheticParams, generate_pick_and_place
+from lfdia_drake.demonstration.synthetic.plan import DICE_EDGE
 
 
 @pytest.fixture(scope="module")
@@ -267,7 +267,7 @@ def test_example_path_errors():
 def test_cli_generate_with_truth_and_inspect(tmp_path, capsys):
     out, truth = tmp_path / "d.csv", tmp_path / "truth.json"
     assert lfdia_main(["generate-demo", "--out", str(out), "--seed", "9", "--noise-mm", "1", "--jerk-mm", "0",
-                       "--workpiece", "0.45", "-0.2", "10", "--truth", str(truth)]) == 0
+                       "--workpiece", "0.45,-0.2,0.04,10", "--truth", str(truth)]) == 0
     data = json.loads(truth.read_text())
     assert data["schema"]["name"] == "lfdia.synthetic_truth"
     assert [i[0] for i in data["intervals"]] == list(ELEMENTS)

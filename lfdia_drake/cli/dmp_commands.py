@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import rotations as rot
-from ..single_cdmp import FitSettings, parse_vector
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.cdmp.single import FitSettings, parse_vector
 from . import task_commands
 
 # `none` learns one CDMP for the whole demonstration; the others an MTM-1 task.
@@ -31,6 +31,9 @@ def register(subparsers) -> None:
                         "'none': one CDMP for the whole demonstration")
     task_commands.add_learn_arguments(p)
     _add_fit_arguments(p)
+    p.add_argument("--allow-implausible", action="store_true",
+                   help="learn even when the demonstration fails the plausibility checks of inspect-demo "
+                        "(units, sample rate, motion)")
     p.set_defaults(func=cmd_learn)
 
     p = subparsers.add_parser("rollout", help="reproduce a learned task or CDMP",
@@ -46,8 +49,9 @@ def register(subparsers) -> None:
         "example", help="run the main job on the shipped example demonstration",
         description="Learn the MTM-1 task of the shipped pick-and-place demonstration, reproduce it in "
                     "collaborative mode with the workpiece and jig moved and a block avoided by a potential field, "
-                    "check it (block clearance, object offsets, arm collisions, Drake systems vs NumPy) and play it on the simulated UR5e with a Meshcat replay.")
-    p.add_argument("--out", type=Path, default=Path("out/example"), help="output folder")
+                    "in the closed-loop Drake Diagram on the simulated UR5e (the dice carried into the jig), "
+                    "verify it and save a Meshcat replay.")
+    p.add_argument("--out", type=Path, default=Path("out/example"), help="output folder (default: out/example)")
     p.add_argument("--no-replay", action="store_true", help="skip the station simulation and its replay.html")
     p.set_defaults(func=cmd_example)
 
@@ -65,7 +69,9 @@ def _add_fit_arguments(p):
                    help="locally weighted regression (thesis) or global least squares; default lwr for "
                         "--segmentation none, lstsq for skills (with the 5 to 9 RBFs of a low-accuracy skill "
                         "LWR swings up to 8 cm the wrong way at the skill's start)")
-    p.add_argument("--differentiation", choices=["savgol", "spline", "gradient"], default=d.differentiation)
+    p.add_argument("--differentiation", choices=["savgol", "spline", "gradient"], default=d.differentiation,
+                   help="velocities and accelerations of the demonstration for the fit: Savitzky-Golay "
+                        "(default), smoothing spline, or central differences")
 
 
 def _add_rollout_arguments(p):
@@ -85,12 +91,23 @@ def _settings(args) -> FitSettings:
 
 
 def cmd_learn(args) -> int:
-    from ..cdmp_io import save_cdmp
-    from ..single_cdmp import learn_from_file
+    from lfdia_drake.cdmp.json_io import save_cdmp
 
+    from lfdia_drake.common.outputs import check_output_file
+
+    check_output_file(args.out)
+    if getattr(args, "plots", None) is not None:
+        from lfdia_drake.common.outputs import check_output_dir
+
+        check_output_dir(args.plots, option="--plots")
     if args.segmentation != "none":
         return task_commands.learn_task_command(args)
-    dmp = learn_from_file(args.demo, body=args.body, settings=_settings(args))
+    from lfdia_drake.cdmp.single import fit_body
+    from lfdia_drake.demonstration.csv_format import read_demonstration
+
+    demo = read_demonstration(args.demo, min_samples=4, required_bodies=(args.body,))
+    task_commands.refuse_implausible(demo, allow=args.allow_implausible)
+    dmp = fit_body(demo, body=args.body, settings=_settings(args))
     save_cdmp(args.out, dmp)
     print(f"learned CDMP of '{args.body}' from {args.demo}: tau {dmp.tau:.3f} s, N {dmp.n_basis}; wrote {args.out}")
     return 0
@@ -101,14 +118,11 @@ def _rpy_quaternion(text, name):
 
 
 def _schema_name(path) -> str:
-    from ..errors import SchemaError
+    from lfdia_drake.common.errors import SchemaError
 
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise SchemaError(f"{path}: file not found") from None
-    except json.JSONDecodeError as exc:
-        raise SchemaError(f"{path}: not valid JSON ({exc})") from None
+    from lfdia_drake.common.json_schema import load_json_text
+
+    data = load_json_text(path)
     name = data.get("schema", {}).get("name") if isinstance(data, dict) and isinstance(data.get("schema"), dict) \
         else None
     if name not in ("cdmp", "task"):
@@ -117,10 +131,13 @@ def _schema_name(path) -> str:
 
 
 def cmd_rollout(args) -> int:
-    from ..cdmp_io import load_cdmp
-    from ..errors import InputError
-    from ..single_cdmp import rollout_report, write_rollout_outputs
+    from lfdia_drake.cdmp.json_io import load_cdmp
+    from lfdia_drake.common.errors import InputError
+    from lfdia_drake.cdmp.single import rollout_report, write_rollout_outputs
 
+    from lfdia_drake.common.outputs import check_output_dir
+
+    check_output_dir(args.out)
     if _schema_name(args.model) == "task":
         return task_commands.rollout_task_command(args)
     for flag in ("mode", "taus", "workpiece", "assembly_point"):
@@ -133,28 +150,28 @@ def cmd_rollout(args) -> int:
     q_goal = dmp.q_goal if args.goal_rpy is None else _rpy_quaternion(args.goal_rpy, "--goal-rpy")
     r = dmp.rollout(dt=args.dt, tau=args.tau, duration=args.duration, p_start=p_start, q_start=q_start,
                     p_goal=p_goal, q_goal=q_goal, method=args.method)
-    report = write_rollout_outputs(args.out, dmp, r, rollout_report(dmp, r, p_goal=p_goal, q_goal=q_goal))
+    from lfdia_drake.common.outputs import staged_output_dir
+
+    with staged_output_dir(args.out) as staging:
+        report = write_rollout_outputs(staging, dmp, r, rollout_report(dmp, r, p_goal=p_goal, q_goal=q_goal))
     print(json.dumps({k: report[k] for k in ("duration_s", "final_position_error_m", "peak_speed_m_per_s")}))
     print(f"wrote {args.out}/")
     return 0
 
 
 def cmd_example(args) -> int:
-    from ..example_job import run_example
+    from lfdia_drake.apps.example_job import run_example
+    from lfdia_drake.apps.reproduce_job import simulation_progress
+    from lfdia_drake.cli.reproduce_commands import print_summary
+    from lfdia_drake.common.outputs import staged_output_dir
 
-    report = run_example(args.out, record=not args.no_replay)
+    with staged_output_dir(args.out) as staging, simulation_progress() as progress:
+        report = run_example(staging, record=not args.no_replay, progress=progress)
     e = report["example"]
-    skills = ", ".join("{} {:.1f} s".format(s["name"], s["reproduced_s"]) for s in report["skills"])
-    print(f"skills: {skills}")
     c = e["block_clearance"]
     print(f"block: {c['without_field']['min_exact_clearance_m'] * 1e3:.1f} mm clearance without the field, "
-          f"{c['with_field']['min_exact_clearance_m'] * 1e3:.1f} mm with it")
-    print(f"grasp offset kept to {e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm, release to "
-          f"{e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm; arm clearance "
-          f"{e['arm_path']['min_arm_clearance_m'] * 1e3:.1f} mm; Drake vs NumPy CDMP "
-          f"{e['drake_check']['max_position_difference_m']:.1e} m")
-    if "station" in e:
-        print(f"simulated UR5e: tool within {e['station']['max_tool_position_error_m'] * 1e3:.1f} mm of the "
-              f"reproduction; replay {args.out}/{e['station']['replay']}")
-    print(f"wrote {args.out}/ ({', '.join(report['files'])})")
+          f"{c['with_field']['min_exact_clearance_m'] * 1e3:.1f} mm with it; grasp offset kept to "
+          f"{e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm, release to "
+          f"{e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm")
+    print_summary(report, args.out)
     return 0

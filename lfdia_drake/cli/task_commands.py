@@ -14,9 +14,9 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-from ..errors import InputError
-from ..single_cdmp import parse_vector
-from ..task_learning import SKILL_WEIGHTS_METHOD
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.cdmp.single import parse_vector
+from lfdia_drake.mtm.learning import SKILL_WEIGHTS_METHOD
 
 ACCURACIES = ["low", "moderate", "high"]
 MODES = ["testing", "collaborative", "industrial", "parameters"]
@@ -37,9 +37,28 @@ def add_rollout_arguments(p) -> None:
     p.add_argument("--taus", help="task files: custom tau per skill, s, comma-separated (overrides --mode)")
     p.add_argument("--workpiece", help="task files: new workpiece position and yaw, x,y,z,yaw_deg")
     p.add_argument("--assembly-point", help="task files: new assembly point position and yaw, x,y,z,yaw_deg")
+    p.add_argument("--scenario", default="pick_place",
+                   help="task files: scenario whose robot the reproduction is checked on (goals reachable, "
+                        "above the bench, speeds within limits; default pick_place)")
+    p.add_argument("--write-anyway", action="store_true",
+                   help="task files: write the outputs even when checks fail (the report lists the failures)")
     p.add_argument("--speedup", action="store_true",
                    help="task files, collaborative mode: also speed slower skills up to their cap "
                         "(default: the cap only slows skills down, NOTES erratum 5)")
+
+
+def refuse_implausible(demo, *, allow: bool) -> None:
+    """InputError listing the failed plausibility checks, unless ``allow`` (then they are printed)."""
+    from lfdia_drake.demonstration.plausibility import check_plausibility
+
+    failed = check_plausibility(demo)
+    if not failed:
+        return
+    text = "; ".join(f"{c.check}: {c.message}" for c in failed)
+    if not allow:
+        raise InputError(f"{demo.source}: implausible demonstration ({text}); fix the file or pass "
+                         f"--allow-implausible")
+    print(f"warning: implausible demonstration, learning anyway: {text}")
 
 
 def _print_skills(task) -> None:
@@ -51,11 +70,16 @@ def _print_skills(task) -> None:
 
 
 def learn_task_command(args) -> int:
-    from ..demonstration import read_demonstration
-    from ..task import save_task
-    from ..task_learning import learn_task
+    from lfdia_drake.demonstration.csv_format import read_demonstration
+    from lfdia_drake.mtm.task import save_task
+    from lfdia_drake.mtm.learning import learn_task
 
+    from lfdia_drake.common import progress
+
+    progress.phase(f"reading {args.demo}")
     demo = read_demonstration(args.demo, min_samples=10)
+    refuse_implausible(demo, allow=args.allow_implausible)
+    progress.phase(f"segmenting {demo.duration:.0f} s of demonstration and fitting one CDMP per skill")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         task = learn_task(demo, segmentation=args.segmentation, accuracy=args.accuracy, parameters=args.parameters,
@@ -69,7 +93,7 @@ def learn_task_command(args) -> int:
           f"{seg['crop_s'][0]:.2f} .. {seg['crop_s'][1]:.2f} s, gripper from {seg['gripper_source'] or '-'}")
     _print_skills(task)
     if args.plots is not None:
-        from ..task_plots import plot_learning
+        from lfdia_drake.mtm.plots import plot_learning
 
         paths = plot_learning(demo, task, args.plots)
         print(f"wrote {', '.join(str(p) for p in paths)}")
@@ -78,15 +102,15 @@ def learn_task_command(args) -> int:
 
 
 def _object_pose(text, name, like_q):
-    from ..task import pose_from_xyz_yaw
+    from lfdia_drake.mtm.task import pose_from_xyz_yaw
 
     v = parse_vector(text, n=4, name=name)
     return pose_from_xyz_yaw(v[:3], v[3], like_q)
 
 
 def relocation_from_args(task, args):
-    """A :class:`~lfdia_drake.task.Relocation` from the rollout options."""
-    from ..task import Relocation
+    """A :class:`~lfdia_drake.mtm.task.Relocation` from the rollout options."""
+    from lfdia_drake.mtm.task import Relocation
 
     def obj(attr, name, key):
         text = getattr(args, attr)
@@ -103,22 +127,51 @@ def relocation_from_args(task, args):
                       start=start, end=end)
 
 
+def _checks(run, scenario_name) -> list:
+    from lfdia_drake.robot.collision import CollisionModel
+    from lfdia_drake.robot.scenario import load_scenario
+    from lfdia_drake.robot.task_checks import check_reproduction
+
+    scenario = load_scenario(scenario_name) if scenario_name.endswith((".yaml", ".yml")) else None
+    if scenario is None:
+        from lfdia_drake.robot.scenario import load_builtin_scenario
+
+        scenario = load_builtin_scenario(scenario_name)
+    return check_reproduction(run, CollisionModel(scenario).kinematics)
+
+
 def rollout_task_command(args) -> int:
-    from ..task import load_task
-    from ..task_output import write_task_outputs
-    from ..task_rollout import reproduce
+    from lfdia_drake.mtm.task import load_task
+    from lfdia_drake.mtm.output import write_task_outputs
+    from lfdia_drake.mtm.reproduction import reproduce
 
     for attr, alt in _CDMP_ONLY.items():
         if getattr(args, attr, None) is not None:
             flag = "--" + attr.replace("_", "-")
             hint = f"; use {alt}" if alt else ""
             raise InputError(f"{flag} applies to single-CDMP files, not to task {args.model}{hint}")
+    from lfdia_drake.common import progress
+
     task = load_task(args.model)
     relocation = relocation_from_args(task, args)
+    progress.phase(f"reproducing {len(task.skills)} skills")
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
     run = reproduce(task, mode=args.mode or "industrial", taus=taus, relocation=relocation, dt=args.dt,
                     method=args.method, allow_speedup=args.speedup)
-    report = write_task_outputs(args.out, task, run, relocation=relocation)
+    progress.phase(f"checking the reproduction on the UR5e of scenario '{args.scenario}'")
+    failures = _checks(run, args.scenario)
+    if failures and not args.write_anyway:
+        from lfdia_drake.common.errors import CheckFailed
+
+        lines = "; ".join(f"skill {f['index']} '{f['skill']}' (goal p = {f['goal_p_m']} m): {f['reason']}"
+                          for f in failures)
+        raise CheckFailed(f"{len(failures)} check(s) failed, nothing written: {lines}; "
+                          f"--write-anyway writes the outputs with the failures in the report", failures)
+    from lfdia_drake.common.outputs import staged_output_dir
+
+    with staged_output_dir(args.out) as staging:
+        report = write_task_outputs(staging, task, run, relocation=relocation,
+                                    checks={"passed": not failures, "scenario": args.scenario, "failed": failures})
     print(f"{'skill':<10} {'human (s)':>9} {'MTM-1 (s)':>9} {'robot (s)':>9} {'peak (m/s)':>10} {'goal err (mm)':>13}")
     for s in report["skills"]:
         print(f"{s['name']:<10} {s['demonstrated_s']:9.2f} {s['mtm_s']:9.2f} {s['reproduced_s']:9.2f} "

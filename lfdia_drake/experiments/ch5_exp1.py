@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import rotations as rot
-from ..io_utils import schema, write_json
-from ..superquadric_scene import build_field
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.atomic_io import schema, write_json
+from lfdia_drake.fields.scene import build_field
 from . import ch5_plots
-from ..path_clearance import path_clearance
+from lfdia_drake.fields.path_clearance import path_clearance
 from .ch5_common import (coupled_rollout, exact_mode_field, exact_safety_of, gain_ratio, quiet, setup,
                          time_to_tolerance)
 from .ch5_tables import DT, EXP1, ROTATIONAL_GAIN_FACTOR, exp1_demonstration, rescaled
@@ -80,7 +80,7 @@ def run(out_dir, *, methods=("euler", "rk4"), gain_variants=("thesis", "rescaled
                     ratios[f"{gv}/{setting}"] = gain_ratio(field, run_)
     head_key = f"{methods[0]}/{gain_variants[0]}"
     head = variants[head_key]
-    exact = {"field": "distance='exact': certified lower bounds on the exact distance (lfdia_drake.exact_field)",
+    exact = {"field": "distance='exact': certified lower bounds on the exact distance (lfdia_drake.fields.exact_field)",
              "configuration": head_key}
     for setting in SETTINGS:
         field = exact_mode_field(build_field(scenario, params["settings"][setting]))

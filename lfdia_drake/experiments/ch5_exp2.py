@@ -27,12 +27,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import rotations as rot
-from ..io_utils import schema, write_json
-from ..superquadric_scene import build_field
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.atomic_io import schema, write_json
+from lfdia_drake.fields.scene import build_field
 from . import ch5_plots
-from ..path_clearance import path_clearance
-from .ch5_common import coupled_rollout, exact_mode_field, exact_safety_of, fit_cdmp, gain_ratio, quiet, setup, time_to_tolerance
+from lfdia_drake.fields.path_clearance import path_clearance
+from .ch5_common import (coupled_rollout, exact_mode_field, exact_safety_of, fit_cdmp, gain_ratio, quiet, setup,
+                         time_to_tolerance)
 from .ch5_tables import DT, EXP2, EXP2_VARIANTS, ROTATIONAL_GAIN_FACTOR, exp2_demonstration, rescaled
 
 NAME = "ch5-exp2"
@@ -104,7 +105,7 @@ def _exact_safety(thesis, *, scenario, dmp, params, runs, warnings_seen):
     """The 'thesis' variant with the field on certified exact distances."""
     cfg = EXP2_VARIANTS["thesis"]
     p_goal = np.asarray(params["p_goal"], float)
-    out = {"field": "distance='exact': certified lower bounds on the exact distance (lfdia_drake.exact_field)",
+    out = {"field": "distance='exact': certified lower bounds on the exact distance (lfdia_drake.fields.exact_field)",
            "configuration": "as variant 'thesis'",
            "scene_change": f"workspace bottom lowered by {EXACT_WORKSPACE_EXTENSION_M} m: the scene's start and goal "
                            "touch the bottom face (0.67 mm outside by exact distance)",
