@@ -136,8 +136,16 @@ def fit_weights_lwr(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray) -> np.
     return num / np.maximum(den, 1e-300)[:, None]
 
 
-def fit_weights_lstsq(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray, *, ridge: float = 1e-10) -> np.ndarray:
+def fit_weights_lstsq(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray, *, ridge: float = 1e-10,
+                      pin_first: bool = False) -> np.ndarray:
     """Global (ridge-regularised) least squares of ``features(s) @ w = f``; (N, d).
+
+    ``pin_first``: fit the first sample exactly (an equality constraint,
+    solved with its Lagrange multiplier): the forcing at the start phase
+    then equals the target there, so the DMP starts with the demonstrated
+    acceleration instead of the least-squares compromise of the first basis
+    function (which, at few basis functions, carries mid-motion forcing
+    into the start: the 13 mm dip of the shipped final reach, issue 13).
 
     Each sample has at most ``2 * WINDOW + 1`` non-zero features, so the
     normal equations are accumulated as sparse products over chunks of
@@ -157,4 +165,8 @@ def fit_weights_lstsq(basis: RbfBasis, s: np.ndarray, f_target: np.ndarray, *, r
         gram += (P.T @ P).toarray()
         rhs += P.T @ f_target[a:a + FIT_CHUNK_SAMPLES]
     gram[np.diag_indices_from(gram)] += ridge * max(np.trace(gram) / len(gram), 1e-300)
-    return np.linalg.solve(gram, rhs)
+    if not pin_first:
+        return np.linalg.solve(gram, rhs)
+    a = basis.features(s[:1])  # (1, N)
+    kkt = np.block([[gram, a.T], [a, np.zeros((1, 1))]])
+    return np.linalg.solve(kkt, np.vstack([rhs, f_target[:1]]))[:n]

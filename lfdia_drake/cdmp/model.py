@@ -109,7 +109,7 @@ class CartesianDmp:
     def fit(
         cls, t, positions, quaternions, *, n_basis: int, stiffness, alpha_s: float = ALPHA_S_DEFAULT,
         damping=None, weights_method: str = "lwr", differentiation: str = "savgol",
-        rest_padding: float = 0.1,
+        rest_padding: float = 0.1, pin_start: bool = False,
     ) -> "CartesianDmp":
         """Learn a CDMP from one demonstrated pose trajectory.
 
@@ -140,6 +140,16 @@ class CartesianDmp:
             ``differentiation="backward"``), and since that demonstration
             still moves at 0.05 m/s at T, the trailing hold changes how the
             motion ends (about 2.9 s later to 1 mm without goal attraction).
+        pin_start : with ``weights_method="lstsq"``, fit the forcing at the
+            first sample exactly (:func:`~lfdia_drake.cdmp.basis.fit_weights_lstsq`),
+            so the reproduction starts with the demonstrated acceleration. Without
+            it, few basis functions let the first one carry mid-motion forcing
+            into the start: the shipped final reach after release (N = 5) dips
+            13 mm back towards the released part and comes 10 mm closer to it
+            than demonstrated; pinned, it does not dip and keeps the
+            demonstrated distance, but at N = 5 the pin costs tracking
+            elsewhere (largest deviation 41 -> 83 mm, first reach 14 -> 47 mm),
+            so it is off by default (issue 13: not solved yet).
         """
         if isinstance(n_basis, (int, np.integer)) and n_basis > MAX_BASIS:
             raise InputError(f"n_basis = {int(n_basis)} exceeds the cap of {MAX_BASIS} basis functions per "
@@ -163,10 +173,10 @@ class CartesianDmp:
         t_fit, y_fit, dy, ddy = t_fit[keep], y_fit[keep], dy[keep], ddy[keep]
         s = np.exp(-basis.alpha_s * (t_fit - t[0]) / tau)
         f_target = (tau * tau * ddy + D * tau * dy) / K + y_fit - np.outer(s, y[0])
-        fitter = fit_weights_lwr if weights_method == "lwr" else fit_weights_lstsq
-        weights = fitter(basis, s, f_target)
+        weights = (fit_weights_lstsq(basis, s, f_target, pin_first=bool(pin_start)) if weights_method == "lstsq"
+                   else fit_weights_lwr(basis, s, f_target))
         info = {"weights_method": weights_method, "differentiation": differentiation,
-                "rest_padding": float(rest_padding), "n_samples": int(len(t)), "t0": float(t[0])}
+                "rest_padding": float(rest_padding), "pin_start": bool(pin_start), "n_samples": int(len(t)), "t0": float(t[0])}
         return cls(basis=basis, weights=weights, stiffness=K, damping=D, tau=tau, p_start=positions[0],
                    q_start=quaternions[0], p_goal=p_goal, q_goal=q_goal, info=info)
 

@@ -70,8 +70,8 @@ EXP2 = {
 
 
 #: The thesis' forcing-term fit (NOTES erratum 11): global least squares on
-#: backward-difference derivatives, no rest padding.
-THESIS_FIT = {"weights_method": "lstsq", "differentiation": "backward", "rest_padding": 0.0}
+#: backward-difference derivatives, no rest padding, no start constraint.
+THESIS_FIT = {"weights_method": "lstsq", "differentiation": "backward", "rest_padding": 0.0, "pin_start": False}
 #: The project's default fit (:meth:`lfdia_drake.cdmp.CartesianDmp.fit`).
 DEFAULT_FIT = {"weights_method": "lwr", "differentiation": "savgol", "rest_padding": 0.1}
 
