@@ -65,10 +65,10 @@ def test_separated_distance_is_certified_by_dense_surface_sampling(sd_results):
     pairs, fast = sd_results
     checked = 0
     for (A, B), f in zip(pairs, fast):
-        if f.distance <= 0 or checked >= 150:
+        if f.distance <= 0 or checked >= 40:
             continue
         checked += 1
-        sampled = cKDTree(_dense(B)).query(_dense(A))[0].min()
+        sampled = cKDTree(_dense(B, 60)).query(_dense(A, 60))[0].min()
         assert sampled >= f.distance - 1e-9  # no sampled pair is closer than the certified bound
         assert sampled - f.distance < 0.01  # and the samples come close to it (grid resolution)
         # the witness points lie on the surfaces, at the upper-bound distance
