@@ -83,3 +83,7 @@ class CheckFailed(LfdiaError):
 
 class LfdiaWarning(UserWarning):
     """Base class of lfdia-drake warnings (e.g. a quaternion renormalised)."""
+
+
+class GuidanceError(LfdiaError):
+    """An operator-interface action is not possible in the current state."""
