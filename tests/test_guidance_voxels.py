@@ -128,3 +128,14 @@ def test_bad_input_names_the_field():
         VoxelRule(similarity=1.5)
     with pytest.raises(InputError, match="forward axis"):
         activate(small_map(), [0, 0, 0], [0, 0, 0])
+
+
+def test_fade_from_the_snapped_cell_changes_only_between_cells():
+    from lfdia_drake.guidance.voxels import snap_to_grid
+
+    vm = small_map()
+    rule = VoxelRule(similarity=0.9, fade_distance_m=0.06)
+    np.testing.assert_allclose(snap_to_grid(vm, [0.12, 0.03, 0.13]), [0.1, 0.0, 0.1])
+    a = activate(vm, [0.12, 0.0, 0.1], DOWN, rule, fade_origin=snap_to_grid(vm, [0.12, 0.0, 0.1]))
+    b = activate(vm, [0.1, 0.0, 0.1], DOWN, rule)
+    assert centres_of(vm, a.near) == centres_of(vm, b.near) and centres_of(vm, a.faded) == centres_of(vm, b.faded)

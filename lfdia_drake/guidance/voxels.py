@@ -29,7 +29,7 @@ from ..errors import InputError
 STATUS_REPRODUCIBLE, STATUS_UNREACHABLE, STATUS_COLLISION, STATUS_CONFIGURATION_CHANGE = 0, 1, 2, 3
 #: Why a voxel is red, in the words shown to the operator (Section 3.6.2 asked for them).
 REASONS = {
-    STATUS_UNREACHABLE: "out of the robot's reach in this orientation",
+    STATUS_UNREACHABLE: "out of reach of the robot in this orientation",
     STATUS_COLLISION: "the robot would collide with the scene here",
     STATUS_CONFIGURATION_CHANGE: "the robot would have to flip its arm (a large configuration change) to get here",
 }
@@ -164,7 +164,7 @@ def box_distance(points, centres, half_size: float) -> np.ndarray:
     return np.sqrt(np.sum(excess * excess, axis=-1))
 
 
-def activate(voxels: VoxelMap, p_WD, z_WD, rule: VoxelRule = VoxelRule()) -> Activation:
+def activate(voxels: VoxelMap, p_WD, z_WD, rule: VoxelRule = VoxelRule(), *, fade_origin=None) -> Activation:
     """Apply the activation rule of Section 3.4 to one device pose.
 
     Parameters
@@ -177,6 +177,10 @@ def activate(voxels: VoxelMap, p_WD, z_WD, rule: VoxelRule = VoxelRule()) -> Act
         Device forward axis (normalised here), W.
     rule : VoxelRule
         Threshold, fade and alert distances, height margin.
+    fade_origin : array_like, shape (3,), optional
+        Point the fade distance is measured from, m (default ``p_WD``). The
+        view passes the device's grid cell (:func:`snap_to_grid`) so that
+        the faded set changes only when the device crosses a cell.
 
     Returns
     -------
@@ -196,14 +200,22 @@ def activate(voxels: VoxelMap, p_WD, z_WD, rule: VoxelRule = VoxelRule()) -> Act
     on &= voxels.centres[:, 2] <= p[2] + rule.height_margin_m + 1e-12
     idx = np.flatnonzero(on)
     d = box_distance(p, voxels.centres[idx], 0.5 * voxels.size)
-    near = idx[d <= rule.fade_distance_m]
-    faded = idx[d > rule.fade_distance_m]
+    d_fade = d if fade_origin is None else box_distance(np.asarray(fade_origin, float).reshape(3),
+                                                         voxels.centres[idx], 0.5 * voxels.size)
+    near = idx[d_fade <= rule.fade_distance_m]
+    faded = idx[d_fade > rule.fade_distance_m]
     alert = bool(np.any(d <= rule.alert_distance_m))
     inside, reason = -1, STATUS_REPRODUCIBLE
     if np.any(d == 0.0):
         inside = int(idx[np.argmin(np.where(d == 0.0, np.linalg.norm(voxels.centres[idx] - p, axis=1), np.inf))])
         reason = _reason(voxels, inside, pose_on, similarity)
     return Activation(near=near, faded=faded, alert=alert, inside=inside, reason=reason)
+
+
+def snap_to_grid(voxels: VoxelMap, p_WD) -> np.ndarray:
+    """Centre of the grid cell (of the voxel lattice) containing ``p_WD``, m."""
+    origin = voxels.centres[0]
+    return origin + voxels.size * np.round((np.asarray(p_WD, float) - origin) / voxels.size)
 
 
 def _reason(voxels: VoxelMap, voxel: int, pose_on, similarity) -> int:

@@ -1,0 +1,215 @@
+"""The LfD-IA interface in Meshcat: guidance view + operator panel + recording.
+
+:class:`GuiApp` ties together a map (a ``HapMap`` or the stand-in
+:class:`~lfdia_drake.guidance.reach_map.ReachabilityMap`), a pose source,
+the :class:`~lfdia_drake.apps.gui.view.GuidanceView`, the
+:class:`~lfdia_drake.apps.gui.panel.OperatorPanel` and the series/task
+folders. :meth:`GuiApp.step` is one frame: read the panel, act, read the
+source, move dynamic objects (map update + redraw), update the view, append
+to the recording. :meth:`GuiApp.run` steps at a fixed rate until stopped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import GuidanceError, HardwareError, LfdiaError
+from ...guidance.operator import OperatorState, Phase
+from ...guidance.recording import DemonstrationRecorder
+from ...guidance.store import TaskFolder
+from ...guidance.voxels import VoxelMap, VoxelRule
+from .panel import OperatorPanel, next_choice
+from .view import GuidanceView
+
+
+def voxel_map_of(hap_map, *, size: float) -> VoxelMap:
+    """Voxels of a map with the HapMap attributes (positions, forward_axes, status)."""
+    return VoxelMap.from_poses(hap_map.positions, hap_map.forward_axes, hap_map.status, size=size)
+
+
+class GuiApp:
+    """One operator interface session (see the module docstring).
+
+    Parameters
+    ----------
+    meshcat : pydrake.geometry.Meshcat
+    scenario : Scenario
+    hap_map : HapMap-like
+        ``positions``, ``forward_axes``, ``status``; ``set_dynamic_object``
+        for dynamic updates.
+    source : pose source
+        ``pose(t)``, ``objects(t)``, ``gripper(t)``.
+    data_root : path
+        Folder of the series/task folders.
+    """
+
+    def __init__(self, meshcat, *, scenario, hap_map, source, data_root, rule: VoxelRule = VoxelRule(),
+                 chunk_size: int = 10, show_scene: bool = True):
+        self.meshcat, self.scenario, self.map, self.source = meshcat, scenario, hap_map, source
+        self.data_root = Path(data_root)
+        self.chunk_size = chunk_size
+        self.voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
+        self.view = GuidanceView(meshcat, self.voxels, rule)
+        if show_scene:
+            self.view.draw_scene(scenario)
+        self.view.look_at_task_space()
+        self.panel = OperatorPanel(meshcat)
+        self.state = OperatorState().with_ids(*self.panel.ids())
+        self.recorder: DemonstrationRecorder | None = None
+        self._record_t0 = 0.0
+        self._dynamic = {o.name: o for o in scenario.dynamic_objects}
+        self._t0 = time.monotonic()
+        self.frames = 0
+        self.last_stats = None
+        self.panel.show(self.state)
+
+    @property
+    def folder(self) -> TaskFolder:
+        return TaskFolder(self.data_root, self.state.series_id, self.state.task_id)
+
+    # -- one frame ---------------------------------------------------------------
+    def step(self, t: float | None = None):
+        t = time.monotonic() - self._t0 if t is None else t
+        if self.state.phase not in (Phase.RECORDING, Phase.RELOCATING):
+            self.state = self.state.with_ids(*self.panel.ids())
+        for event in self.panel.events():
+            self.handle(event)
+        p, q = self.source.pose(t)
+        objects = self.source.objects(t)
+        self._move_dynamic(objects)
+        self.last_stats = self.view.update(p, q)
+        if self.recorder is not None:
+            poses = {"device": (p, q), **{k: v for k, v in objects.items() if k in self.recorder.bodies}}
+            for name in self.recorder.bodies:
+                poses.setdefault(name, self._last_poses.get(name))
+            self._last_poses = poses
+            self.recorder.append(t - self._record_t0, poses, self.source.gripper(t))
+        self.panel.show(self.state, reason=self.view.last.reason_text())
+        self.frames += 1
+        return self.last_stats
+
+    def _move_dynamic(self, objects: dict) -> None:
+        """Tracked dynamic objects that moved: map's dynamic update, redraw (Section 3.3)."""
+        for name, (p, q) in objects.items():
+            obj = self._dynamic.get(name)
+            if obj is None or (np.allclose(obj.position, p, atol=1e-4) and np.allclose(obj.quaternion, q, atol=1e-4)):
+                continue
+            obj = dataclasses.replace(obj, position=[float(x) for x in p], quaternion=[float(x) for x in q])
+            self.move_object(obj)
+
+    def move_object(self, obj) -> np.ndarray:
+        """Move (or add) a dynamic object: update the map, redraw at once; returns changed pose indices."""
+        self._dynamic[obj.name] = obj
+        changed = self.map.set_dynamic_object(obj)
+        if obj.name not in [o.name for o in self.scenario.dynamic_objects]:
+            self.view.draw_dynamic_object(dataclasses.replace(obj, enabled=True))
+        self.view.move_dynamic_object(obj.name, obj.position, obj.quaternion)
+        self.view.meshcat.SetProperty(f"/guidance/objects/{obj.name}", "visible", True)
+        if len(changed):
+            self.voxels = self.voxels.with_status(self.map.status)
+            self.view.set_voxels(self.voxels)
+        return changed
+
+    # -- operator actions ----------------------------------------------------------
+    def handle(self, event) -> None:
+        kind, what = event
+        try:
+            if kind == "cycle":
+                self.state = next_choice(self.state, what)
+            else:
+                getattr(self, f"_do_{what}")()
+        except LfdiaError as exc:
+            self.state = dataclasses.replace(self.state, message=f"{what}: {exc}")
+
+    def press(self, action: str) -> None:
+        """Run an action as if its button were clicked (scripts, tests)."""
+        if action not in self.state.enabled():
+            raise GuidanceError(f"'{action}' is not enabled (enabled: {', '.join(sorted(self.state.enabled()))})")
+        self.handle(("action", action))
+        self.panel.show(self.state, reason=self.view.last.reason_text() if self.view.last else "")
+
+    def _do_check(self) -> None:
+        self.state = self.state.check(**self.folder.check())
+
+    def _do_record(self) -> None:
+        state = self.state.record()
+        t = time.monotonic() - self._t0
+        bodies = ["device"] + [b for b in self.source.objects(t) if b not in self._dynamic]
+        self._last_poses = {}
+        self.recorder = DemonstrationRecorder(self.folder.demonstration, bodies=bodies,
+                                              gripper=self.source.gripper(t) is not None,
+                                              chunk_size=self.chunk_size)
+        self._record_t0 = t
+        self.state = state
+
+    def _do_stop(self) -> None:
+        rec, self.recorder = self.recorder, None
+        rec.close()
+        self.state = self.state.stop(samples=rec.samples_written)
+        if rec.samples_written >= 10:
+            self._verification_plot()
+
+    def _verification_plot(self) -> None:
+        from ...demo_processing import motion_span, plot_verification
+        from ...demonstration import read_demonstration
+
+        demo = read_demonstration(self.folder.demonstration)
+        try:
+            plot_verification(demo, motion_span(demo), self.folder.folder / "recorded_series.png")
+        except LfdiaError as exc:  # a demonstration without motion has no crop
+            self.state = dataclasses.replace(self.state, message=f"{self.state.message} (no crop plot: {exc})")
+
+    def _do_learn(self) -> None:
+        from ...demonstration import read_demonstration
+        from ...task import save_task
+        from ...task_learning import learn_task
+        from ...task_plots import plot_learning
+
+        demo = read_demonstration(self.folder.demonstration, min_samples=10)
+        task = learn_task(demo, accuracy=self.state.accuracy)
+        save_task(self.folder.task, task)
+        plot_learning(demo, task, self.folder.folder)
+        self.state = self.state.learn(n_skills=len(task.skills))
+
+    def _do_relocate(self) -> None:
+        self.state = self.state.relocate()
+
+    def _do_done(self) -> None:
+        self.state = self.state.done()
+
+    def _do_reproduce(self) -> None:
+        from ...task import load_task
+        from ...task_output import write_task_outputs
+        from ...task_rollout import reproduce
+
+        if self.state.backend == "hardware":
+            raise HardwareError("the hardware backend (UR RTDE) is not part of this build; choose simulation")
+        task = load_task(self.folder.task)
+        run = reproduce(task, mode=self.state.reproduction_mode)
+        report = write_task_outputs(self.folder.folder / f"reproduction_{self.state.reproduction_mode}", task, run)
+        self.state = self.state.reproduce(summary=f"{report['reproduced_s']:.1f} s, {len(task.skills)} skills")
+
+    # -- loop ----------------------------------------------------------------------
+    def run(self, *, rate_hz: float = 30.0, duration_s: float | None = None, should_stop=None) -> None:
+        """Step at ``rate_hz`` until ``duration_s`` passes, ``should_stop()`` is true or Ctrl-C."""
+        period = 1.0 / rate_hz
+        start = time.monotonic()
+        k = 0
+        try:
+            while duration_s is None or time.monotonic() - start < duration_s:
+                if should_stop is not None and should_stop():
+                    break
+                self.step()
+                k += 1
+                time.sleep(max(0.0, start + k * period - time.monotonic()))
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+            self.recorder = None

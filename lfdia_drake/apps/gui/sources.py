@@ -1,0 +1,124 @@
+"""Live pose sources of the guidance view: Meshcat sliders and an LCM tracker bridge.
+
+Both answer ``pose(t) -> (p (3,) m, q (4,) wxyz)`` and ``objects(t) ->
+{name: (p, q)}`` like :class:`lfdia_drake.guidance.poses.Playback`.
+
+Tracker bridge message (LCM): Drake's ``drake.lcmt_viewer_draw``, which
+ships with pydrake, one message per tracker frame on one channel
+(default ``LFDIA_TRACKER``):
+
+- ``timestamp``: int64, tracker time in ms;
+- ``num_links``: number of tracked bodies;
+- ``link_name[i]``: body name; ``"device"`` (required for guidance),
+  ``"workpiece"``, ``"assembly_point"`` or a dynamic object's name;
+- ``robot_num[i]``: 0 (unused);
+- ``position[i]``: float[3], position of the body frame in W, m;
+- ``quaternion[i]``: float[4], (w, x, y, z), orientation in W.
+
+:func:`encode_tracker_message` writes this layout (for bridges and tests).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...errors import InputError
+from ...guidance.poses import SLIDERS, pose_from_sliders, sliders_from_pose
+
+DEFAULT_CHANNEL = "LFDIA_TRACKER"
+SLIDER_PREFIX = "device "
+
+
+class SliderSource:
+    """Device teleoperated with six Meshcat sliders (x, y, z in m; roll, pitch, yaw in rad)."""
+
+    def __init__(self, meshcat, start_pose: tuple):
+        self.meshcat = meshcat
+        start = sliders_from_pose(*start_pose)
+        for name, lo, hi in SLIDERS:
+            step = 0.005 if name in ("x", "y", "z") else 0.01
+            meshcat.AddSlider(SLIDER_PREFIX + name, lo, hi, step, float(np.clip(start[name], lo, hi)))
+
+    def pose(self, t: float) -> tuple:
+        return pose_from_sliders(*(self.meshcat.GetSliderValue(SLIDER_PREFIX + n) for n, _, _ in SLIDERS))
+
+    def objects(self, t: float) -> dict:
+        return {}
+
+    def gripper(self, t: float):
+        return None
+
+
+def encode_tracker_message(poses: dict, *, timestamp_ms: int = 0) -> bytes:
+    """``lcmt_viewer_draw`` bytes of ``{name: (p (3,) m, q (4,) wxyz)}``."""
+    from drake import lcmt_viewer_draw
+
+    msg = lcmt_viewer_draw()
+    msg.timestamp = int(timestamp_ms)
+    msg.num_links = len(poses)
+    msg.link_name = list(poses)
+    msg.robot_num = [0] * len(poses)
+    msg.position = [[float(v) for v in np.asarray(p, float).reshape(3)] for p, _ in poses.values()]
+    msg.quaternion = [[float(v) for v in np.asarray(q, float).reshape(4)] for _, q in poses.values()]
+    return msg.encode()
+
+
+def decode_tracker_message(data: bytes) -> tuple:
+    """``(timestamp_ms, {name: (p, q)})`` of an ``lcmt_viewer_draw`` message; quaternions normalised."""
+    from drake import lcmt_viewer_draw
+
+    try:
+        msg = lcmt_viewer_draw.decode(data)
+    except ValueError as exc:
+        raise InputError(f"tracker message is not an lcmt_viewer_draw: {exc}") from None
+    poses = {}
+    for i, name in enumerate(msg.link_name):
+        p, q = np.array(msg.position[i], float), np.array(msg.quaternion[i], float)
+        n = np.linalg.norm(q)
+        if not (np.all(np.isfinite(p)) and np.isfinite(n) and n > 1e-9):
+            raise InputError(f"tracker message: body '{name}' has pose {p}, {q}; need finite values, non-zero q")
+        poses[name] = (p, q / n)
+    return msg.timestamp, poses
+
+
+class LcmSource:
+    """Latest tracker poses received on an LCM channel (see the module docstring).
+
+    ``url`` is the LCM URL (default: LCM's default; tests use
+    ``udpm://239.255.76.67:PORT?ttl=0``). Until the first message with a
+    ``device`` arrives, ``pose`` returns ``fallback``.
+    """
+
+    def __init__(self, channel: str = DEFAULT_CHANNEL, *, url: str | None = None, fallback: tuple | None = None):
+        from pydrake.lcm import DrakeLcm
+
+        self.lcm = DrakeLcm() if url is None else DrakeLcm(url)
+        self.channel = channel
+        self.latest: dict = {}
+        self.timestamp_ms: int | None = None
+        self.messages = 0
+        self.fallback = fallback
+        self.lcm.Subscribe(channel, self._handle)
+
+    def _handle(self, data: bytes) -> None:
+        self.timestamp_ms, poses = decode_tracker_message(data)
+        self.latest.update(poses)
+        self.messages += 1
+
+    def poll(self, timeout_ms: int = 0) -> int:
+        """Handle pending messages; returns how many were handled."""
+        return self.lcm.HandleSubscriptions(timeout_ms)
+
+    def pose(self, t: float) -> tuple:
+        self.poll()
+        if "device" not in self.latest:
+            if self.fallback is None:
+                raise InputError(f"no 'device' pose received on LCM channel {self.channel} yet")
+            return self.fallback
+        return self.latest["device"]
+
+    def objects(self, t: float) -> dict:
+        return {k: v for k, v in self.latest.items() if k != "device"}
+
+    def gripper(self, t: float):
+        return None

@@ -1,0 +1,103 @@
+"""``lfdia gui``: the guidance view and operator interface in the browser (issue 12).
+
+``lfdia gui --scenario NAME_OR_FILE [--map MAP.npz] [--source
+csv:FILE|sliders|lcm:CHANNEL] [--data DIR] [--port N] [--duration S]``
+serves Meshcat on localhost and prints its URL. Without ``--map`` the map
+is built (with progress); without ``--source`` the device starts pointing
+down over the middle of the task space and is moved with sliders.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("gui", help="guided demonstration and the LfD-IA operator interface in Meshcat")
+    p.add_argument("--scenario", required=True, help="built-in scenario name or scenario YAML file (needs a task_space)")
+    p.add_argument("--map", type=Path, help="saved HAP map (.npz); default: build it now")
+    p.add_argument("--source", default="sliders", help="device pose source: sliders (default), csv:FILE, lcm:CHANNEL")
+    p.add_argument("--lcm-url", help="LCM URL for --source lcm: (default: LCM's default)")
+    p.add_argument("--data", type=Path, default=Path("lfdia_data"), help="folder of the series/task folders")
+    p.add_argument("--port", type=int, help="Meshcat port (default: first free from 7000)")
+    p.add_argument("--rate", type=float, default=30.0, help="refresh rate, Hz (default 30)")
+    p.add_argument("--duration", type=float, help="stop after this many seconds (default: until Ctrl-C)")
+    p.set_defaults(func=gui_command)
+
+
+def load_scenario_arg(text: str):
+    from ..scenario import builtin_scenarios, load_builtin_scenario, load_scenario
+
+    if text in builtin_scenarios():
+        return load_builtin_scenario(text)
+    if Path(text).is_file():
+        return load_scenario(text)
+    raise InputError(f"--scenario {text!r}: neither a built-in scenario ({', '.join(builtin_scenarios())}) nor a file")
+
+
+def _progress(label: str):
+    tty = sys.stderr.isatty()
+
+    def report(done: int, total: int) -> None:
+        if tty:
+            print(f"\r{label}: {done}/{total}", end="" if done < total else "\n", file=sys.stderr, flush=True)
+
+    return report
+
+
+def load_or_build_map(scenario, map_path):
+    """The HAP map (``lfdia_drake.hap``) when available, else the reachability stand-in."""
+    try:
+        from ..hap import HapMap, build_hap_map
+    except ImportError:
+        HapMap = build_hap_map = None
+    if map_path is not None:
+        if HapMap is None:
+            raise InputError(f"--map {map_path}: reading HAP maps needs lfdia_drake.hap, which this build lacks")
+        return HapMap.load(map_path, scenario=scenario)
+    if build_hap_map is not None:
+        return build_hap_map(scenario, progress=_progress("HAP map"))
+    from ..guidance.reach_map import ReachabilityMap
+
+    print("note: lfdia_drake.hap is not available; showing reachability and collision only "
+          "(no configuration changes)", file=sys.stderr)
+    return ReachabilityMap(scenario, progress=_progress("reachability map"))
+
+
+def make_source(text: str, *, meshcat, start, lcm_url=None):
+    from ..apps.gui.sources import LcmSource, SliderSource
+
+    if text == "sliders":
+        return SliderSource(meshcat, start)
+    kind, _, arg = text.partition(":")
+    if kind == "csv" and arg:
+        from ..demonstration import read_demonstration
+        from ..guidance.poses import Playback
+
+        return Playback(read_demonstration(arg))
+    if kind == "lcm" and arg:
+        return LcmSource(arg, url=lcm_url, fallback=start)
+    raise InputError(f"--source {text!r}: expected sliders, csv:FILE or lcm:CHANNEL")
+
+
+def gui_command(args) -> int:
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from ..apps.gui.app import GuiApp, voxel_map_of
+    from ..guidance.poses import start_pose
+
+    scenario = load_scenario_arg(args.scenario)
+    if scenario.task_space is None:
+        raise InputError(f"--scenario {args.scenario}: the scenario has no task_space")
+    hap_map = load_or_build_map(scenario, args.map)
+    meshcat = Meshcat(MeshcatParams(host="localhost", port=args.port))
+    voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
+    source = make_source(args.source, meshcat=meshcat, start=start_pose(voxels.centres, voxels.size),
+                         lcm_url=args.lcm_url)
+    app = GuiApp(meshcat, scenario=scenario, hap_map=hap_map, source=source, data_root=args.data)
+    print(f"LfD-IA interface: {meshcat.web_url()}", flush=True)
+    app.run(rate_hz=args.rate, duration_s=args.duration)
+    return 0

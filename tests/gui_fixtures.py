@@ -1,0 +1,90 @@
+"""Shared pieces of the GUI tests: a hand-made map with the HapMap interface, pixel helpers."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from lfdia_drake.guidance.voxels import forward_axis
+
+
+class HandMap:
+    """HapMap-like map on a scenario's task space with a given status per pose.
+
+    ``set_dynamic_object`` marks every pose within the object's bounding
+    sphere (plus ``margin``) as collision (status 2): a closed-form stand-in
+    for the map's dynamic update, enough to see the redraw happen.
+    """
+
+    def __init__(self, task_space, status_of):
+        P, Q = task_space.positions(), task_space.quaternions()
+        self.positions = np.repeat(P, len(Q), axis=0)
+        self.quaternions = np.tile(Q, (len(P), 1))
+        self.forward_axes = forward_axis(self.quaternions)
+        self._base = np.asarray(status_of(self.positions, self.forward_axes), dtype=np.int8)
+        self.status = self._base.copy()
+        self.objects = {}
+
+    def set_dynamic_object(self, obj, margin: float = 0.05):
+        before = self.status.copy()
+        self.objects[obj.name] = obj
+        self.status = self._base.copy()
+        for o in self.objects.values():
+            r = 0.5 * np.linalg.norm(o.size) + margin
+            self.status[np.linalg.norm(self.positions - np.asarray(o.position), axis=1) <= r] = 2
+        return np.flatnonzero(self.status != before)
+
+
+def png_to_array(png: bytes) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+
+
+def is_red(rgb) -> np.ndarray:
+    rgb = np.asarray(rgb)
+    return (rgb[..., 0] > 150) & (rgb[..., 0] > rgb[..., 1] + 60) & (rgb[..., 0] > rgb[..., 2] + 60)
+
+
+def is_reddish(rgb) -> np.ndarray:
+    """Red voxels drawn faded over grey: red clearly above green and blue, green close to blue (not orange)."""
+    rgb = np.asarray(rgb)
+    return ((rgb[..., 0] > rgb[..., 1] + 25) & (rgb[..., 0] > rgb[..., 2] + 25)
+            & (np.abs(rgb[..., 1] - rgb[..., 2]) < 40))
+
+
+def is_blue(rgb) -> np.ndarray:
+    rgb = np.asarray(rgb)
+    return (rgb[..., 2] > 120) & (rgb[..., 2] > rgb[..., 0] + 60)
+
+
+PROJECT_JS = """
+(() => {
+  const m = viewer.scene_tree.find(['guidance']).object.matrixWorld.elements;
+  const v = viewer.camera.matrixWorldInverse.elements;
+  const p = viewer.camera.projectionMatrix.elements;
+  const r = viewer.renderer.domElement.getBoundingClientRect();
+  return {m: Array.from(m), v: Array.from(v), p: Array.from(p), w: r.width, h: r.height};
+})()
+"""
+
+
+def project(page, points_W) -> np.ndarray:
+    """Pixel (column, row) of W points in the page's Meshcat view."""
+    cam = page.evaluate(PROJECT_JS)
+    M, V, P = (np.array(cam[k]).reshape(4, 4).T for k in ("m", "v", "p"))  # three.js is column-major
+    x = np.column_stack([np.asarray(points_W, float), np.ones(len(points_W))])
+    clip = (P @ V @ M @ x.T).T
+    ndc = clip[:, :3] / clip[:, 3:4]
+    return np.column_stack([(ndc[:, 0] + 1) * 0.5 * cam["w"], (1 - ndc[:, 1]) * 0.5 * cam["h"]])
+
+
+def fraction_with(mask, pixels, radius: int = 3) -> float:
+    """Fraction of pixel positions with a masked pixel within ``radius``."""
+    h, w = mask.shape
+    hits = 0
+    for c, r in np.round(pixels).astype(int):
+        if 0 <= r < h and 0 <= c < w:
+            hits += bool(mask[max(r - radius, 0):r + radius + 1, max(c - radius, 0):c + radius + 1].any())
+    return hits / max(len(pixels), 1)
