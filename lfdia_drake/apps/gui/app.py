@@ -63,6 +63,7 @@ class GuiApp:
         self._record_t0 = 0.0
         self._dynamic = {o.name: o for o in scenario.dynamic_objects}
         self._t0 = time.monotonic()
+        self._now = 0.0
         self.frames = 0
         self.last_stats = None
         self.panel.show(self.state)
@@ -74,6 +75,7 @@ class GuiApp:
     # -- one frame ---------------------------------------------------------------
     def step(self, t: float | None = None):
         t = time.monotonic() - self._t0 if t is None else t
+        self._now = t
         if self.state.phase not in (Phase.RECORDING, Phase.RELOCATING):
             self.state = self.state.with_ids(*self.panel.ids())
         for event in self.panel.events():
@@ -83,14 +85,18 @@ class GuiApp:
         self._move_dynamic(objects)
         self.last_stats = self.view.update(p, q)
         if self.recorder is not None:
-            poses = {"device": (p, q), **{k: v for k, v in objects.items() if k in self.recorder.bodies}}
-            for name in self.recorder.bodies:
-                poses.setdefault(name, self._last_poses.get(name))
-            self._last_poses = poses
-            self.recorder.append(t - self._record_t0, poses, self.source.gripper(t))
+            self._record(t, p, q, objects)
         self.panel.show(self.state, reason=self.view.last.reason_text())
         self.frames += 1
         return self.last_stats
+
+    def _record(self, t, p, q, objects) -> None:
+        """Append a sample; a body the tracker lost in this frame keeps its last pose."""
+        poses = {**self._last_poses, **{k: v for k, v in objects.items() if k in self.recorder.bodies}}
+        poses["device"] = (p, q)
+        self._last_poses = poses
+        if all(b in poses for b in self.recorder.bodies):
+            self.recorder.append(t - self._record_t0, poses, self.source.gripper(t))
 
     def _move_dynamic(self, objects: dict) -> None:
         """Tracked dynamic objects that moved: map's dynamic update, redraw (Section 3.3)."""
@@ -137,7 +143,7 @@ class GuiApp:
 
     def _do_record(self) -> None:
         state = self.state.record()
-        t = time.monotonic() - self._t0
+        t = self._now  # the first sample is the next frame's, at t > _now
         bodies = ["device"] + [b for b in self.source.objects(t) if b not in self._dynamic]
         self._last_poses = {}
         self.recorder = DemonstrationRecorder(self.folder.demonstration, bodies=bodies,

@@ -1,0 +1,96 @@
+"""The operator interface end to end on the server side: Check, Learn, Reproduce, Record; lfdia gui."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lfdia_drake.errors import GuidanceError
+from lfdia_drake.guidance.operator import Phase
+from lfdia_drake.scenario import load_builtin_scenario
+
+from .gui_fixtures import HandMap
+
+DEMO = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstrations" / "pick_and_place.csv"
+
+
+@pytest.fixture(scope="module")
+def meshcat():
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    return Meshcat(MeshcatParams(host="127.0.0.1", port=7481))
+
+
+def make_app(meshcat, data_root, source):
+    from lfdia_drake.apps.gui.app import GuiApp
+
+    meshcat.Delete()
+    meshcat.DeleteAddedControls()
+    scenario = load_builtin_scenario("chapter3_wall")
+    hand = HandMap(scenario.task_space, lambda p, z: np.where(p[:, 0] > 0.15, 3, 0))
+    return GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source, data_root=data_root, show_scene=False)
+
+
+def test_check_finds_a_recording_then_learn_and_reproduce(meshcat, tmp_path):
+    from lfdia_drake.demonstration import read_demonstration
+    from lfdia_drake.guidance.poses import Playback
+    from lfdia_drake.task import load_task
+
+    app = make_app(meshcat, tmp_path, Playback(read_demonstration(DEMO)))
+    (tmp_path / "series_1" / "task_1").mkdir(parents=True)
+    shutil.copy(DEMO, tmp_path / "series_1" / "task_1" / "demonstration.csv")
+    app.step()
+    with pytest.raises(GuidanceError, match="'learn' is not enabled"):
+        app.press("learn")
+    app.press("check")
+    assert app.state.has_recording and not app.state.has_task
+    app.handle(("cycle", "accuracy"))
+    assert app.state.accuracy == "high"
+    app.press("learn")
+    task = load_task(app.folder.task)
+    assert app.state.has_task and len(task.skills) == 6, app.state.message
+    assert {"check", "relocate", "reproduce"} <= app.state.enabled()
+    assert any(p.suffix == ".png" for p in app.folder.folder.iterdir())  # Fig. 6.5 / 6.6 views
+    app.handle(("cycle", "backend"))
+    app.press("reproduce")
+    assert "hardware" in app.state.message and "not part of this build" in app.state.message
+    app.handle(("cycle", "backend"))
+    app.press("reproduce")
+    assert app.state.message.startswith("Reproduced (testing, simulation)"), app.state.message
+    assert (app.folder.folder / "reproduction_testing").is_dir()
+
+
+def test_record_from_a_playback_source_writes_every_frame(meshcat, tmp_path):
+    from lfdia_drake.demonstration import read_demonstration
+    from lfdia_drake.guidance.poses import Playback
+
+    playback = Playback(read_demonstration(DEMO), speed=8.0, loop=False)
+    app = make_app(meshcat, tmp_path, playback)
+    app.step(0.0)
+    app.press("check")
+    app.press("record")
+    for k in range(1, 41):
+        app.step(0.05 * k)
+    app.press("stop")
+    assert app.state.phase is Phase.READY and app.state.enabled() == {"check", "learn"}
+    rec = read_demonstration(app.folder.demonstration)
+    assert len(rec.t) == 40 and set(rec.bodies) == {"device", "workpiece", "assembly_point"}
+    np.testing.assert_allclose(rec.t, 0.05 * np.arange(1, 41), atol=1e-12)  # Record pressed at t = 0
+    for k in (0, 20, 39):
+        np.testing.assert_allclose(rec.bodies["device"].positions[k], playback.pose(0.05 * (k + 1))[0], atol=1e-8)
+    assert rec.gripper is not None
+    assert (app.folder.folder / "recorded_series.png").is_file(), app.state.message  # Fig. 6.4 view
+
+
+def test_lfdia_gui_prints_the_url_and_stops(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
+                          "7483", "--duration", "1.5", "--data", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "LfD-IA interface: http://localhost:7483" in out.stdout
+    bad = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--source",
+                          "webcam"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--source 'webcam'" in bad.stderr
