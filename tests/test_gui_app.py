@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lfdia_drake.errors import GuidanceError
+from lfdia_drake.common.errors import GuidanceError
 from lfdia_drake.guidance.operator import Phase
-from lfdia_drake.scenario import load_builtin_scenario
+from lfdia_drake.robot.scenario import load_builtin_scenario
 
 from .gui_fixtures import HandMap
 
@@ -37,7 +37,7 @@ def make_app(meshcat, data_root, source):
 def test_check_finds_a_recording_then_learn_and_reproduce(meshcat, tmp_path):
     from lfdia_drake.demonstration import read_demonstration
     from lfdia_drake.guidance.poses import Playback
-    from lfdia_drake.task import load_task
+    from lfdia_drake.mtm.task import load_task
 
     app = make_app(meshcat, tmp_path, Playback(read_demonstration(DEMO)))
     (tmp_path / "series_1" / "task_1").mkdir(parents=True)

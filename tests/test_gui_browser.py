@@ -14,7 +14,7 @@ import pytest
 from lfdia_drake.apps.gui.headless import HeadlessPage, find_chromium
 from lfdia_drake.demonstration import read_demonstration
 from lfdia_drake.guidance.operator import Phase
-from lfdia_drake.scenario import DynamicObject, load_builtin_scenario
+from lfdia_drake.robot.scenario import DynamicObject, load_builtin_scenario
 
 from .gui_fixtures import HandMap, fraction_with, is_blue, is_red, is_reddish, png_to_array, project
 

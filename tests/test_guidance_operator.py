@@ -4,7 +4,7 @@ import itertools
 
 import pytest
 
-from lfdia_drake.errors import GuidanceError, InputError
+from lfdia_drake.common.errors import GuidanceError, InputError
 from lfdia_drake.guidance.operator import ACTIONS, OperatorState, Phase
 from lfdia_drake.guidance.store import TaskFolder
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from lfdia_drake.demonstration import read_demonstration
-from lfdia_drake.errors import DemonstrationError, InputError
+from lfdia_drake.common.errors import DemonstrationError, InputError
 from lfdia_drake.guidance.recording import DemonstrationRecorder, repair_recording
 
 

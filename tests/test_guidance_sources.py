@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lfdia_drake.demonstration import BodyTrajectory, Demonstration
-from lfdia_drake.errors import InputError
+from lfdia_drake.common.errors import InputError
 from lfdia_drake.guidance.poses import DOWN, Playback, pose_from_sliders, sliders_from_pose, start_pose
 
 
@@ -38,7 +38,7 @@ def test_slider_pose_matches_drake_roll_pitch_yaw_and_round_trips():
         v = rng.uniform(-1, 1, 6)
         p, q = pose_from_sliders(*v)
         R = RotationMatrix(RollPitchYaw(v[3:])).matrix()
-        from lfdia_drake.rotations import to_rotation_matrix
+        from lfdia_drake.common.rotations import to_rotation_matrix
 
         np.testing.assert_allclose(to_rotation_matrix(q), R, atol=1e-12)
         back = sliders_from_pose(p, q)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lfdia_drake.errors import InputError
+from lfdia_drake.common.errors import InputError
 from lfdia_drake.guidance.voxels import REASONS, VoxelMap, VoxelRule, activate, box_distance, forward_axis
 
 S45 = np.sqrt(0.5)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import InputError
+from lfdia_drake.common.errors import InputError
 
 
 def register(subparsers) -> None:
@@ -29,7 +29,7 @@ def register(subparsers) -> None:
 
 
 def load_scenario_arg(text: str):
-    from ..scenario import builtin_scenarios, load_builtin_scenario, load_scenario
+    from lfdia_drake.robot.scenario import builtin_scenarios, load_builtin_scenario, load_scenario
 
     if text in builtin_scenarios():
         return load_builtin_scenario(text)
@@ -51,7 +51,7 @@ def _progress(label: str):
 def load_or_build_map(scenario, map_path):
     """The HAP map (``lfdia_drake.hap``) when available, else the reachability stand-in."""
     try:
-        from ..hap import HapMap, build_hap_map
+        from lfdia_drake.hap import HapMap, build_hap_map
     except ImportError:
         HapMap = build_hap_map = None
     if map_path is not None:
@@ -60,7 +60,7 @@ def load_or_build_map(scenario, map_path):
         return HapMap.load(map_path, scenario=scenario)
     if build_hap_map is not None:
         return build_hap_map(scenario, progress=_progress("HAP map"))
-    from ..guidance.reach_map import ReachabilityMap
+    from lfdia_drake.guidance.reach_map import ReachabilityMap
 
     print("note: lfdia_drake.hap is not available; showing reachability and collision only "
           "(no configuration changes)", file=sys.stderr)
@@ -68,14 +68,14 @@ def load_or_build_map(scenario, map_path):
 
 
 def make_source(text: str, *, meshcat, start, lcm_url=None):
-    from ..apps.gui.sources import LcmSource, SliderSource
+    from lfdia_drake.apps.gui.sources import LcmSource, SliderSource
 
     if text == "sliders":
         return SliderSource(meshcat, start)
     kind, _, arg = text.partition(":")
     if kind == "csv" and arg:
-        from ..demonstration import read_demonstration
-        from ..guidance.poses import Playback
+        from lfdia_drake.demonstration import read_demonstration
+        from lfdia_drake.guidance.poses import Playback
 
         return Playback(read_demonstration(arg))
     if kind == "lcm" and arg:
@@ -86,8 +86,8 @@ def make_source(text: str, *, meshcat, start, lcm_url=None):
 def gui_command(args) -> int:
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    from ..apps.gui.app import GuiApp, voxel_map_of
-    from ..guidance.poses import start_pose
+    from lfdia_drake.apps.gui.app import GuiApp, voxel_map_of
+    from lfdia_drake.guidance.poses import start_pose
 
     scenario = load_scenario_arg(args.scenario)
     if scenario.task_space is None:

@@ -10,7 +10,7 @@ task is learned **Relocate** and **Reproduce** too) or finds none (then
 collaborative / industrial) and Simulation / Hardware to Reproduce.
 
 :class:`OperatorState` is immutable; every transition returns a new state
-and raises :class:`~lfdia_drake.errors.GuidanceError` for an action that is
+and raises :class:`~lfdia_drake.common.errors.GuidanceError` for an action that is
 not enabled, so the interface can only offer what the state allows. The
 facts a transition needs (what Check found) are passed in; nothing here
 touches files or screens.
@@ -22,7 +22,7 @@ import dataclasses
 import enum
 import re
 
-from ..errors import GuidanceError, InputError
+from lfdia_drake.common.errors import GuidanceError, InputError
 
 ACTIONS = ("check", "record", "stop", "learn", "relocate", "done", "reproduce")
 ACCURACY_MODES = ("low", "moderate", "high")

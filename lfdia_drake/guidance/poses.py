@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 
-from .. import rotations as rot
-from ..demo_processing import slerp_series
-from ..demonstration import DEVICE
-from ..errors import InputError
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.demonstration.processing import slerp_series
+from lfdia_drake.demonstration import DEVICE
+from lfdia_drake.common.errors import InputError
 
 #: Slider names and ranges (m, rad) of the teleoperated device.
 SLIDERS = (("x", -1.0, 1.0), ("y", -1.0, 1.0), ("z", 0.0, 1.0),

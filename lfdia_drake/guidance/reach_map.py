@@ -17,9 +17,9 @@ import dataclasses
 
 import numpy as np
 
-from ..errors import InputError
-from ..rotations import to_rigid_transform
-from .voxels import STATUS_COLLISION, STATUS_REPRODUCIBLE, STATUS_UNREACHABLE, forward_axis
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.rotations import to_rigid_transform
+from lfdia_drake.guidance.voxels import STATUS_COLLISION, STATUS_REPRODUCIBLE, STATUS_UNREACHABLE, forward_axis
 
 STATUS_NAMES = {0: "reproducible", 1: "unreachable", 2: "collision", 3: "configuration_change"}
 
@@ -36,7 +36,7 @@ class ReachabilityMap:
     """
 
     def __init__(self, scenario, *, progress=None):
-        from ..collision import CollisionModel
+        from lfdia_drake.robot.collision import CollisionModel
 
         ts = scenario.task_space
         if ts is None:

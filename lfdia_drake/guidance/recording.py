@@ -2,7 +2,7 @@
 
 :class:`DemonstrationRecorder` writes the project's CSV layout (spec
 NOTES.md, "Demonstration file format", the layout of
-:func:`lfdia_drake.demonstration_csv.format_demonstration`) as samples
+:func:`lfdia_drake.demonstration.csv_format.format_demonstration`) as samples
 arrive: the header at once, then the samples in chunks, each chunk one
 ``write`` on an append-only descriptor followed by ``fsync``. A process
 killed mid-recording therefore loses at most the unflushed chunk; every
@@ -20,10 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..demonstration import DEVICE, POSE_FIELDS
-from ..errors import DemonstrationError, InputError
-
-POSE_FORMAT = "%.9g"  # the same resolution as demonstration_csv.POSE_FORMAT
+from lfdia_drake.demonstration import DEVICE, POSE_FIELDS
+from lfdia_drake.common.errors import DemonstrationError, InputError
+from lfdia_drake.demonstration.csv_format import POSE_FORMAT
 
 
 class DemonstrationRecorder:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from .operator import check_id
+from lfdia_drake.guidance.operator import check_id
 
 DEMONSTRATION = "demonstration.csv"
 TASK = "task.json"

@@ -23,7 +23,7 @@ import dataclasses
 
 import numpy as np
 
-from ..errors import InputError
+from lfdia_drake.common.errors import InputError
 
 #: HAP status codes (contract of ``lfdia_drake.hap.HapMap.status``).
 STATUS_REPRODUCIBLE, STATUS_UNREACHABLE, STATUS_COLLISION, STATUS_CONFIGURATION_CHANGE = 0, 1, 2, 3

@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import GuidanceError, HardwareError, LfdiaError
-from ...guidance.operator import OperatorState, Phase
-from ...guidance.recording import DemonstrationRecorder
-from ...guidance.store import TaskFolder
-from ...guidance.voxels import VoxelMap, VoxelRule
-from .panel import OperatorPanel, next_choice
-from .view import GuidanceView
+from lfdia_drake.common.errors import GuidanceError, HardwareError, LfdiaError
+from lfdia_drake.guidance.operator import OperatorState, Phase
+from lfdia_drake.guidance.recording import DemonstrationRecorder
+from lfdia_drake.guidance.store import TaskFolder
+from lfdia_drake.guidance.voxels import VoxelMap, VoxelRule
+from lfdia_drake.apps.gui.panel import OperatorPanel, next_choice
+from lfdia_drake.apps.gui.view import GuidanceView
 
 
 def voxel_map_of(hap_map, *, size: float) -> VoxelMap:
@@ -160,8 +160,8 @@ class GuiApp:
             self._verification_plot()
 
     def _verification_plot(self) -> None:
-        from ...demo_processing import motion_span, plot_verification
-        from ...demonstration import read_demonstration
+        from lfdia_drake.demonstration.processing import motion_span, plot_verification
+        from lfdia_drake.demonstration import read_demonstration
 
         demo = read_demonstration(self.folder.demonstration)
         try:
@@ -170,10 +170,10 @@ class GuiApp:
             self.state = dataclasses.replace(self.state, message=f"{self.state.message} (no crop plot: {exc})")
 
     def _do_learn(self) -> None:
-        from ...demonstration import read_demonstration
-        from ...task import save_task
-        from ...task_learning import learn_task
-        from ...task_plots import plot_learning
+        from lfdia_drake.demonstration import read_demonstration
+        from lfdia_drake.mtm.task import save_task
+        from lfdia_drake.mtm.learning import learn_task
+        from lfdia_drake.mtm.plots import plot_learning
 
         demo = read_demonstration(self.folder.demonstration, min_samples=10)
         task = learn_task(demo, accuracy=self.state.accuracy)
@@ -188,9 +188,9 @@ class GuiApp:
         self.state = self.state.done()
 
     def _do_reproduce(self) -> None:
-        from ...task import load_task
-        from ...task_output import write_task_outputs
-        from ...task_rollout import reproduce
+        from lfdia_drake.mtm.task import load_task
+        from lfdia_drake.mtm.output import write_task_outputs
+        from lfdia_drake.mtm.reproduction import reproduce
 
         if self.state.backend == "hardware":
             raise HardwareError("the hardware backend (UR RTDE) is not part of this build; choose simulation")

@@ -18,7 +18,7 @@ import tempfile
 import time
 import urllib.request
 
-from ...errors import LfdiaError
+from lfdia_drake.common.errors import LfdiaError
 
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
                   "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-component-update",

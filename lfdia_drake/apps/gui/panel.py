@@ -17,7 +17,7 @@ event does (``lfdia_drake.apps.gui.app``).
 
 from __future__ import annotations
 
-from ...guidance.operator import ACCURACY_MODES, BACKENDS, REPRODUCTION_MODES, OperatorState
+from lfdia_drake.guidance.operator import ACCURACY_MODES, BACKENDS, REPRODUCTION_MODES, OperatorState
 
 LABELS = {"check": "Check", "record": "Record", "stop": "Stop", "learn": "Learn", "relocate": "Relocate",
           "done": "Done", "reproduce": "Reproduce"}

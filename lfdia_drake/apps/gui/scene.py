@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ...scenario import Scenario, add_scenario_models, set_default_state
+from lfdia_drake.robot.scenario import Scenario, add_scenario_models, set_default_state
 
 
 def scene_geometry(scenario: Scenario) -> list:

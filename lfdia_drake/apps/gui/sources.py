@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import InputError
-from ...guidance.poses import SLIDERS, pose_from_sliders, sliders_from_pose
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.guidance.poses import SLIDERS, pose_from_sliders, sliders_from_pose
 
 DEFAULT_CHANNEL = "LFDIA_TRACKER"
 SLIDER_PREFIX = "device "

@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
-from ...guidance.voxels import Activation, VoxelMap, VoxelRule, activate
-from ...rotations import to_rigid_transform
+from lfdia_drake.guidance.voxels import Activation, VoxelMap, VoxelRule, activate
+from lfdia_drake.common.rotations import to_rigid_transform
 
 ROOT = "/guidance"
 GREY = (0.62, 0.62, 0.62, 1.0)
@@ -99,7 +99,7 @@ class GuidanceView:
 
     def draw_scene(self, scenario) -> None:
         """Scene geometry in grey (robot hidden) and dynamic objects in colour."""
-        from .scene import scene_geometry
+        from lfdia_drake.apps.gui.scene import scene_geometry
 
         for path, shape, X_WG, is_robot in scene_geometry(scenario):
             group = "robot" if is_robot else "scene"
@@ -110,7 +110,7 @@ class GuidanceView:
             self.draw_dynamic_object(obj, colour=DYNAMIC_COLOURS[k % len(DYNAMIC_COLOURS)])
 
     def draw_dynamic_object(self, obj, *, colour=DYNAMIC_COLOURS[0]) -> None:
-        from ...collision import make_shape
+        from lfdia_drake.robot.collision import make_shape
 
         path = f"{ROOT}/objects/{obj.name}"
         self.meshcat.SetObject(path, make_shape(obj), _rgba(colour))
@@ -139,7 +139,7 @@ class GuidanceView:
 
     def update(self, p_WD, q_WD) -> FrameStats:
         """Move the arrow to the device pose and redraw what changed."""
-        from ...guidance.voxels import forward_axis, snap_to_grid
+        from lfdia_drake.guidance.voxels import forward_axis, snap_to_grid
 
         start = time.perf_counter()
         fade_origin = snap_to_grid(self.voxels, p_WD) if self.snap_fade else None
