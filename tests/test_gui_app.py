@@ -54,13 +54,31 @@ def test_check_finds_a_recording_then_learn_and_reproduce(meshcat, tmp_path):
     assert app.state.has_task and len(task.skills) == 6, app.state.message
     assert {"check", "relocate", "reproduce"} <= app.state.enabled()
     assert any(p.suffix == ".png" for p in app.folder.folder.iterdir())  # Fig. 6.5 / 6.6 views
+    assert meshcat.HasPath("/guidance/views/2_learned")  # Fig. 6.4 to 6.6 as images in the page
+    # Relocate (Fig. 6.7): move the workpiece 0.1 m in -x with its slider, Done saves it
+    app.press("relocate")
+    assert app.state.enabled() == {"done"}
+    x0 = task.objects["workpiece"][0][0]
+    meshcat.SetSliderValue("workpiece x", x0 - 0.1)
+    app.step()
+    np.testing.assert_allclose(app.view.last_pose[0][:2], [x0 - 0.1, task.objects["workpiece"][0][1]], atol=1e-3)
+    app.press("done")
+    from lfdia_drake.guidance.relocation_file import load_relocation
+
+    placed = load_relocation(app.folder.relocation)
+    assert placed["workpiece"][0][0] == pytest.approx(x0 - 0.1, abs=1e-3)
+    assert "workpiece x" not in meshcat.GetSliderNames()  # the relocation sliders are gone after Done
     app.handle(("cycle", "backend"))
     app.press("reproduce")
     assert "hardware" in app.state.message and "not part of this build" in app.state.message
     app.handle(("cycle", "backend"))
     app.press("reproduce")
     assert app.state.message.startswith("Reproduced (testing, simulation)"), app.state.message
-    assert (app.folder.folder / "reproduction_testing").is_dir()
+    import json
+
+    report = json.loads((app.folder.folder / "reproduction_testing" / "report.json").read_text())
+    assert report["relocation"]["workpiece"]["p_m"][0] == pytest.approx(x0 - 0.1, abs=1e-3), report["relocation"]
+    assert meshcat.HasPath("/guidance/paths/reproduced") and meshcat.HasPath("/guidance/views/0_task_time")
 
 
 def test_record_from_a_playback_source_writes_every_frame(meshcat, tmp_path):

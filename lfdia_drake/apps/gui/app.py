@@ -60,6 +60,7 @@ class GuiApp:
         self.panel = OperatorPanel(meshcat)
         self.state = OperatorState().with_ids(*self.panel.ids())
         self.recorder: DemonstrationRecorder | None = None
+        self.relocation = None  # RelocationSliders while relocating
         self._record_t0 = 0.0
         self._dynamic = {o.name: o for o in scenario.dynamic_objects}
         self._t0 = time.monotonic()
@@ -82,6 +83,9 @@ class GuiApp:
             self.handle(event)
         p, q = self.source.pose(t)
         objects = self.source.objects(t)
+        if self.relocation is not None:
+            # Fig. 6.7: the voxels seen from the workpiece at its new place, pointing down
+            p, q = self.relocation.update(self.view)
         self._move_dynamic(objects)
         self.last_stats = self.view.update(p, q)
         if self.recorder is not None:
@@ -165,9 +169,11 @@ class GuiApp:
 
         demo = read_demonstration(self.folder.demonstration)
         try:
-            plot_verification(demo, motion_span(demo), self.folder.folder / "recorded_series.png")
+            png = plot_verification(demo, motion_span(demo), self.folder.folder / "recorded_series.png")
         except LfdiaError as exc:  # a demonstration without motion has no crop
             self.state = dataclasses.replace(self.state, message=f"{self.state.message} (no crop plot: {exc})")
+            return
+        self.view.show_views([png])  # Fig. 6.4 in the page
 
     def _do_learn(self) -> None:
         from lfdia_drake.demonstration import read_demonstration
@@ -178,13 +184,26 @@ class GuiApp:
         demo = read_demonstration(self.folder.demonstration, min_samples=10)
         task = learn_task(demo, accuracy=self.state.accuracy)
         save_task(self.folder.task, task)
-        plot_learning(demo, task, self.folder.folder)
+        self.view.show_views(plot_learning(demo, task, self.folder.folder))  # Fig. 6.4 to 6.6 in the page
         self.state = self.state.learn(n_skills=len(task.skills))
 
     def _do_relocate(self) -> None:
+        from lfdia_drake.mtm.task import load_task, yaw_of
+
+        from .relocate import RelocationSliders
+
+        task = load_task(self.folder.task)
+        start = {name: (np.asarray(task.objects[name][0], float), np.degrees(yaw_of(task.objects[name][1])))
+                 for name in ("workpiece", "assembly_point") if name in task.objects}
         self.state = self.state.relocate()
+        self.relocation = RelocationSliders(self.meshcat, start)
 
     def _do_done(self) -> None:
+        from lfdia_drake.guidance.relocation_file import save_relocation
+
+        save_relocation(self.folder.relocation, self.relocation.placements())
+        self.relocation.close()
+        self.relocation = None
         self.state = self.state.done()
 
     def _do_reproduce(self) -> None:
@@ -194,9 +213,21 @@ class GuiApp:
 
         if self.state.backend == "hardware":
             raise HardwareError("the hardware backend (UR RTDE) is not part of this build; choose simulation")
+        from lfdia_drake.demonstration import read_demonstration
+        from lfdia_drake.guidance.relocation_file import load_relocation, relocation_for
+        from lfdia_drake.mtm.task import Relocation
+
         task = load_task(self.folder.task)
-        run = reproduce(task, mode=self.state.reproduction_mode)
-        report = write_task_outputs(self.folder.folder / f"reproduction_{self.state.reproduction_mode}", task, run)
+        relocation = Relocation()
+        if self.folder.relocation.is_file():
+            relocation = relocation_for(task, load_relocation(self.folder.relocation))
+        demo = read_demonstration(self.folder.demonstration)
+        run = reproduce(task, mode=self.state.reproduction_mode, relocation=relocation)
+        out = self.folder.folder / f"reproduction_{self.state.reproduction_mode}"
+        report = write_task_outputs(out, task, run, relocation=relocation, demo=demo)
+        # Fig. 6.9: reproduction against demonstration in the scene, and the time plot in the page
+        self.view.show_paths(demonstrated=demo.bodies["device"].positions, reproduced=run.positions)
+        self.view.show_views([out / "task_time.png"])
         self.state = self.state.reproduce(summary=f"{report['reproduced_s']:.1f} s, {len(task.skills)} skills")
 
     # -- loop ----------------------------------------------------------------------

@@ -131,6 +131,25 @@ class GuidanceView:
         extent = float(np.max(hi - lo)) + 0.2
         self.meshcat.SetCameraPose(target + extent * np.array([0.75, 0.9, 0.75]), target)
 
+    def show_views(self, pngs) -> list:
+        """Verification images (Chapter 6) as panels behind the task space, facing the camera."""
+        from .images import show_images
+
+        c = self.voxels.centres
+        lo, hi = c.min(axis=0), c.max(axis=0)
+        facing = np.array([0.75, 0.9, 0.0]) / np.hypot(0.75, 0.9)  # towards look_at_task_space's camera
+        along = np.array([facing[1], -facing[0], 0.0])
+        centre = 0.5 * (lo + hi) - (0.5 * float(np.max(hi - lo)) + 0.25) * facing
+        corner = centre - 0.45 * len(list(pngs)) * along
+        return show_images(self.meshcat, list(pngs), p_WL=[corner[0], corner[1], hi[2] + 0.1], facing=facing)
+
+    def show_paths(self, *, demonstrated, reproduced) -> None:
+        """Demonstrated (blue) and reproduced (green) tool paths as lines (Fig. 6.9)."""
+        from pydrake.geometry import Rgba
+
+        self.meshcat.SetLine(f"{ROOT}/paths/demonstrated", np.asarray(demonstrated, float).T, 2.0, Rgba(0.1, 0.3, 1, 1))
+        self.meshcat.SetLine(f"{ROOT}/paths/reproduced", np.asarray(reproduced, float).T, 2.0, Rgba(0.1, 0.7, 0.2, 1))
+
     # -- per frame -----------------------------------------------------------
     def set_voxels(self, voxels: VoxelMap) -> None:
         """New map status (dynamic update): the next update redraws."""
@@ -151,6 +170,7 @@ class GuidanceView:
             self.meshcat.SetProperty(f"{ROOT}/device/red", "visible", a.alert)
             self._alert = a.alert
         self.last = a
+        self.last_pose = (np.asarray(p_WD, float), np.asarray(q_WD, float))
         return FrameStats(seconds=time.perf_counter() - start, active=int(a.near.size + a.faded.size),
                           clouds_sent=sent, alert=a.alert)
 
