@@ -24,13 +24,21 @@ def meshcat():
     return Meshcat(MeshcatParams(host="127.0.0.1", port=7481))
 
 
+X_LIMIT = 0.5  # the hand-made map is reproducible pointing down for x <= 0.5 m
+
+
 def make_app(meshcat, data_root, source):
+    import dataclasses
+
     from lfdia_drake.apps.gui.app import GuiApp
+    from lfdia_drake.robot.scenario import TaskSpace
 
     meshcat.Delete()
     meshcat.DeleteAddedControls()
-    scenario = load_builtin_scenario("chapter3_wall")
-    hand = HandMap(scenario.task_space, lambda p, z: np.where(p[:, 0] > 0.15, 3, 0))
+    # a task space over the demonstration's bench area (pick_and_place.csv), tool pointing down
+    space = TaskSpace(lower=[0.2, -0.35, 0.0], upper=[0.7, 0.15, 0.3], step=0.05, orientations=[np.array([0.0, 1, 0, 0])])
+    scenario = dataclasses.replace(load_builtin_scenario("chapter3_wall"), task_space=space)
+    hand = HandMap(space, lambda p, z: np.where(p[:, 0] > X_LIMIT + 1e-9, 3, 0))
     return GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source, data_root=data_root, show_scene=False)
 
 
@@ -58,6 +66,21 @@ def test_check_finds_a_recording_then_learn_and_reproduce(meshcat, tmp_path):
     # Relocate (Fig. 6.7): move the workpiece 0.1 m in -x with its slider, Done saves it
     app.press("relocate")
     assert app.state.enabled() == {"done"}
+    assert "Recommended places" in app.state.message and meshcat.HasPath("/guidance/recommended/workpiece")
+    from lfdia_drake.apps.gui.relocate import object_motion
+    from lfdia_drake.guidance.placements import in_r_star
+
+    from lfdia_drake.common import rotations as rot
+
+    p_OT, q_OT = object_motion(read_demonstration(DEMO), task, "workpiece")
+    p_OT, q_OT = p_OT[::5], q_OT[::5]  # the samples the search scores
+    good = app.recommendations["workpiece"]
+    assert len(p_OT) > 0 and len(good) > 0
+    for c in good[:5]:  # each recommended pose keeps the grasp in R*; the map has no R* at x > X_LIMIT
+        q_WT = rot.multiply(np.broadcast_to(c.quaternion, q_OT.shape), q_OT)
+        p_WT = c.position + p_OT @ rot.to_rotation_matrix(c.quaternion).T
+        assert in_r_star(app.voxels, p_WT, q_WT, similarity=app.view.rule.similarity).all()
+        assert np.all(p_WT[:, 0] <= X_LIMIT + 0.025)  # within the last voxel's half step
     x0 = task.objects["workpiece"][0][0]
     meshcat.SetSliderValue("workpiece x", x0 - 0.1)
     app.step()

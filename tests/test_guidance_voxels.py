@@ -139,3 +139,35 @@ def test_fade_from_the_snapped_cell_changes_only_between_cells():
     a = activate(vm, [0.12, 0.0, 0.1], DOWN, rule, fade_origin=snap_to_grid(vm, [0.12, 0.0, 0.1]))
     b = activate(vm, [0.1, 0.0, 0.1], DOWN, rule)
     assert centres_of(vm, a.near) == centres_of(vm, b.near) and centres_of(vm, a.faded) == centres_of(vm, b.faded)
+
+
+def test_in_r_star_uses_the_voxel_and_its_most_similar_pose():
+    from lfdia_drake.guidance.placements import in_r_star, voxel_index
+
+    vm = small_map()
+    down_q = [0.0, 1.0, 0.0, 0.0]
+    assert voxel_index(vm, [[0.1, 0.0, 0.1], [0.12, 0.04, 0.06], [0.5, 0, 0]]).tolist() == [
+        int(voxel_index(vm, [[0.1, 0, 0.1]])[0]), int(voxel_index(vm, [[0.1, 0, 0.1]])[0]), -1]
+    # (0.1,0,0.1) is reproducible pointing down; (0.1,0,0) is not (collision); outside the map never is
+    got = in_r_star(vm, [[0.1, 0.0, 0.1], [0.1, 0.0, 0.0], [0.9, 0.0, 0.0]], [down_q] * 3, similarity=0.9)
+    assert got.tolist() == [True, False, False]
+    # too far from every pose's axis (pointing up): not in R*
+    assert not in_r_star(vm, [[0.1, 0.0, 0.1]], [[1.0, 0, 0, 0]], similarity=0.9)[0]
+
+
+def test_recommended_placements_keep_the_motion_in_r_star():
+    from lfdia_drake.guidance.placements import recommend_placements
+
+    # a 5 x 5 x 1 map pointing down, reproducible only for x <= 0.2
+    g = np.stack(np.meshgrid(np.arange(5) * 0.1, np.arange(5) * 0.1, [0.1], indexing="ij"), -1).reshape(-1, 3)
+    vm = VoxelMap.from_poses(g, np.tile(DOWN, (len(g), 1)), np.where(g[:, 0] <= 0.2 + 1e-9, 0, 1), size=0.1)
+    # the task: a 0.2 m stroke along the object's x at 0.1 m above it, pointing down
+    p_OT = np.array([[0.0, 0, 0.1], [0.1, 0, 0.1], [0.2, 0, 0.1]])
+    q_OT = np.tile([0.0, 1.0, 0.0, 0.0], (3, 1))
+    best = recommend_placements(vm, p_OT, q_OT, xy_lower=[0, 0], xy_upper=[0.4, 0.4], z=0.0, step=0.1,
+                                yaws_deg=(0.0, 90.0))
+    full = [c for c in best if c.fraction_in_r_star == 1.0]
+    # yaw 0: the stroke covers x0..x0+0.2, so only x0 = 0 fits; yaw 90: along y, any y0 <= 0.2 with x0 <= 0.2
+    expect = {(0.0, y, 0.0) for y in (0.0, 0.1, 0.2, 0.3, 0.4)} | {(x, y, 90.0) for x in (0.0, 0.1, 0.2) for y in (0.0, 0.1, 0.2)}
+    assert {(round(c.position[0], 6), round(c.position[1], 6), c.yaw_deg) for c in full} == expect
+    assert best[0].fraction_in_r_star == 1.0 and best[-1].fraction_in_r_star == 0.0

@@ -61,6 +61,7 @@ class GuiApp:
         self.state = OperatorState().with_ids(*self.panel.ids())
         self.recorder: DemonstrationRecorder | None = None
         self.relocation = None  # RelocationSliders while relocating
+        self.recommendations: dict = {}
         self._record_t0 = 0.0
         self._dynamic = {o.name: o for o in scenario.dynamic_objects}
         self._t0 = time.monotonic()
@@ -195,8 +196,17 @@ class GuiApp:
         task = load_task(self.folder.task)
         start = {name: (np.asarray(task.objects[name][0], float), np.degrees(yaw_of(task.objects[name][1])))
                  for name in ("workpiece", "assembly_point") if name in task.objects}
+        from lfdia_drake.demonstration import read_demonstration
+
+        from .relocate import show_recommendations
+
         self.state = self.state.relocate()
         self.relocation = RelocationSliders(self.meshcat, start)
+        good = show_recommendations(self.meshcat, self.voxels, read_demonstration(self.folder.demonstration), task,
+                                    similarity=self.view.rule.similarity)
+        self.recommendations = good
+        counts = ", ".join(f"{len(v)} for the {k.replace('_', ' ')}" for k, v in good.items())
+        self.state = dataclasses.replace(self.state, message=f"{self.state.message} Recommended places (dots): {counts}.")
 
     def _do_done(self) -> None:
         from lfdia_drake.guidance.relocation_file import save_relocation
