@@ -39,11 +39,13 @@ def load_scenario_arg(text: str):
 
 
 def _progress(label: str):
+    """``report(done, total)`` or ``report(stage, done, total)``: one line on a terminal, silent otherwise."""
     tty = sys.stderr.isatty()
 
-    def report(done: int, total: int) -> None:
+    def report(*args) -> None:
+        stage, done, total = args if len(args) == 3 else (label, *args)
         if tty:
-            print(f"\r{label}: {done}/{total}", end="" if done < total else "\n", file=sys.stderr, flush=True)
+            print(f"\r{stage}: {done}/{total}    ", end="" if done < total else "\n", file=sys.stderr, flush=True)
 
     return report
 

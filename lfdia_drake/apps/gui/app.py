@@ -17,13 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
+from lfdia_drake.apps.gui.dynamic import MapUpdater
+from lfdia_drake.apps.gui.panel import OperatorPanel, next_choice
+from lfdia_drake.apps.gui.view import GuidanceView
 from lfdia_drake.common.errors import GuidanceError, HardwareError, LfdiaError
 from lfdia_drake.guidance.operator import OperatorState, Phase
 from lfdia_drake.guidance.recording import DemonstrationRecorder
 from lfdia_drake.guidance.store import TaskFolder
 from lfdia_drake.guidance.voxels import VoxelMap, VoxelRule
-from lfdia_drake.apps.gui.panel import OperatorPanel, next_choice
-from lfdia_drake.apps.gui.view import GuidanceView
 
 
 def voxel_map_of(hap_map, *, size: float) -> VoxelMap:
@@ -48,7 +49,8 @@ class GuiApp:
     """
 
     def __init__(self, meshcat, *, scenario, hap_map, source, data_root, rule: VoxelRule = VoxelRule(),
-                 chunk_size: int = 10, show_scene: bool = True):
+                 chunk_size: int = 10, show_scene: bool = True, background_updates: bool = True,
+                 min_move_m: float = 0.005):
         self.meshcat, self.scenario, self.map, self.source = meshcat, scenario, hap_map, source
         self.data_root = Path(data_root)
         self.chunk_size = chunk_size
@@ -64,6 +66,9 @@ class GuiApp:
         self.recommendations: dict = {}
         self._record_t0 = 0.0
         self._dynamic = {o.name: o for o in scenario.dynamic_objects}
+        self._in_map = {o.name for o in scenario.dynamic_objects if o.enabled}  # the map was built with these
+        self.min_move_m = min_move_m
+        self.updater = MapUpdater(hap_map) if background_updates else None
         self._t0 = time.monotonic()
         self._now = 0.0
         self.frames = 0
@@ -104,17 +109,46 @@ class GuiApp:
             self.recorder.append(t - self._record_t0, poses, self.source.gripper(t))
 
     def _move_dynamic(self, objects: dict) -> None:
-        """Tracked dynamic objects that moved: map's dynamic update, redraw (Section 3.3)."""
+        """Tracked dynamic objects that moved: map's dynamic update (in the background), redraw (Section 3.3)."""
         for name, (p, q) in objects.items():
             obj = self._dynamic.get(name)
-            if obj is None or (np.allclose(obj.position, p, atol=1e-4) and np.allclose(obj.quaternion, q, atol=1e-4)):
+            if obj is None:
+                continue
+            self.view.move_dynamic_object(name, p, q)  # the object itself follows at once
+            self.view.meshcat.SetProperty(f"/guidance/objects/{name}", "visible", True)
+            if (name in self._in_map and np.linalg.norm(np.asarray(obj.position) - p) < self.min_move_m
+                    and np.allclose(obj.quaternion, q, atol=1e-3)):
                 continue
             obj = dataclasses.replace(obj, position=[float(x) for x in p], quaternion=[float(x) for x in q])
-            self.move_object(obj)
+            self._dynamic[name] = obj
+            self._in_map.add(name)
+            if self.updater is None:
+                self.move_object(obj)
+            else:
+                self.updater.submit(obj)
+        self._apply_update(None if self.updater is None else self.updater.poll())
+
+    def _apply_update(self, result) -> None:
+        if result is None:
+            return
+        status, changed, error = result
+        if error is not None:
+            self.state = dataclasses.replace(self.state, message=f"map update failed: {error}")
+        if changed:
+            self.voxels = self.voxels.with_status(status)
+            self.view.set_voxels(self.voxels)
 
     def move_object(self, obj) -> np.ndarray:
-        """Move (or add) a dynamic object: update the map, redraw at once; returns changed pose indices."""
+        """Move (or add) a dynamic object: update the map, redraw at once; returns changed pose indices.
+
+        Waits for pending background updates first (only one thread updates the map).
+        """
+        if self.updater is not None:
+            while not self.updater.idle():
+                self._apply_update(self.updater.poll())
+                time.sleep(0.01)
         self._dynamic[obj.name] = obj
+        self._in_map.add(obj.name)
         changed = self.map.set_dynamic_object(obj)
         if obj.name not in [o.name for o in self.scenario.dynamic_objects]:
             self.view.draw_dynamic_object(dataclasses.replace(obj, enabled=True))
@@ -191,14 +225,14 @@ class GuiApp:
     def _do_relocate(self) -> None:
         from lfdia_drake.mtm.task import load_task, yaw_of
 
-        from .relocate import RelocationSliders
+        from lfdia_drake.apps.gui.relocate import RelocationSliders
 
         task = load_task(self.folder.task)
         start = {name: (np.asarray(task.objects[name][0], float), np.degrees(yaw_of(task.objects[name][1])))
                  for name in ("workpiece", "assembly_point") if name in task.objects}
         from lfdia_drake.demonstration import read_demonstration
 
-        from .relocate import show_recommendations
+        from lfdia_drake.apps.gui.relocate import show_recommendations
 
         self.state = self.state.relocate()
         self.relocation = RelocationSliders(self.meshcat, start)
@@ -257,6 +291,9 @@ class GuiApp:
             self.close()
 
     def close(self) -> None:
+        if self.updater is not None:
+            self.updater.close()
+            self.updater = None
         if self.recorder is not None:
             self.recorder.close()
             self.recorder = None

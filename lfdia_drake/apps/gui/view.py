@@ -133,7 +133,7 @@ class GuidanceView:
 
     def show_views(self, pngs) -> list:
         """Verification images (Chapter 6) as panels behind the task space, facing the camera."""
-        from .images import show_images
+        from lfdia_drake.apps.gui.images import show_images
 
         c = self.voxels.centres
         lo, hi = c.min(axis=0), c.max(axis=0)

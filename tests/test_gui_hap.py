@@ -1,0 +1,90 @@
+"""The guidance view on the real HAP map: dynamic objects, reasons, placements (issues 9 and 12)."""
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+
+from lfdia_drake.robot.scenario import DynamicObject, load_builtin_scenario
+
+WELD_BOX = DynamicObject(name="weld_box", shape="box", size=[0.2, 0.2, 0.3], position=[0.0, -0.55, 0.15],
+                         enabled=False)
+
+
+class TrackedBox:
+    """Device fixed; the weld box reported by the tracker at ``box_p`` (None: not seen)."""
+
+    def __init__(self, p, q):
+        self.p, self.q, self.box_p = np.asarray(p, float), np.asarray(q, float), None
+
+    def pose(self, t):
+        return self.p, self.q
+
+    def objects(self, t):
+        return {} if self.box_p is None else {"weld_box": (self.box_p, np.array([1.0, 0, 0, 0]))}
+
+    def gripper(self, t):
+        return None
+
+
+@pytest.fixture(scope="module")
+def hap_app(tmp_path_factory):
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from lfdia_drake.apps.gui.app import GuiApp
+    from lfdia_drake.hap import build_hap_map
+
+    scenario = load_builtin_scenario("chapter3_wall")
+    scenario = dataclasses.replace(scenario, dynamic_objects=[WELD_BOX])
+    hap_map = build_hap_map(scenario)
+    source = TrackedBox([0.0, -0.55, 0.5], [0.0, 1.0, 0.0, 0.0])
+    app = GuiApp(Meshcat(MeshcatParams(host="127.0.0.1", port=7491)), scenario=scenario, hap_map=hap_map,
+                 source=source, data_root=tmp_path_factory.mktemp("hap_gui"), show_scene=False)
+    yield app, source
+    app.close()
+
+
+def test_moving_the_weld_box_updates_r_star_in_the_background_and_redraws(hap_app):
+    app, source = hap_app
+    app.step()
+    before_map = np.array(app.map.status)
+    before_active = set(app.view.last.active.tolist())
+    source.box_p = np.array([0.0, -0.55, 0.15])
+    start = time.monotonic()
+    app.step()  # submits the update; the frame itself does not wait for it
+    assert time.monotonic() - start < 0.5
+    deadline = time.monotonic() + 60
+    while np.array_equal(app.voxels.status, before_map):
+        assert time.monotonic() < deadline, "the dynamic update never arrived"
+        app.step()
+        time.sleep(0.02)
+    np.testing.assert_array_equal(app.voxels.status, app.map.status)
+    grew = np.flatnonzero((before_map == 0) & (app.map.status != 0))
+    assert len(grew) > 0  # poses lost from R* because of the box
+    after_active = set(app.view.last.active.tolist())
+    assert after_active - before_active  # new red voxels drawn for the device orientation
+    # moving it out of the task space gives R* back
+    source.box_p = np.array([2.0, 2.0, 0.15])
+    deadline = time.monotonic() + 60
+    while not np.array_equal(app.voxels.status, before_map):
+        assert time.monotonic() < deadline, "R* did not come back after the box left"
+        app.step()
+        time.sleep(0.02)
+
+
+def test_entering_a_configuration_change_voxel_names_the_reason(hap_app):
+    app, source = hap_app
+    from lfdia_drake.guidance.voxels import REASONS, STATUS_CONFIGURATION_CHANGE
+
+    idx = np.flatnonzero(app.map.status == STATUS_CONFIGURATION_CHANGE)
+    assert len(idx) > 0, "the Chapter 3 scene has configuration-change poses (Fig. 3.4's green voxels)"
+    found = False
+    for i in idx:
+        source.p, source.q = np.array(app.map.positions[i]), np.array(app.map.quaternions[i])
+        app.step()
+        if app.view.last.reason == STATUS_CONFIGURATION_CHANGE:
+            found = True
+            break
+    assert found
+    assert "Why red: " + REASONS[STATUS_CONFIGURATION_CHANGE].replace("'", "\u2019") in app.panel.labels()
