@@ -181,3 +181,28 @@ def test_reason_of_the_red_voxel_the_device_is_in_shows_in_the_panel(gui):
     settle(app, page)
     assert app.view.last.inside >= 0
     page.wait_for("Array.from(document.querySelectorAll('.dg li.function')).some(li => li.textContent.startsWith('Why red: out of'))")
+
+
+def test_sliders_and_keyboard_move_the_device(tmp_path):
+    """Teleoperation without motion capture: a slider typed in the page and a key press move the device."""
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from lfdia_drake.apps.gui.sources import SliderSource
+    from lfdia_drake.guidance.poses import DOWN
+
+    meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=PORT + 1))
+    src = SliderSource(meshcat, (np.array([0.1, -0.5, 0.3]), DOWN))
+    np.testing.assert_allclose(src.pose(0.0)[0], [0.1, -0.5, 0.3], atol=1e-9)
+    with HeadlessPage(meshcat.web_url(), width=640, height=480, timeout_s=60) as page:
+        page.wait_for("document.querySelectorAll('.dg li.has-slider').length >= 6")
+        page.set_slider("device z", 0.42)
+        deadline = time.monotonic() + 10
+        while abs(src.pose(0.0)[0][2] - 0.42) > 1e-9:
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        page.call("Input.dispatchKeyEvent", type="keyDown", code="KeyW", key="w")
+        page.call("Input.dispatchKeyEvent", type="keyUp", code="KeyW", key="w")
+        deadline = time.monotonic() + 10
+        while abs(src.pose(0.0)[0][0] - 0.105) > 1e-9:
+            assert time.monotonic() < deadline, f"x = {src.pose(0.0)[0][0]} after pressing W"
+            time.sleep(0.05)

@@ -88,3 +88,23 @@ def test_entering_a_configuration_change_voxel_names_the_reason(hap_app):
             break
     assert found
     assert "Why red: " + REASONS[STATUS_CONFIGURATION_CHANGE].replace("'", "\u2019") in app.panel.labels()
+
+
+def test_lfdia_gui_serves_a_saved_hap_map_with_csv_playback(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from lfdia_drake.hap import build_hap_map
+
+    path = tmp_path / "wall.npz"
+    build_hap_map(load_builtin_scenario("chapter3_wall")).save(path)
+    demo = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstrations" / "pick_and_place.csv"
+    out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--map",
+                          str(path), "--source", f"csv:{demo}", "--port", "7493", "--duration", "1.5",
+                          "--data", str(tmp_path / "data")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "LfD-IA interface: http://localhost:7493" in out.stdout
+    other = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "lfdia_validation", "--map",
+                            str(path), "--duration", "0.5"], capture_output=True, text=True, timeout=120)
+    assert other.returncode == 2 and "lfdia gui: error:" in other.stderr  # a map of another scenario is refused

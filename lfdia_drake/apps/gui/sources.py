@@ -29,15 +29,24 @@ DEFAULT_CHANNEL = "LFDIA_TRACKER"
 SLIDER_PREFIX = "device "
 
 
+#: Keyboard teleoperation: (decrease, increase) key codes per slider, as in a game's WASD layout.
+KEYS = {"x": ("KeyS", "KeyW"), "y": ("KeyD", "KeyA"), "z": ("KeyF", "KeyR"),
+        "roll": ("KeyJ", "KeyL"), "pitch": ("KeyK", "KeyI"), "yaw": ("KeyU", "KeyO")}
+
+
 class SliderSource:
-    """Device teleoperated with six Meshcat sliders (x, y, z in m; roll, pitch, yaw in rad)."""
+    """Device teleoperated with six Meshcat sliders (x, y, z in m; roll, pitch, yaw in rad).
+
+    The keyboard moves them too (:data:`KEYS`: W/S x, A/D y, R/F z, L/J roll,
+    I/K pitch, O/U yaw), by 5 mm or 0.02 rad per key press.
+    """
 
     def __init__(self, meshcat, start_pose: tuple):
         self.meshcat = meshcat
         start = sliders_from_pose(*start_pose)
         for name, lo, hi in SLIDERS:
-            step = 0.005 if name in ("x", "y", "z") else 0.01
-            meshcat.AddSlider(SLIDER_PREFIX + name, lo, hi, step, float(np.clip(start[name], lo, hi)))
+            step = 0.005 if name in ("x", "y", "z") else 0.02
+            meshcat.AddSlider(SLIDER_PREFIX + name, lo, hi, step, float(np.clip(start[name], lo, hi)), *KEYS[name])
 
     def pose(self, t: float) -> tuple:
         return pose_from_sliders(*(self.meshcat.GetSliderValue(SLIDER_PREFIX + n) for n, _, _ in SLIDERS))
