@@ -1,18 +1,23 @@
 """Guidance refresh rate with 1,000 and 10,000 active voxels (issue 12).
 
-For each size: a synthetic map whose voxels are all non-reproducible for
-the device's orientation (so every voxel is active), the device circling
-just above the top layer so that the near/faded split, and hence both
-point clouds, change on every frame (the worst case).
+For each size: a synthetic map (2 cm voxels) whose voxels are all
+non-reproducible for the device pointing down (so every voxel is active)
+and reproducible for a 45 deg tilt; the device circles just above the top
+layer, so the near set changes on every frame.
 
 Measured, side by side:
 - server-side cost per frame of :meth:`GuidanceView.update` (activation
-  rule + Meshcat messages), batched (two point clouds per frame);
+  rule + Meshcat messages, batched: at most two point clouds per frame),
+  with the near set changing every frame, and with the whole active set
+  changing every frame (the device alternating down / tilted: the worst
+  case, both clouds re-sent);
 - the baseline the issue warns against, one Meshcat object per voxel
   (SetObject + SetTransform per active voxel), 1,000 voxels only;
-- with headless chromium connected: frames per second the page received
-  (websocket messages counted in the page) while the server updates as fast
-  as it can for a few seconds, and the frames the page rendered.
+- with headless chromium connected, the server updating at 30 and 60 Hz:
+  new device poses per second the page showed (counted in the page on
+  animation frames), websocket messages per second it received, and the
+  frames it rendered (software GL, swiftshader); and the same at 30 Hz with
+  the fade measured from the device's grid cell (the view's default).
 
 Run: .venv/bin/python benchmarks/bench_guidance.py [--seconds 5]
 """
@@ -38,7 +43,17 @@ window.WebSocket = function(...args) {
 };
 window.WebSocket.prototype = _WS.prototype;
 window.__raf = 0;
-(function tick() { window.__raf++; requestAnimationFrame(tick); })();
+window.__poses = 0;  // animation frames showing a new device pose: the guidance frames the user sees
+window.__last = null;
+(function tick() {
+  window.__raf++;
+  try {
+    const d = viewer.scene_tree.find(['guidance', 'device']).object.matrix.elements;
+    const key = d[12] + ',' + d[13] + ',' + d[14];
+    if (key !== window.__last) { window.__poses++; window.__last = key; }
+  } catch (e) {}
+  requestAnimationFrame(tick);
+})();
 """
 
 
@@ -64,15 +79,19 @@ def device_path(vm, k: int, *, speed_m_s: float | None = None, rate_hz: float = 
     return np.array([r * np.cos(a), r * np.sin(a), top]), np.array([0.0, 1.0, 0.0, 0.0])
 
 
-def time_batched(meshcat, vm, frames: int, *, snap_fade: bool = False):
+def time_batched(meshcat, vm, frames: int, *, snap_fade: bool = False, flip: bool = False):
     from lfdia_drake.apps.gui.view import GuidanceView
+    from lfdia_drake.common.rotations import from_rpy
     from lfdia_drake.guidance.voxels import VoxelRule
 
     view = GuidanceView(meshcat, vm, VoxelRule(fade_distance_m=0.1), snap_fade=snap_fade)
     view.update(*device_path(vm, 0))
     dt, sent, active = [], 0, 0
     for k in range(1, frames + 1):
-        s = view.update(*device_path(vm, k))
+        p, q = device_path(vm, k)
+        if flip and k % 2:  # tilted 45 deg on odd frames: the whole active set changes every frame
+            q = from_rpy(np.pi, np.pi / 4, 0.0)
+        s = view.update(p, q)
         dt.append(s.seconds)
         sent += s.clouds_sent
         active = s.active
@@ -111,7 +130,7 @@ def browser_rate(meshcat, view, vm, seconds: float, min_cloud_bytes: int, rate_h
     with HeadlessPage(meshcat.web_url(), init_script=COUNTER) as page:
         page.wait_for("window.__msgs && window.__msgs.length > 0")
         time.sleep(1.0)
-        page.evaluate("(window.__msgs = [], window.__raf = 0, 0)")
+        page.evaluate("(window.__msgs = [], window.__raf = 0, window.__poses = 0, 0)")
         t0, k = time.perf_counter(), 0
         while time.perf_counter() - t0 < seconds:
             k += 1
@@ -121,12 +140,13 @@ def browser_rate(meshcat, view, vm, seconds: float, min_cloud_bytes: int, rate_h
         time.sleep(1.0)  # let the last messages arrive
         msgs = page.evaluate("window.__msgs")
         raf = page.evaluate("window.__raf")
+        poses = page.evaluate("window.__poses")
     m = np.array(msgs, float).reshape(-1, 2)
     clouds = m[m[:, 1] >= min_cloud_bytes]
     span = (clouds[-1, 0] - clouds[0, 0]) / 1e3 if len(clouds) > 1 else float("nan")
     all_span = (m[-1, 0] - m[0, 0]) / 1e3 if len(m) > 1 else float("nan")
     return {"server_fps": k / server_s, "browser_cloud_msgs_per_s": (len(clouds) - 1) / span / 2.0,
-            "browser_msgs_per_s": len(m) / all_span, "cloud_msgs": len(clouds),
+            "browser_msgs_per_s": len(m) / all_span, "cloud_msgs": len(clouds), "pose_fps": poses / (server_s + 1.0),
             "browser_mb_per_s": m[:, 1].sum() / 1e6 / max(span, 1e-9), "rendered_fps": raf / (server_s + 1.0)}
 
 
@@ -146,6 +166,9 @@ def main(argv=None) -> None:
         dt, per_frame, active, view = time_batched(meshcat, vm, args.frames)
         line = (f"{n:6d} voxels (active {active}): batched update {1e3 * dt.mean():.2f} ms mean, "
                 f"{1e3 * np.percentile(dt, 95):.2f} ms p95 ({1 / dt.mean():.0f} Hz), {per_frame:.1f} clouds/frame")
+        dt_flip, per_flip, _, _ = time_batched(meshcat, vm, args.frames, flip=True)
+        line += (f"; active set changing every frame {1e3 * dt_flip.mean():.2f} ms "
+                 f"({per_flip:.1f} clouds/frame)")
         if n == 1000:
             base = time_per_voxel(meshcat, vm, 10)
             line += f"; per-voxel baseline {1e3 * base.mean():.1f} ms ({base.mean() / dt.mean():.0f}x slower)"
@@ -154,15 +177,15 @@ def main(argv=None) -> None:
             # a cloud message carries at least 12 bytes per point of the smaller cloud
             for rate in (float(x) for x in args.rates.split(",")):
                 r = browser_rate(meshcat, view, vm, args.seconds, min_cloud_bytes=min(4000, 6 * n), rate_hz=rate)
-                print(f"         browser at {rate:.0f} Hz: server sent {r['server_fps']:.1f} frames/s, page received "
-                      f"{r['browser_cloud_msgs_per_s']:.1f} frames/s (2 clouds each), "
-                      f"{r['browser_mb_per_s']:.2f} MB/s, rendered {r['rendered_fps']:.1f} fps", flush=True)
+                print(f"         browser at {rate:.0f} Hz: server sent {r['server_fps']:.1f} frames/s, page showed "
+                      f"{r['pose_fps']:.1f} new device poses/s, received {r['browser_msgs_per_s']:.0f} messages/s "
+                      f"({r['browser_mb_per_s']:.2f} MB/s), rendered {r['rendered_fps']:.1f} fps", flush=True)
             # a device moving at 0.25 m/s, fade from its grid cell: clouds re-sent on cell crossings only
             view2 = time_batched(meshcat, vm, 2, snap_fade=True)[3]
             r = browser_rate(meshcat, view2, vm, args.seconds, min_cloud_bytes=min(4000, 6 * n), rate_hz=30.0,
                              speed_m_s=0.25)
-            print(f"         browser at 30 Hz, device at 0.25 m/s, snapped fade: page received "
-                  f"{r['browser_msgs_per_s']:.1f} messages/s, {r['cloud_msgs'] / args.seconds:.1f} cloud messages/s, "
+            print(f"         browser at 30 Hz, device at 0.25 m/s, snapped fade: page showed {r['pose_fps']:.1f} "
+                  f"new device poses/s, received {r['browser_msgs_per_s']:.0f} messages/s, "
                   f"rendered {r['rendered_fps']:.1f} fps", flush=True)
         del view, meshcat
 

@@ -4,8 +4,10 @@ Static scene in monotone grey, dynamic objects in colour, the device as a
 blue arrow (luminous red near an active voxel), the robot hidden, and the
 red voxels of :func:`lfdia_drake.guidance.voxels.activate`.
 
-Drawing is batched: the active voxels are two point clouds (near and
-faded, one colour each), re-sent only when their set changes; the arrow is
+Drawing is batched: the active voxels are two point clouds, all active
+voxels in the faded colour and the near ones over them in the full colour,
+each re-sent only when its set changes (the big one only when the
+orientation or height changes the active set); the arrow is
 two pre-built objects whose visibility is toggled, moved by one
 ``SetTransform`` per frame. A frame therefore costs at most five Meshcat
 messages whatever the number of voxels.
@@ -77,7 +79,7 @@ class GuidanceView:
         self.meshcat, self.voxels, self.rule, self.snap_fade = meshcat, voxels, rule, snap_fade
         self.meshcat.SetProperty("/Grid", "visible", False)
         self.meshcat.SetProperty("/Axes", "visible", False)
-        self._sent: dict[str, np.ndarray | None] = {"near": None, "faded": None}
+        self._sent: dict[str, np.ndarray | None] = {"near": None, "active": None}
         self._alert: bool | None = None
         self.last: Activation | None = None
         self._draw_arrow("blue", BLUE)
@@ -154,7 +156,7 @@ class GuidanceView:
     def set_voxels(self, voxels: VoxelMap) -> None:
         """New map status (dynamic update): the next update redraws."""
         self.voxels = voxels
-        self._sent = {"near": None, "faded": None}
+        self._sent = {"near": None, "active": None}
 
     def update(self, p_WD, q_WD) -> FrameStats:
         """Move the arrow to the device pose and redraw what changed."""
@@ -163,7 +165,10 @@ class GuidanceView:
         start = time.perf_counter()
         fade_origin = snap_to_grid(self.voxels, p_WD) if self.snap_fade else None
         a = activate(self.voxels, p_WD, forward_axis(q_WD), self.rule, fade_origin=fade_origin)
-        sent = self._send_cloud("near", a.near, VOXEL_NEAR) + self._send_cloud("faded", a.faded, VOXEL_FADED)
+        # "active" (every active voxel, faint) changes only when the orientation or the height
+        # changes the active set; "near" (drawn over it, stronger) is small, so moving the
+        # device re-sends little.
+        sent = self._send_cloud("active", a.active, VOXEL_FADED) + self._send_cloud("near", a.near, VOXEL_NEAR)
         self.meshcat.SetTransform(f"{ROOT}/device", to_rigid_transform(p_WD, q_WD))
         if a.alert != self._alert:
             self.meshcat.SetProperty(f"{ROOT}/device/blue", "visible", not a.alert)
