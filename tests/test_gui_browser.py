@@ -157,7 +157,7 @@ def test_operator_buttons_in_the_page_drive_the_state_machine(gui):
         source.p = np.array([-0.3 + 0.01 * k, -0.55, 0.4])
         app.step()
     page.wait_for("Array.from(document.querySelectorAll('.dg li.function')).some(li => li.textContent.trim() === 'Stop')")
-    assert [x for x in page.control_labels() if not x.startswith(("\u2139", "Why red"))] == ["Stop"]
+    assert [x for x in page.control_labels() if not x.startswith(("\u2139", "Why red"))] == ["Stop", "Show robot"]
     page.click_control("Stop")
     until(app, lambda: app.state.phase is Phase.READY)
     assert app.state.has_recording

@@ -56,8 +56,15 @@ class GuiApp:
         self.chunk_size = chunk_size
         self.voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
         self.view = GuidanceView(meshcat, self.voxels, rule)
+        self.scene = None
+        self.robot = None  # FollowingRobot once shown
+        self.robot_shown = False
+        self._robot_start = False
         if show_scene:
-            self.view.draw_scene(scenario)
+            from lfdia_drake.apps.gui.scene import SceneModel
+
+            self.scene = SceneModel(scenario)
+            self.view.draw_scene(scenario, self.scene)
         self.view.look_at_task_space()
         self.panel = OperatorPanel(meshcat)
         self.state = OperatorState().with_ids(*self.panel.ids())
@@ -73,7 +80,13 @@ class GuiApp:
         self._now = 0.0
         self.frames = 0
         self.last_stats = None
-        self.panel.show(self.state)
+        self._show_panel()
+
+    def _show_panel(self) -> None:
+        reason = self.view.last.reason_text() if self.view.last is not None else ""
+        if self.robot_shown and self.robot is not None and not self._robot_start and not self.robot.following:
+            reason = (reason + "; " if reason else "") + "the robot stopped: this motion needs a jump or leaves its reach"
+        self.panel.show(self.state, reason, robot_shown=None if self.scene is None else self.robot_shown)
 
     @property
     def folder(self) -> TaskFolder:
@@ -94,9 +107,13 @@ class GuiApp:
             p, q = self.relocation.update(self.view)
         self._move_dynamic(objects)
         self.last_stats = self.view.update(p, q)
+        if self.robot_shown:
+            if self._robot_start:  # (re)start from the IK branch of this pose nearest the home position
+                self._start_robot(p, q)
+            self.robot.update(p, q)
         if self.recorder is not None:
             self._record(t, p, q, objects)
-        self.panel.show(self.state, reason=self.view.last.reason_text())
+        self._show_panel()
         self.frames += 1
         return self.last_stats
 
@@ -165,17 +182,43 @@ class GuiApp:
         try:
             if kind == "cycle":
                 self.state = next_choice(self.state, what)
+            elif kind == "toggle":
+                self.toggle_robot()
             else:
                 getattr(self, f"_do_{what}")()
         except LfdiaError as exc:
             self.state = dataclasses.replace(self.state, message=f"{what}: {exc}")
+
+    def toggle_robot(self) -> None:
+        """Show the simulated robot following the device (from a fresh IK branch), or hide it."""
+        if self.scene is None:
+            raise GuidanceError("the robot needs the scene (show_scene=True)")
+        self.robot_shown = not self.robot_shown
+        self._robot_start = self.robot_shown
+        self.view.set_robot_visible(self.robot_shown)
+
+    def _start_robot(self, p, q) -> None:
+        """Start the robot at the IK branch of the device pose (p, q) nearest the scenario's initial position."""
+        from lfdia_drake.common.rotations import to_rigid_transform
+        from lfdia_drake.robot.motion import choose_branch
+
+        q_ref = np.asarray(self.scenario.initial_position, float)
+        branches = self.scene.kinematics.ik(to_rigid_transform(p, q), self.scenario.task_space.frame)
+        q0 = choose_branch(branches, q_ref)[1] if len(branches) else q_ref
+        if self.robot is None:
+            from lfdia_drake.apps.gui.robot import FollowingRobot
+
+            self.robot = FollowingRobot(self.meshcat, self.scene, frame=self.scenario.task_space.frame, q_initial=q0)
+        else:
+            self.robot.reset(q0)
+        self._robot_start = False
 
     def press(self, action: str) -> None:
         """Run an action as if its button were clicked (scripts, tests)."""
         if action not in self.state.enabled():
             raise GuidanceError(f"'{action}' is not enabled (enabled: {', '.join(sorted(self.state.enabled()))})")
         self.handle(("action", action))
-        self.panel.show(self.state, reason=self.view.last.reason_text() if self.view.last else "")
+        self._show_panel()
 
     def _do_check(self) -> None:
         self.state = self.state.check(**self.folder.check())

@@ -33,8 +33,11 @@ def _label(text: str) -> str:
     return text.replace("'", "\u2019").replace('"', "\u201d")
 
 
-def desired_controls(state: OperatorState, reason: str = "") -> list:
-    """Ordered ``(label, event)`` of the buttons the panel shows for ``state``."""
+def desired_controls(state: OperatorState, reason: str = "", *, robot_shown: bool | None = None) -> list:
+    """Ordered ``(label, event)`` of the buttons the panel shows for ``state``.
+
+    ``robot_shown`` adds the Show/Hide robot toggle (None: no toggle).
+    """
     enabled = state.enabled()
     out = [(_label(STATUS_PREFIX + state.message), None)]
     out += [(LABELS[a], ("action", a)) for a in ORDER if a in enabled]
@@ -43,6 +46,8 @@ def desired_controls(state: OperatorState, reason: str = "") -> list:
     if "reproduce" in enabled:
         out.append((CHOICES["mode"][0] + state.reproduction_mode, ("cycle", "mode")))
         out.append((CHOICES["backend"][0] + state.backend, ("cycle", "backend")))
+    if robot_shown is not None:
+        out.append(("Hide robot" if robot_shown else "Show robot", ("toggle", "robot")))
     if reason:
         out.append((_label(REASON_PREFIX + reason), None))
     return out
@@ -72,9 +77,9 @@ class OperatorPanel:
         return (str(int(round(self.meshcat.GetSliderValue(SERIES_SLIDER)))),
                 str(int(round(self.meshcat.GetSliderValue(TASK_SLIDER)))))
 
-    def show(self, state: OperatorState, reason: str = "") -> None:
+    def show(self, state: OperatorState, reason: str = "", *, robot_shown: bool | None = None) -> None:
         """Make the panel show exactly :func:`desired_controls` (re-adding from the first difference)."""
-        want = desired_controls(state, reason)
+        want = desired_controls(state, reason, robot_shown=robot_shown)
         k = 0
         while k < min(len(want), len(self._shown)) and want[k][0] == self._shown[k][0]:
             k += 1

@@ -82,6 +82,7 @@ class GuidanceView:
         self._sent: dict[str, np.ndarray | None] = {"near": None, "active": None}
         self._alert: bool | None = None
         self.last: Activation | None = None
+        self.last_pose: tuple | None = None
         self._draw_arrow("blue", BLUE)
         self._draw_arrow("red", LUMINOUS_RED)
         self.meshcat.SetProperty(f"{ROOT}/device/red", "visible", False)
@@ -99,11 +100,16 @@ class GuidanceView:
         v, f = _cone(0.015, -0.3 * ARROW_LENGTH_M, 0.0)
         self.meshcat.SetTriangleMesh(f"{path}/head", v, f, _rgba(colour))
 
-    def draw_scene(self, scenario) -> None:
-        """Scene geometry in grey (robot hidden) and dynamic objects in colour."""
-        from lfdia_drake.apps.gui.scene import scene_geometry
+    def draw_scene(self, scenario, scene=None) -> None:
+        """Scene geometry in grey (robot hidden) and dynamic objects in colour.
 
-        for path, shape, X_WG, is_robot in scene_geometry(scenario):
+        ``scene`` is a :class:`~lfdia_drake.apps.gui.scene.SceneModel` of
+        ``scenario`` (built here if not given).
+        """
+        from lfdia_drake.apps.gui.scene import SceneModel
+
+        scene = SceneModel(scenario) if scene is None else scene
+        for path, shape, X_WG, is_robot in scene.geometries:
             group = "robot" if is_robot else "scene"
             self.meshcat.SetObject(f"{ROOT}/{group}/{path}", shape, _rgba(GREY))
             self.meshcat.SetTransform(f"{ROOT}/{group}/{path}", X_WG)
