@@ -25,6 +25,7 @@ Run: .venv/bin/python benchmarks/bench_guidance.py [--seconds 5]
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
@@ -48,8 +49,8 @@ window.__last = null;
 (function tick() {
   window.__raf++;
   try {
-    const d = viewer.scene_tree.find(['guidance', 'device']).object.matrix.elements;
-    const key = d[12] + ',' + d[13] + ',' + d[14];
+    const o = viewer.scene_tree.find(['guidance', 'device']).object.position;
+    const key = o.x + ',' + o.y + ',' + o.z;
     if (key !== window.__last) { window.__poses++; window.__last = key; }
   } catch (e) {}
   requestAnimationFrame(tick);
@@ -145,8 +146,10 @@ def browser_rate(meshcat, view, vm, seconds: float, min_cloud_bytes: int, rate_h
     clouds = m[m[:, 1] >= min_cloud_bytes]
     span = (clouds[-1, 0] - clouds[0, 0]) / 1e3 if len(clouds) > 1 else float("nan")
     all_span = (m[-1, 0] - m[0, 0]) / 1e3 if len(m) > 1 else float("nan")
+    small = m[m[:, 1] < 1000]  # the per-frame device SetTransform (and rare SetProperty) messages
     return {"server_fps": k / server_s, "browser_cloud_msgs_per_s": (len(clouds) - 1) / span / 2.0,
             "browser_msgs_per_s": len(m) / all_span, "cloud_msgs": len(clouds), "pose_fps": poses / (server_s + 1.0),
+            "frames_received_per_s": len(small) / all_span,
             "browser_mb_per_s": m[:, 1].sum() / 1e6 / max(span, 1e-9), "rendered_fps": raf / (server_s + 1.0)}
 
 
@@ -159,7 +162,9 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    print(f"machine: {platform.processor() or platform.machine()}, {platform.python_version()}")
+    load = open("/proc/loadavg").read().split()[0] if platform.system() == "Linux" else "?"
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {load}, "
+          f"Python {platform.python_version()}")
     for n in (1000, 10000):
         meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=None))
         vm = synthetic_map(n)
@@ -177,16 +182,17 @@ def main(argv=None) -> None:
             # a cloud message carries at least 12 bytes per point of the smaller cloud
             for rate in (float(x) for x in args.rates.split(",")):
                 r = browser_rate(meshcat, view, vm, args.seconds, min_cloud_bytes=min(4000, 6 * n), rate_hz=rate)
-                print(f"         browser at {rate:.0f} Hz: server sent {r['server_fps']:.1f} frames/s, page showed "
-                      f"{r['pose_fps']:.1f} new device poses/s, received {r['browser_msgs_per_s']:.0f} messages/s "
-                      f"({r['browser_mb_per_s']:.2f} MB/s), rendered {r['rendered_fps']:.1f} fps", flush=True)
+                print(f"         browser at {rate:.0f} Hz: server sent {r['server_fps']:.1f} frames/s, page received "
+                      f"{r['frames_received_per_s']:.1f} frames/s ({r['browser_msgs_per_s']:.0f} messages/s, "
+                      f"{r['browser_mb_per_s']:.2f} MB/s), showed {r['pose_fps']:.1f} new device poses/s, "
+                      f"rendered {r['rendered_fps']:.1f} fps", flush=True)
             # a device moving at 0.25 m/s, fade from its grid cell: clouds re-sent on cell crossings only
             view2 = time_batched(meshcat, vm, 2, snap_fade=True)[3]
             r = browser_rate(meshcat, view2, vm, args.seconds, min_cloud_bytes=min(4000, 6 * n), rate_hz=30.0,
                              speed_m_s=0.25)
-            print(f"         browser at 30 Hz, device at 0.25 m/s, snapped fade: page showed {r['pose_fps']:.1f} "
-                  f"new device poses/s, received {r['browser_msgs_per_s']:.0f} messages/s, "
-                  f"rendered {r['rendered_fps']:.1f} fps", flush=True)
+            print(f"         browser at 30 Hz, device at 0.25 m/s, snapped fade: page received "
+                  f"{r['frames_received_per_s']:.1f} frames/s ({r['browser_msgs_per_s']:.0f} messages/s), showed "
+                  f"{r['pose_fps']:.1f} new device poses/s, rendered {r['rendered_fps']:.1f} fps", flush=True)
         del view, meshcat
 
 
