@@ -38,16 +38,27 @@ def load_scenario_arg(text: str):
     raise InputError(f"--scenario {text!r}: neither a built-in scenario ({', '.join(builtin_scenarios())}) nor a file")
 
 
-def _progress(label: str):
-    """``report(done, total)`` or ``report(stage, done, total)``: one line on a terminal, silent otherwise."""
-    tty = sys.stderr.isatty()
+class _Progress:
+    """Map-building progress as tqdm bars (lfdia_drake.common.progress): ``(done, total)`` or ``(stage, done, total)``."""
 
-    def report(*args) -> None:
-        stage, done, total = args if len(args) == 3 else (label, *args)
-        if tty:
-            print(f"\r{stage}: {done}/{total}    ", end="" if done < total else "\n", file=sys.stderr, flush=True)
+    def __init__(self, label: str):
+        self.label, self.stage, self.bar, self.done = label, None, None, 0
 
-    return report
+    def __call__(self, *args) -> None:
+        from lfdia_drake.common import progress
+
+        stage, done, total = args if len(args) == 3 else (self.label, *args)
+        if stage != self.stage:
+            self.close()
+            self.stage, self.done = stage, 0
+            self.bar = progress.bar(total=total, desc=stage, unit="pose")
+        self.bar.update(done - self.done)
+        self.done = done
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
 
 
 def load_or_build_map(scenario, map_path):
@@ -60,13 +71,17 @@ def load_or_build_map(scenario, map_path):
         if HapMap is None:
             raise InputError(f"--map {map_path}: reading HAP maps needs lfdia_drake.hap, which this build lacks")
         return HapMap.load(map_path, scenario=scenario)
-    if build_hap_map is not None:
-        return build_hap_map(scenario, progress=_progress("HAP map"))
-    from lfdia_drake.guidance.reach_map import ReachabilityMap
+    report = _Progress("map")
+    try:
+        if build_hap_map is not None:
+            return build_hap_map(scenario, progress=report)
+        from lfdia_drake.guidance.reach_map import ReachabilityMap
 
-    print("note: lfdia_drake.hap is not available; showing reachability and collision only "
-          "(no configuration changes)", file=sys.stderr)
-    return ReachabilityMap(scenario, progress=_progress("reachability map"))
+        print("note: lfdia_drake.hap has no build_hap_map in this build; showing reachability and collision "
+              "only (no configuration changes)", file=sys.stderr)
+        return ReachabilityMap(scenario, progress=report)
+    finally:
+        report.close()
 
 
 def make_source(text: str, *, meshcat, start, lcm_url=None):
