@@ -1,7 +1,6 @@
 """The optional simulated robot following the device through the MotionGenerator system."""
 
 import numpy as np
-import pytest
 
 from lfdia_drake.common.rotations import from_rigid_transform
 from lfdia_drake.robot.scenario import load_builtin_scenario

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from lfdia_drake.apps.gui.actions import OperatorActions
 from lfdia_drake.apps.gui.dynamic import MapUpdater
 from lfdia_drake.apps.gui.panel import OperatorPanel, next_choice
 from lfdia_drake.apps.gui.view import GuidanceView
-from lfdia_drake.common.errors import GuidanceError, HardwareError, LfdiaError
+from lfdia_drake.common.errors import GuidanceError, LfdiaError
 from lfdia_drake.guidance.operator import OperatorState, Phase
 from lfdia_drake.guidance.recording import DemonstrationRecorder
 from lfdia_drake.guidance.store import TaskFolder
@@ -32,7 +33,7 @@ def voxel_map_of(hap_map, *, size: float) -> VoxelMap:
     return VoxelMap.from_poses(hap_map.positions, hap_map.forward_axes, hap_map.status, size=size)
 
 
-class GuiApp:
+class GuiApp(OperatorActions):
     """One operator interface session (see the module docstring).
 
     Parameters
@@ -220,102 +221,7 @@ class GuiApp:
         self.handle(("action", action))
         self._show_panel()
 
-    def _do_check(self) -> None:
-        self.state = self.state.check(**self.folder.check())
 
-    def _do_record(self) -> None:
-        state = self.state.record()
-        t = self._now  # the first sample is the next frame's, at t > _now
-        bodies = ["device"] + [b for b in self.source.objects(t) if b not in self._dynamic]
-        self._last_poses = {}
-        self.recorder = DemonstrationRecorder(self.folder.demonstration, bodies=bodies,
-                                              gripper=self.source.gripper(t) is not None,
-                                              chunk_size=self.chunk_size)
-        self._record_t0 = t
-        self.state = state
-
-    def _do_stop(self) -> None:
-        rec, self.recorder = self.recorder, None
-        rec.close()
-        self.state = self.state.stop(samples=rec.samples_written)
-        if rec.samples_written >= 10:
-            self._verification_plot()
-
-    def _verification_plot(self) -> None:
-        from lfdia_drake.demonstration.processing import motion_span, plot_verification
-        from lfdia_drake.demonstration import read_demonstration
-
-        demo = read_demonstration(self.folder.demonstration)
-        try:
-            png = plot_verification(demo, motion_span(demo), self.folder.folder / "recorded_series.png")
-        except LfdiaError as exc:  # a demonstration without motion has no crop
-            self.state = dataclasses.replace(self.state, message=f"{self.state.message} (no crop plot: {exc})")
-            return
-        self.view.show_views([png])  # Fig. 6.4 in the page
-
-    def _do_learn(self) -> None:
-        from lfdia_drake.demonstration import read_demonstration
-        from lfdia_drake.mtm.task import save_task
-        from lfdia_drake.mtm.learning import learn_task
-        from lfdia_drake.mtm.plots import plot_learning
-
-        demo = read_demonstration(self.folder.demonstration, min_samples=10)
-        task = learn_task(demo, accuracy=self.state.accuracy)
-        save_task(self.folder.task, task)
-        self.view.show_views(plot_learning(demo, task, self.folder.folder))  # Fig. 6.4 to 6.6 in the page
-        self.state = self.state.learn(n_skills=len(task.skills))
-
-    def _do_relocate(self) -> None:
-        from lfdia_drake.mtm.task import load_task, yaw_of
-
-        from lfdia_drake.apps.gui.relocate import RelocationSliders
-
-        task = load_task(self.folder.task)
-        start = {name: (np.asarray(task.objects[name][0], float), np.degrees(yaw_of(task.objects[name][1])))
-                 for name in ("workpiece", "assembly_point") if name in task.objects}
-        from lfdia_drake.demonstration import read_demonstration
-
-        from lfdia_drake.apps.gui.relocate import show_recommendations
-
-        self.state = self.state.relocate()
-        self.relocation = RelocationSliders(self.meshcat, start)
-        good = show_recommendations(self.meshcat, self.voxels, read_demonstration(self.folder.demonstration), task,
-                                    similarity=self.view.rule.similarity)
-        self.recommendations = good
-        counts = ", ".join(f"{len(v)} for the {k.replace('_', ' ')}" for k, v in good.items())
-        self.state = dataclasses.replace(self.state, message=f"{self.state.message} Recommended places (dots): {counts}.")
-
-    def _do_done(self) -> None:
-        from lfdia_drake.guidance.relocation_file import save_relocation
-
-        save_relocation(self.folder.relocation, self.relocation.placements())
-        self.relocation.close()
-        self.relocation = None
-        self.state = self.state.done()
-
-    def _do_reproduce(self) -> None:
-        from lfdia_drake.mtm.task import load_task
-        from lfdia_drake.mtm.output import write_task_outputs
-        from lfdia_drake.mtm.reproduction import reproduce
-
-        if self.state.backend == "hardware":
-            raise HardwareError("the hardware backend (UR RTDE) is not part of this build; choose simulation")
-        from lfdia_drake.demonstration import read_demonstration
-        from lfdia_drake.guidance.relocation_file import load_relocation, relocation_for
-        from lfdia_drake.mtm.task import Relocation
-
-        task = load_task(self.folder.task)
-        relocation = Relocation()
-        if self.folder.relocation.is_file():
-            relocation = relocation_for(task, load_relocation(self.folder.relocation))
-        demo = read_demonstration(self.folder.demonstration)
-        run = reproduce(task, mode=self.state.reproduction_mode, relocation=relocation)
-        out = self.folder.folder / f"reproduction_{self.state.reproduction_mode}"
-        report = write_task_outputs(out, task, run, relocation=relocation, demo=demo)
-        # Fig. 6.9: reproduction against demonstration in the scene, and the time plot in the page
-        self.view.show_paths(demonstrated=demo.bodies["device"].positions, reproduced=run.positions)
-        self.view.show_views([out / "task_time.png"])
-        self.state = self.state.reproduce(summary=f"{report['reproduced_s']:.1f} s, {len(task.skills)} skills")
 
     # -- loop ----------------------------------------------------------------------
     def run(self, *, rate_hz: float = 30.0, duration_s: float | None = None, should_stop=None) -> None:

@@ -1,0 +1,120 @@
+"""What the operator interface's buttons do (thesis Sections 6.2 to 6.4).
+
+:class:`OperatorActions` is mixed into :class:`~lfdia_drake.apps.gui.app.GuiApp`:
+one ``_do_<action>`` per button of Fig. 6.1. Each advances the
+:class:`~lfdia_drake.guidance.operator.OperatorState` and does the work:
+Check looks in the series/task folder, Record/Stop write the demonstration
+as it arrives, Learn runs the MTM-1 segmentation and CDMP fit, Relocate/Done
+place the objects, Reproduce rolls the task out (simulation; the hardware
+backend belongs to the RTDE issue). The verification views go into the page.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from lfdia_drake.common.errors import HardwareError, LfdiaError
+from lfdia_drake.guidance.recording import DemonstrationRecorder
+
+
+class OperatorActions:
+    """Button actions; expects the attributes :class:`GuiApp` sets up."""
+
+    def _do_check(self) -> None:
+        self.state = self.state.check(**self.folder.check())
+
+    def _do_record(self) -> None:
+        state = self.state.record()
+        t = self._now  # the first sample is the next frame's, at t > _now
+        bodies = ["device"] + [b for b in self.source.objects(t) if b not in self._dynamic]
+        self._last_poses = {}
+        self.recorder = DemonstrationRecorder(self.folder.demonstration, bodies=bodies,
+                                              gripper=self.source.gripper(t) is not None,
+                                              chunk_size=self.chunk_size)
+        self._record_t0 = t
+        self.state = state
+
+    def _do_stop(self) -> None:
+        rec, self.recorder = self.recorder, None
+        rec.close()
+        self.state = self.state.stop(samples=rec.samples_written)
+        if rec.samples_written >= 10:
+            self._verification_plot()
+
+    def _verification_plot(self) -> None:
+        from lfdia_drake.demonstration.processing import motion_span, plot_verification
+        from lfdia_drake.demonstration import read_demonstration
+
+        demo = read_demonstration(self.folder.demonstration)
+        try:
+            png = plot_verification(demo, motion_span(demo), self.folder.folder / "recorded_series.png")
+        except LfdiaError as exc:  # a demonstration without motion has no crop
+            self.state = dataclasses.replace(self.state, message=f"{self.state.message} (no crop plot: {exc})")
+            return
+        self.view.show_views([png])  # Fig. 6.4 in the page
+
+    def _do_learn(self) -> None:
+        from lfdia_drake.demonstration import read_demonstration
+        from lfdia_drake.mtm.task import save_task
+        from lfdia_drake.mtm.learning import learn_task
+        from lfdia_drake.mtm.plots import plot_learning
+
+        demo = read_demonstration(self.folder.demonstration, min_samples=10)
+        task = learn_task(demo, accuracy=self.state.accuracy)
+        save_task(self.folder.task, task)
+        self.view.show_views(plot_learning(demo, task, self.folder.folder))  # Fig. 6.4 to 6.6 in the page
+        self.state = self.state.learn(n_skills=len(task.skills))
+
+    def _do_relocate(self) -> None:
+        from lfdia_drake.mtm.task import load_task, yaw_of
+
+        from lfdia_drake.apps.gui.relocate import RelocationSliders
+
+        task = load_task(self.folder.task)
+        start = {name: (np.asarray(task.objects[name][0], float), np.degrees(yaw_of(task.objects[name][1])))
+                 for name in ("workpiece", "assembly_point") if name in task.objects}
+        from lfdia_drake.demonstration import read_demonstration
+
+        from lfdia_drake.apps.gui.relocate import show_recommendations
+
+        self.state = self.state.relocate()
+        self.relocation = RelocationSliders(self.meshcat, start)
+        good = show_recommendations(self.meshcat, self.voxels, read_demonstration(self.folder.demonstration), task,
+                                    similarity=self.view.rule.similarity)
+        self.recommendations = good
+        counts = ", ".join(f"{len(v)} for the {k.replace('_', ' ')}" for k, v in good.items())
+        self.state = dataclasses.replace(self.state, message=f"{self.state.message} Recommended places (dots): {counts}.")
+
+    def _do_done(self) -> None:
+        from lfdia_drake.guidance.relocation_file import save_relocation
+
+        save_relocation(self.folder.relocation, self.relocation.placements())
+        self.relocation.close()
+        self.relocation = None
+        self.state = self.state.done()
+
+    def _do_reproduce(self) -> None:
+        from lfdia_drake.mtm.task import load_task
+        from lfdia_drake.mtm.output import write_task_outputs
+        from lfdia_drake.mtm.reproduction import reproduce
+
+        if self.state.backend == "hardware":
+            raise HardwareError("the hardware backend (UR RTDE) is not part of this build; choose simulation")
+        from lfdia_drake.demonstration import read_demonstration
+        from lfdia_drake.guidance.relocation_file import load_relocation, relocation_for
+        from lfdia_drake.mtm.task import Relocation
+
+        task = load_task(self.folder.task)
+        relocation = Relocation()
+        if self.folder.relocation.is_file():
+            relocation = relocation_for(task, load_relocation(self.folder.relocation))
+        demo = read_demonstration(self.folder.demonstration)
+        run = reproduce(task, mode=self.state.reproduction_mode, relocation=relocation)
+        out = self.folder.folder / f"reproduction_{self.state.reproduction_mode}"
+        report = write_task_outputs(out, task, run, relocation=relocation, demo=demo)
+        # Fig. 6.9: reproduction against demonstration in the scene, and the time plot in the page
+        self.view.show_paths(demonstrated=demo.bodies["device"].positions, reproduced=run.positions)
+        self.view.show_views([out / "task_time.png"])
+        self.state = self.state.reproduce(summary=f"{report['reproduced_s']:.1f} s, {len(task.skills)} skills")
