@@ -157,7 +157,7 @@ def test_operator_buttons_in_the_page_drive_the_state_machine(gui):
         source.p = np.array([-0.3 + 0.01 * k, -0.55, 0.4])
         app.step()
     page.wait_for("Array.from(document.querySelectorAll('.dg li.function')).some(li => li.textContent.trim() === 'Stop')")
-    assert [x for x in page.control_labels() if not x.startswith(("\u2139", "Why red"))] == ["Stop", "Show robot"]
+    assert [x for x in page.control_labels() if not x.startswith(("\u2139", "\u2026", "Why red"))] == ["Stop", "Show robot"]
     page.click_control("Stop")
     until(app, lambda: app.state.phase is Phase.READY)
     assert app.state.has_recording
@@ -206,3 +206,38 @@ def test_sliders_and_keyboard_move_the_device(tmp_path):
         while abs(src.pose(0.0)[0][0] - 0.105) > 1e-9:
             assert time.monotonic() < deadline, f"x = {src.pose(0.0)[0][0]} after pressing W"
             time.sleep(0.05)
+
+
+def test_learn_pressed_in_the_page_shows_the_verification_views(gui):
+    """Fig. 6.4 to 6.6 appear in the page as panels once Learn has run."""
+    import shutil
+    from pathlib import Path
+
+    app, page, source = gui
+    demo = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstrations" / "pick_and_place.csv"
+    folder = app.data_root / "series_5" / "task_5"
+    folder.mkdir(parents=True)
+    shutil.copy(demo, folder / "demonstration.csv")
+    page.set_slider("Series ID", 5)
+    page.set_slider("Task ID", 5)
+    until(app, lambda: (app.state.series_id, app.state.task_id) == ("5", "5"))
+    settle(app, page, 1)
+    page.click_control("Check")
+    until(app, lambda: app.state.has_recording)
+    settle(app, page, 1)
+    page.wait_for("Array.from(document.querySelectorAll('.dg li.function')).some(li => li.textContent.trim() === 'Learn')")
+    before = png_to_array(page.screenshot())
+    page.click_control("Learn")
+    until(app, lambda: app.state.has_task, timeout_s=60)
+    settle(app, page, 2)
+    after = png_to_array(page.screenshot())
+    assert len(app.view.panels) == 3  # recorded series with crop lines, distances, learned vs demonstrated
+    # the middle of each panel's projected outline turns from the grey background to the plots' white
+    for _, corners in app.view.panels:
+        px = project(page, corners)
+        (c0, r0), (c1, r1) = px.min(axis=0), px.max(axis=0)
+        c0, c1, r0, r1 = (int(v) for v in (c0 + 0.3 * (c1 - c0), c1 - 0.3 * (c1 - c0), r0 + 0.3 * (r1 - r0),
+                                           r1 - 0.3 * (r1 - r0)))
+        assert 0 <= c0 < c1 <= after.shape[1] and 0 <= r0 < r1 <= after.shape[0], "the panel is in view"
+        white = lambda img: np.mean(np.all(img[r0:r1, c0:c1] > 225, axis=-1))
+        assert white(before) < 0.05 and white(after) > 0.5

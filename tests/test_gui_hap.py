@@ -91,7 +91,9 @@ def test_entering_a_configuration_change_voxel_names_the_reason(hap_app):
             found = True
             break
     assert found
-    assert "Why red: " + REASONS[STATUS_CONFIGURATION_CHANGE].replace("'", "\u2019") in app.panel.labels()
+    from lfdia_drake.apps.gui.panel import text_of
+
+    assert "Why red: " + REASONS[STATUS_CONFIGURATION_CHANGE] in text_of(app.panel.labels())
 
 
 def test_lfdia_gui_serves_a_saved_hap_map_with_csv_playback(tmp_path):

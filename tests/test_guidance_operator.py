@@ -81,11 +81,20 @@ def test_task_folder_check_finds_recordings(tmp_path):
 
 
 def test_panel_shows_exactly_the_enabled_actions_in_fig_6_1_order():
-    from lfdia_drake.apps.gui.panel import desired_controls
+    from lfdia_drake.apps.gui.panel import WRAP, desired_controls, text_of
 
     s = OperatorState().with_ids("1", "1").check(has_recording=True, has_task=True)
-    labels = [label for label, _ in desired_controls(s, reason="")]
-    assert labels[1:] == ["Check", "Learn", "Relocate", "Reproduce", "Accuracy: moderate", "Reproduction: testing",
-                          "Run on: simulation"]
+    controls = desired_controls(s, reason="")
+    buttons = [label for label, event in controls if event is not None]
+    assert buttons == ["Check", "Learn", "Relocate", "Reproduce", "Accuracy: moderate", "Reproduction: testing",
+                       "Run on: simulation"]
+    texts = [label for label, event in controls if event is None]
+    assert text_of(texts) == "\u2139 " + s.message and all(len(t) <= WRAP + 1 for t in texts) and len(texts) > 1
     rec = OperatorState().with_ids("1", "1").check(has_recording=False, has_task=False).record()
-    assert [label for label, _ in desired_controls(rec, reason="x")][1:] == ["Stop", "Why red: x"]
+    assert [label for label, e in desired_controls(rec, reason="x") if e is not None] == ["Stop"]
+    assert desired_controls(rec, reason="x")[-1] == ("Why red: x", None)
+    assert desired_controls(rec, reason="x", robot_shown=False)[-2] == ("Show robot", ("toggle", "robot"))
+    from lfdia_drake.apps.gui.panel import _unique
+
+    same = _unique([("Stop", ("action", "stop")), ("Stop", None), ("Stop", None)])  # Meshcat needs distinct labels
+    assert len({label for label, _ in same}) == 3 and same[0] == ("Stop", ("action", "stop"))

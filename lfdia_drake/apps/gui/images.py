@@ -60,7 +60,7 @@ def png_size(png: bytes) -> tuple:
 
 
 def show_images(meshcat, pngs, *, p_WL, facing, height_m: float = 0.35, gap_m: float = 0.03) -> list:
-    """Show PNG files side by side as panels; returns their Meshcat paths.
+    """Show PNG files side by side as panels; returns ``(path, corners (4, 3) m)`` per panel.
 
     ``p_WL`` (3,) m is the lower-left corner of the row; ``facing`` (3,)
     is the horizontal direction the panels face (towards the viewer). The
@@ -85,6 +85,7 @@ def show_images(meshcat, pngs, *, p_WL, facing, height_m: float = 0.35, gap_m: f
         path = f"{ROOT}/{k}_{png_path.stem}"
         meshcat.SetObject(path, Mesh(str(gltf)), Rgba(1, 1, 1, 1))
         meshcat.SetTransform(path, RigidTransform(R, corner))
+        up = np.array([0.0, 0.0, height_m])
+        paths.append((path, np.array([corner, corner + width * along, corner + width * along + up, corner + up])))
         corner = corner + (width + gap_m) * along
-        paths.append(path)
     return paths

@@ -9,7 +9,7 @@ Meshcat's control panel has buttons and sliders only, so:
 - accuracy mode, reproduction mode and Simulation/Hardware are buttons
   whose label shows the current choice; a click selects the next one;
 - the interface's indicative text and the reason a voxel is red are shown
-  as labels (inert buttons) at the top and bottom of the panel.
+  as labels (inert buttons, wrapped over several) at the top and bottom.
 
 :class:`OperatorPanel` owns only the widgets; the app decides what an
 event does (``lfdia_drake.apps.gui.app``).
@@ -24,6 +24,8 @@ LABELS = {"check": "Check", "record": "Record", "stop": "Stop", "learn": "Learn"
 ORDER = ("check", "record", "stop", "learn", "relocate", "done", "reproduce")
 SERIES_SLIDER, TASK_SLIDER = "Series ID", "Task ID"
 STATUS_PREFIX, REASON_PREFIX = "\u2139 ", "Why red: "
+CONTINUATION = "\u2026 "  # an ellipsis starts the further lines of a wrapped text
+WRAP = 40  # characters per label line: the panel is about that wide
 CHOICES = {"accuracy": ("Accuracy: ", ACCURACY_MODES), "mode": ("Reproduction: ", REPRODUCTION_MODES),
            "backend": ("Run on: ", BACKENDS)}
 
@@ -33,13 +35,26 @@ def _label(text: str) -> str:
     return text.replace("'", "\u2019").replace('"', "\u201d")
 
 
+def _text(text: str) -> list:
+    """Inert label lines of a text, wrapped to the panel's width."""
+    import textwrap
+
+    lines = textwrap.wrap(_label(text), WRAP) or [""]
+    return [(line if k == 0 else CONTINUATION + line, None) for k, line in enumerate(lines)]
+
+
+def text_of(labels) -> str:
+    """The texts a panel shows, lines joined (for checks and tests)."""
+    return " ".join(label[len(CONTINUATION):] if label.startswith(CONTINUATION) else label for label in labels)
+
+
 def desired_controls(state: OperatorState, reason: str = "", *, robot_shown: bool | None = None) -> list:
     """Ordered ``(label, event)`` of the buttons the panel shows for ``state``.
 
     ``robot_shown`` adds the Show/Hide robot toggle (None: no toggle).
     """
     enabled = state.enabled()
-    out = [(_label(STATUS_PREFIX + state.message), None)]
+    out = _text(STATUS_PREFIX + state.message)
     out += [(LABELS[a], ("action", a)) for a in ORDER if a in enabled]
     if "learn" in enabled:
         out.append((CHOICES["accuracy"][0] + state.accuracy, ("cycle", "accuracy")))
@@ -49,7 +64,18 @@ def desired_controls(state: OperatorState, reason: str = "", *, robot_shown: boo
     if robot_shown is not None:
         out.append(("Hide robot" if robot_shown else "Show robot", ("toggle", "robot")))
     if reason:
-        out.append((_label(REASON_PREFIX + reason), None))
+        out += _text(REASON_PREFIX + reason)
+    return _unique(out)
+
+
+def _unique(controls: list) -> list:
+    """Meshcat names buttons by label: repeat labels get trailing zero-width spaces."""
+    seen, out = set(), []
+    for label, event in controls:
+        while label in seen:
+            label += "\u200b"
+        seen.add(label)
+        out.append((label, event))
     return out
 
 

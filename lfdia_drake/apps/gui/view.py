@@ -83,6 +83,7 @@ class GuidanceView:
         self._alert: bool | None = None
         self.last: Activation | None = None
         self.last_pose: tuple | None = None
+        self.panels: list = []
         self._draw_arrow("blue", BLUE)
         self._draw_arrow("red", LUMINOUS_RED)
         self.meshcat.SetProperty(f"{ROOT}/device/red", "visible", False)
@@ -140,16 +141,22 @@ class GuidanceView:
         self.meshcat.SetCameraPose(target + extent * np.array([0.75, 0.9, 0.75]), target)
 
     def show_views(self, pngs) -> list:
-        """Verification images (Chapter 6) as panels behind the task space, facing the camera."""
+        """Verification images (Chapter 6) as panels behind the task space, facing the camera.
+
+        Returns ``(path, corners (4, 3) m)`` per panel (also kept in ``panels``).
+        """
         from lfdia_drake.apps.gui.images import show_images
 
         c = self.voxels.centres
         lo, hi = c.min(axis=0), c.max(axis=0)
         facing = np.array([0.75, 0.9, 0.0]) / np.hypot(0.75, 0.9)  # towards look_at_task_space's camera
-        along = np.array([facing[1], -facing[0], 0.0])
+        along = np.array([-facing[1], facing[0], 0.0])  # the viewer's right-hand side
         centre = 0.5 * (lo + hi) - (0.5 * float(np.max(hi - lo)) + 0.25) * facing
-        corner = centre - 0.45 * len(list(pngs)) * along
-        return show_images(self.meshcat, list(pngs), p_WL=[corner[0], corner[1], hi[2] + 0.1], facing=facing)
+        pngs = list(pngs)
+        corner = centre - 0.45 * len(pngs) * along  # about centred: panels are about 0.9 m wide
+        self.panels = show_images(self.meshcat, pngs, p_WL=[corner[0], corner[1], hi[2] + 0.05], facing=facing,
+                                  height_m=0.4)
+        return self.panels
 
     def show_paths(self, *, demonstrated, reproduced) -> None:
         """Demonstrated (blue) and reproduced (green) tool paths as lines (Fig. 6.9)."""
