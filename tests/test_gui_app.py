@@ -135,3 +135,62 @@ def test_lfdia_gui_prints_the_url_and_stops(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--source",
                           "webcam"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--source 'webcam'" in bad.stderr
+
+
+def test_tracker_bridge_over_lcm_moves_a_dynamic_object_and_redraws(meshcat, tmp_path):
+    """A loopback LCM publisher plays the tracker: device and weld box poses reach the view and the map."""
+    import dataclasses
+    import time
+
+    from pydrake.lcm import DrakeLcm
+
+    from lfdia_drake.apps.gui.app import GuiApp
+    from lfdia_drake.apps.gui.sources import LcmSource, encode_tracker_message
+    from lfdia_drake.guidance.poses import DOWN
+    from lfdia_drake.robot.scenario import DynamicObject
+
+    url = "udpm://239.255.76.67:7495?ttl=0"
+    meshcat.Delete()
+    meshcat.DeleteAddedControls()
+    box = DynamicObject(name="weld_box", shape="box", size=[0.1, 0.1, 0.1], position=[0.0, 0.0, -1.0], enabled=False)
+    scenario = dataclasses.replace(load_builtin_scenario("chapter3_wall"), dynamic_objects=[box])
+    hand = HandMap(scenario.task_space, lambda p, z: np.zeros(len(p), int))  # all of it reproducible
+    source = LcmSource("LFDIA_GUI_TEST", url=url, fallback=(np.array([0.0, -0.55, 0.5]), DOWN))
+    app = GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source, data_root=tmp_path, show_scene=False)
+    pub = DrakeLcm(url)
+    app.step()
+    assert app.view.last.active.size == 0
+    deadline = time.monotonic() + 20
+    while app.view.last.active.size == 0:
+        assert time.monotonic() < deadline, "the tracked weld box never made voxels red"
+        pub.Publish("LFDIA_GUI_TEST", encode_tracker_message(
+            {"device": ([-0.25, -0.45, 0.5], DOWN), "weld_box": ([-0.25, -0.45, 0.2], [1.0, 0, 0, 0])}))
+        time.sleep(0.05)
+        app.step()
+    np.testing.assert_allclose(app.view.last_pose[0], [-0.25, -0.45, 0.5], atol=1e-6)
+    assert hand.objects["weld_box"].position == pytest.approx([-0.25, -0.45, 0.2], abs=1e-6)
+    red = app.voxels.centres[app.view.last.active]
+    assert np.all(np.linalg.norm(red - [-0.25, -0.45, 0.2], axis=1) <= 0.5 * np.linalg.norm(box.size) + 0.05 + 1e-6)
+    app.close()
+
+
+def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
+                             "7485", "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        line = ""
+        while "LfD-IA interface" not in line:
+            assert time.monotonic() < deadline and proc.poll() is None, "lfdia gui did not start"
+            line = proc.stdout.readline()
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=30)
+        err = proc.stderr.read()
+        assert code == 130 and "lfdia gui: interrupted" in err, err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)

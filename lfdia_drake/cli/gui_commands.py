@@ -115,6 +115,7 @@ def gui_command(args) -> int:
     source = make_source(args.source, meshcat=meshcat, start=start_pose(voxels.centres, voxels.size),
                          lcm_url=args.lcm_url)
     app = GuiApp(meshcat, scenario=scenario, hap_map=hap_map, source=source, data_root=args.data)
+    app.step()  # the first frame is drawn before the URL is given out
     print(f"LfD-IA interface: {meshcat.web_url()}", flush=True)
     app.run(rate_hz=args.rate, duration_s=args.duration)
     return 0
