@@ -1,0 +1,196 @@
+"""The operator interface end to end on the server side: Check, Learn, Reproduce, Record; lfdia gui."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lfdia_drake.common.errors import GuidanceError
+from lfdia_drake.guidance.operator import Phase
+from lfdia_drake.robot.scenario import load_builtin_scenario
+
+from .gui_fixtures import HandMap
+
+DEMO = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstrations" / "pick_and_place.csv"
+
+
+@pytest.fixture(scope="module")
+def meshcat():
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    return Meshcat(MeshcatParams(host="127.0.0.1", port=7481))
+
+
+X_LIMIT = 0.5  # the hand-made map is reproducible pointing down for x <= 0.5 m
+
+
+def make_app(meshcat, data_root, source):
+    import dataclasses
+
+    from lfdia_drake.apps.gui.app import GuiApp
+    from lfdia_drake.robot.scenario import TaskSpace
+
+    meshcat.Delete()
+    meshcat.DeleteAddedControls()
+    # a task space over the demonstration's bench area (pick_and_place.csv), tool pointing down
+    space = TaskSpace(lower=[0.2, -0.35, 0.0], upper=[0.7, 0.15, 0.3], step=0.05, orientations=[np.array([0.0, 1, 0, 0])])
+    scenario = dataclasses.replace(load_builtin_scenario("chapter3_wall"), task_space=space)
+    hand = HandMap(space, lambda p, z: np.where(p[:, 0] > X_LIMIT + 1e-9, 3, 0))
+    return GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source, data_root=data_root, show_scene=False)
+
+
+def test_check_finds_a_recording_then_learn_and_reproduce(meshcat, tmp_path):
+    from lfdia_drake.demonstration import read_demonstration
+    from lfdia_drake.guidance.poses import Playback
+    from lfdia_drake.mtm.task import load_task
+
+    app = make_app(meshcat, tmp_path, Playback(read_demonstration(DEMO)))
+    (tmp_path / "series_1" / "task_1").mkdir(parents=True)
+    shutil.copy(DEMO, tmp_path / "series_1" / "task_1" / "demonstration.csv")
+    app.step()
+    with pytest.raises(GuidanceError, match="'learn' is not enabled"):
+        app.press("learn")
+    app.press("check")
+    assert app.state.has_recording and not app.state.has_task
+    app.handle(("cycle", "accuracy"))
+    assert app.state.accuracy == "high"
+    app.press("learn")
+    task = load_task(app.folder.task)
+    assert app.state.has_task and len(task.skills) == 6, app.state.message
+    assert {"check", "relocate", "reproduce"} <= app.state.enabled()
+    assert any(p.suffix == ".png" for p in app.folder.folder.iterdir())  # Fig. 6.5 / 6.6 views
+    assert meshcat.HasPath("/guidance/views/2_learned")  # Fig. 6.4 to 6.6 as images in the page
+    # Relocate (Fig. 6.7): move the workpiece 0.1 m in -x with its slider, Done saves it
+    app.press("relocate")
+    assert app.state.enabled() == {"done"}
+    assert "Recommended places" in app.state.message and meshcat.HasPath("/guidance/recommended/workpiece")
+    from lfdia_drake.apps.gui.relocate import object_motion
+    from lfdia_drake.guidance.placements import in_r_star
+
+    from lfdia_drake.common import rotations as rot
+
+    p_OT, q_OT = object_motion(read_demonstration(DEMO), task, "workpiece")
+    p_OT, q_OT = p_OT[::5], q_OT[::5]  # the samples the search scores
+    good = app.recommendations["workpiece"]
+    assert len(p_OT) > 0 and len(good) > 0
+    for c in good[:5]:  # each recommended pose keeps the grasp in R*; the map has no R* at x > X_LIMIT
+        q_WT = rot.multiply(np.broadcast_to(c.quaternion, q_OT.shape), q_OT)
+        p_WT = c.position + p_OT @ rot.to_rotation_matrix(c.quaternion).T
+        assert in_r_star(app.voxels, p_WT, q_WT, similarity=app.view.rule.similarity).all()
+        assert np.all(p_WT[:, 0] <= X_LIMIT + 0.025)  # within the last voxel's half step
+    x0 = task.objects["workpiece"][0][0]
+    meshcat.SetSliderValue("workpiece x", x0 - 0.1)
+    app.step()
+    np.testing.assert_allclose(app.view.last_pose[0][:2], [x0 - 0.1, task.objects["workpiece"][0][1]], atol=1e-3)
+    app.press("done")
+    from lfdia_drake.guidance.relocation_file import load_relocation
+
+    placed = load_relocation(app.folder.relocation)
+    assert placed["workpiece"][0][0] == pytest.approx(x0 - 0.1, abs=1e-3)
+    assert "workpiece x" not in meshcat.GetSliderNames()  # the relocation sliders are gone after Done
+    app.handle(("cycle", "backend"))
+    app.press("reproduce")
+    assert "hardware" in app.state.message and "not part of this build" in app.state.message
+    app.handle(("cycle", "backend"))
+    app.press("reproduce")
+    assert app.state.message.startswith("Reproduced (testing, simulation)"), app.state.message
+    import json
+
+    report = json.loads((app.folder.folder / "reproduction_testing" / "report.json").read_text())
+    assert report["relocation"]["workpiece"]["p_m"][0] == pytest.approx(x0 - 0.1, abs=1e-3), report["relocation"]
+    assert meshcat.HasPath("/guidance/paths/reproduced") and meshcat.HasPath("/guidance/views/0_task_time")
+
+
+def test_record_from_a_playback_source_writes_every_frame(meshcat, tmp_path):
+    from lfdia_drake.demonstration import read_demonstration
+    from lfdia_drake.guidance.poses import Playback
+
+    playback = Playback(read_demonstration(DEMO), speed=8.0, loop=False)
+    app = make_app(meshcat, tmp_path, playback)
+    app.step(0.0)
+    app.press("check")
+    app.press("record")
+    for k in range(1, 41):
+        app.step(0.05 * k)
+    app.press("stop")
+    assert app.state.phase is Phase.READY and app.state.enabled() == {"check", "learn"}
+    rec = read_demonstration(app.folder.demonstration)
+    assert len(rec.t) == 40 and set(rec.bodies) == {"device", "workpiece", "assembly_point"}
+    np.testing.assert_allclose(rec.t, 0.05 * np.arange(1, 41), atol=1e-12)  # Record pressed at t = 0
+    for k in (0, 20, 39):
+        np.testing.assert_allclose(rec.bodies["device"].positions[k], playback.pose(0.05 * (k + 1))[0], atol=1e-8)
+    assert rec.gripper is not None
+    assert (app.folder.folder / "recorded_series.png").is_file(), app.state.message  # Fig. 6.4 view
+
+
+def test_lfdia_gui_prints_the_url_and_stops(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
+                          "7483", "--duration", "1.5", "--data", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "LfD-IA interface: http://localhost:7483" in out.stdout
+    bad = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--source",
+                          "webcam"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--source 'webcam'" in bad.stderr
+
+
+def test_tracker_bridge_over_lcm_moves_a_dynamic_object_and_redraws(meshcat, tmp_path):
+    """A loopback LCM publisher plays the tracker: device and weld box poses reach the view and the map."""
+    import dataclasses
+    import time
+
+    from pydrake.lcm import DrakeLcm
+
+    from lfdia_drake.apps.gui.app import GuiApp
+    from lfdia_drake.apps.gui.sources import LcmSource, encode_tracker_message
+    from lfdia_drake.guidance.poses import DOWN
+    from lfdia_drake.robot.scenario import DynamicObject
+
+    url = "udpm://239.255.76.67:7495?ttl=0"
+    meshcat.Delete()
+    meshcat.DeleteAddedControls()
+    box = DynamicObject(name="weld_box", shape="box", size=[0.1, 0.1, 0.1], position=[0.0, 0.0, -1.0], enabled=False)
+    scenario = dataclasses.replace(load_builtin_scenario("chapter3_wall"), dynamic_objects=[box])
+    hand = HandMap(scenario.task_space, lambda p, z: np.zeros(len(p), int))  # all of it reproducible
+    source = LcmSource("LFDIA_GUI_TEST", url=url, fallback=(np.array([0.0, -0.55, 0.5]), DOWN))
+    app = GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source, data_root=tmp_path, show_scene=False)
+    pub = DrakeLcm(url)
+    app.step()
+    assert app.view.last.active.size == 0
+    deadline = time.monotonic() + 20
+    while app.view.last.active.size == 0:
+        assert time.monotonic() < deadline, "the tracked weld box never made voxels red"
+        pub.Publish("LFDIA_GUI_TEST", encode_tracker_message(
+            {"device": ([-0.25, -0.45, 0.5], DOWN), "weld_box": ([-0.25, -0.45, 0.2], [1.0, 0, 0, 0])}))
+        time.sleep(0.05)
+        app.step()
+    np.testing.assert_allclose(app.view.last_pose[0], [-0.25, -0.45, 0.5], atol=1e-6)
+    assert hand.objects["weld_box"].position == pytest.approx([-0.25, -0.45, 0.2], abs=1e-6)
+    red = app.voxels.centres[app.view.last.active]
+    assert np.all(np.linalg.norm(red - [-0.25, -0.45, 0.2], axis=1) <= 0.5 * np.linalg.norm(box.size) + 0.05 + 1e-6)
+    app.close()
+
+
+def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
+                             "7485", "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        line = ""
+        while "LfD-IA interface" not in line:
+            assert time.monotonic() < deadline and proc.poll() is None, "lfdia gui did not start"
+            line = proc.stdout.readline()
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=30)
+        err = proc.stderr.read()
+        assert code == 130 and "lfdia gui: interrupted" in err, err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
