@@ -93,7 +93,10 @@ def print_summary(report, out) -> None:
         print("verification: accepted")
     else:
         print("verification: REFUSED: " + "; ".join(v["refused_because"]))
-    print(f"wrote {out}/ ({', '.join(report['files'])})")
+    from lfdia_drake.common.outputs import list_files
+
+    files = list_files(out) if Path(out).is_dir() else report["files"]
+    print(f"wrote {out}/ ({', '.join(files)})")
 
 
 def cmd_reproduce(args) -> int:
