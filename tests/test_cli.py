@@ -70,6 +70,12 @@ def test_example_job_reproduces_the_task_in_the_changed_scene(tmp_path, capsys):
     # the block: hit without the field (exact superquadric distance), cleared with it
     assert not e["block_clearance"]["without_field"]["penetration_free"]
     assert e["block_clearance"]["with_field"]["min_exact_clearance_m"] > 0.005
+    # the same skills with the field on certified exact distances: clear, and at the goal
+    x = e["exact_safety"]
+    assert x["penetration_free"] and x["inside_workspace_exact"] and min(x["min_exact_clearance_m"].values()) > 0
+    assert set(x["skills"]) == {"2:move", "3:position", "5:reach"}
+    for name, s in x["skills"].items():  # wherever the radial field reaches 1 mm, the exact one does too
+        assert s["time_to_1mm_radial_mode_s"] is None or s["time_to_1mm_s"] is not None, name
     # closed loop on the simulated UR5e, verified from the plant (issue 10)
     v = report["verification"]
     assert v["accepted"] and v["collision_free"] and v["min_clearance_m"] > 0.0, v["refused_because"]

@@ -33,7 +33,8 @@ from lfdia_drake.common import rotations as rot
 from lfdia_drake.data import example_path
 from lfdia_drake.demonstration.csv_format import read_demonstration
 from lfdia_drake.fields.potential_fields import PotentialField
-from lfdia_drake.fields.path_clearance import path_clearance
+from lfdia_drake.fields.coupled_rollout import time_to_tolerance
+from lfdia_drake.fields.path_clearance import exact_safety, path_clearance
 from lfdia_drake.robot.scenario import load_builtin_scenario
 from lfdia_drake.fields.scene import build_field
 from lfdia_drake.mtm.task import Relocation, save_task
@@ -109,12 +110,48 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
         "block_gains": BLOCK_GAINS,
         "avoiding_skills": [task.skills[i].name for i in skill_scenes],
         "block_clearance": _block_clearance(field, plain, run, carrying),
+        "exact_safety": _exact_safety(task, field, scenes, skill_scenes, relocation, plain),
         "object_offsets": _object_check(task, demo, run, relocation),
     }
     from lfdia_drake.common.atomic_io import write_json
 
     write_json(out / "report.json", report)
     return report
+
+
+def _exact_safety(task, field, scenes, skill_scenes, relocation, plain) -> dict:
+    """The avoiding skills reproduced (NumPy rollout) with the field on certified
+    exact distances (``distance="exact"``) and with the radial one:
+    :func:`lfdia_drake.fields.path_clearance.exact_safety` per skill, against the
+    skill's end without a field, beside the radial field's time to 1 mm."""
+    def fields(distance):
+        return [PotentialField(sc.end_effector or field.end_effector, field.shapes, d_min=field.d_min,
+                               distance=distance) for sc in scenes]
+
+    runs = {}
+    for distance in ("exact", "radial"):
+        fs = fields(distance)
+        runs[distance] = (fs, reproduce(task, mode="collaborative", relocation=relocation,
+                                        couplings={i: fs[j].coupling() for i, j in skill_scenes.items()}))
+    (fs, run), (_, radial) = runs["exact"], runs["radial"]
+    out = {"field": "distance='exact' (lfdia_drake.fields.exact_field)", "skills": {}}
+    for i, j in skill_scenes.items():
+        k, kp, kr = run.skill_index == i, plain.skill_index == i, radial.skill_index == i
+        goal = plain.positions[kp][-1]
+        shapes = {s.name: (s.shape, s.role) for s in fs[j].active}
+        s = exact_safety(fs[j].end_effector, shapes, run.t[k] - run.t[k][0], run.positions[k], run.quaternions[k],
+                         goal)
+        s["time_to_1mm_radial_mode_s"] = time_to_tolerance(radial.t[kr] - radial.t[kr][0], radial.positions[kr],
+                                                           goal, 1e-3)
+        out["skills"][f"{i}:{task.skills[i].name}"] = s
+    per = list(out["skills"].values())
+    names = set().union(*(s["min_exact_clearance_m"] for s in per))
+    out["min_exact_clearance_m"] = {n: min(s["min_exact_clearance_m"][n] for s in per if n in s["min_exact_clearance_m"])
+                                    for n in names}
+    out["penetration_free"] = all(s["penetration_free"] for s in per)
+    out["inside_workspace_exact"] = all(s["inside_workspace_exact"] for s in per)
+    out["time_to_1mm_s"] = {name: s["time_to_1mm_s"] for name, s in out["skills"].items()}
+    return out
 
 
 def _block_clearance(field, plain, run, skills) -> dict:

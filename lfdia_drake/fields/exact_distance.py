@@ -36,6 +36,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.fields import exact_distance_fast as _fast
+from lfdia_drake.fields.exact_distance_fast import fibonacci_sphere  # noqa: F401  (public here)
 from lfdia_drake.fields.superquadric import Superquadric
 
 _Q_INF = 1e6  # dual exponents above this are treated as the max norm
@@ -103,15 +106,6 @@ class _SupportValue:
         w1 = (Rt[1][0] * x + Rt[1][1] * y + Rt[1][2] * z) * r[1]
         w2 = (Rt[2][0] * x + Rt[2][1] * y + Rt[2][2] * z) * r[2]
         return x * self.p[0] + y * self.p[1] + z * self.p[2] + self._norm(self._norm(w0, w1, self.q2), w2, self.q1)
-
-
-def fibonacci_sphere(k: int) -> np.ndarray:
-    """k roughly uniform unit vectors (k, 3)."""
-    i = np.arange(k) + 0.5
-    z = 1.0 - 2.0 * i / k
-    phi = np.pi * (1.0 + 5.0**0.5) * i
-    r = np.sqrt(1.0 - z * z)
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)
 
 
 @dataclass
@@ -237,16 +231,35 @@ def _gjk(A, B, d0, tol, max_iter):
     return lower, float(nx), point_A, point_B, -x / nx
 
 
+BACKENDS = ("fast", "reference")
+
+
 def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_iter: int = 200,
-                    n_samples: int = 400, n_starts: int = 4, warm_start=None) -> DistanceResult:
+                    n_samples: int = 400, n_starts: int = 4, warm_start=None,
+                    backend: str = "fast") -> DistanceResult:
     """Exact signed distance between convex superquadrics A and B (m).
 
     Separated shapes: GJK on the Minkowski difference with the closed-form
     support maps, to ``upper_bound - distance <= tol`` (m). Overlapping
     shapes: the penetration depth by maximising the dual bound over the
-    sphere (multi-start quasi-Newton), returned negative. ``warm_start``
-    (3,): a normal from a nearby configuration.
+    sphere (multi-start local search), returned negative. ``warm_start``
+    (3,): a normal from a nearby configuration. ``distance`` is always a
+    certified lower bound (a dual value). ``backend``: "fast" (compiled,
+    :mod:`lfdia_drake.fields.exact_distance_fast`) or "reference" (NumPy and
+    SciPy, the original implementation the fast one is tested against).
     """
+    if backend == "fast":
+        c = B.p_WS - A.p_WS
+        d0 = np.asarray(warm_start, float) if warm_start is not None else (
+            c if np.linalg.norm(c) > 0 else np.array([1.0, 0.0, 0.0]))
+        out = np.empty(12)
+        _fast.sd_kernel(_fast.packed(A), _fast.packed(B), d0 / np.linalg.norm(d0),
+                        _fast.start_directions(c, n_samples, warm_start),
+                        1 if warm_start is not None else n_starts, float(tol), int(max_iter), out)
+        return DistanceResult(distance=float(out[0]), upper_bound=float(out[1]), point_A=out[5:8].copy(),
+                              point_B=out[8:11].copy(), normal=out[2:5].copy())
+    if backend != "reference":
+        raise InputError(f"backend must be one of {BACKENDS}; got {backend!r}")
     c = B.p_WS - A.p_WS
     d0 = np.asarray(warm_start, float) if warm_start is not None else (c if np.linalg.norm(c) > 0 else np.array([1.0, 0, 0]))
     res = _gjk(A, B, d0 / np.linalg.norm(d0), tol, max_iter)
@@ -269,12 +282,22 @@ def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_
 
 
 def containment_clearance(K: Superquadric, W: Superquadric, *, n_samples: int = 400, n_starts: int = 4,
-                          warm_start=None):
+                          warm_start=None, backend: str = "fast"):
     """Clearance (m) of K inside W: > 0 inside with margin, < 0 sticking out.
 
     Returns ``(clearance, normal)``; the normal is W's outward normal where
-    the margin is smallest. ``warm_start`` as in :func:`signed_distance`.
+    the margin is smallest. ``warm_start`` and ``backend`` as in
+    :func:`signed_distance`. Every direction gives an *upper* bound on the
+    clearance; for a certified lower bound see
+    :class:`lfdia_drake.fields.exact_field.InnerPolytope`.
     """
+    if backend == "fast":
+        out = np.empty(12)
+        _fast.maximise(1, _fast.packed(K), _fast.packed(W), _fast.start_directions(K.p_WS - W.p_WS, n_samples,
+                                                                                    warm_start), n_starts, out)
+        return float(-out[0]), out[2:5].copy()
+    if backend != "reference":
+        raise InputError(f"backend must be one of {BACKENDS}; got {backend!r}")
 
     def f_and_grad(n):
         hW, xW = support(W, n)

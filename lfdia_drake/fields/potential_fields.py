@@ -28,10 +28,21 @@ sign but its 5.20 keeps this, the repulsive, sign). The superposition (5.22)
 sums the terms. The velocity ``v`` is the CDMP's, including the attractive
 velocity term evaluated first at the same pose.
 
-Attraction (5.23, 5.24) of a goal g, at velocity level (5.26, 5.27)::
+Attraction (5.23, 5.24) of a goal g::
 
     U_g = sum_k kappa_k d_g^2 (per dimension)  while |c_{E,g}| <= c0, else 0
-    c_vel = -2 kappa d_g dd_g/dy
+    phi_g = -dU_g/dy = -2 kappa d_g dd_g/dy     (the goal's row of ``wrenches``)
+
+added at one of two levels (``goal_attraction``, NOTES erratum 9):
+
+``"velocity"`` (default; eq. 5.26 as printed)
+    ``c_vel = phi_g``: ``tau dy/dt = z + phi_g``, i.e. the velocity gains
+    ``phi_g / tau`` (kappa acts as ``kappa / tau`` 1/s).
+``"acceleration"`` (what produced the thesis' Section 5.5 figures)
+    ``c_acc = tau^2 phi_g``: ``d^2y/dt^2`` gains ``phi_g`` unscaled by tau,
+    as the author's code integrates ``v += phi_att dt`` -- with Table B.4 a
+    ``2 kappa = 20`` 1/s^2 spring against the DMP's ``K / tau^2 = 1.25``
+    1/s^2. The repulsion then sees the CDMP's own velocity ``z / tau``.
 
 Bad input and degenerate states: an obstacle or workspace distance at or
 below ``d_min`` (penetration, or the end-effector leaving the workspace) is
@@ -58,6 +69,12 @@ from lfdia_drake.fields.radial_distance import ROLES, EndEffectorShape, RadialDi
 from lfdia_drake.fields.superquadric import Superquadric
 
 D_MIN_DEFAULT = 1e-4  # m
+#: Levels at which the goal attraction enters the CDMP (NOTES erratum 9).
+GOAL_ATTRACTION_LEVELS = ("velocity", "acceleration")
+#: Distance measures of the repulsive shapes: the thesis' radial distance
+#: (5.12, 5.13) or a certified lower bound on the exact one
+#: (:mod:`lfdia_drake.exact_field`).
+DISTANCE_MODES = ("radial", "exact")
 _ZERO6 = np.zeros(6)
 _ZERO6.flags.writeable = False
 
@@ -131,6 +148,12 @@ class PotentialField:
     end_effector : EndEffectorShape (its pose relative to the tool frame).
     shapes : sequence of FieldShape.
     d_min : float, m. Distances are clamped to at least this in the field.
+    goal_attraction : "velocity" (eq. 5.26, default) or "acceleration" (the
+        thesis' figures); see the module docstring for the tau scaling.
+    distance : "radial" (thesis 5.12, 5.13; default) or "exact": obstacles
+        and workspaces by a certified lower bound on the exact distance, so
+        that a path whose field distances stay > 0 is penetration-free and
+        inside the workspace by exact distance (goals stay radial).
 
     The field keeps its own copies of the shapes and no state between
     evaluations, so one field can serve several rollouts, Drake contexts
@@ -138,7 +161,8 @@ class PotentialField:
     run's business (:meth:`coupling` keeps it per rollout).
     """
 
-    def __init__(self, end_effector: EndEffectorShape, shapes, *, d_min: float = D_MIN_DEFAULT):
+    def __init__(self, end_effector: EndEffectorShape, shapes, *, d_min: float = D_MIN_DEFAULT,
+                 goal_attraction: str = "velocity", distance: str = "radial"):
         self.end_effector = end_effector
         self.shapes = [dataclasses.replace(s) for s in shapes]
         names = [s.name for s in self.shapes]
@@ -147,6 +171,12 @@ class PotentialField:
         if not (np.isfinite(d_min) and d_min > 0):
             raise InputError(f"d_min must be > 0 (m); got {d_min!r}")
         self.d_min = float(d_min)
+        if goal_attraction not in GOAL_ATTRACTION_LEVELS:
+            raise InputError(f"goal_attraction must be one of {GOAL_ATTRACTION_LEVELS}; got {goal_attraction!r}")
+        self.goal_attraction = goal_attraction
+        if distance not in DISTANCE_MODES:
+            raise InputError(f"distance must be one of {DISTANCE_MODES}; got {distance!r}")
+        self.distance = distance
         self._build()
 
     def set_enabled(self, name: str, enabled: bool) -> None:
@@ -165,7 +195,12 @@ class PotentialField:
         act += [s for s in self.shapes if s.enabled and s.role == "goal"]
         self.active = act
         self.names = [s.name for s in act]
-        self.model = RadialDistances(self.end_effector, [s.shape for s in act], [s.role for s in act])
+        if self.distance == "exact":
+            from lfdia_drake.fields.exact_field import ExactDistances
+
+            self.model = ExactDistances(self.end_effector, [s.shape for s in act], [s.role for s in act])
+        else:
+            self.model = RadialDistances(self.end_effector, [s.shape for s in act], [s.role for s in act])
         nr = self.n_rep
         self.lam_r = np.array([s.lam for s in act[:nr]]).reshape(-1, 6)
         self.iota_r = np.array([s.iota for s in act[:nr]])
@@ -176,7 +211,7 @@ class PotentialField:
         self._iota_one = bool(np.all(self.iota_r == 1.0))
 
     def distances(self, p_WT, q_WT) -> np.ndarray:
-        """Radial distances (n,) m of the enabled shapes at a tool pose."""
+        """Field distances (n,) m of the enabled shapes at a tool pose (radial or exact lower bounds)."""
         d, _ = self.model.evaluate(np.asarray(p_WT, float), rot.to_rotation_matrix(q_WT), with_gradient=False)
         return d
 
@@ -185,7 +220,7 @@ class PotentialField:
         d = self.distances(p_WT, q_WT)
         for i in np.flatnonzero(d[: self.n_rep] <= 0.0):
             what = "inside obstacle" if self.active[i].role == "obstacle" else "outside workspace"
-            raise InputError(f"end-effector starts {what} '{self.names[i]}' (radial distance {d[i]:.6g} m) "
+            raise InputError(f"end-effector starts {what} '{self.names[i]}' ({self.distance} distance {d[i]:.6g} m) "
                              f"at p_WT = {np.round(p_WT, 6).tolist()}")
 
     def gradients(self, p_WT, R_WT, e_q, J=None):
@@ -210,8 +245,10 @@ class PotentialField:
         ----------
         p_WT : (3,) m; R_WT : (3, 3); e_q : (3,) rad, the CDMP's rotational
             state for this pose (with its goal); dy : (6,) state rate
-            ``dy/dt`` (m/s, rad/s). With ``tau`` (s), the attractive term is
-            added to the velocity as the CDMP sees it: ``dy + c_vel / tau``.
+            ``dy/dt`` (m/s, rad/s). With ``tau`` (s) and velocity-level
+            attraction, the attractive term is added to the velocity as the
+            CDMP sees it: ``dy + c_vel / tau``. Acceleration-level attraction
+            needs ``tau`` (its term is ``tau^2 phi_g``).
         J : optional ``J_l(-e_q)`` (3, 3).
         """
         n = self.model.n
@@ -219,13 +256,18 @@ class PotentialField:
             return FieldResult(np.zeros(6), np.zeros(6), np.zeros(0), np.zeros((0, 6)), [])
         d, L, g = self.gradients(p_WT, R_WT, e_q, J)
         nr = self.n_rep
-        c_vel = _ZERO6
+        c_vel = c_goal_acc = _ZERO6
         wr = wg = None
         if nr < n:
             inside = L[nr:] <= self.c0_g
             if inside.any():
                 wg = (-2.0 * d[nr:] * inside)[:, None] * self.kappa_g * g[nr:]
-                c_vel = wg.sum(axis=0)
+                if self.goal_attraction == "velocity":
+                    c_vel = wg.sum(axis=0)
+                elif tau is None:
+                    raise InputError("acceleration-level goal attraction needs tau (s) to scale its term")
+                else:
+                    c_goal_acc = (tau * tau) * wg.sum(axis=0)
         v = dy if tau is None else dy + c_vel / tau
         speed = math.sqrt(v @ v)
         c_acc = _ZERO6
@@ -246,7 +288,7 @@ class PotentialField:
                     mag = (neg / (gn * speed)) ** self.iota_r * (self.eta_r * speed) * dr**self.eta_r1
                 wr = (mag[:, None] * self.lam_r) * gr
                 c_acc = wr.sum(axis=0)
-        return FieldResult(c_acc.copy(), c_vel.copy(), d, names=self.names, parts=(n, nr, wr, wg),
+        return FieldResult(c_acc + c_goal_acc, c_vel.copy(), d, names=self.names, parts=(n, nr, wr, wg),
                            clamped=clamped)
 
     def evaluate_dmp(self, y, z, tau, p_goal, R_goal) -> FieldResult:
@@ -267,7 +309,7 @@ class PotentialField:
                 seen.add(name)
             i = self.names.index(name)
             what = "penetrates obstacle" if self.active[i].role == "obstacle" else "leaves workspace"
-            warnings.warn(f"end-effector {what} '{name}' (radial distance {result.distances[i]:.3g} m); "
+            warnings.warn(f"end-effector {what} '{name}' ({self.distance} distance {result.distances[i]:.3g} m); "
                           f"distance clamped to d_min = {self.d_min} m in the field", LfdiaWarning, stacklevel=3)
 
     def coupling(self, log: list | None = None):
