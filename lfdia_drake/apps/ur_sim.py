@@ -1,0 +1,285 @@
+"""``lfdia ur-sim``: a simulated UR e-Series controller that the unmodified ur_rtde client talks to.
+
+It serves, on one loopback address, the ports ``ur_rtde`` uses (RTDE 30004,
+dashboard 29999, script 30003; ur_rtde hard-codes them, so parallel
+stand-ins use distinct addresses 127.0.0.x), interprets ur_rtde's control
+script protocol (:class:`~lfdia_drake.hardware.ur_controller.UrControllerModel`)
+and steps the simulated station (:func:`MakeStation`) in real time, one
+controller cycle per 2 ms: the controller's joint reference drives the
+station's ``ur5e.position`` input, the plant's measured joints are what
+the RTDE outputs report, and a gripper wired to a tool digital output
+drives ``gripper.command``. An arm link penetrating the scene by more than
+2 mm raises a protective stop, as a real controller's collision detection
+would.
+
+Test hooks, sent as dashboard lines (not part of UR's protocol):
+``lfdia protective stop``, ``lfdia emergency stop``, ``lfdia release
+emergency stop``, ``lfdia stall SECONDS``, ``lfdia drop clients``,
+``lfdia state`` (JSON), ``lfdia targets`` (JSON).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import numpy as np
+
+from lfdia_drake.errors import HardwareError
+from lfdia_drake.hardware.gripper import DigitalOutputMapping
+from lfdia_drake.hardware.safety import JointLimits
+from lfdia_drake.hardware.ur_controller import UrControllerModel
+from lfdia_drake.hardware.ur_dashboard import DashboardState
+from lfdia_drake.hardware.ur_outputs import output_values, pose_vector, ur5e_flange_pose
+from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_loop, listen, serve_dashboard,
+                                             serve_script)
+
+PENETRATION_STOP_M = 0.002
+COLLISION_CHECK_EVERY = 10  # ticks
+
+
+def _dh_fk(q):
+    return ur5e_flange_pose(q)
+
+
+def _dh_ik(p, R, q_near):
+    from lfdia_drake.kinematics import closed_form_ik
+    from lfdia_drake.motion import choose_branch
+
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = R, p
+    branches = closed_form_ik(X)
+    if len(branches) == 0:
+        return None
+    return choose_branch(branches, np.asarray(q_near, float))[1]
+
+
+class UrSim:
+    """The stand-in controller: ``start()``, then serve until ``close()`` (also a context manager).
+
+    TCP poses are the flange in the arm's base frame (UR DH frame 0), as a UR
+    controller with a zero TCP offset reports them.
+    """
+
+    def __init__(self, scenario, *, host: str = "127.0.0.1", ports=None, period: float = 0.002,
+                 gripper: DigitalOutputMapping | None = None, collision_stop: bool = True, log=None):
+        from pydrake.systems.analysis import Simulator
+
+        from lfdia_drake.diagrams.station import MakeStation, station_plant
+
+        self.host, self.ports, self.period = host, dict(ports or UR_PORTS), period
+        self.gripper = gripper or DigitalOutputMapping()
+        self._log = log
+        self.station = MakeStation(scenario)
+        self.simulator = Simulator(self.station)
+        self.context = self.simulator.get_mutable_context()
+        self.plant = station_plant(self.station)
+        self.plant_context = self.plant.GetMyContextFromRoot(self.context)
+        self._q_port = self.station.GetInputPort("ur5e.position")
+        self._g_port = self.station.GetInputPort("gripper.command")
+        q0 = np.asarray(scenario.initial_position, float)
+        self.controller = UrControllerModel(q0, limits=JointLimits(), dt=period, fk=_dh_fk, ik=_dh_ik)
+        self.dashboard = DashboardState()
+        self.lock = threading.RLock()
+        self.stop_event = threading.Event()
+        self.rtde_connections: list[RtdeConnection] = []
+        self.script_owner = None
+        self.stall_until = 0.0
+        self.collision_stop = collision_stop
+        self.ticks, self.late_ticks, self.worst_cost_s = 0, 0, 0.0
+        self._threads, self._sockets = [], []
+        self._prev = None
+        self._q_port.FixValue(self.context, q0)
+        self._g_port.FixValue(self.context, [self.gripper.opening_for(0)])
+        self.simulator.Initialize()
+        self._arm_geometries = self._arm_geometry_ids(scenario)
+        self._baseline_pairs = self._penetrating_pairs(0.0) if collision_stop else set()
+        self.values = self._step(advance=False)
+
+    # ----- lifecycle -----------------------------------------------------------------------
+    def start(self) -> "UrSim":
+        handlers = {"rtde": self._serve_rtde, "dashboard": lambda c: serve_dashboard(self, c),
+                    "script": lambda c: serve_script(self, c)}
+        try:
+            for name, port in self.ports.items():
+                self._sockets.append((name, listen(self.host, port)))
+        except HardwareError:
+            for _, s in self._sockets:
+                s.close()
+            raise
+        for name, sock in self._sockets:
+            self._spawn(accept_loop, sock, handlers[name], self.stop_event, name)
+        self._spawn(self._tick_loop)
+        return self
+
+    def _spawn(self, target, *args) -> None:
+        t = threading.Thread(target=target, args=args, daemon=True)
+        t.start()
+        self._threads.append(t)
+
+    def close(self) -> None:
+        self.stop_event.set()
+        for conn in list(self.rtde_connections):
+            conn.close()
+        for t in self._threads:
+            t.join(timeout=2.0)
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def log(self, text: str) -> None:
+        if self._log is not None:
+            self._log(text)
+
+    @property
+    def address(self) -> str:
+        return f"{self.host} (RTDE {self.ports['rtde']}, dashboard {self.ports['dashboard']}, " \
+               f"script {self.ports['script']})"
+
+    # ----- connections ---------------------------------------------------------------------
+    def _serve_rtde(self, conn) -> None:
+        rtde = RtdeConnection(self, conn)
+        with self.lock:
+            self.rtde_connections.append(rtde)
+        rtde.serve()
+
+    def rtde_closed(self, rtde: RtdeConnection) -> None:
+        with self.lock:
+            if rtde in self.rtde_connections:
+                self.rtde_connections.remove(rtde)
+            if rtde.claims_commands:
+                self.controller.stop_program("RTDE connection of the control client closed")
+
+    # ----- the controller cycle ------------------------------------------------------------
+    def _tick_loop(self) -> None:
+        """One controller cycle per period of wall-clock time; a late tick catches up.
+
+        When the plant step took longer than a period (a loaded machine), the
+        controller model still runs every cycle it owes (it is cheap) and the
+        plant advances to the same time in one call, so the RTDE timestamp
+        stays on the wall clock; more than 50 ms behind, the clock is reset
+        and the loss counted in ``late_ticks``.
+        """
+        start = time.perf_counter()
+        done = 0
+        while not self.stop_event.is_set():
+            now = time.perf_counter()
+            if now < self.stall_until:
+                time.sleep(min(self.stall_until - now, 0.01))
+                start, done = time.perf_counter() - done * self.period, done
+                continue
+            due = int((now - start) / self.period) + 1 - done
+            if due > 25:
+                self.late_ticks += due - 1
+                start, due = now - done * self.period, 1
+            elif due > 1:
+                self.late_ticks += due - 1
+            if due >= 1:
+                with self.lock:
+                    values = self._step(cycles=due)
+                    connections = list(self.rtde_connections)
+                self.values = values
+                for conn in connections:
+                    conn.send_outputs(values, self.period * due)
+                done += due
+                self.worst_cost_s = max(self.worst_cost_s, time.perf_counter() - now)
+            delay = start + done * self.period - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+
+    def _step(self, *, advance: bool = True, cycles: int = 1) -> dict:
+        c = self.controller
+        if advance:
+            for _ in range(cycles):
+                q_ref = c.step()
+            self._q_port.FixValue(self.context, q_ref)
+            self._g_port.FixValue(self.context, [self.gripper.opening_for(c.digital_out)])
+            self.simulator.AdvanceTo(c.t)
+            self.ticks += 1
+            if self.collision_stop and self.ticks % COLLISION_CHECK_EVERY == 0:
+                new = self._penetrating_pairs(PENETRATION_STOP_M) - self._baseline_pairs
+                if new:
+                    c.trigger_protective_stop(f"collision of {sorted(new)[0]}")
+        q = self.station.GetOutputPort("ur5e.position_measured").Eval(self.context).copy()
+        qd = self.station.GetOutputPort("ur5e.velocity_estimated").Eval(self.context).copy()
+        p, R = _dh_fk(q)
+        pose = pose_vector(p, R)
+        if self._prev is None:
+            qdd, speed = np.zeros(6), np.zeros(6)
+        else:
+            qd_prev, p_prev = self._prev
+            qdd = (qd - qd_prev) / (self.period * cycles)
+            speed = np.concatenate([(p - p_prev) / (self.period * cycles), np.zeros(3)])
+        self._prev = (qd, p)
+        tp, tR = _dh_fk(c.q_ref)
+        return output_values(c, self.dashboard, timestamp=c.t, q=q, qd=qd, qdd=qdd, tcp_pose=pose,
+                             tcp_speed=speed, target_tcp_pose=pose_vector(tp, tR))
+
+    # ----- collision detection -------------------------------------------------------------
+    def _arm_geometry_ids(self, scenario) -> set:
+        robot = self.plant.GetModelInstanceByName(scenario.robot) if self.plant.HasModelInstanceNamed(
+            scenario.robot) else None
+        if robot is None:
+            return set()
+        ids = set()
+        for body_index in self.plant.GetBodyIndices(robot):
+            ids.update(self.plant.GetCollisionGeometriesForBody(self.plant.get_body(body_index)))
+        return ids
+
+    def _penetrating_pairs(self, depth: float) -> set:
+        query = self.plant.get_geometry_query_input_port().Eval(self.plant_context)
+        inspector = query.inspector()
+        pairs = set()
+        for pen in query.ComputePointPairPenetration():
+            if pen.depth > depth and (pen.id_A in self._arm_geometries or pen.id_B in self._arm_geometries):
+                pairs.add(tuple(sorted((inspector.GetName(pen.id_A), inspector.GetName(pen.id_B)))))
+        return pairs
+
+    # ----- test hooks ----------------------------------------------------------------------
+    def admin(self, command: str) -> str:
+        words = command.lower().split()
+        with self.lock:
+            c = self.controller
+            if words == ["protective", "stop"]:
+                c.trigger_protective_stop("requested on the dashboard (test hook)")
+                return "protective stop"
+            if words == ["emergency", "stop"]:
+                c.set_emergency_stop(True)
+                return "emergency stop"
+            if words == ["release", "emergency", "stop"]:
+                c.set_emergency_stop(False)
+                return "emergency stop released"
+            if len(words) == 2 and words[0] == "stall":
+                self.stall_until = time.perf_counter() + float(words[1])
+                return f"stalling {float(words[1]):g} s"
+            if words == ["drop", "clients"]:
+                for conn in list(self.rtde_connections):
+                    conn.close()
+                return "dropped"
+            if words == ["state"]:
+                return json.dumps(self.state())
+            if words == ["targets"]:
+                return json.dumps(self.received_summary())
+        return f"could not understand: 'lfdia {command}'"
+
+    def state(self) -> dict:
+        q = self.station.GetOutputPort("ur5e.position_measured").Eval(self.context)
+        qd = self.station.GetOutputPort("ur5e.velocity_estimated").Eval(self.context)
+        g = self.station.GetOutputPort("gripper.state").Eval(self.context)
+        c = self.controller
+        return {"t": c.t, "q": q.tolist(), "qd": qd.tolist(), "q_ref": c.q_ref.tolist(),
+                "program_running": c.program_running, "protective_stopped": c.protective_stopped,
+                "emergency_stopped": c.emergency_stopped, "digital_out": c.digital_out,
+                "gripper_opening": float(g[0]), "ticks": self.ticks, "late_ticks": self.late_ticks,
+                "worst_cost_s": self.worst_cost_s, "events": c.events[-20:]}
+
+    def received_summary(self) -> dict:
+        targets = np.array([q for _, _, q in self.controller.received_targets]).reshape(-1, 6)
+        lo, hi, _, _ = self.controller.limits.arrays()
+        excess = 0.0 if len(targets) == 0 else float(max(np.max(targets - hi), np.max(lo - targets), 0.0))
+        return {"count": int(len(targets)), "max_beyond_limits_rad": excess,
+                "commands": sorted({int(cmd) for _, cmd, _ in self.controller.received_targets})}

@@ -1,0 +1,217 @@
+"""Socket side of the simulated UR controller: RTDE (30004), dashboard (29999), script (30003).
+
+One thread per listening socket accepts; one thread per connection reads.
+The controller tick thread sends RTDE output packages with
+:meth:`RtdeConnection.send_outputs` without blocking (a client that stops
+reading is dropped once 64 kB are queued). All shared state is reached
+through the owner's lock (``sim.lock``).
+"""
+
+from __future__ import annotations
+
+import socket
+import struct
+import threading
+
+from lfdia_drake.errors import HardwareError
+from lfdia_drake.hardware.rtde_wire import (CONTROLLER_VERSION, PROTOCOL_VERSION, Message, MessageReader, Recipe,
+                                            pack_message, parse_setup_outputs, setup_reply, split_names,
+                                            variable_type)
+from lfdia_drake.hardware.ur_dashboard import WELCOME, dashboard_reply
+
+#: the ports ur_rtde connects to (all hard-coded in ur_rtde 1.6)
+UR_PORTS = {"rtde": 30004, "dashboard": 29999, "script": 30003}
+_MAX_QUEUED = 65536
+
+
+def listen(host: str, port: int) -> socket.socket:
+    """A listening TCP socket on host:port, or HardwareError naming the address."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        s.bind((host, port))
+    except OSError as exc:
+        s.close()
+        raise HardwareError(f"ur-sim: cannot listen on {host}:{port}: {exc.strerror}") from exc
+    s.listen(8)
+    s.settimeout(0.2)
+    return s
+
+
+def accept_loop(server: socket.socket, handler, stop: threading.Event, name: str) -> None:
+    """Accept until ``stop``; each connection is served by ``handler(conn)`` in its own thread."""
+    while not stop.is_set():
+        try:
+            conn, _ = server.accept()
+        except socket.timeout:
+            continue
+        except OSError:
+            return
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        conn.settimeout(None)
+        threading.Thread(target=handler, args=(conn,), name=f"ur-sim-{name}", daemon=True).start()
+    server.close()
+
+
+class RtdeConnection:
+    """One RTDE client: its recipes, its output frequency, and its send queue."""
+
+    def __init__(self, sim, conn: socket.socket):
+        self.sim, self.conn = sim, conn
+        self.outputs: Recipe | None = None
+        self.frequency = 0.0
+        self.phase = 0.0
+        self.inputs: dict[int, Recipe] = {}
+        self.started = False
+        self.claims_commands = False  # has a recipe writing the control script's command register
+        self._queue = b""
+        self._lock = threading.Lock()
+        self.closed = False
+
+    def serve(self) -> None:
+        reader = MessageReader()
+        try:
+            while not self.closed:
+                data = self.conn.recv(65536)
+                if not data:
+                    break
+                for kind, payload in reader.feed(data):
+                    self._handle(kind, payload)
+        except (OSError, HardwareError, struct.error) as exc:
+            self.sim.log(f"RTDE connection error: {exc}")
+        finally:
+            self.close()
+            self.sim.rtde_closed(self)
+
+    def _reply(self, kind: int, payload: bytes) -> None:
+        self._send(pack_message(kind, payload), block=True)
+
+    def _handle(self, kind: int, payload: bytes) -> None:
+        if kind == Message.DATA_PACKAGE:
+            recipe = self.inputs.get(payload[0]) if payload else None
+            if recipe is None:
+                self.sim.log(f"RTDE: data package for unknown input recipe {payload[:1].hex()}")
+                return
+            with self.sim.lock:
+                self.sim.controller.write_inputs(recipe.unpack(payload))
+        elif kind == Message.REQUEST_PROTOCOL_VERSION:
+            (version,) = struct.unpack(">H", payload[:2])
+            self._reply(kind, struct.pack(">B", 1 if version in (1, PROTOCOL_VERSION) else 0))
+        elif kind == Message.GET_URCONTROL_VERSION:
+            self._reply(kind, struct.pack(">IIII", *CONTROLLER_VERSION))
+        elif kind == Message.SETUP_OUTPUTS:
+            frequency, names = parse_setup_outputs(payload)
+            types = [variable_type(n, direction="output") or "NOT_FOUND" for n in names]
+            ok = "NOT_FOUND" not in types and 0.0 < frequency <= 500.0
+            if ok:
+                self.outputs, self.frequency = Recipe(1, tuple(names), tuple(types)), frequency
+            self._reply(kind, setup_reply(1 if ok else 0, types))
+        elif kind == Message.SETUP_INPUTS:
+            names = split_names(payload)
+            types = [variable_type(n, direction="input") or "NOT_FOUND" for n in names]
+            recipe_id = 0
+            if "NOT_FOUND" not in types:
+                recipe_id = len(self.inputs) + 1
+                self.inputs[recipe_id] = Recipe(recipe_id, tuple(names), tuple(types))
+                self.claims_commands |= "input_int_register_0" in names or "input_int_register_24" in names
+            self._reply(kind, setup_reply(recipe_id, types))
+        elif kind == Message.START:
+            self.started = self.outputs is not None or bool(self.inputs)
+            self._reply(kind, struct.pack(">B", 1 if self.started else 0))
+        elif kind == Message.PAUSE:
+            self.started = False
+            self._reply(kind, struct.pack(">B", 1))
+        else:
+            self.sim.log(f"RTDE: ignored message type {kind}")
+
+    def send_outputs(self, values: dict, dt: float) -> None:
+        """Queue this cycle's output package if the client's frequency is due (tick thread)."""
+        if not self.started or self.outputs is None or self.closed:
+            return
+        self.phase += self.frequency * dt
+        if self.phase < 1.0 - 1e-9:
+            return
+        self.phase = min(self.phase - 1.0, 1.0)
+        self._send(pack_message(Message.DATA_PACKAGE, self.outputs.pack(values)), block=False)
+
+    def _send(self, data: bytes, *, block: bool) -> None:
+        """Queue and send; replies block, output packages never do (one queue keeps the order)."""
+        with self._lock:
+            self._queue += data
+            try:
+                if block:
+                    self.conn.sendall(self._queue)
+                    self._queue = b""
+                else:
+                    sent = self.conn.send(self._queue, socket.MSG_DONTWAIT)
+                    self._queue = self._queue[sent:]
+            except BlockingIOError:
+                pass
+            except OSError:
+                self.close()
+                return
+        if len(self._queue) > _MAX_QUEUED:
+            self.sim.log("RTDE: client not reading its output packages, dropping it")
+            self.close()
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            try:
+                self.conn.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+            self.conn.close()
+
+
+def serve_dashboard(sim, conn: socket.socket) -> None:
+    """Dashboard line protocol; lines starting with ``lfdia`` are the stand-in's test hooks."""
+    try:
+        conn.sendall((WELCOME + "\n").encode())
+        buffer = b""
+        while True:
+            data = conn.recv(4096)
+            if not data:
+                return
+            buffer += data
+            while b"\n" in buffer:
+                raw, buffer = buffer.split(b"\n", 1)
+                line = raw.decode("utf-8", "replace").strip()
+                if not line:
+                    continue
+                if line.lower().startswith("lfdia"):
+                    reply = sim.admin(line[5:].strip())
+                else:
+                    with sim.lock:
+                        reply = dashboard_reply(line, sim.controller, sim.dashboard)
+                conn.sendall((reply + "\n").encode())
+    except OSError:
+        return
+    finally:
+        conn.close()
+
+
+def serve_script(sim, conn: socket.socket) -> None:
+    """Script port: a complete program (``def ...`` up to its final ``end``) starts it."""
+    owner = False
+    buffer = ""
+    try:
+        while True:
+            data = conn.recv(65536)
+            if not data:
+                break
+            buffer += data.decode("utf-8", "replace")
+            if buffer.lstrip().startswith("def ") and buffer.rstrip().endswith("end"):
+                with sim.lock:
+                    started = sim.controller.upload_program(buffer)
+                owner = owner or started
+                if started:
+                    sim.script_owner = conn
+                buffer = ""
+    except OSError:
+        pass
+    finally:
+        with sim.lock:
+            if owner and sim.script_owner is conn:
+                sim.controller.stop_program("script connection closed")
+        conn.close()

@@ -1,0 +1,179 @@
+"""Safety logic of the UR RTDE station: limits, clamping, status decoding, stop reasons.
+
+Pure functions and small state objects, no I/O: the hardware station calls
+them every 2 ms tick, the simulated controller enforces the same limits, and
+the tests check them without a robot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from lfdia_drake.errors import HardwareError, InputError
+
+TWO_PI = 2.0 * np.pi
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """UR5e joint limits (UR5e technical specification; same values as models/ur5e/ur5e.urdf).
+
+    ``lower``/``upper`` (6,) rad, ``velocity`` (6,) rad/s (180 deg/s on every
+    joint), ``acceleration`` (6,) rad/s^2 (what the station lets itself
+    command; UR's own script limit is 40 rad/s^2).
+    """
+
+    lower: tuple = (-TWO_PI, -TWO_PI, -np.pi, -TWO_PI, -TWO_PI, -TWO_PI)
+    upper: tuple = (TWO_PI, TWO_PI, np.pi, TWO_PI, TWO_PI, TWO_PI)
+    velocity: tuple = (np.pi,) * 6
+    acceleration: tuple = (15.0,) * 6
+
+    def arrays(self):
+        return (np.asarray(self.lower, float), np.asarray(self.upper, float),
+                np.asarray(self.velocity, float), np.asarray(self.acceleration, float))
+
+    def scaled(self, *, velocity_scale: float = 1.0, acceleration_scale: float = 1.0) -> "JointLimits":
+        """Limits with velocity/acceleration scaled by factors in (0, 1]."""
+        for name, s in (("velocity_scale", velocity_scale), ("acceleration_scale", acceleration_scale)):
+            if not 0.0 < s <= 1.0:
+                raise InputError(f"JointLimits.scaled: {name} = {s} must be in (0, 1]")
+        _, _, v, a = self.arrays()
+        return JointLimits(self.lower, self.upper, tuple(v * velocity_scale), tuple(a * acceleration_scale))
+
+
+def within_limits(q, limits: JointLimits, *, tol: float = 1e-9) -> bool:
+    """True if every joint position of ``q`` (6,) or (n, 6) rad is inside the limits."""
+    lo, hi, _, _ = limits.arrays()
+    q = np.asarray(q, float)
+    return bool(np.all(q >= lo - tol) and np.all(q <= hi + tol))
+
+
+def clamp_joint_command(q_cmd, q_prev, v_prev, dt: float, limits: JointLimits):
+    """The next joint position to send, within position, velocity and acceleration limits.
+
+    The step toward ``q_cmd`` is limited so that |v| <= v_max,
+    |v - v_prev| <= a_max dt, and the joint can still brake to rest before a
+    position limit at a_max (v <= a (sqrt(dt^2 + 2 d / a) - dt) for a
+    distance d to the limit after the step), so a position limit is never
+    crossed while the acceleration bound holds.
+
+    Parameters
+    ----------
+    q_cmd : (6,) rad, the commanded position (NaN refused).
+    q_prev, v_prev : (6,) rad and rad/s, the last position sent and its velocity.
+    dt : float, s, the tick period.
+
+    Returns
+    -------
+    q : (6,) rad, position to send; v : (6,) rad/s; clamped : bool, True if any bound acted.
+    """
+    q_cmd = np.asarray(q_cmd, float)
+    if q_cmd.shape != (6,) or not np.all(np.isfinite(q_cmd)):
+        raise HardwareError(f"joint command {q_cmd.tolist()} must be 6 finite values, rad")
+    if not dt > 0.0:
+        raise InputError(f"clamp_joint_command: dt = {dt} must be > 0 s")
+    lo, hi, vmax, amax = limits.arrays()
+    q_prev, v_prev = np.asarray(q_prev, float), np.asarray(v_prev, float)
+    target = np.clip(q_cmd, lo, hi)
+    v = (target - q_prev) / dt
+    v = np.clip(v, v_prev - amax * dt, v_prev + amax * dt)
+    v = np.clip(v, -vmax, vmax)
+    # braking-distance bound toward the limit in the direction of motion
+    d_up, d_lo = np.maximum(hi - q_prev, 0.0), np.maximum(q_prev - lo, 0.0)
+    v_up = amax * (np.sqrt(dt * dt + 2.0 * d_up / amax) - dt)
+    v_lo = amax * (np.sqrt(dt * dt + 2.0 * d_lo / amax) - dt)
+    v = np.minimum(v, np.maximum(v_up, v_prev - amax * dt))
+    v = np.maximum(v, np.minimum(-v_lo, v_prev + amax * dt))
+    q = np.clip(q_prev + v * dt, lo, hi)
+    v = (q - q_prev) / dt
+    clamped = bool(np.any(np.abs(q - q_cmd) > 1e-12))
+    return q, v, clamped
+
+
+class StopReason(str, Enum):
+    """Why the hardware station stopped the arm."""
+
+    FINISHED = "finished"
+    CONNECTION_LOST = "connection lost"
+    PROTECTIVE_STOP = "protective stop"
+    EMERGENCY_STOP = "emergency stop"
+    PROGRAM_STOPPED = "control program stopped on the controller"
+    CONTROLLER_STALLED = "controller state stale (watchdog)"
+    LOOP_OVERRUN = "loop missed its deadline (watchdog)"
+    INTERRUPTED = "interrupted"
+
+
+# bit numbers of RTDE safety_status_bits and robot_status_bits (RTDE guide)
+SAFETY_PROTECTIVE_STOPPED = 2
+SAFETY_EMERGENCY_BITS = (5, 6, 7)  # system, robot, any emergency stop
+SAFETY_FAULT_BITS = (8, 9, 10)  # violation, fault, stopped due to safety
+ROBOT_POWER_ON, ROBOT_PROGRAM_RUNNING = 0, 1
+RUNTIME_PLAYING = 2
+
+
+def stop_reason_from_status(safety_status_bits: int, runtime_state: int | None = None):
+    """The :class:`StopReason` a controller status demands, or None when all is well."""
+    bits = int(safety_status_bits)
+    if any(bits >> b & 1 for b in SAFETY_EMERGENCY_BITS):
+        return StopReason.EMERGENCY_STOP
+    if bits >> SAFETY_PROTECTIVE_STOPPED & 1 or any(bits >> b & 1 for b in SAFETY_FAULT_BITS):
+        return StopReason.PROTECTIVE_STOP
+    if runtime_state is not None and int(runtime_state) != RUNTIME_PLAYING:
+        return StopReason.PROGRAM_STOPPED
+    return None
+
+
+@dataclass
+class DeadlineWatchdog:
+    """Trips when ticks come later than ``deadline_s`` or the controller's clock stops.
+
+    ``tick(now, controller_timestamp)`` is called once per loop iteration with
+    the wall clock (s) and the RTDE ``timestamp`` (s); it returns a
+    :class:`StopReason` once tripped, else None.
+    """
+
+    deadline_s: float = 0.02
+    stale_s: float = 0.05
+    last_tick: float | None = None
+    last_stamp: float | None = None
+    last_stamp_change: float | None = None
+    worst_gap_s: float = 0.0
+    tripped: StopReason | None = field(default=None)
+
+    def tick(self, now: float, controller_timestamp: float):
+        if self.tripped is not None:
+            return self.tripped
+        if self.last_tick is not None:
+            gap = now - self.last_tick
+            self.worst_gap_s = max(self.worst_gap_s, gap)
+            if gap > self.deadline_s:
+                self.tripped = StopReason.LOOP_OVERRUN
+        self.last_tick = now
+        if self.last_stamp is None or controller_timestamp != self.last_stamp:
+            self.last_stamp, self.last_stamp_change = controller_timestamp, now
+        elif now - self.last_stamp_change > self.stale_s:
+            self.tripped = StopReason.CONTROLLER_STALLED
+        return self.tripped
+
+
+def require_verified(verification, *, confirmed: bool) -> None:
+    """Refuse motion unless the trajectory verification passed and the operator confirmed.
+
+    ``verification`` is the verification result of the reproduction (an
+    object or mapping with a boolean ``passed``, or else ``collision_free``;
+    optional ``reasons``).
+    """
+    if verification is None:
+        raise HardwareError("no motion before verification: no verification result was given")
+    get = verification.get if isinstance(verification, dict) else (lambda k, d=None: getattr(verification, k, d))
+    passed = get("passed", None)
+    if passed is None:
+        passed = get("collision_free", None)
+    if passed is not True:
+        reasons = get("reasons", None) or get("reason", None) or "passed is not True"
+        raise HardwareError(f"no motion: the trajectory verification failed ({reasons})")
+    if not confirmed:
+        raise HardwareError("no motion: the operator did not confirm (pass --yes or confirm at the prompt)")

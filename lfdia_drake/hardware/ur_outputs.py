@@ -1,0 +1,109 @@
+"""The RTDE output variables of the simulated controller for one cycle.
+
+Simulated (from the plant and the controller model): timestamp, actual and
+target joint positions/velocities/accelerations, TCP poses and speed, robot,
+safety and runtime status, digital outputs, output registers. Constant
+placeholders (documented values of an idle UR5e): currents, voltages,
+temperatures, forces and torques (zero: the stand-in has no F/T model),
+analog I/O, payload.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lfdia_drake.hardware.rtde_wire import OUTPUT_TYPES
+from lfdia_drake.hardware.ur_controller import UrControllerModel
+from lfdia_drake.hardware.ur_dashboard import DashboardState
+
+JOINT_MODE_RUNNING = 253
+ROBOT_MODE_POWER_OFF, ROBOT_MODE_IDLE, ROBOT_MODE_RUNNING = 3, 5, 7
+SAFETY_MODE_NORMAL, SAFETY_MODE_PROTECTIVE_STOP, SAFETY_MODE_ROBOT_EMERGENCY_STOP = 1, 3, 7
+
+_CONSTANTS = {
+    "actual_execution_time": 0.0, "actual_momentum": 0.0, "actual_main_voltage": 48.0,
+    "actual_robot_voltage": 48.0, "actual_robot_current": 0.6, "standard_analog_input0": 0.0,
+    "standard_analog_input1": 0.0, "standard_analog_output0": 0.0, "standard_analog_output1": 0.0,
+    "payload": 0.0, "tool_analog_input0": 0.0, "tool_analog_input1": 0.0, "tool_output_voltage": 24.0,
+    "tool_output_current": 0.0, "tool_temperature": 30.0, "joint_temperatures": (30.0,) * 6,
+    "actual_joint_voltage": (48.0,) * 6, "actual_tool_accelerometer": (0.0, 0.0, 9.81),
+    "payload_cog": (0.0, 0.0, 0.0), "payload_inertia": (0.0,) * 6, "elbow_position": (0.0, 0.0, 0.0),
+    "elbow_velocity": (0.0, 0.0, 0.0), "actual_digital_input_bits": 0, "output_bit_registers0_to_31": 0,
+    "output_bit_registers32_to_63": 0, "speed_slider_mask": 0, "tool_mode": 0, "tool_output_mode": 0,
+    "tool_digital_output0_mode": 0, "tool_digital_output1_mode": 0,
+}
+_ZERO6 = ("target_current", "target_moment", "actual_current", "actual_current_as_torque", "actual_moment",
+          "joint_control_output", "actual_TCP_force", "ft_raw_wrench")
+
+
+def status_values(controller: UrControllerModel, dashboard: DashboardState) -> dict:
+    """robot_mode, safety_mode, safety_status(_bits), robot_status_bits, runtime_state."""
+    if controller.emergency_stopped:
+        safety_mode, bits = SAFETY_MODE_ROBOT_EMERGENCY_STOP, (1 << 6) | (1 << 7)
+    elif controller.protective_stopped:
+        safety_mode, bits = SAFETY_MODE_PROTECTIVE_STOP, 1 << 2
+    else:
+        safety_mode, bits = SAFETY_MODE_NORMAL, 1 << 0
+    if not dashboard.powered:
+        robot_mode = ROBOT_MODE_POWER_OFF
+    else:
+        robot_mode = ROBOT_MODE_RUNNING if dashboard.brakes_released else ROBOT_MODE_IDLE
+    status = (1 if dashboard.powered else 0) | (2 if controller.program_running else 0)
+    return {"robot_mode": robot_mode, "safety_mode": safety_mode, "safety_status": safety_mode,
+            "safety_status_bits": bits, "robot_status_bits": status, "runtime_state": controller.runtime_state}
+
+
+def output_values(controller: UrControllerModel, dashboard: DashboardState, *, timestamp: float, q, qd, qdd,
+                  tcp_pose, tcp_speed, target_tcp_pose) -> dict:
+    """Every RTDE output variable the stand-in serves (name -> value) for this cycle."""
+    values = dict(_CONSTANTS)
+    for name in _ZERO6:
+        values[name] = (0.0,) * 6
+    values.update(status_values(controller, dashboard))
+    values.update({
+        "timestamp": timestamp, "actual_q": tuple(q), "actual_qd": tuple(qd), "actual_qdd": tuple(qdd),
+        "target_q": tuple(controller.q_ref), "target_qd": tuple(controller.v_ref), "target_qdd": (0.0,) * 6,
+        "actual_TCP_pose": tuple(tcp_pose), "actual_TCP_speed": tuple(tcp_speed),
+        "target_TCP_pose": tuple(target_tcp_pose), "target_TCP_speed": tuple(tcp_speed),
+        "joint_mode": (JOINT_MODE_RUNNING,) * 6, "speed_scaling": 1.0,
+        "target_speed_fraction": controller.speed_fraction, "actual_digital_output_bits": controller.digital_out,
+    })
+    for i, v in enumerate(controller.out_int):
+        values[f"output_int_register_{i}"] = int(v)
+    for i, v in enumerate(controller.out_double):
+        values[f"output_double_register_{i}"] = float(v)
+    missing = set(OUTPUT_TYPES) - set(values)
+    assert not missing, f"stand-in serves no value for {sorted(missing)}"
+    return values
+
+
+def pose_vector(p, R) -> np.ndarray:
+    """UR pose [x, y, z, rx, ry, rz]: position (m) and rotation vector (rad) of R (3, 3)."""
+    R = np.asarray(R, float)
+    cos = min(max(0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0), -1.0), 1.0)
+    angle = math.acos(cos)
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if angle < 1e-9:
+        rv = 0.5 * axis
+    elif math.pi - angle < 1e-6:
+        # near pi the skew part vanishes: the axis is the column of R + I of largest norm
+        M = R + np.eye(3)
+        k = int(np.argmax(np.linalg.norm(M, axis=0)))
+        rv = angle * M[:, k] / np.linalg.norm(M[:, k])
+    else:
+        rv = axis * (angle / (2.0 * math.sin(angle)))
+    return np.concatenate([np.asarray(p, float), rv])
+
+
+def ur5e_flange_pose(q):
+    """(p (3,) m, R (3, 3)) of the flange in the base frame from the UR5e DH table (one q (6,) rad)."""
+    from lfdia_drake.kinematics import DH_A, DH_ALPHA, DH_D
+
+    T = np.eye(4)
+    for th, d, a, al in zip(q, DH_D, DH_A, DH_ALPHA):
+        ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(al), math.sin(al)
+        T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                          [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+    return T[:3, 3].copy(), T[:3, :3].copy()
