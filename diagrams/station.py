@@ -41,9 +41,14 @@ target leaves no room for (not tried). The dice collides through eight
 corner spheres, which the fingers pass between: they close to the
 commanded width inside its volume while the weld holds it.
 
-Hardware station: the UR RTDE branch comes with a later issue and must
-export :data:`STATION_PORTS` unchanged; until then ``hardware=True`` raises
-:class:`~lfdia_drake.errors.HardwareError`.
+Hardware station
+----------------
+``hardware=True`` builds the UR RTDE station of
+:mod:`lfdia_drake.diagrams.hardware_station` on ``robot_ip`` (ur_rtde's
+receive, control and IO interfaces; servoJ at 500 Hz with clamping and
+watchdogs). It exports the same :data:`STATION_PORTS`, plus the outputs
+``ur5e.position_sent`` (the clamped command actually streamed),
+``ur5e.tcp_pose_measured``, ``ur5e.tcp_wrench_measured`` and ``ur5e.status``.
 """
 
 from __future__ import annotations
@@ -84,7 +89,8 @@ class WorkpieceSetup:
     X_GWorkpiece: tuple
 
 
-def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, workpiece: WorkpieceSetup | None = None):
+def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, workpiece: WorkpieceSetup | None = None,
+                robot_ip: str | None = None, rtde_config=None, gripper=None):
     """Build the station Diagram of a scenario.
 
     Parameters
@@ -94,9 +100,15 @@ def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, wor
     meshcat : pydrake.geometry.Meshcat, optional
         If given, a MeshcatVisualizer (illustration role) is added.
     hardware : bool
-        False: simulated station. True: the UR RTDE station (not yet).
+        False: simulated station. True: the UR RTDE station on ``robot_ip``.
     workpiece : WorkpieceSetup, optional
-        Simulate the dice (free body, grasp weld) and the jig.
+        Simulate the dice (free body, grasp weld) and the jig (simulated only).
+    robot_ip : str
+        The controller's address (hardware only; ``lfdia ur-sim`` for a stand-in).
+    rtde_config : RtdeStationConfig, optional
+        servoJ, limit, watchdog and timeout parameters (hardware only).
+    gripper : Gripper, optional
+        Replaces the default digital-output gripper driver (hardware only).
 
     Returns
     -------
@@ -105,10 +117,16 @@ def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, wor
         is the subsystem named "plant".
     """
     if hardware:
-        raise HardwareError(
-            "MakeStation(hardware=True): the UR RTDE station is not yet available (it comes with the RTDE "
-            f"issue); it will export the same ports: {', '.join(STATION_PORTS)}"
-        )
+        if not robot_ip:
+            raise HardwareError("MakeStation(hardware=True) needs robot_ip, the UR controller's address")
+        if meshcat is not None or workpiece is not None:
+            raise HardwareError("MakeStation(hardware=True): meshcat and workpiece apply to the simulated station only")
+        from lfdia_drake.diagrams.hardware_station import MakeHardwareStation
+
+        validate_scenario(scenario, where=f"scenario '{scenario.name}'")
+        return MakeHardwareStation(scenario, robot_ip=robot_ip, config=rtde_config, gripper=gripper)
+    if robot_ip is not None or rtde_config is not None or gripper is not None:
+        raise HardwareError("MakeStation: robot_ip, rtde_config and gripper apply to hardware=True only")
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
     from pydrake.multibody.parsing import Parser
     from pydrake.systems.controllers import InverseDynamics

@@ -44,9 +44,11 @@ def test_ports_are_exactly_the_station_ports(scenario):
     assert plant.time_step() == scenario.plant_time_step
 
 
-def test_hardware_branch_is_not_yet_available(scenario):
-    with pytest.raises(HardwareError, match="RTDE.*ur5e.position, gripper.command"):
+def test_hardware_branch_needs_an_address_and_refuses_sim_only_arguments(scenario):
+    with pytest.raises(HardwareError, match="robot_ip"):
         MakeStation(scenario, hardware=True)
+    with pytest.raises(HardwareError, match="hardware=True only"):
+        MakeStation(scenario, robot_ip="127.0.0.1")
 
 
 def _tracking_diagram(scenario, q1, opening, meshcat=None):

@@ -1,0 +1,79 @@
+"""Running a Diagram that contains the hardware station, one 2 ms tick at a time, in real time.
+
+Each tick advances the Simulator by one period, which runs the driver's
+update (read state, check, clamp, servoJ) and whatever the user's Diagram
+computes; the loop then sleeps to the next slot. Tick cost and start jitter
+are recorded; a tick starting a whole period late counts as missed. The
+run ends at ``until``, on the first fault the session latched, or on
+Ctrl-C (the arm is stopped first).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfdia_drake.hardware.safety import StopReason
+
+
+@dataclass
+class HardwareRun:
+    """Outcome of :func:`run_hardware`; times in s, errors in rad."""
+
+    stop_reason: str
+    detail: str
+    duration_s: float
+    ticks: int
+    sent: int
+    clamped: int
+    missed_ticks: int
+    tick_cost_s: np.ndarray
+    tick_jitter_s: np.ndarray
+    max_tracking_error_rad: float
+
+    def summary(self) -> dict:
+        c, j = self.tick_cost_s, self.tick_jitter_s
+        pct = (lambda a, p: float(np.percentile(a, p)) if len(a) else 0.0)
+        return {"stop_reason": self.stop_reason, "detail": self.detail, "duration_s": self.duration_s,
+                "ticks": self.ticks, "sent": self.sent, "clamped": self.clamped, "missed_ticks": self.missed_ticks,
+                "tick_cost_us": {"p50": 1e6 * pct(c, 50), "p99": 1e6 * pct(c, 99),
+                                 "max": 1e6 * float(c.max()) if len(c) else 0.0},
+                "tick_jitter_us": {"p50": 1e6 * pct(j, 50), "p99": 1e6 * pct(j, 99),
+                                   "max": 1e6 * float(j.max()) if len(j) else 0.0},
+                "max_tracking_error_rad": self.max_tracking_error_rad}
+
+
+def run_hardware(simulator, session, *, until: float, period: float = 0.002, on_tick=None) -> HardwareRun:
+    """Advance ``simulator`` (already initialised) in real time until ``until`` s of Diagram time.
+
+    ``on_tick(k)``, if given, is called after each tick (e.g. progress).
+    """
+    n = int(round(until / period))
+    cost, jitter = np.zeros(n), np.zeros(n)
+    t0 = simulator.get_context().get_time()
+    start = time.perf_counter()
+    k = 0
+    try:
+        while k < n and session.stop_reason is None:
+            slot = start + k * period
+            delay = slot - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            begin = time.perf_counter()
+            jitter[k] = begin - slot
+            simulator.AdvanceTo(t0 + (k + 1) * period)
+            cost[k] = time.perf_counter() - begin
+            k += 1
+            if on_tick is not None:
+                on_tick(k)
+    except KeyboardInterrupt:
+        session.stop(StopReason.INTERRUPTED, detail="Ctrl-C")
+    if session.stop_reason is None:
+        session.stop(StopReason.FINISHED)
+    cost, jitter = cost[:k], jitter[:k]
+    return HardwareRun(stop_reason=session.stop_reason.value, detail=session.stop_detail,
+                       duration_s=time.perf_counter() - start, ticks=k, sent=session.sent_count,
+                       clamped=session.clamped_count, missed_ticks=int(np.sum(jitter > period)),
+                       tick_cost_s=cost, tick_jitter_s=jitter, max_tracking_error_rad=session.max_tracking_error)

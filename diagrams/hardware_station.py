@@ -1,0 +1,226 @@
+"""The UR RTDE hardware station: the same ports as the simulated station, on a real (or stand-in) arm.
+
+``MakeStation(scenario, hardware=True, robot_ip=...)`` returns a Diagram
+named "station" with :data:`STATION_PORTS`; inside it one
+:class:`UrRtdeDriver` runs every 2 ms (500 Hz): it reads the controller
+state through ``RTDEReceiveInterface``, checks it (connection, protective
+and emergency stop, program running, a stale controller clock, its own
+deadline), clamps the commanded joints to position, velocity and
+acceleration limits and streams them with ``servoJ``; the gripper command
+goes to a :class:`~lfdia_drake.hardware.gripper.Gripper` (default: a tool
+digital output through ``RTDEIOInterface``).
+
+Nothing moves until :meth:`RtdeSession.move_to_start` was called with a
+passed verification and the operator's confirmation: it ``moveJ``s to the
+start configuration, arms the controller's RTDE watchdog and only then
+lets the driver stream. Any fault stops the arm (``servoStop``) once, is
+latched in :attr:`RtdeSession.stop_reason` and nothing more is sent.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
+
+from lfdia_drake.errors import HardwareError
+from lfdia_drake.hardware.connection import RtdeLink, open_rtde
+from lfdia_drake.hardware.gripper import DigitalOutputGripper, DigitalOutputMapping
+from lfdia_drake.hardware.safety import (DeadlineWatchdog, JointLimits, StopReason, clamp_joint_command,
+                                         require_verified, stop_reason_from_status, within_limits)
+
+
+@dataclass
+class RtdeStationConfig:
+    """Parameters of the hardware station (SI units).
+
+    ``lookahead_time`` (s, 0.03..0.2) and ``gain`` (100..2000) are servoJ's;
+    ``deadline_s`` the longest tolerated gap between two ticks and
+    ``stale_s`` the longest the controller's timestamp may stand still
+    before the station stops; ``controller_watchdog_hz`` the minimum command
+    rate the controller itself enforces (ur_rtde ``setWatchdog``).
+    """
+
+    period: float = 0.002
+    lookahead_time: float = 0.1
+    gain: float = 300.0
+    limits: JointLimits = field(default_factory=JointLimits)
+    deadline_s: float = 0.02
+    stale_s: float = 0.05
+    controller_watchdog_hz: float = 10.0
+    connect_timeout_s: float = 2.0
+    stop_deceleration: float = 4.0
+    move_speed: float = 0.5
+    move_acceleration: float = 1.0
+    start_tolerance: float = 0.01
+    gripper: DigitalOutputMapping = field(default_factory=DigitalOutputMapping)
+
+
+class RtdeSession:
+    """The live connection of a hardware station: arming, stopping, what was sent."""
+
+    def __init__(self, link: RtdeLink, config: RtdeStationConfig, gripper):
+        self.link, self.config, self.gripper = link, config, gripper
+        self.armed, self._rearm = False, False
+        self.stop_reason: StopReason | None = None
+        self.stop_detail = ""
+        self.watchdog = DeadlineWatchdog(deadline_s=config.deadline_s, stale_s=config.stale_s)
+        self.sent_count, self.clamped_count = 0, 0
+        self.max_tracking_error = 0.0
+
+    def move_to_start(self, q_start, *, verification, confirmed: bool) -> None:
+        """moveJ to ``q_start`` (6,) rad after the checks, then arm streaming."""
+        require_verified(verification, confirmed=confirmed)
+        q_start = np.asarray(q_start, float)
+        if q_start.shape != (6,) or not within_limits(q_start, self.config.limits):
+            raise HardwareError(f"start configuration {np.round(q_start, 4).tolist()} rad is outside the joint limits")
+        self._check_healthy("before moveJ")
+        c = self.config
+        if not self.link.control.moveJ(q_start.tolist(), c.move_speed, c.move_acceleration):
+            self._check_healthy("during moveJ")
+            raise HardwareError("moveJ to the start configuration was refused by the controller")
+        err = float(np.max(np.abs(np.asarray(self.link.receive.getActualQ()) - q_start)))
+        if err > c.start_tolerance:
+            raise HardwareError(f"moveJ ended {err:.4f} rad from the start configuration "
+                                f"(tolerance {c.start_tolerance} rad)")
+        if not self.link.control.setWatchdog(c.controller_watchdog_hz):
+            raise HardwareError("the controller refused setWatchdog")
+        self.armed, self._rearm = True, True
+
+    def _check_healthy(self, when: str) -> None:
+        reason = self.read_fault()
+        if reason is not None:
+            raise HardwareError(f"{reason.value} {when}")
+
+    def read_fault(self) -> StopReason | None:
+        r = self.link.receive
+        if not self.link.connected():
+            return StopReason.CONNECTION_LOST
+        return stop_reason_from_status(r.getSafetyStatusBits(), r.getRuntimeState())
+
+    def stop(self, reason: StopReason, detail: str = "") -> None:
+        """Stop the arm once and latch the reason; nothing is sent afterwards."""
+        if self.stop_reason is not None:
+            return
+        self.stop_reason, self.stop_detail = reason, detail
+        control = self.link.control
+        if self.armed and control is not None and reason is not StopReason.CONNECTION_LOST:
+            try:
+                control.servoStop(self.config.stop_deceleration)
+            except RuntimeError:
+                pass
+        self.armed = False
+
+    def close(self) -> None:
+        if self.stop_reason is None:
+            self.stop(StopReason.FINISHED)
+        if self.link.control is not None and self.link.control.isConnected():
+            try:
+                self.link.control.stopScript()
+            except RuntimeError:
+                pass
+        self.link.close()
+
+
+class UrRtdeDriver(LeafSystem):
+    """Reads the arm, checks safety, clamps and sends, every ``config.period`` s.
+
+    Discrete state (26,): measured q (6) rad, qd (6) rad/s, last sent q (6)
+    rad and its velocity (6) rad/s, gripper opening m and rate m/s.
+    """
+
+    def __init__(self, session: RtdeSession):
+        super().__init__()
+        self.session = session
+        self._state = self.DeclareDiscreteState(26)
+        self._q_in = self.DeclareVectorInputPort("ur5e.position", 6)
+        self._g_in = self.DeclareVectorInputPort("gripper.command", 1)
+        for name, lo, n in (("ur5e.position_measured", 0, 6), ("ur5e.velocity_estimated", 6, 6),
+                            ("ur5e.position_sent", 12, 6), ("gripper.state", 24, 2)):
+            self.DeclareVectorOutputPort(name, n, self._make_output(lo, n),
+                                         prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclarePeriodicDiscreteUpdateEvent(session.config.period, 0.0, self._update)
+
+    def _make_output(self, lo: int, n: int):
+        def calc(context, output: BasicVector):
+            output.SetFromVector(context.get_discrete_state(self._state).value()[lo:lo + n])
+        return calc
+
+    def _read(self):
+        r = self.session.link.receive
+        return np.asarray(r.getActualQ(), float), np.asarray(r.getActualQd(), float)
+
+    def _initialize(self, context, state):
+        q, qd = self._read()
+        g = self.session.gripper.state() if self.session.gripper is not None else (0.0, 0.0)
+        state.get_mutable_vector(self._state).SetFromVector(np.concatenate([q, qd, q, np.zeros(6), g]))
+        return EventStatus.Succeeded()
+
+    def _update(self, context, state):
+        s = self.session
+        x = context.get_discrete_state(self._state).value().copy()
+        fault = s.read_fault()
+        if s.armed and fault is None:
+            fault = s.watchdog.tick(time.perf_counter(), s.link.receive.getTimestamp())
+        if s.armed and fault is not None:
+            s.stop(fault, detail=f"at t = {context.get_time():.3f} s")
+        connected = fault is not StopReason.CONNECTION_LOST
+        if connected:
+            x[0:6], x[6:12] = self._read()
+        if s.armed:
+            self._send(context, s, x)
+        else:
+            x[12:18], x[18:24] = x[0:6], 0.0
+        if s.gripper is not None and connected:
+            x[24:26] = s.gripper.state()
+        state.get_mutable_vector(self._state).SetFromVector(x)
+        return EventStatus.Succeeded()
+
+    def _send(self, context, s: RtdeSession, x) -> None:
+        """Clamp the command and stream it (servoJ), then the gripper."""
+        c = s.config
+        if s._rearm:
+            x[12:18], x[18:24], s._rearm = x[0:6], 0.0, False
+        q, v, clamped = clamp_joint_command(self._q_in.Eval(context), x[12:18], x[18:24], c.period, c.limits)
+        if not s.link.control.servoJ(q.tolist(), 0.5, 0.5, c.period, c.lookahead_time, c.gain):
+            s.stop(s.read_fault() or StopReason.PROGRAM_STOPPED, detail="servoJ refused by the controller")
+            return
+        s.sent_count += 1
+        s.clamped_count += int(clamped)
+        x[12:18], x[18:24] = q, v
+        s.max_tracking_error = max(s.max_tracking_error, float(np.max(np.abs(x[0:6] - q))))
+        if s.gripper is not None:
+            s.gripper.command(float(self._g_in.Eval(context)[0]))
+
+
+def MakeHardwareStation(scenario, *, robot_ip: str, config: RtdeStationConfig | None = None, gripper=None,
+                        link: RtdeLink | None = None):
+    """The hardware station Diagram (named "station", ports of STATION_PORTS plus ``ur5e.position_sent``).
+
+    ``gripper`` replaces the default digital-output gripper (any
+    :class:`~lfdia_drake.hardware.gripper.Gripper`); ``link`` an already
+    opened connection. The session is ``station_session(station)``.
+    """
+    config = config or RtdeStationConfig()
+    if link is None:
+        link = open_rtde(robot_ip, frequency=1.0 / config.period, timeout_s=config.connect_timeout_s)
+    if gripper is None and link.io is not None:
+        gripper = DigitalOutputGripper(link.io, link.receive, config.gripper)
+    session = RtdeSession(link, config, gripper)
+    builder = DiagramBuilder()
+    driver = builder.AddNamedSystem("ur5e.rtde_driver", UrRtdeDriver(session))
+    for name in ("ur5e.position", "gripper.command"):
+        builder.ExportInput(driver.GetInputPort(name), name)
+    for name in ("ur5e.position_measured", "ur5e.velocity_estimated", "gripper.state", "ur5e.position_sent"):
+        builder.ExportOutput(driver.GetOutputPort(name), name)
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return diagram
+
+
+def station_session(station) -> RtdeSession:
+    """The :class:`RtdeSession` of a hardware station Diagram."""
+    return station.GetSubsystemByName("ur5e.rtde_driver").session

@@ -1,0 +1,137 @@
+"""Connecting to a UR controller with ur_rtde, with timeouts that the library itself lacks.
+
+``ur_rtde``'s constructors block while holding Python's GIL: a peer that
+accepts TCP but never answers RTDE would hang the whole program (no other
+Python thread, no signal handler runs). So before constructing anything we
+speak the handshakes ourselves with socket timeouts -- RTDE protocol and
+controller version (30004), the dashboard greeting and version (29999), a
+TCP connect to the script port (30003) -- and only a controller that
+answered all of them is handed to ur_rtde. As a last resort against a peer
+that dies between probe and constructor, :func:`faulthandler.dump_traceback_later`
+ends the process with a traceback instead of hanging forever.
+"""
+
+from __future__ import annotations
+
+import faulthandler
+import socket
+import struct
+import sys
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from lfdia_drake.errors import HardwareError
+from lfdia_drake.hardware.rtde_wire import PROTOCOL_VERSION, Message, MessageReader, pack_message, recv_message
+
+RTDE_PORT, DASHBOARD_PORT, SCRIPT_PORT = 30004, 29999, 30003
+
+
+def _connect(host: str, port: int, timeout_s: float, what: str) -> socket.socket:
+    try:
+        return socket.create_connection((host, port), timeout=timeout_s)
+    except socket.timeout as exc:
+        raise HardwareError(f"{what} at {host}:{port}: connect timed out after {timeout_s:g} s") from exc
+    except OSError as exc:
+        raise HardwareError(f"{what} at {host}:{port}: cannot connect ({exc.strerror or exc})") from exc
+
+
+def probe_rtde(host: str, *, timeout_s: float = 2.0) -> tuple:
+    """RTDE handshake with timeouts; returns the controller version (major, minor, bugfix, build)."""
+    with _connect(host, RTDE_PORT, timeout_s, "RTDE") as s:
+        reader = MessageReader()
+        s.sendall(pack_message(Message.REQUEST_PROTOCOL_VERSION, struct.pack(">H", PROTOCOL_VERSION)))
+        kind, payload = recv_message(s, reader, what=f"the RTDE protocol request to {host}")
+        if kind != Message.REQUEST_PROTOCOL_VERSION or not payload or not payload[0]:
+            raise HardwareError(f"RTDE at {host}: protocol version {PROTOCOL_VERSION} refused (reply type {kind})")
+        s.sendall(pack_message(Message.GET_URCONTROL_VERSION))
+        kind, payload = recv_message(s, reader, what=f"the controller version request to {host}")
+        if kind != Message.GET_URCONTROL_VERSION or len(payload) < 16:
+            raise HardwareError(f"RTDE at {host}: malformed controller version reply (type {kind})")
+        return struct.unpack(">IIII", payload[:16])
+
+
+def probe_dashboard(host: str, *, timeout_s: float = 2.0) -> str:
+    """Dashboard greeting and ``PolyscopeVersion`` with timeouts; returns the version line."""
+    with _connect(host, DASHBOARD_PORT, timeout_s, "dashboard server") as s:
+        f = s.makefile("rb")
+        try:
+            greeting = f.readline().decode(errors="replace").strip()
+            s.sendall(b"PolyscopeVersion\n")
+            version = f.readline().decode(errors="replace").strip()
+        except socket.timeout as exc:
+            raise HardwareError(f"dashboard server at {host}: no answer within {timeout_s:g} s") from exc
+        if not greeting or not version:
+            raise HardwareError(f"dashboard server at {host}: closed the connection during the greeting")
+        return version
+
+
+def probe_controller(host: str, *, timeout_s: float = 2.0, script: bool = True) -> tuple:
+    """Probe every port ur_rtde will use; returns the controller version or raises HardwareError."""
+    version = probe_rtde(host, timeout_s=timeout_s)
+    if version[0] < 10:  # PolyScope 5 / CB3: ur_rtde also uses the dashboard
+        probe_dashboard(host, timeout_s=timeout_s)
+    if script:
+        _connect(host, SCRIPT_PORT, timeout_s, "script server").close()
+    return version
+
+
+@contextmanager
+def hang_guard(timeout_s: float, what: str):
+    """End the process with a traceback if the body blocks longer than ``timeout_s`` (GIL held)."""
+    print_to = sys.stderr
+    faulthandler.dump_traceback_later(timeout_s, exit=True, file=print_to)
+    try:
+        yield
+    except RuntimeError as exc:  # ur_rtde reports failures as std::runtime_error / logic_error
+        raise HardwareError(f"{what}: {exc}") from exc
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+@dataclass
+class RtdeLink:
+    """The three ur_rtde interfaces to one controller (``control``/``io`` may be None)."""
+
+    host: str
+    version: tuple
+    receive: object
+    control: object = None
+    io: object = None
+
+    def connected(self) -> bool:
+        ok = self.receive.isConnected()
+        return bool(ok and (self.control is None or self.control.isConnected()))
+
+    def close(self) -> None:
+        for part in (self.control, self.io, self.receive):
+            if part is not None:
+                try:
+                    part.disconnect()
+                except RuntimeError:
+                    pass
+
+
+def open_rtde(host: str, *, frequency: float = 500.0, timeout_s: float = 2.0, control: bool = True,
+              io: bool = True, construct_timeout_s: float = 20.0) -> RtdeLink:
+    """Probe ``host`` and open ur_rtde's receive (at ``frequency`` Hz), control and IO interfaces."""
+    try:
+        import rtde_control
+        import rtde_io
+        import rtde_receive
+    except ImportError as exc:
+        raise HardwareError("the UR RTDE station needs the ur-rtde package: pip install 'lfdia-drake[rtde]'") from exc
+    version = probe_controller(host, timeout_s=timeout_s, script=control)
+    with hang_guard(construct_timeout_s, f"ur_rtde receive interface to {host}"):
+        receive = rtde_receive.RTDEReceiveInterface(host, frequency)
+    link = RtdeLink(host, version, receive)
+    try:
+        if control:
+            with hang_guard(construct_timeout_s, f"ur_rtde control interface to {host}"):
+                link.control = rtde_control.RTDEControlInterface(host, frequency)
+        if io:
+            with hang_guard(construct_timeout_s, f"ur_rtde IO interface to {host}"):
+                link.io = rtde_io.RTDEIOInterface(host)
+    except HardwareError:
+        link.close()
+        raise
+    return link
