@@ -1,0 +1,78 @@
+"""``lfdia ur-sim``: the simulated UR controller that ur_rtde connects to."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "ur-sim", help="serve a simulated UR5e controller (RTDE, dashboard, script ports) on a loopback address",
+        description="A UR e-Series controller stand-in backed by the Drake station stepping in real time: "
+                    "RTDE on 30004, dashboard on 29999, script on 30003, so the unmodified ur_rtde client "
+                    "(RTDEReceiveInterface, RTDEControlInterface, RTDEIOInterface) can be developed and tested "
+                    "without a robot. ur_rtde hard-codes the ports: run several stand-ins on distinct addresses "
+                    "(127.0.0.2, 127.0.0.3, ...). Stops on Ctrl-C or SIGTERM.")
+    p.add_argument("--scenario", required=True, metavar="NAME_OR_FILE",
+                   help="built-in scenario name or scenario YAML file")
+    p.add_argument("--host", default="127.0.0.1", help="loopback address to listen on (default 127.0.0.1)")
+    p.add_argument("--duration", type=float, help="stop after this many seconds (default: run until stopped)")
+    p.add_argument("--no-collision-stop", action="store_true",
+                   help="do not raise a protective stop when an arm link penetrates the scene")
+    p.add_argument("--verbose", action="store_true", help="log controller events and connection errors")
+    p.set_defaults(func=ur_sim_command)
+
+
+def resolve_scenario(text: str):
+    """A scenario from a YAML file path or a built-in name."""
+    from ..scenario import builtin_scenarios, load_builtin_scenario, load_scenario
+
+    if Path(text).is_file():
+        return load_scenario(text)
+    if text in builtin_scenarios():
+        return load_builtin_scenario(text)
+    raise InputError(f"--scenario {text!r} is neither a file nor a built-in scenario "
+                     f"(built-in: {', '.join(builtin_scenarios())})")
+
+
+def _check_loopback(host: str) -> None:
+    import ipaddress
+
+    try:
+        loopback = ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        loopback = host == "localhost"
+    if not loopback:
+        raise InputError(f"--host {host!r}: the stand-in serves loopback addresses only (127.x.y.z)")
+
+
+def ur_sim_command(args) -> int:
+    from ..apps.ur_sim import UrSim
+
+    _check_loopback(args.host)
+    if args.duration is not None and not args.duration > 0:
+        raise InputError(f"--duration {args.duration} must be > 0 s")
+    scenario = resolve_scenario(args.scenario)
+    log = (lambda text: print(f"ur-sim: {text}", file=sys.stderr, flush=True)) if args.verbose else None
+    sim = UrSim(scenario, host=args.host, collision_stop=not args.no_collision_stop, log=log)
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        sim.start()
+        print(f"lfdia ur-sim: scenario '{scenario.name}', listening on {sim.address}", flush=True)
+        stop.wait(args.duration)
+    finally:
+        sim.close()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if args.verbose:
+            for t, text in sim.controller.events:
+                print(f"ur-sim: t = {t:.3f} s: {text}", file=sys.stderr)
+    state = sim.state()
+    print(f"lfdia ur-sim: stopped after {state['ticks']} cycles ({state['late_ticks']} late)", flush=True)
+    return 0

@@ -1,0 +1,105 @@
+"""Safety logic of the hardware station (pure): clamping, watchdog, status decoding, verification gate."""
+
+import numpy as np
+import pytest
+
+from lfdia_drake.errors import HardwareError, InputError
+from lfdia_drake.hardware.gripper import DigitalOutputMapping
+from lfdia_drake.hardware.safety import (DeadlineWatchdog, JointLimits, StopReason, clamp_joint_command,
+                                         require_verified, stop_reason_from_status, within_limits)
+from lfdia_drake.hardware.ur_motion import JointMove, Trapezoid
+
+
+def test_clamped_commands_never_exceed_any_limit_seeded_property():
+    """Random walks of wild commands: every step stays inside position, velocity and acceleration limits."""
+    rng = np.random.default_rng(11)
+    limits = JointLimits()
+    lo, hi, vmax, amax = limits.arrays()
+    dt = 0.002
+    for _ in range(20):
+        q = rng.uniform(lo * 0.9, hi * 0.9)
+        v = np.zeros(6)
+        for _ in range(400):
+            cmd = q + rng.normal(0.0, 2.0, 6) if rng.random() < 0.7 else rng.uniform(-20, 20, 6)
+            q_new, v_new, _ = clamp_joint_command(cmd, q, v, dt, limits)
+            assert np.all(q_new >= lo - 1e-12) and np.all(q_new <= hi + 1e-12)
+            assert np.all(np.abs(v_new) <= vmax + 1e-9)
+            assert np.all(np.abs(v_new - v) <= amax * dt + 1e-9)
+            q, v = q_new, v_new
+
+
+def test_clamp_brakes_before_a_position_limit():
+    """Driving at full speed toward the elbow limit: it stops at the limit without an acceleration spike."""
+    limits = JointLimits()
+    _, hi, vmax, amax = limits.arrays()
+    q, v = np.zeros(6), np.zeros(6)
+    q[2] = hi[2] - 0.5
+    v[2] = vmax[2]
+    for _ in range(2000):
+        q_new, v_new, _ = clamp_joint_command(q + 10.0, q, v, 0.002, limits)
+        assert abs(v_new[2] - v[2]) <= amax[2] * 0.002 + 1e-9
+        q, v = q_new, v_new
+    assert q[2] <= hi[2] + 1e-12 and abs(v[2]) < 1e-6 and hi[2] - q[2] < 1e-3
+
+
+def test_clamp_passes_a_feasible_command_unchanged():
+    limits = JointLimits()
+    q = np.full(6, 0.3)
+    q_new, v_new, clamped = clamp_joint_command(q + 1e-4, q, np.full(6, 0.04), 0.002, limits)
+    assert not clamped and np.allclose(q_new, q + 1e-4) and np.allclose(v_new, 0.05)
+
+
+def test_clamp_refuses_nan():
+    with pytest.raises(HardwareError, match="finite"):
+        clamp_joint_command([np.nan] * 6, np.zeros(6), np.zeros(6), 0.002, JointLimits())
+
+
+def test_status_bits_give_the_reason():
+    assert stop_reason_from_status(1, 2) is None
+    assert stop_reason_from_status(1 << 2, 2) is StopReason.PROTECTIVE_STOP
+    assert stop_reason_from_status((1 << 6) | (1 << 7), 2) is StopReason.EMERGENCY_STOP
+    assert stop_reason_from_status(1, 1) is StopReason.PROGRAM_STOPPED
+
+
+def test_watchdog_trips_on_a_late_tick_and_on_a_stale_controller_clock():
+    w = DeadlineWatchdog(deadline_s=0.02, stale_s=0.05)
+    for k in range(10):
+        assert w.tick(k * 0.002, k * 0.002) is None
+    assert w.tick(0.018 + 0.03, 0.02) is StopReason.LOOP_OVERRUN
+    w = DeadlineWatchdog(deadline_s=0.02, stale_s=0.05)
+    t = 0.0
+    for k in range(40):  # controller timestamp frozen at 0.1 s
+        t += 0.002
+        reason = w.tick(t, 0.1)
+    assert reason is StopReason.CONTROLLER_STALLED
+
+
+def test_no_motion_without_a_passed_verification_and_confirmation():
+    with pytest.raises(HardwareError, match="no verification"):
+        require_verified(None, confirmed=True)
+    with pytest.raises(HardwareError, match="clearance -3 mm"):
+        require_verified({"passed": False, "reasons": "clearance -3 mm"}, confirmed=True)
+    with pytest.raises(HardwareError, match="operator"):
+        require_verified({"collision_free": True}, confirmed=False)
+    require_verified({"collision_free": True}, confirmed=True)
+
+
+def test_movej_profile_reaches_the_target_within_speed_and_acceleration():
+    q0, q1 = np.zeros(6), np.array([1.0, -0.5, 0.2, 0.0, 0.3, -1.2])
+    move = JointMove(q0, q1, v=1.0, a=2.0)
+    t = np.arange(0.0, move.profile.duration + 0.01, 0.001)
+    q = np.array([move.position(ti) for ti in t])
+    v = np.diff(q, axis=0) / 0.001
+    assert np.allclose(q[-1], q1) and np.abs(v).max() <= 1.0 + 1e-6
+    assert np.abs(np.diff(v, axis=0) / 0.001).max() <= 2.0 * 1.01
+    # closed form: a trapezoid of 1.2 rad at 1 rad/s, 2 rad/s^2 lasts D/v + v/a = 1.7 s
+    assert Trapezoid(1.2, 1.0, 2.0).duration == pytest.approx(1.7)
+
+
+def test_gripper_mapping_levels_and_bits():
+    m = DigitalOutputMapping(output="tool", pin=1)
+    assert m.bit == 17 and m.level_for(0.0) is True and m.level_for(0.08) is False
+    assert m.opening_for(1 << 17) == 0.0 and m.opening_for(0) == 0.08
+    with pytest.raises(InputError, match="pin = 3"):
+        DigitalOutputMapping(output="tool", pin=3)
+    assert within_limits(np.zeros(6), JointLimits()) and not within_limits(np.full(6, 4.0), JointLimits())

@@ -1,0 +1,88 @@
+"""Helpers for tests against ``lfdia ur-sim``: a stand-in on a random loopback address, in a subprocess.
+
+ur_rtde hard-codes its ports (30004, 29999, 30003), so parallel stand-ins
+(and test runs in other checkouts) are kept apart by address: each stand-in
+gets a random 127.x.y.z. The stand-in runs in its own process because the
+ur_rtde constructors hold the GIL while they wait for the controller.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+START_TIMEOUT_S = 90.0
+
+
+def random_loopback() -> str:
+    return f"127.{random.randint(1, 254)}.{random.randint(0, 254)}.{random.randint(1, 254)}"
+
+
+@contextlib.contextmanager
+def ur_sim(scenario: str = "pick_place_example", *, extra=()):
+    """Start ``lfdia ur-sim`` and yield its address; SIGTERM and wait at the end."""
+    for _ in range(5):
+        host = random_loopback()
+        proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "ur-sim", "--scenario", scenario,
+                                 "--host", host, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = _wait_for_line(proc, "listening on", START_TIMEOUT_S)
+        if line is not None:
+            break
+        proc.kill()
+        proc.wait(10)
+    else:
+        raise RuntimeError(f"lfdia ur-sim did not start: {proc.stderr.read()[-2000:]}")
+    try:
+        yield host
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+
+
+def _wait_for_line(proc, text, timeout_s):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            if proc.poll() is not None:
+                return None
+            continue
+        if text in line:
+            return line
+    return None
+
+
+def dashboard(host: str, line: str, *, timeout_s: float = 5.0) -> str:
+    """Send one dashboard line to the stand-in and return the reply."""
+    with socket.create_connection((host, 29999), timeout=timeout_s) as s:
+        f = s.makefile("rb")
+        f.readline()  # greeting
+        s.sendall((line + "\n").encode())
+        return f.readline().decode().strip()
+
+
+def sim_state(host: str) -> dict:
+    return json.loads(dashboard(host, "lfdia state"))
+
+
+def sim_targets(host: str) -> dict:
+    return json.loads(dashboard(host, "lfdia targets"))
+
+
+def wait_until(predicate, timeout_s: float, interval_s: float = 0.02) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval_s)
+    return predicate()
