@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 
-from lfdia_drake.errors import HardwareError
+from lfdia_drake.common.errors import HardwareError
 from lfdia_drake.hardware.connection import RtdeLink, open_rtde
 from lfdia_drake.hardware.gripper import DigitalOutputGripper, DigitalOutputMapping
 from lfdia_drake.hardware.safety import (DeadlineWatchdog, JointLimits, StopReason, clamp_joint_command,

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lfdia_drake.errors import HardwareError, InputError
+from lfdia_drake.common.errors import HardwareError, InputError
 from lfdia_drake.hardware.gripper import DigitalOutputMapping
 from lfdia_drake.hardware.safety import (DeadlineWatchdog, JointLimits, StopReason, clamp_joint_command,
                                          require_verified, stop_reason_from_status, within_limits)

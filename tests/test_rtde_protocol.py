@@ -11,7 +11,7 @@ from lfdia_drake.hardware.safety import JointLimits
 from lfdia_drake.hardware.ur_controller import DONE, READY, UrControllerModel
 from lfdia_drake.hardware.ur_dashboard import DashboardState, dashboard_reply
 from lfdia_drake.hardware.ur_outputs import output_values, pose_vector, ur5e_flange_pose
-from lfdia_drake.kinematics import dh_forward_kinematics
+from lfdia_drake.robot.kinematics import dh_forward_kinematics
 
 
 def test_messages_reassemble_from_any_split():

@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from lfdia_drake.errors import HardwareError
+from lfdia_drake.common.errors import HardwareError
 from lfdia_drake.hardware.gripper import DigitalOutputMapping
 from lfdia_drake.hardware.safety import JointLimits
 from lfdia_drake.hardware.ur_controller import UrControllerModel
@@ -44,8 +44,8 @@ def _dh_fk(q):
 
 
 def _dh_ik(p, R, q_near):
-    from lfdia_drake.kinematics import closed_form_ik
-    from lfdia_drake.motion import choose_branch
+    from lfdia_drake.robot.kinematics import closed_form_ik
+    from lfdia_drake.robot.motion import choose_branch
 
     X = np.eye(4)
     X[:3, :3], X[:3, 3] = R, p

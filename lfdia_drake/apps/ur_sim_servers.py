@@ -13,7 +13,7 @@ import socket
 import struct
 import threading
 
-from lfdia_drake.errors import HardwareError
+from lfdia_drake.common.errors import HardwareError
 from lfdia_drake.hardware.rtde_wire import (CONTROLLER_VERSION, PROTOCOL_VERSION, Message, MessageReader, Recipe,
                                             pack_message, parse_setup_outputs, setup_reply, split_names,
                                             variable_type)

@@ -7,7 +7,7 @@ import sys
 import threading
 from pathlib import Path
 
-from ..errors import InputError
+from lfdia_drake.common.errors import InputError
 
 
 def register(subparsers) -> None:
@@ -30,7 +30,7 @@ def register(subparsers) -> None:
 
 def resolve_scenario(text: str):
     """A scenario from a YAML file path or a built-in name."""
-    from ..scenario import builtin_scenarios, load_builtin_scenario, load_scenario
+    from lfdia_drake.robot.scenario import builtin_scenarios, load_builtin_scenario, load_scenario
 
     if Path(text).is_file():
         return load_scenario(text)
@@ -52,7 +52,7 @@ def _check_loopback(host: str) -> None:
 
 
 def ur_sim_command(args) -> int:
-    from ..apps.ur_sim import UrSim
+    from lfdia_drake.apps.ur_sim import UrSim
 
     _check_loopback(args.host)
     if args.duration is not None and not args.duration > 0:

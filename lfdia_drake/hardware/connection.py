@@ -20,7 +20,7 @@ import sys
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-from lfdia_drake.errors import HardwareError
+from lfdia_drake.common.errors import HardwareError
 from lfdia_drake.hardware.rtde_wire import PROTOCOL_VERSION, Message, MessageReader, pack_message, recv_message
 
 RTDE_PORT, DASHBOARD_PORT, SCRIPT_PORT = 30004, 29999, 30003

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-from lfdia_drake.errors import HardwareError, InputError
+from lfdia_drake.common.errors import HardwareError, InputError
 
 
 class Gripper(Protocol):

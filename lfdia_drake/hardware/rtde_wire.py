@@ -18,7 +18,7 @@ import struct
 from dataclasses import dataclass
 from enum import IntEnum
 
-from lfdia_drake.errors import HardwareError
+from lfdia_drake.common.errors import HardwareError
 
 HEADER = struct.Struct(">HB")
 PROTOCOL_VERSION = 2

@@ -12,7 +12,7 @@ from enum import Enum
 
 import numpy as np
 
-from lfdia_drake.errors import HardwareError, InputError
+from lfdia_drake.common.errors import HardwareError, InputError
 
 TWO_PI = 2.0 * np.pi
 

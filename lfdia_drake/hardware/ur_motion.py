@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lfdia_drake.errors import InputError
+from lfdia_drake.common.errors import InputError
 
 
 @dataclass(frozen=True)

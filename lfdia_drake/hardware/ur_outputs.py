@@ -99,7 +99,7 @@ def pose_vector(p, R) -> np.ndarray:
 
 def ur5e_flange_pose(q):
     """(p (3,) m, R (3, 3)) of the flange in the base frame from the UR5e DH table (one q (6,) rad)."""
-    from lfdia_drake.kinematics import DH_A, DH_ALPHA, DH_D
+    from lfdia_drake.robot.kinematics import DH_A, DH_ALPHA, DH_D
 
     T = np.eye(4)
     for th, d, a, al in zip(q, DH_D, DH_A, DH_ALPHA):
