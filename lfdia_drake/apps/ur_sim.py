@@ -184,7 +184,7 @@ class UrSim:
                     connections = list(self.rtde_connections)
                 self.values = values
                 for conn in connections:
-                    conn.send_outputs(values, self.period * due)
+                    conn.send_outputs(values, self.controller.t)
                 done += due
                 self.worst_cost_s = max(self.worst_cost_s, time.perf_counter() - now)
             delay = start + done * self.period - time.perf_counter()

@@ -13,6 +13,8 @@ import socket
 import struct
 import threading
 
+import numpy as np
+
 from lfdia_drake.common.errors import HardwareError
 from lfdia_drake.hardware.rtde_wire import (CONTROLLER_VERSION, PROTOCOL_VERSION, Message, MessageReader, Recipe,
                                             pack_message, parse_setup_outputs, setup_reply, split_names,
@@ -60,7 +62,7 @@ class RtdeConnection:
         self.sim, self.conn = sim, conn
         self.outputs: Recipe | None = None
         self.frequency = 0.0
-        self.phase = 0.0
+        self.next_due = None
         self.inputs: dict[int, Recipe] = {}
         self.started = False
         self.claims_commands = False  # has a recipe writing the control script's command register
@@ -124,14 +126,21 @@ class RtdeConnection:
         else:
             self.sim.log(f"RTDE: ignored message type {kind}")
 
-    def send_outputs(self, values: dict, dt: float) -> None:
-        """Queue this cycle's output package if the client's frequency is due (tick thread)."""
+    def send_outputs(self, values: dict, t: float) -> None:
+        """Queue this cycle's output package if it is due at controller time ``t`` (tick thread).
+
+        Due times are multiples of 1/frequency on the controller clock; after a
+        late (catch-up) tick the package goes out at that cycle and the next
+        one stays on the grid.
+        """
         if not self.started or self.outputs is None or self.closed:
             return
-        self.phase += self.frequency * dt
-        if self.phase < 1.0 - 1e-9:
+        period = 1.0 / self.frequency
+        if self.next_due is None:
+            self.next_due = t
+        if t + 1e-9 < self.next_due:
             return
-        self.phase = min(self.phase - 1.0, 1.0)
+        self.next_due = (np.floor(t / period + 1e-6) + 1.0) * period
         self._send(pack_message(Message.DATA_PACKAGE, self.outputs.pack(values)), block=False)
 
     def _send(self, data: bytes, *, block: bool) -> None:

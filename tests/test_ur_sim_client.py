@@ -1,0 +1,172 @@
+"""The unmodified ur_rtde client against ``lfdia ur-sim`` on loopback (receive, control, IO, faults).
+
+Tolerances are generous: the machine running the tests is shared; tight
+timing figures are measured by benchmarks/bench_rtde_loop.py.
+"""
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from tests.ur_sim_fixtures import dashboard, sim_state, ur_sim, wait_until
+
+rtde_receive = pytest.importorskip("rtde_receive")
+rtde_control = pytest.importorskip("rtde_control")
+rtde_io = pytest.importorskip("rtde_io")
+
+
+
+@pytest.fixture(scope="module")
+def host():
+    with ur_sim() as h:
+        yield h
+
+
+def _rates(r, seconds):
+    stamps, last = [], None
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        ts = r.getTimestamp()
+        if ts != last:
+            stamps.append((time.perf_counter(), ts))
+            last = ts
+        time.sleep(0.0002)
+    return np.array(stamps)
+
+
+def test_actual_q_matches_the_simulated_plant(host):
+    r = rtde_receive.RTDEReceiveInterface(host, 125.0)
+    try:
+        q_client = np.array(r.getActualQ())
+        q_plant = np.array(sim_state(host)["q"])
+        assert np.abs(q_client - q_plant).max() < 1e-6  # arm at rest: the same numbers
+        assert r.getRobotMode() == 7 and r.getSafetyMode() == 1 and r.isConnected()
+    finally:
+        r.disconnect()
+
+
+@pytest.mark.parametrize("frequency", [125.0, 500.0])
+def test_recipes_deliver_at_the_requested_frequency(host, frequency):
+    """Controller timestamps step by 1/f (median; a late cycle on a loaded machine shifts one
+    package by whole 2 ms cycles); they follow the wall clock within 10 %; the median
+    wall-clock gap between packages is 1/f within 30 % (stated jitter on a shared 2-core machine)."""
+    r = rtde_receive.RTDEReceiveInterface(host, frequency, ["timestamp", "actual_q"])
+    try:
+        a = _rates(r, 1.5)
+    finally:
+        r.disconnect()
+    steps = np.diff(a[:, 1])
+    period = 1.0 / frequency
+    assert np.median(steps) == pytest.approx(period, abs=1e-9)
+    cycles = steps / 0.002
+    assert np.all(np.abs(cycles - np.round(cycles)) < 1e-6)  # whole 2 ms controller cycles only
+    assert (a[-1, 1] - a[0, 1]) / (a[-1, 0] - a[0, 0]) == pytest.approx(1.0, rel=0.10)
+    assert np.median(np.diff(a[:, 0])) == pytest.approx(period, rel=0.30)
+
+
+@pytest.fixture(scope="module")
+def control(host):
+    c = rtde_control.RTDEControlInterface(host, 500.0)
+    yield c
+    c.disconnect()
+
+
+def test_movej_reaches_its_target(host, control):
+    r = rtde_receive.RTDEReceiveInterface(host, 125.0)
+    try:
+        q0 = np.array(r.getActualQ())
+        q1 = q0 + np.array([0.3, -0.2, 0.25, 0.1, -0.1, 0.2])
+        t = time.perf_counter()
+        assert control.moveJ(q1.tolist(), 1.0, 2.0)
+        elapsed = time.perf_counter() - t
+        # closed form: trapezoid of 0.3 rad at 1 rad/s, 2 rad/s^2 -> 2 sqrt(0.3 / 2) = 0.775 s
+        assert elapsed == pytest.approx(0.775, abs=0.3)
+        assert wait_until(lambda: np.abs(np.array(r.getActualQ()) - q1).max() < 2e-3, 1.0)
+        assert np.abs(np.array(sim_state(host)["q"]) - q1).max() < 2e-3
+    finally:
+        r.disconnect()
+
+
+def test_servoj_stream_tracks_a_joint_trajectory(host, control):
+    """2 s of servoJ at 500 Hz (lookahead 0.1 s, gain 300): the plant follows within 0.06 rad
+    (first-order lag of 0.1 s on a 0.1 rad, 0.5 Hz sine gives A w tau = 0.031 rad)."""
+    r = rtde_receive.RTDEReceiveInterface(host, 500.0)
+    try:
+        q0 = np.array(r.getActualQ())
+        errors = []
+        for i in range(1000):
+            t0 = control.initPeriod()
+            target = q0 + 0.1 * np.sin(np.pi * i * 0.002) * np.array([1, -1, 1, 1, -1, 1])
+            assert control.servoJ(target.tolist(), 0.5, 0.5, 0.002, 0.1, 300)
+            if i > 100:
+                errors.append(np.abs(np.array(r.getActualQ()) - target).max())
+            control.waitPeriod(t0)
+        assert control.servoStop(4.0)
+        assert max(errors) < 0.06 and np.median(errors) > 0.005  # it tracks, with a real lag
+    finally:
+        r.disconnect()
+
+
+def test_tool_digital_output_drives_the_simulated_gripper(host):
+    io = rtde_io.RTDEIOInterface(host)
+    try:
+        assert io.setToolDigitalOut(0, True)
+        assert wait_until(lambda: sim_state(host)["gripper_opening"] < 0.01, 3.0)
+        assert sim_state(host)["digital_out"] & (1 << 16)
+        assert io.setToolDigitalOut(0, False)
+        assert wait_until(lambda: sim_state(host)["gripper_opening"] > 0.07, 3.0)
+    finally:
+        io.disconnect()
+
+
+def test_dashboard_protective_stop_unlock_cycle(host, control):
+    r = rtde_receive.RTDEReceiveInterface(host, 125.0)
+    try:
+        assert dashboard(host, "lfdia protective stop") == "protective stop"
+        assert wait_until(lambda: r.getSafetyStatusBits() & (1 << 2), 1.0)
+        assert r.isProtectiveStopped() and not control.isProgramRunning()
+        assert not control.moveJ(r.getActualQ(), 0.5, 0.5)  # refused while stopped
+        assert dashboard(host, "unlock protective stop") == "Protective stop releasing"
+        assert wait_until(lambda: r.getSafetyStatusBits() == 1, 1.0)
+        assert control.reuploadScript() and wait_until(control.isProgramRunning, 5.0)
+        assert control.moveJ(r.getActualQ(), 0.5, 0.5)
+    finally:
+        r.disconnect()
+
+
+_STREAMER = """
+import sys, time, numpy as np, rtde_control, rtde_receive
+host = sys.argv[1]
+c = rtde_control.RTDEControlInterface(host, 500.0)
+r = rtde_receive.RTDEReceiveInterface(host, 500.0)
+q0 = np.array(r.getActualQ())
+print("streaming", flush=True)
+i = 0
+while True:
+    t0 = c.initPeriod()
+    c.servoJ((q0 + np.array([0.8, 0, 0, 0, 0, 0]) * min(i * 0.002, 3.0) / 3.0).tolist(), 0.5, 0.5, 0.002, 0.1, 300)
+    c.waitPeriod(t0)
+    i += 1
+"""
+
+
+def test_client_dropped_mid_trajectory_stops_the_arm():
+    """A client killed while streaming: the script connection drops, the program stops and the arm
+    comes to rest within 0.5 s (controller stop at 10 rad/s^2 from ~0.27 rad/s takes 0.03 s + plant lag)."""
+    with ur_sim() as h:
+        proc = subprocess.Popen([sys.executable, "-c", _STREAMER, h], stdout=subprocess.PIPE, text=True)
+        try:
+            assert proc.stdout.readline().strip() == "streaming"
+            assert wait_until(lambda: abs(sim_state(h)["qd"][0]) > 0.1, 5.0)
+        finally:
+            proc.kill()
+            proc.wait(10)
+        t_kill = time.perf_counter()
+        assert wait_until(lambda: max(abs(v) for v in sim_state(h)["qd"]) < 1e-3, 3.0)
+        assert time.perf_counter() - t_kill < 0.5 + 0.3  # plus polling and a loaded machine
+        state = sim_state(h)
+        assert not state["program_running"]
+        assert any("closed" in text for _, text in state["events"])
