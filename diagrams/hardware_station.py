@@ -19,6 +19,7 @@ latched in :attr:`RtdeSession.stop_reason` and nothing more is sent.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -52,10 +53,18 @@ class RtdeStationConfig:
     controller_watchdog_hz: float = 10.0
     connect_timeout_s: float = 2.0
     stop_deceleration: float = 4.0
+    stop_wait_s: float = 1.0
     move_speed: float = 0.5
     move_acceleration: float = 1.0
     start_tolerance: float = 0.01
     gripper: DigitalOutputMapping = field(default_factory=DigitalOutputMapping)
+
+
+def _quiet_call(fn, *args):
+    try:
+        fn(*args)
+    except RuntimeError:
+        pass
 
 
 class RtdeSession:
@@ -98,20 +107,32 @@ class RtdeSession:
         r = self.link.receive
         if not self.link.connected():
             return StopReason.CONNECTION_LOST
-        return stop_reason_from_status(r.getSafetyStatusBits(), r.getRuntimeState())
+        # runtime state first: the safety bits read after it are from the same or a newer package,
+        # so a protective stop is not mistaken for a plain program stop
+        runtime = r.getRuntimeState()
+        return stop_reason_from_status(r.getSafetyStatusBits(), runtime)
 
     def stop(self, reason: StopReason, detail: str = "") -> None:
-        """Stop the arm once and latch the reason; nothing is sent afterwards."""
+        """Stop the arm once and latch the reason; nothing is sent afterwards.
+
+        ``servoStop`` waits for the controller's acknowledgement, which a
+        stalled controller never gives: it runs in a thread (ur_rtde releases
+        the GIL) joined for at most ``stop_wait_s``. Whether it got through or
+        not, the controller's own RTDE watchdog (armed in
+        :meth:`move_to_start`) stops the program once no command refreshes it.
+        """
         if self.stop_reason is not None:
             return
         self.stop_reason, self.stop_detail = reason, detail
-        control = self.link.control
-        if self.armed and control is not None and reason is not StopReason.CONNECTION_LOST:
-            try:
-                control.servoStop(self.config.stop_deceleration)
-            except RuntimeError:
-                pass
+        control, was_armed = self.link.control, self.armed
         self.armed = False
+        if was_armed and control is not None and reason is not StopReason.CONNECTION_LOST:
+            worker = threading.Thread(target=_quiet_call, args=(control.servoStop, self.config.stop_deceleration),
+                                      daemon=True)
+            worker.start()
+            worker.join(self.config.stop_wait_s)
+            if worker.is_alive():
+                self.stop_detail = (detail + "; " if detail else "") + "servoStop not acknowledged (controller watchdog stops)"
 
     def close(self) -> None:
         if self.stop_reason is None:

@@ -65,8 +65,11 @@ class UrControllerModel:
     def write_inputs(self, values: dict) -> None:
         """Apply one received RTDE input data package (name -> value)."""
         self.inputs.update(values)
-        if f"input_int_register_{self.reg_offset}" in values:
+        key = f"input_int_register_{self.reg_offset}"
+        if key in values:
             self.last_kick = self.t
+            if values[key] in (MOVEJ, MOVEL_FK, SERVOJ):  # log every joint target as received
+                self.received_targets.append((self.t, int(values[key]), self._q_from_registers()))
         self._apply_outputs("standard_digital_output", 0, values)
         self._apply_outputs("configurable_digital_output", 8, values)
         self._apply_outputs("tool_digital_output", 16, values)
@@ -164,7 +167,6 @@ class UrControllerModel:
         sync = int(self._reg("int", 1)) != 1
         if cmd in (MOVEJ, MOVEL_FK, SERVOJ):
             q = self._q_from_registers()
-            self.received_targets.append((self.t, cmd, q.copy()))
             if not within_limits(q, self.limits):
                 self.trigger_protective_stop(f"command {cmd}: target {np.round(q, 4).tolist()} beyond joint limits")
                 return False

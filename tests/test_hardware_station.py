@@ -1,0 +1,242 @@
+"""The UR RTDE hardware station against ``lfdia ur-sim``: ports, the verification gate, streaming, faults."""
+
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from lfdia_drake.common.errors import HardwareError
+from lfdia_drake.diagrams.hardware_loop import run_hardware
+from lfdia_drake.diagrams.hardware_station import RtdeStationConfig, station_session
+from lfdia_drake.diagrams.station import STATION_PORTS, MakeStation
+from lfdia_drake.robot.scenario import load_builtin_scenario
+from tests.ur_sim_fixtures import dashboard, random_loopback, sim_state, sim_targets, ur_sim, wait_until
+
+pytest.importorskip("rtde_control")
+PASSED = {"passed": True}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_builtin_scenario("pick_place_example")
+
+
+@pytest.fixture(scope="module")
+def host():
+    with ur_sim() as h:
+        yield h
+
+
+def _diagram(station, q_of_t, opening=0.08):
+    """station driven by a joint trajectory q_of_t: (times, (6, n) knots) and a constant opening."""
+    b = DiagramBuilder()
+    st = b.AddSystem(station)
+    times, knots = q_of_t
+    traj = PiecewisePolynomial.FirstOrderHold(times, knots)
+    src = b.AddSystem(TrajectorySource(traj))
+    b.Connect(src.get_output_port(), st.GetInputPort("ur5e.position"))
+    g = b.AddSystem(ConstantVectorSource([opening]))
+    b.Connect(g.get_output_port(), st.GetInputPort("gripper.command"))
+    sim = Simulator(b.Build())
+    sim.Initialize()
+    return sim
+
+
+def _connect(scenario, host, **config):
+    """Hardware station on ``host``; the loop deadline and the stale-clock limit are widened to 0.1 s
+    and 0.2 s (defaults 0.02 s, 0.05 s) so that a loaded, shared test machine does not trip them; two
+    tests check them at tight values."""
+    config.setdefault("deadline_s", 0.1)
+    config.setdefault("stale_s", 0.2)
+    return MakeStation(scenario, hardware=True, robot_ip=host, rtde_config=RtdeStationConfig(**config))
+
+
+def test_ports_are_those_of_the_simulated_station_and_nothing_moves_unverified(scenario, host):
+    station = _connect(scenario, host)
+    session = station_session(station)
+    try:
+        for name, (direction, size, _) in STATION_PORTS.items():
+            port = station.GetInputPort(name) if direction == "input" else station.GetOutputPort(name)
+            assert port.size() == size
+        before = sim_targets(host)["count"]
+        q0 = np.array(session.link.receive.getActualQ())
+        sim = _diagram(station, ([0.0, 1.0], np.c_[q0 + 0.5, q0 + 0.5]))
+        sim.AdvanceTo(0.2)  # not armed: the driver reads, never sends
+        out = station.GetOutputPort("ur5e.position_measured").Eval(
+            station.GetMyContextFromRoot(sim.get_context()))
+        assert np.allclose(out, q0, atol=1e-6)
+        with pytest.raises(HardwareError, match="verification failed"):
+            session.move_to_start(q0 + 0.1, verification={"passed": False, "reasons": "clearance"}, confirmed=True)
+        with pytest.raises(HardwareError, match="operator"):
+            session.move_to_start(q0 + 0.1, verification=PASSED, confirmed=False)
+        assert sim_targets(host)["count"] == before and session.sent_count == 0
+    finally:
+        session.close()
+
+
+def test_streams_a_trajectory_and_ends_on_target(scenario, host):
+    station = _connect(scenario, host)
+    session = station_session(station)
+    try:
+        q0 = np.array(session.link.receive.getActualQ())
+        q1 = q0 + np.array([0.15, -0.1, 0.1, 0.1, 0.1, -0.1])
+        q2 = q1 + np.array([0.2, 0.1, -0.1, 0.0, 0.2, 0.2])
+        sim = _diagram(station, ([0.0, 1.5], np.c_[q1, q2]), opening=0.0)
+        session.move_to_start(q1, verification=PASSED, confirmed=True)
+        run = run_hardware(sim, session, until=2.0)
+        assert run.stop_reason == "finished" and run.sent == run.ticks > 900
+        assert wait_until(lambda: np.abs(np.array(sim_state(host)["q"]) - q2).max() < 5e-3, 2.0)
+        assert run.max_tracking_error_rad < 0.1
+        assert wait_until(lambda: sim_state(host)["gripper_opening"] < 0.01, 2.0)  # opening 0 -> tool out 0 high
+    finally:
+        session.close()
+
+
+def test_targets_beyond_the_limits_are_never_sent(scenario):
+    """A command far past the elbow limit (pi): the stand-in receives only in-limit targets."""
+    with ur_sim() as h:
+        station = _connect(scenario, h)
+        session = station_session(station)
+        try:
+            q0 = np.array(session.link.receive.getActualQ())
+            wild = q0.copy()
+            wild[2] = 7.0
+            sim = _diagram(station, ([0.0, 0.2], np.c_[q0, wild]))
+            session.move_to_start(q0, verification=PASSED, confirmed=True)
+            run = run_hardware(sim, session, until=1.5)
+            summary = sim_targets(h)
+            assert run.clamped > 0 and summary["count"] >= run.sent
+            assert summary["max_beyond_limits_rad"] == 0.0
+            assert not sim_state(h)["protective_stopped"]
+        finally:
+            session.close()
+
+
+def test_server_stall_trips_the_station_watchdog(scenario):
+    """The stand-in stops for 100 ms: the controller clock stands still > 50 ms -> stop. """
+    with ur_sim() as h:
+        station = _connect(scenario, h, stale_s=0.05)
+        session = station_session(station)
+        try:
+            q0 = np.array(session.link.receive.getActualQ())
+            sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
+            session.move_to_start(q0, verification=PASSED, confirmed=True)
+            threading.Timer(0.5, dashboard, args=(h, "lfdia stall 0.1")).start()
+            run = run_hardware(sim, session, until=3.0)
+            assert run.stop_reason == "controller state stale (watchdog)"
+            assert 0.3 < run.ticks * 0.002 < 1.5
+        finally:
+            session.close()
+
+
+class _SlowOnce(LeafSystem):
+    """A Diagram computation that takes 60 ms once, at t = 0.4 s."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclarePeriodicPublishEvent(0.002, 0.0, self._publish)
+
+    def _publish(self, context):
+        if abs(context.get_time() - 0.4) < 1e-9:
+            time.sleep(0.06)
+
+
+def test_a_missed_deadline_trips_the_loop_watchdog(scenario, host):
+    station = _connect(scenario, host, deadline_s=0.04)
+    session = station_session(station)
+    try:
+        q0 = np.array(session.link.receive.getActualQ())
+        b = DiagramBuilder()
+        st = b.AddSystem(station)
+        b.AddSystem(_SlowOnce())
+        src = b.AddSystem(ConstantVectorSource(q0))
+        b.Connect(src.get_output_port(), st.GetInputPort("ur5e.position"))
+        g = b.AddSystem(ConstantVectorSource([0.08]))
+        b.Connect(g.get_output_port(), st.GetInputPort("gripper.command"))
+        sim = Simulator(b.Build())
+        sim.Initialize()
+        session.move_to_start(q0, verification=PASSED, confirmed=True)
+        run = run_hardware(sim, session, until=2.0)
+        assert run.stop_reason == "loop missed its deadline (watchdog)"
+        assert run.ticks * 0.002 == pytest.approx(0.404, abs=0.01) and run.missed_ticks >= 1
+        assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
+    finally:
+        session.close()
+
+
+def test_protective_stop_mid_run_ends_the_run_and_nothing_more_is_sent(scenario):
+    with ur_sim() as h:
+        station = _connect(scenario, h)
+        session = station_session(station)
+        try:
+            q0 = np.array(session.link.receive.getActualQ())
+            sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
+            session.move_to_start(q0, verification=PASSED, confirmed=True)
+            threading.Timer(0.5, dashboard, args=(h, "lfdia protective stop")).start()
+            run = run_hardware(sim, session, until=3.0)
+            assert run.stop_reason == "protective stop" and run.ticks * 0.002 < 2.0
+            count = sim_targets(h)["count"]
+            sim.AdvanceTo(sim.get_context().get_time() + 0.2)  # the Diagram keeps running: nothing is sent
+            time.sleep(0.1)
+            assert sim_targets(h)["count"] == count and session.sent_count == run.sent
+        finally:
+            session.close()
+
+
+def test_connection_loss_stops_with_the_reason(scenario):
+    with ur_sim() as h:
+        station = _connect(scenario, h)
+        session = station_session(station)
+        try:
+            q0 = np.array(session.link.receive.getActualQ())
+            sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
+            session.move_to_start(q0, verification=PASSED, confirmed=True)
+            threading.Timer(0.5, dashboard, args=(h, "lfdia drop clients")).start()
+            run = run_hardware(sim, session, until=3.0)
+            assert run.stop_reason in ("connection lost", "control program stopped on the controller",
+                                       "controller state stale (watchdog)")
+            assert run.ticks * 0.002 < 2.0
+            assert wait_until(lambda: max(abs(v) for v in sim_state(h)["qd"]) < 1e-3, 3.0)
+        finally:
+            session.close()
+
+
+def test_a_silent_peer_times_out_instead_of_hanging(scenario):
+    """A server that accepts TCP on the RTDE port and never answers: a HardwareError within the timeout."""
+    host = random_loopback()
+    server = socket.socket()
+    server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    server.bind((host, 30004))
+    server.listen(4)
+    accepted = []
+    stop = threading.Event()
+
+    def accept():
+        server.settimeout(0.1)
+        while not stop.is_set():
+            try:
+                accepted.append(server.accept()[0])
+            except socket.timeout:
+                pass
+
+    t = threading.Thread(target=accept, daemon=True)
+    t.start()
+    try:
+        start = time.perf_counter()
+        with pytest.raises(HardwareError, match="no answer.*within 0.5 s"):
+            _connect(scenario, host, connect_timeout_s=0.5)
+        assert time.perf_counter() - start < 2.0 and accepted
+        with pytest.raises(HardwareError, match="cannot connect"):
+            _connect(scenario, random_loopback(), connect_timeout_s=0.5)  # nobody listens
+    finally:
+        stop.set()
+        t.join(2)
+        server.close()
+        for c in accepted:
+            c.close()
