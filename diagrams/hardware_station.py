@@ -57,7 +57,7 @@ class RtdeStationConfig:
     move_speed: float = 0.5
     move_acceleration: float = 1.0
     start_tolerance: float = 0.01
-    gripper: DigitalOutputMapping = field(default_factory=DigitalOutputMapping)
+    gripper: DigitalOutputMapping | None = None  # default: tool output 0, open = the scenario's opening
 
 
 def _quiet_call(fn, *args):
@@ -229,7 +229,8 @@ def MakeHardwareStation(scenario, *, robot_ip: str, config: RtdeStationConfig | 
     if link is None:
         link = open_rtde(robot_ip, frequency=1.0 / config.period, timeout_s=config.connect_timeout_s)
     if gripper is None and link.io is not None:
-        gripper = DigitalOutputGripper(link.io, link.receive, config.gripper)
+        mapping = config.gripper or DigitalOutputMapping(open_opening_m=scenario.initial_gripper_opening)
+        gripper = DigitalOutputGripper(link.io, link.receive, mapping)
     session = RtdeSession(link, config, gripper)
     builder = DiagramBuilder()
     driver = builder.AddNamedSystem("ur5e.rtde_driver", UrRtdeDriver(session))

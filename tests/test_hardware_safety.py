@@ -97,9 +97,9 @@ def test_movej_profile_reaches_the_target_within_speed_and_acceleration():
 
 
 def test_gripper_mapping_levels_and_bits():
-    m = DigitalOutputMapping(output="tool", pin=1)
-    assert m.bit == 17 and m.level_for(0.0) is True and m.level_for(0.08) is False
-    assert m.opening_for(1 << 17) == 0.0 and m.opening_for(0) == 0.08
+    m = DigitalOutputMapping(output="tool", pin=1, open_opening_m=0.1)
+    assert m.bit == 17 and m.level_for(0.0) is True and m.level_for(0.075) is True and m.level_for(0.1) is False
+    assert m.opening_for(1 << 17) == 0.0 and m.opening_for(0) == 0.1
     with pytest.raises(InputError, match="pin = 3"):
         DigitalOutputMapping(output="tool", pin=3)
     assert within_limits(np.zeros(6), JointLimits()) and not within_limits(np.full(6, 4.0), JointLimits())

@@ -33,7 +33,7 @@ def host():
         yield h
 
 
-def _diagram(station, q_of_t, opening=0.08):
+def _diagram(station, q_of_t, opening=0.1):
     """station driven by a joint trajectory q_of_t: (times, (6, n) knots) and a constant opening."""
     b = DiagramBuilder()
     st = b.AddSystem(station)
@@ -157,7 +157,7 @@ def test_a_missed_deadline_trips_the_loop_watchdog(scenario, host):
         b.AddSystem(_SlowOnce())
         src = b.AddSystem(ConstantVectorSource(q0))
         b.Connect(src.get_output_port(), st.GetInputPort("ur5e.position"))
-        g = b.AddSystem(ConstantVectorSource([0.08]))
+        g = b.AddSystem(ConstantVectorSource([0.1]))
         b.Connect(g.get_output_port(), st.GetInputPort("gripper.command"))
         sim = Simulator(b.Build())
         sim.Initialize()
@@ -240,3 +240,28 @@ def test_a_silent_peer_times_out_instead_of_hanging(scenario):
         server.close()
         for c in accepted:
             c.close()
+
+
+def test_run_on_rtde_plays_a_tool_trajectory_and_reports_tracking(scenario, host):
+    """A 10 cm minimum-jerk line of the TCP in 2 s, gripper closing at 1.5 s, on the stand-in."""
+    from lfdia_drake.common import rotations as rot
+    from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
+    from lfdia_drake.robot.collision import CollisionModel
+
+    kin = CollisionModel(scenario).kinematics
+    p0, q0 = rot.from_rigid_transform(kin.fk(np.asarray(scenario.initial_position), "tcp"))
+    t = np.linspace(0.0, 2.0, 201)
+    s = 10 * (t / 2) ** 3 - 15 * (t / 2) ** 4 + 6 * (t / 2) ** 5
+    positions = p0 + np.outer(s, [0.10, 0.0, 0.0])
+    quats = np.tile(q0, (len(t), 1))
+    closed = np.where(t < 1.5, 0.0, 1.0)  # the source's gripper signal: 1 = closed
+    with pytest.raises(HardwareError, match="verification failed"):
+        run_on_rtde(t, positions, quats, scenario, robot_ip=host, verification={"passed": False},
+                    confirmed=True, rtde_config=RtdeStationConfig(deadline_s=0.1, stale_s=0.2))
+    run, hw = run_on_rtde(t, positions, quats, scenario, robot_ip=host, verification=PASSED, confirmed=True,
+                          gripper=closed, rtde_config=RtdeStationConfig(deadline_s=0.1, stale_s=0.2))
+    assert hw.stop_reason == "finished" and run.ik_ok
+    dp, dq = run.tracking_error(skip_s=0.1)
+    assert dp < 0.02 and dq < 0.02  # servoJ lag of 0.1 s on a 0.09 m/s peak speed: ~1 cm
+    assert np.linalg.norm(run.tool_positions[-1] - positions[-1]) < 3e-3
+    assert run.gripper_opening[-1] == 0.0 and run.gripper_opening[0] > 0.05

@@ -69,7 +69,7 @@ class UrSim:
         from lfdia_drake.diagrams.station import MakeStation, station_plant
 
         self.host, self.ports, self.period = host, dict(ports or UR_PORTS), period
-        self.gripper = gripper or DigitalOutputMapping()
+        self.gripper = gripper or DigitalOutputMapping(open_opening_m=scenario.initial_gripper_opening)
         self._log = log
         self.station = MakeStation(scenario)
         self.simulator = Simulator(self.station)

@@ -35,7 +35,9 @@ class DigitalOutputMapping:
     ``actual_digital_output_bits``) or "standard" (bits 0-7); ``pin`` its
     number; ``close_level`` the level that closes; ``open_opening_m`` /
     ``closed_opening_m`` the openings the two levels mean (m); a command
-    below ``threshold_m`` (default: their midpoint) closes.
+    below ``threshold_m`` closes (default 1 cm below fully open: an I/O
+    gripper is either open or closing until it grips, so a reproduction's
+    "closed on the 8 cm dice" opening of 7.5 cm must close it).
     """
 
     output: str = "tool"
@@ -63,7 +65,7 @@ class DigitalOutputMapping:
     def level_for(self, opening_m: float) -> bool:
         threshold = self.threshold_m
         if threshold is None:
-            threshold = 0.5 * (self.open_opening_m + self.closed_opening_m)
+            threshold = self.open_opening_m - 0.01
         close = opening_m < threshold
         return self.close_level if close else not self.close_level
 

@@ -1,0 +1,86 @@
+"""A reproduced task on the UR RTDE station: the Diagram of the simulated run, with the real arm.
+
+:func:`run_on_rtde` is :func:`~lfdia_drake.diagrams.reproduction.simulate_trajectory_on_station`
+for the hardware: pose source -> motion generator -> hardware station,
+``moveJ`` to the start configuration only after the verification passed and
+the operator confirmed, then servoJ streaming in real time. It returns the
+same :class:`~lfdia_drake.diagrams.reproduction.StationRun` (measured tool
+poses from FK of the measured joints) plus the hardware run's figures (stop
+reason, tick cost and jitter, clamped and sent counts). ``lfdia reproduce
+--backend rtde --robot-ip IP`` calls it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import VectorLogSink
+
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.diagrams.hardware_loop import HardwareRun, run_hardware
+from lfdia_drake.diagrams.hardware_station import station_session
+from lfdia_drake.diagrams.reproduction import StationRun, start_configuration
+from lfdia_drake.diagrams.station import MakeStation
+from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.systems.motion_generator import MotionGenerator
+from lfdia_drake.systems.pose_trajectory_source import PoseTrajectorySource
+
+
+def run_on_rtde(t, positions, quaternions, scenario, *, robot_ip: str, verification, confirmed: bool,
+                gripper=None, frame: str = "tcp", settle_s: float = 0.5, rtde_config=None, log_period=0.01,
+                station=None, on_tick=None) -> tuple[StationRun, HardwareRun]:
+    """Play a sampled tool-pose trajectory (n,) s, (n, 3) m, (n, 4) wxyz on the arm at ``robot_ip``.
+
+    ``gripper`` (n,) the gripper signal in [0, 1], 1 = closed (as for
+    :class:`PoseTrajectorySource`; None: always open); ``station`` an already built hardware station (else one is
+    connected). The session is closed at the end (arm stopped, control
+    script stopped, connections closed).
+    """
+    t = np.asarray(t, float)
+    kin = CollisionModel(scenario).kinematics
+    q0 = start_configuration(kin, positions[0], quaternions[0], frame=frame, q_near=scenario.initial_position)
+    source = PoseTrajectorySource(t - t[0], positions, quaternions, gripper, open_width=scenario.initial_gripper_opening)
+    if station is None:
+        station = MakeStation(scenario, hardware=True, robot_ip=robot_ip, rtde_config=rtde_config)
+    session = station_session(station)
+    try:
+        builder = DiagramBuilder()
+        builder.AddNamedSystem("trajectory", source)
+        st = builder.AddNamedSystem("station", station)
+        mg = builder.AddNamedSystem("motion_generator", MotionGenerator(kin, q_initial=q0, frame=frame,
+                                                                        period=session.config.period))
+        builder.Connect(source.GetOutputPort("pose"), mg.GetInputPort("pose"))
+        builder.Connect(mg.GetOutputPort("position"), st.GetInputPort("ur5e.position"))
+        builder.Connect(source.GetOutputPort("gripper_opening"), st.GetInputPort("gripper.command"))
+        logs = {}
+        for name, port, size in (("q", st.GetOutputPort("ur5e.position_measured"), 6),
+                                 ("pose", source.GetOutputPort("pose_vector"), 7),
+                                 ("status", mg.GetOutputPort("status"), 1),
+                                 ("gripper", st.GetOutputPort("gripper.state"), 2)):
+            logs[name] = builder.AddSystem(VectorLogSink(size, log_period))
+            builder.Connect(port, logs[name].get_input_port())
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        root = simulator.get_mutable_context()
+        mg.set_initial_position(mg.GetMyMutableContextFromRoot(root), q0)
+        session.move_to_start(q0, verification=verification, confirmed=confirmed)
+        simulator.Initialize()
+        hw = run_hardware(simulator, session, until=source.end_time + settle_s, period=session.config.period,
+                          on_tick=on_tick)
+    finally:
+        session.close()
+    return _collect(logs, root, kin, frame), hw
+
+
+def _collect(logs, root, kin, frame) -> StationRun:
+    q_log, pose_log = logs["q"].FindLog(root), logs["pose"].FindLog(root)
+    q, poses = q_log.data().T, pose_log.data().T
+    n = min(len(q), len(poses))
+    tool = [rot.from_rigid_transform(kin.fk(qi, frame)) for qi in q[:n]]
+    status = logs["status"].FindLog(root).data()
+    return StationRun(t=q_log.sample_times()[:n], q=q[:n], tool_positions=np.array([p for p, _ in tool]).reshape(-1, 3),
+                      tool_quaternions=np.array([qq for _, qq in tool]).reshape(-1, 4),
+                      commanded_positions=poses[:n, :3], commanded_quaternions=poses[:n, 3:],
+                      ik_ok=bool(status.size == 0 or status.min() > 0.5),
+                      gripper_opening=logs["gripper"].FindLog(root).data()[0][:n])
