@@ -6,6 +6,7 @@ timing figures are measured by benchmarks/bench_rtde_loop.py.
 
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -133,6 +134,71 @@ def test_dashboard_protective_stop_unlock_cycle(host, control):
         assert wait_until(lambda: r.getSafetyStatusBits() == 1, 1.0)
         assert control.reuploadScript() and wait_until(control.isProgramRunning, 5.0)
         assert control.moveJ(r.getActualQ(), 0.5, 0.5)
+    finally:
+        r.disconnect()
+
+
+def test_movel_moves_the_tcp_on_a_line(host, control):
+    """moveL 5 cm along base x: the reported TCP pose ends there and the path stays on the line (2 mm)."""
+    r = rtde_receive.RTDEReceiveInterface(host, 500.0)
+    try:
+        p0 = np.array(r.getActualTCPPose())
+        p1 = p0 + np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
+        path = []
+        done = threading.Event()
+
+        def sample():
+            while not done.is_set():
+                path.append(r.getActualTCPPose()[:3])
+                time.sleep(0.005)
+
+        sampler = threading.Thread(target=sample)
+        sampler.start()
+        try:
+            assert control.moveL(p1.tolist(), 0.1, 0.5)
+        finally:
+            done.set()
+            sampler.join()
+        assert wait_until(lambda: np.abs(np.array(r.getActualTCPPose())[:3] - p1[:3]).max() < 2e-3, 1.0)
+        off_line = np.abs(np.array(path)[:, 1:] - p0[1:3]).max()
+        assert off_line < 2e-3
+    finally:
+        r.disconnect()
+
+
+def test_speedj_then_stopj(host, control):
+    r = rtde_receive.RTDEReceiveInterface(host, 500.0)
+    try:
+        assert control.speedJ([0.2, 0, 0, 0, 0, 0], 1.0, 0.0)
+        assert wait_until(lambda: abs(r.getActualQd()[0] - 0.2) < 0.02, 2.0)
+        control.stopJ(2.0)
+        assert wait_until(lambda: abs(r.getActualQd()[0]) < 1e-3, 2.0)
+    finally:
+        r.disconnect()
+
+
+def test_controller_watchdog_stops_the_program_when_the_client_goes_quiet(host, control):
+    assert control.setWatchdog(20.0)
+    for _ in range(20):
+        assert control.kickWatchdog()
+        time.sleep(0.01)
+    assert control.isProgramRunning()
+    assert wait_until(lambda: not control.isProgramRunning(), 1.0)  # 50 ms without a kick
+    assert any("watchdog" in text for _, text in sim_state(host)["events"])
+    assert control.reuploadScript() and wait_until(control.isProgramRunning, 5.0)
+
+
+def test_collision_with_the_bench_is_a_protective_stop(host, control):
+    r = rtde_receive.RTDEReceiveInterface(host, 125.0)
+    try:
+        q = np.array(r.getActualQ())
+        q[1] = 0.6  # shoulder lift: the upper arm swings down through the bench top
+        control.moveJ(q.tolist(), 1.0, 2.0)
+        assert wait_until(r.isProtectiveStopped, 3.0)
+        state = sim_state(host)
+        assert any("collision" in text for _, text in state["events"])
+        assert np.abs(np.array(state["q_ref"]) - np.array(state["q"])).max() < 0.01  # holds where it hit
+        assert dashboard(host, "unlock protective stop") == "Protective stop releasing"
     finally:
         r.disconnect()
 

@@ -8,9 +8,10 @@ and steps the simulated station (:func:`MakeStation`) in real time, one
 controller cycle per 2 ms: the controller's joint reference drives the
 station's ``ur5e.position`` input, the plant's measured joints are what
 the RTDE outputs report, and a gripper wired to a tool digital output
-drives ``gripper.command``. An arm link penetrating the scene by more than
-2 mm raises a protective stop, as a real controller's collision detection
-would.
+drives ``gripper.command``. Collision detection raises a protective stop,
+as a real controller's would: an arm link penetrating the scene (by more
+than 0.2 mm), or a joint blocked -- lagging its reference by more than
+0.05 rad for 0.1 s (the gripper's fingers pressing on the bench, say).
 
 Test hooks, sent as dashboard lines (not part of UR's protocol):
 ``lfdia protective stop``, ``lfdia emergency stop``, ``lfdia release
@@ -35,8 +36,10 @@ from lfdia_drake.hardware.ur_outputs import output_values, pose_vector, ur5e_fla
 from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_loop, listen, serve_dashboard,
                                              serve_script)
 
-PENETRATION_STOP_M = 0.002
+PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
+#: a joint that lags its reference by more than this for BLOCKED_S is blocked: a collision (rad, s)
+BLOCKED_DEVIATION_RAD, BLOCKED_S = 0.05, 0.1
 
 
 def _dh_fk(q):
@@ -87,6 +90,7 @@ class UrSim:
         self.script_owner = None
         self.stall_until = 0.0
         self.collision_stop = collision_stop
+        self._blocked_s, self._hold = 0.0, False
         self.ticks, self.late_ticks, self.worst_cost_s = 0, 0, 0.0
         self._threads, self._sockets = [], []
         self._prev = None
@@ -204,7 +208,12 @@ class UrSim:
                 new = self._penetrating_pairs(PENETRATION_STOP_M) - self._baseline_pairs
                 if new:
                     c.trigger_protective_stop(f"collision of {sorted(new)[0]}")
+                    self._hold = True
         q = self.station.GetOutputPort("ur5e.position_measured").Eval(self.context).copy()
+        if advance and self.collision_stop:
+            self._check_blocked(q, cycles)
+        if self._hold:  # after a collision the arm holds where it is, not where it was going
+            c.q_ref, c.v_ref, c.motion, self._hold = q.copy(), np.zeros(6), None, False
         qd = self.station.GetOutputPort("ur5e.velocity_estimated").Eval(self.context).copy()
         p, R = _dh_fk(q)
         pose = pose_vector(p, R)
@@ -220,6 +229,15 @@ class UrSim:
                              tcp_speed=speed, target_tcp_pose=pose_vector(tp, tR))
 
     # ----- collision detection -------------------------------------------------------------
+    def _check_blocked(self, q, cycles: int) -> None:
+        lag = np.abs(self.controller.q_ref - q)
+        self._blocked_s = self._blocked_s + cycles * self.period if lag.max() > BLOCKED_DEVIATION_RAD else 0.0
+        if self._blocked_s > BLOCKED_S and not self.controller.protective_stopped:
+            j = int(np.argmax(lag))
+            self.controller.trigger_protective_stop(
+                f"collision detected: joint {j + 1} blocked {lag[j]:.3f} rad from its target")
+            self._blocked_s, self._hold = 0.0, True
+
     def _arm_geometry_ids(self, scenario) -> set:
         robot = self.plant.GetModelInstanceByName(scenario.robot) if self.plant.HasModelInstanceNamed(
             scenario.robot) else None

@@ -1,0 +1,32 @@
+"""``lfdia ur-sim``: bad arguments refused clearly; prints its address; SIGTERM stops it cleanly."""
+
+import signal
+import subprocess
+import sys
+
+from lfdia_drake.cli import main
+from tests.ur_sim_fixtures import _wait_for_line, dashboard, random_loopback
+
+
+def test_refuses_a_non_loopback_host_and_an_unknown_scenario(capsys):
+    assert main(["ur-sim", "--scenario", "pick_place_example", "--host", "10.1.2.3"]) == 2
+    assert "--host '10.1.2.3'" in capsys.readouterr().err
+    assert main(["ur-sim", "--scenario", "no_such_scenario", "--host", "127.0.0.1"]) == 2
+    assert "neither a file nor a built-in scenario" in capsys.readouterr().err
+
+
+def test_prints_its_address_serves_and_stops_on_sigterm():
+    host = random_loopback()
+    proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "ur-sim", "--scenario", "pick_place_example",
+                             "--host", host], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = _wait_for_line(proc, "listening on", 90.0)
+        assert line is not None and host in line and "RTDE 30004" in line
+        assert dashboard(host, "robotmode") == "Robotmode: RUNNING"
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=15)
+        assert proc.returncode == 0 and "stopped after" in out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
