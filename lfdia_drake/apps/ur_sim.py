@@ -183,6 +183,8 @@ class UrSim:
             elif due > 1:
                 self.late_ticks += due - 1
             if due >= 1:
+                for conn in list(self.rtde_connections):
+                    conn.poll()
                 with self.lock:
                     values = self._step(cycles=due)
                     connections = list(self.rtde_connections)

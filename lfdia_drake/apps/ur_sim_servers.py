@@ -9,6 +9,7 @@ through the owner's lock (``sim.lock``).
 
 from __future__ import annotations
 
+import select
 import socket
 import struct
 import threading
@@ -68,22 +69,49 @@ class RtdeConnection:
         self.claims_commands = False  # has a recipe writing the control script's command register
         self._queue = b""
         self._lock = threading.Lock()
+        self._read_lock = threading.Lock()
+        self._reader = MessageReader()
+        self._eof = False
         self.closed = False
 
     def serve(self) -> None:
-        reader = MessageReader()
+        """Reader thread: wait for data, then :meth:`poll` (the tick thread polls too)."""
         try:
-            while not self.closed:
-                data = self.conn.recv(65536)
-                if not data:
-                    break
-                for kind, payload in reader.feed(data):
-                    self._handle(kind, payload)
-        except (OSError, HardwareError, struct.error) as exc:
+            while not self.closed and not self._eof:
+                readable, _, _ = select.select([self.conn], [], [], 0.1)
+                if readable:
+                    self.poll()
+        except (OSError, ValueError) as exc:
             self.sim.log(f"RTDE connection error: {exc}")
         finally:
             self.close()
             self.sim.rtde_closed(self)
+
+    def poll(self) -> None:
+        """Handle every message already received, without blocking.
+
+        The controller tick calls this before each cycle, so input packages
+        (the command register, the watchdog kick) are applied at cycle start
+        even when the reader thread is starved of CPU.
+        """
+        if self.closed or not self._read_lock.acquire(blocking=False):
+            return
+        try:
+            while True:
+                try:
+                    data = self.conn.recv(65536, socket.MSG_DONTWAIT)
+                except BlockingIOError:
+                    return
+                if not data:
+                    self._eof = True
+                    return
+                for kind, payload in self._reader.feed(data):
+                    self._handle(kind, payload)
+        except (OSError, HardwareError, struct.error) as exc:
+            self.sim.log(f"RTDE connection error: {exc}")
+            self._eof = True
+        finally:
+            self._read_lock.release()
 
     def _reply(self, kind: int, payload: bytes) -> None:
         self._send(pack_message(kind, payload), block=True)
