@@ -7,6 +7,7 @@ the tests check them without a robot.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -70,27 +71,30 @@ def clamp_joint_command(q_cmd, q_prev, v_prev, dt: float, limits: JointLimits):
     -------
     q : (6,) rad, position to send; v : (6,) rad/s; clamped : bool, True if any bound acted.
     """
-    q_cmd = np.asarray(q_cmd, float)
-    if q_cmd.shape != (6,) or not np.all(np.isfinite(q_cmd)):
-        raise HardwareError(f"joint command {q_cmd.tolist()} must be 6 finite values, rad")
+    q_cmd = [float(x) for x in q_cmd]
+    if len(q_cmd) != 6 or not all(math.isfinite(x) for x in q_cmd):
+        raise HardwareError(f"joint command {q_cmd} must be 6 finite values, rad")
     if not dt > 0.0:
         raise InputError(f"clamp_joint_command: dt = {dt} must be > 0 s")
-    lo, hi, vmax, amax = limits.arrays()
-    q_prev, v_prev = np.asarray(q_prev, float), np.asarray(v_prev, float)
-    target = np.clip(q_cmd, lo, hi)
-    v = (target - q_prev) / dt
-    v = np.clip(v, v_prev - amax * dt, v_prev + amax * dt)
-    v = np.clip(v, -vmax, vmax)
-    # braking-distance bound toward the limit in the direction of motion
-    d_up, d_lo = np.maximum(hi - q_prev, 0.0), np.maximum(q_prev - lo, 0.0)
-    v_up = amax * (np.sqrt(dt * dt + 2.0 * d_up / amax) - dt)
-    v_lo = amax * (np.sqrt(dt * dt + 2.0 * d_lo / amax) - dt)
-    v = np.minimum(v, np.maximum(v_up, v_prev - amax * dt))
-    v = np.maximum(v, np.minimum(-v_lo, v_prev + amax * dt))
-    q = np.clip(q_prev + v * dt, lo, hi)
-    v = (q - q_prev) / dt
-    clamped = bool(np.any(np.abs(q - q_cmd) > 1e-12))
-    return q, v, clamped
+    # a scalar loop: on 6 values it is ~5x faster than the numpy expression (this runs every 2 ms)
+    q_out, v_out = [0.0] * 6, [0.0] * 6
+    clamped = False
+    for i, (qc, qp, vp, lo, hi, vmax, amax) in enumerate(zip(q_cmd, list(q_prev), list(v_prev),
+                                                                 limits.lower, limits.upper, limits.velocity,
+                                                                 limits.acceleration)):
+        target = min(max(qc, lo), hi)
+        dv = amax * dt
+        v = min(max((target - qp) / dt, vp - dv), vp + dv)
+        v = min(max(v, -vmax), vmax)
+        # braking-distance bound toward the limit in the direction of motion
+        v_up = amax * (math.sqrt(dt * dt + 2.0 * max(hi - qp, 0.0) / amax) - dt)
+        v_lo = amax * (math.sqrt(dt * dt + 2.0 * max(qp - lo, 0.0) / amax) - dt)
+        v = min(v, max(v_up, vp - dv))
+        v = max(v, min(-v_lo, vp + dv))
+        q = min(max(qp + v * dt, lo), hi)
+        q_out[i], v_out[i] = q, (q - qp) / dt
+        clamped = clamped or abs(q - qc) > 1e-12
+    return np.array(q_out), np.array(v_out), clamped
 
 
 class StopReason(str, Enum):
