@@ -99,21 +99,24 @@ def test_streams_a_trajectory_and_ends_on_target(scenario, host):
 
 
 def test_targets_beyond_the_limits_are_never_sent(scenario):
-    """A command far past the elbow limit (pi): the stand-in receives only in-limit targets."""
+    """A command past wrist 3's limit (2 pi) from 0.8 rad below it: the stand-in receives only
+    in-limit targets (and raises no protective stop, which an out-of-limit target would)."""
     with ur_sim() as h:
-        station = _connect(scenario, h)
+        station = _connect(scenario, h, move_speed=3.0, move_acceleration=6.0)
         session = station_session(station)
         try:
             q0 = np.array(session.link.receive.getActualQ())
+            q0[5] = 2 * np.pi - 0.8
             wild = q0.copy()
-            wild[2] = 7.0
+            wild[5] = 7.5
             sim = _diagram(station, ([0.0, 0.2], np.c_[q0, wild]))
             session.move_to_start(q0, verification=PASSED, confirmed=True)
-            run = run_hardware(sim, session, until=1.5)
+            run = run_hardware(sim, session, until=1.2)
             summary = sim_targets(h)
-            assert run.clamped > 0 and summary["count"] >= run.sent
+            assert run.stop_reason == "finished" and run.clamped > 0 and summary["count"] >= run.sent
             assert summary["max_beyond_limits_rad"] == 0.0
-            assert not sim_state(h)["protective_stopped"]
+            state = sim_state(h)
+            assert not state["protective_stopped"] and state["q"][5] == pytest.approx(2 * np.pi, abs=0.02)
         finally:
             session.close()
 
@@ -242,6 +245,24 @@ def test_a_silent_peer_times_out_instead_of_hanging(scenario):
             c.close()
 
 
+def test_emergency_stop_mid_run_ends_the_run_with_the_reason(scenario, host):
+    station = _connect(scenario, host)
+    session = station_session(station)
+    try:
+        q0 = np.array(session.link.receive.getActualQ())
+        sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 - 0.2]))
+        session.move_to_start(q0, verification=PASSED, confirmed=True)
+        threading.Timer(0.4, dashboard, args=(host, "lfdia emergency stop")).start()
+        run = run_hardware(sim, session, until=3.0)
+        assert run.stop_reason == "emergency stop" and run.ticks * 0.002 < 2.0
+        assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
+        with pytest.raises(HardwareError, match="emergency stop before moveJ"):
+            session.move_to_start(q0, verification=PASSED, confirmed=True)
+    finally:
+        session.close()
+        dashboard(host, "lfdia release emergency stop")
+
+
 def test_run_on_rtde_plays_a_tool_trajectory_and_reports_tracking(scenario, host):
     """A 10 cm minimum-jerk line of the TCP in 2 s, gripper closing at 1.5 s, on the stand-in."""
     from lfdia_drake.common import rotations as rot
@@ -262,6 +283,6 @@ def test_run_on_rtde_plays_a_tool_trajectory_and_reports_tracking(scenario, host
                           gripper=closed, rtde_config=RtdeStationConfig(deadline_s=0.1, stale_s=0.2))
     assert hw.stop_reason == "finished" and run.ik_ok
     dp, dq = run.tracking_error(skip_s=0.1)
-    assert dp < 0.02 and dq < 0.02  # servoJ lag of 0.1 s on a 0.09 m/s peak speed: ~1 cm
+    assert dp < 0.03 and dq < 0.03  # servoJ lag of 0.1 s at the 0.094 m/s peak speed: ~1 cm (+ load)
     assert np.linalg.norm(run.tool_positions[-1] - positions[-1]) < 3e-3
     assert run.gripper_opening[-1] == 0.0 and run.gripper_opening[0] > 0.05

@@ -11,7 +11,8 @@ the RTDE outputs report, and a gripper wired to a tool digital output
 drives ``gripper.command``. Collision detection raises a protective stop,
 as a real controller's would: an arm link penetrating the scene (by more
 than 0.2 mm), or a joint blocked -- lagging its reference by more than
-0.05 rad for 0.1 s (the gripper's fingers pressing on the bench, say).
+0.05 rad and not moving toward it (slower than 0.05 rad/s) for 0.1 s (the
+gripper's fingers pressing on the bench, say).
 
 Test hooks, sent as dashboard lines (not part of UR's protocol):
 ``lfdia protective stop``, ``lfdia emergency stop``, ``lfdia release
@@ -40,6 +41,7 @@ PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
 #: a joint that lags its reference by more than this for BLOCKED_S is blocked: a collision (rad, s)
 BLOCKED_DEVIATION_RAD, BLOCKED_S = 0.05, 0.1
+BLOCKED_SPEED_RAD_S = 0.05  # ... while moving toward it slower than this
 
 
 def _dh_fk(q):
@@ -212,11 +214,11 @@ class UrSim:
                     c.trigger_protective_stop(f"collision of {sorted(new)[0]}")
                     self._hold = True
         q = self.station.GetOutputPort("ur5e.position_measured").Eval(self.context).copy()
+        qd = self.station.GetOutputPort("ur5e.velocity_estimated").Eval(self.context).copy()
         if advance and self.collision_stop:
-            self._check_blocked(q, cycles)
+            self._check_blocked(q, qd, cycles)
         if self._hold:  # after a collision the arm holds where it is, not where it was going
             c.q_ref, c.v_ref, c.motion, self._hold = q.copy(), np.zeros(6), None, False
-        qd = self.station.GetOutputPort("ur5e.velocity_estimated").Eval(self.context).copy()
         p, R = _dh_fk(q)
         pose = pose_vector(p, R)
         if self._prev is None:
@@ -231,13 +233,15 @@ class UrSim:
                              tcp_speed=speed, target_tcp_pose=pose_vector(tp, tR))
 
     # ----- collision detection -------------------------------------------------------------
-    def _check_blocked(self, q, cycles: int) -> None:
-        lag = np.abs(self.controller.q_ref - q)
-        self._blocked_s = self._blocked_s + cycles * self.period if lag.max() > BLOCKED_DEVIATION_RAD else 0.0
+    def _check_blocked(self, q, qd, cycles: int) -> None:
+        """A joint far from its reference and not moving toward it is blocked (a collision)."""
+        lag = self.controller.q_ref - q
+        stuck = (np.abs(lag) > BLOCKED_DEVIATION_RAD) & (lag * qd < BLOCKED_SPEED_RAD_S * np.abs(lag))
+        self._blocked_s = self._blocked_s + cycles * self.period if stuck.any() else 0.0
         if self._blocked_s > BLOCKED_S and not self.controller.protective_stopped:
-            j = int(np.argmax(lag))
+            j = int(np.argmax(np.where(stuck, np.abs(lag), 0.0)))
             self.controller.trigger_protective_stop(
-                f"collision detected: joint {j + 1} blocked {lag[j]:.3f} rad from its target")
+                f"collision detected: joint {j + 1} blocked {abs(lag[j]):.3f} rad from its target")
             self._blocked_s, self._hold = 0.0, True
 
     def _arm_geometry_ids(self, scenario) -> set:

@@ -86,6 +86,9 @@ class UrControllerModel:
         if "rtde_control" not in text and "signal_ready" not in text:
             self._event(f"ignored a script that is not ur_rtde's control script ({len(text)} bytes)")
             return False
+        if self.protective_stopped or self.emergency_stopped:
+            self._event("script refused: the arm is in a protective or emergency stop")
+            return False
         m = re.search(r"global\s+reg_offset_int\s*=\s*(\d+)", text)
         self.reg_offset = int(m.group(1)) if m else 0
         self.program_running, self.executing, self.busy, self.motion = True, False, None, None
