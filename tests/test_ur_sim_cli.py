@@ -30,3 +30,14 @@ def test_prints_its_address_serves_and_stops_on_sigterm():
         if proc.poll() is None:
             proc.kill()
             proc.wait(5)
+
+
+def test_a_taken_port_is_refused_with_the_address(capsys):
+    import socket
+
+    host = random_loopback()
+    with socket.socket() as s:
+        s.bind((host, 29999))
+        s.listen(1)
+        assert main(["ur-sim", "--scenario", "pick_place_example", "--host", host]) == 2
+    assert f"cannot listen on {host}:29999" in capsys.readouterr().err
