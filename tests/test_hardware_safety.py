@@ -63,6 +63,8 @@ def test_status_bits_give_the_reason():
 
 def test_watchdog_trips_on_a_late_tick_and_on_a_stale_controller_clock():
     w = DeadlineWatchdog(deadline_s=0.02, stale_s=0.05)
+    assert w.tick(0.0, 0.0) is None and w.tick(0.5, 0.002) is None  # the first step's one-off cost is spared
+    w = DeadlineWatchdog(deadline_s=0.02, stale_s=0.05)
     for k in range(10):
         assert w.tick(k * 0.002, k * 0.002) is None
     assert w.tick(0.018 + 0.03, 0.02) is StopReason.LOOP_OVERRUN

@@ -136,11 +136,16 @@ class DeadlineWatchdog:
 
     ``tick(now, controller_timestamp)`` is called once per loop iteration with
     the wall clock (s) and the RTDE ``timestamp`` (s); it returns a
-    :class:`StopReason` once tripped, else None.
+    :class:`StopReason` once tripped, else None. The gap after the first
+    ``grace_ticks`` ticks is not judged: a Diagram's first step pays
+    one-off costs (first IK call, caches) while the arm still rests at its
+    start configuration.
     """
 
     deadline_s: float = 0.02
     stale_s: float = 0.05
+    grace_ticks: int = 1
+    ticks: int = 0
     last_tick: float | None = None
     last_stamp: float | None = None
     last_stamp_change: float | None = None
@@ -150,7 +155,8 @@ class DeadlineWatchdog:
     def tick(self, now: float, controller_timestamp: float):
         if self.tripped is not None:
             return self.tripped
-        if self.last_tick is not None:
+        self.ticks += 1
+        if self.last_tick is not None and self.ticks > self.grace_ticks + 1:
             gap = now - self.last_tick
             self.worst_gap_s = max(self.worst_gap_s, gap)
             if gap > self.deadline_s:

@@ -1,0 +1,62 @@
+"""The README's learned example task, reproduced, played on the hardware station against the stand-in.
+
+The hardware twin of the example job's station run: the same reproduction
+(learned from the shipped demonstration, relocated, with the block field)
+goes through :func:`run_on_rtde` to ``lfdia ur-sim`` via the real ur_rtde
+client, after the example job's own arm-path check passed. (The stand-in's
+station does not simulate grasping, so the dice is not tracked; the check
+is that the whole task plays to its end on the arm, tool on the reproduced
+path, gripper signal through the tool output.)
+"""
+
+import numpy as np
+import pytest
+
+from lfdia_drake.apps.example_job import (AVOIDING_ROLES, SCENARIO, _arm_path_check, block_field,
+                                          relocation_of)
+from lfdia_drake.data import example_path
+from lfdia_drake.demonstration.csv_format import read_demonstration
+from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
+from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
+from lfdia_drake.mtm.learning import learn_task
+from lfdia_drake.mtm.reproduction import reproduce
+from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.robot.scenario import load_builtin_scenario
+from tests.ur_sim_fixtures import sim_state, ur_sim
+
+pytest.importorskip("rtde_control")
+# a functional test of a 30 s real-time run on a shared machine: the watchdogs are tested elsewhere,
+# here they are widened so that a starved process (load averages of 8 on 2 cores were seen) does not
+# end the run
+TOLERANT = RtdeStationConfig(deadline_s=0.5, stale_s=0.5, controller_watchdog_hz=2.0)
+
+
+def test_learned_example_task_runs_to_its_end_on_the_stand_in():
+    task = learn_task(read_demonstration(example_path("pick_and_place.csv")), segmentation="auto")
+    scenario = load_builtin_scenario(SCENARIO)
+    model = CollisionModel(scenario)
+    field = block_field(scenario, model.kinematics)
+    avoiding = [i for i, s in enumerate(task.skills) if s.role in AVOIDING_ROLES]
+    run = reproduce(task, mode="collaborative", relocation=relocation_of(task),
+                    couplings={i: field.coupling() for i in avoiding})
+    verification = _arm_path_check(model, run)
+    assert verification["collision_free"]
+    with ur_sim(SCENARIO) as host:
+        station_run, hw = run_on_rtde(run.t, run.positions, run.quaternions, scenario, robot_ip=host,
+                                      verification=verification, confirmed=True, gripper=run.gripper,
+                                      rtde_config=TOLERANT)
+        state = sim_state(host)
+    assert hw.stop_reason == "finished", (hw.summary(), state["events"])
+    assert hw.ticks * 0.002 == pytest.approx(run.t[-1] - run.t[0] + 0.5, abs=0.01)
+    # servoJ follows with a lag of about tau = 0.1 s (lookahead 0.1 s, gain 300): a tool error of
+    # about v tau at the tool speed v. The median error must stay within it (+ 5 mm); the maximum is
+    # dominated by the machine's load (a starved stand-in catches up in jumps: 4 to 9 cm were seen at
+    # load averages of 8 on 2 cores), so it is only bounded loosely.
+    err = np.linalg.norm(station_run.tool_positions - station_run.commanded_positions, axis=1)
+    speed = np.linalg.norm(np.gradient(station_run.commanded_positions, station_run.t, axis=0), axis=1)
+    assert station_run.ik_ok and np.median(err) < np.median(speed) * 0.1 + 0.005
+    assert station_run.tracking_error(skip_s=0.1)[0] < 0.15
+    assert np.linalg.norm(station_run.tool_positions[-1] - run.positions[-1]) < 5e-3
+    assert not state["protective_stopped"]
+    assert (np.asarray(run.gripper) > 0.5).any()
+    assert (station_run.gripper_opening < 0.01).any()  # the grasp went through the tool output
