@@ -236,3 +236,23 @@ def test_client_dropped_mid_trajectory_stops_the_arm():
         state = sim_state(h)
         assert not state["program_running"]
         assert any("closed" in text for _, text in state["events"])
+
+
+def test_upper_range_registers_and_async_movej_progress():
+    """ur_rtde with FLAG_UPPER_RANGE_REGISTERS (registers 24..47) and an asynchronous moveJ whose
+    progress register reports running, then finished."""
+    F = rtde_control.RTDEControlInterface
+    with ur_sim() as h:
+        c = F(h, 500.0, F.FLAGS_DEFAULT | F.FLAG_UPPER_RANGE_REGISTERS)
+        r = rtde_receive.RTDEReceiveInterface(h, 125.0, [], False, True)
+        try:
+            q = np.array(r.getActualQ()) + 0.1
+            assert c.moveJ(q.tolist(), 1.0, 2.0)
+            assert np.abs(np.array(r.getActualQ()) - q).max() < 5e-3
+            assert c.moveJ((q - 0.1).tolist(), 1.0, 2.0, True)  # returns at once
+            assert wait_until(lambda: c.getAsyncOperationProgressEx().isAsyncOperationRunning(), 0.5)
+            assert wait_until(lambda: not c.getAsyncOperationProgressEx().isAsyncOperationRunning(), 3.0)
+            assert wait_until(lambda: np.abs(np.array(r.getActualQ()) - (q - 0.1)).max() < 5e-3, 1.0)
+        finally:
+            c.disconnect()
+            r.disconnect()

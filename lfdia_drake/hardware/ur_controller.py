@@ -89,7 +89,8 @@ class UrControllerModel:
         if self.protective_stopped or self.emergency_stopped:
             self._event("script refused: the arm is in a protective or emergency stop")
             return False
-        m = re.search(r"global\s+reg_offset_int\s*=\s*(\d+)", text)
+        # ur_rtde injects the offset after the comment "# int register offset" (on the next line)
+        m = re.search(r"global\s+reg_offset_int\s*=\s*(?:#[^\n]*\n)?\s*(\d+)", text)
         self.reg_offset = int(m.group(1)) if m else 0
         self.program_running, self.executing, self.busy, self.motion = True, False, None, None
         self.watchdog_period = None
