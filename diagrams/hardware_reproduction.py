@@ -40,7 +40,8 @@ def run_on_rtde(t, positions, quaternions, scenario, *, robot_ip: str, verificat
     t = np.asarray(t, float)
     kin = CollisionModel(scenario).kinematics
     q0 = start_configuration(kin, positions[0], quaternions[0], frame=frame, q_near=scenario.initial_position)
-    source = PoseTrajectorySource(t - t[0], positions, quaternions, gripper, open_width=scenario.initial_gripper_opening)
+    source = PoseTrajectorySource(t - t[0], positions, quaternions, gripper,
+                                  open_width=scenario.initial_gripper_opening)
     if station is None:
         station = MakeStation(scenario, hardware=True, robot_ip=robot_ip, rtde_config=rtde_config)
     session = station_session(station)

@@ -132,7 +132,8 @@ class RtdeSession:
             worker.start()
             worker.join(self.config.stop_wait_s)
             if worker.is_alive():
-                self.stop_detail = (detail + "; " if detail else "") + "servoStop not acknowledged (controller watchdog stops)"
+                note = "servoStop not acknowledged (the controller's watchdog stops the program)"
+                self.stop_detail = f"{detail}; {note}" if detail else note
 
     def close(self) -> None:
         if self.stop_reason is None:
@@ -148,18 +149,23 @@ class RtdeSession:
 class UrRtdeDriver(LeafSystem):
     """Reads the arm, checks safety, clamps and sends, every ``config.period`` s.
 
-    Discrete state (26,): measured q (6) rad, qd (6) rad/s, last sent q (6)
-    rad and its velocity (6) rad/s, gripper opening m and rate m/s.
+    Discrete state (41,): measured q (6) rad, qd (6) rad/s, last sent q (6)
+    rad and its velocity (6) rad/s, gripper opening m and rate m/s, TCP pose
+    (6: x, y, z m and rotation vector rad, in the robot base frame), TCP
+    wrench (6: N, N m), status (3: robot_mode, safety_status_bits,
+    runtime_state as RTDE reports them).
     """
 
     def __init__(self, session: RtdeSession):
         super().__init__()
         self.session = session
-        self._state = self.DeclareDiscreteState(26)
+        self._state = self.DeclareDiscreteState(41)
         self._q_in = self.DeclareVectorInputPort("ur5e.position", 6)
         self._g_in = self.DeclareVectorInputPort("gripper.command", 1)
         for name, lo, n in (("ur5e.position_measured", 0, 6), ("ur5e.velocity_estimated", 6, 6),
-                            ("ur5e.position_sent", 12, 6), ("gripper.state", 24, 2)):
+                            ("ur5e.position_sent", 12, 6), ("gripper.state", 24, 2),
+                            ("ur5e.tcp_pose_measured", 26, 6), ("ur5e.tcp_wrench_measured", 32, 6),
+                            ("ur5e.status", 38, 3)):
             self.DeclareVectorOutputPort(name, n, self._make_output(lo, n),
                                          prerequisites_of_calc={self.xd_ticket()})
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
@@ -170,19 +176,33 @@ class UrRtdeDriver(LeafSystem):
             output.SetFromVector(context.get_discrete_state(self._state).value()[lo:lo + n])
         return calc
 
-    def _read(self):
+    def _read(self, x) -> None:
+        """Measured joints, velocities, TCP pose and wrench, status into the state vector ``x``."""
         r = self.session.link.receive
-        return np.asarray(r.getActualQ(), float), np.asarray(r.getActualQd(), float)
+        x[0:6], x[6:12] = r.getActualQ(), r.getActualQd()
+        x[26:32], x[32:38] = r.getActualTCPPose(), r.getActualTCPForce()
+        x[38:41] = r.getRobotMode(), r.getSafetyStatusBits(), r.getRuntimeState()
 
     def _initialize(self, context, state):
-        q, qd = self._read()
-        g = self.session.gripper.state() if self.session.gripper is not None else (0.0, 0.0)
-        state.get_mutable_vector(self._state).SetFromVector(np.concatenate([q, qd, q, np.zeros(6), g]))
+        x = np.zeros(41)
+        self._read(x)
+        x[12:18] = x[0:6]
+        if self.session.gripper is not None:
+            x[24:26] = self.session.gripper.state()
+        state.get_mutable_vector(self._state).SetFromVector(x)
         return EventStatus.Succeeded()
 
     def _update(self, context, state):
         s = self.session
         x = context.get_discrete_state(self._state).value().copy()
+        try:
+            self._tick(context, s, x)
+        except (RuntimeError, HardwareError) as exc:  # ur_rtde raises on a broken connection
+            s.stop(StopReason.CONNECTION_LOST, detail=f"at t = {context.get_time():.3f} s: {exc}")
+        state.get_mutable_vector(self._state).SetFromVector(x)
+        return EventStatus.Succeeded()
+
+    def _tick(self, context, s: RtdeSession, x) -> None:
         fault = s.read_fault()
         if s.armed and fault is None:
             fault = s.watchdog.tick(time.perf_counter(), s.link.receive.getTimestamp())
@@ -190,15 +210,13 @@ class UrRtdeDriver(LeafSystem):
             s.stop(fault, detail=f"at t = {context.get_time():.3f} s")
         connected = fault is not StopReason.CONNECTION_LOST
         if connected:
-            x[0:6], x[6:12] = self._read()
+            self._read(x)
         if s.armed:
             self._send(context, s, x)
         else:
             x[12:18], x[18:24] = x[0:6], 0.0
         if s.gripper is not None and connected:
             x[24:26] = s.gripper.state()
-        state.get_mutable_vector(self._state).SetFromVector(x)
-        return EventStatus.Succeeded()
 
     def _send(self, context, s: RtdeSession, x) -> None:
         """Clamp the command and stream it (servoJ), then the gripper."""
@@ -219,7 +237,9 @@ class UrRtdeDriver(LeafSystem):
 
 def MakeHardwareStation(scenario, *, robot_ip: str, config: RtdeStationConfig | None = None, gripper=None,
                         link: RtdeLink | None = None):
-    """The hardware station Diagram (named "station", ports of STATION_PORTS plus ``ur5e.position_sent``).
+    """The hardware station Diagram: named "station", the ports of STATION_PORTS, plus the outputs
+    ``ur5e.position_sent`` (the clamped command streamed), ``ur5e.tcp_pose_measured``,
+    ``ur5e.tcp_wrench_measured`` and ``ur5e.status`` (see :class:`UrRtdeDriver`).
 
     ``gripper`` replaces the default digital-output gripper (any
     :class:`~lfdia_drake.hardware.gripper.Gripper`); ``link`` an already
@@ -236,7 +256,8 @@ def MakeHardwareStation(scenario, *, robot_ip: str, config: RtdeStationConfig | 
     driver = builder.AddNamedSystem("ur5e.rtde_driver", UrRtdeDriver(session))
     for name in ("ur5e.position", "gripper.command"):
         builder.ExportInput(driver.GetInputPort(name), name)
-    for name in ("ur5e.position_measured", "ur5e.velocity_estimated", "gripper.state", "ur5e.position_sent"):
+    for name in ("ur5e.position_measured", "ur5e.velocity_estimated", "gripper.state", "ur5e.position_sent",
+                 "ur5e.tcp_pose_measured", "ur5e.tcp_wrench_measured", "ur5e.status"):
         builder.ExportOutput(driver.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("station")

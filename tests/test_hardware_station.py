@@ -20,6 +20,10 @@ from tests.ur_sim_fixtures import dashboard, random_loopback, sim_state, sim_tar
 
 pytest.importorskip("rtde_control")
 PASSED = {"passed": True}
+#: watchdogs widened (defaults: 0.02 s deadline, 0.05 s stale clock, 10 Hz controller watchdog) so that a
+#: loaded, shared test machine (load averages of 7 on 2 cores were seen) does not trip them in the
+#: functional tests; the watchdog tests set tight values themselves
+TOLERANT = {"deadline_s": 0.3, "stale_s": 0.3, "controller_watchdog_hz": 3.0}
 
 
 @pytest.fixture(scope="module")
@@ -49,11 +53,8 @@ def _diagram(station, q_of_t, opening=0.1):
 
 
 def _connect(scenario, host, **config):
-    """Hardware station on ``host``; the loop deadline and the stale-clock limit are widened to 0.1 s
-    and 0.2 s (defaults 0.02 s, 0.05 s) so that a loaded, shared test machine does not trip them; two
-    tests check them at tight values."""
-    config.setdefault("deadline_s", 0.1)
-    config.setdefault("stale_s", 0.2)
+    """Hardware station on ``host`` with the :data:`TOLERANT` watchdogs unless given."""
+    config.update({k: v for k, v in TOLERANT.items() if k not in config})
     return MakeStation(scenario, hardware=True, robot_ip=host, rtde_config=RtdeStationConfig(**config))
 
 
@@ -71,6 +72,12 @@ def test_ports_are_those_of_the_simulated_station_and_nothing_moves_unverified(s
         out = station.GetOutputPort("ur5e.position_measured").Eval(
             station.GetMyContextFromRoot(sim.get_context()))
         assert np.allclose(out, q0, atol=1e-6)
+        ctx = station.GetMyContextFromRoot(sim.get_context())
+        status = station.GetOutputPort("ur5e.status").Eval(ctx)
+        assert status.tolist() == [7, 1, 2]  # running, normal safety, control script playing
+        from lfdia_drake.hardware.ur_outputs import pose_vector, ur5e_flange_pose
+        tcp = station.GetOutputPort("ur5e.tcp_pose_measured").Eval(ctx)
+        assert np.allclose(tcp, pose_vector(*ur5e_flange_pose(q0)), atol=1e-6)  # the stand-in's flange FK
         with pytest.raises(HardwareError, match="verification failed"):
             session.move_to_start(q0 + 0.1, verification={"passed": False, "reasons": "clearance"}, confirmed=True)
         with pytest.raises(HardwareError, match="operator"):
@@ -200,7 +207,10 @@ def test_connection_loss_stops_with_the_reason(scenario):
             q0 = np.array(session.link.receive.getActualQ())
             sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
             session.move_to_start(q0, verification=PASSED, confirmed=True)
-            threading.Timer(0.5, dashboard, args=(h, "lfdia drop clients")).start()
+            # the link goes down for 3 s: connections drop and reconnects are refused (with the stand-in
+            # still accepting, ur_rtde's control interface reconnects from its own receive thread, which
+            # was seen to crash the process: a ur_rtde 1.6.5 defect, noted in docs/ur_rtde.md)
+            threading.Timer(0.5, dashboard, args=(h, "lfdia unplug 3")).start()
             run = run_hardware(sim, session, until=3.0)
             assert run.stop_reason in ("connection lost", "control program stopped on the controller",
                                        "controller state stale (watchdog)")
@@ -278,9 +288,9 @@ def test_run_on_rtde_plays_a_tool_trajectory_and_reports_tracking(scenario, host
     closed = np.where(t < 1.5, 0.0, 1.0)  # the source's gripper signal: 1 = closed
     with pytest.raises(HardwareError, match="verification failed"):
         run_on_rtde(t, positions, quats, scenario, robot_ip=host, verification={"passed": False},
-                    confirmed=True, rtde_config=RtdeStationConfig(deadline_s=0.1, stale_s=0.2))
+                    confirmed=True, rtde_config=RtdeStationConfig(**TOLERANT))
     run, hw = run_on_rtde(t, positions, quats, scenario, robot_ip=host, verification=PASSED, confirmed=True,
-                          gripper=closed, rtde_config=RtdeStationConfig(deadline_s=0.1, stale_s=0.2))
+                          gripper=closed, rtde_config=RtdeStationConfig(**TOLERANT))
     assert hw.stop_reason == "finished" and run.ik_ok
     dp, dq = run.tracking_error(skip_s=0.1)
     assert dp < 0.03 and dq < 0.03  # servoJ lag of 0.1 s at the 0.094 m/s peak speed: ~1 cm (+ load)

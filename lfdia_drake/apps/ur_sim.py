@@ -17,12 +17,14 @@ gripper's fingers pressing on the bench, say).
 Test hooks, sent as dashboard lines (not part of UR's protocol):
 ``lfdia protective stop``, ``lfdia emergency stop``, ``lfdia release
 emergency stop``, ``lfdia stall SECONDS``, ``lfdia drop clients``,
+``lfdia unplug SECONDS`` (RTDE and script connections dropped and refused: a link down),
 ``lfdia state`` (JSON), ``lfdia targets`` (JSON).
 """
 
 from __future__ import annotations
 
 import json
+import socket
 import threading
 import time
 
@@ -91,6 +93,7 @@ class UrSim:
         self.rtde_connections: list[RtdeConnection] = []
         self.script_owner = None
         self.stall_until = 0.0
+        self.unplugged_until = 0.0
         self.collision_stop = collision_stop
         self._blocked_s, self._hold = 0.0, False
         self.ticks, self.late_ticks, self.worst_cost_s = 0, 0, 0.0
@@ -115,7 +118,9 @@ class UrSim:
                 s.close()
             raise
         for name, sock in self._sockets:
-            self._spawn(accept_loop, sock, handlers[name], self.stop_event, name)
+            # the dashboard stays reachable while unplugged: the test hooks use it
+            refuse = None if name == "dashboard" else self._unplugged
+            self._spawn(accept_loop, sock, handlers[name], self.stop_event, name, refuse)
         self._spawn(self._tick_loop)
         return self
 
@@ -136,6 +141,9 @@ class UrSim:
 
     def __exit__(self, *exc):
         self.close()
+
+    def _unplugged(self) -> bool:
+        return time.perf_counter() < self.unplugged_until
 
     def log(self, text: str) -> None:
         if self._log is not None:
@@ -284,6 +292,17 @@ class UrSim:
                 for conn in list(self.rtde_connections):
                     conn.close()
                 return "dropped"
+            if len(words) == 2 and words[0] == "unplug":
+                # the network link goes down: RTDE and script connections drop, new ones are refused
+                self.unplugged_until = time.perf_counter() + float(words[1])
+                for conn in list(self.rtde_connections):
+                    conn.close()
+                if self.script_owner is not None:
+                    try:
+                        self.script_owner.shutdown(socket.SHUT_RDWR)
+                    except OSError:
+                        pass
+                return f"unplugged {float(words[1]):g} s"
             if words == ["state"]:
                 return json.dumps(self.state())
             if words == ["targets"]:

@@ -41,8 +41,11 @@ def listen(host: str, port: int) -> socket.socket:
     return s
 
 
-def accept_loop(server: socket.socket, handler, stop: threading.Event, name: str) -> None:
-    """Accept until ``stop``; each connection is served by ``handler(conn)`` in its own thread."""
+def accept_loop(server: socket.socket, handler, stop: threading.Event, name: str, refuse=None) -> None:
+    """Accept until ``stop``; each connection is served by ``handler(conn)`` in its own thread.
+
+    While ``refuse()`` is true a connection is closed at once (a link that is down).
+    """
     while not stop.is_set():
         try:
             conn, _ = server.accept()
@@ -50,6 +53,9 @@ def accept_loop(server: socket.socket, handler, stop: threading.Event, name: str
             continue
         except OSError:
             return
+        if refuse is not None and refuse():
+            conn.close()
+            continue
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         conn.settimeout(None)
         threading.Thread(target=handler, args=(conn,), name=f"ur-sim-{name}", daemon=True).start()
