@@ -39,6 +39,7 @@ from lfdia_drake.hardware.ur_outputs import output_values, pose_vector, ur5e_fla
 from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_loop, listen, serve_dashboard,
                                              serve_script)
 
+MAX_CATCH_UP = 25  # cycles (50 ms) a late tick may catch up before the clock is reset
 PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
 #: a joint that lags its reference by more than this for BLOCKED_S is blocked: a collision (rad, s)
@@ -187,7 +188,7 @@ class UrSim:
                 start, done = time.perf_counter() - done * self.period, done
                 continue
             due = int((now - start) / self.period) + 1 - done
-            if due > 25:
+            if due > MAX_CATCH_UP:
                 self.late_ticks += due - 1
                 start, due = now - done * self.period, 1
             elif due > 1:
