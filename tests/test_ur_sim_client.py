@@ -200,12 +200,14 @@ def test_speedj_then_stopj(host, control):
 
 def test_controller_watchdog_stops_the_program_when_the_client_goes_quiet(host, control):
     _ensure_running(control, host)
-    assert control.setWatchdog(20.0)
-    for _ in range(20):
+    assert control.setWatchdog(5.0)  # 0.2 s: longer than a starved stand-in's catch-up (50 ms)
+    for _ in range(30):
         assert control.kickWatchdog()
         time.sleep(0.01)
     assert control.isProgramRunning()
-    assert wait_until(lambda: not control.isProgramRunning(), 1.0)  # 50 ms without a kick
+    t = time.perf_counter()
+    assert wait_until(lambda: not control.isProgramRunning(), 2.0)  # 0.2 s without a kick
+    assert time.perf_counter() - t > 0.15
     assert any("watchdog" in text for _, text in sim_state(host)["events"])
     assert control.reuploadScript() and wait_until(control.isProgramRunning, 5.0)
 
