@@ -41,3 +41,8 @@ def test_a_taken_port_is_refused_with_the_address(capsys):
         s.listen(1)
         assert main(["ur-sim", "--scenario", "pick_place_example", "--host", host]) == 2
     assert f"cannot listen on {host}:29999" in capsys.readouterr().err
+
+
+def test_reproduce_backend_rtde_needs_an_address(capsys):
+    assert main(["reproduce", "task.json", "--scenario", "pick_place_example", "--out", "x", "--backend", "rtde"]) == 2
+    assert "--robot-ip" in capsys.readouterr().err

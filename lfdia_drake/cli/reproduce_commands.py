@@ -5,9 +5,11 @@
 [--gains GAINS.yaml] [--map MAP.npz] [--no-replay]`` runs
 :func:`lfdia_drake.apps.reproduce_job.run_reproduction` in simulation and
 writes ``report.json`` (with ``verification``), ``trajectory.csv``, plots
-and ``replay.html``. The hardware backend plugs in here (``--hardware``,
-later: the same Diagram on ``MakeStation(hardware=True)`` after the
-simulated run was accepted).
+and ``replay.html``. ``--backend rtde --robot-ip IP [--yes]`` then plays
+the accepted reproduction on the UR arm (:func:`run_on_rtde`: moveJ to the
+start after confirmation, servoJ streaming) and adds its figures to
+``report.json`` under ``hardware`` (stop reason, tick cost and jitter,
+measured tool tracking error).
 """
 
 from __future__ import annotations
@@ -36,6 +38,11 @@ def register(subparsers) -> None:
                                               "(lam, iota, eta, kappa, c0); couples the skills whose scene has them")
     p.add_argument("--map", type=Path, help="HAP map (NPZ) for the share of the path inside R*")
     p.add_argument("--no-replay", action="store_true", help="do not record replay.html")
+    p.add_argument("--backend", choices=["sim", "rtde"], default="sim",
+                   help="sim (default): the simulated station only; rtde: after the simulated run was accepted, "
+                        "play the reproduction on the UR arm at --robot-ip (ur_rtde; `lfdia ur-sim` for a stand-in)")
+    p.add_argument("--robot-ip", help="--backend rtde: the UR controller's address")
+    p.add_argument("--yes", action="store_true", help="--backend rtde: do not ask before the arm moves")
     p.set_defaults(func=cmd_reproduce, start=None, goal=None)
 
 
@@ -99,6 +106,29 @@ def print_summary(report, out) -> None:
     print(f"wrote {out}/ ({', '.join(files)})")
 
 
+def _run_on_arm(args, scenario, result, staging) -> dict:
+    """--backend rtde: the accepted reproduction on the arm; its figures go into report.json ('hardware')."""
+    import sys
+
+    from lfdia_drake.common.atomic_io import write_json
+    from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
+
+    v = result.report["verification"]
+    confirmed = args.yes
+    if v["accepted"] and not confirmed and sys.stdin.isatty():
+        confirmed = input(f"move the UR arm at {args.robot_ip}? [y/N] ").strip().lower() in ("y", "yes")
+    r = result.rollout
+    station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=args.robot_ip,
+                                  verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
+                                  confirmed=confirmed, gripper=r.gripper)
+    dp, dq = station_run.tracking_error()
+    hardware = dict(hw.summary(), robot_ip=args.robot_ip, max_tool_position_error_m=dp,
+                    max_tool_orientation_error_rad=dq)
+    result.report["hardware"] = hardware
+    write_json(Path(staging) / "report.json", result.report)
+    return hardware
+
+
 def cmd_reproduce(args) -> int:
     from lfdia_drake.apps.reproduce_job import run_reproduction, scenes_from_scenario, simulation_progress
     from lfdia_drake.cdmp.single import parse_vector
@@ -107,6 +137,8 @@ def cmd_reproduce(args) -> int:
     from lfdia_drake.common.outputs import staged_output_dir
     from lfdia_drake.robot.collision import CollisionModel
 
+    if args.backend == "rtde" and not args.robot_ip:
+        raise InputError("--backend rtde needs --robot-ip, the UR controller's address")
     task = load_task(args.model)
     scenario = _scenario(args.scenario)
     relocation = relocation_from_args(task, args)
@@ -119,5 +151,13 @@ def cmd_reproduce(args) -> int:
         result = run_reproduction(task, scenario, staging, mode=args.mode, taus=taus, relocation=relocation,
                                   field=field, scenes=scenes, skill_scenes=skill_scenes, hap_map=hap_map,
                                   record=not args.no_replay, progress=progress)
+        hardware = None
+        if args.backend == "rtde" and result.report["verification"]["accepted"]:
+            hardware = _run_on_arm(args, scenario, result, staging)
     print_summary(result.report, args.out)
+    if hardware is not None:
+        print(f"UR arm at {hardware['robot_ip']}: {hardware['stop_reason']} after {hardware['ticks'] * 0.002:.1f} s; "
+              f"tool within {hardware['max_tool_position_error_m'] * 1e3:.1f} mm of the reproduction")
+        if hardware["stop_reason"] != "finished":
+            return 1
     return 0 if result.report["verification"]["accepted"] else 1
