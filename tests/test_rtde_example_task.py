@@ -12,8 +12,8 @@ path, gripper signal through the tool output.)
 import numpy as np
 import pytest
 
-from lfdia_drake.apps.example_job import (AVOIDING_ROLES, SCENARIO, _arm_path_check, block_field,
-                                          relocation_of)
+from lfdia_drake.apps.example_job import AVOIDING_ROLES, SCENARIO, block_field, relocation_of
+from lfdia_drake.common import rotations as rot
 from lfdia_drake.data import example_path
 from lfdia_drake.demonstration.csv_format import read_demonstration
 from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
@@ -25,6 +25,21 @@ from lfdia_drake.robot.scenario import load_builtin_scenario
 from tests.ur_sim_fixtures import sim_state, ur_sim
 
 pytest.importorskip("rtde_control")
+
+
+def _arm_path_check(model, run, stride: int = 5) -> dict:
+    """The arm's joint path (closed-form IK, branch-continuous) and its clearance to the scene."""
+    from lfdia_drake.diagrams.reproduction import start_configuration
+    from lfdia_drake.robot.motion import poses_to_joint_trajectory
+
+    kin = model.kinematics
+    idx = np.arange(0, len(run.t), stride)
+    poses = [rot.to_rigid_transform(run.positions[i], run.quaternions[i]) for i in idx]
+    q0 = start_configuration(kin, run.positions[0], run.quaternions[0], frame="tcp",
+                             q_near=model.scenario.initial_position)
+    jt = poses_to_joint_trajectory(kin, run.t[idx], poses, q_start=q0, frame="tcp")
+    clearance = min(model.clearance(q) for q in jt.q)
+    return {"collision_free": bool(clearance > 0.0), "min_arm_clearance_m": float(clearance)}
 # a functional test of a 30 s real-time run on a shared machine: the watchdogs are tested elsewhere,
 # here they are widened so that a starved process (load averages of 8 on 2 cores were seen) does not
 # end the run
