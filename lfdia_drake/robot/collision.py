@@ -165,6 +165,19 @@ class CollisionModel:
             out[i] = qo.HasCollisions()
         return out
 
+    def first_collision(self, Q) -> int:
+        """Index of the first row of Q (n, 6) rad in collision, -1 if none (stops there)."""
+        Q = np.asarray(Q, dtype=float)
+        if Q.ndim != 2 or Q.shape[1] != 6:
+            raise InputError(f"configurations must have shape (n, 6) (rad); got {Q.shape}")
+        qo, ctx, full, idx = self._query["check"], self._plant_ctx["check"], self._q, self.arm_position_indices
+        for i, q in enumerate(Q):
+            full[idx] = q
+            self.plant.SetPositions(ctx, full)
+            if qo.HasCollisions():
+                return i
+        return -1
+
     def segment_in_collision(self, q_a, q_b, *, step: float = 0.1) -> bool:
         """True if the straight joint segment q_a -> q_b collides anywhere.
 

@@ -1,0 +1,137 @@
+"""Bounding spheres of the robot's collision geometry, for the dynamic-object broad phase.
+
+Every robot collision geometry G gets a sphere that contains it: centre
+p_LG fixed in the DH frame L of the link it moves with, radius r_G (m).
+Its world centre at configurations Q is X_WL(Q) p_LG, computed for many
+configurations at once from the DH chain (:func:`dh_link_frames`). A
+configuration whose spheres all miss an object's bounding box cannot touch
+the object, so only the others need an exact (SceneGraph) check.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ModelError
+from ..kinematics import DH_A, DH_ALPHA, DH_D
+from ..rotations import to_rotation_matrix
+
+#: Added to every radius (m): rounding and the checker's contact tolerance.
+MARGIN_M = 1e-3
+
+
+def dh_link_frames(Q) -> np.ndarray:
+    """X_BL of DH frames L = 0..6 at configurations Q (M, 6) rad -> (M, 7, 4, 4)."""
+    Q = np.asarray(Q, dtype=float)
+    M = len(Q)
+    out = np.empty((M, 7, 4, 4))
+    X = np.broadcast_to(np.eye(4), (M, 4, 4)).copy()
+    out[:, 0] = X
+    ca, sa = np.cos(DH_ALPHA), np.sin(DH_ALPHA)
+    for i in range(6):
+        ct, st = np.cos(Q[:, i]), np.sin(Q[:, i])
+        T = np.zeros((M, 4, 4))
+        T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 0, 3] = ct, -st * ca[i], st * sa[i], DH_A[i] * ct
+        T[:, 1, 0], T[:, 1, 1], T[:, 1, 2], T[:, 1, 3] = st, ct * ca[i], -ct * sa[i], DH_A[i] * st
+        T[:, 2, 1], T[:, 2, 2], T[:, 2, 3], T[:, 3, 3] = sa[i], ca[i], DH_D[i], 1.0
+        X = X @ T
+        out[:, i + 1] = X
+    return out
+
+
+def shape_radius(shape) -> float:
+    """Radius (m) of a sphere about the shape's frame origin containing it."""
+    name = type(shape).__name__
+    if name == "Sphere":
+        return shape.radius()
+    if name == "Cylinder":
+        return math.hypot(shape.radius(), 0.5 * shape.length())
+    if name == "Capsule":
+        return shape.radius() + 0.5 * shape.length()
+    if name == "Box":
+        return 0.5 * math.sqrt(shape.width() ** 2 + shape.depth() ** 2 + shape.height() ** 2)
+    if name == "Ellipsoid":
+        return max(shape.a(), shape.b(), shape.c())
+    raise ModelError(f"no bounding sphere for robot collision shape {name}")
+
+
+class RobotSpheres:
+    """Bounding spheres of a CollisionModel's robot geometry.
+
+    ``link`` (G,) DH frame index, ``p_LG`` (G, 3) m, ``radius`` (G,) m,
+    ``names`` (G,) geometry names; ``X_WB`` the arm base in W (4, 4).
+    """
+
+    def __init__(self, model):
+        plant, kin = model.plant, model.kinematics
+        inspector = model.scene_graph.model_inspector()
+        ctx = kin.context
+        q_save = plant.GetPositions(ctx).copy()
+        rng = np.random.default_rng(1)
+        Qs = rng.uniform(-math.pi, math.pi, (2, 6))
+        try:
+            X_WB = kin.plant.CalcRelativeTransform(ctx, plant.world_frame(), kin.base).GetAsMatrix4()
+            link, p_LG, radius, names = [], [], [], []
+            X_BL = dh_link_frames(Qs)
+            poses = []
+            bodies = [plant.get_body(b) for i in model.robot_instances for b in plant.GetBodyIndices(i)]
+            for q in Qs:
+                kin.set_positions(q)
+                poses.append({b.index(): plant.EvalBodyPoseInWorld(ctx, b).GetAsMatrix4() for b in bodies})
+            for body in bodies:
+                gids = plant.GetCollisionGeometriesForBody(body)
+                if not gids:
+                    continue
+                # offsets[j][L] = X_L,Body at configuration j; the body moves with L if both agree
+                offsets = [np.linalg.inv(X_WB @ X_BL[j]) @ poses[j][body.index()] for j in range(2)]
+                match = [L for L in range(7) if np.allclose(offsets[0][L], offsets[1][L], atol=1e-9)]
+                if not match:
+                    raise ModelError(f"robot body '{body.name()}' does not move rigidly with a DH link")
+                L = match[-1]
+                X_LBody = offsets[0][L]
+                for gid in gids:
+                    X_BodyG = inspector.GetPoseInFrame(gid).GetAsMatrix4()
+                    p = (X_LBody @ X_BodyG)[:3, 3]
+                    link.append(L)
+                    p_LG.append(p)
+                    radius.append(shape_radius(inspector.GetShape(gid)) + MARGIN_M)
+                    names.append(inspector.GetName(gid))
+        finally:
+            plant.SetPositions(ctx, q_save)
+        self.X_WB = X_WB
+        self.link = np.array(link)
+        self.p_LG = np.array(p_LG)
+        self.radius = np.array(radius)
+        self.names = names
+
+    def centres(self, Q) -> np.ndarray:
+        """World centres p_WG of every sphere at configurations Q (M, 6) -> (M, G, 3) m."""
+        X = self.X_WB[None, None] @ dh_link_frames(Q)[:, self.link]  # (M, G, 4, 4)
+        return np.einsum("mgij,gj->mgi", X[..., :3, :3], self.p_LG) + X[..., :3, 3]
+
+
+def object_box(obj):
+    """(p_WO (3,), R_WO (3, 3), half extents (3,)) of a dynamic object's bounding box (m)."""
+    s = np.asarray(obj.size, dtype=float)
+    if obj.shape == "box":
+        h = 0.5 * s
+    elif obj.shape == "cylinder":
+        h = np.array([s[0], s[0], 0.5 * s[1]])
+    elif obj.shape == "capsule":
+        h = np.array([s[0], s[0], 0.5 * s[1] + s[0]])
+    elif obj.shape == "sphere":
+        h = np.full(3, s[0])
+    else:
+        raise ModelError(f"dynamic object '{obj.name}': no bounding box for shape '{obj.shape}'")
+    q = np.asarray(obj.quaternion, dtype=float)
+    return np.asarray(obj.position, dtype=float), to_rotation_matrix(q / np.linalg.norm(q)), h
+
+
+def spheres_touch_box(centres, radius, box) -> np.ndarray:
+    """(...,) bool: any sphere (centres (..., G, 3), radius (G,)) meets the box."""
+    p, R, h = box
+    local = (centres - p) @ R  # R^T (c - p), row-vector form
+    gap = np.maximum(np.abs(local) - h, 0.0)
+    return np.any(np.sum(gap * gap, axis=-1) <= radius ** 2, axis=-1)

@@ -1,0 +1,112 @@
+"""Task-space graph of HAP and the nearest-branch tables of its edges (Section 3.3).
+
+Poses whose positions lie within the ball radius are neighbours. For every
+directed edge u -> v and every branch b_u of u, the table holds the branch
+b_v of v that HAP would map v to from b_u: among v's collision-free
+branches within eps of b_u (L-infinity joint distance, 2 pi shifts taken
+on wrapping joints) the nearest in the Euclidean joint distance, which is
+also the edge's path cost (rad). Collision of the joint segment is not in
+the table; the map generation checks it lazily.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .ik_stage import MAX_BRANCHES
+
+TWO_PI = 2.0 * np.pi
+
+
+@dataclasses.dataclass
+class PoseGraph:
+    """Directed CSR adjacency with per-branch nearest-branch tables.
+
+    ``ptr`` (N+1,), ``dst`` (M,) int32: edges ptr[u]..ptr[u+1] leave u;
+    ``rev`` (M,): index of the opposite edge; ``best_branch`` (M, 8) int8
+    (-1: none within eps); ``best_cost`` (M, 8) float (inf: none).
+    """
+
+    ptr: np.ndarray
+    dst: np.ndarray
+    rev: np.ndarray
+    best_branch: np.ndarray
+    best_cost: np.ndarray
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.dst)
+
+    def edges_from(self, u: int) -> slice:
+        return slice(int(self.ptr[u]), int(self.ptr[u + 1]))
+
+
+def neighbour_pairs(positions, radius: float) -> np.ndarray:
+    """Pairs (P, 2) of pose indices i < j with |p_i - p_j| <= radius (m)."""
+    pairs = cKDTree(np.asarray(positions, dtype=float)).query_pairs(radius + 1e-9, output_type="ndarray")
+    return np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+def build_pose_graph(positions, branches, free, *, radius: float, eps: float, wraps, chunk: int = 8192) -> PoseGraph:
+    """The HAP graph over poses that have at least one collision-free branch.
+
+    Parameters
+    ----------
+    positions : (N, 3) m; branches : (N, 8, 6) rad (NaN padded);
+    free : (N, 8) bool; radius : ball radius (m); eps : rad;
+    wraps : (6,) bool joints with 2 pi shifts.
+    """
+    n = len(positions)
+    usable = free.any(axis=1)
+    pairs = neighbour_pairs(positions, radius)
+    pairs = pairs[usable[pairs[:, 0]] & usable[pairs[:, 1]]]
+    P = len(pairs)
+    fwd_b = np.full((P, MAX_BRANCHES), -1, dtype=np.int8)
+    fwd_c = np.full((P, MAX_BRANCHES), np.inf)
+    bwd_b = np.full((P, MAX_BRANCHES), -1, dtype=np.int8)
+    bwd_c = np.full((P, MAX_BRANCHES), np.inf)
+    Bf = np.where(free[..., None], branches, np.nan)
+    wraps = np.asarray(wraps, dtype=bool)
+    for s in range(0, P, chunk):
+        u, v = pairs[s:s + chunk, 0], pairs[s:s + chunk, 1]
+        Bu, Bv = Bf[u], Bf[v]
+        linf = np.zeros((len(u), MAX_BRANCHES, MAX_BRANCHES))
+        sq = np.zeros_like(linf)
+        for j in range(6):  # joint by joint: d[k, a, b] = branch b of v minus branch a of u
+            d = Bv[:, None, :, j] - Bu[:, :, None, j]
+            if wraps[j]:
+                d -= TWO_PI * np.floor(d * (1.0 / TWO_PI) + 0.5)
+            np.maximum(linf, np.abs(d), out=linf)  # NaN (missing branch) propagates
+            d *= d
+            sq += d
+        cost = np.sqrt(sq)
+        cost[~(linf <= eps)] = np.inf
+        _fill(cost, fwd_b[s:s + chunk], fwd_c[s:s + chunk], axis=2)  # u -> v: for each a, best b
+        _fill(cost, bwd_b[s:s + chunk], bwd_c[s:s + chunk], axis=1)  # v -> u: for each b, best a
+    src = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    bb = np.concatenate([fwd_b, bwd_b])
+    bc = np.concatenate([fwd_c, bwd_c])
+    order = np.argsort(src, kind="stable")
+    inverse = np.empty_like(order)
+    inverse[order] = np.arange(len(order))
+    opposite = np.concatenate([np.arange(P) + P, np.arange(P)])  # in the unsorted numbering
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(ptr, src + 1, 1)
+    return PoseGraph(
+        ptr=np.cumsum(ptr),
+        dst=dst[order].astype(np.int32),
+        rev=inverse[opposite[order]],
+        best_branch=bb[order],
+        best_cost=bc[order],
+    )
+
+
+def _fill(cost, out_branch, out_cost, *, axis: int) -> None:
+    best = np.argmin(cost, axis=axis)
+    value = np.min(cost, axis=axis)
+    out_branch[:] = np.where(np.isfinite(value), best, -1)
+    out_cost[:] = value

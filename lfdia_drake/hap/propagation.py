@@ -1,0 +1,182 @@
+"""Map generation of HAP from one root (thesis Section 3.3).
+
+A Dijkstra-like propagation over the pose graph: the popped pose u with
+configuration f(u) maps each neighbour v to v's nearest collision-free
+branch within eps of f(u) (:mod:`.graph`), and fixes f(v) when this lowers
+v's path cost (sum of Euclidean joint distances from the root, rad, plus
+``penalty`` for entering a pose an earlier subspace already maps). An edge
+counts only if its straight joint segment is collision-free; segments are
+checked lazily, when the pose they lead to is about to be fixed, so only
+segments of the final tree and its rejected rivals are ever checked. When
+a segment collides the next-nearest branch within eps is tried, and v is
+re-relaxed from all its fixed neighbours, so the result is exactly the
+shortest-path tree over the collision-free edges.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+
+import numpy as np
+
+from .ik_stage import joint_difference
+
+
+@dataclasses.dataclass
+class Subspace:
+    """One eps-GHA map: ``configuration`` (N, 6) rad (NaN unmapped), ``branch``
+    (N,) int8 (-1), ``parent`` (N,) int32 (-1 for the root and unmapped),
+    ``cost`` (N,) path cost (rad, inf unmapped), ``root`` pose index,
+    ``objective`` (sum of path costs + c_max per unmapped pose)."""
+
+    configuration: np.ndarray
+    branch: np.ndarray
+    parent: np.ndarray
+    cost: np.ndarray
+    root: int
+    objective: float
+
+    @property
+    def mapped(self) -> np.ndarray:
+        return self.branch >= 0
+
+    @property
+    def size(self) -> int:
+        return int(np.count_nonzero(self.branch >= 0))
+
+
+class SegmentChecker:
+    """Cached collision checks of joint segments at a fixed resolution.
+
+    ``model`` answers ``in_collision_batch``; a segment is free when every
+    interior sample (spaced at most ``step`` rad in every joint) is free;
+    the end configurations are the map's own, already checked. The cache
+    key is the pair of (pose, branch) ends: a segment between two 2 pi
+    shifts of the same branches is the same physical motion.
+    """
+
+    def __init__(self, model, step: float):
+        self.model = model
+        self.step = float(step)
+        self.cache: dict = {}
+        self.checked = 0
+        self.samples = 0
+        self.colliding = 0
+
+    def free(self, key, q_a, d) -> bool:
+        hit = self.cache.get(key)
+        if hit is not None:
+            return hit
+        samples = segment_samples(q_a, d, self.step, interior=True)
+        ok = True
+        if len(samples):
+            # middle first: the ends are free, so collisions are likeliest far from them
+            hit = self.model.first_collision(samples[_middle_first(len(samples))])
+            ok = hit < 0
+            self.samples += len(samples) if ok else hit + 1
+        self.checked += 1
+        self.colliding += not ok
+        self.cache[key] = ok
+        return ok
+
+
+_ORDERS: dict = {}
+_FRACTIONS: dict = {}
+
+
+def _middle_first(n: int) -> np.ndarray:
+    """Sample indices 0..n-1 ordered by distance from the middle (cached)."""
+    order = _ORDERS.get(n)
+    if order is None:
+        order = _ORDERS[n] = np.argsort(np.abs(np.arange(n) - 0.5 * (n - 1)), kind="stable")
+    return order
+
+
+def segment_samples(q_a, d, step: float, *, interior: bool = False) -> np.ndarray:
+    """Samples of q_a + s d, s in [0, 1], no more than ``step`` rad apart in any joint, (m, 6)."""
+    n = max(1, int(math.ceil(float(np.max(np.abs(d))) / step - 1e-12)))
+    s = _FRACTIONS.get(n)
+    if s is None:
+        s = _FRACTIONS[n] = np.linspace(0.0, 1.0, n + 1)[:, None]
+    if interior:
+        s = s[1:-1]
+    return q_a + s * d
+
+
+def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float, wraps, lower, upper,
+              penalty, c_max: float, segments: SegmentChecker) -> Subspace:
+    """Grow one eps-GHA map from (root, root_branch); see the module docstring.
+
+    ``penalty`` (N,) rad added to the cost of entering each pose.
+    """
+    n = len(branches)
+    tent = np.full(n, np.inf)
+    cost = np.full(n, np.inf)
+    conf = np.full((n, 6), np.nan)
+    branch = np.full(n, -1, dtype=np.int8)
+    parent = np.full(n, -1, dtype=np.int32)
+    failed: dict = {}  # (u, v) -> set of branches of v whose segment from f(u) collides or leaves the limits
+    ptr, dst, rev, best_b, best_c = graph.ptr, graph.dst, graph.rev, graph.best_branch, graph.best_cost
+    heap = [(0.0, 0, root, root_branch, -1)]
+    counter = 1
+    tent[root] = 0.0
+
+    def candidate(u, v, e_uv):
+        bad = failed.get((u, v))
+        if bad is None:
+            return int(best_b[e_uv, branch[u]]), float(best_c[e_uv, branch[u]])
+        d = joint_difference(branches[v], conf[u], wraps)
+        c = np.where((np.max(np.abs(d), axis=1) <= eps) & free[v], np.sqrt(np.sum(d * d, axis=1)), np.inf)
+        c[list(bad)] = np.inf
+        b = int(np.argmin(c))
+        return (b, float(c[b])) if np.isfinite(c[b]) else (-1, math.inf)
+
+    while heap:
+        c, _, v, bv, u = heapq.heappop(heap)
+        if branch[v] >= 0:
+            continue
+        if u < 0:
+            q = branches[v, bv].copy()
+        else:
+            if bv in failed.get((u, v), ()):
+                continue  # a stale duplicate of a rejected candidate
+            d = joint_difference(branches[v, bv], conf[u], wraps)
+            q = conf[u] + d
+            key = (u, int(branch[u]), v, bv) if u < v else (v, bv, u, int(branch[u]))
+            if np.any(q < lower) or np.any(q > upper) or not segments.free(key, conf[u], d):
+                failed.setdefault((u, v), set()).add(bv)
+                tent[v] = math.inf
+                sl = slice(ptr[v], ptr[v + 1])
+                ws = dst[sl]
+                e_wv = rev[sl]
+                bw = branch[ws]
+                fixed = bw >= 0
+                # re-relax v from every fixed neighbour w (table lookup unless (w, v) had failures)
+                cb = np.where(fixed, best_b[e_wv, bw], -1)
+                cc = np.where(fixed, best_c[e_wv, bw], np.inf)
+                for j in np.flatnonzero(fixed):
+                    w = int(ws[j])
+                    if (w, v) in failed:
+                        cb[j], cc[j] = candidate(w, v, e_wv[j])
+                for j in np.flatnonzero(cb >= 0):
+                    w = int(ws[j])
+                    cn = float(cost[w] + cc[j] + penalty[v])
+                    tent[v] = min(tent[v], cn)
+                    heapq.heappush(heap, (cn, counter, v, int(cb[j]), w))
+                    counter += 1
+                continue
+        conf[v], branch[v], parent[v], cost[v] = q, bv, u, c
+        tent[v] = -1.0  # fixed: never improved again
+        sl = slice(ptr[v], ptr[v + 1])
+        ws = dst[sl]
+        cn = c + best_c[sl, bv] + penalty[ws]
+        for j in np.flatnonzero(cn < tent[ws]):
+            w = int(ws[j])
+            tent[w] = cn[j]
+            heapq.heappush(heap, (float(cn[j]), counter, w, int(best_b[sl.start + j, bv]), v))
+            counter += 1
+    mapped = branch >= 0
+    objective = float(np.sum(cost[mapped]) + c_max * np.count_nonzero(~mapped))
+    return Subspace(configuration=conf, branch=branch, parent=parent, cost=cost, root=root, objective=objective)

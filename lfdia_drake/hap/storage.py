@@ -1,0 +1,133 @@
+"""NPZ storage of HAP maps: schema ``lfdia-hap-map`` v1, fingerprints, no pickle.
+
+The file holds the per-pose stage and every subspace, plus a JSON ``meta``
+entry: schema, scenario name, parameters, build time, gripper opening,
+fingerprints of the robot, scene and task space (:mod:`.hashing`) and the
+dynamic objects present when saved (re-applied on load).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ScenarioError, SchemaError
+from .parameters import HapParameters
+from .propagation import Subspace
+from .task_space import HapTaskSpace
+
+SCHEMA = {"name": "lfdia-hap-map", "version": 1}
+_SUB = ("configuration", "branch", "parent", "cost")
+
+
+def save_map(hap_map, path) -> Path:
+    m = hap_map
+    meta = {
+        "schema": SCHEMA,
+        "scenario": m.scenario.name,
+        "parameters": m.parameters.as_dict(),
+        "build_time_s": m.build_time_s,
+        "gripper_opening_m": m.gripper_opening,
+        "frame": m.task_space.frame,
+        "fingerprints": m.fingerprints,
+        "dynamic_objects": [dataclasses.asdict(o) for o in m.dynamic_objects],
+        "roots": [int(s.root) for s in m.subspaces],
+        "objectives": [float(s.objective) for s in m.subspaces],
+    }
+    arrays = {
+        "positions": m.positions, "quaternions": m.quaternions, "branches": m.branches,
+        "n_ik": m.n_ik, "free": m.free, "lower": m.lower, "upper": m.upper,
+        "meta": np.array(json.dumps(meta)),
+    }
+    for name in _SUB:
+        arrays[f"subspace_{name}"] = np.stack([getattr(s, name) for s in m.subspaces])
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return _atomic_write_bytes(path, buf.getvalue())
+
+
+def _atomic_write_bytes(path, data: bytes) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def read_meta(path) -> tuple[dict, dict]:
+    """(meta, arrays) of a map file; SchemaError if it is not one."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise SchemaError(f"{path}: file not found") from None
+    except (OSError, ValueError) as exc:
+        raise SchemaError(f"{path}: not a HAP map NPZ ({exc})") from None
+    if "meta" not in arrays:
+        raise SchemaError(f"{path}: not a HAP map (no 'meta' entry)")
+    try:
+        meta = json.loads(str(arrays.pop("meta")))
+    except json.JSONDecodeError as exc:
+        raise SchemaError(f"{path}: 'meta' is not valid JSON ({exc})") from None
+    s = meta.get("schema")
+    if not isinstance(s, dict) or s.get("name") != SCHEMA["name"]:
+        raise SchemaError(f"{path}: schema is {s!r}, expected name '{SCHEMA['name']}'")
+    if s.get("version") != SCHEMA["version"]:
+        raise SchemaError(f"{path}: schema '{SCHEMA['name']}' version {s.get('version')!r} is not supported "
+                          f"(known: [{SCHEMA['version']}])")
+    missing = [k for k in ("positions", "quaternions", "branches", "n_ik", "free", "lower", "upper")
+               + tuple(f"subspace_{n}" for n in _SUB) if k not in arrays]
+    if missing:
+        raise SchemaError(f"{path}: HAP map lacks array(s) {', '.join(missing)}")
+    return meta, arrays
+
+
+def load_map(path, *, scenario):
+    from ..scenario import DynamicObject
+    from .builder import static_scenario_yaml
+    from .hashing import model_fingerprints
+    from .map import HapMap
+    from .task_space import task_space_of
+    from .worker import collision_model
+
+    meta, a = read_meta(path)
+    ts = HapTaskSpace(positions=a["positions"], quaternions=a["quaternions"], frame=meta["frame"])
+    opening = float(meta["gripper_opening_m"])
+    model = collision_model(static_scenario_yaml(scenario), opening)
+    mine = model_fingerprints(model, task_space_of(scenario) if scenario.task_space is not None else ts)
+    theirs = meta.get("fingerprints") or {}
+    differ = [k for k in ("robot", "scene", "task_space") if mine.get(k) != theirs.get(k)]
+    if differ:
+        raise ScenarioError(
+            f"{path}: the map (built for scenario '{meta.get('scenario')}') does not match scenario "
+            f"'{scenario.name}': different {', '.join(d.replace('_', ' ') for d in differ)} "
+            f"(fingerprints {', '.join(f'{d} {theirs.get(d, '?')[:12]} vs {mine[d][:12]}' for d in differ)})")
+    subspaces = [
+        Subspace(configuration=a["subspace_configuration"][k], branch=a["subspace_branch"][k],
+                 parent=a["subspace_parent"][k], cost=a["subspace_cost"][k], root=int(meta["roots"][k]),
+                 objective=float(meta["objectives"][k]))
+        for k in range(len(meta["roots"]))
+    ]
+    m = HapMap(scenario=scenario, task_space=ts, parameters=HapParameters.from_dict(meta["parameters"]),
+               branches=a["branches"], n_ik=a["n_ik"], free=a["free"], subspaces=subspaces, lower=a["lower"],
+               upper=a["upper"], build_time_s=float(meta["build_time_s"]), gripper_opening=opening,
+               fingerprints=theirs)
+    for d in meta.get("dynamic_objects", []):
+        m.set_dynamic_object(DynamicObject(**d))
+    return m

@@ -1,0 +1,84 @@
+"""The discretised operational space of HAP (thesis Section 3.3, Fig. 3.3b).
+
+A task space is a set of N tool poses X_WT in the world frame W: positions
+p_WT (N, 3) m and orientations (N, 4) unit quaternions (w, x, y, z). A
+scenario's :class:`~lfdia_drake.scenario.TaskSpace` is a position grid
+times a list of orientations; pose index = position index * n_orientations
++ orientation index.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+
+import numpy as np
+
+from ..errors import InputError, ScenarioError
+from ..rotations import to_rotation_matrix
+from ..scenario import TOOL_FRAMES, Scenario
+
+
+@dataclasses.dataclass(frozen=True)
+class HapTaskSpace:
+    """Poses of tool frame ``frame`` in W.
+
+    ``positions`` (N, 3) m; ``quaternions`` (N, 4) unit (w, x, y, z).
+    """
+
+    positions: np.ndarray
+    quaternions: np.ndarray
+    frame: str = "flange"
+
+    def __post_init__(self):
+        p = np.asarray(self.positions, dtype=float)
+        q = np.asarray(self.quaternions, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0:
+            raise InputError(f"task space positions must have shape (N, 3) with N >= 1; got {p.shape}")
+        if q.shape != (len(p), 4):
+            raise InputError(f"task space quaternions must have shape ({len(p)}, 4); got {q.shape}")
+        norm = np.linalg.norm(q, axis=1)
+        if not np.all(np.isfinite(p)) or not np.all(norm > 1e-9):
+            raise InputError("task space poses must be finite with non-zero quaternions")
+        if self.frame not in TOOL_FRAMES:
+            raise InputError(f"task space frame '{self.frame}' unknown (known: {', '.join(TOOL_FRAMES)})")
+        object.__setattr__(self, "positions", p)
+        object.__setattr__(self, "quaternions", q / norm[:, None])
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    def rotations(self) -> np.ndarray:
+        """R_WT of every pose, (N, 3, 3)."""
+        return np.asarray(to_rotation_matrix(self.quaternions))
+
+    def forward_axes(self) -> np.ndarray:
+        """Tool z axis of every pose in W, (N, 3) unit (the guidance view's "forward" axis, Section 3.4)."""
+        return self.rotations()[:, :, 2]
+
+    def transforms(self) -> np.ndarray:
+        """X_WT of every pose as (N, 4, 4) matrices."""
+        X = np.broadcast_to(np.eye(4), (len(self), 4, 4)).copy()
+        X[:, :3, :3] = self.rotations()
+        X[:, :3, 3] = self.positions
+        return X
+
+    def digest(self) -> str:
+        """SHA-256 of the poses (rounded to 1e-9) and the frame."""
+        h = hashlib.sha256(self.frame.encode())
+        h.update(np.round(self.positions, 9).astype("<f8").tobytes())
+        q = self.quaternions * np.where(self.quaternions[:, :1] < 0, -1.0, 1.0)  # q and -q are one rotation
+        h.update(np.round(q, 9).astype("<f8").tobytes())
+        return h.hexdigest()
+
+
+def task_space_of(scenario: Scenario) -> HapTaskSpace:
+    """The scenario's ``task_space`` as poses (grid x orientations)."""
+    ts = scenario.task_space
+    if ts is None:
+        raise ScenarioError(f"scenario '{scenario.name}': no task_space (HAP needs one)")
+    grid = ts.positions()
+    quats = ts.quaternions()
+    positions = np.repeat(grid, len(quats), axis=0)
+    quaternions = np.tile(quats, (len(grid), 1))
+    return HapTaskSpace(positions=positions, quaternions=quaternions, frame=ts.frame)

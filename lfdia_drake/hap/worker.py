@@ -1,0 +1,93 @@
+"""Tasks of a HAP build that an executor runs (in this process, a process pool or Dask workers).
+
+Each task is a module-level function of picklable arguments. A worker keeps
+the last problem it saw (collision model, pose graph, segment cache) keyed
+by a digest, so the tasks of one build share them and a worker builds them
+once. Results do not depend on where a task ran.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+
+import numpy as np
+
+from .graph import build_pose_graph
+from .ik_stage import solve_poses, wrapping_joints
+from .parameters import HapParameters
+from .propagation import SegmentChecker, propagate
+
+_MODELS: dict = {}
+_PROBLEMS: dict = {}
+
+
+@dataclasses.dataclass
+class ProblemData:
+    """What every root task needs: scenario (Drake YAML text), gripper opening (m),
+    poses' positions (N, 3) m, IK branches (N, 8, 6) rad, free (N, 8) and parameters."""
+
+    scenario_yaml: str
+    gripper_opening: float
+    positions: np.ndarray
+    branches: np.ndarray
+    free: np.ndarray
+    parameters: dict
+
+    def digest(self) -> str:
+        h = hashlib.sha256(self.scenario_yaml.encode())
+        h.update(repr((self.gripper_opening, sorted(self.parameters.items()))).encode())
+        for a in (self.positions, self.branches, self.free):
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
+
+
+def collision_model(scenario_yaml: str, gripper_opening: float):
+    """A cached static CollisionModel of the scenario (no dynamic objects)."""
+    key = (hashlib.sha256(scenario_yaml.encode()).hexdigest(), float(gripper_opening))
+    if key not in _MODELS:
+        from ..collision import CollisionModel
+        from ..scenario import load_scenario
+
+        _MODELS.clear()
+        _MODELS[key] = CollisionModel(load_scenario(text=scenario_yaml), gripper_opening=gripper_opening)
+    return _MODELS[key]
+
+
+def ik_task(scenario_yaml: str, gripper_opening: float, X_WT: np.ndarray, frame: str):
+    """IK branches and static collision of a chunk of poses (see :func:`.ik_stage.solve_poses`)."""
+    return solve_poses(collision_model(scenario_yaml, gripper_opening), X_WT, frame)
+
+
+class Problem:
+    """Pose graph, joint limits and segment cache of one build."""
+
+    def __init__(self, data: ProblemData, model=None):
+        self.data = data
+        self.parameters = HapParameters.from_dict(data.parameters)
+        self.model = model if model is not None else collision_model(data.scenario_yaml, data.gripper_opening)
+        self.lower = self.model.kinematics.lower
+        self.upper = self.model.kinematics.upper
+        self.wraps = wrapping_joints(self.lower, self.upper)
+        p = self.parameters
+        self.graph = build_pose_graph(data.positions, data.branches, data.free, radius=p.ball_radius_m,
+                                      eps=p.eps_rad, wraps=self.wraps)
+        self.segments = SegmentChecker(self.model, p.interpolation_step_rad)
+
+    def run_root(self, root: int, branch: int, penalty: np.ndarray):
+        p = self.parameters
+        return propagate(self.graph, self.data.branches, self.data.free, root=root, root_branch=branch,
+                         eps=p.eps_rad, wraps=self.wraps, lower=self.lower, upper=self.upper, penalty=penalty,
+                         c_max=p.c_max, segments=self.segments)
+
+
+def problem_for(data: ProblemData, digest: str) -> Problem:
+    if digest not in _PROBLEMS:
+        _PROBLEMS.clear()
+        _PROBLEMS[digest] = Problem(data)
+    return _PROBLEMS[digest]
+
+
+def root_task(data: ProblemData, digest: str, root: int, branch: int, penalty: np.ndarray):
+    """One map generation from a root (see :func:`.propagation.propagate`)."""
+    return problem_for(data, digest).run_root(root, branch, penalty)
