@@ -15,10 +15,10 @@ HAP is Sukkar et al., arXiv 2209.04800; the NOTES list the reference
 implementation's parameters (:class:`HapParameters` defaults).
 """
 
-from .builder import build_hap_map
-from .map import COLLISION, CONFIGURATION_CHANGE, REPRODUCIBLE, STATUS_NAMES, UNREACHABLE, HapMap
-from .parameters import HapParameters
-from .task_space import HapTaskSpace, task_space_of
+from lfdia_drake.hap.builder import build_hap_map
+from lfdia_drake.hap.map import COLLISION, CONFIGURATION_CHANGE, REPRODUCIBLE, STATUS_NAMES, UNREACHABLE, HapMap
+from lfdia_drake.hap.parameters import HapParameters
+from lfdia_drake.hap.task_space import HapTaskSpace, task_space_of
 
 __all__ = [
     "COLLISION", "CONFIGURATION_CHANGE", "REPRODUCIBLE", "STATUS_NAMES", "UNREACHABLE",

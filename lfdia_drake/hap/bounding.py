@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from ..errors import ModelError
-from ..kinematics import DH_A, DH_ALPHA, DH_D
-from ..rotations import to_rotation_matrix
+from lfdia_drake.common.errors import ModelError
+from lfdia_drake.robot.kinematics import DH_A, DH_ALPHA, DH_D
+from lfdia_drake.common.rotations import to_rotation_matrix
 
 #: Added to every radius (m): rounding and the checker's contact tolerance.
 MARGIN_M = 1e-3

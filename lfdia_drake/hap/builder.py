@@ -23,12 +23,12 @@ import time
 
 import numpy as np
 
-from ..errors import ScenarioError
-from .executor import SerialExecutor
-from .ik_stage import joint_difference
-from .parameters import HapParameters
-from .task_space import HapTaskSpace, task_space_of
-from .worker import ProblemData, collision_model, ik_task, root_task
+from lfdia_drake.common.errors import ScenarioError
+from lfdia_drake.hap.executor import SerialExecutor
+from lfdia_drake.hap.ik_stage import joint_difference
+from lfdia_drake.hap.parameters import HapParameters
+from lfdia_drake.hap.task_space import HapTaskSpace, task_space_of
+from lfdia_drake.hap.worker import ProblemData, collision_model, ik_task, root_task
 
 #: Poses per IK task.
 IK_CHUNK = 500
@@ -66,7 +66,7 @@ def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor
     -------
     HapMap
     """
-    from .map import HapMap
+    from lfdia_drake.hap.map import HapMap
 
     t0 = time.perf_counter()
     params = parameters_of(scenario) if parameters is None else parameters
@@ -89,7 +89,7 @@ def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor
                        branches=branches, free=free, parameters=params.as_dict())
     digest = data.digest()
     subspaces = _grow_subspaces(data, digest, params, executor, report)
-    from .hashing import model_fingerprints
+    from lfdia_drake.hap.hashing import model_fingerprints
 
     return HapMap(fingerprints=model_fingerprints(model, ts), scenario=scenario, task_space=ts, parameters=params, branches=branches, n_ik=n_ik,
                   free=free, subspaces=subspaces, lower=model.kinematics.lower, upper=model.kinematics.upper,
@@ -103,7 +103,7 @@ def _ik_shared(shared, X_WT, frame):
 
 
 def _grow_subspaces(data: ProblemData, digest: str, params: HapParameters, executor, report) -> list:
-    from .ik_stage import wrapping_joints
+    from lfdia_drake.hap.ik_stage import wrapping_joints
 
     rng = np.random.default_rng(params.seed)
     n = len(data.branches)

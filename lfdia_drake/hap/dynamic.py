@@ -19,16 +19,16 @@ import dataclasses
 
 import numpy as np
 
-from .bounding import RobotSpheres, object_box, spheres_touch_box
-from .ik_stage import MAX_BRANCHES
-from .propagation import segment_samples
+from lfdia_drake.hap.bounding import RobotSpheres, object_box, spheres_touch_box
+from lfdia_drake.hap.ik_stage import MAX_BRANCHES
+from lfdia_drake.hap.propagation import segment_samples
 
 
 class DynamicState:
     """Blocked configurations and tree edges of a map under run-time objects."""
 
     def __init__(self, hap_map):
-        from ..collision import CollisionModel
+        from lfdia_drake.robot.collision import CollisionModel
 
         self.map = hap_map
         static = dataclasses.replace(hap_map.scenario, dynamic_objects=[])

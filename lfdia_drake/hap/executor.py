@@ -15,7 +15,7 @@ import multiprocessing
 import os
 import threading
 
-from ..errors import InputError, LfdiaError
+from lfdia_drake.common.errors import InputError, LfdiaError
 
 
 class SerialExecutor:

@@ -16,7 +16,7 @@ import dataclasses
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .ik_stage import MAX_BRANCHES
+from lfdia_drake.hap.ik_stage import MAX_BRANCHES
 
 TWO_PI = 2.0 * np.pi
 

@@ -16,10 +16,10 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..errors import InputError
-from .ik_stage import MAX_BRANCHES
-from .parameters import HapParameters
-from .task_space import HapTaskSpace
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.hap.ik_stage import MAX_BRANCHES
+from lfdia_drake.hap.parameters import HapParameters
+from lfdia_drake.hap.task_space import HapTaskSpace
 
 REPRODUCIBLE, UNREACHABLE, COLLISION, CONFIGURATION_CHANGE = 0, 1, 2, 3
 STATUS_NAMES = {0: "reproducible", 1: "unreachable", 2: "collision", 3: "configuration_change"}
@@ -140,7 +140,7 @@ class HapMap:
 
     def _dyn(self):
         if self._dynamic is None:
-            from .dynamic import DynamicState
+            from lfdia_drake.hap.dynamic import DynamicState
 
             self._dynamic = DynamicState(self)
         return self._dynamic
@@ -156,7 +156,7 @@ class HapMap:
 
         Returns the indices of the poses whose status or configuration changed.
         """
-        from ..scenario import Scenario, validate_scenario
+        from lfdia_drake.robot.scenario import Scenario, validate_scenario
 
         validate_scenario(Scenario(name=self.scenario.name, dynamic_objects=[obj]), where="set_dynamic_object")
         before = self.status.copy(), self.configurations.copy()
@@ -190,7 +190,7 @@ class HapMap:
 
     def save(self, path) -> None:
         """Write the map as NPZ (schema ``lfdia-hap-map`` v1) atomically; no pickle."""
-        from .storage import save_map
+        from lfdia_drake.hap.storage import save_map
 
         save_map(self, path)
 
@@ -202,7 +202,7 @@ class HapMap:
         scenario differs from the map's (the message says which) and
         SchemaError for files of another kind or version.
         """
-        from .storage import load_map
+        from lfdia_drake.hap.storage import load_map
 
         return load_map(path, scenario=scenario)
 

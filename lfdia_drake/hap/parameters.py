@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ..errors import InputError
+from lfdia_drake.common.errors import InputError
 
 
 @dataclasses.dataclass(frozen=True)

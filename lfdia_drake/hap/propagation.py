@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from .ik_stage import joint_difference
+from lfdia_drake.hap.ik_stage import joint_difference
 
 
 @dataclasses.dataclass
@@ -96,7 +96,7 @@ def _middle_first(n: int) -> np.ndarray:
 
 def segment_samples(q_a, d, step: float, *, interior: bool = False) -> np.ndarray:
     """Samples of q_a + s d, s in [0, 1], no more than ``step`` rad apart in any joint, (m, 6)."""
-    n = max(1, int(math.ceil(float(np.max(np.abs(d))) / step - 1e-12)))
+    n = max(1, int(math.ceil(float(np.max(np.abs(d))) / step)))  # as CollisionModel.segment_in_collision
     s = _FRACTIONS.get(n)
     if s is None:
         s = _FRACTIONS[n] = np.linspace(0.0, 1.0, n + 1)[:, None]

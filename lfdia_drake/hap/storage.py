@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ScenarioError, SchemaError
-from .parameters import HapParameters
-from .propagation import Subspace
-from .task_space import HapTaskSpace
+from lfdia_drake.common.errors import ScenarioError, SchemaError
+from lfdia_drake.hap.parameters import HapParameters
+from lfdia_drake.hap.propagation import Subspace
+from lfdia_drake.hap.task_space import HapTaskSpace
 
 SCHEMA = {"name": "lfdia-hap-map", "version": 1}
 _SUB = ("configuration", "branch", "parent", "cost")
@@ -99,12 +99,12 @@ def read_meta(path) -> tuple[dict, dict]:
 
 
 def load_map(path, *, scenario):
-    from ..scenario import DynamicObject
-    from .builder import static_scenario_yaml
-    from .hashing import model_fingerprints
-    from .map import HapMap
-    from .task_space import task_space_of
-    from .worker import collision_model
+    from lfdia_drake.robot.scenario import DynamicObject
+    from lfdia_drake.hap.builder import static_scenario_yaml
+    from lfdia_drake.hap.hashing import model_fingerprints
+    from lfdia_drake.hap.map import HapMap
+    from lfdia_drake.hap.task_space import task_space_of
+    from lfdia_drake.hap.worker import collision_model
 
     meta, a = read_meta(path)
     ts = HapTaskSpace(positions=a["positions"], quaternions=a["quaternions"], frame=meta["frame"])

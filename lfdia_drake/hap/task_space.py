@@ -14,9 +14,9 @@ import hashlib
 
 import numpy as np
 
-from ..errors import InputError, ScenarioError
-from ..rotations import to_rotation_matrix
-from ..scenario import TOOL_FRAMES, Scenario
+from lfdia_drake.common.errors import InputError, ScenarioError
+from lfdia_drake.common.rotations import to_rotation_matrix
+from lfdia_drake.robot.scenario import TOOL_FRAMES, Scenario
 
 
 @dataclasses.dataclass(frozen=True)

@@ -13,10 +13,10 @@ import hashlib
 
 import numpy as np
 
-from .graph import build_pose_graph
-from .ik_stage import solve_poses, wrapping_joints
-from .parameters import HapParameters
-from .propagation import SegmentChecker, propagate
+from lfdia_drake.hap.graph import build_pose_graph
+from lfdia_drake.hap.ik_stage import solve_poses, wrapping_joints
+from lfdia_drake.hap.parameters import HapParameters
+from lfdia_drake.hap.propagation import SegmentChecker, propagate
 
 _MODELS: dict = {}
 _PROBLEMS: dict = {}
@@ -46,8 +46,8 @@ def collision_model(scenario_yaml: str, gripper_opening: float):
     """A cached static CollisionModel of the scenario (no dynamic objects)."""
     key = (hashlib.sha256(scenario_yaml.encode()).hexdigest(), float(gripper_opening))
     if key not in _MODELS:
-        from ..collision import CollisionModel
-        from ..scenario import load_scenario
+        from lfdia_drake.robot.collision import CollisionModel
+        from lfdia_drake.robot.scenario import load_scenario
 
         _MODELS.clear()
         _MODELS[key] = CollisionModel(load_scenario(text=scenario_yaml), gripper_opening=gripper_opening)

@@ -1,0 +1,49 @@
+"""Shared HAP maps for the tests (built once per session)."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+from lfdia_drake.common.rotations import from_axis_angle, multiply
+from lfdia_drake.hap import HapTaskSpace, build_hap_map
+from lfdia_drake.robot.scenario import TaskSpace, load_builtin_scenario
+
+DOWN = np.array([0.0, 1.0, 0.0, 0.0])  # tool z along -W z
+
+
+def wall_scenario():
+    return load_builtin_scenario("chapter3_wall")
+
+
+@functools.lru_cache(maxsize=None)
+def wall_map():
+    """The chapter3_wall reference task space (1,400 poses), default parameters."""
+    return build_hap_map(wall_scenario())
+
+
+def small_wall_scenario():
+    """chapter3_wall with a coarser task space (0.2 m grid, 3 orientations): 5 x 4 x 2 x 3 = 120 poses."""
+    s = wall_scenario()
+    ts = s.task_space
+    small = TaskSpace(lower=[-0.4, -0.85, 0.15], upper=[0.4, -0.25, 0.35], step=0.2,
+                      orientations=list(ts.orientations[:3]), frame=ts.frame)
+    return dataclasses.replace(s, task_space=small)
+
+
+def tiny_task_space():
+    """Poses with known answers in the wall scene.
+
+    0..7  a 2 x 2 x 2 grid (x 0.4/0.5, y -0.35/-0.45, z 0.3/0.4 m), tool down, free of the wall: R*
+    8     flange over the wall top (0, -0.35, 0.2), tool down: the gripper is in the wall for every branch
+    9     1.2 m from the base: out of reach
+    10    grid pose 0 with the tool turned half a turn about its own axis: reachable, but only by a
+          wrist flip or a half turn of wrist 3 from any neighbour's configuration
+    """
+    grid = np.array([[x, y, z] for x in (0.4, 0.5) for y in (-0.35, -0.45) for z in (0.3, 0.4)])
+    flip = multiply(DOWN, from_axis_angle([0.0, 0.0, 1.0], np.pi))
+    positions = np.vstack([grid, [[0.0, -0.35, 0.2]], [[1.2, 0.0, 0.3]], grid[:1]])
+    quats = np.vstack([np.tile(DOWN, (len(grid), 1)), DOWN, DOWN, flip])
+    return HapTaskSpace(positions=positions, quaternions=quats, frame="flange")
