@@ -41,27 +41,52 @@ def dh_link_frames(Q) -> np.ndarray:
     return out
 
 
-def shape_radius(shape) -> float:
-    """Radius (m) of a sphere about the shape's frame origin containing it."""
+def covering_spheres(shape) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres that together contain the shape: centres (k, 3) in the shape frame and radii (k,), m.
+
+    Long shapes (capsules, cylinders, boxes) are cut along their longest
+    axis into pieces no longer than their width, each inside one sphere;
+    a capsule adds one sphere per hemispherical cap.
+    """
     name = type(shape).__name__
     if name == "Sphere":
-        return shape.radius()
-    if name == "Cylinder":
-        return math.hypot(shape.radius(), 0.5 * shape.length())
-    if name == "Capsule":
-        return shape.radius() + 0.5 * shape.length()
-    if name == "Box":
-        return 0.5 * math.sqrt(shape.width() ** 2 + shape.depth() ** 2 + shape.height() ** 2)
+        return np.zeros((1, 3)), np.array([shape.radius()])
     if name == "Ellipsoid":
-        return max(shape.a(), shape.b(), shape.c())
-    raise ModelError(f"no bounding sphere for robot collision shape {name}")
+        return np.zeros((1, 3)), np.array([max(shape.a(), shape.b(), shape.c())])
+    if name in ("Cylinder", "Capsule"):
+        r, length = shape.radius(), shape.length()
+        half = np.array([r, r, 0.5 * length])
+        centres, radii = _slab_spheres(half, cross=r)
+        if name == "Capsule":
+            caps = np.array([[0.0, 0.0, -0.5 * length], [0.0, 0.0, 0.5 * length]])
+            centres, radii = np.vstack([centres, caps]), np.concatenate([radii, [r, r]])
+        return centres, radii
+    if name == "Box":
+        half = 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+        return _slab_spheres(half, cross=None)
+    raise ModelError(f"no bounding spheres for robot collision shape {name}")
+
+
+def _slab_spheres(half, *, cross):
+    """Cut a box of half extents ``half`` (or a cylinder of radius ``cross`` about z) along its longest axis."""
+    axis = int(np.argmax(half)) if cross is None else 2
+    others = np.delete(half, axis)
+    width = 2.0 * (cross if cross is not None else float(np.min(others)))
+    n = max(1, int(math.ceil(2.0 * half[axis] / max(width, 1e-9))))
+    piece = half[axis] / n  # half length of a piece
+    section = cross if cross is not None else float(np.linalg.norm(others))
+    radius = math.hypot(section, piece)
+    centres = np.zeros((n, 3))
+    centres[:, axis] = -half[axis] + piece * (2 * np.arange(n) + 1)
+    return centres, np.full(n, radius)
 
 
 class RobotSpheres:
-    """Bounding spheres of a CollisionModel's robot geometry.
+    """Covering spheres of a CollisionModel's robot geometry.
 
     ``link`` (G,) DH frame index, ``p_LG`` (G, 3) m, ``radius`` (G,) m,
-    ``names`` (G,) geometry names; ``X_WB`` the arm base in W (4, 4).
+    ``names`` (G,) the geometry each sphere covers; ``X_WB`` the arm base
+    in W (4, 4).
     """
 
     def __init__(self, model):
@@ -92,12 +117,13 @@ class RobotSpheres:
                 L = match[-1]
                 X_LBody = offsets[0][L]
                 for gid in gids:
-                    X_BodyG = inspector.GetPoseInFrame(gid).GetAsMatrix4()
-                    p = (X_LBody @ X_BodyG)[:3, 3]
-                    link.append(L)
-                    p_LG.append(p)
-                    radius.append(shape_radius(inspector.GetShape(gid)) + MARGIN_M)
-                    names.append(inspector.GetName(gid))
+                    X_LG = X_LBody @ inspector.GetPoseInFrame(gid).GetAsMatrix4()
+                    centres, radii = covering_spheres(inspector.GetShape(gid))
+                    for c, r in zip(centres, radii):
+                        link.append(L)
+                        p_LG.append(X_LG[:3, :3] @ c + X_LG[:3, 3])
+                        radius.append(r + MARGIN_M)
+                        names.append(inspector.GetName(gid))
         finally:
             plant.SetPositions(ctx, q_save)
         self.X_WB = X_WB
@@ -129,9 +155,30 @@ def object_box(obj):
     return np.asarray(obj.position, dtype=float), to_rotation_matrix(q / np.linalg.norm(q)), h
 
 
-def spheres_touch_box(centres, radius, box) -> np.ndarray:
-    """(...,) bool: any sphere (centres (..., G, 3), radius (G,)) meets the box."""
+def sphere_bounds(centres, radius) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned bounds (M, 3) lo, hi of the spheres of each row of centres (M, G, 3)."""
+    r = radius[None, :, None]
+    return np.min(centres - r, axis=1), np.max(centres + r, axis=1)
+
+
+def spheres_touch_box(centres, radius, box, bounds=None) -> np.ndarray:
+    """(M,) bool: any sphere of a row (centres (M, G, 3) m, radius (G,) m) meets the box.
+
+    ``bounds`` (lo, hi) from :func:`sphere_bounds` skip the rows whose
+    bounds miss the box's world-aligned bounds.
+    """
     p, R, h = box
-    local = (centres - p) @ R  # R^T (c - p), row-vector form
-    gap = np.maximum(np.abs(local) - h, 0.0)
-    return np.any(np.sum(gap * gap, axis=-1) <= radius ** 2, axis=-1)
+    out = np.zeros(len(centres), dtype=bool)
+    rows = np.arange(len(centres))
+    if bounds is not None:
+        ext = np.abs(R) @ h
+        lo, hi = bounds
+        rows = np.flatnonzero(np.all((lo <= p + ext) & (hi >= p - ext), axis=1))
+    if len(rows) == 0:
+        return out
+    c = centres[rows]
+    dt = c.dtype
+    local = (c - p.astype(dt)) @ R.astype(dt)  # R^T (c - p), row-vector form
+    gap = np.maximum(np.abs(local) - h.astype(dt), 0)
+    out[rows] = np.any(np.sum(gap * gap, axis=-1) <= (radius.astype(dt)) ** 2, axis=-1)
+    return out

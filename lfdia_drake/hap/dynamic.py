@@ -19,7 +19,7 @@ import dataclasses
 
 import numpy as np
 
-from lfdia_drake.hap.bounding import RobotSpheres, object_box, spheres_touch_box
+from lfdia_drake.hap.bounding import RobotSpheres, object_box, sphere_bounds, spheres_touch_box
 from lfdia_drake.hap.ik_stage import MAX_BRANCHES
 from lfdia_drake.hap.propagation import segment_samples
 
@@ -41,8 +41,8 @@ class DynamicState:
         self.cfg_keys = np.flatnonzero(free_flat)
         self.cfg_q = m.branches.reshape(-1, 6)[self.cfg_keys]
         self.cfg_centres = self.spheres.centres(self.cfg_q).astype(np.float32)
-        # tree edges: interior samples of each segment, bounded by one sphere per geometry
-        edge_keys, samples, owner = [], [], []
+        # tree edges: the interior samples of each segment (the checked configurations)
+        edge_keys, samples = [], []
         step = m.parameters.interpolation_step_rad
         for k, s in enumerate(m.subspaces):
             for v in np.flatnonzero(s.parent >= 0):
@@ -51,22 +51,13 @@ class DynamicState:
                 if len(S):
                     edge_keys.append(k * N + v)
                     samples.append(S)
-                    owner.append(np.full(len(S), len(edge_keys) - 1))
         self.edge_keys = np.array(edge_keys, dtype=np.int64)
-        self.edge_samples = samples
-        if samples:
-            S = np.concatenate(samples)
-            own = np.concatenate(owner)
-            c = self.spheres.centres(S)
-            lo = np.full((len(edge_keys),) + c.shape[1:], np.inf)
-            hi = np.full_like(lo, -np.inf)
-            np.minimum.at(lo, own, c)
-            np.maximum.at(hi, own, c)
-            self.edge_centre = (0.5 * (lo + hi)).astype(np.float32)
-            self.edge_radius = (0.5 * np.linalg.norm(hi - lo, axis=-1) + self.spheres.radius).astype(np.float32)
-        else:
-            self.edge_centre = np.zeros((0, len(self.spheres.radius), 3), np.float32)
-            self.edge_radius = np.zeros((0, len(self.spheres.radius)), np.float32)
+        self.sample_q = np.concatenate(samples) if samples else np.zeros((0, 6))
+        self.sample_edge = np.repeat(np.arange(len(samples)), [len(S) for S in samples]).astype(np.int64)
+        self.sample_centres = self.spheres.centres(self.sample_q).astype(np.float32)
+        r = self.spheres.radius.astype(np.float32)
+        self.cfg_bounds = sphere_bounds(self.cfg_centres, r)
+        self.sample_bounds = sphere_bounds(self.sample_centres, r)
         self.blocked_cfg = np.zeros(self.n_cfg, dtype=bool)
         self.blocked_edge = np.zeros(K * N, dtype=bool)
         self.objects: dict = {}
@@ -75,17 +66,12 @@ class DynamicState:
     # -- broad phase ------------------------------------------------------------
 
     def _candidates(self, obj):
+        """Configurations (positions in cfg_keys) and edge samples whose spheres meet the object's box."""
         box = object_box(obj)
         r = self.spheres.radius.astype(np.float32)
-        cfg = np.flatnonzero(spheres_touch_box(self.cfg_centres, r, box))
-        if len(self.edge_centre):
-            p, R, h = box
-            local = (self.edge_centre - p) @ R
-            gap = np.maximum(np.abs(local) - h, 0.0)
-            edge = np.flatnonzero(np.any(np.sum(gap * gap, axis=-1) <= self.edge_radius ** 2, axis=-1))
-        else:
-            edge = np.zeros(0, dtype=np.int64)
-        return cfg, edge
+        cfg = np.flatnonzero(spheres_touch_box(self.cfg_centres, r, box, self.cfg_bounds))
+        samples = np.flatnonzero(spheres_touch_box(self.sample_centres, r, box, self.sample_bounds))
+        return cfg, samples
 
     # -- exact checks ---------------------------------------------------------------
 
@@ -94,35 +80,43 @@ class DynamicState:
             return np.zeros(0, dtype=bool)
         return self.model.in_collision_batch(self.cfg_q[positions])
 
-    def _check_edges(self, positions) -> np.ndarray:
-        out = np.zeros(len(positions), dtype=bool)
-        for j, e in enumerate(positions):
-            out[j] = bool(self.model.in_collision_batch(self.edge_samples[e]).any())
-        return out
+    def _colliding_edges(self, samples) -> np.ndarray:
+        """Edge positions with a colliding sample among ``samples`` (sorted by edge; stops at an edge's first hit)."""
+        hits = []
+        if len(samples) == 0:
+            return np.zeros(0, dtype=np.int64)
+        edges = self.sample_edge[samples]
+        starts = np.flatnonzero(np.r_[True, edges[1:] != edges[:-1]])
+        for a, b in zip(starts, np.r_[starts[1:], len(samples)]):
+            if self.model.first_collision(self.sample_q[samples[a:b]]) >= 0:
+                hits.append(edges[a])
+        return np.array(hits, dtype=np.int64)
 
     # -- updates ----------------------------------------------------------------------
 
     def add(self, obj) -> None:
         self.model.add_dynamic_object(obj)
         self.objects[obj.name] = obj
-        cfg, edge = self._candidates(obj)
-        self.candidates[obj.name] = (cfg, edge)
-        keys = self.cfg_keys[cfg]
-        todo = cfg[~self.blocked_cfg[keys]]
+        cfg, samples = self._candidates(obj)
+        self.candidates[obj.name] = (cfg, samples)
+        todo = cfg[~self.blocked_cfg[self.cfg_keys[cfg]]]
         self.blocked_cfg[self.cfg_keys[todo[self._check_cfg(todo)]]] = True
-        ekeys = self.edge_keys[edge]
-        todo = edge[~self.blocked_edge[ekeys]]
-        self.blocked_edge[self.edge_keys[todo[self._check_edges(todo)]]] = True
+        todo = samples[~self.blocked_edge[self.edge_keys[self.sample_edge[samples]]]]
+        self.blocked_edge[self.edge_keys[self._colliding_edges(todo)]] = True
 
     def remove(self, name: str):
         obj = self.model.remove_dynamic_object(name)
         del self.objects[name]
-        cfg, edge = self.candidates.pop(name)
+        cfg, samples = self.candidates.pop(name)
         # what this object may have blocked: re-check against the objects that remain
         todo = cfg[self.blocked_cfg[self.cfg_keys[cfg]]]
         still = self._check_cfg(todo) if self.objects else np.zeros(len(todo), bool)
         self.blocked_cfg[self.cfg_keys[todo[~still]]] = False
-        todo = edge[self.blocked_edge[self.edge_keys[edge]]]
-        still = self._check_edges(todo) if self.objects else np.zeros(len(todo), bool)
-        self.blocked_edge[self.edge_keys[todo[~still]]] = False
+        edges = np.unique(self.sample_edge[samples])
+        edges = edges[self.blocked_edge[self.edge_keys[edges]]]
+        if len(edges):
+            self.blocked_edge[self.edge_keys[edges]] = False
+            if self.objects:  # an edge blocked by another object too stays blocked
+                every = np.flatnonzero(np.isin(self.sample_edge, edges))
+                self.blocked_edge[self.edge_keys[self._colliding_edges(every)]] = True
         return obj

@@ -138,6 +138,10 @@ class HapMap:
     def dynamic_objects(self) -> list:
         return [] if self._dynamic is None else list(self._dynamic.objects.values())
 
+    def prepare_dynamic(self) -> None:
+        """Build the run-time collision model and bounding spheres now (else at the first object, ~0.3 s)."""
+        self._dyn()
+
     def _dyn(self):
         if self._dynamic is None:
             from lfdia_drake.hap.dynamic import DynamicState
