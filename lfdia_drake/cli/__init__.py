@@ -32,6 +32,7 @@ SUBCOMMAND_MODULES = [
     "lfdia_drake.cli.experiment_commands",
     "lfdia_drake.cli.gui_commands",
     "lfdia_drake.cli.hardware_commands",
+    "lfdia_drake.cli.hap_commands",
 ]
 
 

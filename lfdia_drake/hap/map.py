@@ -199,14 +199,15 @@ class HapMap:
         save_map(self, path)
 
     @classmethod
-    def load(cls, path, *, scenario) -> "HapMap":
+    def load(cls, path, *, scenario, task_space=None) -> "HapMap":
         """Read a map saved by :meth:`save` for ``scenario``.
 
-        Raises ScenarioError when the robot, scene or task space of the
-        scenario differs from the map's (the message says which) and
-        SchemaError for files of another kind or version.
+        ``task_space`` (a :class:`HapTaskSpace`) is the expected task space
+        when it is not the scenario's own. Raises ScenarioError when the
+        robot, scene or task space differs from the map's (the message says
+        which) and SchemaError for files of another kind or version.
         """
         from lfdia_drake.hap.storage import load_map
 
-        return load_map(path, scenario=scenario)
+        return load_map(path, scenario=scenario, task_space=task_space)
 

@@ -39,10 +39,12 @@ def save_map(hap_map, path) -> Path:
         "dynamic_objects": [dataclasses.asdict(o) for o in m.dynamic_objects],
         "roots": [int(s.root) for s in m.subspaces],
         "objectives": [float(s.objective) for s in m.subspaces],
+        "subspace_sizes": m.subspace_sizes,
+        "r_star_subspace": m.r_star_subspace,
     }
     arrays = {
         "positions": m.positions, "quaternions": m.quaternions, "branches": m.branches,
-        "n_ik": m.n_ik, "free": m.free, "lower": m.lower, "upper": m.upper,
+        "n_ik": m.n_ik, "free": m.free, "lower": m.lower, "upper": m.upper, "status": m.status,
         "meta": np.array(json.dumps(meta)),
     }
     for name in _SUB:
@@ -98,7 +100,7 @@ def read_meta(path) -> tuple[dict, dict]:
     return meta, arrays
 
 
-def load_map(path, *, scenario):
+def load_map(path, *, scenario, task_space=None):
     from lfdia_drake.robot.scenario import DynamicObject
     from lfdia_drake.hap.builder import static_scenario_yaml
     from lfdia_drake.hap.hashing import model_fingerprints
@@ -110,14 +112,17 @@ def load_map(path, *, scenario):
     ts = HapTaskSpace(positions=a["positions"], quaternions=a["quaternions"], frame=meta["frame"])
     opening = float(meta["gripper_opening_m"])
     model = collision_model(static_scenario_yaml(scenario), opening)
-    mine = model_fingerprints(model, task_space_of(scenario) if scenario.task_space is not None else ts)
+    expected = task_space if task_space is not None else (
+        task_space_of(scenario) if scenario.task_space is not None else ts)
+    mine = model_fingerprints(model, expected)
     theirs = meta.get("fingerprints") or {}
     differ = [k for k in ("robot", "scene", "task_space") if mine.get(k) != theirs.get(k)]
     if differ:
+        prints = ", ".join(f"{d} {str(theirs.get(d, '?'))[:12]} vs {mine[d][:12]}" for d in differ)
         raise ScenarioError(
             f"{path}: the map (built for scenario '{meta.get('scenario')}') does not match scenario "
             f"'{scenario.name}': different {', '.join(d.replace('_', ' ') for d in differ)} "
-            f"(fingerprints {', '.join(f'{d} {theirs.get(d, '?')[:12]} vs {mine[d][:12]}' for d in differ)})")
+            f"(fingerprints of map vs scenario: {prints})")
     subspaces = [
         Subspace(configuration=a["subspace_configuration"][k], branch=a["subspace_branch"][k],
                  parent=a["subspace_parent"][k], cost=a["subspace_cost"][k], root=int(meta["roots"][k]),

@@ -125,6 +125,21 @@ class TaskSpace:
 
 
 @dataclasses.dataclass
+class HapSettings:
+    """Parameters of the HAP map of the task space (thesis Section 3.3; see
+    :class:`lfdia_drake.hap.HapParameters` for their meaning and units)."""
+
+    eps_rad: float = 1.0
+    ball_radius_m: float = 0.16
+    interpolation_step_rad: float = 0.1
+    n_subspaces: int = 5
+    n_roots: int = 5
+    c_max: float = 5.0
+    zeta: float = 6.0
+    seed: int = 0
+
+
+@dataclasses.dataclass
 class Scenario:
     """Everything a station, a collision model or HAP needs about a setup.
 
@@ -148,6 +163,7 @@ class Scenario:
     dynamic_objects: List[DynamicObject] = field(default_factory=list)
     superquadrics: List[Superquadric] = field(default_factory=list)
     task_space: Optional[TaskSpace] = None
+    hap: Optional[HapSettings] = None
 
 
 def scenarios_dir() -> Path:

@@ -1,0 +1,107 @@
+"""``lfdia hap`` and ``lfdia hap-report``: build a HAP map of reproducible motions and summarise it."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "hap", help="build the HAP eps-GHA map of reproducible motions (R*) of a scenario",
+        description="Compute the HAP map (thesis Section 3.3) of the scenario's task space and save it as NPZ. "
+                    "Parameters default to the scenario's 'hap' entry, else the reference values.")
+    p.add_argument("--scenario", required=True, metavar="NAME_OR_FILE", help="built-in scenario name or YAML file")
+    p.add_argument("--out", type=Path, required=True, metavar="MAP.npz", help="output map file")
+    p.add_argument("--workers", type=int, help="local worker processes (default 1: this process)")
+    p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--eps", type=float, help="eps, rad (L-inf joint distance of neighbours; default 1.0)")
+    p.add_argument("--ball-radius", type=float, help="neighbour ball radius, m (default 0.16)")
+    p.add_argument("--step", type=float, help="segment collision resolution, rad (default 0.1)")
+    p.add_argument("--subspaces", type=int, help="number of subspaces (default 5)")
+    p.add_argument("--roots", type=int, help="roots per subspace (default 5)")
+    p.add_argument("--c-max", type=float, help="cost of an unreached pose (default 5.0)")
+    p.add_argument("--zeta", type=float, help="root distance bound of later subspaces, rad (default 6.0)")
+    p.add_argument("--seed", type=int, help="seed of the root draws (default 0)")
+    p.add_argument("--plots", type=Path, metavar="DIR", help="also write plots of R* and the classes")
+    p.set_defaults(func=cmd_hap)
+    r = subparsers.add_parser("hap-report", help="coverage and failure classes of a HAP map",
+                              description="Print a HAP map's coverage, subspace sizes and failure classes.")
+    r.add_argument("map", type=Path, metavar="MAP.npz")
+    r.add_argument("--json", action="store_true", help="print a JSON object instead of text")
+    r.set_defaults(func=cmd_hap_report)
+
+
+def resolve_scenario(arg: str):
+    """A built-in scenario by name, or a scenario YAML file."""
+    from lfdia_drake.robot.scenario import load_builtin_scenario, load_scenario
+
+    path = Path(arg)
+    if path.suffix in (".yaml", ".yml") or path.is_file():
+        return load_scenario(path)
+    return load_builtin_scenario(arg)
+
+
+def _parameters(args, scenario):
+    import dataclasses
+
+    from lfdia_drake.hap.builder import parameters_of
+
+    base = parameters_of(scenario)
+    over = {"eps_rad": args.eps, "ball_radius_m": args.ball_radius, "interpolation_step_rad": args.step,
+            "n_subspaces": args.subspaces, "n_roots": args.roots, "c_max": args.c_max, "zeta": args.zeta,
+            "seed": args.seed}
+    return dataclasses.replace(base, **{k: v for k, v in over.items() if v is not None})
+
+
+class _Progress:
+    """A one-line progress bar on a terminal's stderr; silent otherwise."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream = stream
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self.t0 = time.perf_counter()
+
+    def __call__(self, stage, done, total):
+        if not self.tty:
+            return
+        width = 30
+        fill = int(width * done / max(total, 1))
+        self.stream.write(f"\r{stage:<12} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} "
+                          f"{time.perf_counter() - self.t0:6.1f} s")
+        if done == total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def cmd_hap(args) -> int:
+    from lfdia_drake.hap import build_hap_map
+    from lfdia_drake.hap.executor import make_executor
+    from lfdia_drake.hap.report import format_report, map_report
+
+    scenario = resolve_scenario(args.scenario)
+    params = _parameters(args, scenario)
+    executor = make_executor(workers=args.workers, scheduler=args.scheduler)
+    try:
+        hap_map = build_hap_map(scenario, parameters=params, executor=executor, progress=_Progress())
+    finally:
+        executor.close()
+    hap_map.save(args.out)
+    print(format_report(map_report(args.out)))
+    print(f"wrote {args.out}")
+    if args.plots:
+        from lfdia_drake.hap.plots import plot_map
+
+        for path in plot_map(hap_map, args.plots):
+            print(f"wrote {path}")
+    return 0
+
+
+def cmd_hap_report(args) -> int:
+    from lfdia_drake.hap.report import format_report, map_report
+
+    report = map_report(args.map)
+    print(json.dumps(report, indent=2) if args.json else format_report(report))
+    return 0
