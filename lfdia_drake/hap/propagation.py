@@ -21,7 +21,6 @@ import math
 
 import numpy as np
 
-from lfdia_drake.hap.ik_stage import joint_difference
 
 
 @dataclasses.dataclass
@@ -117,19 +116,21 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
     conf = np.full((n, 6), np.nan)
     branch = np.full(n, -1, dtype=np.int8)
     parent = np.full(n, -1, dtype=np.int32)
-    failed: dict = {}  # (u, v) -> set of branches of v whose segment from f(u) collides or leaves the limits
+    failed: dict = {}  # (u, v) -> branches of v whose segment from f(u) collides or leaves the limits
+    alt: dict = {}  # v -> {u: (branch, edge cost)}: u's best candidate for v once (u, v) had a failure
     ptr, dst, rev, best_b, best_c = graph.ptr, graph.dst, graph.rev, graph.best_branch, graph.best_cost
+    w_2pi = 2 * math.pi * np.asarray(wraps, dtype=float)
+    w_inv = np.asarray(wraps, dtype=float) / (2 * math.pi)
     heap = [(0.0, 0, root, root_branch, -1)]
     counter = 1
     tent[root] = 0.0
 
-    def candidate(u, v, e_uv):
-        bad = failed.get((u, v))
-        if bad is None:
-            return int(best_b[e_uv, branch[u]]), float(best_c[e_uv, branch[u]])
-        d = joint_difference(branches[v], conf[u], wraps)
+    def next_candidate(u, v):
+        """u's best branch for v (and the edge cost) among those not yet failed."""
+        d = branches[v] - conf[u]
+        d -= w_2pi * np.floor(d * w_inv + 0.5)
         c = np.where((np.max(np.abs(d), axis=1) <= eps) & free[v], np.sqrt(np.sum(d * d, axis=1)), np.inf)
-        c[list(bad)] = np.inf
+        c[list(failed[(u, v)])] = np.inf
         b = int(np.argmin(c))
         return (b, float(c[b])) if np.isfinite(c[b]) else (-1, math.inf)
 
@@ -142,30 +143,34 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
         else:
             if bv in failed.get((u, v), ()):
                 continue  # a stale duplicate of a rejected candidate
-            d = joint_difference(branches[v, bv], conf[u], wraps)
+            d = branches[v, bv] - conf[u]
+            d -= w_2pi * np.floor(d * w_inv + 0.5)
             q = conf[u] + d
             key = (u, int(branch[u]), v, bv) if u < v else (v, bv, u, int(branch[u]))
-            if np.any(q < lower) or np.any(q > upper) or not segments.free(key, conf[u], d):
+            if (q < lower).any() or (q > upper).any() or not segments.free(key, conf[u], d):
                 failed.setdefault((u, v), set()).add(bv)
-                tent[v] = math.inf
+                alt.setdefault(v, {})[u] = next_candidate(u, v)
+                # v's best remaining candidate over its fixed neighbours (one push; others are
+                # recomputed if it fails too, and later neighbours push when they improve on it)
                 sl = slice(ptr[v], ptr[v + 1])
                 ws = dst[sl]
-                e_wv = rev[sl]
                 bw = branch[ws]
                 fixed = bw >= 0
-                # re-relax v from every fixed neighbour w (table lookup unless (w, v) had failures)
-                cb = np.where(fixed, best_b[e_wv, bw], -1)
-                cc = np.where(fixed, best_c[e_wv, bw], np.inf)
-                for j in np.flatnonzero(fixed):
-                    w = int(ws[j])
-                    if (w, v) in failed:
-                        cb[j], cc[j] = candidate(w, v, e_wv[j])
-                for j in np.flatnonzero(cb >= 0):
-                    w = int(ws[j])
-                    cn = float(cost[w] + cc[j] + penalty[v])
-                    tent[v] = min(tent[v], cn)
-                    heapq.heappush(heap, (cn, counter, v, int(cb[j]), w))
+                e_wv = rev[sl]
+                cb = np.where(fixed, best_b[e_wv, np.maximum(bw, 0)], -1)
+                cc = np.where(fixed, best_c[e_wv, np.maximum(bw, 0)], np.inf)
+                if alt[v]:
+                    pos = {int(w): j for j, w in enumerate(ws)}
+                    for w, (b, ce) in alt[v].items():
+                        cb[pos[w]], cc[pos[w]] = b, ce
+                total = np.where(cb >= 0, cost[ws] + cc, np.inf)
+                j = int(np.argmin(total))
+                if np.isfinite(total[j]):
+                    tent[v] = float(total[j] + penalty[v])
+                    heapq.heappush(heap, (tent[v], counter, v, int(cb[j]), int(ws[j])))
                     counter += 1
+                else:
+                    tent[v] = math.inf
                 continue
         conf[v], branch[v], parent[v], cost[v] = q, bv, u, c
         tent[v] = -1.0  # fixed: never improved again
