@@ -7,6 +7,7 @@ the report dict. To add an experiment, add one line here.
 """
 
 EXPERIMENTS = {
+    "ch3-validation": "lfdia_drake.experiments.ch3_validation",
     "ch4-mtm": "lfdia_drake.experiments.ch4_mtm",
     "ch5-exp1": "lfdia_drake.experiments.ch5_exp1",
     "ch5-exp2": "lfdia_drake.experiments.ch5_exp2",

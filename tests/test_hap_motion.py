@@ -1,0 +1,105 @@
+"""R*-consistent motion generator (thesis Section 3.5) and the Chapter 3 validation experiment."""
+
+import json
+
+import numpy as np
+import pytest
+
+from lfdia_drake.common.rotations import to_rigid_transform
+from lfdia_drake.experiments import ch3_validation as ch3
+from lfdia_drake.hap.motion import RStarReference, TaskSpaceLocator, generate_r_star_motion
+from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.robot.motion import poses_to_joint_trajectory
+from tests.hap_fixtures import wall_map, wall_scenario
+
+
+@pytest.fixture(scope="module")
+def model():
+    return CollisionModel(wall_scenario())
+
+
+def _poses(P, Q):
+    return [to_rigid_transform(p, q) for p, q in zip(P, Q)]
+
+
+def _check_voxels(m, P, Q, voxel):
+    """Each voxel is at a nearest grid position (ties allowed) with the nearest orientation there."""
+    for p, q, v in zip(P, Q, voxel):
+        d = np.linalg.norm(m.positions - p, axis=1)
+        assert d[v] <= d.min() + 1e-9
+        at = np.flatnonzero(np.all(np.isclose(m.positions, m.positions[v]), axis=1))
+        assert abs(m.quaternions[v] @ q) >= np.max(np.abs(m.quaternions[at] @ q)) - 1e-12
+
+
+def test_trajectory_inside_r_star_stays_on_the_map(model):
+    m = wall_map()
+    (t, P, Q), path = ch3.guided_demonstration(m, model)
+    motion = generate_r_star_motion(m, model.kinematics, t, _poses(P, Q), collision_model=model)
+    assert motion.inside.all() and motion.first_outside is None
+    assert motion.first_collision is None and motion.continuous and motion.reproducible
+    q = motion.trajectory.q
+    assert np.abs(np.diff(q, axis=0)).max() < 0.1  # 50 Hz samples: no jump anywhere
+    # at every voxel the path visits, the joint trajectory is the map's own configuration
+    for v in path:
+        k = np.flatnonzero(np.all(np.isclose(P, m.positions[v]), axis=1) & np.isclose(np.abs(Q @ m.quaternions[v]), 1))
+        assert len(k)
+        np.testing.assert_allclose(q[k], np.broadcast_to(m.configurations[v], (len(k), 6)), atol=1e-9)
+    fk = np.array([model.kinematics.fk(qi).translation() for qi in q[::10]])
+    np.testing.assert_allclose(fk, P[::10], atol=1e-9)
+
+
+def test_trajectory_through_the_complement_reports_the_first_offending_sample(model):
+    m = wall_map()
+    t, P, Q = ch3.naive_demonstration()
+    motion = generate_r_star_motion(m, model.kinematics, t, _poses(P, Q), collision_model=model)
+    _check_voxels(m, P, Q, motion.voxel)
+    outside = ~m.in_r_star[motion.voxel]
+    assert outside.any()
+    assert motion.first_outside == int(np.flatnonzero(outside)[0])
+    assert not motion.reproducible
+
+
+def test_reference_plugs_into_poses_to_joint_trajectory(model):
+    m = wall_map()
+    (t, P, Q), _ = ch3.guided_demonstration(m, model)
+    poses = _poses(P, Q)
+    ref = RStarReference(m, model.kinematics, k=4)
+    direct = poses_to_joint_trajectory(model.kinematics, t, poses, q_start=ref(poses[0]), frame="flange",
+                                       reference=ref.for_poses(poses))
+    plain = poses_to_joint_trajectory(model.kinematics, t, poses, q_start=ref(poses[0]), frame="flange")
+    np.testing.assert_allclose(direct.q, generate_r_star_motion(m, model.kinematics, t, poses).trajectory.q)
+    # the k nearest R* poses are the nearest by the combined metric, position first
+    near = ref.nearest(P[0], Q[0])
+    assert len(near) == 4 and m.in_r_star[near].all()
+    assert np.linalg.norm(m.positions[near[0]] - P[0]) <= np.min(np.linalg.norm(m.positions[m.in_r_star] - P[0],
+                                                                                axis=1)) + 1e-9
+    assert plain.q.shape == direct.q.shape
+
+
+def test_locator_matches_brute_force_on_random_poses():
+    m = wall_map()
+    rng = np.random.default_rng(0)
+    P = rng.uniform([-0.5, -0.9, 0.1], [0.5, -0.2, 0.5], (200, 3))
+    Q = m.quaternions[rng.integers(0, len(m), 200)] + rng.normal(0, 0.05, (200, 4))
+    Q /= np.linalg.norm(Q, axis=1, keepdims=True)
+    _check_voxels(m, P, Q, TaskSpaceLocator(m).locate(P, Q))
+
+
+def test_ch3_validation_experiment(tmp_path):
+    from lfdia_drake.cli import main
+    from lfdia_drake.demonstration import read_demonstration
+
+    assert main(["experiment", "ch3-validation", "--out", str(tmp_path)]) == 0
+    report = json.loads((tmp_path / "report.json").read_text())
+    naive, guided = report["naive"], report["guided"]
+    for r in (naive, guided):
+        assert {"complement_voxels_crossed", "max_joint_jump_rad", "max_path_deviation_m", "collisions",
+                "reproducible", "local_controller"} <= set(r)
+    assert naive["complement_voxels_crossed"] > 0 and naive["collisions"] > 0 and not naive["reproducible"]
+    assert not naive["local_controller"]["reproducible"]
+    assert guided["complement_voxels_crossed"] == 0 and guided["collisions"] == 0 and guided["reproducible"]
+    assert guided["max_path_deviation_m"] < 1e-6
+    for name in ("naive", "guided"):
+        demo = read_demonstration(tmp_path / f"{name}_demonstration.csv")
+        assert demo.n_samples == report[name]["samples"] > 100
+    assert set(report["plots"]) == {"ch3_demonstrations.png", "ch3_joints.png"}
