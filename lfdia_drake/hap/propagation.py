@@ -117,7 +117,7 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
     branch = np.full(n, -1, dtype=np.int8)
     parent = np.full(n, -1, dtype=np.int32)
     failed: dict = {}  # (u, v) -> branches of v whose segment from f(u) collides or leaves the limits
-    alt: dict = {}  # v -> {u: (branch, edge cost)}: u's best candidate for v once (u, v) had a failure
+    alt: dict = {}  # v -> {j: (branch, edge cost)}: best candidate from v's j-th neighbour after a failure
     ptr, dst, rev, best_b, best_c = graph.ptr, graph.dst, graph.rev, graph.best_branch, graph.best_cost
     w_2pi = 2 * math.pi * np.asarray(wraps, dtype=float)
     w_inv = np.asarray(wraps, dtype=float) / (2 * math.pi)
@@ -149,20 +149,19 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
             key = (u, int(branch[u]), v, bv) if u < v else (v, bv, u, int(branch[u]))
             if (q < lower).any() or (q > upper).any() or not segments.free(key, conf[u], d):
                 failed.setdefault((u, v), set()).add(bv)
-                alt.setdefault(v, {})[u] = next_candidate(u, v)
-                # v's best remaining candidate over its fixed neighbours (one push; others are
-                # recomputed if it fails too, and later neighbours push when they improve on it)
                 sl = slice(ptr[v], ptr[v + 1])
                 ws = dst[sl]
+                # alt[v][j]: the best not-yet-failed candidate from v's j-th neighbour
+                alt.setdefault(v, {})[int(np.flatnonzero(ws == u)[0])] = next_candidate(u, v)
+                # v's best remaining candidate over its fixed neighbours (one push; others are
+                # recomputed if it fails too, and later neighbours push when they improve on it)
                 bw = branch[ws]
                 fixed = bw >= 0
                 e_wv = rev[sl]
                 cb = np.where(fixed, best_b[e_wv, np.maximum(bw, 0)], -1)
                 cc = np.where(fixed, best_c[e_wv, np.maximum(bw, 0)], np.inf)
-                if alt[v]:
-                    pos = {int(w): j for j, w in enumerate(ws)}
-                    for w, (b, ce) in alt[v].items():
-                        cb[pos[w]], cc[pos[w]] = b, ce
+                for j, (b, ce) in alt[v].items():
+                    cb[j], cc[j] = b, ce
                 total = np.where(cb >= 0, cost[ws] + cc, np.inf)
                 j = int(np.argmin(total))
                 if np.isfinite(total[j]):
