@@ -49,13 +49,21 @@ class MotionGenerator(LeafSystem):
     updated every ``period`` s (0.002 for a 500 Hz RTDE loop). ``collision``: an object with ``in_collision(q) -> bool``
     (e.g. :class:`lfdia_drake.collision.CollisionModel`), checked every
     ``collision_every`` updates.
+
+    ``reference``, if given, is ``reference(X_WT, q) -> q_ref`` (6,) rad,
+    called with the configuration the branch would otherwise be chosen
+    near; the branch nearest to q_ref is taken instead, e.g.
+    :class:`lfdia_drake.hap.motion.RStarReference` (the HAP map's R*
+    configurations, Section 3.5). The step from the last command is still
+    bounded by ``max_step_rad``.
     """
 
     def __init__(self, kinematics, *, q_initial, frame: str = "tcp", period: float = 0.002,
                  max_step_rad: float = MAX_JOINT_STEP_RAD, max_tracking_error_rad: float | None = 0.3,
-                 collision=None, collision_every: int = 5, interpolate: bool = False):
+                 collision=None, collision_every: int = 5, interpolate: bool = False, reference=None):
         super().__init__()
         self._kinematics = kinematics
+        self._reference = reference
         self._frame = frame
         kinematics.tool_transform(frame)  # validates the name
         self.period = check_positive(period, name="period")
@@ -132,6 +140,8 @@ class MotionGenerator(LeafSystem):
         if len(branches) == 0:
             return NO_IK, q_prev
         ref = q_prev if measured is None else measured
+        if self._reference is not None:
+            ref = np.asarray(self._reference(X_WT, ref), float)
         shifted = nearest_equivalent(branches, ref)  # each branch's 2 pi shift nearest ref (choose_branch)
         q = shifted[int(np.argmin(np.sum((shifted - ref) ** 2, axis=1)))]
         if np.max(np.abs(q - q_prev)) > self.max_step_rad:
