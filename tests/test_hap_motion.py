@@ -103,3 +103,29 @@ def test_ch3_validation_experiment(tmp_path):
         demo = read_demonstration(tmp_path / f"{name}_demonstration.csv")
         assert demo.n_samples == report[name]["samples"] > 100
     assert set(report["plots"]) == {"ch3_demonstrations.png", "ch3_joints.png"}
+
+
+def test_motion_generator_system_follows_the_r_star_reference(model):
+    from pydrake.systems.framework import DiagramBuilder
+
+    from lfdia_drake.systems.motion_generator import MotionGenerator
+
+    m = wall_map()
+    v = int(np.flatnonzero(m.in_r_star)[10])
+    X = to_rigid_transform(m.positions[v], m.quaternions[v])
+    calls = []
+    ref = RStarReference(m, model.kinematics, k=3)
+
+    def spy(X_WT, q_prev):
+        calls.append(np.array(q_prev))
+        return ref(X_WT, q_prev)
+
+    q0 = m.configurations[v] + 0.05
+    gen = MotionGenerator(model.kinematics, q_initial=q0, frame="flange", reference=spy)
+    ctx = gen.CreateDefaultContext()
+    gen.get_input_port(0).FixValue(ctx, X)
+    state = gen.AllocateDiscreteVariables()
+    gen.CalcForcedDiscreteVariableUpdate(ctx, state)
+    np.testing.assert_allclose(state.get_vector(0).CopyToVector(), m.configurations[v], atol=1e-12)
+    assert state.get_vector(1).CopyToVector()[0] == 1.0
+    np.testing.assert_allclose(calls[0], q0)
