@@ -25,11 +25,11 @@ def wall_map():
 
 
 def small_wall_scenario():
-    """chapter3_wall with a coarser task space (0.2 m grid, 3 orientations): 5 x 4 x 2 x 3 = 120 poses."""
+    """chapter3_wall with a coarser task space (0.15 m grid, 2 orientations): 7 x 5 x 3 x 2 = 210 poses."""
     s = wall_scenario()
     ts = s.task_space
-    small = TaskSpace(lower=[-0.4, -0.85, 0.15], upper=[0.4, -0.25, 0.35], step=0.2,
-                      orientations=list(ts.orientations[:3]), frame=ts.frame)
+    small = TaskSpace(lower=[-0.45, -0.85, 0.15], upper=[0.45, -0.25, 0.45], step=0.15,
+                      orientations=list(ts.orientations[:2]), frame=ts.frame)
     return dataclasses.replace(s, task_space=small)
 
 

@@ -76,7 +76,7 @@ def test_cli_hap_and_report(tmp_path, capsys):
     assert "R* (reproducible)" in text and str(out) in text
     assert main(["hap-report", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert report["poses"] == 120 and report["scenario"] == "chapter3_wall" and report["eps_rad"] == 0.9
+    assert report["poses"] == 210 and report["scenario"] == "chapter3_wall" and report["eps_rad"] == 0.9
     assert report["parameters"]["n_roots"] == 3
     assert report["subspace_sizes"] == sorted(report["subspace_sizes"], reverse=True)
     assert report["r_star_size"] == report["subspace_sizes"][0]

@@ -102,7 +102,7 @@ class DaskHapExecutor:
     it there.
     """
 
-    def __init__(self, address: str | None = None, *, client=None, timeout_s: float = 10.0):
+    def __init__(self, address: str | None = None, *, client=None, timeout_s: float = 5.0):
         try:
             from distributed import Client
         except ImportError:
@@ -122,7 +122,9 @@ class DaskHapExecutor:
     def map(self, fn, shared, args_list, progress=None):
         from distributed import as_completed
 
-        [handle] = self.client.scatter([shared], broadcast=True)
+        # unique key per call: a content-hashed key is shared with the previous call's
+        # scatter, which the scheduler may release while this call uses it
+        handle = self.client.scatter(shared, broadcast=True, hash=False)
         futures = [self.client.submit(fn, handle, *args, pure=False) for args in args_list]
         index = {f.key: i for i, f in enumerate(futures)}
         out = [None] * len(futures)
