@@ -28,7 +28,7 @@ from lfdia_drake.hap.executor import SerialExecutor
 from lfdia_drake.hap.ik_stage import joint_difference
 from lfdia_drake.hap.parameters import HapParameters
 from lfdia_drake.hap.task_space import HapTaskSpace, task_space_of
-from lfdia_drake.hap.worker import ProblemData, collision_model, ik_task, root_task
+from lfdia_drake.hap.worker import ProblemData, collision_model, ik_task, root_task, static_scenario_yaml
 
 #: Poses per IK task.
 IK_CHUNK = 500
@@ -40,13 +40,6 @@ def parameters_of(scenario) -> HapParameters:
     if cfg is None:
         return HapParameters()
     return HapParameters.from_dict(dataclasses.asdict(cfg), where=f"scenario '{scenario.name}': hap")
-
-
-def static_scenario_yaml(scenario) -> str:
-    """The scenario without its dynamic objects, as Drake YAML text (what workers rebuild)."""
-    from pydrake.common.yaml import yaml_dump_typed
-
-    return yaml_dump_typed(dataclasses.replace(scenario, dynamic_objects=[]))
 
 
 def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor=None, progress=None,

@@ -207,7 +207,11 @@ class HapMap:
         robot, scene or task space differs from the map's (the message says
         which) and SchemaError for files of another kind or version.
         """
-        from lfdia_drake.hap.storage import load_map
+        from lfdia_drake.hap.storage import load_map_parts
 
-        return load_map(path, scenario=scenario, task_space=task_space)
+        kwargs, objects = load_map_parts(path, scenario=scenario, task_space=task_space)
+        hap_map = cls(**kwargs)
+        for obj in objects:
+            hap_map.set_dynamic_object(obj)
+        return hap_map
 

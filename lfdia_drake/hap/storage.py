@@ -100,13 +100,12 @@ def read_meta(path) -> tuple[dict, dict]:
     return meta, arrays
 
 
-def load_map(path, *, scenario, task_space=None):
-    from lfdia_drake.robot.scenario import DynamicObject
-    from lfdia_drake.hap.builder import static_scenario_yaml
+def load_map_parts(path, *, scenario, task_space=None) -> tuple[dict, list]:
+    """(HapMap keyword arguments, dynamic objects to re-apply) of the map file at ``path``."""
     from lfdia_drake.hap.hashing import model_fingerprints
-    from lfdia_drake.hap.map import HapMap
     from lfdia_drake.hap.task_space import task_space_of
-    from lfdia_drake.hap.worker import collision_model
+    from lfdia_drake.hap.worker import collision_model, static_scenario_yaml
+    from lfdia_drake.robot.scenario import DynamicObject
 
     meta, a = read_meta(path)
     ts = HapTaskSpace(positions=a["positions"], quaternions=a["quaternions"], frame=meta["frame"])
@@ -129,10 +128,8 @@ def load_map(path, *, scenario, task_space=None):
                  objective=float(meta["objectives"][k]))
         for k in range(len(meta["roots"]))
     ]
-    m = HapMap(scenario=scenario, task_space=ts, parameters=HapParameters.from_dict(meta["parameters"]),
-               branches=a["branches"], n_ik=a["n_ik"], free=a["free"], subspaces=subspaces, lower=a["lower"],
-               upper=a["upper"], build_time_s=float(meta["build_time_s"]), gripper_opening=opening,
-               fingerprints=theirs)
-    for d in meta.get("dynamic_objects", []):
-        m.set_dynamic_object(DynamicObject(**d))
-    return m
+    kwargs = dict(scenario=scenario, task_space=ts, parameters=HapParameters.from_dict(meta["parameters"]),
+                  branches=a["branches"], n_ik=a["n_ik"], free=a["free"], subspaces=subspaces, lower=a["lower"],
+                  upper=a["upper"], build_time_s=float(meta["build_time_s"]), gripper_opening=opening,
+                  fingerprints=theirs)
+    return kwargs, [DynamicObject(**d) for d in meta.get("dynamic_objects", [])]

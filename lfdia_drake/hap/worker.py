@@ -42,6 +42,13 @@ class ProblemData:
         return h.hexdigest()
 
 
+def static_scenario_yaml(scenario) -> str:
+    """The scenario without its dynamic objects, as Drake YAML text (what workers rebuild)."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    return yaml_dump_typed(dataclasses.replace(scenario, dynamic_objects=[]))
+
+
 def collision_model(scenario_yaml: str, gripper_opening: float):
     """A cached static CollisionModel of the scenario (no dynamic objects)."""
     key = (hashlib.sha256(scenario_yaml.encode()).hexdigest(), float(gripper_opening))
