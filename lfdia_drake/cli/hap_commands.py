@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -15,7 +16,8 @@ def register(subparsers) -> None:
                     "Parameters default to the scenario's 'hap' entry, else the reference values.")
     p.add_argument("--scenario", required=True, metavar="NAME_OR_FILE", help="built-in scenario name or YAML file")
     p.add_argument("--out", type=Path, required=True, metavar="MAP.npz", help="output map file")
-    p.add_argument("--workers", type=int, help="local worker processes (default 1: this process)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="local worker processes (default: one per core; 1 = in this process)")
     p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--eps", type=float, help="eps, rad (L-inf joint distance of neighbours; default 1.0)")
     p.add_argument("--ball-radius", type=float, help="neighbour ball radius, m (default 0.16)")
