@@ -71,9 +71,12 @@ def test_cli_hap_and_report(tmp_path, capsys):
     scenario_file = tmp_path / "small.yaml"
     scenario_file.write_text(yaml_dump_typed(small_wall_scenario()))
     out = tmp_path / "map.npz"
-    assert main(["hap", "--scenario", str(scenario_file), "--out", str(out), "--eps", "0.9", "--roots", "3"]) == 0
+    plots = tmp_path / "plots"
+    assert main(["hap", "--scenario", str(scenario_file), "--out", str(out), "--eps", "0.9", "--roots", "3",
+                 "--plots", str(plots)]) == 0
     text = capsys.readouterr().out
     assert "R* (reproducible)" in text and str(out) in text
+    assert sorted(p.name for p in plots.glob("*.png")) == ["hap_classes.png", "hap_orientations.png"]
     assert main(["hap-report", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["poses"] == 210 and report["scenario"] == "chapter3_wall" and report["eps_rad"] == 0.9

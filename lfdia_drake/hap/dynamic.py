@@ -7,6 +7,12 @@ scene; nothing is recomputed. What the objects block is kept per key, so
 removing an object re-checks only what it blocked against the objects that
 remain, and removing all of them restores the static map exactly.
 
+The thesis removes from R* the mapped configurations that collide; here a
+subspace also loses the parts that only a blocked configuration or tree
+edge connected to the rest (:meth:`HapMap._effective`), so every pose left
+in R* is still joined to its neighbours by eps-close, collision-free
+segments.
+
 Keys: a configuration is (pose i, branch b), flat ``i * 8 + b`` (a mapped
 configuration is a 2 pi shift of a branch, the same physical arm); a tree
 edge is (subspace k, child pose v), flat ``k * N + v``, the segment from

@@ -75,6 +75,8 @@ class HapMap:
         return self.scenario.name
 
     def _effective(self, k: int) -> np.ndarray:
+        """Members (N,) bool of subspace k under the current objects: its largest part connected
+        through free configurations and free tree edges."""
         s = self.subspaces[k]
         mapped = s.branch >= 0
         if self._dynamic is None or not (self._dynamic.blocked_cfg.any() or self._dynamic.blocked_edge.any()):
@@ -87,10 +89,11 @@ class HapMap:
         child = child[ok[s.parent[child]] & ~self._dynamic.blocked_edge[k * N + child]]
         g = coo_matrix((np.ones(len(child)), (child, s.parent[child])), shape=(N, N))
         _, label = connected_components(g, directed=False)
-        label = np.where(ok, label, -1)
-        counts = np.bincount(label[ok], minlength=N) if ok.any() else np.zeros(N, int)
         if not ok.any():
             return ok
+        label = np.where(ok, label, -1)
+        counts = np.bincount(label[ok], minlength=N)
+        # the largest connected part; the root's on a tie, else the one with the lowest pose index
         best = np.flatnonzero(counts == counts.max())
         keep = label[s.root] if ok[s.root] and label[s.root] in best else best[0]
         return label == keep

@@ -22,7 +22,7 @@ import dataclasses
 import numpy as np
 from scipy.spatial import cKDTree
 
-from lfdia_drake.common.errors import InputError, KinematicsError
+from lfdia_drake.common.errors import InputError
 from lfdia_drake.common.rotations import from_rigid_transform
 from lfdia_drake.robot.kinematics import nearest_equivalent
 from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD, JointTrajectory, poses_to_joint_trajectory
@@ -143,7 +143,8 @@ def generate_r_star_motion(hap_map, kinematics, t, poses, *, q_start=None, k: in
     """Joint trajectory for ``poses`` (RigidTransforms X_WT of ``frame``) that stays with R*.
 
     ``q_start`` (6,) rad defaults to the R* reference of the first pose.
-    ``collision_model`` (a CollisionModel) checks every sample.
+    ``collision_model`` (a CollisionModel) checks every sample. Raises
+    KinematicsError naming the first sample without an IK solution.
     """
     ref = RStarReference(hap_map, kinematics, k=k, frame=frame)
     frame = ref.frame
@@ -153,11 +154,8 @@ def generate_r_star_motion(hap_map, kinematics, t, poses, *, q_start=None, k: in
     voxel = TaskSpaceLocator(hap_map).locate(P, Q)
     inside = hap_map.in_r_star[voxel]
     q0 = ref(poses[0]) if q_start is None else np.asarray(q_start, float)
-    try:
-        traj = poses_to_joint_trajectory(kinematics, t, poses, q_start=q0, frame=frame,
-                                         reference=ref.for_poses(poses))
-    except KinematicsError:
-        raise
+    traj = poses_to_joint_trajectory(kinematics, t, poses, q_start=q0, frame=frame,
+                                     reference=ref.for_poses(poses))
     coll = np.zeros(len(t), bool) if collision_model is None else collision_model.in_collision_batch(traj.q)
     first_out = None if inside.all() else int(np.argmin(inside))
     first_coll = int(np.argmax(coll)) if coll.any() else None
