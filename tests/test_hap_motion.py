@@ -126,6 +126,6 @@ def test_motion_generator_system_follows_the_r_star_reference(model):
     gen.get_input_port(0).FixValue(ctx, X)
     state = gen.AllocateDiscreteVariables()
     gen.CalcForcedDiscreteVariableUpdate(ctx, state)
-    np.testing.assert_allclose(state.get_vector(0).CopyToVector(), m.configurations[v], atol=1e-12)
-    assert state.get_vector(1).CopyToVector()[0] == 1.0
+    np.testing.assert_allclose(state.get_vector(0).CopyToVector()[:6], m.configurations[v], atol=1e-12)
+    assert state.get_vector(1).CopyToVector()[0] == 1.0  # running, no stop
     np.testing.assert_allclose(calls[0], q0)
