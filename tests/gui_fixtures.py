@@ -88,3 +88,13 @@ def fraction_with(mask, pixels, radius: int = 3) -> float:
         if 0 <= r < h and 0 <= c < w:
             hits += bool(mask[max(r - radius, 0):r + radius + 1, max(c - radius, 0):c + radius + 1].any())
     return hits / max(len(pixels), 1)
+
+
+def free_port() -> int:
+    """A TCP port free on the loopback interface now (for a Meshcat server in a test), so that
+    tests, and test runs side by side on one machine, do not collide on fixed ports."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

@@ -12,7 +12,7 @@ from lfdia_drake.common.errors import GuidanceError
 from lfdia_drake.guidance.operator import Phase
 from lfdia_drake.robot.scenario import load_builtin_scenario
 
-from .gui_fixtures import HandMap
+from .gui_fixtures import HandMap, free_port
 
 DEMO = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstrations" / "pick_and_place.csv"
 
@@ -21,7 +21,7 @@ DEMO = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstra
 def meshcat():
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    return Meshcat(MeshcatParams(host="127.0.0.1", port=7481))
+    return Meshcat(MeshcatParams(host="127.0.0.1", port=free_port()))
 
 
 X_LIMIT = 0.5  # the hand-made map is reproducible pointing down for x <= 0.5 m
@@ -127,11 +127,12 @@ def test_record_from_a_playback_source_writes_every_frame(meshcat, tmp_path):
 
 
 def test_lfdia_gui_prints_the_url_and_stops(tmp_path):
+    port = free_port()
     out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
-                          "7483", "--duration", "1.5", "--data", str(tmp_path)],
+                          str(port), "--duration", "1.5", "--data", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "LfD-IA interface: http://localhost:7483" in out.stdout
+    assert f"LfD-IA interface: http://localhost:{port}" in out.stdout
     bad = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--source",
                           "webcam"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--source 'webcam'" in bad.stderr
@@ -179,7 +180,7 @@ def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
     import time
 
     proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
-                             "7485", "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             str(free_port()), "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
         line = ""

@@ -16,11 +16,10 @@ from lfdia_drake.demonstration import read_demonstration
 from lfdia_drake.guidance.operator import Phase
 from lfdia_drake.robot.scenario import DynamicObject, load_builtin_scenario
 
-from .gui_fixtures import HandMap, fraction_with, is_blue, is_red, is_reddish, png_to_array, project
+from .gui_fixtures import HandMap, free_port, fraction_with, is_blue, is_red, is_reddish, png_to_array, project
 
 pytestmark = pytest.mark.skipif(find_chromium() is None, reason="needs chromium (.ci/run installs it)")
 
-PORT = 7471
 
 
 class ScriptedSource:
@@ -52,7 +51,7 @@ def gui(tmp_path_factory):
 
     scenario = load_builtin_scenario("chapter3_wall")
     hand = HandMap(scenario.task_space, blocked_below)
-    meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=PORT))
+    meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=free_port()))
     source = ScriptedSource([-0.3, -0.55, 0.5], [0.0, 1.0, 0.0, 0.0])
     app = GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source,
                  data_root=tmp_path_factory.mktemp("gui_data"), chunk_size=5)
@@ -190,7 +189,7 @@ def test_sliders_and_keyboard_move_the_device(tmp_path):
     from lfdia_drake.apps.gui.sources import SliderSource
     from lfdia_drake.guidance.poses import DOWN
 
-    meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=PORT + 1))
+    meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=free_port()))
     src = SliderSource(meshcat, (np.array([0.1, -0.5, 0.3]), DOWN))
     np.testing.assert_allclose(src.pose(0.0)[0], [0.1, -0.5, 0.3], atol=1e-9)
     with HeadlessPage(meshcat.web_url(), width=640, height=480, timeout_s=60) as page:

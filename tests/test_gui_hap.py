@@ -8,6 +8,8 @@ import pytest
 
 from lfdia_drake.robot.scenario import DynamicObject, load_builtin_scenario
 
+from .gui_fixtures import free_port
+
 # The HAP map is issue 9's (branch hap); these tests run once it is merged.
 pytestmark = pytest.mark.skipif(not hasattr(__import__("lfdia_drake.hap", fromlist=["x"]), "build_hap_map"),
                                 reason="lfdia_drake.hap.build_hap_map is not in this build (issue 9)")
@@ -43,7 +45,7 @@ def hap_app(tmp_path_factory):
     scenario = dataclasses.replace(scenario, dynamic_objects=[WELD_BOX])
     hap_map = build_hap_map(scenario)
     source = TrackedBox([0.0, -0.55, 0.5], [0.0, 1.0, 0.0, 0.0])
-    app = GuiApp(Meshcat(MeshcatParams(host="127.0.0.1", port=7491)), scenario=scenario, hap_map=hap_map,
+    app = GuiApp(Meshcat(MeshcatParams(host="127.0.0.1", port=free_port())), scenario=scenario, hap_map=hap_map,
                  source=source, data_root=tmp_path_factory.mktemp("hap_gui"), show_scene=False)
     yield app, source
     app.close()
@@ -106,11 +108,12 @@ def test_lfdia_gui_serves_a_saved_hap_map_with_csv_playback(tmp_path):
     path = tmp_path / "wall.npz"
     build_hap_map(load_builtin_scenario("chapter3_wall")).save(path)
     demo = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstrations" / "pick_and_place.csv"
+    port = free_port()
     out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--map",
-                          str(path), "--source", f"csv:{demo}", "--port", "7493", "--duration", "1.5",
+                          str(path), "--source", f"csv:{demo}", "--port", str(port), "--duration", "1.5",
                           "--data", str(tmp_path / "data")], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "LfD-IA interface: http://localhost:7493" in out.stdout
+    assert f"LfD-IA interface: http://localhost:{port}" in out.stdout
     other = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "lfdia_validation", "--map",
                             str(path), "--duration", "0.5"], capture_output=True, text=True, timeout=120)
     assert other.returncode == 2 and "lfdia gui: error:" in other.stderr  # a map of another scenario is refused

@@ -5,7 +5,7 @@ import numpy as np
 from lfdia_drake.common.rotations import from_rigid_transform
 from lfdia_drake.robot.scenario import load_builtin_scenario
 
-from .gui_fixtures import HandMap
+from .gui_fixtures import HandMap, free_port
 
 
 class Device:
@@ -29,7 +29,7 @@ def test_robot_follows_the_device_and_stops_where_it_cannot(tmp_path):
 
     scenario = load_builtin_scenario("chapter3_wall")
     device = Device([0.0, -0.5, 0.3], [0.0, 1.0, 0.0, 0.0])
-    app = GuiApp(Meshcat(MeshcatParams(host="127.0.0.1", port=7497)), scenario=scenario,
+    app = GuiApp(Meshcat(MeshcatParams(host="127.0.0.1", port=free_port())), scenario=scenario,
                  hap_map=HandMap(scenario.task_space, lambda p, z: np.zeros(len(p), int)), source=device,
                  data_root=tmp_path)
     app.step()
