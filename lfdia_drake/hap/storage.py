@@ -11,12 +11,11 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from lfdia_drake.common.atomic_io import atomic_write_bytes
 from lfdia_drake.common.errors import ScenarioError, SchemaError
 from lfdia_drake.hap.parameters import HapParameters
 from lfdia_drake.hap.propagation import Subspace
@@ -51,24 +50,7 @@ def save_map(hap_map, path) -> Path:
         arrays[f"subspace_{name}"] = np.stack([getattr(s, name) for s in m.subspaces])
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    return _atomic_write_bytes(path, buf.getvalue())
-
-
-def _atomic_write_bytes(path, data: bytes) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def read_meta(path) -> tuple[dict, dict]:
