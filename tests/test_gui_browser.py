@@ -21,7 +21,6 @@ from .gui_fixtures import HandMap, free_port, fraction_with, is_blue, is_red, is
 pytestmark = pytest.mark.skipif(find_chromium() is None, reason="needs chromium (.ci/run installs it)")
 
 
-
 class ScriptedSource:
     """Device pose set by the test; a workpiece that stays put."""
 
