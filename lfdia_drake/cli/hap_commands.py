@@ -59,11 +59,14 @@ def _parameters(args, scenario):
 
 
 class _Progress:
-    """A one-line progress bar on a terminal's stderr; silent otherwise."""
+    """A one-line progress bar on a terminal's stderr; silent otherwise (and with ``lfdia --quiet``)."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
+    def __init__(self, stream=None):
+        from lfdia_drake.common import progress
+
+        # the stream is looked up now, not at import: sys.stderr may have been replaced since
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = progress.enabled() if stream is None else (hasattr(stream, "isatty") and stream.isatty())
         self.t0 = time.perf_counter()
 
     def __call__(self, stage, done, total):
