@@ -38,3 +38,8 @@ def test_phases_on_a_terminal_and_silence_otherwise(tmp_path):
     res = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "inspect-demo", demo], capture_output=True,
                          text=True, timeout=120)
     assert res.returncode == 0 and "..." not in res.stderr  # not a terminal: quiet
+
+
+def test_a_long_experiment_ticks_on_a_terminal(tmp_path):
+    code, text = _run_on_a_terminal(["experiment", "radial-vs-exact", "--out", str(tmp_path / "r")])
+    assert code == 0 and "... experiment radial-vs-exact" in text and "done in" in text

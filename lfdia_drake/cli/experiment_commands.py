@@ -36,7 +36,9 @@ def cmd_experiment(args) -> int:
 
     if args.name not in EXPERIMENTS:
         raise InputError(f"unknown experiment {args.name!r}; known: {', '.join(sorted(EXPERIMENTS))}")
-    with staged_output_dir(args.out) as staging:
+    from lfdia_drake.common import progress
+
+    with staged_output_dir(args.out) as staging, progress.ticking(f"experiment {args.name}"):
         report = run_experiment(args.name, staging)
     print(f"{args.name}: wrote {Path(args.out) / 'report.json'}" +
           (f" and {', '.join(report.get('plots', []))}" if report.get("plots") else ""))

@@ -7,6 +7,9 @@ Shown only when stderr is a terminal and the user did not ask for quiet
 from __future__ import annotations
 
 import sys
+import threading
+import time
+from contextlib import contextmanager
 
 _quiet = False
 
@@ -34,3 +37,27 @@ def bar(iterable=None, *, total=None, desc: str = "", unit: str = "it"):
 
     return tqdm(iterable, total=total, desc=desc, unit=unit, disable=not enabled(), file=sys.stderr,
                 leave=False, dynamic_ncols=True)
+
+
+@contextmanager
+def ticking(label: str, *, period_s: float = 0.5):
+    """While the block runs, show ``... label  12 s`` on a terminal, updated in place
+    (for long work with no natural steps to count); nothing when progress is off."""
+    if not enabled():
+        yield
+        return
+    stop = threading.Event()
+    start = time.monotonic()
+
+    def tick():
+        while not stop.wait(period_s):
+            print(f"\r... {label}  {time.monotonic() - start:5.0f} s", end="", file=sys.stderr, flush=True)
+
+    thread = threading.Thread(target=tick, name="lfdia-progress", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(timeout=1.0)
+        print(f"\r... {label}  done in {time.monotonic() - start:.0f} s", file=sys.stderr, flush=True)
