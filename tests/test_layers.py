@@ -1,9 +1,9 @@
 """The architecture rule of pyproject.toml, checked with import-linter.
 
-systems/, diagrams/ and models/ install as subpackages of lfdia_drake but
-live beside it, where import-linter (which walks one package folder) does
-not look; the test assembles the installed tree in a temporary folder and
-lints that.
+systems/, diagrams/ and models/ live beside lfdia_drake/ (design card) and
+are linked into it (lfdia_drake/systems -> ../systems, ...), so import-linter,
+which walks the package's folder, sees the whole installed tree when run
+from the project root, as here.
 """
 
 import ast
@@ -16,15 +16,10 @@ import grimp
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-MAPPED = {"systems": "systems", "diagrams": "diagrams", "models": "models"}
-
-
 def assemble(tmp: Path) -> Path:
-    pkg = tmp / "lfdia_drake"
+    """A copy of the source tree (links followed) to inject wrong-way imports into."""
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.csv", "*.urdf", "*.sdf", "*.yaml", "*.md")
-    shutil.copytree(ROOT / "lfdia_drake", pkg, ignore=ignore)
-    for name, folder in MAPPED.items():
-        shutil.copytree(ROOT / folder, pkg / name, ignore=ignore)
+    shutil.copytree(ROOT / "lfdia_drake", tmp / "lfdia_drake", ignore=ignore)
     return tmp
 
 
@@ -35,8 +30,10 @@ def lint(tmp: Path) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)
 
 
-def test_layer_contracts_hold(tmp_path):
-    res = lint(assemble(tmp_path))
+def test_layer_contracts_hold():
+    for name in ("systems", "diagrams", "models"):
+        assert (ROOT / "lfdia_drake" / name).resolve() == (ROOT / name).resolve()
+    res = lint(ROOT)
     assert res.returncode == 0, res.stdout + res.stderr
 
 
