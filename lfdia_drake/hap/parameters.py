@@ -6,6 +6,9 @@ import dataclasses
 import math
 
 from lfdia_drake.common.errors import InputError
+from lfdia_drake.robot.scenario import HapSettings
+
+_DEFAULTS = HapSettings()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,14 +41,15 @@ class HapParameters:
         Seed of the root draws (maps are deterministic for a seed).
     """
 
-    eps_rad: float = 1.0
-    ball_radius_m: float = 0.16
-    interpolation_step_rad: float = 0.1
-    n_subspaces: int = 5
-    n_roots: int = 5
-    c_max: float = 5.0
-    zeta: float = 6.0
-    seed: int = 0
+    # defaults: the scenario schema's (one source of the NOTES values)
+    eps_rad: float = _DEFAULTS.eps_rad
+    ball_radius_m: float = _DEFAULTS.ball_radius_m
+    interpolation_step_rad: float = _DEFAULTS.interpolation_step_rad
+    n_subspaces: int = _DEFAULTS.n_subspaces
+    n_roots: int = _DEFAULTS.n_roots
+    c_max: float = _DEFAULTS.c_max
+    zeta: float = _DEFAULTS.zeta
+    seed: int = _DEFAULTS.seed
 
     def __post_init__(self):
         for name in ("eps_rad", "ball_radius_m", "interpolation_step_rad", "c_max", "zeta"):
