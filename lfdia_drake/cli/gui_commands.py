@@ -38,29 +38,6 @@ def load_scenario_arg(text: str):
     raise InputError(f"--scenario {text!r}: neither a built-in scenario ({', '.join(builtin_scenarios())}) nor a file")
 
 
-class _Progress:
-    """Map-building progress as tqdm bars (lfdia_drake.common.progress): ``(done, total)`` or ``(stage, done, total)``."""
-
-    def __init__(self, label: str):
-        self.label, self.stage, self.bar, self.done = label, None, None, 0
-
-    def __call__(self, *args) -> None:
-        from lfdia_drake.common import progress
-
-        stage, done, total = args if len(args) == 3 else (self.label, *args)
-        if stage != self.stage:
-            self.close()
-            self.stage, self.done = stage, 0
-            self.bar = progress.bar(total=total, desc=stage, unit="pose")
-        self.bar.update(done - self.done)
-        self.done = done
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-            self.bar = None
-
-
 def load_or_build_map(scenario, map_path):
     """The HAP map (``lfdia_drake.hap``) when available, else the reachability stand-in."""
     try:
@@ -71,7 +48,9 @@ def load_or_build_map(scenario, map_path):
         if HapMap is None:
             raise InputError(f"--map {map_path}: reading HAP maps needs lfdia_drake.hap, which this build lacks")
         return HapMap.load(map_path, scenario=scenario)
-    report = _Progress("map")
+    from lfdia_drake.common.progress import StageProgress
+
+    report = StageProgress("map")
     try:
         if build_hap_map is not None:
             return build_hap_map(scenario, progress=report)

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
-import time
 from pathlib import Path
 
 
@@ -58,29 +56,6 @@ def _parameters(args, scenario):
     return dataclasses.replace(base, **{k: v for k, v in over.items() if v is not None})
 
 
-class _Progress:
-    """A one-line progress bar on a terminal's stderr; silent otherwise (and with ``lfdia --quiet``)."""
-
-    def __init__(self, stream=None):
-        from lfdia_drake.common import progress
-
-        # the stream is looked up now, not at import: sys.stderr may have been replaced since
-        self.stream = sys.stderr if stream is None else stream
-        self.tty = progress.enabled() if stream is None else (hasattr(stream, "isatty") and stream.isatty())
-        self.t0 = time.perf_counter()
-
-    def __call__(self, stage, done, total):
-        if not self.tty:
-            return
-        width = 30
-        fill = int(width * done / max(total, 1))
-        self.stream.write(f"\r{stage:<12} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} "
-                          f"{time.perf_counter() - self.t0:6.1f} s")
-        if done == total:
-            self.stream.write("\n")
-        self.stream.flush()
-
-
 def cmd_hap(args) -> int:
     from lfdia_drake.hap import build_hap_map
     from lfdia_drake.hap.executor import make_executor
@@ -88,10 +63,14 @@ def cmd_hap(args) -> int:
 
     scenario = resolve_scenario(args.scenario)
     params = _parameters(args, scenario)
+    from lfdia_drake.common.progress import StageProgress
+
     executor = make_executor(workers=args.workers, scheduler=args.scheduler)
+    bar = StageProgress("map")
     try:
-        hap_map = build_hap_map(scenario, parameters=params, executor=executor, progress=_Progress())
+        hap_map = build_hap_map(scenario, parameters=params, executor=executor, progress=bar)
     finally:
+        bar.close()
         executor.close()
     hap_map.save(args.out)
     print(format_report(map_report(args.out)))

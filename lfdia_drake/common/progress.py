@@ -61,3 +61,25 @@ def ticking(label: str, *, period_s: float = 0.5):
         stop.set()
         thread.join(timeout=1.0)
         print(f"\r... {label}  done in {time.monotonic() - start:.0f} s", file=sys.stderr, flush=True)
+
+
+class StageProgress:
+    """A progress callback ``(done, total)`` or ``(stage, done, total)`` for long
+    staged work (the HAP map build): one tqdm bar per stage, off when progress is."""
+
+    def __init__(self, label: str, *, unit: str = "pose"):
+        self.label, self.unit, self.stage, self.bar, self.done = label, unit, None, None, 0
+
+    def __call__(self, *args) -> None:
+        stage, done, total = args if len(args) == 3 else (self.label, *args)
+        if stage != self.stage:
+            self.close()
+            self.stage, self.done = stage, 0
+            self.bar = bar(total=total, desc=stage, unit=self.unit)
+        self.bar.update(done - self.done)
+        self.done = done
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
