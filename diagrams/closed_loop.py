@@ -33,7 +33,7 @@ from lfdia_drake.common import rotations as rot
 from lfdia_drake.diagrams.reproduction import start_configuration
 from lfdia_drake.diagrams.grasp import GraspLatch, workpiece_body
 from lfdia_drake.diagrams.station import MakeStation, station_plant
-from lfdia_drake.diagrams.skill_controller import add_skill_controller
+from lfdia_drake.diagrams.skill_controller import add_skill_controller, feed_tracked
 from lfdia_drake.systems.motion_generator import MotionGenerator
 from lfdia_drake.systems.skill_sequencer import DONE, HALTED
 
@@ -168,9 +168,7 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     try:
         simulator.Initialize()
         while t < max_time_s - 1e-9:
-            if tracked is not None:
-                for name, (p, q) in tracked(t).items():
-                    diagram.GetInputPort(f"{name}_pose").FixValue(root, np.concatenate([p, q]))
+            feed_tracked(diagram, root, tracked, t)
             t = min(t + chunk_s, max_time_s)
             simulator.AdvanceTo(t)
             if latch is not None:

@@ -89,9 +89,7 @@ def simulate_skill_controller(plan, *, period: float = 0.01, max_time_s: float |
     simulator.Initialize()
     t = 0.0
     while t < max_time_s - 1e-9:
-        if tracked is not None:
-            for name, (p, q) in tracked(t).items():
-                diagram.GetInputPort(f"{name}_pose").FixValue(root, np.concatenate([p, q]))
+        feed_tracked(diagram, root, tracked, t)
         t = min(t + chunk_s, max_time_s)
         simulator.AdvanceTo(t)
         if seq.status(seq.GetMyContextFromRoot(root)) in (DONE, HALTED):
@@ -100,3 +98,13 @@ def simulate_skill_controller(plan, *, period: float = 0.01, max_time_s: float |
     n = min(pose.num_samples(), skill.num_samples())
     return ControllerRun(t=pose.sample_times()[:n], pose=pose.data()[:, :n].T, skill=skill.data()[0, :n].astype(int),
                          skills=seq.skill_log(seq.GetMyContextFromRoot(root)))
+
+
+def feed_tracked(diagram, root, tracked, t: float) -> None:
+    """Fix the diagram's ``NAME_pose`` inputs (7: p m, q wxyz) to the tracked objects' poses at
+    time ``t`` (s); ``tracked(t) -> {name: (p, q)}``, or None for no tracked objects."""
+    if tracked is None:
+        return
+    for name, (p, q) in tracked(t).items():
+        diagram.GetInputPort(f"{name}_pose").FixValue(root, np.concatenate([p, q]))
+
