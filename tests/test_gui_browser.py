@@ -238,4 +238,6 @@ def test_learn_pressed_in_the_page_shows_the_verification_views(gui):
                                            r1 - 0.3 * (r1 - r0)))
         assert 0 <= c0 < c1 <= after.shape[1] and 0 <= r0 < r1 <= after.shape[0], "the panel is in view"
         white = lambda img: np.mean(np.all(img[r0:r1, c0:c1] > 225, axis=-1))
-        assert white(before) < 0.05 and white(after) > 0.5
+        # the scene behind a panel may hold some white (grid, robot links, lighting differs between renderers),
+        # so the check is that the panel turns the region white, not that it was free of white before
+        assert white(after) > 0.5 and white(after) - white(before) > 0.35, (white(before), white(after))
