@@ -11,7 +11,9 @@ this process and against it, times two 500 Hz loops of the same length:
   joint trajectory source: read state + safety checks, Diagram step, clamp,
   servoJ, gripper, in one ``Simulator.AdvanceTo`` per tick.
 
-Prints per-tick cost (the loop's own work, sleep excluded), start jitter
+Each pair runs twice: waiting for the slot by sleeping (then busy-waiting
+ur_rtde's 300 us slack) and by busy-waiting the whole period (the default
+of :func:`run_hardware`). Prints per-tick cost (the loop's own work, wait excluded), start jitter
 (actual start minus its slot) and missed ticks (started a period late).
 Target (issue 11): station cost < 200 us per tick, no missed tick in 60 s
 on a quiet machine. The stand-in's own load (a Drake plant at 500 Hz in
@@ -31,12 +33,15 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 
+from lfdia_drake.diagrams.hardware_loop import wait_until  # noqa: E402
+
+
 def _stats(a) -> str:
     a = np.asarray(a) * 1e6
     return f"{np.percentile(a, 50):7.0f} / {np.percentile(a, 99):7.0f} / {a.max():8.0f}"
 
 
-def baseline_loop(host: str, seconds: float):
+def baseline_loop(host: str, seconds: float, spin_s: float):
     import rtde_control
     import rtde_receive
 
@@ -48,9 +53,7 @@ def baseline_loop(host: str, seconds: float):
     start = time.perf_counter()
     for k in range(n):
         slot = start + k * 0.002
-        delay = slot - time.perf_counter()
-        if delay > 0:
-            time.sleep(delay)
+        wait_until(slot, spin_s)
         begin = time.perf_counter()
         jitter[k] = begin - slot
         q, qd = r.getActualQ(), r.getActualQd()
@@ -64,7 +67,7 @@ def baseline_loop(host: str, seconds: float):
     return cost, jitter
 
 
-def station_loop(scenario, host: str, seconds: float):
+def station_loop(scenario, host: str, seconds: float, spin_s: float):
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
@@ -89,9 +92,12 @@ def station_loop(scenario, host: str, seconds: float):
     sim = Simulator(b.Build())
     sim.Initialize()
     session.move_to_start(q0, verification={"passed": True}, confirmed=True)
-    run = run_hardware(sim, session, until=seconds)
+    run = run_hardware(sim, session, until=seconds, spin_s=spin_s)
     session.close()
     return run
+
+
+WAITS = (("sleep", 0.0003), ("spin", 0.002))  # ur_rtde's slack before the slot; the whole period
 
 
 def main() -> None:
@@ -105,21 +111,27 @@ def main() -> None:
     scenario = load_builtin_scenario(args.scenario)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f} at start; {args.seconds:g} s per loop at 500 Hz")
+    rows, medians = [], {}
     with ur_sim(args.scenario) as host:
-        b_cost, b_jit = baseline_loop(host, args.seconds)
-        late_before = sim_state(host)["late_ticks"]
-        run = station_loop(scenario, host, args.seconds)
-        state = sim_state(host)
-    print("\n| loop | cost per tick p50 / p99 / max (us) | jitter p50 / p99 / max (us) | missed ticks |")
-    print("|---|---|---|---|")
-    print(f"| bare ur_rtde (baseline) | {_stats(b_cost)} | {_stats(b_jit)} | {int(np.sum(b_jit > 0.002))} |")
-    print(f"| hardware station Diagram | {_stats(run.tick_cost_s)} | {_stats(run.tick_jitter_s)} | "
-          f"{run.missed_ticks} |")
-    ratio = np.median(run.tick_cost_s) / np.median(b_cost)
-    print(f"\nstation / baseline median cost: {ratio:.1f}x; stop reason: {run.stop_reason}; "
-          f"{run.sent} commands sent, {run.clamped} clamped")
-    print(f"stand-in: {state['late_ticks'] - late_before} late controller cycles during the station loop, "
-          f"worst cycle {state['worst_cost_s'] * 1e3:.1f} ms; load average {os.getloadavg()[0]:.2f} at end")
+        for wait, spin_s in WAITS:
+            b_cost, b_jit = baseline_loop(host, args.seconds, spin_s)
+            late_before = sim_state(host)["late_ticks"]
+            run = station_loop(scenario, host, args.seconds, spin_s)
+            late = sim_state(host)["late_ticks"] - late_before
+            medians[wait] = (np.median(b_cost), np.median(run.tick_cost_s))
+            rows.append(f"| bare ur_rtde (baseline), {wait} | {_stats(b_cost)} | {_stats(b_jit)} | "
+                        f"{int(np.sum(b_jit > 0.002))} | |")
+            rows.append(f"| hardware station Diagram, {wait} | {_stats(run.tick_cost_s)} | "
+                        f"{_stats(run.tick_jitter_s)} | {run.missed_ticks} | {late} |")
+            print(f"{wait}: stop reason {run.stop_reason}; {run.sent} commands sent, {run.clamped} clamped",
+                  file=sys.stderr)
+    print("\n| loop, wait | cost per tick p50 / p99 / max (us) | jitter p50 / p99 / max (us) | missed ticks "
+          "| stand-in late cycles |")
+    print("|---|---|---|---|---|")
+    print("\n".join(rows))
+    for wait, (b, st) in medians.items():
+        print(f"\n{wait}: station / baseline median cost {st / b:.1f}x", end="")
+    print(f"\nload average {os.getloadavg()[0]:.2f} at end")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfdia_drake.common.errors import InputError
 from lfdia_drake.hardware.safety import StopReason
 
 
@@ -45,11 +46,37 @@ class HardwareRun:
                 "max_tracking_error_rad": self.max_tracking_error_rad}
 
 
-def run_hardware(simulator, session, *, until: float, period: float = 0.002, on_tick=None) -> HardwareRun:
+def wait_until(slot: float, spin_s: float) -> None:
+    """Sleep until ``spin_s`` s before ``slot`` (a ``time.perf_counter`` time), then busy-wait to it.
+
+    The sleep gives the core away; the busy-wait ends the wait on time
+    (ur_rtde's ``waitPeriod`` does the same with 300 us plus the cycle's
+    own duration). ``spin_s`` >= the period never sleeps: the loop keeps its
+    core, and on a virtual machine its code stays in cache, which makes a
+    tick several times cheaper than after a sleep (docs/benchmarks.md).
+    """
+    delay = slot - time.perf_counter()
+    if delay > spin_s:
+        time.sleep(delay - spin_s)
+    while time.perf_counter() < slot:
+        pass
+
+
+def run_hardware(simulator, session, *, until: float, period: float = 0.002, spin_s: float | None = None,
+                 on_tick=None) -> HardwareRun:
     """Advance ``simulator`` (already initialised) in real time until ``until`` s of Diagram time.
 
-    ``on_tick(k)``, if given, is called after each tick (e.g. progress).
+    Each tick waits for its slot with :func:`wait_until`, busy-waiting the
+    last ``spin_s`` s before it. The default (None: the whole period) keeps
+    the loop on its core, as a real-time driver does: on this project's
+    2-core VM it halves the tick's cost and its missed ticks against
+    sleeping (docs/benchmarks.md); ``spin_s = 0.0003`` (ur_rtde's slack)
+    gives the core away between ticks. ``on_tick(k)``, if given, is called
+    after each tick (e.g. progress).
     """
+    spin_s = period if spin_s is None else spin_s
+    if not spin_s >= 0.0:
+        raise InputError(f"run_hardware: spin_s = {spin_s} must be >= 0 s")
     n = int(round(until / period))
     cost, jitter = np.zeros(n), np.zeros(n)
     t0 = simulator.get_context().get_time()
@@ -58,9 +85,7 @@ def run_hardware(simulator, session, *, until: float, period: float = 0.002, on_
     try:
         while k < n and session.stop_reason is None:
             slot = start + k * period
-            delay = slot - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
+            wait_until(slot, spin_s)
             begin = time.perf_counter()
             jitter[k] = begin - slot
             simulator.AdvanceTo(t0 + (k + 1) * period)

@@ -181,7 +181,10 @@ class UrRtdeDriver(LeafSystem):
         r = self.session.link.receive
         x[0:6], x[6:12] = r.getActualQ(), r.getActualQd()
         x[26:32], x[32:38] = r.getActualTCPPose(), r.getActualTCPForce()
-        x[38:41] = r.getRobotMode(), r.getSafetyStatusBits(), r.getRuntimeState()
+        # runtime state first: the safety bits read after it are from the same or a newer package,
+        # so a protective stop is not mistaken for a plain program stop
+        runtime = r.getRuntimeState()
+        x[38:41] = r.getRobotMode(), r.getSafetyStatusBits(), runtime
 
     def _initialize(self, context, state):
         x = np.zeros(41)
@@ -194,23 +197,25 @@ class UrRtdeDriver(LeafSystem):
 
     def _update(self, context, state):
         s = self.session
-        x = context.get_discrete_state(self._state).value().copy()
+        # the update's state starts as a copy of the context's: changed in place, no copy back
+        x = state.get_mutable_vector(self._state).get_mutable_value()
         try:
             self._tick(context, s, x)
         except (RuntimeError, HardwareError) as exc:  # ur_rtde raises on a broken connection
             s.stop(StopReason.CONNECTION_LOST, detail=f"at t = {context.get_time():.3f} s: {exc}")
-        state.get_mutable_vector(self._state).SetFromVector(x)
         return EventStatus.Succeeded()
 
     def _tick(self, context, s: RtdeSession, x) -> None:
-        fault = s.read_fault()
+        connected = s.link.connected()
+        if connected:
+            self._read(x)  # one read of the state per tick: the status below is that of the joints read
+            fault = stop_reason_from_status(int(x[39]), int(x[40]))
+        else:
+            fault = StopReason.CONNECTION_LOST
         if s.armed and fault is None:
             fault = s.watchdog.tick(time.perf_counter(), s.link.receive.getTimestamp())
         if s.armed and fault is not None:
             s.stop(fault, detail=f"at t = {context.get_time():.3f} s")
-        connected = fault is not StopReason.CONNECTION_LOST
-        if connected:
-            self._read(x)
         if s.armed:
             self._send(context, s, x)
         else:
@@ -224,13 +229,15 @@ class UrRtdeDriver(LeafSystem):
         if s._rearm:
             x[12:18], x[18:24], s._rearm = x[0:6], 0.0, False
         q, v, clamped = clamp_joint_command(self._q_in.Eval(context), x[12:18], x[18:24], c.period, c.limits)
-        if not s.link.control.servoJ(q.tolist(), 0.5, 0.5, c.period, c.lookahead_time, c.gain):
+        q_sent = q.tolist()
+        if not s.link.control.servoJ(q_sent, 0.5, 0.5, c.period, c.lookahead_time, c.gain):
             s.stop(s.read_fault() or StopReason.PROGRAM_STOPPED, detail="servoJ refused by the controller")
             return
         s.sent_count += 1
         s.clamped_count += int(clamped)
         x[12:18], x[18:24] = q, v
-        s.max_tracking_error = max(s.max_tracking_error, float(np.max(np.abs(x[0:6] - q))))
+        measured = x[0:6].tolist()
+        s.max_tracking_error = max(s.max_tracking_error, *(abs(a - b) for a, b in zip(measured, q_sent)))
         if s.gripper is not None:
             s.gripper.command(float(self._g_in.Eval(context)[0]))
 

@@ -59,6 +59,13 @@ def test_status_bits_give_the_reason():
     assert stop_reason_from_status(1 << 2, 2) is StopReason.PROTECTIVE_STOP
     assert stop_reason_from_status((1 << 6) | (1 << 7), 2) is StopReason.EMERGENCY_STOP
     assert stop_reason_from_status(1, 1) is StopReason.PROGRAM_STOPPED
+    # every bit of the RTDE guide's safety_status_bits that stops the arm, one at a time
+    for bit in (5, 6, 7):
+        assert stop_reason_from_status(1 << bit, 2) is StopReason.EMERGENCY_STOP
+    for bit in (2, 8, 9, 10):
+        assert stop_reason_from_status(1 | 1 << bit, 2) is StopReason.PROTECTIVE_STOP
+    for bit in (0, 1, 3, 4):  # normal, reduced, recovery, safeguard stop (the controller's own pause)
+        assert stop_reason_from_status(1 << bit, 2) is None
 
 
 def test_watchdog_trips_on_a_late_tick_and_on_a_stale_controller_clock():
@@ -105,3 +112,28 @@ def test_gripper_mapping_levels_and_bits():
     with pytest.raises(InputError, match="pin = 3"):
         DigitalOutputMapping(output="tool", pin=3)
     assert within_limits(np.zeros(6), JointLimits()) and not within_limits(np.full(6, 4.0), JointLimits())
+
+
+@pytest.mark.parametrize("spin_s", [0.0, 0.0003, 0.002])
+def test_wait_until_never_returns_before_its_slot_and_not_much_after(spin_s):
+    import time
+
+    from lfdia_drake.diagrams.hardware_loop import wait_until
+
+    late = []
+    for k in range(50):
+        slot = time.perf_counter() + 0.002
+        wait_until(slot, spin_s)
+        now = time.perf_counter()
+        assert now >= slot
+        late.append(now - slot)
+    # the spin ends the wait on time; sleeping alone may overshoot by a scheduler tick
+    assert np.median(late) < (0.002 if spin_s == 0.0 else 0.0005)
+
+
+def test_clamp_limits_in_python_floats_match_the_arrays():
+    lim = JointLimits().scaled(velocity_scale=0.5)
+    lo, hi, v, a = lim.arrays()
+    assert lim.as_floats() == tuple(zip(lo.tolist(), hi.tolist(), v.tolist(), a.tolist()))
+    assert all(type(x) is float for row in lim.as_floats() for x in row)
+    assert lim == JointLimits().scaled(velocity_scale=0.5)  # the cache is not a field

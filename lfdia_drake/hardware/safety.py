@@ -32,6 +32,14 @@ class JointLimits:
     velocity: tuple = (np.pi,) * 6
     acceleration: tuple = (15.0,) * 6
 
+    def as_floats(self) -> tuple:
+        """Per joint ``(lower, upper, velocity, acceleration)`` as Python floats (cached)."""
+        cached = self.__dict__.get("_floats")
+        if cached is None:
+            cached = tuple(zip(*(tuple(float(v) for v in a) for a in self.arrays())))
+            object.__setattr__(self, "_floats", cached)
+        return cached
+
     def arrays(self):
         return (np.asarray(self.lower, float), np.asarray(self.upper, float),
                 np.asarray(self.velocity, float), np.asarray(self.acceleration, float))
@@ -43,6 +51,10 @@ class JointLimits:
                 raise InputError(f"JointLimits.scaled: {name} = {s} must be in (0, 1]")
         _, _, v, a = self.arrays()
         return JointLimits(self.lower, self.upper, tuple(v * velocity_scale), tuple(a * acceleration_scale))
+
+
+def _floats(values) -> list:
+    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
 def within_limits(q, limits: JointLimits, *, tol: float = 1e-9) -> bool:
@@ -71,27 +83,34 @@ def clamp_joint_command(q_cmd, q_prev, v_prev, dt: float, limits: JointLimits):
     -------
     q : (6,) rad, position to send; v : (6,) rad/s; clamped : bool, True if any bound acted.
     """
-    q_cmd = [float(x) for x in q_cmd]
+    q_cmd = q_cmd.tolist() if isinstance(q_cmd, np.ndarray) and q_cmd.ndim == 1 else [float(x) for x in q_cmd]
     if len(q_cmd) != 6 or not all(math.isfinite(x) for x in q_cmd):
         raise HardwareError(f"joint command {q_cmd} must be 6 finite values, rad")
+    dt = float(dt)
     if not dt > 0.0:
         raise InputError(f"clamp_joint_command: dt = {dt} must be > 0 s")
-    # a scalar loop: on 6 values it is ~5x faster than the numpy expression (this runs every 2 ms)
+    # a scalar loop on Python floats (not numpy scalars): on 6 values it is ~10x faster than the
+    # numpy expression, and this runs every 2 ms
     q_out, v_out = [0.0] * 6, [0.0] * 6
     clamped = False
-    for i, (qc, qp, vp, lo, hi, vmax, amax) in enumerate(zip(q_cmd, list(q_prev), list(v_prev),
-                                                                 limits.lower, limits.upper, limits.velocity,
-                                                                 limits.acceleration)):
-        target = min(max(qc, lo), hi)
+    for i, (qc, qp, vp, (lo, hi, vmax, amax)) in enumerate(zip(q_cmd, _floats(q_prev), _floats(v_prev),
+                                                                   limits.as_floats())):
+        # conditional expressions, not min/max calls: half the cost of this loop
+        target = lo if qc < lo else (hi if qc > hi else qc)
         dv = amax * dt
-        v = min(max((target - qp) / dt, vp - dv), vp + dv)
-        v = min(max(v, -vmax), vmax)
+        v, v_min, v_max = (target - qp) / dt, vp - dv, vp + dv
+        v = v_min if v < v_min else (v_max if v > v_max else v)
+        v = -vmax if v < -vmax else (vmax if v > vmax else v)
         # braking-distance bound toward the limit in the direction of motion
-        v_up = amax * (math.sqrt(dt * dt + 2.0 * max(hi - qp, 0.0) / amax) - dt)
-        v_lo = amax * (math.sqrt(dt * dt + 2.0 * max(qp - lo, 0.0) / amax) - dt)
-        v = min(v, max(v_up, vp - dv))
-        v = max(v, min(-v_lo, vp + dv))
-        q = min(max(qp + v * dt, lo), hi)
+        room_up, room_lo = hi - qp, qp - lo
+        v_up = amax * (math.sqrt(dt * dt + 2.0 * (room_up if room_up > 0.0 else 0.0) / amax) - dt)
+        v_lo = amax * (math.sqrt(dt * dt + 2.0 * (room_lo if room_lo > 0.0 else 0.0) / amax) - dt)
+        cap = v_up if v_up > v_min else v_min
+        v = cap if cap < v else v
+        floor = -v_lo if -v_lo < v_max else v_max
+        v = floor if floor > v else v
+        q = qp + v * dt
+        q = lo if q < lo else (hi if q > hi else q)
         q_out[i], v_out[i] = q, (q - qp) / dt
         clamped = clamped or abs(q - qc) > 1e-12
     return np.array(q_out), np.array(v_out), clamped
@@ -118,12 +137,16 @@ ROBOT_POWER_ON, ROBOT_PROGRAM_RUNNING = 0, 1
 RUNTIME_PLAYING = 2
 
 
+_EMERGENCY_MASK = sum(1 << b for b in SAFETY_EMERGENCY_BITS)
+_PROTECTIVE_MASK = sum(1 << b for b in (SAFETY_PROTECTIVE_STOPPED, *SAFETY_FAULT_BITS))
+
+
 def stop_reason_from_status(safety_status_bits: int, runtime_state: int | None = None):
     """The :class:`StopReason` a controller status demands, or None when all is well."""
     bits = int(safety_status_bits)
-    if any(bits >> b & 1 for b in SAFETY_EMERGENCY_BITS):
+    if bits & _EMERGENCY_MASK:
         return StopReason.EMERGENCY_STOP
-    if bits >> SAFETY_PROTECTIVE_STOPPED & 1 or any(bits >> b & 1 for b in SAFETY_FAULT_BITS):
+    if bits & _PROTECTIVE_MASK:
         return StopReason.PROTECTIVE_STOP
     if runtime_state is not None and int(runtime_state) != RUNTIME_PLAYING:
         return StopReason.PROGRAM_STOPPED
