@@ -88,13 +88,21 @@ def plan_task(task, *, taus, relocation: Relocation = Relocation(), field=None, 
         steps.append(SkillStep(name=skill.name, tau_s=float(taus[k]), goal=goal, goal_frame=skill.goal_frame,
                                X_FGoal=skill.X_FGoal, gripper=tuple((g.action, g.phase) for g in skill.gripper),
                                scene=skill_scenes.get(k, -1), alpha_s=skill.dmp.alpha_s))
-    setup = _workpiece_setup(task, goals, relocation, X_FT) if workpiece else None
+    setup = workpiece_setup(task, relocation, X_FT) if workpiece else None
     return ClosedLoopPlan(steps=steps, dmps=[s.dmp for s in task.skills], start_pose=task.start_pose(relocation),
                           gripper_initial=task.gripper_initial, field=field, scenes=scenes,
                           workpiece=setup, settings=settings)
 
 
-def _workpiece_setup(task, goals, relocation, X_FT) -> WorkpieceSetup:
+def workpiece_setup(task, relocation, X_FT) -> WorkpieceSetup:
+    """The simulated dice and jig of ``task`` at the ``relocation``'s (or the demonstrated) object poses.
+
+    ``X_FT``: RigidTransform of the TCP in the flange frame. The dice's pose
+    in the gripper is the one it has at the goal of the first skill that
+    closes the gripper.
+    """
+    relocation = relocation or Relocation()
+    goals = task.goals(relocation)
     for name in ("workpiece", "assembly_point"):
         if name not in task.objects and getattr(relocation, name) is None:
             raise InputError(f"a simulated workpiece needs the task's '{name}' pose")

@@ -58,6 +58,7 @@ class RtdeStationConfig:
     move_acceleration: float = 1.0
     start_tolerance: float = 0.01
     gripper: DigitalOutputMapping | None = None  # default: tool output 0, open = the scenario's opening
+    spin_s: float | None = None  # busy-wait before each tick (run_hardware); None: the whole period
 
 
 def _quiet_call(fn, *args):

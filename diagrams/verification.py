@@ -73,20 +73,29 @@ def _clearance(model, plan, q, stride):
     return float(values.min()) if len(values) else math.inf
 
 
-def _workpiece(run, plan) -> dict:
-    if run.workpiece is None or plan.workpiece is None:
-        return {"workpiece_in_jig_error_m": None, "workpiece_in_jig_yaw_error_deg": None}
+def workpiece_in_jig(p_WD, q_WD, X_WAssembly) -> dict:
+    """How far the dice (centre ``p_WD`` (3,) m, orientation ``q_WD`` (4,)) is from its place in the jig.
+
+    The place: resting on the recess floor ``X_WAssembly`` (``(p, q)``), its
+    centre half an edge above it. Yaw error folded to the dice's and the
+    recess's 4-fold symmetry (deg); tilt is the dice's z axis from vertical (deg).
+    """
     from lfdia_drake.diagrams.station import DICE_EDGE_M
     from lfdia_drake.mtm.task import compose, yaw_of
 
-    X_WA = plan.workpiece.X_WAssembly
-    p_target = compose(X_WA, (np.array([0.0, 0.0, DICE_EDGE_M / 2]), np.array([1.0, 0, 0, 0])))[0]
+    p_target = compose(X_WAssembly, (np.array([0.0, 0.0, DICE_EDGE_M / 2]), np.array([1.0, 0, 0, 0])))[0]
+    dyaw = math.degrees(yaw_of(q_WD) - yaw_of(X_WAssembly[1]))
+    dyaw = (dyaw + 45.0) % 90.0 - 45.0
+    tilt = math.degrees(math.acos(min(1.0, abs(rot.to_rotation_matrix(q_WD)[2, 2]))))
+    return {"workpiece_in_jig_error_m": float(np.linalg.norm(np.asarray(p_WD, float) - p_target)),
+            "workpiece_in_jig_yaw_error_deg": float(abs(dyaw)), "workpiece_tilt_deg": float(tilt)}
+
+
+def _workpiece(run, plan) -> dict:
+    if run.workpiece is None or plan.workpiece is None:
+        return {"workpiece_in_jig_error_m": None, "workpiece_in_jig_yaw_error_deg": None}
     p, q = run.workpiece["p"][-1], run.workpiece["q"][-1]
-    dyaw = math.degrees(yaw_of(q) - yaw_of(X_WA[1]))
-    dyaw = (dyaw + 45.0) % 90.0 - 45.0  # the dice and the recess are 4-fold symmetric
-    tilt = math.degrees(math.acos(min(1.0, abs(rot.to_rotation_matrix(q)[2, 2]))))
-    return {"workpiece_in_jig_error_m": float(np.linalg.norm(p - p_target)),
-            "workpiece_in_jig_yaw_error_deg": float(abs(dyaw)), "workpiece_tilt_deg": float(tilt),
+    return {**workpiece_in_jig(p, q, plan.workpiece.X_WAssembly),
             "workpiece_start_to_end_m": float(np.linalg.norm(p - run.workpiece["p"][0])),
             "grasp_events": [{"t_s": t, "event": e, "offset_m": o} for t, e, o in run.grasp_events]}
 

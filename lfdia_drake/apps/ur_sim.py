@@ -19,10 +19,17 @@ Test hooks, sent as dashboard lines (not part of UR's protocol):
 emergency stop``, ``lfdia stall SECONDS``, ``lfdia drop clients``,
 ``lfdia unplug SECONDS`` (RTDE and script connections dropped and refused: a link down),
 ``lfdia state`` (JSON), ``lfdia targets`` (JSON).
+
+With ``workpiece=WorkpieceSetup(...)`` (``lfdia ur-sim --task TASK.json``)
+the station simulates the dice and the jig, and the grasp weld switches
+from the measured finger opening as in the closed-loop Diagram
+(:class:`~lfdia_drake.diagrams.grasp.GraspLatch`); ``lfdia state``
+reports where the dice is and how far from its place in the jig.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import socket
 import threading
@@ -42,6 +49,7 @@ from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_lo
 MAX_CATCH_UP = 25  # cycles (50 ms) a late tick may catch up before the clock is reset
 PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
+GRASP_CHECK_EVERY = 5  # ticks: the grasp weld switches within 10 ms of the fingers closing or opening
 #: a joint that lags its reference by more than this for BLOCKED_S is blocked: a collision (rad, s)
 BLOCKED_DEVIATION_RAD, BLOCKED_S = 0.05, 0.1
 BLOCKED_SPEED_RAD_S = 0.05  # ... while moving toward it slower than this
@@ -66,20 +74,29 @@ def _dh_ik(p, R, q_near):
 class UrSim:
     """The stand-in controller: ``start()``, then serve until ``close()`` (also a context manager).
 
+    ``plant_time_step`` (s): the station plant's step; default the
+    controller period (one plant step per 2 ms cycle).
+
     TCP poses are the flange in the arm's base frame (UR DH frame 0), as a UR
     controller with a zero TCP offset reports them.
     """
 
     def __init__(self, scenario, *, host: str = "127.0.0.1", ports=None, period: float = 0.002,
-                 gripper: DigitalOutputMapping | None = None, collision_stop: bool = True, log=None):
+                 gripper: DigitalOutputMapping | None = None, collision_stop: bool = True, workpiece=None,
+                 plant_time_step: float | None = None, log=None):
         from pydrake.systems.analysis import Simulator
 
+        from lfdia_drake.diagrams.grasp import GraspLatch, workpiece_body
         from lfdia_drake.diagrams.station import MakeStation, station_plant
 
         self.host, self.ports, self.period = host, dict(ports or UR_PORTS), period
         self.gripper = gripper or DigitalOutputMapping(open_opening_m=scenario.initial_gripper_opening)
         self._log = log
-        self.station = MakeStation(scenario)
+        # one plant step per controller cycle by default: the stand-in must keep up with the wall clock
+        # on a shared machine, and the arm follows its joint reference either way
+        step = period if plant_time_step is None else plant_time_step
+        self.station = MakeStation(dataclasses.replace(scenario, plant_time_step=step), workpiece=workpiece)
+        self.workpiece = workpiece
         self.simulator = Simulator(self.station)
         self.context = self.simulator.get_mutable_context()
         self.plant = station_plant(self.station)
@@ -103,6 +120,10 @@ class UrSim:
         self._q_port.FixValue(self.context, q0)
         self._g_port.FixValue(self.context, [self.gripper.opening_for(0)])
         self.simulator.Initialize()
+        self.latch, self._dice = None, None
+        if workpiece is not None:
+            self.latch, self._dice = GraspLatch(self.station, workpiece), workpiece_body(self.station)
+            self.latch.set_active(self.context, False)
         self._arm_geometries = self._arm_geometry_ids(scenario)
         self._baseline_pairs = self._penetrating_pairs(0.0) if collision_stop else set()
         self.values = self._step(advance=False)
@@ -217,6 +238,8 @@ class UrSim:
             self._g_port.FixValue(self.context, [self.gripper.opening_for(c.digital_out)])
             self.simulator.AdvanceTo(c.t)
             self.ticks += 1
+            if self.latch is not None and self.ticks % GRASP_CHECK_EVERY == 0:
+                self.latch.update(self.context)
             if self.collision_stop and self.ticks % COLLISION_CHECK_EVERY == 0:
                 new = self._penetrating_pairs(PENETRATION_STOP_M) - self._baseline_pairs
                 if new:
@@ -319,7 +342,20 @@ class UrSim:
                 "program_running": c.program_running, "protective_stopped": c.protective_stopped,
                 "emergency_stopped": c.emergency_stopped, "digital_out": c.digital_out,
                 "gripper_opening": float(g[0]), "ticks": self.ticks, "late_ticks": self.late_ticks,
-                "worst_cost_s": self.worst_cost_s, "events": c.events[-20:]}
+                "worst_cost_s": self.worst_cost_s, "events": c.events[-20:], "workpiece": self._workpiece_state()}
+
+    def _workpiece_state(self) -> dict | None:
+        """The simulated dice: pose in W, grasped or not, grasp events, and how far it is from the jig."""
+        if self.latch is None:
+            return None
+        from lfdia_drake.common.rotations import from_rigid_transform
+        from lfdia_drake.diagrams.verification import workpiece_in_jig
+
+        plant_context = self.plant.GetMyContextFromRoot(self.context)
+        p, q = from_rigid_transform(self.plant.EvalBodyPoseInWorld(plant_context, self._dice))
+        return {"p": p.tolist(), "q": q.tolist(), "grasped": bool(self.latch.active(self.context)),
+                "grasp_events": [{"t_s": t, "event": e, "offset_m": o} for t, e, o in self.latch.events],
+                **workpiece_in_jig(p, q, self.workpiece.X_WAssembly)}
 
     def received_summary(self) -> dict:
         targets = np.array([q for _, _, q in self.controller.received_targets]).reshape(-1, 6)

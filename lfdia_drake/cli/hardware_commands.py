@@ -24,8 +24,14 @@ def register(subparsers) -> None:
     p.add_argument("--duration", type=float, help="stop after this many seconds (default: run until stopped)")
     p.add_argument("--no-collision-stop", action="store_true",
                    help="do not raise a protective stop when an arm link penetrates the scene")
+    p.add_argument("--task", type=Path, metavar="TASK.json",
+                   help="simulate this learned task's workpiece: the dice at its (relocated) pose, the jig at the "
+                        "(relocated) assembly point, grasped when the gripper closes on it; `lfdia state` on "
+                        "the dashboard port reports where it is")
+    p.add_argument("--workpiece", help="with --task: new workpiece position and yaw, x,y,z,yaw_deg")
+    p.add_argument("--assembly-point", help="with --task: new assembly point position and yaw, x,y,z,yaw_deg")
     p.add_argument("--verbose", action="store_true", help="log controller events and connection errors")
-    p.set_defaults(func=ur_sim_command)
+    p.set_defaults(func=ur_sim_command, start=None, goal=None)
 
 
 def resolve_scenario(text: str):
@@ -51,6 +57,22 @@ def _check_loopback(host: str) -> None:
         raise InputError(f"--host {host!r}: the stand-in serves loopback addresses only (127.x.y.z)")
 
 
+def _workpiece(args, scenario):
+    """The WorkpieceSetup of ``--task`` (and its relocation options), or None."""
+    if args.task is None:
+        if args.workpiece is not None or args.assembly_point is not None:
+            raise InputError("--workpiece and --assembly-point need --task (the task whose workpiece is simulated)")
+        return None
+    from lfdia_drake.cli.task_commands import relocation_from_args
+    from lfdia_drake.diagrams.closed_loop_plan import workpiece_setup
+    from lfdia_drake.mtm.task import load_task
+    from lfdia_drake.robot.collision import CollisionModel
+
+    task = load_task(args.task)
+    X_FT = CollisionModel(scenario).kinematics.tool_transform("tcp")
+    return workpiece_setup(task, relocation_from_args(task, args), X_FT)
+
+
 def ur_sim_command(args) -> int:
     from lfdia_drake.apps.ur_sim import UrSim
 
@@ -58,8 +80,9 @@ def ur_sim_command(args) -> int:
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration {args.duration} must be > 0 s")
     scenario = resolve_scenario(args.scenario)
+    workpiece = _workpiece(args, scenario)
     log = (lambda text: print(f"ur-sim: {text}", file=sys.stderr, flush=True)) if args.verbose else None
-    sim = UrSim(scenario, host=args.host, collision_stop=not args.no_collision_stop, log=log)
+    sim = UrSim(scenario, host=args.host, collision_stop=not args.no_collision_stop, workpiece=workpiece, log=log)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:

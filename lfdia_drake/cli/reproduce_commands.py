@@ -43,6 +43,11 @@ def register(subparsers) -> None:
                         "play the reproduction on the UR arm at --robot-ip (ur_rtde; `lfdia ur-sim` for a stand-in)")
     p.add_argument("--robot-ip", help="--backend rtde: the UR controller's address")
     p.add_argument("--yes", action="store_true", help="--backend rtde: do not ask before the arm moves")
+    p.add_argument("--loop-deadline-s", type=float, default=0.02,
+                   help="--backend rtde: stop the arm when two 2 ms ticks are further apart than this (default 0.02 s)")
+    p.add_argument("--stale-s", type=float, default=0.05,
+                   help="--backend rtde: stop the arm when the controller's clock stands still this long "
+                        "(default 0.05 s)")
     p.set_defaults(func=cmd_reproduce, start=None, goal=None)
 
 
@@ -112,6 +117,7 @@ def _run_on_arm(args, scenario, result, staging) -> dict:
 
     from lfdia_drake.common.atomic_io import write_json
     from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
+    from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
 
     v = result.report["verification"]
     confirmed = args.yes
@@ -120,7 +126,8 @@ def _run_on_arm(args, scenario, result, staging) -> dict:
     r = result.rollout
     station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=args.robot_ip,
                                   verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
-                                  confirmed=confirmed, gripper=r.gripper)
+                                  confirmed=confirmed, gripper=r.gripper,
+                                  rtde_config=RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s))
     dp, dq = station_run.tracking_error()
     hardware = dict(hw.summary(), robot_ip=args.robot_ip, max_tool_position_error_m=dp,
                     max_tool_orientation_error_rad=dq)
@@ -139,6 +146,10 @@ def cmd_reproduce(args) -> int:
 
     if args.backend == "rtde" and not args.robot_ip:
         raise InputError("--backend rtde needs --robot-ip, the UR controller's address")
+    for name in ("loop_deadline_s", "stale_s"):
+        value = getattr(args, name)
+        if not 0.002 < value <= 5.0:
+            raise InputError(f"--{name.replace('_', '-')} {value} must be in (0.002, 5] s")
     task = load_task(args.model)
     scenario = _scenario(args.scenario)
     relocation = relocation_from_args(task, args)

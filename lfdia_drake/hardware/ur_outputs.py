@@ -38,6 +38,12 @@ _ZERO6 = ("target_current", "target_moment", "actual_current", "actual_current_a
           "joint_control_output", "actual_TCP_force", "ft_raw_wrench")
 
 
+_FIXED = {**_CONSTANTS, **{name: (0.0,) * 6 for name in _ZERO6}}
+_INT_REGISTERS = [f"output_int_register_{i}" for i in range(48)]
+_DOUBLE_REGISTERS = [f"output_double_register_{i}" for i in range(48)]
+_served: dict = {}
+
+
 def status_values(controller: UrControllerModel, dashboard: DashboardState) -> dict:
     """robot_mode, safety_mode, safety_status(_bits), robot_status_bits, runtime_state."""
     if controller.emergency_stopped:
@@ -58,9 +64,7 @@ def status_values(controller: UrControllerModel, dashboard: DashboardState) -> d
 def output_values(controller: UrControllerModel, dashboard: DashboardState, *, timestamp: float, q, qd, qdd,
                   tcp_pose, tcp_speed, target_tcp_pose) -> dict:
     """Every RTDE output variable the stand-in serves (name -> value) for this cycle."""
-    values = dict(_CONSTANTS)
-    for name in _ZERO6:
-        values[name] = (0.0,) * 6
+    values = dict(_FIXED)
     values.update(status_values(controller, dashboard))
     values.update({
         "timestamp": timestamp, "actual_q": tuple(q), "actual_qd": tuple(qd), "actual_qdd": tuple(qdd),
@@ -70,12 +74,14 @@ def output_values(controller: UrControllerModel, dashboard: DashboardState, *, t
         "joint_mode": (JOINT_MODE_RUNNING,) * 6, "speed_scaling": 1.0,
         "target_speed_fraction": controller.speed_fraction, "actual_digital_output_bits": controller.digital_out,
     })
-    for i, v in enumerate(controller.out_int):
-        values[f"output_int_register_{i}"] = int(v)
-    for i, v in enumerate(controller.out_double):
-        values[f"output_double_register_{i}"] = float(v)
-    missing = set(OUTPUT_TYPES) - set(values)
-    assert not missing, f"stand-in serves no value for {sorted(missing)}"
+    values.update(zip(_INT_REGISTERS, map(int, controller.out_int)))
+    values.update(zip(_DOUBLE_REGISTERS, map(float, controller.out_double)))
+    # every output variable has a value (checked once per key set: the set of names never changes)
+    if len(values) != _served.get("count"):
+        missing = set(OUTPUT_TYPES) - set(values)
+        if missing:
+            raise AssertionError(f"stand-in serves no value for {sorted(missing)}")
+        _served["count"] = len(values)
     return values
 
 
@@ -98,12 +104,32 @@ def pose_vector(p, R) -> np.ndarray:
 
 
 def ur5e_flange_pose(q):
-    """(p (3,) m, R (3, 3)) of the flange in the base frame from the UR5e DH table (one q (6,) rad)."""
+    """(p (3,) m, R (3, 3)) of the flange in the base frame from the UR5e DH table (one q (6,) rad).
+
+    A product of six DH transforms on Python floats (the stand-in computes
+    two per 2 ms cycle; numpy 4x4 products cost 7x more at this size);
+    tests check it against :func:`lfdia_drake.robot.kinematics.dh_forward_kinematics`.
+    """
+    # rows of the 3x4 upper part of the running product
+    r0, r1, r2 = [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]
+    for th, d, a, ca, sa in zip(np.asarray(q, float).tolist(), _DH_D, _DH_A, _DH_CA, _DH_SA):
+        ct, st = math.cos(th), math.sin(th)
+        # T_i = [[ct, -st ca, st sa, a ct], [st, ct ca, -ct sa, a st], [0, sa, ca, d], [0, 0, 0, 1]]
+        c0, c1, c2 = (ct, st, 0.0), (-st * ca, ct * ca, sa), (st * sa, -ct * sa, ca)
+        c3 = (a * ct, a * st, d)
+        for r in (r0, r1, r2):
+            x, y, z, w = r
+            r[0] = x * c0[0] + y * c0[1]
+            r[1] = x * c1[0] + y * c1[1] + z * c1[2]
+            r[2] = x * c2[0] + y * c2[1] + z * c2[2]
+            r[3] = x * c3[0] + y * c3[1] + z * c3[2] + w
+    return np.array([r0[3], r1[3], r2[3]]), np.array([r0[:3], r1[:3], r2[:3]])
+
+
+def _dh_table():
     from lfdia_drake.robot.kinematics import DH_A, DH_ALPHA, DH_D
 
-    T = np.eye(4)
-    for th, d, a, al in zip(q, DH_D, DH_A, DH_ALPHA):
-        ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(al), math.sin(al)
-        T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
-                          [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
-    return T[:3, 3].copy(), T[:3, :3].copy()
+    return DH_D.tolist(), DH_A.tolist(), [math.cos(a) for a in DH_ALPHA], [math.sin(a) for a in DH_ALPHA]
+
+
+_DH_D, _DH_A, _DH_CA, _DH_SA = _dh_table()
