@@ -3,10 +3,10 @@
 The hardware twin of the example job's station run: the same reproduction
 (learned from the shipped demonstration, relocated, with the block field)
 goes through :func:`run_on_rtde` to ``lfdia ur-sim`` via the real ur_rtde
-client, after the example job's own arm-path check passed. (The stand-in's
-station does not simulate grasping, so the dice is not tracked; the check
-is that the whole task plays to its end on the arm, tool on the reproduced
-path, gripper signal through the tool output.)
+client, after the example job's own arm-path check passed: the whole task
+plays to its end on the arm, tool on the reproduced path, gripper signal
+through the tool output. (The dice carried into the jig over RTDE, with the
+stand-in simulating it, is tests/test_rtde_reproduce_cli.py.)
 """
 
 import numpy as np

@@ -46,3 +46,14 @@ def test_a_taken_port_is_refused_with_the_address(capsys):
 def test_reproduce_backend_rtde_needs_an_address(capsys):
     assert main(["reproduce", "task.json", "--scenario", "pick_place_example", "--out", "x", "--backend", "rtde"]) == 2
     assert "--robot-ip" in capsys.readouterr().err
+
+
+def test_ur_sim_workpiece_options_need_a_task(capsys):
+    assert main(["ur-sim", "--scenario", "pick_place_example", "--workpiece", "0.5,-0.2,0.04,20"]) == 2
+    assert "need --task" in capsys.readouterr().err
+
+
+def test_reproduce_rtde_watchdog_options_are_checked(capsys):
+    assert main(["reproduce", "task.json", "--scenario", "pick_place_example", "--out", "x", "--backend", "rtde",
+                 "--robot-ip", "127.0.0.1", "--stale-s", "0"]) == 2
+    assert "--stale-s 0.0 must be in (0.002, 5] s" in capsys.readouterr().err

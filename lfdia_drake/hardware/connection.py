@@ -75,11 +75,22 @@ def probe_controller(host: str, *, timeout_s: float = 2.0, script: bool = True) 
     return version
 
 
+def _fault_stream():
+    """A stream with a file descriptor for faulthandler: stderr, or the process's own when stderr was
+    replaced (captured output in a notebook or a test runner has no descriptor)."""
+    for stream in (sys.stderr, sys.__stderr__):
+        try:
+            if stream is not None and stream.fileno() >= 0:
+                return stream
+        except (AttributeError, OSError, ValueError):
+            continue
+    raise HardwareError("no stream with a file descriptor for the connection's hang guard (stderr is closed)")
+
+
 @contextmanager
 def hang_guard(timeout_s: float, what: str):
     """End the process with a traceback if the body blocks longer than ``timeout_s`` (GIL held)."""
-    print_to = sys.stderr
-    faulthandler.dump_traceback_later(timeout_s, exit=True, file=print_to)
+    faulthandler.dump_traceback_later(timeout_s, exit=True, file=_fault_stream())
     try:
         yield
     except RuntimeError as exc:  # ur_rtde reports failures as std::runtime_error / logic_error
