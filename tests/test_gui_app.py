@@ -27,7 +27,7 @@ def meshcat():
 X_LIMIT = 0.5  # the hand-made map is reproducible pointing down for x <= 0.5 m
 
 
-def make_app(meshcat, data_root, source):
+def make_app(meshcat, data_root, source, *, scenario_name: str = "chapter3_wall", **options):
     import dataclasses
 
     from lfdia_drake.apps.gui.app import GuiApp
@@ -37,9 +37,10 @@ def make_app(meshcat, data_root, source):
     meshcat.DeleteAddedControls()
     # a task space over the demonstration's bench area (pick_and_place.csv), tool pointing down
     space = TaskSpace(lower=[0.2, -0.35, 0.0], upper=[0.7, 0.15, 0.3], step=0.05, orientations=[np.array([0.0, 1, 0, 0])])
-    scenario = dataclasses.replace(load_builtin_scenario("chapter3_wall"), task_space=space)
+    scenario = dataclasses.replace(load_builtin_scenario(scenario_name), task_space=space)
     hand = HandMap(space, lambda p, z: np.where(p[:, 0] > X_LIMIT + 1e-9, 3, 0))
-    return GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source, data_root=data_root, show_scene=False)
+    return GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source, data_root=data_root, show_scene=False,
+                  **options)
 
 
 def test_check_finds_a_recording_then_learn_and_reproduce(meshcat, tmp_path):
@@ -93,7 +94,7 @@ def test_check_finds_a_recording_then_learn_and_reproduce(meshcat, tmp_path):
     assert "workpiece x" not in meshcat.GetSliderNames()  # the relocation sliders are gone after Done
     app.handle(("cycle", "backend"))
     app.press("reproduce")
-    assert "hardware" in app.state.message and "not part of this build" in app.state.message
+    assert "no UR controller address" in app.state.message and "--robot-ip" in app.state.message
     app.handle(("cycle", "backend"))
     app.press("reproduce")
     assert app.state.message.startswith("Reproduced (testing, simulation)"), app.state.message
@@ -101,6 +102,10 @@ def test_check_finds_a_recording_then_learn_and_reproduce(meshcat, tmp_path):
 
     report = json.loads((app.folder.folder / "reproduction_testing" / "report.json").read_text())
     assert report["relocation"]["workpiece"]["p_m"][0] == pytest.approx(x0 - 0.1, abs=1e-3), report["relocation"]
+    # the closed-loop Diagram ran it on the simulated UR5e and verified it; the page says which
+    v = report["verification"]
+    assert report["closed_loop"]["status"] in ("done", "halted") and isinstance(v["accepted"], bool)
+    assert ("closed loop verified" if v["accepted"] else "REFUSED") in app.state.message
     assert meshcat.HasPath("/guidance/paths/reproduced") and meshcat.HasPath("/guidance/views/0_task_time")
 
 
@@ -195,3 +200,44 @@ def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=10)
+
+
+def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(meshcat, tmp_path):
+    """Hardware backend (Fig. 6.1): the first press simulates and verifies, the second moves the arm over RTDE."""
+    import json
+
+    pytest.importorskip("rtde_control")
+    from lfdia_drake.demonstration import read_demonstration
+    from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
+    from lfdia_drake.guidance.poses import Playback
+    from lfdia_drake.apps.example_job import BLOCK_GAINS, SCENARIO
+    from tests.ur_sim_fixtures import sim_state, sim_targets, ur_sim
+
+    # the demonstration's own cell, with the block's field (as `lfdia gui --gains`)
+    app = make_app(meshcat, tmp_path, Playback(read_demonstration(DEMO)), scenario_name=SCENARIO, gains=BLOCK_GAINS)
+    (tmp_path / "series_1" / "task_1").mkdir(parents=True)
+    shutil.copy(DEMO, tmp_path / "series_1" / "task_1" / "demonstration.csv")
+    app.step()
+    app.press("check")
+    app.press("learn")
+    while app.state.reproduction_mode != "industrial":
+        app.handle(("cycle", "mode"))
+    app.handle(("cycle", "backend"))
+    assert app.state.backend == "hardware"
+    with ur_sim(SCENARIO) as host:
+        app.robot_ip = host
+        # a functional run on a shared machine: the watchdogs are tested in test_hardware_station.py
+        app.rtde_config = RtdeStationConfig(deadline_s=0.5, stale_s=0.5)
+        app.press("reproduce")
+        assert "Press Reproduce again to move the UR arm" in app.state.message, app.state.message
+        assert sim_targets(host)["count"] == 0  # verified in simulation; nothing sent to the arm yet
+        app.handle(("cycle", "accuracy"))  # any other action withdraws the pending confirmation ...
+        app.press("reproduce")
+        assert "Press Reproduce again" in app.state.message and sim_targets(host)["count"] == 0
+        app.press("reproduce")  # ... and the press right after the verification moves the arm
+        state, sent = sim_state(host), sim_targets(host)
+    assert f"UR arm at {host}: finished" in app.state.message, app.state.message
+    report = json.loads((app.folder.folder / "reproduction_industrial" / "report.json").read_text())
+    hw = report["hardware"]
+    assert hw["stop_reason"] == "finished" and hw["sent"] > 1000 and sent["max_beyond_limits_rad"] == 0.0
+    assert hw["max_tool_position_error_m"] < 0.15 and not state["protective_stopped"]

@@ -25,6 +25,8 @@ def register(subparsers) -> None:
     p.add_argument("--port", type=int, help="Meshcat port (default: first free from 7000)")
     p.add_argument("--rate", type=float, default=30.0, help="refresh rate, Hz (default 30)")
     p.add_argument("--duration", type=float, help="stop after this many seconds (default: until Ctrl-C)")
+    p.add_argument("--gains", type=Path, help="field gains YAML for Reproduce (as `lfdia reproduce --gains`)")
+    p.add_argument("--robot-ip", help="the UR controller for the Hardware backend (or an `lfdia ur-sim` address)")
     p.set_defaults(func=gui_command)
 
 
@@ -93,7 +95,10 @@ def gui_command(args) -> int:
     voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
     source = make_source(args.source, meshcat=meshcat, start=start_pose(voxels.centres, voxels.size),
                          lcm_url=args.lcm_url)
-    app = GuiApp(meshcat, scenario=scenario, hap_map=hap_map, source=source, data_root=args.data)
+    from lfdia_drake.cli.reproduce_commands import load_gains
+
+    app = GuiApp(meshcat, scenario=scenario, hap_map=hap_map, source=source, data_root=args.data,
+                 gains=load_gains(args.gains), robot_ip=args.robot_ip)
     app.step()  # the first frame is drawn before the URL is given out
     print(f"LfD-IA interface: {meshcat.web_url()}", flush=True)
     app.run(rate_hz=args.rate, duration_s=args.duration)

@@ -73,7 +73,8 @@ def _hap_map(path, scenario):
     return HapMap.load(path, scenario=scenario)
 
 
-def _gains(path):
+def load_gains(path):
+    """The ``--gains`` YAML: superquadric name -> field gains (None without a path)."""
     import yaml
 
     if path is None:
@@ -154,7 +155,7 @@ def cmd_reproduce(args) -> int:
     scenario = _scenario(args.scenario)
     relocation = relocation_from_args(task, args)
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
-    gains = _gains(args.gains)
+    gains = load_gains(args.gains)
     field, scenes, skill_scenes = (None, (), {}) if gains is None else \
         scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains)
     hap_map = _hap_map(args.map, scenario)

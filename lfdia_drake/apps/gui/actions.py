@@ -5,8 +5,10 @@ one ``_do_<action>`` per button of Fig. 6.1. Each advances the
 :class:`~lfdia_drake.guidance.operator.OperatorState` and does the work:
 Check looks in the series/task folder, Record/Stop write the demonstration
 as it arrives, Learn runs the MTM-1 segmentation and CDMP fit, Relocate/Done
-place the objects, Reproduce rolls the task out (simulation; the hardware
-backend belongs to the RTDE issue). The verification views go into the page.
+place the objects, Reproduce runs the task in the closed-loop Diagram and
+verifies it (:func:`~lfdia_drake.apps.reproduce_job.run_reproduction`) and,
+on Hardware, after a second press plays it on the UR arm through RTDE.
+The verification views go into the page.
 """
 
 from __future__ import annotations
@@ -96,25 +98,63 @@ class OperatorActions:
         self.state = self.state.done()
 
     def _do_reproduce(self) -> None:
-        from lfdia_drake.mtm.task import load_task
-        from lfdia_drake.mtm.output import write_task_outputs
-        from lfdia_drake.mtm.reproduction import reproduce
-
-        if self.state.backend == "hardware":
-            raise HardwareError("the hardware backend (UR RTDE) is not part of this build; choose simulation")
+        """Simulate the task in the closed-loop Diagram and verify it; on Hardware, a second press
+        (same task, mode and relocation) is the operator's confirmation that moves the arm."""
+        from lfdia_drake.apps.reproduce_job import run_reproduction, scenes_from_scenario
         from lfdia_drake.demonstration import read_demonstration
         from lfdia_drake.guidance.relocation_file import load_relocation, relocation_for
-        from lfdia_drake.mtm.task import Relocation
+        from lfdia_drake.mtm.task import Relocation, load_task
 
+        hardware = self.state.backend == "hardware"
+        if hardware and not self.robot_ip:
+            raise HardwareError("no UR controller address: start `lfdia gui` with --robot-ip IP "
+                                "(the arm's controller, or `lfdia ur-sim` for a stand-in)")
+        key = self._reproduction_key()
+        pending, self.pending_arm_run = self.pending_arm_run, None
+        if hardware and pending is not None and pending[0] == key:
+            self._run_on_arm(*pending[1:])
+            return
         task = load_task(self.folder.task)
         relocation = Relocation()
         if self.folder.relocation.is_file():
             relocation = relocation_for(task, load_relocation(self.folder.relocation))
         demo = read_demonstration(self.folder.demonstration)
-        run = reproduce(task, mode=self.state.reproduction_mode, relocation=relocation)
+        field, scenes, skill_scenes = (None, (), {}) if self.gains is None else \
+            scenes_from_scenario(task, self.scenario, self.collision_model.kinematics, self.gains)
         out = self.folder.folder / f"reproduction_{self.state.reproduction_mode}"
-        report = write_task_outputs(out, task, run, relocation=relocation, demo=demo)
+        result = run_reproduction(task, self.scenario, out, mode=self.state.reproduction_mode, relocation=relocation,
+                                  field=field, scenes=scenes, skill_scenes=skill_scenes, demo=demo)
         # Fig. 6.9: reproduction against demonstration in the scene, and the time plot in the page
-        self.view.show_paths(demonstrated=demo.bodies["device"].positions, reproduced=run.positions)
+        self.view.show_paths(demonstrated=demo.bodies["device"].positions, reproduced=result.rollout.positions)
         self.view.show_views([out / "task_time.png"])
-        self.state = self.state.reproduce(summary=f"{report['reproduced_s']:.1f} s, {len(task.skills)} skills")
+        v = result.report["verification"]
+        summary = f"{result.report['reproduced_s']:.1f} s, {len(task.skills)} skills, closed loop " + \
+            ("verified" if v["accepted"] else "REFUSED: " + "; ".join(v["refused_because"]))
+        if hardware and v["accepted"]:
+            self.pending_arm_run = (key, result, out)
+            summary += f". Press Reproduce again to move the UR arm at {self.robot_ip}"
+        elif hardware:
+            summary += "; the arm does not move"
+        self.state = self.state.reproduce(summary=summary)
+
+    def _reproduction_key(self) -> tuple:
+        rel = self.folder.relocation
+        return (self.state.series_id, self.state.task_id, self.state.reproduction_mode,
+                rel.stat().st_mtime_ns if rel.is_file() else None)
+
+    def _run_on_arm(self, result, out) -> None:
+        """The verified reproduction on the arm (moveJ to the start, servoJ); figures into report.json."""
+        from lfdia_drake.common.atomic_io import write_json
+        from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
+
+        v, r = result.report["verification"], result.rollout
+        station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, self.scenario, robot_ip=self.robot_ip,
+                                      verification={"passed": bool(v["accepted"])}, confirmed=True,
+                                      gripper=r.gripper, rtde_config=self.rtde_config)
+        dp, dq = station_run.tracking_error()
+        result.report["hardware"] = dict(hw.summary(), robot_ip=self.robot_ip, max_tool_position_error_m=dp,
+                                         max_tool_orientation_error_rad=dq)
+        write_json(out / "report.json", result.report)
+        self.view.show_paths(demonstrated=r.positions, reproduced=station_run.tool_positions)
+        self.state = self.state.reproduce(summary=f"UR arm at {self.robot_ip}: {hw.stop_reason} after "
+                                                  f"{hw.ticks * 0.002:.1f} s, tool within {dp * 1e3:.1f} mm")

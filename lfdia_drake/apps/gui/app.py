@@ -47,14 +47,23 @@ class GuiApp(OperatorActions):
         ``pose(t)``, ``objects(t)``, ``gripper(t)``.
     data_root : path
         Folder of the series/task folders.
+    gains : dict, optional
+        Field gains by scenario superquadric name (as ``lfdia reproduce --gains``).
+    robot_ip : str, optional
+        The UR controller for the Hardware backend; ``rtde_config`` its
+        :class:`~lfdia_drake.diagrams.hardware_station.RtdeStationConfig`.
     """
 
     def __init__(self, meshcat, *, scenario, hap_map, source, data_root, rule: VoxelRule = VoxelRule(),
                  chunk_size: int = 10, show_scene: bool = True, background_updates: bool = True,
-                 min_move_m: float = 0.005):
+                 min_move_m: float = 0.005, gains: dict | None = None, robot_ip: str | None = None,
+                 rtde_config=None):
         self.meshcat, self.scenario, self.map, self.source = meshcat, scenario, hap_map, source
         self.data_root = Path(data_root)
         self.chunk_size = chunk_size
+        self.gains, self.robot_ip, self.rtde_config = gains, robot_ip, rtde_config
+        self.pending_arm_run = None  # (key, Reproduction, folder) verified, awaiting the second press
+        self._collision_model = None
         self.voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
         self.view = GuidanceView(meshcat, self.voxels, rule)
         self.scene = None
@@ -88,6 +97,14 @@ class GuiApp(OperatorActions):
         if self.robot_shown and self.robot is not None and not self._robot_start and not self.robot.following:
             reason = (reason + "; " if reason else "") + "the robot stopped: this motion needs a jump or leaves its reach"
         self.panel.show(self.state, reason, robot_shown=None if self.scene is None else self.robot_shown)
+
+    @property
+    def collision_model(self):
+        if self._collision_model is None:
+            from lfdia_drake.robot.collision import CollisionModel
+
+            self._collision_model = CollisionModel(self.scenario)
+        return self._collision_model
 
     @property
     def folder(self) -> TaskFolder:
@@ -180,6 +197,8 @@ class GuiApp(OperatorActions):
     # -- operator actions ----------------------------------------------------------
     def handle(self, event) -> None:
         kind, what = event
+        if what != "reproduce":  # the second press that moves the arm must follow the verification directly
+            self.pending_arm_run = None
         try:
             if kind == "cycle":
                 self.state = next_choice(self.state, what)
