@@ -41,26 +41,15 @@ def load_scenario_arg(text: str):
 
 
 def load_or_build_map(scenario, map_path):
-    """The HAP map (``lfdia_drake.hap``) when available, else the reachability stand-in."""
-    try:
-        from lfdia_drake.hap import HapMap, build_hap_map
-    except ImportError:
-        HapMap = build_hap_map = None
-    if map_path is not None:
-        if HapMap is None:
-            raise InputError(f"--map {map_path}: reading HAP maps needs lfdia_drake.hap, which this build lacks")
-        return HapMap.load(map_path, scenario=scenario)
+    """The HAP map of ``map_path``, or one built now for the scenario (with progress)."""
     from lfdia_drake.common.progress import StageProgress
+    from lfdia_drake.hap import HapMap, build_hap_map
 
+    if map_path is not None:
+        return HapMap.load(map_path, scenario=scenario)
     report = StageProgress("map")
     try:
-        if build_hap_map is not None:
-            return build_hap_map(scenario, progress=report)
-        from lfdia_drake.guidance.reach_map import ReachabilityMap
-
-        print("note: lfdia_drake.hap has no build_hap_map in this build; showing reachability and collision "
-              "only (no configuration changes)", file=sys.stderr)
-        return ReachabilityMap(scenario, progress=report)
+        return build_hap_map(scenario, progress=report)
     finally:
         report.close()
 

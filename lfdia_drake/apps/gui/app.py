@@ -1,7 +1,7 @@
 """The LfD-IA interface in Meshcat: guidance view + operator panel + recording.
 
-:class:`GuiApp` ties together a map (a ``HapMap`` or the stand-in
-:class:`~lfdia_drake.guidance.reach_map.ReachabilityMap`), a pose source,
+:class:`GuiApp` ties together a map (a ``HapMap``, or anything with its
+attributes), a pose source,
 the :class:`~lfdia_drake.apps.gui.view.GuidanceView`, the
 :class:`~lfdia_drake.apps.gui.panel.OperatorPanel` and the series/task
 folders. :meth:`GuiApp.step` is one frame: read the panel, act, read the
