@@ -29,7 +29,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp.state import angular_velocity
-from lfdia_drake.cdmp.rollout import _step_maps, _system_matrices  # the NumPy rollout's RK4 maps
+from lfdia_drake.cdmp.rollout import linear_step_maps, transformation_system_matrices  # the NumPy rollout's RK4 maps
 from lfdia_drake.common.values import check_positive
 from lfdia_drake.common.errors import InputError
 
@@ -101,7 +101,7 @@ class SkillCdmpSystem(LeafSystem):
         (6, 2, 2), the G's their z-input columns (6, 2)."""
         key = (k, tau)
         if key not in self._maps:
-            P, G0, Gm, G1 = _step_maps(_system_matrices(self._dmps[k], tau), self.period, "rk4")
+            P, G0, Gm, G1 = linear_step_maps(transformation_system_matrices(self._dmps[k], tau), self.period, "rk4")
             self._maps[key] = (P, G0 + Gm + G1, G0[:, :, 1], Gm[:, :, 1], G1[:, :, 1])
         return self._maps[key]
 

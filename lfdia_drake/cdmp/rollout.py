@@ -96,8 +96,12 @@ def rollout(dmp, *, dt, tau=None, p_start=None, q_start=None, p_goal=None, q_goa
                    coupling_acceleration=c_acc, coupling_velocity=c_vel, tau=tau, method=method)
 
 
-def _system_matrices(dmp, tau):
-    """Per-dimension ``A`` (6, 2, 2) of ``dX/dt = A X + B`` with X = (y, z)."""
+def transformation_system_matrices(dmp, tau):
+    """Per-dimension ``A`` (6, 2, 2) of ``dX/dt = A X + B`` with X = (y, z).
+
+    The linear part of the transformation systems (eqs. (3.5), (3.6)) at time
+    scale ``tau`` (s); shared by the NumPy rollout and the CDMP LeafSystem.
+    """
     K, D = dmp.stiffness, dmp.damping
     A = np.zeros((6, 2, 2))
     A[:, 0, 1] = 1.0 / tau
@@ -106,8 +110,12 @@ def _system_matrices(dmp, tau):
     return A
 
 
-def _step_maps(A, h, method):
-    """One step as ``X+ = P X + G0 B(t) + Gm B(t+h/2) + G1 B(t+h)``; each (6,2,2)."""
+def linear_step_maps(A, h, method):
+    """One step of ``h`` s as ``X+ = P X + G0 B(t) + Gm B(t+h/2) + G1 B(t+h)``; each (6, 2, 2).
+
+    ``method``: "euler" or "rk4" (RK4 written as linear maps of the state and
+    of the forcing at the step's start, middle and end).
+    """
     eye = np.broadcast_to(np.eye(2), A.shape)
     if method == "euler":
         zero = np.zeros_like(A)
@@ -126,8 +134,8 @@ def _step_maps(A, h, method):
 
 def _linear_rollout(dmp, y0, s, tau, dt, method):
     n = len(s) - 1
-    A = _system_matrices(dmp, tau)
-    P, G0, Gm, G1 = _step_maps(A, dt, method)
+    A = transformation_system_matrices(dmp, tau)
+    P, G0, Gm, G1 = linear_step_maps(A, dt, method)
     K = dmp.stiffness
     # B = (0, b/tau) with b = K (y0 s + f(s)); only column 1 of each G acts.
     b = K * (np.outer(s, y0) + dmp.forcing(s)) / tau  # (n+1, 6)
