@@ -1,5 +1,6 @@
 """The UR RTDE hardware station against ``lfdia ur-sim``: ports, the verification gate, streaming, faults."""
 
+import contextlib
 import socket
 import threading
 import time
@@ -37,10 +38,13 @@ def host():
         yield h
 
 
-def _diagram(station, q_of_t, opening=0.1):
-    """station driven by a joint trajectory q_of_t: (times, (6, n) knots) and a constant opening."""
+def _diagram(station, q_of_t, opening=0.1, extra=()):
+    """station driven by a joint trajectory q_of_t: (times, (6, n) knots) and a constant opening;
+    ``extra`` systems are added beside them."""
     b = DiagramBuilder()
     st = b.AddSystem(station)
+    for system in extra:
+        b.AddSystem(system)
     times, knots = q_of_t
     traj = PiecewisePolynomial.FirstOrderHold(times, knots)
     src = b.AddSystem(TrajectorySource(traj))
@@ -128,21 +132,28 @@ def test_targets_beyond_the_limits_are_never_sent(scenario):
             session.close()
 
 
-def test_server_stall_trips_the_station_watchdog(scenario):
-    """The stand-in stops for 100 ms: the controller clock stands still > 50 ms -> stop. """
+@contextlib.contextmanager
+def _faulted_run(scenario, hook: str, **config):
+    """A fresh stand-in; the station moves every joint +0.3 rad over 3 s and the dashboard line ``hook``
+    is sent 0.5 s in. Yields ``(host, simulator, session, run)``."""
     with ur_sim() as h:
-        station = _connect(scenario, h, stale_s=0.05)
+        station = _connect(scenario, h, **config)
         session = station_session(station)
         try:
             q0 = np.array(session.link.receive.getActualQ())
             sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
             session.move_to_start(q0, verification=PASSED, confirmed=True)
-            threading.Timer(0.5, dashboard, args=(h, "lfdia stall 0.1")).start()
-            run = run_hardware(sim, session, until=3.0)
-            assert run.stop_reason == "controller state stale (watchdog)"
-            assert 0.3 < run.ticks * 0.002 < 1.5
+            threading.Timer(0.5, dashboard, args=(h, hook)).start()
+            yield h, sim, session, run_hardware(sim, session, until=3.0)
         finally:
             session.close()
+
+
+def test_server_stall_trips_the_station_watchdog(scenario):
+    """The stand-in stops for 100 ms: the controller clock stands still > 50 ms -> stop. """
+    with _faulted_run(scenario, "lfdia stall 0.1", stale_s=0.05) as (_, _, _, run):
+        assert run.stop_reason == "controller state stale (watchdog)"
+        assert 0.3 < run.ticks * 0.002 < 1.5
 
 
 class _SlowOnce(LeafSystem):
@@ -162,15 +173,7 @@ def test_a_missed_deadline_trips_the_loop_watchdog(scenario, host):
     session = station_session(station)
     try:
         q0 = np.array(session.link.receive.getActualQ())
-        b = DiagramBuilder()
-        st = b.AddSystem(station)
-        b.AddSystem(_SlowOnce())
-        src = b.AddSystem(ConstantVectorSource(q0))
-        b.Connect(src.get_output_port(), st.GetInputPort("ur5e.position"))
-        g = b.AddSystem(ConstantVectorSource([0.1]))
-        b.Connect(g.get_output_port(), st.GetInputPort("gripper.command"))
-        sim = Simulator(b.Build())
-        sim.Initialize()
+        sim = _diagram(station, ([0.0, 2.0], np.c_[q0, q0]), extra=[_SlowOnce()])
         session.move_to_start(q0, verification=PASSED, confirmed=True)
         run = run_hardware(sim, session, until=2.0)
         assert run.stop_reason == "loop missed its deadline (watchdog)"
@@ -181,43 +184,23 @@ def test_a_missed_deadline_trips_the_loop_watchdog(scenario, host):
 
 
 def test_protective_stop_mid_run_ends_the_run_and_nothing_more_is_sent(scenario):
-    with ur_sim() as h:
-        station = _connect(scenario, h)
-        session = station_session(station)
-        try:
-            q0 = np.array(session.link.receive.getActualQ())
-            sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
-            session.move_to_start(q0, verification=PASSED, confirmed=True)
-            threading.Timer(0.5, dashboard, args=(h, "lfdia protective stop")).start()
-            run = run_hardware(sim, session, until=3.0)
-            assert run.stop_reason == "protective stop" and run.ticks * 0.002 < 2.0
-            count = sim_targets(h)["count"]
-            sim.AdvanceTo(sim.get_context().get_time() + 0.2)  # the Diagram keeps running: nothing is sent
-            time.sleep(0.1)
-            assert sim_targets(h)["count"] == count and session.sent_count == run.sent
-        finally:
-            session.close()
+    with _faulted_run(scenario, "lfdia protective stop") as (h, sim, session, run):
+        assert run.stop_reason == "protective stop" and run.ticks * 0.002 < 2.0
+        count = sim_targets(h)["count"]
+        sim.AdvanceTo(sim.get_context().get_time() + 0.2)  # the Diagram keeps running: nothing is sent
+        time.sleep(0.1)
+        assert sim_targets(h)["count"] == count and session.sent_count == run.sent
 
 
 def test_connection_loss_stops_with_the_reason(scenario):
-    with ur_sim() as h:
-        station = _connect(scenario, h)
-        session = station_session(station)
-        try:
-            q0 = np.array(session.link.receive.getActualQ())
-            sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
-            session.move_to_start(q0, verification=PASSED, confirmed=True)
-            # the link goes down for 3 s: connections drop and reconnects are refused (with the stand-in
-            # still accepting, ur_rtde's control interface reconnects from its own receive thread, which
-            # was seen to crash the process: a ur_rtde 1.6.5 defect, noted in docs/ur_rtde.md)
-            threading.Timer(0.5, dashboard, args=(h, "lfdia unplug 3")).start()
-            run = run_hardware(sim, session, until=3.0)
-            assert run.stop_reason in ("connection lost", "control program stopped on the controller",
-                                       "controller state stale (watchdog)")
-            assert run.ticks * 0.002 < 2.0
-            assert wait_until(lambda: max(abs(v) for v in sim_state(h)["qd"]) < 1e-3, 3.0)
-        finally:
-            session.close()
+    # the link goes down for 3 s: connections drop and reconnects are refused (with the stand-in still
+    # accepting, ur_rtde's control interface reconnects from its own receive thread, which was seen to
+    # crash the process: a ur_rtde 1.6.5 defect, noted in docs/ur_rtde.md)
+    with _faulted_run(scenario, "lfdia unplug 3") as (h, _, _, run):
+        assert run.stop_reason in ("connection lost", "control program stopped on the controller",
+                                   "controller state stale (watchdog)")
+        assert run.ticks * 0.002 < 2.0
+        assert wait_until(lambda: max(abs(v) for v in sim_state(h)["qd"]) < 1e-3, 3.0)
 
 
 def test_a_silent_peer_times_out_instead_of_hanging(scenario):

@@ -4,6 +4,7 @@ Tolerances are generous: the machine running the tests is shared; tight
 timing figures are measured by benchmarks/bench_rtde_loop.py.
 """
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -73,6 +74,17 @@ def test_recipes_deliver_at_the_requested_frequency(host, frequency):
     assert (a[-1, 1] - a[0, 1]) / wall == pytest.approx(1.0, rel=clock)
 
 
+@contextlib.contextmanager
+def _running(control, host, frequency):
+    """A running control program and a receive interface at ``frequency`` Hz, disconnected afterwards."""
+    _ensure_running(control, host)
+    r = rtde_receive.RTDEReceiveInterface(host, frequency)
+    try:
+        yield r
+    finally:
+        r.disconnect()
+
+
 def _ensure_running(control, host):
     """Each control test starts from a running program, whatever an earlier (failed) test left."""
     if dashboard(host, "safetystatus") != "Safetystatus: NORMAL":
@@ -89,9 +101,7 @@ def control(host):
 
 
 def test_movej_reaches_its_target(host, control):
-    _ensure_running(control, host)
-    r = rtde_receive.RTDEReceiveInterface(host, 125.0)
-    try:
+    with _running(control, host, 125.0) as r:
         q0 = np.array(r.getActualQ())
         q1 = q0 + np.array([0.3, -0.2, 0.25, 0.1, -0.1, 0.2])
         t = r.getTimestamp()
@@ -102,16 +112,12 @@ def test_movej_reaches_its_target(host, control):
         assert elapsed == pytest.approx(0.775, abs=0.06)
         assert wait_until(lambda: np.abs(np.array(r.getActualQ()) - q1).max() < 2e-3, 1.0)
         assert np.abs(np.array(sim_state(host)["q"]) - q1).max() < 2e-3
-    finally:
-        r.disconnect()
 
 
 def test_servoj_stream_tracks_a_joint_trajectory(host, control):
     """2 s of servoJ at 500 Hz (lookahead 0.1 s, gain 300): the plant follows a 0.1 rad, 0.5 Hz sine
     with the lag of a first-order follower of 0.1 s (A w tau = 0.031 rad)."""
-    _ensure_running(control, host)
-    r = rtde_receive.RTDEReceiveInterface(host, 500.0)
-    try:
+    with _running(control, host, 500.0) as r:
         q0 = np.array(r.getActualQ())
         errors = []
         for i in range(1000):
@@ -125,8 +131,6 @@ def test_servoj_stream_tracks_a_joint_trajectory(host, control):
         # it tracks, with a real lag: the median within 1.5 A w tau; the maximum is load-dominated
         # (0.064 and 0.118 rad were seen at load averages of 6 to 7 on 2 cores)
         assert 0.005 < np.median(errors) < 0.047 and max(errors) < 0.2
-    finally:
-        r.disconnect()
 
 
 def test_tool_digital_output_drives_the_simulated_gripper(host):
@@ -142,9 +146,7 @@ def test_tool_digital_output_drives_the_simulated_gripper(host):
 
 
 def test_dashboard_protective_stop_unlock_cycle(host, control):
-    _ensure_running(control, host)
-    r = rtde_receive.RTDEReceiveInterface(host, 125.0)
-    try:
+    with _running(control, host, 125.0) as r:
         assert dashboard(host, "lfdia protective stop") == "protective stop"
         assert wait_until(lambda: r.getSafetyStatusBits() & (1 << 2), 1.0)
         assert wait_until(lambda: r.isProtectiveStopped() and not control.isProgramRunning(), 1.0)
@@ -153,15 +155,11 @@ def test_dashboard_protective_stop_unlock_cycle(host, control):
         assert wait_until(lambda: r.getSafetyStatusBits() == 1, 1.0)
         assert control.reuploadScript() and wait_until(control.isProgramRunning, 5.0)
         assert control.moveJ(r.getActualQ(), 0.5, 0.5)
-    finally:
-        r.disconnect()
 
 
 def test_movel_moves_the_tcp_on_a_line(host, control):
     """moveL 5 cm along base x: the reported TCP pose ends there and the path stays on the line (2 mm)."""
-    _ensure_running(control, host)
-    r = rtde_receive.RTDEReceiveInterface(host, 500.0)
-    try:
+    with _running(control, host, 500.0) as r:
         p0 = np.array(r.getActualTCPPose())
         p1 = p0 + np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
         path = []
@@ -182,20 +180,14 @@ def test_movel_moves_the_tcp_on_a_line(host, control):
         assert wait_until(lambda: np.abs(np.array(r.getActualTCPPose())[:3] - p1[:3]).max() < 2e-3, 1.0)
         off_line = np.abs(np.array(path)[:, 1:] - p0[1:3]).max()
         assert off_line < 2e-3
-    finally:
-        r.disconnect()
 
 
 def test_speedj_then_stopj(host, control):
-    _ensure_running(control, host)
-    r = rtde_receive.RTDEReceiveInterface(host, 500.0)
-    try:
+    with _running(control, host, 500.0) as r:
         assert control.speedJ([0.2, 0, 0, 0, 0, 0], 1.0, 0.0)
         assert wait_until(lambda: abs(r.getActualQd()[0] - 0.2) < 0.02, 2.0)
         control.stopJ(2.0)
         assert wait_until(lambda: abs(r.getActualQd()[0]) < 1e-3, 2.0)
-    finally:
-        r.disconnect()
 
 
 def test_controller_watchdog_stops_the_program_when_the_client_goes_quiet(host, control):
@@ -213,9 +205,7 @@ def test_controller_watchdog_stops_the_program_when_the_client_goes_quiet(host, 
 
 
 def test_collision_with_the_bench_is_a_protective_stop(host, control):
-    _ensure_running(control, host)
-    r = rtde_receive.RTDEReceiveInterface(host, 125.0)
-    try:
+    with _running(control, host, 125.0) as r:
         q = np.array(r.getActualQ())
         q[1] = 0.6  # shoulder lift: the upper arm swings down through the bench top
         control.moveJ(q.tolist(), 1.0, 2.0)
@@ -224,8 +214,6 @@ def test_collision_with_the_bench_is_a_protective_stop(host, control):
         assert any("collision" in text for _, text in state["events"])
         assert np.abs(np.array(state["q_ref"]) - np.array(state["q"])).max() < 0.01  # holds where it hit
         assert dashboard(host, "unlock protective stop") == "Protective stop releasing"
-    finally:
-        r.disconnect()
 
 
 _STREAMER = """
