@@ -25,6 +25,9 @@ def register(subparsers) -> None:
     p.add_argument("--c-max", type=float, help="cost of an unreached pose (default 5.0)")
     p.add_argument("--zeta", type=float, help="root distance bound of later subspaces, rad (default 6.0)")
     p.add_argument("--seed", type=int, help="seed of the root draws (default 0)")
+    p.add_argument("--ik", choices=["closed-form", "drake"], default="closed-form",
+                   help="IK of the per-pose stage: the UR5e's closed form (default) or Drake InverseKinematics "
+                        "seeded from neighbouring poses (robots without a closed form; about 100x slower)")
     p.add_argument("--plots", type=Path, metavar="DIR", help="also write plots of R* and the classes")
     p.set_defaults(func=cmd_hap)
     r = subparsers.add_parser("hap-report", help="coverage and failure classes of a HAP map",
@@ -68,7 +71,8 @@ def cmd_hap(args) -> int:
     executor = make_executor(workers=args.workers, scheduler=args.scheduler)
     bar = StageProgress("map")
     try:
-        hap_map = build_hap_map(scenario, parameters=params, executor=executor, progress=bar)
+        hap_map = build_hap_map(scenario, parameters=params, executor=executor, progress=bar,
+                                ik=args.ik.replace("-", "_"))
     finally:
         bar.close()
         executor.close()

@@ -23,12 +23,13 @@ import time
 
 import numpy as np
 
-from lfdia_drake.common.errors import ScenarioError
+from lfdia_drake.common.errors import InputError, ScenarioError
+from lfdia_drake.hap.drake_ik import DRAKE_IK_CHUNK
 from lfdia_drake.hap.executor import SerialExecutor
 from lfdia_drake.hap.ik_stage import joint_difference
 from lfdia_drake.hap.parameters import HapParameters
 from lfdia_drake.hap.task_space import HapTaskSpace, task_space_of
-from lfdia_drake.hap.worker import ProblemData, collision_model, ik_task, root_task, static_scenario_yaml
+from lfdia_drake.hap.worker import IK_METHODS, ProblemData, collision_model, ik_task, root_task, static_scenario_yaml
 
 #: Poses per IK task.
 IK_CHUNK = 500
@@ -43,7 +44,8 @@ def parameters_of(scenario) -> HapParameters:
 
 
 def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor=None, progress=None,
-                  task_space: HapTaskSpace | None = None, gripper_opening: float | None = None):
+                  task_space: HapTaskSpace | None = None, gripper_opening: float | None = None,
+                  ik: str = "closed_form"):
     """The eps-GHA map of ``scenario``'s task space for its robot and static scene.
 
     Parameters
@@ -54,6 +56,9 @@ def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor
     progress : callable ``progress(stage: str, done: int, total: int)``, optional
     task_space : HapTaskSpace, optional; default the scenario's ``task_space``
     gripper_opening : m, optional; default the scenario's initial opening
+    ik : "closed_form" (default; the UR5e's all-branch closed form) or "drake"
+        (Drake InverseKinematics seeded from neighbouring poses, for robots
+        without a closed form; :mod:`.drake_ik`, much slower)
 
     Returns
     -------
@@ -61,6 +66,8 @@ def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor
     """
     from lfdia_drake.hap.map import HapMap
 
+    if ik not in IK_METHODS:
+        raise InputError(f"build_hap_map: ik = {ik!r}; expected one of {', '.join(IK_METHODS)}")
     t0 = time.perf_counter()
     params = parameters_of(scenario) if parameters is None else parameters
     ts = task_space_of(scenario) if task_space is None else task_space
@@ -71,9 +78,12 @@ def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor
 
     model = collision_model(yaml_text, opening)  # built here first: forked workers inherit it
     X = ts.transforms()
-    size = max(100, min(IK_CHUNK, -(-len(X) // (4 * getattr(executor, "workers", 1)))))
+    if ik == "drake":  # a sequential, neighbour-seeded sweep per chunk: chunks fixed for identical maps
+        size = DRAKE_IK_CHUNK
+    else:
+        size = max(100, min(IK_CHUNK, -(-len(X) // (4 * getattr(executor, "workers", 1)))))
     chunks = [(X[s:s + size], ts.frame) for s in range(0, len(X), size)]
-    parts = executor.map(_ik_shared, (yaml_text, opening), chunks, progress=lambda d, n: report("ik", d, n))
+    parts = executor.map(_ik_shared, (yaml_text, opening, ik), chunks, progress=lambda d, n: report("ik", d, n))
     branches = np.concatenate([p[0] for p in parts])
     n_ik = np.concatenate([p[1] for p in parts])
     free = np.concatenate([p[2] for p in parts])
@@ -91,8 +101,8 @@ def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor
 
 
 def _ik_shared(shared, X_WT, frame):
-    yaml_text, opening = shared
-    return ik_task(yaml_text, opening, X_WT, frame)
+    yaml_text, opening, ik = shared
+    return ik_task(yaml_text, opening, X_WT, frame, ik)
 
 
 def _grow_subspaces(data: ProblemData, digest: str, params: HapParameters, executor, report) -> list:

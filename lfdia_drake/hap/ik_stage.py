@@ -6,10 +6,10 @@ limits); those in collision with the static scene are dropped; a pose
 without any branch is unreachable, a pose whose branches all collide is a
 collision pose (Fig. 3.4, blue and red voxels).
 
-Robots without a closed form would plug in here through ``ik_function``
-(e.g. Drake ``InverseKinematics`` seeded from a neighbour's configuration,
-:meth:`lfdia_drake.kinematics.RobotKinematics.solve_ik`); the UR5e uses the
-closed form.
+Robots without a closed form plug in here through ``ik_function``:
+:class:`.drake_ik.NeighbourSeededIk` (Drake ``InverseKinematics`` seeded
+from the neighbouring pose's configurations; ``build_hap_map(ik="drake")``,
+``lfdia hap --ik drake``); the UR5e uses the closed form.
 """
 
 from __future__ import annotations

@@ -61,9 +61,23 @@ def collision_model(scenario_yaml: str, gripper_opening: float):
     return _MODELS[key]
 
 
-def ik_task(scenario_yaml: str, gripper_opening: float, X_WT: np.ndarray, frame: str):
-    """IK branches and static collision of a chunk of poses (see :func:`.ik_stage.solve_poses`)."""
-    return solve_poses(collision_model(scenario_yaml, gripper_opening), X_WT, frame)
+IK_METHODS = ("closed_form", "drake")
+
+
+def ik_task(scenario_yaml: str, gripper_opening: float, X_WT: np.ndarray, frame: str, ik: str = "closed_form"):
+    """IK branches and static collision of a chunk of poses (see :func:`.ik_stage.solve_poses`).
+
+    ``ik``: "closed_form" (the UR5e's all-branch closed form) or "drake"
+    (:class:`.drake_ik.NeighbourSeededIk`, fresh for each chunk so the result
+    does not depend on which worker solved which chunk before).
+    """
+    model = collision_model(scenario_yaml, gripper_opening)
+    ik_function = None
+    if ik == "drake":
+        from lfdia_drake.hap.drake_ik import NeighbourSeededIk
+
+        ik_function = NeighbourSeededIk(model.kinematics, q_home=model.scenario.initial_position)
+    return solve_poses(model, X_WT, frame, ik_function=ik_function)
 
 
 class Problem:
