@@ -11,9 +11,10 @@ this process and against it, times two 500 Hz loops of the same length:
   joint trajectory source: read state + safety checks, Diagram step, clamp,
   servoJ, gripper, in one ``Simulator.AdvanceTo`` per tick.
 
-Each pair runs twice: waiting for the slot by sleeping (then busy-waiting
-ur_rtde's 300 us slack) and by busy-waiting the whole period (the default
-of :func:`run_hardware`). Prints per-tick cost (the loop's own work, wait excluded), start jitter
+Each pair runs three times: waiting for the slot by sleeping, then
+busy-waiting ur_rtde's 300 us slack (the default of :func:`run_hardware`);
+by busy-waiting the whole period; and sleeping under SCHED_FIFO (when the
+system allows it). Prints per-tick cost (the loop's own work, wait excluded), start jitter
 (actual start minus its slot) and missed ticks (started a period late).
 Target (issue 11): station cost < 200 us per tick, no missed tick in 60 s
 on a quiet machine. The stand-in's own load (a Drake plant at 500 Hz in
@@ -34,6 +35,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 
 from lfdia_drake.diagrams.hardware_loop import wait_until  # noqa: E402
+from lfdia_drake.hardware.realtime import realtime_thread  # noqa: E402
 
 
 def _stats(a) -> str:
@@ -67,7 +69,7 @@ def baseline_loop(host: str, seconds: float, spin_s: float):
     return cost, jitter
 
 
-def station_loop(scenario, host: str, seconds: float, spin_s: float):
+def station_loop(scenario, host: str, seconds: float, spin_s: float, realtime_priority=None):
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
@@ -92,12 +94,14 @@ def station_loop(scenario, host: str, seconds: float, spin_s: float):
     sim = Simulator(b.Build())
     sim.Initialize()
     session.move_to_start(q0, verification={"passed": True}, confirmed=True)
-    run = run_hardware(sim, session, until=seconds, spin_s=spin_s)
+    run = run_hardware(sim, session, until=seconds, spin_s=spin_s, realtime_priority=realtime_priority)
     session.close()
     return run
 
 
-WAITS = (("sleep", 0.0003), ("spin", 0.002))  # ur_rtde's slack before the slot; the whole period
+#: (name, busy-wait before the slot s, SCHED_FIFO priority): ur_rtde's slack (the default), the whole period,
+#: and the default under real-time scheduling (needs root or CAP_SYS_NICE; refused with a warning otherwise)
+WAITS = (("sleep", 0.0003, None), ("spin", 0.002, None), ("sleep + SCHED_FIFO 50", 0.0003, 50))
 
 
 def main() -> None:
@@ -113,10 +117,11 @@ def main() -> None:
           f"load average {os.getloadavg()[0]:.2f} at start; {args.seconds:g} s per loop at 500 Hz")
     rows, medians = [], {}
     with ur_sim(args.scenario) as host:
-        for wait, spin_s in WAITS:
-            b_cost, b_jit = baseline_loop(host, args.seconds, spin_s)
+        for wait, spin_s, priority in WAITS:
+            with realtime_thread(priority):
+                b_cost, b_jit = baseline_loop(host, args.seconds, spin_s)
             late_before = sim_state(host)["late_ticks"]
-            run = station_loop(scenario, host, args.seconds, spin_s)
+            run = station_loop(scenario, host, args.seconds, spin_s, priority)
             late = sim_state(host)["late_ticks"] - late_before
             medians[wait] = (np.median(b_cost), np.median(run.tick_cost_s))
             rows.append(f"| bare ur_rtde (baseline), {wait} | {_stats(b_cost)} | {_stats(b_jit)} | "

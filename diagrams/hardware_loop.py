@@ -16,7 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfdia_drake.common.errors import InputError
+from lfdia_drake.hardware.realtime import realtime_thread
 from lfdia_drake.hardware.safety import StopReason
+
+#: default busy-wait before each slot (s): ur_rtde's slack in its own waitPeriod
+REALTIME_SPIN_S = 0.0003
 
 
 @dataclass
@@ -63,20 +67,28 @@ def wait_until(slot: float, spin_s: float) -> None:
 
 
 def run_hardware(simulator, session, *, until: float, period: float = 0.002, spin_s: float | None = None,
-                 on_tick=None) -> HardwareRun:
+                 realtime_priority: int | None = None, on_tick=None) -> HardwareRun:
     """Advance ``simulator`` (already initialised) in real time until ``until`` s of Diagram time.
 
-    Each tick waits for its slot with :func:`wait_until`, busy-waiting the
-    last ``spin_s`` s before it. The default (None: the whole period) keeps
-    the loop on its core, as a real-time driver does: on this project's
-    2-core VM it halves the tick's cost and its missed ticks against
-    sleeping (docs/benchmarks.md); ``spin_s = 0.0003`` (ur_rtde's slack)
-    gives the core away between ticks. ``on_tick(k)``, if given, is called
-    after each tick (e.g. progress).
+    Each tick waits for its slot with :func:`wait_until`: it sleeps, then
+    busy-waits the last ``spin_s`` s (default None: 300 us, ur_rtde's own
+    slack). ``spin_s = period`` never sleeps: on a core of its own a tick is
+    then about half as dear (its code stays in cache), but on a shared
+    machine the scheduler preempts a thread that never yields and ticks are
+    missed (docs/benchmarks.md). ``realtime_priority`` runs the loop thread
+    under ``SCHED_FIFO`` (:func:`~lfdia_drake.hardware.realtime.realtime_thread`),
+    which on a loaded machine cuts the missed ticks most; keep it sleeping
+    (Linux throttles a real-time thread that never yields). ``on_tick(k)``,
+    if given, is called after each tick (e.g. progress).
     """
-    spin_s = period if spin_s is None else spin_s
+    spin_s = REALTIME_SPIN_S if spin_s is None else spin_s
     if not spin_s >= 0.0:
         raise InputError(f"run_hardware: spin_s = {spin_s} must be >= 0 s")
+    with realtime_thread(realtime_priority):
+        return _run(simulator, session, until=until, period=period, spin_s=spin_s, on_tick=on_tick)
+
+
+def _run(simulator, session, *, until, period, spin_s, on_tick) -> HardwareRun:
     n = int(round(until / period))
     cost, jitter = np.zeros(n), np.zeros(n)
     t0 = simulator.get_context().get_time()

@@ -68,7 +68,8 @@ def run_on_rtde(t, positions, quaternions, scenario, *, robot_ip: str, verificat
         session.move_to_start(q0, verification=verification, confirmed=confirmed)
         simulator.Initialize()
         hw = run_hardware(simulator, session, until=source.end_time + settle_s, period=session.config.period,
-                          spin_s=session.config.spin_s, on_tick=on_tick)
+                          spin_s=session.config.spin_s, realtime_priority=session.config.realtime_priority,
+                          on_tick=on_tick)
     finally:
         session.close()
     return _collect(logs, root, kin, frame), hw

@@ -58,7 +58,8 @@ class RtdeStationConfig:
     move_acceleration: float = 1.0
     start_tolerance: float = 0.01
     gripper: DigitalOutputMapping | None = None  # default: tool output 0, open = the scenario's opening
-    spin_s: float | None = None  # busy-wait before each tick (run_hardware); None: the whole period
+    spin_s: float | None = None  # busy-wait before each tick (run_hardware); None: its default, 300 us
+    realtime_priority: int | None = None  # SCHED_FIFO priority of the loop thread (run_hardware); None: not
 
 
 def _quiet_call(fn, *args):
@@ -112,6 +113,23 @@ class RtdeSession:
         # so a protective stop is not mistaken for a plain program stop
         runtime = r.getRuntimeState()
         return stop_reason_from_status(r.getSafetyStatusBits(), runtime)
+
+    def settled_fault(self, wait_s: float = 0.02) -> StopReason | None:
+        """The fault once the receive interface has caught up (at most ``wait_s`` s of waiting).
+
+        The control interface learns that the program stopped over its own
+        connection, sometimes a package before the receive interface sees
+        the safety bits that say why (an emergency stop, say): wait until
+        the receive side's clock has advanced two packages, or a fault shows.
+        """
+        r = self.link.receive
+        stamp, deadline = r.getTimestamp(), time.perf_counter() + wait_s
+        while True:
+            reason = self.read_fault()
+            if reason not in (None, StopReason.PROGRAM_STOPPED) or time.perf_counter() > deadline or \
+                    r.getTimestamp() - stamp >= 2 * self.config.period - 1e-9:
+                return self.read_fault() if reason is StopReason.PROGRAM_STOPPED else reason
+            time.sleep(0.0005)
 
     def stop(self, reason: StopReason, detail: str = "") -> None:
         """Stop the arm once and latch the reason; nothing is sent afterwards.
@@ -232,7 +250,7 @@ class UrRtdeDriver(LeafSystem):
         q, v, clamped = clamp_joint_command(self._q_in.Eval(context), x[12:18], x[18:24], c.period, c.limits)
         q_sent = q.tolist()
         if not s.link.control.servoJ(q_sent, 0.5, 0.5, c.period, c.lookahead_time, c.gain):
-            s.stop(s.read_fault() or StopReason.PROGRAM_STOPPED, detail="servoJ refused by the controller")
+            s.stop(s.settled_fault() or StopReason.PROGRAM_STOPPED, detail="servoJ refused by the controller")
             return
         s.sent_count += 1
         s.clamped_count += int(clamped)

@@ -45,6 +45,9 @@ def register(subparsers) -> None:
     p.add_argument("--yes", action="store_true", help="--backend rtde: do not ask before the arm moves")
     p.add_argument("--loop-deadline-s", type=float, default=0.02,
                    help="--backend rtde: stop the arm when two 2 ms ticks are further apart than this (default 0.02 s)")
+    p.add_argument("--realtime-priority", type=int, metavar="N",
+                   help="--backend rtde: run the 2 ms loop under SCHED_FIFO at priority N (1..99; needs root, "
+                        "CAP_SYS_NICE or an rtprio limit; refused with a warning otherwise)")
     p.add_argument("--stale-s", type=float, default=0.05,
                    help="--backend rtde: stop the arm when the controller's clock stands still this long "
                         "(default 0.05 s)")
@@ -128,7 +131,8 @@ def _run_on_arm(args, scenario, result, staging) -> dict:
     station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=args.robot_ip,
                                   verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
                                   confirmed=confirmed, gripper=r.gripper,
-                                  rtde_config=RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s))
+                                  rtde_config=RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
+                                                                realtime_priority=args.realtime_priority))
     dp, dq = station_run.tracking_error()
     hardware = dict(hw.summary(), robot_ip=args.robot_ip, max_tool_position_error_m=dp,
                     max_tool_orientation_error_rad=dq)
