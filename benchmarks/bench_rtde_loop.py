@@ -116,7 +116,9 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f} at start; {args.seconds:g} s per loop at 500 Hz")
     rows, medians = [], {}
-    with ur_sim(args.scenario) as host:
+    # the stand-in's controller cycles run under SCHED_FIFO 60 (when allowed), above the client's 50:
+    # a controller's own loop is real-time on its own hardware
+    with ur_sim(args.scenario, extra=["--realtime-priority", "60"]) as host:
         for wait, spin_s, priority in WAITS:
             with realtime_thread(priority):
                 b_cost, b_jit = baseline_loop(host, args.seconds, spin_s)

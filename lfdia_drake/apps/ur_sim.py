@@ -39,6 +39,7 @@ import numpy as np
 
 from lfdia_drake.common.errors import HardwareError
 from lfdia_drake.hardware.gripper import DigitalOutputMapping
+from lfdia_drake.hardware.realtime import realtime_thread
 from lfdia_drake.hardware.safety import JointLimits
 from lfdia_drake.hardware.ur_controller import UrControllerModel
 from lfdia_drake.hardware.ur_dashboard import DashboardState
@@ -75,7 +76,9 @@ class UrSim:
     """The stand-in controller: ``start()``, then serve until ``close()`` (also a context manager).
 
     ``plant_time_step`` (s): the station plant's step; default the
-    controller period (one plant step per 2 ms cycle).
+    controller period (one plant step per 2 ms cycle). ``realtime_priority``:
+    run the controller cycles under ``SCHED_FIFO`` (a controller's own loop
+    is real-time; see :mod:`lfdia_drake.hardware.realtime`).
 
     TCP poses are the flange in the arm's base frame (UR DH frame 0), as a UR
     controller with a zero TCP offset reports them.
@@ -83,13 +86,14 @@ class UrSim:
 
     def __init__(self, scenario, *, host: str = "127.0.0.1", ports=None, period: float = 0.002,
                  gripper: DigitalOutputMapping | None = None, collision_stop: bool = True, workpiece=None,
-                 plant_time_step: float | None = None, log=None):
+                 plant_time_step: float | None = None, realtime_priority: int | None = None, log=None):
         from pydrake.systems.analysis import Simulator
 
         from lfdia_drake.diagrams.grasp import GraspLatch, workpiece_body
         from lfdia_drake.diagrams.station import MakeStation, station_plant
 
         self.host, self.ports, self.period = host, dict(ports or UR_PORTS), period
+        self.realtime_priority = realtime_priority
         self.gripper = gripper or DigitalOutputMapping(open_opening_m=scenario.initial_gripper_opening)
         self._log = log
         # one plant step per controller cycle by default: the stand-in must keep up with the wall clock
@@ -192,6 +196,10 @@ class UrSim:
 
     # ----- the controller cycle ------------------------------------------------------------
     def _tick_loop(self) -> None:
+        with realtime_thread(self.realtime_priority):
+            self._cycles()
+
+    def _cycles(self) -> None:
         """One controller cycle per period of wall-clock time; a late tick catches up.
 
         When the plant step took longer than a period (a loaded machine), the

@@ -30,6 +30,8 @@ def register(subparsers) -> None:
                         "the dashboard port reports where it is")
     p.add_argument("--workpiece", help="with --task: new workpiece position and yaw, x,y,z,yaw_deg")
     p.add_argument("--assembly-point", help="with --task: new assembly point position and yaw, x,y,z,yaw_deg")
+    p.add_argument("--realtime-priority", type=int, metavar="N",
+                   help="run the controller cycles under SCHED_FIFO at priority N (needs root or CAP_SYS_NICE)")
     p.add_argument("--verbose", action="store_true", help="log controller events and connection errors")
     p.set_defaults(func=ur_sim_command, start=None, goal=None)
 
@@ -82,7 +84,8 @@ def ur_sim_command(args) -> int:
     scenario = resolve_scenario(args.scenario)
     workpiece = _workpiece(args, scenario)
     log = (lambda text: print(f"ur-sim: {text}", file=sys.stderr, flush=True)) if args.verbose else None
-    sim = UrSim(scenario, host=args.host, collision_stop=not args.no_collision_stop, workpiece=workpiece, log=log)
+    sim = UrSim(scenario, host=args.host, collision_stop=not args.no_collision_stop, workpiece=workpiece,
+                realtime_priority=args.realtime_priority, log=log)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
