@@ -228,16 +228,27 @@ def test_learn_pressed_in_the_page_shows_the_verification_views(gui):
     page.click_control("Learn")
     until(app, lambda: app.state.has_task, timeout_s=60)
     settle(app, page, 2)
-    after = png_to_array(page.screenshot())
     assert len(app.view.panels) == 3  # recorded series with crop lines, distances, learned vs demonstrated
     # the middle of each panel's projected outline turns from the grey background to the plots' white
+    regions = []
     for _, corners in app.view.panels:
         px = project(page, corners)
         (c0, r0), (c1, r1) = px.min(axis=0), px.max(axis=0)
         c0, c1, r0, r1 = (int(v) for v in (c0 + 0.3 * (c1 - c0), c1 - 0.3 * (c1 - c0), r0 + 0.3 * (r1 - r0),
                                            r1 - 0.3 * (r1 - r0)))
-        assert 0 <= c0 < c1 <= after.shape[1] and 0 <= r0 < r1 <= after.shape[0], "the panel is in view"
-        white = lambda img: np.mean(np.all(img[r0:r1, c0:c1] > 225, axis=-1))
-        # the scene behind a panel may hold some white (grid, robot links, lighting differs between renderers),
-        # so the check is that the panel turns the region white, not that it was free of white before
-        assert white(after) > 0.5 and white(after) - white(before) > 0.35, (white(before), white(after))
+        assert 0 <= c0 < c1 <= before.shape[1] and 0 <= r0 < r1 <= before.shape[0], "the panel is in view"
+        regions.append((r0, r1, c0, c1))
+
+    def white(img):
+        return np.array([np.mean(np.all(img[r0:r1, c0:c1] > 225, axis=-1)) for r0, r1, c0, c1 in regions])
+
+    # the textures reach the page and are drawn asynchronously: a loaded machine may need several frames
+    deadline = time.monotonic() + 20.0
+    while True:
+        after = png_to_array(page.screenshot())
+        if np.all(white(after) > 0.5) or time.monotonic() > deadline:
+            break
+        settle(app, page, 1)
+    # the scene behind a panel may hold some white (grid, robot links, lighting differs between renderers),
+    # so the check is that the panel turns the region white, not that it was free of white before
+    assert np.all(white(after) > 0.5) and np.all(white(after) - white(before) > 0.35), (white(before), white(after))
