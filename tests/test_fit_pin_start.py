@@ -36,7 +36,7 @@ def test_final_reach_after_release_does_not_dip_towards_the_released_part_when_p
     demo = read_demonstration(example_path("pick_and_place.csv"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        reach = learn_task(demo, segmentation="auto").skills[-1]  # the final reach, after release
+        reach = learn_task(demo, segmentation="auto", phase_floor=False).skills[-1]  # Table B.5's N = sigma T
     assert reach.role == "reach_final" and reach.dmp.n_basis == 5
     t, dev = demo.t, demo.body("device")
     seg = (t >= reach.t_start_s) & (t <= reach.t_end_s)

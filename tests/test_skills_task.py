@@ -10,7 +10,7 @@ import pytest
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.common.errors import InputError, SchemaError
 from lfdia_drake.mtm.segmentation import SEQUENCE
-from lfdia_drake.mtm.skills import TABLE_4_4, TABLE_B5, nominal_tau, parameter_set, roles
+from lfdia_drake.mtm.skills import TABLE_4_4, TABLE_B5, nominal_tau, parameter_set, phase_basis_floor, roles
 from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
 from lfdia_drake.mtm.task import load_task, save_task, task_from_dict, task_to_dict
 from lfdia_drake.mtm.learning import learn_task
@@ -31,6 +31,12 @@ def test_table_b5_values_and_basis_counts():
         assert TABLE_B5["grasp"].basis_count(3.0, mode) == 3 * sigma
         assert TABLE_B5["reach"].basis_count(4.4, mode) == 4  # 1 per second in every mode
     assert TABLE_B5["grasp"].basis_count(0.4, "low") == 2  # at least 2
+    # the learner's floor: centres at most half the phase time constant tau / alpha_s apart
+    n = phase_basis_floor(6.9)
+    assert 1.0 / (n - 1) <= 1.0 / (2 * 6.9) < 1.0 / (n - 2)
+    assert TABLE_B5["reach"].basis_count(4.4, "high", phase_floor=True) == n == 15
+    assert TABLE_B5["grasp"].basis_count(3.0, "high", phase_floor=True) == 30  # above the floor: sigma T
+    assert TABLE_4_4["reach"].basis_count(4.4, "low", phase_floor=True) == 10  # fixed counts stay
     assert TABLE_B5["reach"].speed_cap_m_s == 0.25 and TABLE_B5["release"].speed_cap_m_s == 0.10
     with pytest.raises(InputError, match="accuracy"):
         TABLE_B5["grasp"].basis_count(3.0, "ultra")
@@ -58,7 +64,7 @@ def test_learned_skills_follow_segmentation_and_parameters(learned):
     demo, truth, task = learned
     assert task.names == SEQUENCE
     for skill in task.skills:
-        n = TABLE_B5[skill.role].basis_count(skill.t_end_s - skill.t_start_s, "moderate")
+        n = TABLE_B5[skill.role].basis_count(skill.t_end_s - skill.t_start_s, "moderate", phase_floor=True)
         assert skill.dmp.n_basis == n
         assert skill.dmp.stiffness[0] == TABLE_B5[skill.role].stiffness
         assert skill.dmp.tau == pytest.approx(skill.t_end_s - skill.t_start_s, abs=0.011)
@@ -142,7 +148,7 @@ def test_generic_skill_is_parameterised_as_moving():
         task = learn_task(demo, accuracy="high")
     (skill,) = task.skills
     assert skill.name == "generic" and skill.dmp.stiffness[0] == TABLE_B5["move"].stiffness
-    assert skill.dmp.n_basis == TABLE_B5["move"].basis_count(skill.t_end_s - skill.t_start_s, "high")
+    assert skill.dmp.n_basis == TABLE_B5["move"].basis_count(skill.t_end_s - skill.t_start_s, "high", phase_floor=True)
     run = reproduce(task)
     assert rot.angle_between(run.quaternions[-1], task.end[1]) < np.radians(1.0)
 

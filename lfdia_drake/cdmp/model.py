@@ -142,14 +142,18 @@ class CartesianDmp:
             motion ends (about 2.9 s later to 1 mm without goal attraction).
         pin_start : with ``weights_method="lstsq"``, fit the forcing at the
             first sample exactly (:func:`~lfdia_drake.cdmp.basis.fit_weights_lstsq`),
-            so the reproduction starts with the demonstrated acceleration. Without
-            it, few basis functions let the first one carry mid-motion forcing
-            into the start: the shipped final reach after release (N = 5) dips
-            13 mm back towards the released part and comes 10 mm closer to it
-            than demonstrated; pinned, it does not dip and keeps the
-            demonstrated distance, but at N = 5 the pin costs tracking
-            elsewhere (largest deviation 41 -> 83 mm, first reach 14 -> 47 mm),
-            so it is off by default (issue 13: not solved yet).
+            so the reproduction starts with the demonstrated acceleration. Off by
+            default: it treats a symptom of too few basis functions. At N = 5 (Table
+            B.5's ``sigma T`` for the shipped 4.5 s final reach after release) the
+            first basis function carries mid-motion forcing into the start and the
+            reach dips 10 mm back towards the part it released; pinned it does not
+            dip, but tracking suffers elsewhere (largest deviation 41 -> 83 mm,
+            first reach 14 -> 47 mm). The cure is enough basis functions
+            (:func:`lfdia_drake.mtm.skills.phase_basis_floor`, 15, the task
+            learner's default): the reach then keeps within 2.3 mm of the
+            demonstration and does not approach the part (0.1 mm, within the
+            demonstration's 0.5 mm noise), pinned or not (pinned 0.6 mm: the pin
+            fits the start's differentiation noise exactly, issue 13).
         """
         if isinstance(n_basis, (int, np.integer)) and n_basis > MAX_BASIS:
             raise InputError(f"n_basis = {int(n_basis)} exceeds the cap of {MAX_BASIS} basis functions per "

@@ -70,7 +70,8 @@ SKILL_WEIGHTS_METHOD = "lstsq"
 
 def learn_task(demo: Demonstration, *, segmentation: str = "auto", accuracy: str = "moderate",
                parameters="table-b5", settings: SegmentationSettings = SegmentationSettings(),
-               weights_method: str = SKILL_WEIGHTS_METHOD, differentiation: str = "savgol") -> LearnedTask:
+               weights_method: str = SKILL_WEIGHTS_METHOD, differentiation: str = "savgol",
+               phase_floor: bool = True) -> LearnedTask:
     """Segment ``demo`` and fit one CDMP per skill.
 
     Parameters
@@ -89,6 +90,13 @@ def learn_task(demo: Demonstration, *, segmentation: str = "auto", accuracy: str
         a 4 to 8 cm excursion the wrong way (78 mm worst on the shipped
         demonstrations, 9 mm with least squares). ``"lwr"`` reproduces the
         thesis (the ch4-mtm experiment uses it).
+    phase_floor : bool
+        Give every skill whose count is ``sigma * T`` (Table B.5) at least
+        :func:`~lfdia_drake.mtm.skills.phase_basis_floor` RBFs (15): fewer
+        cannot follow the skill's start, and the shipped final reach after
+        release then moved back towards the part it had released (issue 13).
+        False keeps the table's ``sigma * T``; fixed counts (Table 4.4) are
+        never changed.
 
     Raises
     ------
@@ -120,7 +128,7 @@ def learn_task(demo: Demonstration, *, segmentation: str = "auto", accuracy: str
             raise DemonstrationError(f"skill '{interval.name}' has {part.n_samples} samples, at least 4 needed",
                                      path=demo.source)
         p = params[role]
-        n = p.basis_count(interval.duration, accuracy)
+        n = p.basis_count(interval.duration, accuracy, phase_floor=phase_floor)
         if n > MAX_BASIS:
             warnings.warn(f"skill '{interval.name}' ({interval.duration:.1f} s): {n} basis functions from "
                           f"sigma * T capped at {MAX_BASIS}", LfdiaWarning, stacklevel=2)

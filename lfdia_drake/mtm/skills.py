@@ -15,7 +15,9 @@ errata 5 and 6)
     stiffness K (70 or 500), alpha_s = 6.9 (s(tau) = 0.001), number of
     RBFs ``N = sigma * T_dem`` with the accuracy mode's ``sigma`` in 1/s
     (low / moderate / high: 1 / 5 / 10 for grasp, position, release; 1 for
-    reach and move), and the reproduction modes of Section 6.4: testing =
+    reach and move), raised by the task learner to at least
+    :func:`phase_basis_floor` (15 at alpha_s = 6.9; see there why), and the
+    reproduction modes of Section 6.4: testing =
     4x slower than demonstrated, collaborative = peak TCP speed 0.25 m/s
     (reach, move) or 0.10 m/s (grasp, position, release), industrial = as
     demonstrated.
@@ -28,9 +30,10 @@ errata 5 and 6)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT
+from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT, check_positive
 from lfdia_drake.common.errors import InputError
 from lfdia_drake.common.skill_names import GENERIC, ROLES, SKILLS  # noqa: F401  (the one vocabulary)
 ACCURACY_MODES = ("low", "moderate", "high")
@@ -69,13 +72,38 @@ class SkillParameters:
     n_basis: int | None = None
     tau_factor: float = 1.0
 
-    def basis_count(self, duration_s: float, accuracy: str) -> int:
-        """Number of RBFs N for a skill demonstrated over ``duration_s`` (s)."""
+    def basis_count(self, duration_s: float, accuracy: str, *, phase_floor: bool = False) -> int:
+        """Number of RBFs N for a skill demonstrated over ``duration_s`` (s).
+
+        A fixed ``n_basis`` is returned as it is; otherwise ``sigma * T``
+        (the table's rule), and with ``phase_floor`` at least
+        :func:`phase_basis_floor` of the role's ``alpha_s``.
+        """
         if self.n_basis is not None:
             return int(self.n_basis)
         if accuracy not in ACCURACY_MODES:
             raise InputError(f"accuracy must be one of {ACCURACY_MODES}; got {accuracy!r}")
-        return max(MIN_BASIS, int(round(self.sigma_per_s[accuracy] * float(duration_s))))
+        n = max(MIN_BASIS, int(round(self.sigma_per_s[accuracy] * float(duration_s))))
+        return max(n, phase_basis_floor(self.alpha_s)) if phase_floor else n
+
+
+def phase_basis_floor(alpha_s: float = ALPHA_S) -> int:
+    """Fewest RBFs that can follow a skill's start: ``N_min = ceil(2 alpha_s) + 1``.
+
+    The goal-scaling term ``K y0 s`` of eq. 3.5 decays with the time constant
+    ``tau / alpha_s`` (0.66 s for a 4.5 s skill at alpha_s = 6.9), and while the
+    demonstration is still at rest the forcing term must cancel it, rising
+    from 0 to about ``0.8 y0`` in that time. The centres are equally spaced in
+    time, ``T / (N - 1)`` apart, so resolving that rise takes a spacing of at
+    most half the time constant: ``N - 1 >= 2 alpha_s``, whatever the duration.
+    With ``N = sigma T = 5`` (Table B.5's 1/s for a 4.5 s reach) the centres
+    are 1.1 s apart and the least-squares compromise lets the first basis
+    function carry mid-motion forcing into the start: the shipped final reach
+    after release dipped 10 mm back towards the part it had released, with a
+    0.22 m/s speed spike, and deviated 40 mm from the demonstration (issue 13);
+    at 15 it keeps within 2 mm and does not approach the part.
+    """
+    return int(math.ceil(2.0 * check_positive(alpha_s, name="alpha_s"))) + 1
 
 
 @dataclass(frozen=True)
