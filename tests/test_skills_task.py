@@ -31,10 +31,10 @@ def test_table_b5_values_and_basis_counts():
         assert TABLE_B5["grasp"].basis_count(3.0, mode) == 3 * sigma
         assert TABLE_B5["reach"].basis_count(4.4, mode) == 4  # 1 per second in every mode
     assert TABLE_B5["grasp"].basis_count(0.4, "low") == 2  # at least 2
-    # the learner's floor: centres at most half the phase time constant tau / alpha_s apart
+    # the learner's floor: centres at most a third of the phase time constant tau / alpha_s apart
     n = phase_basis_floor(6.9)
-    assert 1.0 / (n - 1) <= 1.0 / (2 * 6.9) < 1.0 / (n - 2)
-    assert TABLE_B5["reach"].basis_count(4.4, "high", phase_floor=True) == n == 15
+    assert 1.0 / (n - 1) <= 1.0 / (3 * 6.9) < 1.0 / (n - 2)
+    assert TABLE_B5["reach"].basis_count(4.4, "high", phase_floor=True) == n == 22
     assert TABLE_B5["grasp"].basis_count(3.0, "high", phase_floor=True) == 30  # above the floor: sigma T
     assert TABLE_4_4["reach"].basis_count(4.4, "low", phase_floor=True) == 10  # fixed counts stay
     assert TABLE_B5["reach"].speed_cap_m_s == 0.25 and TABLE_B5["release"].speed_cap_m_s == 0.10

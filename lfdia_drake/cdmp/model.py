@@ -146,14 +146,14 @@ class CartesianDmp:
             default: it treats a symptom of too few basis functions. At N = 5 (Table
             B.5's ``sigma T`` for the shipped 4.5 s final reach after release) the
             first basis function carries mid-motion forcing into the start and the
-            reach dips 10 mm back towards the part it released; pinned it does not
+            reach comes 13 mm back towards the part it released; pinned it does not
             dip, but tracking suffers elsewhere (largest deviation 41 -> 83 mm,
             first reach 14 -> 47 mm). The cure is enough basis functions
-            (:func:`lfdia_drake.mtm.skills.phase_basis_floor`, 15, the task
-            learner's default): the reach then keeps within 2.3 mm of the
-            demonstration and does not approach the part (0.1 mm, within the
-            demonstration's 0.5 mm noise), pinned or not (pinned 0.6 mm: the pin
-            fits the start's differentiation noise exactly, issue 13).
+            (:func:`lfdia_drake.mtm.skills.phase_basis_floor`, 22, the task
+            learner's default): the reach then keeps within 2.1 mm of the
+            demonstration and comes back towards the part by 0.02 mm, within
+            the demonstration's 0.5 mm noise; pinned, 0.16 mm (the pin fits the
+            start's differentiation noise exactly), so it stays off (issue 13).
         """
         if isinstance(n_basis, (int, np.integer)) and n_basis > MAX_BASIS:
             raise InputError(f"n_basis = {int(n_basis)} exceeds the cap of {MAX_BASIS} basis functions per "

@@ -92,7 +92,7 @@ def learn_task(demo: Demonstration, *, segmentation: str = "auto", accuracy: str
         thesis (the ch4-mtm experiment uses it).
     phase_floor : bool
         Give every skill whose count is ``sigma * T`` (Table B.5) at least
-        :func:`~lfdia_drake.mtm.skills.phase_basis_floor` RBFs (15): fewer
+        :func:`~lfdia_drake.mtm.skills.phase_basis_floor` RBFs (22): fewer
         cannot follow the skill's start, and the shipped final reach after
         release then moved back towards the part it had released (issue 13).
         False keeps the table's ``sigma * T``; fixed counts (Table 4.4) are

@@ -5,11 +5,14 @@ The trajectory CSV is the demonstration format (body ``device`` and the
 of each sample. The demonstration reader rejects unknown columns, so
 :func:`read_rollout_csv` removes ``skill`` before reading the rest with it.
 
-The report (schema ``task-rollout-report`` version 1) lists each skill with
+The report (schema ``task-rollout-report`` version 2) lists each skill with
 its demonstrated (human) duration, MTM-1 standard time (Appendix C) and
 reproduced (robot) duration, ``tau``, demonstrated and reproduced peak TCP
-speeds, the speed cap in collaborative mode, goal errors, hand-over speed
-and gripper instants.
+speeds, the speed cap in collaborative mode, goal errors, hand-over speed,
+gripper instants and, given the demonstration, its largest deviation from
+it with the direction relative to the skill's object and, after a release,
+whether it moves towards the released part (:mod:`lfdia_drake.mtm.deviation`;
+version 2 added these).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from lfdia_drake.demonstration.container import BodyTrajectory, Demonstration
 from lfdia_drake.demonstration.csv_format import format_demonstration, read_demonstration_with_columns
 from lfdia_drake.common.errors import DemonstrationError
 from lfdia_drake.common.atomic_io import atomic_write_text, schema, write_json
+from lfdia_drake.mtm.deviation import task_deviations
 
 SKILL_COLUMN = "skill"
 
@@ -59,9 +63,11 @@ def _handover_speed(run, k):
     return float(np.linalg.norm(run.skills[k].rollout.velocities[-1]))
 
 
-def rollout_report(task, run, *, relocation=None) -> dict:
-    """The ``report.json`` content of one reproduction."""
+def rollout_report(task, run, *, relocation=None, demo=None) -> dict:
+    """The ``report.json`` content of one reproduction; ``demo`` (the
+    demonstration the task was learned from) adds each skill's ``deviation``."""
     skills = []
+    deviations = task_deviations(task, run, demo, relocation=relocation)
     for k, (skill, sr) in enumerate(zip(task.skills, run.skills)):
         skills.append({
             "name": sr.name, "role": sr.role,
@@ -77,10 +83,11 @@ def rollout_report(task, run, *, relocation=None) -> dict:
             "goal": {"p_m": sr.goal[0], "q_wxyz": sr.goal[1]},
             "gripper": [{"action": a, "t_s": t} for a, t in sr.gripper],
             "n_basis": skill.dmp.n_basis, "stiffness": float(skill.dmp.stiffness[0]),
+            "deviation": deviations[k],
         })
     total = lambda key: float(sum(s[key] for s in skills if s[key] is not None))  # noqa: E731
     return {
-        "schema": schema("task-rollout-report", 1), "mode": run.mode, "source": task.source,
+        "schema": schema("task-rollout-report", 2), "mode": run.mode, "source": task.source,
         "segmentation": task.segmentation.get("method"), "accuracy": task.accuracy, "parameters": task.parameters,
         "dt_s": float(run.t[1] - run.t[0]) if len(run.t) > 1 else 0.0,
         "demonstrated_s": total("demonstrated_s"), "mtm_s": total("mtm_s"), "reproduced_s": run.duration,
@@ -93,6 +100,8 @@ def rollout_report(task, run, *, relocation=None) -> dict:
         "mtm_note": "MTM-1 times from Appendix C for each segmented skill; the learned skills' transitions are "
                     "not MTM-1's (Section 4.3.2), so the comparison is indicative",
         "skills": skills,
+        "skills_moving_towards_released_object": None if demo is None else [
+            f"{k}:{s['name']}" for k, s in enumerate(skills) if s["deviation"]["moves_towards_released_object"]],
     }
 
 
@@ -130,7 +139,7 @@ def write_task_outputs(out_dir, task, run, *, relocation=None, demo=None, checks
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    report = rollout_report(task, run, relocation=relocation)
+    report = rollout_report(task, run, relocation=relocation, demo=demo)
     if checks is not None:
         report["checks"] = checks
     write_rollout_csv(out / "trajectory.csv", run)

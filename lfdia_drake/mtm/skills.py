@@ -16,7 +16,7 @@ errata 5 and 6)
     RBFs ``N = sigma * T_dem`` with the accuracy mode's ``sigma`` in 1/s
     (low / moderate / high: 1 / 5 / 10 for grasp, position, release; 1 for
     reach and move), raised by the task learner to at least
-    :func:`phase_basis_floor` (15 at alpha_s = 6.9; see there why), and the
+    :func:`phase_basis_floor` (22 at alpha_s = 6.9; see there why), and the
     reproduction modes of Section 6.4: testing =
     4x slower than demonstrated, collaborative = peak TCP speed 0.25 m/s
     (reach, move) or 0.10 m/s (grasp, position, release), industrial = as
@@ -88,22 +88,25 @@ class SkillParameters:
 
 
 def phase_basis_floor(alpha_s: float = ALPHA_S) -> int:
-    """Fewest RBFs that can follow a skill's start: ``N_min = ceil(2 alpha_s) + 1``.
+    """Fewest RBFs that can follow a skill's start: ``N_min = ceil(3 alpha_s) + 1``.
 
     The goal-scaling term ``K y0 s`` of eq. 3.5 decays with the time constant
     ``tau / alpha_s`` (0.66 s for a 4.5 s skill at alpha_s = 6.9), and while the
     demonstration is still at rest the forcing term must cancel it, rising
     from 0 to about ``0.8 y0`` in that time. The centres are equally spaced in
-    time, ``T / (N - 1)`` apart, so resolving that rise takes a spacing of at
-    most half the time constant: ``N - 1 >= 2 alpha_s``, whatever the duration.
-    With ``N = sigma T = 5`` (Table B.5's 1/s for a 4.5 s reach) the centres
-    are 1.1 s apart and the least-squares compromise lets the first basis
+    time, ``T / (N - 1)`` apart; this floor spaces them at most a third of
+    that time constant apart (``N - 1 >= 3 alpha_s``), whatever the duration.
+    With ``N = sigma T = 5`` (Table B.5's 1/s for a 4.5 s reach) they are
+    1.1 s apart and the least-squares compromise lets the first basis
     function carry mid-motion forcing into the start: the shipped final reach
-    after release dipped 10 mm back towards the part it had released, with a
-    0.22 m/s speed spike, and deviated 40 mm from the demonstration (issue 13);
-    at 15 it keeps within 2 mm and does not approach the part.
+    after release came 13 mm back towards the part it had released, with a
+    0.22 m/s speed spike (0.13 m/s demonstrated), and deviated 40 mm from the
+    demonstration (issue 13). Measured on that reach and on hand-written
+    pick-and-places (tests/handwritten_demo.py): at half the time constant
+    (N = 15) the reach still comes back 0.4 to 1.0 mm, at a third (N = 22)
+    0.02 to 0.2 mm, below the demonstrations' tracking noise.
     """
-    return int(math.ceil(2.0 * check_positive(alpha_s, name="alpha_s"))) + 1
+    return int(math.ceil(3.0 * check_positive(alpha_s, name="alpha_s"))) + 1
 
 
 @dataclass(frozen=True)
