@@ -107,7 +107,7 @@ def test_continuous_coupled_diagram_has_one_tau(example):
 def test_braked_skill_runs_on_until_settled_or_reports(example):
     task, rel, scenario, kin = example
     results = {}
-    for lam in (2.0, 4.0):
+    for lam in (3.0, 6.0):  # with the learner's 22 RBFs for the move (2 and 4 with Table B.5's 9)
         field = _field(scenario, kin, lam)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -115,12 +115,12 @@ def test_braked_skill_runs_on_until_settled_or_reports(example):
         assert any(issubclass(w.category, LfdiaWarning) and "'move' ends" in str(w.message) for w in caught)
         plan = plan_task(task, taus=[s.tau_s for s in ref.skills], relocation=rel, field=field, skill_scenes={2: 0})
         results[lam] = (ref, simulate_skill_controller(plan, period=DT))
-    ref, run = results[2.0]  # NumPy stops 6 mm short at tau; the Diagram runs on and settles
+    ref, run = results[3.0]  # NumPy stops 8 mm short at tau; the Diagram runs on and settles
     assert np.linalg.norm(ref.skills[2].rollout.positions[-1] - ref.skills[2].goal[0]) > 5e-3
     move = run.skills[2]
     assert move["reason"] == "settled" and move["end_distance_m"] <= 5e-3
     assert move["t_end_s"] - move["t_start_s"] > ref.skills[2].tau_s
-    _, run = results[4.0]  # held in front of the block: a reported timeout, with the distance
+    _, run = results[6.0]  # held in front of the block: a reported timeout, with the distance
     move = run.skills[2]
     assert move["reason"] == "timeout" and move["end_distance_m"] > 0.1
     assert run.skills[3]["t_start_s"] == pytest.approx(move["t_end_s"])
