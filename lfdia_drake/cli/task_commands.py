@@ -26,7 +26,8 @@ _CDMP_ONLY = {"tau": "--taus", "duration": None, "start_rpy": None, "goal_rpy": 
 
 def add_learn_arguments(p) -> None:
     p.add_argument("--accuracy", choices=ACCURACIES, default="moderate",
-                   help="RBFs per second for grasp, position, release: 1/5/10 (default moderate)")
+                   help="RBFs per second for grasp, position, release: 1/5/10 (default moderate); table-b5 skills "
+                        "get at least 22 (mtm.skills.phase_basis_floor)")
     p.add_argument("--parameters", choices=["table-b5", "table-4.4"], default="table-b5",
                    help="skill parameter table (default table-b5, Appendix B.5)")
     p.add_argument("--plots", type=Path, help="also write verification plots (Fig. 6.4, 6.5) into this folder")

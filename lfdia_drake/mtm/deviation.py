@@ -123,7 +123,8 @@ def task_deviations(task, run, demo, *, relocation=None) -> list:
     """Per skill of ``run`` (a TaskRollout) the ``deviation`` record of the report.
 
     ``demo``: the demonstration the task was learned from (file clock); None
-    gives None for every skill. Each record is :func:`skill_deviation`'s
+    gives None for every skill, as does a skill the demonstration does not
+    cover (fewer than 2 samples in its interval) or that was not reproduced. Each record is :func:`skill_deviation`'s
     dict plus ``reference_object`` (name or None) and, for skills after a
     release, ``approach_to_released_object_m`` and
     ``moves_towards_released_object`` (approach above
@@ -137,6 +138,9 @@ def task_deviations(task, run, demo, *, relocation=None) -> list:
         mine = run.skill_index == k
         t_rep, p_rep = run.t[mine] - sr.t_start_s, run.positions[mine]
         inside = (demo.t >= skill.t_start_s) & (demo.t <= skill.t_end_s)
+        if inside.sum() < 2 or not mine.any():
+            out.append(None)
+            continue
         ref = refs[k]
         rec = skill_deviation(t_rep, p_rep, sr.tau_s, demo.t[inside] - skill.t_start_s,
                               demo.device.positions[inside], sr.tau_demonstration_s,

@@ -101,7 +101,8 @@ def rollout_report(task, run, *, relocation=None, demo=None) -> dict:
                     "not MTM-1's (Section 4.3.2), so the comparison is indicative",
         "skills": skills,
         "skills_moving_towards_released_object": None if demo is None else [
-            f"{k}:{s['name']}" for k, s in enumerate(skills) if s["deviation"]["moves_towards_released_object"]],
+            f"{k}:{s['name']}" for k, s in enumerate(skills)
+            if s["deviation"] is not None and s["deviation"]["moves_towards_released_object"]],
     }
 
 
