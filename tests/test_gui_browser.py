@@ -224,6 +224,8 @@ def test_learn_pressed_in_the_page_shows_the_verification_views(gui):
     until(app, lambda: app.state.has_recording)
     settle(app, page, 1)
     page.wait_for("Array.from(document.querySelectorAll('.dg li.function')).some(li => li.textContent.trim() === 'Learn')")
+    app.view.show_views([])  # no panel left from an earlier test of this module (a recording's Fig. 6.4)
+    settle(app, page, 1)
     before = png_to_array(page.screenshot())
     page.click_control("Learn")
     until(app, lambda: app.state.has_task, timeout_s=60)
