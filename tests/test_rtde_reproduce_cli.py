@@ -34,7 +34,8 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys):
         before = sim_state(host)["workpiece"]
         # a functional run on a shared 2-core machine: the watchdogs are tested in test_hardware_station.py
         code = main(["reproduce", str(task_file), "--scenario", SCENARIO, "--out", str(out), *moved,
-                     "--gains", str(gains), "--no-replay", "--backend", "rtde", "--robot-ip", host, "--yes",
+                     "--gains", str(gains), "--no-replay", "--demo", str(example_path("pick_and_place.csv")),
+                     "--backend", "rtde", "--robot-ip", host, "--yes",
                      "--loop-deadline-s", "0.5", "--stale-s", "0.5"])
         after = sim_state(host)
     report = json.loads((out / "report.json").read_text())
@@ -52,3 +53,7 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys):
     assert not after["protective_stopped"]
     # the simulated run's verification and the arm's measured tracking are both in the report
     assert report["verification"]["accepted"] and hw["max_tool_position_error_m"] < 0.15
+    # --demo: each skill's deviation from the demonstration; the final reach does not return to the dice
+    final = report["skills"][-1]["deviation"]
+    assert all(s["deviation"]["max_m"] > 0 for s in report["skills"])
+    assert final["reference_object"] == "workpiece_final" and not final["moves_towards_released_object"]

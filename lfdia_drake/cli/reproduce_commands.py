@@ -37,6 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--gains", type=Path, help="YAML mapping scenario superquadric names to field gains "
                                               "(lam, iota, eta, kappa, c0); couples the skills whose scene has them")
     p.add_argument("--map", type=Path, help="HAP map (NPZ) for the share of the path inside R*")
+    p.add_argument("--demo", type=Path, help="the demonstration CSV the task was learned from: report each "
+                                             "skill's deviation from it (report.json skills[].deviation)")
     p.add_argument("--no-replay", action="store_true", help="do not record replay.html")
     p.add_argument("--backend", choices=["sim", "rtde"], default="sim",
                    help="sim (default): the simulated station only; rtde: after the simulated run was accepted, "
@@ -163,10 +165,15 @@ def cmd_reproduce(args) -> int:
     field, scenes, skill_scenes = (None, (), {}) if gains is None else \
         scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains)
     hap_map = _hap_map(args.map, scenario)
+    demo = None
+    if args.demo is not None:
+        from lfdia_drake.demonstration.csv_format import read_demonstration
+
+        demo = read_demonstration(args.demo)
     with staged_output_dir(args.out) as staging, simulation_progress() as progress:
         result = run_reproduction(task, scenario, staging, mode=args.mode, taus=taus, relocation=relocation,
                                   field=field, scenes=scenes, skill_scenes=skill_scenes, hap_map=hap_map,
-                                  record=not args.no_replay, progress=progress)
+                                  record=not args.no_replay, progress=progress, demo=demo)
         hardware = None
         if args.backend == "rtde" and result.report["verification"]["accepted"]:
             hardware = _run_on_arm(args, scenario, result, staging)
