@@ -38,6 +38,7 @@ from scipy.optimize import minimize
 
 from lfdia_drake.common.errors import InputError
 from lfdia_drake.fields import exact_distance_fast as _fast
+from lfdia_drake.fields import sphere_search as _search
 from lfdia_drake.fields.exact_distance_fast import fibonacci_sphere  # noqa: F401  (public here)
 from lfdia_drake.fields.superquadric import Superquadric
 
@@ -232,10 +233,22 @@ def _gjk(A, B, d0, tol, max_iter):
 
 
 BACKENDS = ("fast", "reference")
+REFERENCE_SCAN, REFERENCE_STARTS = 400, 4  # reference: scan size, local searches from its best
+FAST_SCAN, FAST_STARTS = 48, 5  # fast: scan size, local searches from its best (distinct basins)
+WARM_SCAN = 20  # scan size (both backends) beside a warm start; one local search
+_NO_WARM = np.zeros(3)
+
+
+def _fast_scan(n_samples, warm_start):
+    return n_samples or (FAST_SCAN if warm_start is None else WARM_SCAN)
+
+
+def _fast_starts(n_starts, warm_start):
+    return 1 if warm_start is not None else (n_starts or FAST_STARTS)
 
 
 def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_iter: int = 200,
-                    n_samples: int = 400, n_starts: int = 4, warm_start=None,
+                    n_samples: int | None = None, n_starts: int | None = None, warm_start=None,
                     backend: str = "fast") -> DistanceResult:
     """Exact signed distance between convex superquadrics A and B (m).
 
@@ -253,9 +266,9 @@ def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_
         d0 = np.asarray(warm_start, float) if warm_start is not None else (
             c if np.linalg.norm(c) > 0 else np.array([1.0, 0.0, 0.0]))
         out = np.empty(12)
-        _fast.sd_kernel(_fast.packed(A), _fast.packed(B), d0 / np.linalg.norm(d0),
-                        _fast.start_directions(c, n_samples, warm_start),
-                        1 if warm_start is not None else n_starts, float(tol), int(max_iter), out)
+        scan = _fast.fibonacci_cached(_fast_scan(n_samples, warm_start))
+        _search.sd_kernel(_fast.packed(A), _fast.packed(B), d0 / np.linalg.norm(d0), scan,
+                          _fast_starts(n_starts, warm_start), float(tol), int(max_iter), out)
         return DistanceResult(distance=float(out[0]), upper_bound=float(out[1]), point_A=out[5:8].copy(),
                               point_B=out[8:11].copy(), normal=out[2:5].copy())
     if backend != "reference":
@@ -272,6 +285,7 @@ def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_
         return -hA - hB, xB - xA
 
     hA, hB = _SupportValue(A), _SupportValue(B)
+    n_samples, n_starts = n_samples or REFERENCE_SCAN, n_starts or REFERENCE_STARTS
     starts = _starts(c, n_samples, warm_start)
     n, f = _maximise_on_sphere(f_and_grad, starts, 1 if warm_start is not None else n_starts,
                                lambda n: -hA(n) - hB(-n))
@@ -281,7 +295,7 @@ def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_
                           point_A=xA[0], point_B=xB[0], normal=n)
 
 
-def containment_clearance(K: Superquadric, W: Superquadric, *, n_samples: int = 400, n_starts: int = 4,
+def containment_clearance(K: Superquadric, W: Superquadric, *, n_samples: int | None = None, n_starts: int | None = None,
                           warm_start=None, backend: str = "fast"):
     """Clearance (m) of K inside W: > 0 inside with margin, < 0 sticking out.
 
@@ -293,8 +307,11 @@ def containment_clearance(K: Superquadric, W: Superquadric, *, n_samples: int = 
     """
     if backend == "fast":
         out = np.empty(12)
-        _fast.maximise(1, _fast.packed(K), _fast.packed(W), _fast.start_directions(K.p_WS - W.p_WS, n_samples,
-                                                                                    warm_start), n_starts, out)
+        scan = _fast.fibonacci_cached(_fast_scan(n_samples, warm_start))
+        use_warm = warm_start is not None
+        warm = np.asarray(warm_start, float) if use_warm else _NO_WARM
+        _search.search(1, _fast.packed(K), _fast.packed(W), K.p_WS - W.p_WS, warm, use_warm, scan,
+                       _fast_starts(n_starts, warm_start), _search.NEAR, out)
         return float(-out[0]), out[2:5].copy()
     if backend != "reference":
         raise InputError(f"backend must be one of {BACKENDS}; got {backend!r}")
@@ -305,6 +322,7 @@ def containment_clearance(K: Superquadric, W: Superquadric, *, n_samples: int = 
         return -(hW - hK), -(xW - xK)
 
     hW, hK = _SupportValue(W), _SupportValue(K)
+    n_samples, n_starts = n_samples or REFERENCE_SCAN, n_starts or REFERENCE_STARTS
     starts = _starts(K.p_WS - W.p_WS, n_samples, warm_start)
     n, f = _maximise_on_sphere(f_and_grad, starts, n_starts, lambda n: hK(n) - hW(n),
                                polish_only=warm_start is not None)

@@ -35,8 +35,9 @@ from scipy.spatial import ConvexHull
 
 from lfdia_drake.common.errors import InputError
 from lfdia_drake.fields.radial_distance import RadialDistances
-from lfdia_drake.fields.exact_distance import fibonacci_sphere, support
-from lfdia_drake.fields.exact_distance_fast import fibonacci_cached, pack, sd_kernel
+from lfdia_drake.fields.exact_distance import FAST_SCAN, FAST_STARTS, fibonacci_sphere, support
+from lfdia_drake.fields.exact_distance_fast import fibonacci_cached, pack
+from lfdia_drake.fields.sphere_search import sd_kernel
 from lfdia_drake.fields.exact_distance_fast import support as support_kernel
 
 
@@ -135,7 +136,7 @@ class ExactDistances:
                       for s, r in zip(shapes, roles)]
         self._warm = [np.asarray(s.p_WS, float) for s in shapes]
         self._hint = [-1] * self.n
-        self._starts = fibonacci_cached(100)
+        self._scan = fibonacci_cached(FAST_SCAN)
         self._out = np.empty(12)
 
     @property
@@ -170,7 +171,7 @@ class ExactDistances:
             if role == "obstacle":
                 w = self._warm[i] - p_WE if self._hint[i] < 0 else self._warm[i]
                 w = w / max(np.linalg.norm(w), 1e-300)
-                sd_kernel(E, self._packed[i], w, self._starts, 2, 1e-9, 200, out)
+                sd_kernel(E, self._packed[i], w, self._scan, FAST_STARTS, 1e-9, 200, out)
                 n, x = out[2:5].copy(), out[5:8].copy()
                 self._warm[i], self._hint[i] = n, 0
             else:
