@@ -258,8 +258,13 @@ def signed_distance(A: Superquadric, B: Superquadric, *, tol: float = 1e-9, max_
     sphere (multi-start local search), returned negative. ``warm_start``
     (3,): a normal from a nearby configuration. ``distance`` is always a
     certified lower bound (a dual value). ``backend``: "fast" (compiled,
-    :mod:`lfdia_drake.fields.exact_distance_fast`) or "reference" (NumPy and
+    :mod:`lfdia_drake.fields.exact_distance_fast` and
+    :mod:`lfdia_drake.fields.sphere_search`) or "reference" (NumPy and
     SciPy, the original implementation the fast one is tested against).
+    ``n_samples``: scan directions (default: fast ``FAST_SCAN``, reference
+    ``REFERENCE_SCAN``; ``WARM_SCAN`` beside a warm start); ``n_starts``:
+    local searches (fast: from the best distinct basins; reference: from
+    the best directions; one beside a warm start).
     """
     if backend == "fast":
         c = B.p_WS - A.p_WS
@@ -300,8 +305,8 @@ def containment_clearance(K: Superquadric, W: Superquadric, *, n_samples: int | 
     """Clearance (m) of K inside W: > 0 inside with margin, < 0 sticking out.
 
     Returns ``(clearance, normal)``; the normal is W's outward normal where
-    the margin is smallest. ``warm_start`` and ``backend`` as in
-    :func:`signed_distance`. Every direction gives an *upper* bound on the
+    the margin is smallest. ``warm_start``, ``n_samples``, ``n_starts`` and
+    ``backend`` as in :func:`signed_distance`. Every direction gives an *upper* bound on the
     clearance; for a certified lower bound see
     :class:`lfdia_drake.fields.exact_field.InnerPolytope`.
     """

@@ -1,12 +1,13 @@
 """Compiled kernels of the exact superquadric distances (numba).
 
 Same mathematics as :mod:`lfdia_drake.fields.exact_distance` (closed-form
-support maps, GJK for separated shapes, maximisation of the dual bound over
-the unit sphere for overlap and containment), written as scalar loops that
+support maps and GJK for separated shapes here; the maximisation of the
+dual bound over the unit sphere for overlap and containment in
+:mod:`lfdia_drake.fields.sphere_search`), written as scalar loops that
 numba compiles to machine code: one query then costs a few microseconds
 instead of milliseconds of NumPy/SciPy call overhead (the work per query is
-a few hundred support evaluations of ~20 flops each, so overhead, not
-arithmetic, dominated). Why numba rather than a vectorised NumPy pass: GJK
+a few hundred support evaluations, each four powers, about 150 ns; so
+overhead, not arithmetic, dominated). Why numba rather than a vectorised NumPy pass: GJK
 and the local search are sequential per query, and the field asks one query
 per shape per control step, where batching does not help.
 
@@ -14,8 +15,9 @@ A shape is packed as a (17,) float array ``[p_WS (3), R_WS row-major (9),
 radii (3), q1, q2]`` with the dual exponents ``q = p / (p - 1)``, ``p =
 2/eps`` (``Q_INF`` for the max norm); see :func:`pack`.
 
-Results (:func:`sd_kernel`, :func:`containment_kernel`) are written into a
-(12,) array: ``[value, upper, normal (3), point_A (3), point_B (3), flag]``.
+Results (:func:`gjk` here, ``sd_kernel`` and ``search`` there) are written
+into a (12,) array: ``[value, upper, normal (3), point_A (3), point_B (3),
+flag]``.
 """
 
 from __future__ import annotations

@@ -2,19 +2,24 @@
 
 Overlapping shapes A, B: ``sd = max_|n|=1 f(n)``, ``f = -h_A(n) - h_B(-n)``
 (minus the penetration depth); a shape K inside W: ``max f``, ``f = h_K(n) -
-h_W(n)`` (minus the clearance). Every direction's ``f`` is a valid bound
-(a dual value), so a search that stops early is conservative, never
-wrong in sign: overlap values stay lower bounds on the signed distance.
+h_W(n)`` (minus the clearance). Every direction's ``f`` is a dual value:
+for overlap a certified lower bound on the signed distance, so a search
+that stops short is conservative; for containment ``-f`` is an upper
+bound on the clearance (the certified lower bound is
+:class:`lfdia_drake.fields.exact_field.InnerPolytope`'s).
 
 :func:`search` (used by the queries) finds the maximum with few support
-evaluations: a coarse scan (a Fibonacci set, the centre line, both
-shapes' face normals ``+-R e_i`` where box-like shapes have their extrema,
-and a warm start), local searches only from the scan's *discrete local
-maxima* (directions better than all their scan neighbours, one per basin
-the scan resolves) and the best extra candidate, best first, then a
-compass polish. :func:`maximise` is the earlier exhaustive variant (local
-search from the ``n_starts`` best of a dense scan), kept as the baseline
-the pruned search is tested against.
+evaluations: a coarse scan (48 Fibonacci directions, the centre line, a
+warm start and both shapes' face normals ``+-R e_i``, where box-like
+shapes have their extrema), then loose local searches from the best
+candidates, best first, skipping any candidate within half the scan
+spacing of a maximum already reached (a basin already searched), at most
+``n_local`` of them; the best is then converged to a 1e-12 m predicted
+gain. :func:`maximise` is the previous kernel's exhaustive variant (local
+searches from the 4 best of 400 directions, then a compass polish), kept
+as the baseline the pruned search is tested against
+(tests/test_sphere_search.py: the same maximum on all but about 1 pair
+in 2,000, where the exhaustive search misses basins as often).
 """
 
 from __future__ import annotations
@@ -28,7 +33,10 @@ from lfdia_drake.fields.exact_distance_fast import fibonacci_cached, gjk, suppor
 
 LOOSE_GAIN_M = 1e-9  # local searches from the starts stop at this predicted gain (m), ...
 TIGHT_GAIN_M = 1e-12  # ... the best one's then at this
-NEAR = 0.5  # a start this close (fraction of the scan spacing) to an earlier start or its maximum is skipped
+COS_CAPTURE = math.cos(0.005)  # a local search within 0.02 rad of a known, no worse maximum stops
+_NONE = np.zeros((1, 3))
+_NONE_F = np.zeros(1)
+NEAR = 0.5  # a start this close (fraction of the scan spacing) to a maximum already reached is skipped
 
 
 @njit(cache=True)
@@ -89,18 +97,28 @@ def _chart_grad(mode, A, B, n0, e1, e2, u0, u1, m, xa, xb, g):
     """f and its gradient in the chart u -> normalize(n0 + u0 e1 + u1 e2); m gets the direction."""
     s = _chart(n0, e1, e2, u0, u1, m)
     f = _objective(mode, A, B, m[0], m[1], m[2], xa, xb, g)
-    gm = g[0] * m[0] + g[1] * m[1] + g[2] * m[2]
-    t0, t1, t2 = g[0] - gm * m[0], g[1] - gm * m[1], g[2] - gm * m[2]
-    return f, (t0 * e1[0] + t1 * e1[1] + t2 * e1[2]) / s, (t0 * e2[0] + t1 * e2[1] + t2 * e2[2]) / s
+    q0, q1 = _tangent(g, m, e1, e2, s)
+    return f, q0, q1
 
 
 @njit(cache=True)
-def _local_max(mode, A, B, n, f, n_iter, gain_tol):
+def _tangent(g, m, e1, e2, s):
+    """Chart gradient (2) from the ambient gradient g at direction m (chart scale s)."""
+    gm = g[0] * m[0] + g[1] * m[1] + g[2] * m[2]
+    t0, t1, t2 = g[0] - gm * m[0], g[1] - gm * m[1], g[2] - gm * m[2]
+    return (t0 * e1[0] + t1 * e1[1] + t2 * e1[2]) / s, (t0 * e2[0] + t1 * e2[1] + t2 * e2[2]) / s
+
+
+@njit(cache=True)
+def _local_max(mode, A, B, n, f, n_iter, gain_tol, seen, seen_f, n_seen, cos_capture):
     """Improve a unit direction n (in place) by BFGS in a tangent chart
     around n (re-centred when the step leaves it); returns f.
 
-    Stops when the quasi-Newton step predicts a gain below ``gain_tol`` (m)
-    or the line search cannot gain above rounding (1e-15 m)."""
+    Stops when the quasi-Newton step predicts a gain below ``gain_tol`` (m),
+    when the line search cannot gain above rounding (1e-15 m), or when an
+    iterate no better than one of the ``n_seen`` maxima ``seen`` (values
+    ``seen_f``) comes within ``cos_capture`` of it (it is climbing into a
+    basin already searched)."""
     xa = np.zeros(3)
     xb = np.zeros(3)
     g = np.zeros(3)
@@ -153,6 +171,13 @@ def _local_max(mode, A, B, n, f, n_iter, gain_tol):
             h11 += (1.0 + r * yhy) * r * s1 * s1 - r * (hy1 * s1 + s1 * hy1)
         if abs(s0) + abs(s1) < 1e-14:
             break
+        captured = False
+        for j in range(n_seen):
+            if f <= seen_f[j] and _dot(m, seen[j]) > cos_capture:
+                captured = True
+                break
+        if captured:
+            break
         if u0 * u0 + u1 * u1 > 0.09:  # re-centre the chart, carrying H over to the new frame
             n0[:] = m
             o1[:] = e1
@@ -164,10 +189,9 @@ def _local_max(mode, A, B, n, f, n_iter, gain_tol):
             a10, a11 = t10 * h00 + t11 * h01, t10 * h01 + t11 * h11
             h00, h01, h11 = a00 * t00 + a01 * t01, a00 * t10 + a01 * t11, a10 * t10 + a11 * t11  # T H T^T
             u0 = u1 = 0.0
-            f, g0, g1 = _chart_grad(mode, A, B, n0, e1, e2, 0.0, 0.0, m, xa, xb, g)
+            g0, g1 = _tangent(g, n0, e1, e2, 1.0)  # g, f: of the accepted point m, the new centre
             gn = math.sqrt(g0 * g0 + g1 * g1)
-    _chart(n0, e1, e2, u0, u1, n)
-    f = _objective(mode, A, B, n[0], n[1], n[2], xa, xb, g)
+    _chart(n0, e1, e2, u0, u1, n)  # the accepted point, whose value is f
     return f
 
 
@@ -226,7 +250,7 @@ def maximise(mode, A, B, starts, n_starts, out):
     for j in range(min(n_starts, k)):
         i = order[j]
         n[:] = starts[i]
-        f = _local_max(mode, A, B, n, fs[i], 200, 0.0)
+        f = _local_max(mode, A, B, n, fs[i], 200, 0.0, _NONE, _NONE_F, 0, 1.0)
         if f > best_f:
             best_f = f
             best_n[:] = n
@@ -312,7 +336,8 @@ def search(mode, A, B, c, warm, use_warm, scan, n_local, near, out):
     best_f = -1e300
     best_n = np.zeros(3)
     n = np.zeros(3)
-    seen = np.empty((n_local, 3))  # the maxima reached
+    seen = np.empty((n_local, 3))  # the distinct maxima reached, and their values
+    seen_f = np.empty(n_local)
     n_seen = 0
     cos_near = math.cos(near * math.sqrt(4.0 * math.pi / k))
     done = 0
@@ -328,14 +353,21 @@ def search(mode, A, B, c, warm, use_warm, scan, n_local, near, out):
                 break
         if skip:  # in a basin already searched
             continue
-        f = _local_max(mode, A, B, n, cand_f[i], 60, LOOSE_GAIN_M)
-        seen[n_seen] = n
-        n_seen += 1
+        f = _local_max(mode, A, B, n, cand_f[i], 60, LOOSE_GAIN_M, seen, seen_f, n_seen, COS_CAPTURE)
         done += 1
+        dup = False
+        for j in range(n_seen):
+            if f <= seen_f[j] and _dot(n, seen[j]) > COS_CAPTURE:
+                dup = True
+                break
+        if not dup:
+            seen[n_seen] = n
+            seen_f[n_seen] = f
+            n_seen += 1
         if f > best_f:
             best_f = f
             best_n[:] = n
-    best_f = _local_max(mode, A, B, best_n, best_f, 200, TIGHT_GAIN_M)
+    best_f = _local_max(mode, A, B, best_n, best_f, 200, TIGHT_GAIN_M, seen, seen_f, 0, 1.0)
     _finish(mode, A, B, best_n, best_f, out)
     out[11] = done
     return best_f
