@@ -58,8 +58,9 @@ def test_pruned_search_finds_the_exhaustive_searchs_maximum(mode):
         if n == N_PAIRS:
             break
     assert n == N_PAIRS
-    # the same maximum on all but a few pairs in a thousand (measured: 0 to 1 per 1,000
-    # on other seeds), where the exhaustive search misses basins too
+    # the same maximum on all but a few pairs in a thousand (measured on other seeds: 7 in
+    # 12,433 overlapping, 9 in 6,000 containment pairs), where the exhaustive search misses
+    # basins about as often
     assert worse <= 3, (worse, better)
 
 

@@ -33,7 +33,7 @@ from lfdia_drake.fields.exact_distance_fast import fibonacci_cached, gjk, suppor
 
 LOOSE_GAIN_M = 1e-9  # local searches from the starts stop at this predicted gain (m), ...
 TIGHT_GAIN_M = 1e-12  # ... the best one's then at this
-COS_CAPTURE = math.cos(0.005)  # a local search within 0.02 rad of a known, no worse maximum stops
+COS_CAPTURE = math.cos(0.005)  # a local search within 5 mrad of a known, no better maximum stops
 _NONE = np.zeros((1, 3))
 _NONE_F = np.zeros(1)
 NEAR = 0.5  # a start this close (fraction of the scan spacing) to a maximum already reached is skipped
