@@ -1,12 +1,13 @@
 """Compiled kernels of the exact superquadric distances (numba).
 
 Same mathematics as :mod:`lfdia_drake.fields.exact_distance` (closed-form
-support maps, GJK for separated shapes, maximisation of the dual bound over
-the unit sphere for overlap and containment), written as scalar loops that
+support maps and GJK for separated shapes here; the maximisation of the
+dual bound over the unit sphere for overlap and containment in
+:mod:`lfdia_drake.fields.sphere_search`), written as scalar loops that
 numba compiles to machine code: one query then costs a few microseconds
 instead of milliseconds of NumPy/SciPy call overhead (the work per query is
-a few hundred support evaluations of ~20 flops each, so overhead, not
-arithmetic, dominated). Why numba rather than a vectorised NumPy pass: GJK
+a few hundred support evaluations, each four powers, about 150 ns; so
+overhead, not arithmetic, dominated). Why numba rather than a vectorised NumPy pass: GJK
 and the local search are sequential per query, and the field asks one query
 per shape per control step, where batching does not help.
 
@@ -14,8 +15,9 @@ A shape is packed as a (17,) float array ``[p_WS (3), R_WS row-major (9),
 radii (3), q1, q2]`` with the dual exponents ``q = p / (p - 1)``, ``p =
 2/eps`` (``Q_INF`` for the max norm); see :func:`pack`.
 
-Results (:func:`sd_kernel`, :func:`containment_kernel`) are written into a
-(12,) array: ``[value, upper, normal (3), point_A (3), point_B (3), flag]``.
+Results (:func:`gjk` here, ``sd_kernel`` and ``search`` there) are written
+into a (12,) array: ``[value, upper, normal (3), point_A (3), point_B (3),
+flag]``.
 """
 
 from __future__ import annotations
@@ -226,217 +228,6 @@ def gjk(A, B, d0, tol, max_iter, out):
             sb += lam[i] * pb[i, c]
         out[5 + c], out[8 + c] = sa, sb
     return True
-
-
-@njit(cache=True)
-def _objective(mode, A, B, n0, n1, n2, xa, xb, grad):
-    """Dual objective f(n) to maximise and its gradient (ambient, into grad).
-
-    mode 0 (overlap):     f = -h_A(n) - h_B(-n),  grad = x_B(-n) - x_A(n)
-    mode 1 (containment): f =  h_A(n) - h_B(n),   grad = x_A(n) - x_B(n)   (A inside B)
-    """
-    if mode == 0:
-        f = -support(A, n0, n1, n2, xa) - support(B, -n0, -n1, -n2, xb)
-        for c in range(3):
-            grad[c] = xb[c] - xa[c]
-    else:
-        f = support(A, n0, n1, n2, xa) - support(B, n0, n1, n2, xb)
-        for c in range(3):
-            grad[c] = xa[c] - xb[c]
-    return f
-
-
-@njit(cache=True)
-def _chart(n, e1, e2, u, v, out):
-    out[0] = n[0] + u * e1[0] + v * e2[0]
-    out[1] = n[1] + u * e1[1] + v * e2[1]
-    out[2] = n[2] + u * e1[2] + v * e2[2]
-    s = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2)
-    out[0] /= s
-    out[1] /= s
-    out[2] /= s
-    return s
-
-
-@njit(cache=True)
-def _frame(n, e1, e2):
-    if abs(n[0]) < 0.9:
-        a0, a1, a2 = 1.0, 0.0, 0.0
-    else:
-        a0, a1, a2 = 0.0, 1.0, 0.0
-    e1[0] = n[1] * a2 - n[2] * a1
-    e1[1] = n[2] * a0 - n[0] * a2
-    e1[2] = n[0] * a1 - n[1] * a0
-    s = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
-    e1[0] /= s
-    e1[1] /= s
-    e1[2] /= s
-    e2[0] = n[1] * e1[2] - n[2] * e1[1]
-    e2[1] = n[2] * e1[0] - n[0] * e1[2]
-    e2[2] = n[0] * e1[1] - n[1] * e1[0]
-
-
-@njit(cache=True)
-def _chart_grad(mode, A, B, n0, e1, e2, u0, u1, m, xa, xb, g):
-    """f and its gradient in the chart u -> normalize(n0 + u0 e1 + u1 e2); m gets the direction."""
-    s = _chart(n0, e1, e2, u0, u1, m)
-    f = _objective(mode, A, B, m[0], m[1], m[2], xa, xb, g)
-    gm = g[0] * m[0] + g[1] * m[1] + g[2] * m[2]
-    t0, t1, t2 = g[0] - gm * m[0], g[1] - gm * m[1], g[2] - gm * m[2]
-    return f, (t0 * e1[0] + t1 * e1[1] + t2 * e1[2]) / s, (t0 * e2[0] + t1 * e2[1] + t2 * e2[2]) / s
-
-
-@njit(cache=True)
-def _local_max(mode, A, B, n, f, n_iter):
-    """Improve a unit direction n (in place): BFGS in a tangent chart around
-    n (re-centred when the step leaves it), then a compass search; returns f."""
-    xa = np.zeros(3)
-    xb = np.zeros(3)
-    g = np.zeros(3)
-    e1 = np.zeros(3)
-    e2 = np.zeros(3)
-    m = np.zeros(3)
-    n0 = n.copy()
-    _frame(n0, e1, e2)
-    u0 = u1 = 0.0
-    f, g0, g1 = _chart_grad(mode, A, B, n0, e1, e2, 0.0, 0.0, m, xa, xb, g)
-    gn = math.sqrt(g0 * g0 + g1 * g1)
-    sc = 0.1 / max(gn, 1e-12)
-    h00, h01, h11 = sc, 0.0, sc  # inverse Hessian of -f
-    for _ in range(n_iter):
-        if gn < 1e-13:
-            break
-        p0 = h00 * g0 + h01 * g1  # ascent direction
-        p1 = h01 * g0 + h11 * g1
-        slope = p0 * g0 + p1 * g1
-        if slope <= 0.0:
-            h00, h01, h11 = sc, 0.0, sc
-            p0, p1, slope = sc * g0, sc * g1, sc * gn * gn
-        t = 1.0
-        ok = False
-        for _ls in range(40):
-            fn, q0, q1 = _chart_grad(mode, A, B, n0, e1, e2, u0 + t * p0, u1 + t * p1, m, xa, xb, g)
-            if fn >= f + 1e-4 * t * slope:
-                ok = True
-                break
-            t *= 0.5
-        if not ok:
-            break
-        s0, s1 = t * p0, t * p1
-        y0, y1 = -(q0 - g0), -(q1 - g1)  # gradient change of -f
-        u0, u1, f, g0, g1 = u0 + s0, u1 + s1, fn, q0, q1
-        gn = math.sqrt(g0 * g0 + g1 * g1)
-        sy = s0 * y0 + s1 * y1
-        if sy > 1e-300:
-            # BFGS update of the inverse Hessian H <- (I - r s y^T) H (I - r y s^T) + r s s^T
-            r = 1.0 / sy
-            hy0 = h00 * y0 + h01 * y1
-            hy1 = h01 * y0 + h11 * y1
-            yhy = y0 * hy0 + y1 * hy1
-            h00 += (1.0 + r * yhy) * r * s0 * s0 - r * (hy0 * s0 + s0 * hy0)
-            h01 += (1.0 + r * yhy) * r * s0 * s1 - r * (hy0 * s1 + s0 * hy1)
-            h11 += (1.0 + r * yhy) * r * s1 * s1 - r * (hy1 * s1 + s1 * hy1)
-        if abs(s0) + abs(s1) < 1e-14:
-            break
-        if u0 * u0 + u1 * u1 > 0.09:  # re-centre the chart
-            n0[:] = m
-            _frame(n0, e1, e2)
-            u0 = u1 = 0.0
-            f, g0, g1 = _chart_grad(mode, A, B, n0, e1, e2, 0.0, 0.0, m, xa, xb, g)
-            gn = math.sqrt(g0 * g0 + g1 * g1)
-            h00, h01, h11 = sc, 0.0, sc
-    _chart(n0, e1, e2, u0, u1, n)
-    f = _objective(mode, A, B, n[0], n[1], n[2], xa, xb, g)
-    return f
-
-
-@njit(cache=True)
-def _compass(mode, A, B, n, f):
-    """Compass search around n (in place) from 1e-4 to 1e-9 rad; returns f.
-
-    Robust where box-like shapes make f nearly non-smooth and BFGS stops
-    early. Gains below 1e-15 m do not count and moves are capped, so a
-    rounding-level plateau cannot keep it walking."""
-    xa = np.zeros(3)
-    xb = np.zeros(3)
-    g = np.zeros(3)
-    e1 = np.zeros(3)
-    e2 = np.zeros(3)
-    m = np.zeros(3)
-    h = 1e-4
-    moves = 0
-    while h > 1e-9 and moves < 400:
-        moves += 1
-        moved = False
-        _frame(n, e1, e2)
-        for k in range(4):
-            du = h if k == 0 else (-h if k == 1 else 0.0)
-            dv = h if k == 2 else (-h if k == 3 else 0.0)
-            _chart(n, e1, e2, du, dv, m)
-            fm = _objective(mode, A, B, m[0], m[1], m[2], xa, xb, g)
-            if fm > f + 1e-15:
-                n[:] = m
-                f = fm
-                moved = True
-                break
-        if not moved:
-            h *= 0.5
-    return f
-
-
-@njit(cache=True)
-def maximise(mode, A, B, starts, n_starts, out):
-    """Max of the dual objective over the sphere: best of ``starts`` (k, 3),
-    local search from the ``n_starts`` best; writes ``out[0]`` f, ``out[2:5]`` n."""
-    k = starts.shape[0]
-    fs = np.empty(k)
-    xa = np.zeros(3)
-    xb = np.zeros(3)
-    g = np.zeros(3)
-    for i in range(k):
-        fs[i] = _objective(mode, A, B, starts[i, 0], starts[i, 1], starts[i, 2], xa, xb, g)
-    order = np.argsort(-fs)
-    best_f = -1e300
-    best_n = np.zeros(3)
-    n = np.zeros(3)
-    for j in range(min(n_starts, k)):
-        i = order[j]
-        n[:] = starts[i]
-        f = _local_max(mode, A, B, n, fs[i], 200)
-        if f > best_f:
-            best_f = f
-            best_n[:] = n
-    if fs[order[0]] > best_f:
-        best_f = fs[order[0]]
-        best_n[:] = starts[order[0]]
-    best_f = _compass(mode, A, B, best_n, best_f)
-    out[0] = best_f
-    out[2:5] = best_n
-    _objective(mode, A, B, best_n[0], best_n[1], best_n[2], xa, xb, g)
-    out[5:8] = xa
-    out[8:11] = xb
-    out[1] = math.sqrt((xb[0] - xa[0]) ** 2 + (xb[1] - xa[1]) ** 2 + (xb[2] - xa[2]) ** 2)
-    return best_f
-
-
-@njit(cache=True)
-def sd_kernel(A, B, d0, starts, n_starts, tol, max_iter, out):
-    """Signed distance A to B: GJK when separated, else the dual maximised.
-    ``out[11]`` = 1 when separated."""
-    if gjk(A, B, d0, tol, max_iter, out):
-        out[11] = 1.0
-        return
-    maximise(0, A, B, starts, n_starts, out)
-    if out[0] > 0.0:
-        out[0] = 0.0
-    out[11] = 0.0
-
-
-@njit(cache=True)
-def sd_batch(As, Bs, d0s, starts, n_starts, tol, max_iter, outs):
-    """:func:`sd_kernel` over rows (k, 17), (k, 17), (k, 3) into outs (k, 12)."""
-    for i in range(As.shape[0]):
-        sd_kernel(As[i], Bs[i], d0s[i], starts, n_starts, tol, max_iter, outs[i])
 
 
 def fibonacci_sphere(k: int) -> np.ndarray:
