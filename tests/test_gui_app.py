@@ -227,7 +227,7 @@ def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(mes
     with ur_sim(SCENARIO) as host:
         app.robot_ip = host
         # a functional run on a shared machine: the watchdogs are tested in test_hardware_station.py
-        app.rtde_config = RtdeStationConfig(deadline_s=0.5, stale_s=0.5)
+        app.rtde_config = RtdeStationConfig(deadline_s=0.5, stale_s=0.5, controller_watchdog_hz=2.0)
         app.press("reproduce")
         assert "Press Reproduce again to move the UR arm" in app.state.message, app.state.message
         assert sim_targets(host)["count"] == 0  # verified in simulation; nothing sent to the arm yet

@@ -36,7 +36,7 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys):
         code = main(["reproduce", str(task_file), "--scenario", SCENARIO, "--out", str(out), *moved,
                      "--gains", str(gains), "--no-replay", "--demo", str(example_path("pick_and_place.csv")),
                      "--backend", "rtde", "--robot-ip", host, "--yes",
-                     "--loop-deadline-s", "0.5", "--stale-s", "0.5"])
+                     "--loop-deadline-s", "0.5", "--stale-s", "0.5", "--controller-watchdog-hz", "2"])
         after = sim_state(host)
     report = json.loads((out / "report.json").read_text())
     hw = report["hardware"]

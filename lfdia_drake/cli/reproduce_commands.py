@@ -47,6 +47,9 @@ def register(subparsers) -> None:
     p.add_argument("--yes", action="store_true", help="--backend rtde: do not ask before the arm moves")
     p.add_argument("--loop-deadline-s", type=float, default=0.02,
                    help="--backend rtde: stop the arm when two 2 ms ticks are further apart than this (default 0.02 s)")
+    p.add_argument("--controller-watchdog-hz", type=float, default=10.0,
+                   help="--backend rtde: the controller stops the program when no command came for 1/HZ s "
+                        "(ur_rtde setWatchdog; default 10)")
     p.add_argument("--realtime-priority", type=int, metavar="N",
                    help="--backend rtde: run the 2 ms loop under SCHED_FIFO at priority N (1..99; needs root, "
                         "CAP_SYS_NICE or an rtprio limit; refused with a warning otherwise)")
@@ -134,6 +137,7 @@ def _run_on_arm(args, scenario, result, staging) -> dict:
                                   verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
                                   confirmed=confirmed, gripper=r.gripper,
                                   rtde_config=RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
+                                                                controller_watchdog_hz=args.controller_watchdog_hz,
                                                                 realtime_priority=args.realtime_priority))
     dp, dq = station_run.tracking_error()
     hardware = dict(hw.summary(), robot_ip=args.robot_ip, max_tool_position_error_m=dp,
@@ -153,6 +157,8 @@ def cmd_reproduce(args) -> int:
 
     if args.backend == "rtde" and not args.robot_ip:
         raise InputError("--backend rtde needs --robot-ip, the UR controller's address")
+    if not 0.5 <= args.controller_watchdog_hz <= 500.0:
+        raise InputError(f"--controller-watchdog-hz {args.controller_watchdog_hz} must be in [0.5, 500]")
     for name in ("loop_deadline_s", "stale_s"):
         value = getattr(args, name)
         if not 0.002 < value <= 5.0:
