@@ -46,14 +46,14 @@ def test_lower_bounds_bracket_the_exact_distances_and_gradients_match_finite_dif
         c_ws, _ = containment_clearance(E, ws)
         assert c_ws - gap - 1e-9 <= d[1] <= c_ws + 1e-9  # certified, within the polytope's gap
         h = 1e-4  # GJK converges to 1e-9 m: a smaller step would difference its noise
-        facet = model._hint[1]
+        facet = model._state.hint[1]
 
         def fd(plus, minus):
             # the workspace bound is a min over facets: compare where the active facet stays
             dp = model.evaluate(*plus)[0]
-            same = model._hint[1] == facet
+            same = model._state.hint[1] == facet
             dm = model.evaluate(*minus)[0]
-            same &= model._hint[1] == facet
+            same &= model._state.hint[1] == facet
             return (dp - dm) / (2 * h), same
 
         for k in range(3):
@@ -145,3 +145,29 @@ def test_exact_mode_bad_input():
         field.check_start([0.28, 0, 0], [1, 0, 0, 0])  # radial reads inside, exact does not
     with pytest.raises(InputError, match="workspace_bound"):
         path_clearance(ee, ws, "workspace", np.zeros((2, 3)), np.tile([1.0, 0, 0, 0], (2, 1)), workspace_bound="x")
+
+
+def test_warm_starts_change_speed_not_answers_and_are_per_thread():
+    """One model queried along a path equals a cold model per query (GJK converges to 1e-9 m from any
+    start; the facet search is exact); another thread starts cold; copies work."""
+    import copy
+    import pickle
+    import threading
+
+    rng = np.random.default_rng(11)
+    ee, obst, ws = _random_case(rng)
+    warm = ExactDistances(ee, [obst, ws], ["obstacle", "workspace"], n_normals=2000)
+    poses = [(np.array([0.1, 0.0, 0.3]) + 0.01 * k * np.array([1.0, 0.5, 0.2]),
+              rot.to_rotation_matrix(rot.rotation_vector_to_quaternion([0.0, 0.02 * k, 0.0]))) for k in range(15)]
+    path = [warm.evaluate(p, R) for p, R in poses]
+    for (p, R), got in zip(poses, path):
+        cold = copy.deepcopy(warm)  # a copy starts cold: its own state, the same polytopes
+        ref = cold.evaluate(p, R)
+        np.testing.assert_allclose(got[0][0], ref[0][0], atol=1e-8)
+        assert got[0][1] == pytest.approx(ref[0][1], abs=1e-12)
+    assert pickle.loads(pickle.dumps(warm)).evaluate(*poses[3])[0] == pytest.approx(path[3][0], abs=1e-8)
+    seen = {}
+    t = threading.Thread(target=lambda: seen.update(hint=list(warm._state.hint)))
+    t.start()
+    t.join(10)
+    assert seen["hint"] == [-1, -1] and warm._state.hint != [-1, -1]  # the other thread's starts are its own

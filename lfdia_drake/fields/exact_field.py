@@ -29,6 +29,8 @@ its own distances > 0, which the repulsion's ``d^-(eta+1)`` growth does.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 from numba import njit
 from scipy.spatial import ConvexHull
@@ -108,6 +110,19 @@ def containment_lower_bound(E, normals, offsets, r_max, hint, out):
     out[2:5] = x
 
 
+class _WarmStart(threading.local):
+    """Per-thread warm starts of :class:`ExactDistances`: separating directions (or the shapes' centres
+    before the first query), active facets (-1: none yet) and the kernels' output buffer."""
+
+    def __init__(self, centres):
+        self.warm = [c.copy() for c in centres]
+        self.hint = [-1] * len(centres)
+        self.out = np.empty(12)
+
+    def __reduce__(self):  # copies and pickles start cold (a thread-local has no state to carry over)
+        return _WarmStart, ([np.asarray(w, float) for w in self.warm],)
+
+
 class ExactDistances:
     """Certified lower bounds on exact distances (obstacle, workspace) and the
     radial goal distance, with the interface of :class:`RadialDistances`.
@@ -134,10 +149,10 @@ class ExactDistances:
         self._centres = np.array([s.p_WS for s in shapes], float).reshape(-1, 3)
         self._poly = [inner_polytope(s, n_normals=n_normals) if r == "workspace" else None
                       for s, r in zip(shapes, roles)]
-        self._warm = [np.asarray(s.p_WS, float) for s in shapes]
-        self._hint = [-1] * self.n
+        # warm starts (last separating direction, last active facet) and the kernels' output buffer, per
+        # thread: they change how fast a query converges, not its answer (tests/test_exact_field.py)
+        self._state = _WarmStart([np.asarray(s.p_WS, float) for s in shapes])
         self._scan = fibonacci_cached(FAST_SCAN)
-        self._out = np.empty(12)
 
     @property
     def polytope_gap_m(self) -> dict:
@@ -164,21 +179,22 @@ class ExactDistances:
             d[self._goals] = res[0]
             if with_gradient:
                 gp[self._goals], gth[self._goals] = res[2], res[3]
-        out = self._out
+        st = self._state
+        out = st.out
         for i, role in enumerate(self.roles):
             if role == "goal":
                 continue
             if role == "obstacle":
-                w = self._warm[i] - p_WE if self._hint[i] < 0 else self._warm[i]
+                w = st.warm[i] - p_WE if st.hint[i] < 0 else st.warm[i]
                 w = w / max(np.linalg.norm(w), 1e-300)
                 sd_kernel(E, self._packed[i], w, self._scan, FAST_STARTS, 1e-9, 200, out)
                 n, x = out[2:5].copy(), out[5:8].copy()
-                self._warm[i], self._hint[i] = n, 0
+                st.warm[i], st.hint[i] = n, 0
             else:
                 poly = self._poly[i]
-                containment_lower_bound(E, poly.normals, poly.offsets, self._r_max, self._hint[i], out)
+                containment_lower_bound(E, poly.normals, poly.offsets, self._r_max, st.hint[i], out)
                 f = int(out[1])
-                self._hint[i] = f
+                st.hint[i] = f
                 n, x = poly.normals[f], out[2:5].copy()
             d[i] = out[0]
             if with_gradient:
