@@ -56,6 +56,18 @@ def _diagram(station, q_of_t, opening=0.1, extra=()):
     return sim
 
 
+@contextlib.contextmanager
+def _session(scenario, host, **config):
+    """Yields ``(station, session, q0)``: a hardware station on ``host`` (:func:`_connect`), its session
+    and the arm's joints at the start; the session is closed afterwards."""
+    station = _connect(scenario, host, **config)
+    session = station_session(station)
+    try:
+        yield station, session, np.array(session.link.receive.getActualQ())
+    finally:
+        session.close()
+
+
 def _connect(scenario, host, **config):
     """Hardware station on ``host`` with the :data:`TOLERANT` watchdogs unless given."""
     config.update({k: v for k, v in TOLERANT.items() if k not in config})
@@ -63,14 +75,11 @@ def _connect(scenario, host, **config):
 
 
 def test_ports_are_those_of_the_simulated_station_and_nothing_moves_unverified(scenario, host):
-    station = _connect(scenario, host)
-    session = station_session(station)
-    try:
+    with _session(scenario, host) as (station, session, q0):
         for name, (direction, size, _) in STATION_PORTS.items():
             port = station.GetInputPort(name) if direction == "input" else station.GetOutputPort(name)
             assert port.size() == size
         before = sim_targets(host)["count"]
-        q0 = np.array(session.link.receive.getActualQ())
         sim = _diagram(station, ([0.0, 1.0], np.c_[q0 + 0.5, q0 + 0.5]))
         sim.AdvanceTo(0.2)  # not armed: the driver reads, never sends
         out = station.GetOutputPort("ur5e.position_measured").Eval(
@@ -87,15 +96,10 @@ def test_ports_are_those_of_the_simulated_station_and_nothing_moves_unverified(s
         with pytest.raises(HardwareError, match="operator"):
             session.move_to_start(q0 + 0.1, verification=PASSED, confirmed=False)
         assert sim_targets(host)["count"] == before and session.sent_count == 0
-    finally:
-        session.close()
 
 
 def test_streams_a_trajectory_and_ends_on_target(scenario, host):
-    station = _connect(scenario, host)
-    session = station_session(station)
-    try:
-        q0 = np.array(session.link.receive.getActualQ())
+    with _session(scenario, host) as (station, session, q0):
         q1 = q0 + np.array([0.15, -0.1, 0.1, 0.1, 0.1, -0.1])
         q2 = q1 + np.array([0.2, 0.1, -0.1, 0.0, 0.2, 0.2])
         sim = _diagram(station, ([0.0, 1.5], np.c_[q1, q2]), opening=0.0)
@@ -105,18 +109,13 @@ def test_streams_a_trajectory_and_ends_on_target(scenario, host):
         assert wait_until(lambda: np.abs(np.array(sim_state(host)["q"]) - q2).max() < 5e-3, 2.0)
         assert run.max_tracking_error_rad < 0.1
         assert wait_until(lambda: sim_state(host)["gripper_opening"] < 0.01, 2.0)  # opening 0 -> tool out 0 high
-    finally:
-        session.close()
 
 
 def test_targets_beyond_the_limits_are_never_sent(scenario):
     """A command past wrist 3's limit (2 pi) from 0.8 rad below it: the stand-in receives only
     in-limit targets (and raises no protective stop, which an out-of-limit target would)."""
     with ur_sim() as h:
-        station = _connect(scenario, h, move_speed=3.0, move_acceleration=6.0)
-        session = station_session(station)
-        try:
-            q0 = np.array(session.link.receive.getActualQ())
+        with _session(scenario, h, move_speed=3.0, move_acceleration=6.0) as (station, session, q0):
             q0[5] = 2 * np.pi - 0.8
             wild = q0.copy()
             wild[5] = 7.5
@@ -128,8 +127,6 @@ def test_targets_beyond_the_limits_are_never_sent(scenario):
             assert summary["max_beyond_limits_rad"] == 0.0
             state = sim_state(h)
             assert not state["protective_stopped"] and state["q"][5] == pytest.approx(2 * np.pi, abs=0.02)
-        finally:
-            session.close()
 
 
 @contextlib.contextmanager
@@ -137,16 +134,11 @@ def _faulted_run(scenario, hook: str, **config):
     """A fresh stand-in; the station moves every joint +0.3 rad over 3 s and the dashboard line ``hook``
     is sent 0.5 s in. Yields ``(host, simulator, session, run)``."""
     with ur_sim() as h:
-        station = _connect(scenario, h, **config)
-        session = station_session(station)
-        try:
-            q0 = np.array(session.link.receive.getActualQ())
+        with _session(scenario, h, **config) as (station, session, q0):
             sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
             session.move_to_start(q0, verification=PASSED, confirmed=True)
             threading.Timer(0.5, dashboard, args=(h, hook)).start()
             yield h, sim, session, run_hardware(sim, session, until=3.0)
-        finally:
-            session.close()
 
 
 def test_server_stall_trips_the_station_watchdog(scenario):
@@ -169,18 +161,13 @@ class _SlowOnce(LeafSystem):
 
 
 def test_a_missed_deadline_trips_the_loop_watchdog(scenario, host):
-    station = _connect(scenario, host, deadline_s=0.04)
-    session = station_session(station)
-    try:
-        q0 = np.array(session.link.receive.getActualQ())
+    with _session(scenario, host, deadline_s=0.04) as (station, session, q0):
         sim = _diagram(station, ([0.0, 2.0], np.c_[q0, q0]), extra=[_SlowOnce()])
         session.move_to_start(q0, verification=PASSED, confirmed=True)
         run = run_hardware(sim, session, until=2.0)
         assert run.stop_reason == "loop missed its deadline (watchdog)"
         assert run.ticks * 0.002 == pytest.approx(0.404, abs=0.01) and run.missed_ticks >= 1
         assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
-    finally:
-        session.close()
 
 
 def test_protective_stop_mid_run_ends_the_run_and_nothing_more_is_sent(scenario):
@@ -239,20 +226,17 @@ def test_a_silent_peer_times_out_instead_of_hanging(scenario):
 
 
 def test_emergency_stop_mid_run_ends_the_run_with_the_reason(scenario, host):
-    station = _connect(scenario, host)
-    session = station_session(station)
     try:
-        q0 = np.array(session.link.receive.getActualQ())
-        sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 - 0.2]))
-        session.move_to_start(q0, verification=PASSED, confirmed=True)
-        threading.Timer(0.4, dashboard, args=(host, "lfdia emergency stop")).start()
-        run = run_hardware(sim, session, until=3.0)
-        assert run.stop_reason == "emergency stop" and run.ticks * 0.002 < 2.0
-        assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
-        with pytest.raises(HardwareError, match="emergency stop before moveJ"):
+        with _session(scenario, host) as (station, session, q0):
+            sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 - 0.2]))
             session.move_to_start(q0, verification=PASSED, confirmed=True)
+            threading.Timer(0.4, dashboard, args=(host, "lfdia emergency stop")).start()
+            run = run_hardware(sim, session, until=3.0)
+            assert run.stop_reason == "emergency stop" and run.ticks * 0.002 < 2.0
+            assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
+            with pytest.raises(HardwareError, match="emergency stop before moveJ"):
+                session.move_to_start(q0, verification=PASSED, confirmed=True)
     finally:
-        session.close()
         dashboard(host, "lfdia release emergency stop")
 
 
