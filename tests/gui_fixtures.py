@@ -9,6 +9,23 @@ import numpy as np
 from lfdia_drake.guidance.voxels import forward_axis
 
 
+class FixedSource:
+    """A pose source whose device pose the test sets (``p``, ``q`` attributes); fixed objects and gripper."""
+
+    def __init__(self, p, q, *, objects=None, gripper=None):
+        self.p, self.q = np.asarray(p, float), np.asarray(q, float)
+        self._objects, self._gripper = dict(objects or {}), gripper
+
+    def pose(self, t):
+        return self.p, self.q
+
+    def objects(self, t):
+        return dict(self._objects)
+
+    def gripper(self, t):
+        return self._gripper
+
+
 class HandMap:
     """HapMap-like map on a scenario's task space with a given status per pose.
 

@@ -16,25 +16,13 @@ from lfdia_drake.demonstration import read_demonstration
 from lfdia_drake.guidance.operator import Phase
 from lfdia_drake.robot.scenario import DynamicObject, load_builtin_scenario
 
-from .gui_fixtures import HandMap, free_port, fraction_with, is_blue, is_red, is_reddish, png_to_array, project
+from .gui_fixtures import FixedSource, HandMap, free_port, fraction_with, is_blue, is_red, is_reddish, png_to_array, project
 
 pytestmark = pytest.mark.skipif(find_chromium() is None, reason="needs chromium (.ci/run installs it)")
 
 
-class ScriptedSource:
-    """Device pose set by the test; a workpiece that stays put."""
-
-    def __init__(self, p, q):
-        self.p, self.q = np.asarray(p, float), np.asarray(q, float)
-
-    def pose(self, t):
-        return self.p, self.q
-
-    def objects(self, t):
-        return {"workpiece": (np.array([0.0, -0.5, 0.02]), np.array([1.0, 0.0, 0.0, 0.0]))}
-
-    def gripper(self, t):
-        return 0.0
+#: the workpiece stays put on the bench; the test moves the device
+WORKPIECE = {"workpiece": (np.array([0.0, -0.5, 0.02]), np.array([1.0, 0.0, 0.0, 0.0]))}
 
 
 def blocked_below(positions, axes):
@@ -51,7 +39,7 @@ def gui(tmp_path_factory):
     scenario = load_builtin_scenario("chapter3_wall")
     hand = HandMap(scenario.task_space, blocked_below)
     meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=free_port()))
-    source = ScriptedSource([-0.3, -0.55, 0.5], [0.0, 1.0, 0.0, 0.0])
+    source = FixedSource([-0.3, -0.55, 0.5], [0.0, 1.0, 0.0, 0.0], objects=WORKPIECE, gripper=0.0)
     app = GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source,
                  data_root=tmp_path_factory.mktemp("gui_data"), chunk_size=5)
     app.step()

@@ -5,21 +5,7 @@ import numpy as np
 from lfdia_drake.common.rotations import from_rigid_transform
 from lfdia_drake.robot.scenario import load_builtin_scenario
 
-from .gui_fixtures import HandMap, free_port
-
-
-class Device:
-    def __init__(self, p, q):
-        self.p, self.q = np.asarray(p, float), np.asarray(q, float)
-
-    def pose(self, t):
-        return self.p, self.q
-
-    def objects(self, t):
-        return {}
-
-    def gripper(self, t):
-        return None
+from .gui_fixtures import FixedSource, HandMap, free_port
 
 
 def test_robot_follows_the_device_and_stops_where_it_cannot(tmp_path):
@@ -28,7 +14,7 @@ def test_robot_follows_the_device_and_stops_where_it_cannot(tmp_path):
     from lfdia_drake.apps.gui.app import GuiApp
 
     scenario = load_builtin_scenario("chapter3_wall")
-    device = Device([0.0, -0.5, 0.3], [0.0, 1.0, 0.0, 0.0])
+    device = FixedSource([0.0, -0.5, 0.3], [0.0, 1.0, 0.0, 0.0])
     app = GuiApp(Meshcat(MeshcatParams(host="127.0.0.1", port=free_port())), scenario=scenario,
                  hap_map=HandMap(scenario.task_space, lambda p, z: np.zeros(len(p), int)), source=device,
                  data_root=tmp_path)
