@@ -20,7 +20,7 @@ from lfdia_drake.hardware.realtime import realtime_thread
 from lfdia_drake.hardware.safety import StopReason
 
 #: default busy-wait before each slot (s): ur_rtde's slack in its own waitPeriod
-REALTIME_SPIN_S = 0.0003
+DEFAULT_SPIN_S = 0.0003
 
 
 @dataclass
@@ -81,7 +81,7 @@ def run_hardware(simulator, session, *, until: float, period: float = 0.002, spi
     (Linux throttles a real-time thread that never yields). ``on_tick(k)``,
     if given, is called after each tick (e.g. progress).
     """
-    spin_s = REALTIME_SPIN_S if spin_s is None else spin_s
+    spin_s = DEFAULT_SPIN_S if spin_s is None else spin_s
     if not spin_s >= 0.0:
         raise InputError(f"run_hardware: spin_s = {spin_s} must be >= 0 s")
     with realtime_thread(realtime_priority):

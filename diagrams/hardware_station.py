@@ -126,9 +126,9 @@ class RtdeSession:
         stamp, deadline = r.getTimestamp(), time.perf_counter() + wait_s
         while True:
             reason = self.read_fault()
-            if reason not in (None, StopReason.PROGRAM_STOPPED) or time.perf_counter() > deadline or \
-                    r.getTimestamp() - stamp >= 2 * self.config.period - 1e-9:
-                return self.read_fault() if reason is StopReason.PROGRAM_STOPPED else reason
+            caught_up = r.getTimestamp() - stamp >= 2 * self.config.period - 1e-9
+            if reason not in (None, StopReason.PROGRAM_STOPPED) or caught_up or time.perf_counter() > deadline:
+                return reason
             time.sleep(0.0005)
 
     def stop(self, reason: StopReason, detail: str = "") -> None:

@@ -116,8 +116,11 @@ def scenes_from_scenario(task, scenario, kinematics, gains) -> tuple:
 
     A skill is coupled when an end-effector shape names its role in its
     ``skills`` list and a shape with ``gains`` is in its scene; skills with
-    the same end-effector and shapes share a scene.
+    the same end-effector and shapes share a scene. ``gains`` None: no
+    coupling, ``(None, (), {})``.
     """
+    if gains is None:
+        return None, (), {}
     from lfdia_drake.common.errors import InputError
     from lfdia_drake.fields.potential_fields import PotentialField
     from lfdia_drake.fields.scene import build_field, scene_shapes
@@ -215,3 +218,27 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
         report["files"].append("replay.html")
     write_json(out / "report.json", report)
     return Reproduction(report=report, rollout=rollout, run=run, plan=plan, reference=ref)
+
+
+def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,
+                rtde_config=None) -> tuple:
+    """Play the closed-loop reproduction ``result`` on the UR arm at ``robot_ip``.
+
+    :func:`~lfdia_drake.diagrams.hardware_reproduction.run_on_rtde` moves
+    only when ``result``'s verification accepted the run and ``confirmed``;
+    its figures (stop reason, ticks, tick cost and jitter, measured tool
+    tracking error in m and rad) are added to the report under
+    ``hardware`` and ``out_dir/report.json`` is rewritten. Returns
+    ``(hardware dict, StationRun)``.
+    """
+    from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
+
+    v, r = result.report["verification"], result.rollout
+    station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=robot_ip,
+                                  verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
+                                  confirmed=confirmed, gripper=r.gripper, rtde_config=rtde_config)
+    dp, dq = station_run.tracking_error()
+    hardware = dict(hw.summary(), robot_ip=robot_ip, max_tool_position_error_m=dp, max_tool_orientation_error_rad=dq)
+    result.report["hardware"] = hardware
+    write_json(Path(out_dir) / "report.json", result.report)
+    return hardware, station_run

@@ -124,27 +124,17 @@ def _run_on_arm(args, scenario, result, staging) -> dict:
     """--backend rtde: the accepted reproduction on the arm; its figures go into report.json ('hardware')."""
     import sys
 
-    from lfdia_drake.common.atomic_io import write_json
-    from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
+    from lfdia_drake.apps.reproduce_job import play_on_arm
     from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
 
-    v = result.report["verification"]
     confirmed = args.yes
-    if v["accepted"] and not confirmed and sys.stdin.isatty():
+    if result.report["verification"]["accepted"] and not confirmed and sys.stdin.isatty():
         confirmed = input(f"move the UR arm at {args.robot_ip}? [y/N] ").strip().lower() in ("y", "yes")
-    r = result.rollout
-    station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=args.robot_ip,
-                                  verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
-                                  confirmed=confirmed, gripper=r.gripper,
-                                  rtde_config=RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
-                                                                controller_watchdog_hz=args.controller_watchdog_hz,
-                                                                realtime_priority=args.realtime_priority))
-    dp, dq = station_run.tracking_error()
-    hardware = dict(hw.summary(), robot_ip=args.robot_ip, max_tool_position_error_m=dp,
-                    max_tool_orientation_error_rad=dq)
-    result.report["hardware"] = hardware
-    write_json(Path(staging) / "report.json", result.report)
-    return hardware
+    config = RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
+                               controller_watchdog_hz=args.controller_watchdog_hz,
+                               realtime_priority=args.realtime_priority)
+    return play_on_arm(result, scenario, staging, robot_ip=args.robot_ip, confirmed=confirmed,
+                       rtde_config=config)[0]
 
 
 def cmd_reproduce(args) -> int:
@@ -168,8 +158,7 @@ def cmd_reproduce(args) -> int:
     relocation = relocation_from_args(task, args)
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
     gains = load_gains(args.gains)
-    field, scenes, skill_scenes = (None, (), {}) if gains is None else \
-        scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains)
+    field, scenes, skill_scenes = scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains)
     hap_map = _hap_map(args.map, scenario)
     demo = None
     if args.demo is not None:

@@ -119,8 +119,8 @@ class OperatorActions:
         if self.folder.relocation.is_file():
             relocation = relocation_for(task, load_relocation(self.folder.relocation))
         demo = read_demonstration(self.folder.demonstration)
-        field, scenes, skill_scenes = (None, (), {}) if self.gains is None else \
-            scenes_from_scenario(task, self.scenario, self.collision_model.kinematics, self.gains)
+        field, scenes, skill_scenes = scenes_from_scenario(task, self.scenario, self.collision_model.kinematics,
+                                                           self.gains)
         out = self.folder.folder / f"reproduction_{self.state.reproduction_mode}"
         result = run_reproduction(task, self.scenario, out, mode=self.state.reproduction_mode, relocation=relocation,
                                   field=field, scenes=scenes, skill_scenes=skill_scenes, demo=demo)
@@ -144,17 +144,11 @@ class OperatorActions:
 
     def _run_on_arm(self, result, out) -> None:
         """The verified reproduction on the arm (moveJ to the start, servoJ); figures into report.json."""
-        from lfdia_drake.common.atomic_io import write_json
-        from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
+        from lfdia_drake.apps.reproduce_job import play_on_arm
 
-        v, r = result.report["verification"], result.rollout
-        station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, self.scenario, robot_ip=self.robot_ip,
-                                      verification={"passed": bool(v["accepted"])}, confirmed=True,
-                                      gripper=r.gripper, rtde_config=self.rtde_config)
-        dp, dq = station_run.tracking_error()
-        result.report["hardware"] = dict(hw.summary(), robot_ip=self.robot_ip, max_tool_position_error_m=dp,
-                                         max_tool_orientation_error_rad=dq)
-        write_json(out / "report.json", result.report)
-        self.view.show_paths(demonstrated=r.positions, reproduced=station_run.tool_positions)
-        self.state = self.state.reproduce(summary=f"UR arm at {self.robot_ip}: {hw.stop_reason} after "
-                                                  f"{hw.ticks * 0.002:.1f} s, tool within {dp * 1e3:.1f} mm")
+        hw, station_run = play_on_arm(result, self.scenario, out, robot_ip=self.robot_ip, confirmed=True,
+                                      rtde_config=self.rtde_config)
+        self.view.show_paths(demonstrated=result.rollout.positions, reproduced=station_run.tool_positions)
+        self.state = self.state.reproduce(summary=f"UR arm at {self.robot_ip}: {hw['stop_reason']} after "
+                                                  f"{hw['ticks'] * 0.002:.1f} s, tool within "
+                                                  f"{hw['max_tool_position_error_m'] * 1e3:.1f} mm")
