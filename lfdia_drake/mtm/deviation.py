@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from lfdia_drake.common import rotations as rot
-from lfdia_drake.mtm.task import ASSEMBLY, WORKPIECE, compose, inverse
+from lfdia_drake.mtm.task import ASSEMBLY, WORKPIECE, Relocation, compose, inverse
 
 RELEASED = "workpiece_final"
 #: Approach to the released part (m) above which a skill after a release is
@@ -59,13 +59,14 @@ def reference_objects(task, relocation=None) -> list:
 
 
 def _reproduced_pose(task, name, relocation):
-    moved = None if relocation is None else getattr(relocation, name if name != RELEASED else ASSEMBLY, None)
-    if moved is None:
-        return task.objects[name]
+    relocation = relocation or Relocation()
     if name != RELEASED:
-        return moved
-    X_WA = task.objects[ASSEMBLY]  # the part keeps its pose in the assembly point it was placed into
-    return compose(moved, compose(inverse(X_WA), task.objects[RELEASED]))
+        return task.frame_pose(name, relocation)
+    if relocation.assembly_point is None:
+        return task.objects[RELEASED]
+    # the part keeps its pose in the assembly point it was placed into
+    X_WA = task.frame_pose(ASSEMBLY, relocation)
+    return compose(X_WA, compose(inverse(task.objects[ASSEMBLY]), task.objects[RELEASED]))
 
 
 def skill_deviation(t_rep, p_rep, tau_rep: float, t_dem, p_dem, tau_dem: float, X_WO_dem=None,
