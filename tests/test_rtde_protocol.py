@@ -5,8 +5,8 @@ import struct
 import numpy as np
 import pytest
 
-from lfdia_drake.hardware.rtde_wire import (Message, MessageReader, Recipe, pack_message, parse_setup_outputs,
-                                            variable_type)
+from lfdia_drake.hardware.rtde_wire import (OUTPUT_TYPES, Message, MessageReader, Recipe, pack_message,
+                                            parse_setup_outputs, variable_type)
 from lfdia_drake.hardware.safety import JointLimits
 from lfdia_drake.hardware.ur_controller import DONE, READY, UrControllerModel
 from lfdia_drake.hardware.ur_dashboard import DashboardState, dashboard_reply
@@ -136,6 +136,7 @@ def test_outputs_cover_every_variable_and_the_tcp_pose_matches_dh_fk():
     values = output_values(c, DashboardState(), timestamp=0.0, q=q, qd=np.zeros(6), qdd=np.zeros(6),
                            tcp_pose=pose, tcp_speed=np.zeros(6), target_tcp_pose=pose)
     assert values["safety_status_bits"] == 1 and values["robot_mode"] == 7 and values["runtime_state"] == 1
+    assert set(OUTPUT_TYPES) <= set(values)  # every variable of the RTDE guide has a value
 
 
 @pytest.mark.parametrize("angle", [1e-12, 1.0, np.pi - 1e-9])

@@ -41,7 +41,6 @@ _ZERO6 = ("target_current", "target_moment", "actual_current", "actual_current_a
 _FIXED = {**_CONSTANTS, **{name: (0.0,) * 6 for name in _ZERO6}}
 _INT_REGISTERS = [f"output_int_register_{i}" for i in range(48)]
 _DOUBLE_REGISTERS = [f"output_double_register_{i}" for i in range(48)]
-_served: dict = {}
 
 
 def status_values(controller: UrControllerModel, dashboard: DashboardState) -> dict:
@@ -63,7 +62,11 @@ def status_values(controller: UrControllerModel, dashboard: DashboardState) -> d
 
 def output_values(controller: UrControllerModel, dashboard: DashboardState, *, timestamp: float, q, qd, qdd,
                   tcp_pose, tcp_speed, target_tcp_pose) -> dict:
-    """Every RTDE output variable the stand-in serves (name -> value) for this cycle."""
+    """Every RTDE output variable the stand-in serves (name -> value) for this cycle.
+
+    The names cover ``OUTPUT_TYPES`` (tests/test_rtde_protocol.py checks it;
+    the set of names is the same every cycle, so it is not re-checked here).
+    """
     values = dict(_FIXED)
     values.update(status_values(controller, dashboard))
     values.update({
@@ -76,12 +79,6 @@ def output_values(controller: UrControllerModel, dashboard: DashboardState, *, t
     })
     values.update(zip(_INT_REGISTERS, map(int, controller.out_int)))
     values.update(zip(_DOUBLE_REGISTERS, map(float, controller.out_double)))
-    # every output variable has a value (checked once per key set: the set of names never changes)
-    if len(values) != _served.get("count"):
-        missing = set(OUTPUT_TYPES) - set(values)
-        if missing:
-            raise AssertionError(f"stand-in serves no value for {sorted(missing)}")
-        _served["count"] = len(values)
     return values
 
 
