@@ -26,7 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 
-from lfdia_drake.common.errors import HardwareError
+from lfdia_drake.common.errors import HardwareError, InputError
+from lfdia_drake.common.values import check_positive
 from lfdia_drake.hardware.connection import RtdeLink, open_rtde
 from lfdia_drake.hardware.gripper import DigitalOutputGripper, DigitalOutputMapping
 from lfdia_drake.hardware.safety import (DeadlineWatchdog, JointLimits, StopReason, clamp_joint_command,
@@ -60,6 +61,17 @@ class RtdeStationConfig:
     gripper: DigitalOutputMapping | None = None  # default: tool output 0, open = the scenario's opening
     spin_s: float | None = None  # busy-wait before each tick (run_hardware); None: its default, 300 us
     realtime_priority: int | None = None  # SCHED_FIFO priority of the loop thread (run_hardware); None: not
+
+    def __post_init__(self):
+        for name in ("period", "deadline_s", "stale_s", "controller_watchdog_hz", "connect_timeout_s",
+                     "stop_deceleration", "stop_wait_s", "move_speed", "move_acceleration", "start_tolerance"):
+            check_positive(getattr(self, name), name=f"RtdeStationConfig.{name}")
+        for name, lo, hi in (("lookahead_time", 0.03, 0.2), ("gain", 100.0, 2000.0)):  # servoJ's ranges
+            if not lo <= getattr(self, name) <= hi:
+                raise InputError(f"RtdeStationConfig.{name} = {getattr(self, name)} must be in [{lo:g}, {hi:g}]")
+        if not self.deadline_s > self.period:
+            raise InputError(f"RtdeStationConfig.deadline_s = {self.deadline_s} must exceed the period "
+                             f"{self.period} s")
 
 
 def _quiet_call(fn, *args):

@@ -137,3 +137,14 @@ def test_clamp_limits_in_python_floats_match_the_arrays():
     assert lim.as_floats() == tuple(zip(lo.tolist(), hi.tolist(), v.tolist(), a.tolist()))
     assert all(type(x) is float for row in lim.as_floats() for x in row)
     assert lim == JointLimits().scaled(velocity_scale=0.5)  # the cache is not a field
+
+
+def test_station_config_refuses_values_no_controller_takes():
+    from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
+
+    RtdeStationConfig(deadline_s=0.04, stale_s=0.05, move_speed=3.0)  # what the tests use
+    for bad, field in (({"stale_s": 0.0}, "stale_s"), ({"controller_watchdog_hz": -1.0}, "controller_watchdog_hz"),
+                       ({"gain": 50.0}, "gain"), ({"lookahead_time": 0.5}, "lookahead_time"),
+                       ({"deadline_s": 0.001}, "deadline_s")):
+        with pytest.raises(InputError, match=f"RtdeStationConfig.{field}"):
+            RtdeStationConfig(**bad)
