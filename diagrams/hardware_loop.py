@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfdia_drake.common.errors import InputError
-from lfdia_drake.hardware.realtime import realtime_thread
+from lfdia_drake.hardware.realtime import dedicated_core, realtime_thread, rt_throttled
 from lfdia_drake.hardware.safety import StopReason
 
 #: default busy-wait before each slot (s): ur_rtde's slack in its own waitPeriod
@@ -67,7 +67,7 @@ def wait_until(slot: float, spin_s: float) -> None:
 
 
 def run_hardware(simulator, session, *, until: float, period: float = 0.002, spin_s: float | None = None,
-                 realtime_priority: int | None = None, on_tick=None) -> HardwareRun:
+                 realtime_priority: int | None = None, cpu: int | None = None, on_tick=None) -> HardwareRun:
     """Advance ``simulator`` (already initialised) in real time until ``until`` s of Diagram time.
 
     Each tick waits for its slot with :func:`wait_until`: it sleeps, then
@@ -78,13 +78,23 @@ def run_hardware(simulator, session, *, until: float, period: float = 0.002, spi
     missed (docs/benchmarks.md). ``realtime_priority`` runs the loop thread
     under ``SCHED_FIFO`` (:func:`~lfdia_drake.hardware.realtime.realtime_thread`),
     which on a loaded machine cuts the missed ticks most; keep it sleeping
-    (Linux throttles a real-time thread that never yields). ``on_tick(k)``,
-    if given, is called after each tick (e.g. progress).
+    (Linux throttles a real-time thread that never yields, and such a
+    combination is refused while the kernel's throttling is on). ``cpu``
+    gives the loop a core of its own
+    (:func:`~lfdia_drake.hardware.realtime.dedicated_core`) and then
+    busy-waits the whole period unless ``spin_s`` says otherwise: the fewest
+    missed ticks on a quiet machine (docs/benchmarks.md). ``on_tick(k)``, if
+    given, is called after each tick (e.g. progress).
     """
-    spin_s = DEFAULT_SPIN_S if spin_s is None else spin_s
+    if spin_s is None:
+        spin_s = period if cpu is not None else DEFAULT_SPIN_S
     if not spin_s >= 0.0:
         raise InputError(f"run_hardware: spin_s = {spin_s} must be >= 0 s")
-    with realtime_thread(realtime_priority):
+    if realtime_priority is not None and spin_s >= period and rt_throttled():
+        raise InputError(f"run_hardware: realtime_priority = {realtime_priority} with spin_s = {spin_s} s (busy-waiting "
+                         "the whole period): Linux would stop the loop for 50 ms every second "
+                         "(kernel.sched_rt_runtime_us); sleep between ticks (a smaller spin_s) or drop the priority")
+    with dedicated_core(cpu), realtime_thread(realtime_priority):
         return _run(simulator, session, until=until, period=period, spin_s=spin_s, on_tick=on_tick)
 
 

@@ -69,6 +69,7 @@ def run_on_rtde(t, positions, quaternions, scenario, *, robot_ip: str, verificat
         simulator.Initialize()
         hw = run_hardware(simulator, session, until=source.end_time + settle_s, period=session.config.period,
                           spin_s=session.config.spin_s, realtime_priority=session.config.realtime_priority,
+                          cpu=session.config.loop_cpu,
                           on_tick=on_tick)
     finally:
         session.close()

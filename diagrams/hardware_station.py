@@ -61,6 +61,7 @@ class RtdeStationConfig:
     gripper: DigitalOutputMapping | None = None  # default: tool output 0, open = the scenario's opening
     spin_s: float | None = None  # busy-wait before each tick (run_hardware); None: its default, 300 us
     realtime_priority: int | None = None  # SCHED_FIFO priority of the loop thread (run_hardware); None: not
+    loop_cpu: int | None = None  # a core of the loop's own, busy-waiting unless spin_s is set (run_hardware)
 
     def __post_init__(self):
         for name in ("period", "deadline_s", "stale_s", "controller_watchdog_hz", "connect_timeout_s",
@@ -69,6 +70,8 @@ class RtdeStationConfig:
         for name, lo, hi in (("lookahead_time", 0.03, 0.2), ("gain", 100.0, 2000.0)):  # servoJ's ranges
             if not lo <= getattr(self, name) <= hi:
                 raise InputError(f"RtdeStationConfig.{name} = {getattr(self, name)} must be in [{lo:g}, {hi:g}]")
+        if self.loop_cpu is not None and not (isinstance(self.loop_cpu, int) and self.loop_cpu >= 0):
+            raise InputError(f"RtdeStationConfig.loop_cpu = {self.loop_cpu!r} must be a core number >= 0 or None")
         if not self.deadline_s > self.period:
             raise InputError(f"RtdeStationConfig.deadline_s = {self.deadline_s} must exceed the period "
                              f"{self.period} s")

@@ -1,4 +1,4 @@
-"""Real-time scheduling of the hardware loop's thread: applied and restored, or refused with a warning."""
+"""Real-time scheduling and a core of its own for the hardware loop's thread: applied and restored, or refused."""
 
 import contextlib
 import os
@@ -7,9 +7,9 @@ import threading
 import pytest
 
 from lfdia_drake.common.errors import InputError, LfdiaWarning
-from lfdia_drake.hardware.realtime import realtime_thread
+from lfdia_drake.hardware.realtime import check_loop_cpu, dedicated_core, realtime_thread
 
-pytestmark = pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no POSIX real-time scheduling")
+needs_fifo = pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no POSIX real-time scheduling")
 
 
 def _in_thread(fn):
@@ -30,6 +30,7 @@ def _in_thread(fn):
     return out["value"]
 
 
+@needs_fifo
 def test_fifo_is_applied_to_the_thread_and_restored_or_refused_with_a_warning():
     def run():
         before = os.sched_getscheduler(0)
@@ -46,6 +47,7 @@ def test_fifo_is_applied_to_the_thread_and_restored_or_refused_with_a_warning():
         assert inside[0] == before
 
 
+@needs_fifo
 def test_refusal_by_the_system_is_a_warning_and_the_body_still_runs(monkeypatch):
     def refuse(*_):
         raise PermissionError(1, "Operation not permitted")
@@ -57,6 +59,7 @@ def test_refusal_by_the_system_is_a_warning_and_the_body_still_runs(monkeypatch)
     assert ran and applied is False
 
 
+@needs_fifo
 def test_none_changes_nothing_and_a_bad_priority_is_refused():
     with realtime_thread(None) as applied:
         assert applied is False
@@ -76,3 +79,58 @@ def _may_use_fifo() -> bool:
 
     return _in_thread(probe)
 
+
+
+needs_two_cores = pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+                                     reason="needs Linux and two usable cores")
+
+
+def _affinity(tid: int) -> set:
+    with open(f"/proc/self/task/{tid}/status") as f:
+        line = next(l for l in f if l.startswith("Cpus_allowed_list"))
+    cores = set()
+    for part in line.split(":")[1].strip().split(","):
+        lo, _, hi = part.partition("-")
+        cores |= set(range(int(lo), int(hi or lo) + 1))
+    return cores
+
+
+@needs_two_cores
+def test_dedicated_core_pins_the_caller_moves_the_other_threads_off_and_restores_both():
+    cpu = max(os.sched_getaffinity(0))
+    parked, done = threading.Event(), threading.Event()
+    other = threading.Thread(target=lambda: (parked.set(), done.wait(10)))
+    other.start()
+    parked.wait(5)
+
+    def run():
+        me = threading.get_native_id()
+        before = _affinity(me), _affinity(other.native_id)
+        with dedicated_core(cpu) as rest:
+            inside = _affinity(me), _affinity(other.native_id), os.sched_getaffinity(0)
+        return before, rest, inside, (_affinity(me), _affinity(other.native_id))
+
+    try:
+        before, rest, inside, after = _in_thread(run)
+    finally:
+        done.set()
+        other.join(5)
+    assert inside[0] == {cpu} == inside[2]  # what the kernel reports for the caller, two ways
+    assert cpu not in inside[1] and inside[1] == rest and rest
+    assert after == before
+
+
+def test_dedicated_core_refuses_a_core_the_process_may_not_use_and_none_changes_nothing():
+    before = os.sched_getaffinity(0)
+    with dedicated_core(None) as rest:
+        assert rest is None and os.sched_getaffinity(0) == before
+    with pytest.raises(InputError, match="loop_cpu = 4096 is not one of the cores"):
+        with dedicated_core(4096):
+            pass
+    assert os.sched_getaffinity(0) == before
+
+
+def test_check_loop_cpu_needs_another_core_for_the_other_threads(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3})
+    with pytest.raises(InputError, match="--loop-cpu = 3: the process may use no other core"):
+        check_loop_cpu(3, name="--loop-cpu")

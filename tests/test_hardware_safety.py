@@ -131,6 +131,20 @@ def test_wait_until_never_returns_before_its_slot_and_not_much_after(spin_s):
     assert np.median(late) < (0.002 if spin_s == 0.0 else 0.0005)
 
 
+def test_a_busy_waiting_fifo_loop_is_refused_while_linux_throttles_real_time_threads(monkeypatch):
+    """Busy-waiting the whole period under SCHED_FIFO would be stopped 50 ms a second: refused before
+    anything runs (the simulator and session are never touched)."""
+    import lfdia_drake.diagrams.hardware_loop as loop
+
+    monkeypatch.setattr(loop, "rt_throttled", lambda: True)
+    with pytest.raises(InputError, match="realtime_priority = 50 with spin_s = 0.002"):
+        loop.run_hardware(None, None, until=1.0, spin_s=0.002, realtime_priority=50)
+    with pytest.raises(InputError, match="realtime_priority = 50 with spin_s = 0.002"):
+        loop.run_hardware(None, None, until=1.0, cpu=0, realtime_priority=50)  # a core of its own busy-waits
+    with pytest.raises(InputError, match="spin_s = -1"):
+        loop.run_hardware(None, None, until=1.0, spin_s=-1.0)
+
+
 def test_clamp_limits_in_python_floats_match_the_arrays():
     lim = JointLimits().scaled(velocity_scale=0.5)
     lo, hi, v, a = lim.arrays()

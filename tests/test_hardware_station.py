@@ -1,6 +1,7 @@
 """The UR RTDE hardware station against ``lfdia ur-sim``: ports, the verification gate, streaming, faults."""
 
 import contextlib
+import os
 import socket
 import threading
 import time
@@ -109,6 +110,27 @@ def test_streams_a_trajectory_and_ends_on_target(scenario, host):
         assert wait_until(lambda: np.abs(np.array(sim_state(host)["q"]) - q2).max() < 5e-3, 2.0)
         assert run.max_tracking_error_rad < 0.1
         assert wait_until(lambda: sim_state(host)["gripper_opening"] < 0.01, 2.0)  # opening 0 -> tool out 0 high
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two usable cores")
+def test_on_a_core_of_its_own_the_loop_runs_there_and_ur_rtde_threads_elsewhere(scenario, host):
+    cpu = max(os.sched_getaffinity(0))
+    seen = {}
+
+    def on_tick(k):
+        if k == 100:  # mid-run: where this thread may run, and ur_rtde's threads (all but this one)
+            me = threading.get_native_id()
+            seen["loop"] = os.sched_getaffinity(0)
+            seen["others"] = [os.sched_getaffinity(int(t)) for t in os.listdir("/proc/self/task") if int(t) != me]
+
+    with _session(scenario, host) as (station, session, q0):
+        before = os.sched_getaffinity(0)
+        sim = _diagram(station, ([0.0, 0.5], np.c_[q0, q0 + 0.05]))
+        session.move_to_start(q0, verification=PASSED, confirmed=True)
+        run = run_hardware(sim, session, until=0.6, cpu=cpu, on_tick=on_tick)
+        assert run.stop_reason == "finished" and run.sent == run.ticks == 300
+        assert seen["loop"] == {cpu} and seen["others"] and all(cpu not in a for a in seen["others"])
+        assert os.sched_getaffinity(0) == before
 
 
 def test_targets_beyond_the_limits_are_never_sent(scenario):

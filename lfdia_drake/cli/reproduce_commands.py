@@ -53,6 +53,10 @@ def register(subparsers) -> None:
     p.add_argument("--realtime-priority", type=int, metavar="N",
                    help="--backend rtde: run the 2 ms loop under SCHED_FIFO at priority N (1..99; needs root, "
                         "CAP_SYS_NICE or an rtprio limit; refused with a warning otherwise)")
+    p.add_argument("--loop-cpu", type=int, metavar="N",
+                   help="--backend rtde: give the 2 ms loop core N of its own (the process's other threads move "
+                        "off it) and busy-wait between ticks: the fewest missed ticks on a machine with a core "
+                        "to spare")
     p.add_argument("--stale-s", type=float, default=0.05,
                    help="--backend rtde: stop the arm when the controller's clock stands still this long "
                         "(default 0.05 s)")
@@ -132,7 +136,7 @@ def _run_on_arm(args, scenario, result, staging) -> dict:
         confirmed = input(f"move the UR arm at {args.robot_ip}? [y/N] ").strip().lower() in ("y", "yes")
     config = RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
                                controller_watchdog_hz=args.controller_watchdog_hz,
-                               realtime_priority=args.realtime_priority)
+                               realtime_priority=args.realtime_priority, loop_cpu=args.loop_cpu)
     return play_on_arm(result, scenario, staging, robot_ip=args.robot_ip, confirmed=confirmed,
                        rtde_config=config)[0]
 
@@ -147,6 +151,10 @@ def cmd_reproduce(args) -> int:
 
     if args.backend == "rtde" and not args.robot_ip:
         raise InputError("--backend rtde needs --robot-ip, the UR controller's address")
+    if args.backend == "rtde" and args.loop_cpu is not None:
+        from lfdia_drake.hardware.realtime import check_loop_cpu
+
+        check_loop_cpu(args.loop_cpu, name="--loop-cpu")
     if not 0.5 <= args.controller_watchdog_hz <= 500.0:
         raise InputError(f"--controller-watchdog-hz {args.controller_watchdog_hz} must be in [0.5, 500]")
     for name in ("loop_deadline_s", "stale_s"):

@@ -1,4 +1,4 @@
-"""Real-time scheduling of the hardware loop's thread (Linux ``SCHED_FIFO``).
+"""Real-time scheduling of the hardware loop's thread: ``SCHED_FIFO``, and a core of its own (Linux).
 
 A 2 ms loop under the default scheduler shares its core fairly with every
 other runnable thread, so a busy machine delays its ticks. ``SCHED_FIFO``
@@ -11,12 +11,18 @@ without it the loop runs as before, with a warning.
 Keep such a loop sleeping between ticks: Linux throttles real-time threads
 that do not yield (by default they get at most 950 ms of each second), and
 a busy-waiting FIFO thread would be stopped for 50 ms every second.
+
+A loop that busy-waits instead wants a core of its own
+(:func:`dedicated_core`): the loop thread is pinned to one core and every
+other thread of the process (ur_rtde's receive threads among them) is moved
+off it, so nothing of ours competes for that core.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import threading
 import warnings
 
 from lfdia_drake.common.errors import InputError, LfdiaWarning
@@ -57,3 +63,60 @@ def realtime_thread(priority: int | None):
         yield True
     finally:
         os.sched_setscheduler(0, before[0], before[1])
+
+
+def rt_throttled() -> bool:
+    """True when Linux limits real-time threads to part of each second (``kernel.sched_rt_runtime_us`` != -1)."""
+    try:
+        with open("/proc/sys/kernel/sched_rt_runtime_us") as f:
+            return int(f.read()) >= 0
+    except (OSError, ValueError):
+        return True
+
+
+def _other_threads() -> list[int]:
+    me = threading.get_native_id()
+    return [int(t) for t in os.listdir("/proc/self/task") if int(t) != me]
+
+
+def check_loop_cpu(cpu: int, *, name: str = "loop_cpu") -> set[int]:
+    """The cores left to the other threads when the loop takes ``cpu``; InputError naming ``name`` if it cannot."""
+    if not hasattr(os, "sched_setaffinity") or not os.path.isdir("/proc/self/task"):
+        raise InputError(f"{name} = {cpu}: pinning threads to cores needs Linux")
+    allowed = os.sched_getaffinity(0)
+    if cpu not in allowed:
+        raise InputError(f"{name} = {cpu} is not one of the cores this process may use {sorted(allowed)}")
+    if not allowed - {cpu}:
+        raise InputError(f"{name} = {cpu}: the process may use no other core for its other threads")
+    return allowed - {cpu}
+
+
+@contextlib.contextmanager
+def dedicated_core(cpu: int | None):
+    """Run the body with the calling thread pinned to core ``cpu`` and the process's other threads off it.
+
+    None changes nothing. ``cpu`` must be one of the cores the process may
+    use, and at least one other must remain for the other threads (an
+    :class:`InputError` names the value otherwise). Threads started inside
+    the body inherit the caller's core. Every affinity is restored
+    afterwards (of the threads still alive). Yields the set of cores left to
+    the other threads.
+    """
+    if cpu is None:
+        yield None
+        return
+    rest = check_loop_cpu(cpu)
+    allowed = rest | {cpu}
+    saved = {}
+    try:
+        saved[threading.get_native_id()] = allowed
+        os.sched_setaffinity(0, {cpu})
+        for tid in _other_threads():
+            with contextlib.suppress(ProcessLookupError):  # a thread that just ended
+                saved[tid] = os.sched_getaffinity(tid)
+                os.sched_setaffinity(tid, saved[tid] - {cpu} or rest)
+        yield rest
+    finally:
+        for tid, cores in saved.items():
+            with contextlib.suppress(ProcessLookupError):
+                os.sched_setaffinity(tid if tid != threading.get_native_id() else 0, cores)
