@@ -11,14 +11,23 @@ this process and against it, times two 500 Hz loops of the same length:
   joint trajectory source: read state + safety checks, Diagram step, clamp,
   servoJ, gripper, in one ``Simulator.AdvanceTo`` per tick.
 
-Each pair runs three times: waiting for the slot by sleeping, then
+Each pair runs four times: waiting for the slot by sleeping, then
 busy-waiting ur_rtde's 300 us slack (the default of :func:`run_hardware`);
-by busy-waiting the whole period; and sleeping under SCHED_FIFO (when the
-system allows it). Prints per-tick cost (the loop's own work, wait excluded), start jitter
-(actual start minus its slot) and missed ticks (started a period late).
+by busy-waiting the whole period; sleeping under SCHED_FIFO (when the
+system allows it); and busy-waiting on a core of the loop's own
+(``cpu=``: the loop thread pinned to the last core, ur_rtde's threads and a
+second stand-in on the others, as a controller has its own hardware).
+Prints per-tick cost (the loop's own work, wait excluded), start jitter
+(actual start minus its slot), missed ticks (started a period late), the
+episodes they come in and how many of those passed without the guest
+kernel ever switching the loop thread out (getrusage after every tick: the
+virtual core itself stopped), how often the kernel preempted the loop
+thread, and the time the hypervisor reports taking from each virtual core
+(steal, /proc/stat).
+The machine's own floor: a bare Python loop busy on the loop's core for as
+long, counting its gaps over one period (nothing of ours runs on that core).
 Target (issue 11): station cost < 200 us per tick, no missed tick in 60 s
-on a quiet machine. The stand-in's own load (a Drake plant at 500 Hz in
-Python) shares the cores.
+on a quiet machine.
 """
 
 from __future__ import annotations
@@ -35,7 +44,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 
 from lfdia_drake.diagrams.hardware_loop import wait_until  # noqa: E402
-from lfdia_drake.hardware.realtime import realtime_thread  # noqa: E402
+from lfdia_drake.hardware.realtime import check_loop_cpu, dedicated_core, realtime_thread  # noqa: E402
+
+PERIOD = 0.002
 
 
 def _stats(a) -> str:
@@ -43,7 +54,59 @@ def _stats(a) -> str:
     return f"{np.percentile(a, 50):7.0f} / {np.percentile(a, 99):7.0f} / {a.max():8.0f}"
 
 
-def baseline_loop(host: str, seconds: float, spin_s: float):
+def _steal_ms() -> list[float]:
+    """Time taken from each virtual core by the hypervisor since boot (ms)."""
+    hz = os.sysconf("SC_CLK_TCK")
+    with open("/proc/stat") as f:
+        return [1e3 * int(line.split()[8]) / hz for line in f if line.startswith("cpu") and line[3] != " "]
+
+
+def _preempted() -> int:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw
+
+
+def _episode_starts(jitter) -> np.ndarray:
+    late = np.asarray(jitter) > PERIOD
+    return np.nonzero(late & ~np.r_[False, late[:-1]])[0]
+
+
+class SwitchLog:
+    """The loop thread's context switches (voluntary and involuntary, getrusage) at the end of each tick."""
+
+    def __init__(self, n: int):
+        self.count = np.zeros(n + 1, np.int64)
+
+    def __call__(self, k: int) -> None:  # run_hardware's on_tick(k): tick k - 1 just ended
+        import resource
+
+        u = resource.getrusage(resource.RUSAGE_THREAD)
+        self.count[k] = u.ru_nvcsw + u.ru_nivcsw
+
+    def missed(self, jitter) -> str:
+        """Missed ticks, their episodes, and the episodes in which the guest kernel never switched the loop
+        thread out (from the start of the tick before to the end of the late one): its virtual core stopped."""
+        starts = [k for k in _episode_starts(jitter) if k >= 1]
+        unswitched = sum(int(self.count[k + 1] == self.count[k - 1]) for k in starts)
+        return f"{int(np.sum(np.asarray(jitter) > PERIOD))} ({len(_episode_starts(jitter))}; {unswitched})"
+
+
+def machine_floor(cpu: int, seconds: float):
+    """Gaps over one period (s) of a bare busy loop pinned to ``cpu`` for ``seconds``: what the machine
+    takes from a thread that has a core to itself."""
+    gaps = []
+    with dedicated_core(cpu):
+        prev = start = time.perf_counter()
+        while prev - start < seconds:
+            now = time.perf_counter()
+            if now - prev > PERIOD:
+                gaps.append(now - prev)
+            prev = now
+    return np.array(gaps)
+
+
+def baseline_loop(host: str, seconds: float, spin_s: float, cpu=None):
     import rtde_control
     import rtde_receive
 
@@ -51,25 +114,28 @@ def baseline_loop(host: str, seconds: float, spin_s: float):
     c = rtde_control.RTDEControlInterface(host, 500.0)
     q0 = np.array(r.getActualQ())
     n = int(seconds * 500)
-    cost, jitter = np.zeros(n), np.zeros(n)
-    start = time.perf_counter()
-    for k in range(n):
-        slot = start + k * 0.002
-        wait_until(slot, spin_s)
-        begin = time.perf_counter()
-        jitter[k] = begin - slot
-        q, qd = r.getActualQ(), r.getActualQd()
-        c.servoJ((q0 + 0.05 * np.sin(k * 0.002)).tolist(), 0.5, 0.5, 0.002, 0.1, 300)
-        del q, qd
-        cost[k] = time.perf_counter() - begin
+    cost, jitter, switches = np.zeros(n), np.zeros(n), SwitchLog(n)
+    switches(0)
+    with dedicated_core(cpu):
+        start = time.perf_counter()
+        for k in range(n):
+            slot = start + k * PERIOD
+            wait_until(slot, spin_s)
+            begin = time.perf_counter()
+            jitter[k] = begin - slot
+            q, qd = r.getActualQ(), r.getActualQd()
+            c.servoJ((q0 + 0.05 * np.sin(k * PERIOD)).tolist(), 0.5, 0.5, PERIOD, 0.1, 300)
+            del q, qd
+            cost[k] = time.perf_counter() - begin
+            switches(k + 1)
     c.servoStop(4.0)
     c.stopScript()
     c.disconnect()
     r.disconnect()
-    return cost, jitter
+    return cost, jitter, switches
 
 
-def station_loop(scenario, host: str, seconds: float, spin_s: float, realtime_priority=None):
+def station_loop(scenario, host: str, seconds: float, spin_s: float, realtime_priority=None, cpu=None):
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
@@ -94,48 +160,80 @@ def station_loop(scenario, host: str, seconds: float, spin_s: float, realtime_pr
     sim = Simulator(b.Build())
     sim.Initialize()
     session.move_to_start(q0, verification={"passed": True}, confirmed=True)
-    run = run_hardware(sim, session, until=seconds, spin_s=spin_s, realtime_priority=realtime_priority)
+    switches = SwitchLog(int(round(seconds / PERIOD)))
+    switches(0)
+    run = run_hardware(sim, session, until=seconds, spin_s=spin_s, realtime_priority=realtime_priority, cpu=cpu,
+                       on_tick=switches)
     session.close()
-    return run
+    return run, switches
 
 
-#: (name, busy-wait before the slot s, SCHED_FIFO priority): ur_rtde's slack (the default), the whole period,
-#: and the default under real-time scheduling (needs root or CAP_SYS_NICE; refused with a warning otherwise)
-WAITS = (("sleep", 0.0003, None), ("spin", 0.002, None), ("sleep + SCHED_FIFO 50", 0.0003, 50))
+#: (name, busy-wait before the slot s, SCHED_FIFO priority, own core): ur_rtde's slack (the default), the whole
+#: period, the default under real-time scheduling (needs root or CAP_SYS_NICE; refused with a warning
+#: otherwise), and the whole period on a core of the loop's own
+WAITS = (("sleep + 300 us busy-wait (default)", 0.0003, None, False), ("busy-wait the period", PERIOD, None, False),
+         ("sleep, SCHED_FIFO 50", 0.0003, 50, False), ("own core, busy-wait the period", PERIOD, None, True))
+
+
+def _measure(scenario, host, seconds, spin_s, priority, cpu, steal_core):
+    """Both loops in one mode: two table rows and the median costs."""
+    from tests.ur_sim_fixtures import sim_state
+
+    s0, p0 = _steal_ms(), _preempted()
+    with realtime_thread(priority):
+        b_cost, b_jit, b_sw = baseline_loop(host, seconds, spin_s, cpu)
+    s1, p1 = _steal_ms(), _preempted()
+    late_before = sim_state(host)["late_ticks"]
+    run, sw = station_loop(scenario, host, seconds, spin_s, priority, cpu)
+    s2, p2 = _steal_ms(), _preempted()
+    late = sim_state(host)["late_ticks"] - late_before
+
+    def steal(a, b):
+        return " / ".join(f"{y - x:.0f}" for x, y in zip(a, b)) if steal_core is None else f"{b[steal_core] - a[steal_core]:.0f}"
+
+    print(f"stop reason {run.stop_reason}; {run.sent} commands sent, {run.clamped} clamped", file=sys.stderr)
+    rows = [f"| {_stats(b_cost)} | {_stats(b_jit)} | {b_sw.missed(b_jit)} | "
+            f"{p1 - p0} | {steal(s0, s1)} | |",
+            f"| {_stats(run.tick_cost_s)} | {_stats(run.tick_jitter_s)} | {sw.missed(run.tick_jitter_s)} | "
+            f"{p2 - p1} | {steal(s1, s2)} | {late} |"]
+    return rows, (np.median(b_cost), np.median(run.tick_cost_s))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--scenario", default="pick_place_example")
+    ap.add_argument("--only", choices=[w[0] for w in WAITS], action="append", help="run only these modes")
     args = ap.parse_args()
     from lfdia_drake.robot.scenario import load_builtin_scenario
-    from tests.ur_sim_fixtures import sim_state, ur_sim
+    from tests.ur_sim_fixtures import ur_sim
 
     scenario = load_builtin_scenario(args.scenario)
+    cpu = max(os.sched_getaffinity(0))
+    rest = check_loop_cpu(cpu)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f} at start; {args.seconds:g} s per loop at 500 Hz")
-    rows, medians = [], {}
+    rows, medians, floor = [], {}, None
     # the stand-in's controller cycles run under SCHED_FIFO 60 (when allowed), above the client's 50:
     # a controller's own loop is real-time on its own hardware
-    with ur_sim(args.scenario, extra=["--realtime-priority", "60"]) as host:
-        for wait, spin_s, priority in WAITS:
-            with realtime_thread(priority):
-                b_cost, b_jit = baseline_loop(host, args.seconds, spin_s)
-            late_before = sim_state(host)["late_ticks"]
-            run = station_loop(scenario, host, args.seconds, spin_s, priority)
-            late = sim_state(host)["late_ticks"] - late_before
-            medians[wait] = (np.median(b_cost), np.median(run.tick_cost_s))
-            rows.append(f"| bare ur_rtde (baseline), {wait} | {_stats(b_cost)} | {_stats(b_jit)} | "
-                        f"{int(np.sum(b_jit > 0.002))} | |")
-            rows.append(f"| hardware station Diagram, {wait} | {_stats(run.tick_cost_s)} | "
-                        f"{_stats(run.tick_jitter_s)} | {run.missed_ticks} | {late} |")
-            print(f"{wait}: stop reason {run.stop_reason}; {run.sent} commands sent, {run.clamped} clamped",
-                  file=sys.stderr)
+    sim_args = ["--realtime-priority", "60"]
+    for wait, spin_s, priority, own in WAITS:
+        if args.only and wait not in args.only:
+            continue
+        with ur_sim(args.scenario, extra=sim_args, cpus=rest if own else None) as host:
+            if own and floor is None:
+                floor = machine_floor(cpu, args.seconds)
+            pair, medians[wait] = _measure(scenario, host, args.seconds, spin_s, priority, cpu if own else None,
+                                           cpu if own else None)
+        rows += [f"| bare ur_rtde (baseline), {wait} {pair[0]}", f"| hardware station Diagram, {wait} {pair[1]}"]
     print("\n| loop, wait | cost per tick p50 / p99 / max (us) | jitter p50 / p99 / max (us) | missed ticks "
-          "| stand-in late cycles |")
-    print("|---|---|---|---|---|")
+          "(episodes; of them with the thread never switched out) | loop thread preempted | steal (ms, per core or the loop's) | stand-in late cycles |")
+    print("|---|---|---|---|---|---|---|")
     print("\n".join(rows))
+    if floor is not None:
+        print(f"\nmachine floor: a bare busy loop on core {cpu} for {args.seconds:g} s (a stand-in on the others) "
+              f"stalled {len(floor)} times for over {PERIOD * 1e3:g} ms"
+              + (f", longest {floor.max() * 1e3:.1f} ms" if len(floor) else ""))
     for wait, (b, st) in medians.items():
         print(f"\n{wait}: station / baseline median cost {st / b:.1f}x", end="")
     print(f"\nload average {os.getloadavg()[0]:.2f} at end")

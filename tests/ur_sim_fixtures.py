@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import random
 import signal
 import socket
@@ -25,12 +26,17 @@ def random_loopback() -> str:
 
 
 @contextlib.contextmanager
-def ur_sim(scenario: str = "pick_place_example", *, extra=()):
-    """Start ``lfdia ur-sim`` and yield its address; SIGTERM and wait at the end."""
+def ur_sim(scenario: str = "pick_place_example", *, extra=(), cpus=None):
+    """Start ``lfdia ur-sim`` and yield its address; SIGTERM and wait at the end.
+
+    ``cpus``: the cores the stand-in (all its threads) may run on; None: any.
+    """
+    preexec = None if cpus is None else (lambda: os.sched_setaffinity(0, cpus))
     for _ in range(5):
         host = random_loopback()
         proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "ur-sim", "--scenario", scenario,
-                                 "--host", host, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                 "--host", host, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=preexec)
         line = _wait_for_line(proc, "listening on", START_TIMEOUT_S)
         if line is not None:
             break
