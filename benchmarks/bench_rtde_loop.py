@@ -84,11 +84,13 @@ class SwitchLog:
         u = resource.getrusage(resource.RUSAGE_THREAD)
         self.count[k] = u.ru_nvcsw + u.ru_nivcsw
 
-    def missed(self, jitter) -> str:
-        """Missed ticks, their episodes, and the episodes in which the guest kernel never switched the loop
-        thread out (from the start of the tick before to the end of the late one): its virtual core stopped."""
+    def missed(self, jitter, busy: bool) -> str:
+        """Missed ticks, their episodes, and (for a busy-waiting loop, which otherwise never leaves its core)
+        the episodes in which the guest kernel never switched the loop thread out, from the start of the
+        tick before to the end of the late one: its virtual core itself stopped. A sleeping loop switches
+        out every tick, so there the split says nothing ("-")."""
         starts = [k for k in _episode_starts(jitter) if k >= 1]
-        unswitched = sum(int(self.count[k + 1] == self.count[k - 1]) for k in starts)
+        unswitched = sum(int(self.count[k + 1] == self.count[k - 1]) for k in starts) if busy else "-"
         return f"{int(np.sum(np.asarray(jitter) > PERIOD))} ({len(_episode_starts(jitter))}; {unswitched})"
 
 
@@ -189,12 +191,14 @@ def _measure(scenario, host, seconds, spin_s, priority, cpu, steal_core):
     late = sim_state(host)["late_ticks"] - late_before
 
     def steal(a, b):
-        return " / ".join(f"{y - x:.0f}" for x, y in zip(a, b)) if steal_core is None else f"{b[steal_core] - a[steal_core]:.0f}"
+        if steal_core is not None:
+            return f"{b[steal_core] - a[steal_core]:.0f}"
+        return " / ".join(f"{y - x:.0f}" for x, y in zip(a, b))
 
     print(f"stop reason {run.stop_reason}; {run.sent} commands sent, {run.clamped} clamped", file=sys.stderr)
-    rows = [f"| {_stats(b_cost)} | {_stats(b_jit)} | {b_sw.missed(b_jit)} | "
-            f"{p1 - p0} | {steal(s0, s1)} | |",
-            f"| {_stats(run.tick_cost_s)} | {_stats(run.tick_jitter_s)} | {sw.missed(run.tick_jitter_s)} | "
+    busy = spin_s >= PERIOD
+    rows = [f"| {_stats(b_cost)} | {_stats(b_jit)} | {b_sw.missed(b_jit, busy)} | {p1 - p0} | {steal(s0, s1)} | |",
+            f"| {_stats(run.tick_cost_s)} | {_stats(run.tick_jitter_s)} | {sw.missed(run.tick_jitter_s, busy)} | "
             f"{p2 - p1} | {steal(s1, s2)} | {late} |"]
     return rows, (np.median(b_cost), np.median(run.tick_cost_s))
 
@@ -227,7 +231,8 @@ def main() -> None:
                                            cpu if own else None)
         rows += [f"| bare ur_rtde (baseline), {wait} {pair[0]}", f"| hardware station Diagram, {wait} {pair[1]}"]
     print("\n| loop, wait | cost per tick p50 / p99 / max (us) | jitter p50 / p99 / max (us) | missed ticks "
-          "(episodes; of them with the thread never switched out) | loop thread preempted | steal (ms, per core or the loop's) | stand-in late cycles |")
+          "(episodes; of them with the thread never switched out) | loop thread preempted "
+          "| steal (ms, per core or the loop's) | stand-in late cycles |")
     print("|---|---|---|---|---|---|---|")
     print("\n".join(rows))
     if floor is not None:

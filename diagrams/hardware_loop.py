@@ -91,8 +91,8 @@ def run_hardware(simulator, session, *, until: float, period: float = 0.002, spi
     if not spin_s >= 0.0:
         raise InputError(f"run_hardware: spin_s = {spin_s} must be >= 0 s")
     if realtime_priority is not None and spin_s >= period and rt_throttled():
-        raise InputError(f"run_hardware: realtime_priority = {realtime_priority} with spin_s = {spin_s} s (busy-waiting "
-                         "the whole period): Linux would stop the loop for 50 ms every second "
+        raise InputError(f"run_hardware: realtime_priority = {realtime_priority} with spin_s = {spin_s} s "
+                         "(busy-waiting the whole period): Linux would stop the loop for 50 ms every second "
                          "(kernel.sched_rt_runtime_us); sleep between ticks (a smaller spin_s) or drop the priority")
     with dedicated_core(cpu), realtime_thread(realtime_priority):
         return _run(simulator, session, until=until, period=period, spin_s=spin_s, on_tick=on_tick)
