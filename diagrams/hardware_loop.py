@@ -11,7 +11,7 @@ Ctrl-C (the arm is stopped first).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,6 +37,7 @@ class HardwareRun:
     tick_cost_s: np.ndarray
     tick_jitter_s: np.ndarray
     max_tracking_error_rad: float
+    timing: dict = field(default_factory=dict)  # how the loop waited: spin_s, cpu, realtime_priority (applied?)
 
     def summary(self) -> dict:
         c, j = self.tick_cost_s, self.tick_jitter_s
@@ -47,7 +48,7 @@ class HardwareRun:
                                  "max": 1e6 * float(c.max()) if len(c) else 0.0},
                 "tick_jitter_us": {"p50": 1e6 * pct(j, 50), "p99": 1e6 * pct(j, 99),
                                    "max": 1e6 * float(j.max()) if len(j) else 0.0},
-                "max_tracking_error_rad": self.max_tracking_error_rad}
+                "max_tracking_error_rad": self.max_tracking_error_rad, "timing": self.timing}
 
 
 def wait_until(slot: float, spin_s: float) -> None:
@@ -94,8 +95,11 @@ def run_hardware(simulator, session, *, until: float, period: float = 0.002, spi
         raise InputError(f"run_hardware: realtime_priority = {realtime_priority} with spin_s = {spin_s} s "
                          "(busy-waiting the whole period): Linux would stop the loop for 50 ms every second "
                          "(kernel.sched_rt_runtime_us); sleep between ticks (a smaller spin_s) or drop the priority")
-    with dedicated_core(cpu), realtime_thread(realtime_priority):
-        return _run(simulator, session, until=until, period=period, spin_s=spin_s, on_tick=on_tick)
+    with dedicated_core(cpu), realtime_thread(realtime_priority) as prioritised:
+        run = _run(simulator, session, until=until, period=period, spin_s=spin_s, on_tick=on_tick)
+    run.timing = {"period_s": period, "spin_s": spin_s, "cpu": cpu, "realtime_priority": realtime_priority,
+                  "realtime_applied": prioritised}
+    return run
 
 
 def _run(simulator, session, *, until, period, spin_s, on_tick) -> HardwareRun:

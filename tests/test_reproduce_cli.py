@@ -41,3 +41,11 @@ def test_reproduce_reports_bad_input(task_file, tmp_path, capsys):
     assert main(["reproduce", str(task_file), "--scenario", "pick_place_example", "--out", str(tmp_path),
                  "--gains", str(tmp_path / "missing.yaml")]) == 2
     assert "missing.yaml" in capsys.readouterr().err
+    # --backend rtde's loop options are checked before anything runs (no controller at this address)
+    rtde = ["--backend", "rtde", "--robot-ip", "127.0.0.1"]
+    assert main(["reproduce", str(task_file), "--scenario", "pick_place_example", "--out", str(tmp_path / "x"),
+                 *rtde, "--loop-cpu", "4096"]) == 2
+    assert "--loop-cpu = 4096 is not one of the cores" in capsys.readouterr().err
+    assert main(["reproduce", str(task_file), "--scenario", "pick_place_example", "--out", str(tmp_path / "x"),
+                 *rtde, "--stale-s", "0"]) == 2
+    assert "--stale-s 0.0 must be in" in capsys.readouterr().err and not (tmp_path / "x").exists()

@@ -2,6 +2,7 @@
 dice in the jig, judged from the stand-in's own plant (issue 11)."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -30,13 +31,15 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys):
     gains = tmp_path / "gains.yaml"
     gains.write_text(yaml.safe_dump(BLOCK_GAINS))
     out = tmp_path / "run"
+    cores = os.sched_getaffinity(0)
+    own_core = ["--loop-cpu", str(max(cores))] if len(cores) > 1 else []  # the 2 ms loop on a core of its own
     with ur_sim(SCENARIO, extra=["--task", str(task_file), *moved]) as host:
         before = sim_state(host)["workpiece"]
         # a functional run on a shared 2-core machine: the watchdogs are tested in test_hardware_station.py
         code = main(["reproduce", str(task_file), "--scenario", SCENARIO, "--out", str(out), *moved,
                      "--gains", str(gains), "--no-replay", "--demo", str(example_path("pick_and_place.csv")),
                      "--backend", "rtde", "--robot-ip", host, "--yes",
-                     "--loop-deadline-s", "0.5", "--stale-s", "0.5", "--controller-watchdog-hz", "2"])
+                     "--loop-deadline-s", "0.5", "--stale-s", "0.5", "--controller-watchdog-hz", "2", *own_core])
         after = sim_state(host)
     report = json.loads((out / "report.json").read_text())
     hw = report["hardware"]
@@ -53,6 +56,9 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys):
     assert not after["protective_stopped"]
     # the simulated run's verification and the arm's measured tracking are both in the report
     assert report["verification"]["accepted"] and hw["max_tool_position_error_m"] < 0.15
+    # how the loop was timed: on its own core, busy-waiting the whole period
+    if own_core:
+        assert hw["timing"]["cpu"] == max(cores) and hw["timing"]["spin_s"] == hw["timing"]["period_s"] == 0.002
     # --demo: each skill's deviation from the demonstration; the final reach does not return to the dice
     final = report["skills"][-1]["deviation"]
     assert all(s["deviation"]["max_m"] > 0 for s in report["skills"])
