@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 from lfdia_drake.cli import main
-from tests.ur_sim_fixtures import _wait_for_line, dashboard, random_loopback
+from tests.ur_sim_fixtures import _drain, _wait_for_line, dashboard, random_loopback
 
 
 def test_refuses_a_non_loopback_host_and_an_unknown_scenario(capsys):
@@ -19,13 +19,14 @@ def test_prints_its_address_serves_and_stops_on_sigterm():
     host = random_loopback()
     proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "ur-sim", "--scenario", "pick_place_example",
                              "--host", host], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = _drain(proc.stdout)
+    _drain(proc.stderr)
     try:
-        line = _wait_for_line(proc, "listening on", 90.0)
+        line = _wait_for_line(lines, "listening on", 90.0)
         assert line is not None and host in line and "RTDE 30004" in line
         assert dashboard(host, "robotmode") == "Robotmode: RUNNING"
         proc.send_signal(signal.SIGTERM)
-        out, _ = proc.communicate(timeout=15)
-        assert proc.returncode == 0 and "stopped after" in out
+        assert proc.wait(15) == 0 and _wait_for_line(lines, "stopped after", 5.0) is not None
     finally:
         if proc.poll() is None:
             proc.kill()

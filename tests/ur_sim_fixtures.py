@@ -8,14 +8,17 @@ ur_rtde constructors hold the GIL while they wait for the controller.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import json
 import os
+import queue
 import random
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 START_TIMEOUT_S = 90.0
@@ -30,6 +33,8 @@ def ur_sim(scenario: str = "pick_place_example", *, extra=(), cpus=None):
     """Start ``lfdia ur-sim`` and yield its address; SIGTERM and wait at the end.
 
     ``cpus``: the cores the stand-in (all its threads) may run on; None: any.
+    Its output is read all along (a full pipe would stop it); the start is
+    bounded by :data:`START_TIMEOUT_S` even when it prints nothing.
     """
     preexec = None if cpus is None else (lambda: os.sched_setaffinity(0, cpus))
     for _ in range(5):
@@ -37,13 +42,13 @@ def ur_sim(scenario: str = "pick_place_example", *, extra=(), cpus=None):
         proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "ur-sim", "--scenario", scenario,
                                  "--host", host, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 preexec_fn=preexec)
-        line = _wait_for_line(proc, "listening on", START_TIMEOUT_S)
-        if line is not None:
+        lines, errors = _drain(proc.stdout), _drain(proc.stderr)
+        if _wait_for_line(lines, "listening on", START_TIMEOUT_S):
             break
         proc.kill()
         proc.wait(10)
     else:
-        raise RuntimeError(f"lfdia ur-sim did not start: {proc.stderr.read()[-2000:]}")
+        raise RuntimeError(f"lfdia ur-sim did not start: {''.join(errors.seen)[-2000:]}")
     try:
         yield host
     finally:
@@ -55,14 +60,37 @@ def ur_sim(scenario: str = "pick_place_example", *, extra=(), cpus=None):
             proc.wait(5)
 
 
-def _wait_for_line(proc, text, timeout_s):
+class _Lines:
+    """What a stand-in's pipe printed: the last lines, and a queue of every line for a waiter."""
+
+    def __init__(self):
+        self.seen, self.queue = collections.deque(maxlen=200), queue.Queue()
+
+
+def _drain(stream) -> _Lines:
+    """Read ``stream`` to its end in a daemon thread, so that the stand-in never blocks on a full pipe."""
+    out = _Lines()
+
+    def run():
+        for line in stream:
+            out.seen.append(line)
+            out.queue.put(line)
+        out.queue.put(None)
+
+    threading.Thread(target=run, daemon=True).start()
+    return out
+
+
+def _wait_for_line(lines: _Lines, text: str, timeout_s: float) -> str | None:
+    """The next line that contains ``text``, or None at the pipe's end or after ``timeout_s`` s."""
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            if proc.poll() is not None:
-                return None
-            continue
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            line = lines.queue.get(timeout=left)
+        except queue.Empty:
+            return None
+        if line is None:
+            return None
         if text in line:
             return line
     return None
