@@ -119,14 +119,7 @@ def _local_max(mode, A, B, n, f, n_iter, gain_tol, seen, seen_f, n_seen, cos_cap
     iterate no better than one of the ``n_seen`` maxima ``seen`` (values
     ``seen_f``) comes within ``cos_capture`` of it (it is climbing into a
     basin already searched)."""
-    xa = np.zeros(3)
-    xb = np.zeros(3)
-    g = np.zeros(3)
-    e1 = np.zeros(3)
-    e2 = np.zeros(3)
-    m = np.zeros(3)
-    o1 = np.zeros(3)
-    o2 = np.zeros(3)
+    xa, xb, g, e1, e2, m, o1, o2 = np.zeros((8, 3))  # scratch vectors
     n0 = n.copy()
     _frame(n0, e1, e2)
     u0 = u1 = 0.0
@@ -203,12 +196,7 @@ def _compass(mode, A, B, n, f, h0):
     Robust where box-like shapes make f nearly non-smooth and BFGS stops
     early. Gains below 1e-15 m do not count and moves are capped, so a
     rounding-level plateau cannot keep it walking."""
-    xa = np.zeros(3)
-    xb = np.zeros(3)
-    g = np.zeros(3)
-    e1 = np.zeros(3)
-    e2 = np.zeros(3)
-    m = np.zeros(3)
+    xa, xb, g, e1, e2, m = np.zeros((6, 3))  # scratch vectors
     h = h0
     moves = 0
     last = 0
@@ -238,9 +226,7 @@ def maximise(mode, A, B, starts, n_starts, out):
     local search from the ``n_starts`` best; writes ``out[0]`` f, ``out[2:5]`` n."""
     k = starts.shape[0]
     fs = np.empty(k)
-    xa = np.zeros(3)
-    xb = np.zeros(3)
-    g = np.zeros(3)
+    xa, xb, g = np.zeros((3, 3))  # scratch vectors
     for i in range(k):
         fs[i] = _objective(mode, A, B, starts[i, 0], starts[i, 1], starts[i, 2], xa, xb, g)
     order = np.argsort(-fs)
@@ -258,21 +244,14 @@ def maximise(mode, A, B, starts, n_starts, out):
         best_f = fs[order[0]]
         best_n[:] = starts[order[0]]
     best_f = _compass(mode, A, B, best_n, best_f, 1e-4)
-    out[0] = best_f
-    out[2:5] = best_n
-    _objective(mode, A, B, best_n[0], best_n[1], best_n[2], xa, xb, g)
-    out[5:8] = xa
-    out[8:11] = xb
-    out[1] = math.sqrt((xb[0] - xa[0]) ** 2 + (xb[1] - xa[1]) ** 2 + (xb[2] - xa[2]) ** 2)
+    _finish(mode, A, B, best_n, best_f, out)
     return best_f
 
 
 @njit(cache=True)
 def _finish(mode, A, B, n, f, out):
     """Write ``[f, |x_B - x_A|, n, x_A, x_B]`` of direction n into out[0:11]."""
-    xa = np.zeros(3)
-    xb = np.zeros(3)
-    g = np.zeros(3)
+    xa, xb, g = np.zeros((3, 3))  # scratch vectors
     _objective(mode, A, B, n[0], n[1], n[2], xa, xb, g)
     out[0] = f
     out[2:5] = n
@@ -321,9 +300,7 @@ def search(mode, A, B, c, warm, use_warm, scan, n_local, near, out):
     ``out[5:8]`` x_A, ``out[8:11]`` x_B, ``out[11]`` the local searches
     run; returns f.
     """
-    xa = np.zeros(3)
-    xb = np.zeros(3)
-    g = np.zeros(3)
+    xa, xb, g = np.zeros((3, 3))  # scratch vectors
     k = scan.shape[0]
     cand = np.empty((k + 14, 3))
     m = _extra_candidates(A, B, c, warm, use_warm, cand)
