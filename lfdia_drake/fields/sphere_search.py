@@ -221,15 +221,21 @@ def _compass(mode, A, B, n, f, h0):
 
 
 @njit(cache=True)
+def _ranked(mode, A, B, dirs):
+    """The objective at each row of ``dirs`` (k, 3), and the rows' order from the best down."""
+    xa, xb, g = np.zeros((3, 3))  # scratch vectors
+    f = np.empty(dirs.shape[0])
+    for i in range(dirs.shape[0]):
+        f[i] = _objective(mode, A, B, dirs[i, 0], dirs[i, 1], dirs[i, 2], xa, xb, g)
+    return f, np.argsort(-f)
+
+
+@njit(cache=True)
 def maximise(mode, A, B, starts, n_starts, out):
     """Max of the dual objective over the sphere: best of ``starts`` (k, 3),
     local search from the ``n_starts`` best; writes ``out[0]`` f, ``out[2:5]`` n."""
     k = starts.shape[0]
-    fs = np.empty(k)
-    xa, xb, g = np.zeros((3, 3))  # scratch vectors
-    for i in range(k):
-        fs[i] = _objective(mode, A, B, starts[i, 0], starts[i, 1], starts[i, 2], xa, xb, g)
-    order = np.argsort(-fs)
+    fs, order = _ranked(mode, A, B, starts)
     best_f = -1e300
     best_n = np.zeros(3)
     n = np.zeros(3)
@@ -300,16 +306,12 @@ def search(mode, A, B, c, warm, use_warm, scan, n_local, near, out):
     ``out[5:8]`` x_A, ``out[8:11]`` x_B, ``out[11]`` the local searches
     run; returns f.
     """
-    xa, xb, g = np.zeros((3, 3))  # scratch vectors
     k = scan.shape[0]
     cand = np.empty((k + 14, 3))
     m = _extra_candidates(A, B, c, warm, use_warm, cand)
     cand[m:m + k] = scan
     m += k
-    cand_f = np.empty(m)
-    for i in range(m):
-        cand_f[i] = _objective(mode, A, B, cand[i, 0], cand[i, 1], cand[i, 2], xa, xb, g)
-    order = np.argsort(-cand_f)
+    cand_f, order = _ranked(mode, A, B, cand[:m])
     best_f = -1e300
     best_n = np.zeros(3)
     n = np.zeros(3)
