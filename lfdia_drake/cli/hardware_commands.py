@@ -11,6 +11,8 @@ from lfdia_drake.common.errors import InputError
 
 
 def register(subparsers) -> None:
+    from lfdia_drake.cli.task_commands import add_relocation_arguments
+
     p = subparsers.add_parser(
         "ur-sim", help="serve a simulated UR5e controller (RTDE, dashboard, script ports) on a loopback address",
         description="A UR e-Series controller stand-in backed by the Drake station stepping in real time: "
@@ -28,12 +30,11 @@ def register(subparsers) -> None:
                    help="simulate this learned task's workpiece: the dice at its (relocated) pose, the jig at the "
                         "(relocated) assembly point, grasped when the gripper closes on it; `lfdia state` on "
                         "the dashboard port reports where it is")
-    p.add_argument("--workpiece", help="with --task: new workpiece position and yaw, x,y,z,yaw_deg")
-    p.add_argument("--assembly-point", help="with --task: new assembly point position and yaw, x,y,z,yaw_deg")
+    add_relocation_arguments(p, "with --task: ")
     p.add_argument("--realtime-priority", type=int, metavar="N",
                    help="run the controller cycles under SCHED_FIFO at priority N (needs root or CAP_SYS_NICE)")
     p.add_argument("--verbose", action="store_true", help="log controller events and connection errors")
-    p.set_defaults(func=ur_sim_command, start=None, goal=None)
+    p.set_defaults(func=ur_sim_command)
 
 
 def resolve_scenario(text: str):

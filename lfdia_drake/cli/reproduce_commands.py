@@ -22,6 +22,8 @@ MODES = ["testing", "collaborative", "industrial", "parameters"]
 
 
 def register(subparsers) -> None:
+    from lfdia_drake.cli.task_commands import add_relocation_arguments
+
     p = subparsers.add_parser(
         "reproduce", help="reproduce a learned task in the closed-loop Drake Diagram (simulated UR5e)",
         description="Run a learned task (from `lfdia learn`) in the closed-loop Diagram: skill sequencer, CDMPs, "
@@ -32,8 +34,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--mode", choices=MODES, default="industrial", help="reproduction mode (default industrial)")
     p.add_argument("--taus", help="custom tau per skill, s, comma-separated (overrides --mode)")
-    p.add_argument("--workpiece", help="new workpiece position and yaw, x,y,z,yaw_deg")
-    p.add_argument("--assembly-point", help="new assembly point position and yaw, x,y,z,yaw_deg")
+    add_relocation_arguments(p)
     p.add_argument("--gains", type=Path, help="YAML mapping scenario superquadric names to field gains "
                                               "(lam, iota, eta, kappa, c0); couples the skills whose scene has them")
     p.add_argument("--map", type=Path, help="HAP map (NPZ) for the share of the path inside R*")
@@ -60,7 +61,7 @@ def register(subparsers) -> None:
     p.add_argument("--stale-s", type=float, default=0.05,
                    help="--backend rtde: stop the arm when the controller's clock stands still this long "
                         "(default 0.05 s)")
-    p.set_defaults(func=cmd_reproduce, start=None, goal=None)
+    p.set_defaults(func=cmd_reproduce)
 
 
 def _scenario(text):

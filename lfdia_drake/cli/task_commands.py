@@ -33,11 +33,16 @@ def add_learn_arguments(p) -> None:
     p.add_argument("--plots", type=Path, help="also write verification plots (Fig. 6.4, 6.5) into this folder")
 
 
+def add_relocation_arguments(p, note: str = "") -> None:
+    """``--workpiece`` and ``--assembly-point`` (read by :func:`relocation_from_args`); ``note`` starts their help."""
+    p.add_argument("--workpiece", help=f"{note}new workpiece position and yaw, x,y,z,yaw_deg")
+    p.add_argument("--assembly-point", help=f"{note}new assembly point position and yaw, x,y,z,yaw_deg")
+
+
 def add_rollout_arguments(p) -> None:
     p.add_argument("--mode", choices=MODES, help="task files: reproduction mode (default industrial)")
     p.add_argument("--taus", help="task files: custom tau per skill, s, comma-separated (overrides --mode)")
-    p.add_argument("--workpiece", help="task files: new workpiece position and yaw, x,y,z,yaw_deg")
-    p.add_argument("--assembly-point", help="task files: new assembly point position and yaw, x,y,z,yaw_deg")
+    add_relocation_arguments(p, "task files: ")
     p.add_argument("--scenario", default="pick_place",
                    help="task files: scenario whose robot the reproduction is checked on (goals reachable, "
                         "above the bench, speeds within limits; default pick_place)")
@@ -110,7 +115,7 @@ def _object_pose(text, name, like_q):
 
 
 def relocation_from_args(task, args):
-    """A :class:`~lfdia_drake.mtm.task.Relocation` from the rollout options."""
+    """A :class:`~lfdia_drake.mtm.task.Relocation` from the relocation options (and rollout's --start/--goal)."""
     from lfdia_drake.mtm.task import Relocation
 
     def obj(attr, name, key):
@@ -121,8 +126,10 @@ def relocation_from_args(task, args):
             raise InputError(f"{name}: the task has no {key} (objects: {', '.join(task.objects) or 'none'})")
         return _object_pose(text, name, task.objects[key][1])
 
-    start = None if args.start is None else (parse_vector(args.start, n=3, name="--start"), task.start[1])
-    end = None if args.goal is None else (parse_vector(args.goal, n=3, name="--goal"), task.end[1])
+    # --start and --goal belong to `lfdia rollout`; the other commands relocate the objects only
+    start_text, goal_text = getattr(args, "start", None), getattr(args, "goal", None)
+    start = None if start_text is None else (parse_vector(start_text, n=3, name="--start"), task.start[1])
+    end = None if goal_text is None else (parse_vector(goal_text, n=3, name="--goal"), task.end[1])
     return Relocation(workpiece=obj("workpiece", "--workpiece", "workpiece"),
                       assembly_point=obj("assembly_point", "--assembly-point", "assembly_point"),
                       start=start, end=end)
