@@ -1,10 +1,15 @@
 """The UR RTDE hardware station against ``lfdia ur-sim``: ports, the verification gate, streaming, faults."""
 
 import contextlib
+import json
 import os
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -158,11 +163,18 @@ def _faulted_run(scenario, hook: str, **config):
     """A fresh stand-in; the station moves every joint +0.3 rad over 3 s and the dashboard line ``hook``
     is sent 0.5 s in. Yields ``(host, simulator, session, run)``."""
     with ur_sim() as h:
-        with _session(scenario, h, **config) as (station, session, q0):
-            sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
-            session.move_to_start(q0, verification=PASSED, confirmed=True)
-            threading.Timer(0.5, dashboard, args=(h, hook)).start()
-            yield h, sim, session, run_hardware(sim, session, until=3.0)
+        with _faulted(scenario, h, hook, **config) as (sim, session, run):
+            yield h, sim, session, run
+
+
+@contextlib.contextmanager
+def _faulted(scenario, host, hook: str, **config):
+    """The run of :func:`_faulted_run` against the stand-in at ``host``: yields ``(simulator, session, run)``."""
+    with _session(scenario, host, **config) as (station, session, q0):
+        sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 + 0.3]))
+        session.move_to_start(q0, verification=PASSED, confirmed=True)
+        threading.Timer(0.5, dashboard, args=(host, hook)).start()
+        yield sim, session, run_hardware(sim, session, until=3.0)
 
 
 def test_server_stall_trips_the_station_watchdog(scenario):
@@ -203,14 +215,32 @@ def test_protective_stop_mid_run_ends_the_run_and_nothing_more_is_sent(scenario)
         assert sim_targets(h)["count"] == count and session.sent_count == run.sent
 
 
-def test_connection_loss_stops_with_the_reason(scenario):
-    # the link goes down for 3 s: connections drop and reconnects are refused (with the stand-in still
-    # accepting, ur_rtde's control interface reconnects from its own receive thread, which was seen to
-    # crash the process: a ur_rtde 1.6.5 defect, noted in docs/ur_rtde.md)
-    with _faulted_run(scenario, "lfdia unplug 3") as (h, _, _, run):
-        assert run.stop_reason in ("connection lost", "control program stopped on the controller",
-                                   "controller state stale (watchdog)")
-        assert run.ticks * 0.002 < 2.0
+def _connection_loss_child(host: str) -> None:
+    """The unplugged run in a child process; prints its stop reason and ticks as JSON."""
+    with _faulted(load_builtin_scenario("pick_place_example"), host, "lfdia unplug 3") as (_, _, run):
+        print(json.dumps({"stop_reason": run.stop_reason, "ticks": run.ticks}), flush=True)
+
+
+def test_connection_loss_stops_with_the_reason():
+    """The link goes down for 3 s: connections drop and reconnects are refused.
+
+    ur_rtde 1.6.5's control interface then reconnects from its own receive
+    thread while servoJ runs in ours, which sometimes crashes the client
+    with a segmentation fault (a ur_rtde defect, docs/ur_rtde.md). So the
+    client runs in a child process: either it reports a connection fault
+    within 2 s, or it crashed; either way the arm must stop (the
+    controller ends the program when its script connection drops).
+    """
+    with ur_sim() as h:
+        child = subprocess.run([sys.executable, "-c", "from tests.test_hardware_station import "
+                                f"_connection_loss_child as run; run({h!r})"],
+                               capture_output=True, text=True, timeout=120, cwd=Path(__file__).parents[1])
+        if child.returncode != -signal.SIGSEGV:
+            assert child.returncode == 0, child.stderr[-2000:]
+            run = json.loads(child.stdout.strip().splitlines()[-1])
+            assert run["stop_reason"] in ("connection lost", "control program stopped on the controller",
+                                          "controller state stale (watchdog)")
+            assert run["ticks"] * 0.002 < 2.0
         assert wait_until(lambda: max(abs(v) for v in sim_state(h)["qd"]) < 1e-3, 3.0)
 
 
