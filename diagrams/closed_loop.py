@@ -12,7 +12,7 @@ All control systems update at one period (2 ms, RTDE's 500 Hz); the
 station's plant steps at the scenario's time step. The sequencer is the
 only owner of tau, goals, start pose, gripper phases and scenes.
 :func:`simulate_closed_loop` runs the Diagram in chunks of ``chunk_s``
-and between chunks lets a :class:`~lfdia_drake.diagrams.station.GraspLatch`
+and between chunks lets a :class:`~lfdia_drake.diagrams.grasp.GraspLatch`
 switch the grasp weld from measurements; it stops when the sequence is
 done and the workpiece has had ``settle_s`` to come to rest, when the
 motion generator has latched a stop, or at ``max_time_s``.

@@ -1,8 +1,8 @@
 """What a closed-loop reproduction runs: skills, scenes and workpiece from a learned task.
 
-:func:`plan_task` turns a :class:`~lfdia_drake.task.LearnedTask`, the
+:func:`plan_task` turns a :class:`~lfdia_drake.mtm.task.LearnedTask`, the
 temporal scales of its skills (from the reproduction mode, see
-:func:`lfdia_drake.task_rollout.reproduce`) and a relocation into a
+:func:`lfdia_drake.mtm.reproduction.reproduce`) and a relocation into a
 :class:`ClosedLoopPlan`: the :class:`SkillStep` s of the
 :class:`SkillSequencer` (goal, goal frame, gripper phases, coupling scene),
 the CDMPs, the potential field with its skill-dependent scenes (thesis

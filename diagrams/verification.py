@@ -103,7 +103,7 @@ def _workpiece(run, plan) -> dict:
 def verify_run(run, plan, task, model, *, hap_map=None, stride: int = 5) -> dict:
     """The ``verification`` object of a report; see the module docstring.
 
-    ``model``: :class:`lfdia_drake.collision.CollisionModel` of the scenario
+    ``model``: :class:`lfdia_drake.robot.collision.CollisionModel` of the scenario
     (the jig is added to it as a dynamic object). ``stride``: clearance is
     computed every ``stride`` log samples.
     """

@@ -1,7 +1,7 @@
 """Pose to joint positions for the UR5e, as a discrete Drake system.
 
-Thin over :func:`lfdia_drake.motion.choose_branch` and the closed-form IK
-of :class:`lfdia_drake.kinematics.RobotKinematics` (thesis Section 3.5's
+Thin over :func:`lfdia_drake.robot.motion.choose_branch` and the closed-form IK
+of :class:`lfdia_drake.robot.kinematics.RobotKinematics` (thesis Section 3.5's
 motion generator): every ``period`` seconds the commanded tool pose is
 solved for all IK branches and the branch nearest to the arm's measured
 configuration (input ``position_measured``; the last command while it is
@@ -47,7 +47,7 @@ class MotionGenerator(LeafSystem):
     Discrete state: the command q (6), the previous command (6), status,
     stop reason, stop time (s), the largest step and the update count,
     updated every ``period`` s (0.002 for a 500 Hz RTDE loop). ``collision``: an object with ``in_collision(q) -> bool``
-    (e.g. :class:`lfdia_drake.collision.CollisionModel`), checked every
+    (e.g. :class:`lfdia_drake.robot.collision.CollisionModel`), checked every
     ``collision_every`` updates.
 
     ``reference``, if given, is ``reference(X_WT, q) -> q_ref`` (6,) rad,

@@ -3,7 +3,7 @@
 :class:`SkillCdmpSystem` holds the fitted :class:`~lfdia_drake.cdmp.CartesianDmp`
 of every skill and integrates the active one (input ``skill_index``) with
 the classical Runge-Kutta step of the NumPy rollout
-(:mod:`lfdia_drake.cdmp_rollout`), written as its affine map
+(:mod:`lfdia_drake.cdmp.rollout`), written as its affine map
 ``X+ = P X + G0 B(s_k) + Gm B(s_k+1/2) + G1 B(s_k+1)`` per dimension
 (X = (y, z), eqs. 3.5 to 3.7 in error coordinates). Without coupling one
 update is therefore the NumPy rollout's step exactly. The coupling terms

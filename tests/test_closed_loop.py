@@ -1,6 +1,6 @@
 """The closed-loop reproduction Diagram (issue 10) against the NumPy reproduction.
 
-The NumPy reproduction (:func:`lfdia_drake.task_rollout.reproduce`, RK4 at
+The NumPy reproduction (:func:`lfdia_drake.mtm.reproduction.reproduce`, RK4 at
 dt = 0.01 s) is the reference: the Diagram's controller (sequencer + CDMP
 + coupling at a 0.01 s control period) must follow it exactly without
 coupling (the same RK4 map) and within a stated tolerance with coupling

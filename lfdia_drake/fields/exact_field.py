@@ -3,7 +3,7 @@
 The radial distance of thesis (5.12, 5.13) measures along the centre line,
 so it can report clearance while the shapes overlap or the end-effector
 leaves the workspace (NOTES erratum 10; thesis Section 7.2.3). This module
-gives a drop-in replacement of :class:`~lfdia_drake.radial_distance.RadialDistances`
+gives a drop-in replacement of :class:`~lfdia_drake.fields.radial_distance.RadialDistances`
 whose repulsive rows are *certified lower bounds* on the exact distance:
 
 obstacle

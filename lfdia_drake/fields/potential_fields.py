@@ -73,7 +73,7 @@ D_MIN_DEFAULT = 1e-4  # m
 GOAL_ATTRACTION_LEVELS = ("velocity", "acceleration")
 #: Distance measures of the repulsive shapes: the thesis' radial distance
 #: (5.12, 5.13) or a certified lower bound on the exact one
-#: (:mod:`lfdia_drake.exact_field`).
+#: (:mod:`lfdia_drake.fields.exact_field`).
 DISTANCE_MODES = ("radial", "exact")
 _ZERO6 = np.zeros(6)
 _ZERO6.flags.writeable = False

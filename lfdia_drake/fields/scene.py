@@ -85,7 +85,7 @@ def build_field(scenario, gains, *, end_effector: str | None = None, skill: str 
         scenario (after the ``skill`` filter) has exactly one.
     renormalize : accept non-unit quaternions, renormalised with a warning.
     goal_attraction : "velocity" (eq. 5.26) or "acceleration" (the thesis'
-        figures); see :class:`~lfdia_drake.potential_fields.PotentialField`.
+        figures); see :class:`~lfdia_drake.fields.potential_fields.PotentialField`.
     distance : "radial" (thesis) or "exact" (certified lower bounds, same class).
     """
     ees, shapes = scene_shapes(scenario, skill=skill, renormalize=renormalize)

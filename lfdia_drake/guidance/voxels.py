@@ -25,7 +25,7 @@ import numpy as np
 
 from lfdia_drake.common.errors import InputError
 
-#: HAP status codes (contract of ``lfdia_drake.hap.HapMap.status``).
+#: HAP status codes (contract of ``lfdia_drake.hap.map.HapMap``'s ``status``).
 STATUS_REPRODUCIBLE, STATUS_UNREACHABLE, STATUS_COLLISION, STATUS_CONFIGURATION_CHANGE = 0, 1, 2, 3
 #: Why a voxel is red, in the words shown to the operator (Section 3.6.2 asked for them).
 REASONS = {

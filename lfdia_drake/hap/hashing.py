@@ -26,7 +26,7 @@ def _fmt(a) -> str:
 def model_fingerprints(model, task_space) -> dict:
     """``{"robot": sha256, "scene": sha256, "task_space": sha256}`` hex digests.
 
-    ``model`` is a static :class:`~lfdia_drake.collision.CollisionModel`
+    ``model`` is a static :class:`~lfdia_drake.robot.collision.CollisionModel`
     (no dynamic objects); ``task_space`` a :class:`.task_space.HapTaskSpace`.
     """
     from pydrake.geometry import Role

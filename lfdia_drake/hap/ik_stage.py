@@ -27,7 +27,7 @@ def solve_poses(model, X_WT, frame: str, *, ik_function=None):
 
     Parameters
     ----------
-    model : :class:`lfdia_drake.collision.CollisionModel`
+    model : :class:`lfdia_drake.robot.collision.CollisionModel`
     X_WT : (n, 4, 4) array
         Tool poses in W (m).
     frame : str

@@ -159,7 +159,7 @@ class HapMap:
         return np.flatnonzero((self.status != before_status) | ~same)
 
     def set_dynamic_object(self, obj) -> np.ndarray:
-        """Add ``obj`` (a :class:`~lfdia_drake.scenario.DynamicObject`) or move it to its new pose.
+        """Add ``obj`` (a :class:`~lfdia_drake.robot.scenario.DynamicObject`) or move it to its new pose.
 
         Returns the indices of the poses whose status or configuration changed.
         """

@@ -2,7 +2,7 @@
 
 A task space is a set of N tool poses X_WT in the world frame W: positions
 p_WT (N, 3) m and orientations (N, 4) unit quaternions (w, x, y, z). A
-scenario's :class:`~lfdia_drake.scenario.TaskSpace` is a position grid
+scenario's :class:`~lfdia_drake.robot.scenario.TaskSpace` is a position grid
 times a list of orientations; pose index = position index * n_orientations
 + orientation index.
 """

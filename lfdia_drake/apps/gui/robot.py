@@ -1,7 +1,7 @@
 """An optional simulated robot following the device (thesis Section 3.4: hidden by default).
 
 The device pose (in the map's tool frame) goes through the project's
-:class:`lfdia_drake.systems.MotionGenerator` (closed-form IK, the branch
+:class:`lfdia_drake.systems.motion_generator.MotionGenerator` (closed-form IK, the branch
 nearest to the last command, no jump larger than ``MAX_JOINT_STEP_RAD``);
 the resulting configuration poses the robot's geometry in the view. Where
 the device asks for a jump (a configuration change) or leaves the reach,
