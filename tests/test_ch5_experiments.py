@@ -42,9 +42,14 @@ def test_exp1_all_settings_avoid_penetration_and_both_deviates_least(exp1):
     assert r["rotational"]["max_translational_deviation_m"] < 1e-9
     assert r["translational"]["max_translational_deviation_m"] > 0.02
     assert r["rotational"]["max_rotation_deg"] > 5.0
-    # the combination deviates less in both than either alone (Fig. 5.7c) - for every variant
-    for key, claims in r["claims"].items():
-        assert claims == {"all_penetration_free": True, "both_deviates_least": True}, key
+    # the combination deviates less in both than either alone (Fig. 5.7c), for every variant,
+    # read off each variant's measured deviations, not off the experiment's own claims
+    assert set(r["variants"]) == {"euler/thesis", "rk4/thesis", "euler/rescaled", "rk4/rescaled"}
+    for key, v in r["variants"].items():
+        assert all(v[s]["min_exact_clearance_m"] > 0.0 for s in ("translational", "rotational", "both")), key
+        assert v["both"]["max_translational_deviation_m"] < v["translational"]["max_translational_deviation_m"], key
+        assert v["both"]["max_rotation_deg"] < v["rotational"]["max_rotation_deg"], key
+        assert r["claims"][key] == {"all_penetration_free": True, "both_deviates_least": True}, key
     assert r["gain_rescaling"]["factor"] == 2.0
     ratio = r["gain_rescaling"]["measured_gradient_ratio_thesis_over_ours"]["thesis/rotational"]
     assert ratio["median"] == pytest.approx(2.0, rel=0.02)

@@ -10,10 +10,6 @@ from lfdia_drake.robot.scenario import DynamicObject, load_builtin_scenario
 
 from .gui_fixtures import free_port
 
-# The HAP map is issue 9's (branch hap); these tests run once it is merged.
-pytestmark = pytest.mark.skipif(not hasattr(__import__("lfdia_drake.hap", fromlist=["x"]), "build_hap_map"),
-                                reason="lfdia_drake.hap.build_hap_map is not in this build (issue 9)")
-
 WELD_BOX = DynamicObject(name="weld_box", shape="box", size=[0.2, 0.2, 0.3], position=[0.0, -0.55, 0.15],
                          enabled=False)
 

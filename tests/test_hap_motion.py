@@ -68,6 +68,22 @@ def test_reference_plugs_into_poses_to_joint_trajectory(model):
                                        reference=ref.for_poses(poses))
     plain = poses_to_joint_trajectory(model.kinematics, t, poses, q_start=ref(poses[0]), frame="flange")
     np.testing.assert_allclose(direct.q, generate_r_star_motion(m, model.kinematics, t, poses).trajectory.q)
+    # the same trajectory from a reference written differently: brute-force nearest R* poses (no
+    # KD-tree), each branch compared with each candidate by wrapped joint distance
+    members = np.flatnonzero(m.in_r_star)
+
+    def brute_reference(i, q_prev):
+        p, q = P[i], Q[i]
+        angle = 2.0 * np.arccos(np.clip(np.abs(m.quaternions[members] @ q), 0.0, 1.0))
+        cost = np.linalg.norm(m.positions[members] - p, axis=1) + 0.1 * angle
+        candidates = m.configurations[members[np.argsort(cost, kind="stable")[:4]]]
+        branches = model.kinematics.ik(poses[i], m.task_space.frame)
+        gaps = [[np.linalg.norm((b - c + np.pi) % (2 * np.pi) - np.pi) for b in branches] for c in candidates]
+        return candidates[int(np.argmin(np.min(gaps, axis=1)))]
+
+    brute = poses_to_joint_trajectory(model.kinematics, t, poses, q_start=brute_reference(0, None),
+                                      frame="flange", reference=brute_reference)
+    np.testing.assert_allclose(direct.q, brute.q, atol=1e-9)
     # the k nearest R* poses are the nearest by the combined metric, position first
     near = ref.nearest(P[0], Q[0])
     assert len(near) == 4 and m.in_r_star[near].all()
