@@ -125,3 +125,13 @@ def test_check_unit_is_the_one_norm_policy():
         rot.check_unit(q, name="q")
     with pytest.raises(InputError, match="q_goal must be a unit quaternion .* got norm 1.005"):
         rot.check_unit(q[1], name="q_goal", tolerance=rot.UNIT_NORM_TOL)
+
+
+def test_z_axis_is_drakes_third_column():
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RotationMatrix
+
+    q = random_quaternions(20)
+    expected = [RotationMatrix(Quaternion(qi)).matrix()[:, 2] for qi in q]
+    np.testing.assert_allclose(rot.z_axis(q), expected, atol=1e-12)
+    np.testing.assert_allclose(rot.z_axis(q[0]), expected[0], atol=1e-12)

@@ -239,6 +239,13 @@ def to_rotation_matrix(q) -> np.ndarray:
     )
 
 
+def z_axis(q) -> np.ndarray:
+    """The z axis of frame B in A, ``R_AB[:, 2]``, of unit quaternion(s) ``q_AB``; (3,) or (..., 3)."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+
+
 def from_rotation_matrix(R) -> np.ndarray:
     """Unit quaternion (w >= 0) of rotation matrix R, shape (..., 3, 3) -> (..., 4).
 

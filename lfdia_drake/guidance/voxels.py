@@ -24,9 +24,11 @@ import dataclasses
 import numpy as np
 
 from lfdia_drake.common.errors import InputError
-
-#: HAP status codes (contract of ``lfdia_drake.hap.map.HapMap``'s ``status``).
-STATUS_REPRODUCIBLE, STATUS_UNREACHABLE, STATUS_COLLISION, STATUS_CONFIGURATION_CHANGE = 0, 1, 2, 3
+from lfdia_drake.common.rotations import z_axis as forward_axis  # noqa: F401  (the device's forward axis)
+from lfdia_drake.hap.map import COLLISION as STATUS_COLLISION
+from lfdia_drake.hap.map import CONFIGURATION_CHANGE as STATUS_CONFIGURATION_CHANGE
+from lfdia_drake.hap.map import REPRODUCIBLE as STATUS_REPRODUCIBLE
+from lfdia_drake.hap.map import UNREACHABLE as STATUS_UNREACHABLE
 #: Why a voxel is red, in the words shown to the operator (Section 3.6.2 asked for them).
 REASONS = {
     STATUS_UNREACHABLE: "out of reach of the robot in this orientation",
@@ -222,10 +224,3 @@ def _reason(voxels: VoxelMap, voxel: int, pose_on, similarity) -> int:
     """Status of the most similar activated pose of ``voxel``."""
     poses = np.flatnonzero((voxels.voxel_of_pose == voxel) & pose_on)
     return int(voxels.status[poses[np.argmax(similarity[poses])]])
-
-
-def forward_axis(q_WD) -> np.ndarray:
-    """Tool z axis in W of a unit quaternion (w, x, y, z); shape (3,) or (n, 3)."""
-    q = np.asarray(q_WD, dtype=float)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
