@@ -3,7 +3,7 @@
 Every robot collision geometry G gets a sphere that contains it: centre
 p_LG fixed in the DH frame L of the link it moves with, radius r_G (m).
 Its world centre at configurations Q is X_WL(Q) p_LG, computed for many
-configurations at once from the DH chain (:func:`dh_link_frames`). A
+configurations at once from the DH chain (:func:`lfdia_drake.robot.kinematics.dh_link_frames`). A
 configuration whose spheres all miss an object's bounding box cannot touch
 the object, so only the others need an exact (SceneGraph) check.
 """
@@ -15,30 +15,11 @@ import math
 import numpy as np
 
 from lfdia_drake.common.errors import ModelError
-from lfdia_drake.robot.kinematics import DH_A, DH_ALPHA, DH_D
+from lfdia_drake.robot.kinematics import dh_link_frames
 from lfdia_drake.common.rotations import to_rotation_matrix
 
 #: Added to every radius (m): rounding and the checker's contact tolerance.
 MARGIN_M = 1e-3
-
-
-def dh_link_frames(Q) -> np.ndarray:
-    """X_BL of DH frames L = 0..6 at configurations Q (M, 6) rad -> (M, 7, 4, 4)."""
-    Q = np.asarray(Q, dtype=float)
-    M = len(Q)
-    out = np.empty((M, 7, 4, 4))
-    X = np.broadcast_to(np.eye(4), (M, 4, 4)).copy()
-    out[:, 0] = X
-    ca, sa = np.cos(DH_ALPHA), np.sin(DH_ALPHA)
-    for i in range(6):
-        ct, st = np.cos(Q[:, i]), np.sin(Q[:, i])
-        T = np.zeros((M, 4, 4))
-        T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 0, 3] = ct, -st * ca[i], st * sa[i], DH_A[i] * ct
-        T[:, 1, 0], T[:, 1, 1], T[:, 1, 2], T[:, 1, 3] = st, ct * ca[i], -ct * sa[i], DH_A[i] * st
-        T[:, 2, 1], T[:, 2, 2], T[:, 2, 3], T[:, 3, 3] = sa[i], ca[i], DH_D[i], 1.0
-        X = X @ T
-        out[:, i + 1] = X
-    return out
 
 
 def covering_spheres(shape) -> tuple[np.ndarray, np.ndarray]:

@@ -49,25 +49,34 @@ TCP_FRAME = "tcp"  # in the gripper's model instance
 _FEASIBILITY_SLACK = 1e-6
 
 
-def dh_forward_kinematics(q) -> np.ndarray:
-    """Flange pose X_BF from the DH table, (..., 6) rad -> (..., 4, 4).
+def dh_link_frames(q) -> np.ndarray:
+    """X_BL of the DH frames L = 0..6 (0: base, 6: flange), (..., 6) rad -> (..., 7, 4, 4).
 
-    Independent of Drake: used to check the plant and the closed form.
+    Independent of Drake: used to check the plant and the closed form, and
+    by the HAP broad phase for many configurations at once.
     """
     q = np.asarray(q, dtype=float)
     if q.shape[-1:] != (6,):
         raise InputError(f"q must have shape (..., 6); got {q.shape}")
-    X = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4)).copy()
+    batch = q.shape[:-1]
+    out = np.empty(batch + (7, 4, 4))
+    X = np.broadcast_to(np.eye(4), batch + (4, 4)).copy()
+    out[..., 0, :, :] = X
     ca, sa = np.cos(DH_ALPHA), np.sin(DH_ALPHA)
     for i in range(6):
         ct, st = np.cos(q[..., i]), np.sin(q[..., i])
-        T = np.zeros(q.shape[:-1] + (4, 4))
-        T[..., 0, :] = np.stack([ct, -st * ca[i], st * sa[i], DH_A[i] * ct], -1)
-        T[..., 1, :] = np.stack([st, ct * ca[i], -ct * sa[i], DH_A[i] * st], -1)
-        T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa[i], ca[i], DH_D[i]
-        T[..., 3, 3] = 1.0
+        T = np.zeros(batch + (4, 4))
+        T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca[i], st * sa[i], DH_A[i] * ct
+        T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca[i], -ct * sa[i], DH_A[i] * st
+        T[..., 2, 1], T[..., 2, 2], T[..., 2, 3], T[..., 3, 3] = sa[i], ca[i], DH_D[i], 1.0
         X = X @ T
-    return X
+        out[..., i + 1, :, :] = X
+    return out
+
+
+def dh_forward_kinematics(q) -> np.ndarray:
+    """Flange pose X_BF from the DH table, (..., 6) rad -> (..., 4, 4) (the last of :func:`dh_link_frames`)."""
+    return dh_link_frames(q)[..., 6, :, :]
 
 
 def _roll(delta: float) -> np.ndarray:
