@@ -153,3 +153,12 @@ def test_one_skill_vocabulary_for_field_scenes():
                        "reach_final": False, "generic": False}
     # after the release the final reach sees the empty gripper (Section 6.4's skill-dependent scenes)
     assert list(scene_shapes(scenario, skill="reach_final")[0]) == ["ee_gripper"]
+
+
+def test_example_block_is_one_pose_for_the_station_and_the_field():
+    s = load_builtin_scenario("pick_place_example")
+    box = next(o for o in s.dynamic_objects if o.name == "block")
+    field = next(q for q in s.superquadrics if q.name == "block")
+    assert list(field.position) == list(box.position)
+    # the superquadric's half sizes are the box's
+    assert [field.a, field.b, field.c] == [0.5 * v for v in box.size]

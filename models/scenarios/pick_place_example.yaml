@@ -26,7 +26,8 @@ initial_gripper_opening: 0.1
 workpiece_offset: [0.0, 0.0, 0.27]
 dynamic_objects:
 # a 10 x 10 x 12 cm block standing on the bench
-- {name: block, shape: box, size: [0.10, 0.10, 0.12], position: [0.50, -0.045, 0.06]}
+# (its pose is anchored here and reused by the block's superquadric below)
+- {name: block, shape: box, size: [0.10, 0.10, 0.12], position: &block_position [0.50, -0.045, 0.06]}
 superquadrics:
 # the gripper's fingers holding the 8 cm dice, centred on the RG6 TCP
 # (0.23 m from the flange): a rounded box 12 x 12 x 14 cm
@@ -35,4 +36,4 @@ superquadrics:
 # from the flange): the final reach's scene
 - {name: ee_gripper, role: end_effector, frame: flange, skills: [reach_final], a: 0.106, b: 0.021, c: 0.04, eps1: 0.1, eps2: 0.1, position: [0.0, 0.0, 0.18]}
 # the block as a box-like superquadric
-- {name: block, role: obstacle, a: 0.05, b: 0.05, c: 0.06, eps1: 0.1, eps2: 0.1, position: [0.50, -0.045, 0.06]}
+- {name: block, role: obstacle, a: 0.05, b: 0.05, c: 0.06, eps1: 0.1, eps2: 0.1, position: *block_position}
