@@ -87,3 +87,7 @@ class LfdiaWarning(UserWarning):
 
 class GuidanceError(LfdiaError):
     """An operator-interface action is not possible in the current state."""
+
+
+class PointCloudError(InputError):
+    """A point cloud (PLY, PCD, NPZ file or arrays) is malformed or cannot be segmented or fitted."""

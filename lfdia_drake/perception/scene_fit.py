@@ -1,0 +1,153 @@
+"""A cell's point cloud to named superquadrics in the scenario's own format (thesis 7.2.4).
+
+:func:`fit_scene` segments the cloud (:mod:`.segmentation`), fits one
+superquadric per object (:mod:`.superquadric_fit`) and inflates each so
+that the points it explains lie inside it: the field then keeps the arm
+off everything that was seen. Objects are named after the nearest
+hand-written shape of the scenario when one is given (so that
+``lfdia reproduce --scene-from`` replaces it), else ``object_1``, ...
+:func:`write_shapes` saves them as YAML (schema ``fitted-scene``) with a
+``superquadrics:`` list as in a scenario file and a ``fit_report``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import yaml
+
+from lfdia_drake.common.atomic_io import atomic_write_text
+from lfdia_drake.common.errors import PointCloudError, SchemaError
+from lfdia_drake.perception import segmentation as seg
+from lfdia_drake.perception.superquadric_fit import SuperquadricFit, fit_superquadric, inflated_to_contain
+
+SCHEMA = {"name": "fitted-scene", "version": 1}
+
+
+@dataclasses.dataclass(frozen=True)
+class SegmentationSettings:
+    """Segmentation parameters (m): voxel edge, plane tolerance and clearance, cluster link, robot margin."""
+
+    voxel_m: float = 0.004
+    plane_tolerance_m: float = 0.004
+    plane_clearance_m: float = 0.006
+    link_m: float = 0.012
+    min_points: int = 60
+    robot_margin_m: float = 0.02
+
+
+@dataclasses.dataclass
+class FittedObject:
+    """One object: its ``name``, the raw ``fit``, the ``shape`` used (inflated), its points and time (s)."""
+
+    name: str
+    fit: SuperquadricFit
+    shape: SuperquadricFit
+    points: np.ndarray
+    seconds: float
+
+    def report(self) -> dict:
+        return {"name": self.name, "points_used": int(len(self.points)),
+                "rms_radial_residual_m": float(self.fit.rms_radial_m),
+                "inlier_fraction": float(self.fit.inlier_fraction),
+                "volume_m3": float(self.shape.volume_m3), "fitted_volume_m3": float(self.fit.volume_m3),
+                "inflation": float(self.shape.radii[0] / self.fit.radii[0]), "seconds": float(self.seconds)}
+
+    def superquadric_entry(self) -> dict:
+        s = self.shape
+        return {"name": self.name, "role": "obstacle", "a": float(s.radii[0]), "b": float(s.radii[1]),
+                "c": float(s.radii[2]), "eps1": float(s.eps[0]), "eps2": float(s.eps[1]),
+                "position": [float(v) for v in s.p_WS], "quaternion": [float(v) for v in s.q_WS]}
+
+
+@dataclasses.dataclass
+class SceneFit:
+    objects: list
+    plane: tuple
+    counts: dict
+
+
+def fit_scene(p_W, *, robot_spheres=None, references=None, settings: SegmentationSettings = SegmentationSettings(),
+              noise_m: float = 0.002, inflate: bool = True, progress=None) -> SceneFit:
+    """Objects of a cell's cloud ``p_W`` (n, 3) m, each fitted with one superquadric.
+
+    Parameters
+    ----------
+    robot_spheres : (centres (G, 3) m, radii (G,) m), optional
+        The robot's covering spheres at the configuration it had when the
+        cloud was taken; points inside them (plus the margin) are dropped.
+    references : dict name -> position (3,) m, optional
+        Hand-written shapes: an object whose centre is within 0.1 m of
+        one takes its name.
+    progress : callable(str), optional
+        Told what is being done (one line per object).
+    """
+    p = np.asarray(p_W, float)
+    counts = {"points": int(len(p))}
+    p = seg.voxel_downsample(p, settings.voxel_m)
+    counts["downsampled"] = int(len(p))
+    plane = seg.dominant_plane(p, tolerance_m=settings.plane_tolerance_m)
+    p = p[seg.above_plane(p, plane, clearance_m=settings.plane_clearance_m)]
+    counts["above_plane"] = int(len(p))
+    if robot_spheres is not None:
+        p = p[seg.outside_robot(p, *robot_spheres, margin_m=settings.robot_margin_m)]
+    counts["outside_robot"] = int(len(p))
+    clusters = seg.euclidean_clusters(p, link_m=settings.link_m, min_points=settings.min_points)
+    counts["objects"] = len(clusters)
+    objects, taken = [], set()
+    for k, idx in enumerate(clusters):
+        t0 = time.process_time()
+        pts = p[idx]
+        fit = fit_superquadric(pts, noise_m=noise_m)
+        shape = inflated_to_contain(fit, pts) if inflate else fit
+        name = _name(fit.p_WS, references or {}, taken) or f"object_{k + 1}"
+        taken.add(name)
+        objects.append(FittedObject(name=name, fit=fit, shape=shape, points=pts, seconds=time.process_time() - t0))
+        if progress is not None:
+            progress(f"fitted {name}: {len(pts)} points, RMS {fit.rms_radial_m * 1e3:.1f} mm")
+    return SceneFit(objects=objects, plane=plane, counts=counts)
+
+
+def _name(centre, references: dict, taken: set) -> str | None:
+    best, best_d = None, 0.1
+    for name, position in references.items():
+        d = float(np.linalg.norm(np.asarray(position, float) - centre))
+        if d < best_d and name not in taken:
+            best, best_d = name, d
+    return best
+
+
+def write_shapes(path, scene: SceneFit, *, source: str) -> None:
+    """Save the fitted shapes as YAML: ``schema``, ``source``, ``superquadrics`` (scenario format), ``fit_report``."""
+    doc = {"schema": dict(SCHEMA), "source": source,
+           "superquadrics": [o.superquadric_entry() for o in scene.objects],
+           "fit_report": [o.report() for o in scene.objects],
+           "segmentation": {"bench_plane": {"normal": [float(v) for v in scene.plane[0]],
+                                            "offset_m": float(scene.plane[1])}, "counts": scene.counts}}
+    atomic_write_text(path, "# lfdia fit-scene: superquadrics fitted to a point cloud (metres, quaternions w x y z)\n"
+                      + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120))
+
+
+def read_shapes(path) -> list:
+    """The ``superquadrics`` entries (dicts in the scenario's format) of a file :func:`write_shapes` wrote."""
+    from lfdia_drake.common.atomic_io import check_schema
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = yaml.safe_load(f)
+    except FileNotFoundError:
+        raise PointCloudError(f"{path}: file not found") from None
+    except yaml.YAMLError as exc:
+        raise SchemaError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from None
+    check_schema(doc, schema=SCHEMA["name"], where=str(path))
+    entries = doc.get("superquadrics")
+    if not isinstance(entries, list) or not entries:
+        raise SchemaError(f"{path}: 'superquadrics' must be a non-empty list")
+    keys = {"name", "role", "a", "b", "c", "eps1", "eps2", "position", "quaternion"}
+    for k, e in enumerate(entries):
+        if not isinstance(e, dict) or set(e) - keys or not {"name", "a", "b", "c", "eps1", "eps2", "position"} <= set(e):
+            raise SchemaError(f"{path}: superquadrics[{k}] must have name, a, b, c, eps1, eps2, position "
+                              f"(and optionally role, quaternion); got {e!r}")
+    return entries
