@@ -33,6 +33,7 @@ SUBCOMMAND_MODULES = [
     "lfdia_drake.cli.gui_commands",
     "lfdia_drake.cli.hardware_commands",
     "lfdia_drake.cli.hap_commands",
+    "lfdia_drake.cli.scene_commands",
 ]
 
 

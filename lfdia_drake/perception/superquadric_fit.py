@@ -33,7 +33,7 @@ from lfdia_drake.common.errors import PointCloudError
 from lfdia_drake.common.rotations import from_rotation_matrix, left_jacobian
 from lfdia_drake.fields.superquadric import GaugeParams, gauge
 
-EPS_BOUNDS = (0.1, 1.9)  # convex shapes, away from the sharp limits where the gauge is stiff
+EPS_BOUNDS = (0.05, 1.9)  # convex shapes, away from the sharp limits where the gauge is stiff
 SIZE_BOUNDS_M = (1e-3, 5.0)
 MIN_POINTS = 30
 
@@ -224,7 +224,10 @@ def fit_superquadric(p_W, *, residual: str = "radial", outliers: str = "ems", no
             r = _residuals(x, points, np.ones(len(points)), "radial")
             sigma = max(noise_m / 2, float(np.sqrt(np.sum(w * r**2) / max(np.sum(w), 1.0))))
             radii, eps = _unpack(x)[:2]
-            w = _inlier_weights(r, sigma, surface_area_estimate(radii, eps), outlier_density, w_out)
+            w_new = _inlier_weights(r, sigma, surface_area_estimate(radii, eps), outlier_density, w_out)
+            if w_new.mean() < 0.5:
+                break  # most points would be outliers: one surface does not explain them; keep the robust fit
+            w = w_new
             w_out = float(np.clip(1.0 - w.mean(), 1e-3, 0.5))
             x = least_squares(_residuals, x, jac=_jacobian(residual), args=(points, w, residual), bounds=bounds,
                               x_scale="jac", max_nfev=30).x
@@ -246,17 +249,26 @@ def _scale(residual: str, noise_m: float, x0) -> float:
 
 
 def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.0) -> SuperquadricFit:
-    """The fit with radii scaled so that the object's points lie on or inside it.
+    """The fit with every radius grown by one offset ``delta`` (m) so that the object's points lie inside it.
 
     Points farther outside than ``outlier_sigmas`` times the fit's RMS
-    radial residual (floored at 0.1 mm) are outliers and not covered. The
-    gauge is homogeneous of degree -1 in the radii, so scaling every radius
-    by the largest gauge of the covered points puts each of them inside.
+    radial residual (floored at 0.5 mm) are outliers and not covered. A
+    common offset grows a thin shape by as much as a thick one (scaling the
+    radii would grow a 60 cm wall by ten times its 3 cm thickness); it
+    starts at the largest radial residual of the covered points and grows
+    until each of them is on or inside the surface (gauge <= 1).
     """
     points = np.asarray(p_W, float)
     R = Rotation.from_quat(np.roll(fit.q_WS, -1)).as_matrix()
     p_S = (points - fit.p_WS) @ R
     params = GaugeParams(fit.radii, fit.eps)
-    covered = _radial(p_S, params) <= outlier_sigmas * max(fit.rms_radial_m, 1e-4)
-    s = max(1.0, float(gauge(p_S[covered], params).max())) if covered.any() else 1.0
-    return dataclasses.replace(fit, radii=fit.radii * s)
+    r = _radial(p_S, params)
+    rms = fit.rms_radial_m if np.isfinite(fit.rms_radial_m) else float(np.sqrt(np.mean(r**2)))
+    is_covered = r <= outlier_sigmas * max(rms, 5e-4)
+    covered = p_S[is_covered]
+    delta = float(r[is_covered].max(initial=0.0))
+    for _ in range(40):
+        if len(covered) == 0 or gauge(covered, GaugeParams(fit.radii + delta, fit.eps)).max() <= 1.0:
+            break
+        delta = max(1.25 * delta, 1e-4)
+    return dataclasses.replace(fit, radii=fit.radii + delta)

@@ -1,0 +1,92 @@
+"""``lfdia fit-scene``: superquadrics of a cell from its point cloud (thesis 7.2.4).
+
+The cloud is either rendered from the scenario by virtual depth cameras
+(:mod:`lfdia_drake.diagrams.depth_cameras`, with sensor noise as options)
+or read from a file (PLY, PCD, NPZ). With a scenario the robot's points are
+removed by its covering spheres at the scenario's initial configuration and
+objects are named after the scenario's hand-written shapes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from lfdia_drake.perception.scene_fit import SceneFit, fit_scene, write_shapes
+
+
+@dataclasses.dataclass
+class FitSceneResult:
+    scene: SceneFit
+    source: str
+    n_points: int
+    plots: list
+
+
+def reference_positions(scenario) -> dict:
+    """Centres (m, W) of the scenario's hand-written obstacles: superquadrics and dynamic objects."""
+    refs = {s.name: s.position for s in scenario.superquadrics if s.role == "obstacle" and s.frame == "world"}
+    refs.update({o.name: o.position for o in scenario.dynamic_objects if o.enabled and o.name not in refs})
+    return refs
+
+
+def robot_spheres_of(scenario):
+    """(centres (G, 3), radii (G,)) of the robot's covering spheres at the scenario's initial configuration."""
+    from lfdia_drake.hap.bounding import RobotSpheres
+    from lfdia_drake.robot.collision import CollisionModel
+
+    spheres = RobotSpheres(CollisionModel(scenario))
+    return spheres.centres(np.asarray(scenario.initial_position, float)[None])[0], spheres.radius
+
+
+def run_fit_scene(*, scenario=None, cloud=None, rig=None, noise=None, noise_m: float = 0.002, out=None,
+                  plots_dir=None, progress=print) -> FitSceneResult:
+    """Fit the scene of ``cloud`` (a PointCloud) or of ``scenario`` rendered by ``rig`` with ``noise``."""
+    if cloud is None:
+        from lfdia_drake.diagrams.depth_cameras import CameraRig, SensorNoise, render_point_clouds
+
+        rig, noise = rig or CameraRig(), noise or SensorNoise()
+        progress(f"rendering {rig.n_cameras} virtual depth camera(s) of scenario '{scenario.name}'")
+        cloud, _ = render_point_clouds(scenario, rig=rig, noise=noise).merged()
+        noise_m = max(noise_m, noise.sigma_m)
+    spheres = robot_spheres_of(scenario) if scenario is not None else None
+    refs = reference_positions(scenario) if scenario is not None else None
+    progress(f"segmenting {len(cloud)} points")
+    scene = fit_scene(cloud.p_W, robot_spheres=spheres, references=refs, noise_m=noise_m, progress=progress)
+    if out is not None:
+        write_shapes(out, scene, source=cloud.source)
+    plots = plot_scene(scene, plots_dir) if plots_dir is not None else []
+    return FitSceneResult(scene=scene, source=cloud.source, n_points=len(cloud), plots=plots)
+
+
+def plot_scene(scene: SceneFit, folder) -> list:
+    """One PNG per object: its points and the fitted (inflated) surface, three views."""
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    from lfdia_drake.fields.superquadric import Superquadric
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for obj in scene.objects:
+        s = obj.shape
+        surface = Superquadric.make(s.radii, s.eps, s.p_WS, s.q_WS).surface_points(24, 48).reshape(-1, 3)
+        fig, axes = plt.subplots(1, 3, figsize=(12, 4))
+        for ax, (i, j), title in zip(axes, [(0, 1), (0, 2), (1, 2)], ["top (x-y)", "front (x-z)", "side (y-z)"]):
+            ax.plot(surface[:, i], surface[:, j], ",", color="tab:orange", label="fitted surface")
+            ax.plot(obj.points[:, i], obj.points[:, j], ".", ms=1.5, color="tab:blue", label="cloud")
+            ax.set_aspect("equal")
+            ax.set_title(title)
+            ax.set_xlabel("xyz"[i] + " (m)")
+            ax.set_ylabel("xyz"[j] + " (m)")
+        axes[0].legend(loc="upper right", fontsize="small", markerscale=6)
+        fig.suptitle(f"{obj.name}: {len(obj.points)} points, RMS radial residual {obj.fit.rms_radial_m * 1e3:.2f} mm")
+        fig.tight_layout()
+        path = folder / f"fit_{obj.name}.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        written.append(path)
+    return written

@@ -1,0 +1,290 @@
+"""Point clouds and superquadric recovery (issue 22) against independent truth: clouds sampled from
+known shapes, hand-written files, closed-form volumes, finite differences, the scene's own geometry."""
+
+import os
+import struct
+
+import numpy as np
+import pytest
+from scipy.optimize._numdiff import approx_derivative
+
+from lfdia_drake.common.errors import PointCloudError
+from lfdia_drake.common.rotations import from_rpy, to_rotation_matrix
+from lfdia_drake.fields.superquadric import Superquadric
+from lfdia_drake.perception import segmentation as seg
+from lfdia_drake.perception import superquadric_fit as sf
+from lfdia_drake.perception.point_clouds import PointCloud, read_point_cloud, write_npz, write_ply
+
+RNG_SEED = 3
+
+
+def surface_samples(shape: Superquadric, n: int, rng) -> np.ndarray:
+    """Points on the surface along random directions from the centre (radius by bisection on the
+    inside-outside function, not by the gauge the fit uses)."""
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    lo, hi = np.zeros(n), np.full(n, 2.0 * shape.radii.max())
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        inside = shape.inside_outside(shape.p_WS + u * mid[:, None]) < 1.0
+        lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
+    return shape.p_WS + u * lo[:, None]
+
+
+def noisy(points, rng, *, sigma=0.001, outliers=0.05):
+    p = points + rng.normal(0.0, sigma, points.shape)
+    k = int(outliers * len(p))
+    lo, hi = p.min(0) - 0.03, p.max(0) + 0.03
+    p[:k] = rng.uniform(lo, hi, (k, 3))
+    return p
+
+
+def box_surface_error(fit, truth_points) -> float:
+    """RMS distance (m) from true surface points to the fitted surface, measured by bisection along
+    the line to the fitted centre (an upper bound on the Euclidean distance)."""
+    shape = Superquadric.make(fit.radii, fit.eps, fit.p_WS, fit.q_WS)
+    d = truth_points - shape.p_WS
+    n = np.linalg.norm(d, axis=1)
+    u = d / n[:, None]
+    lo, hi = np.zeros(len(d)), np.full(len(d), 3.0 * shape.radii.max())
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        inside = shape.inside_outside(shape.p_WS + u * mid[:, None]) < 1.0
+        lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
+    return float(np.sqrt(np.mean((n - lo) ** 2)))
+
+
+SHAPES = {
+    "box": Superquadric.make([0.05, 0.07, 0.06], [0.1, 0.1], [0.5, -0.05, 0.06], from_rpy(0.1, -0.2, 0.7)),
+    "cylinder": Superquadric.make([0.033, 0.033, 0.09], [0.1, 1.0], [-0.05, -0.48, 0.09], from_rpy(0.3, 0.0, 0.2)),
+    "ellipsoid": Superquadric.make([0.04, 0.08, 0.05], [1.0, 1.0], [0.2, 0.1, 0.3], from_rpy(-0.4, 0.5, 1.0)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SHAPES))
+def test_fit_recovers_a_known_superquadric_under_noise_and_outliers(name):
+    rng = np.random.default_rng(RNG_SEED)
+    truth = SHAPES[name]
+    clean = surface_samples(truth, 2000, rng)
+    fit = sf.fit_superquadric(noisy(clean, rng), noise_m=0.001)
+    assert box_surface_error(fit, clean) < 0.002
+    true_volume = sf.superquadric_volume(truth.radii, truth.eps)
+    assert abs(fit.volume_m3 / true_volume - 1.0) < 0.05
+    assert np.linalg.norm(fit.p_WS - truth.p_WS) < 0.003
+    assert 0.9 < fit.inlier_fraction < 0.99  # the 5 % outliers are found as such
+    assert fit.rms_radial_m < 0.002
+
+
+def test_outlier_weights_matter():
+    rng = np.random.default_rng(RNG_SEED)
+    truth = SHAPES["box"]
+    cloud = noisy(surface_samples(truth, 2000, rng), rng, outliers=0.15)
+    clean = surface_samples(truth, 500, rng)
+    ems = sf.fit_superquadric(cloud, noise_m=0.001)
+    plain = sf.fit_superquadric(cloud, noise_m=0.001, outliers="none")
+    assert box_surface_error(ems, clean) < box_surface_error(plain, clean)
+
+
+def test_radial_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(40, 3)) * 0.1
+    w = rng.uniform(0.2, 1.0, 40)
+    x = np.concatenate([np.log([0.05, 0.07, 0.06]), [0.3, 0.7], [0.01, -0.02, 0.03], [0.3, -0.5, 0.9]])
+    J = sf._radial_jacobian(x, pts, w, "radial")
+    numeric = approx_derivative(lambda y: sf._residuals(y, pts, w, "radial"), x, method="3-point")
+    np.testing.assert_allclose(J, numeric, atol=1e-5 * np.abs(numeric).max())
+
+
+def test_volume_in_closed_form():
+    a, b, c = 0.1, 0.2, 0.3
+    assert sf.superquadric_volume([a, b, c], [1.0, 1.0]) == pytest.approx(4 / 3 * np.pi * a * b * c)
+    assert sf.superquadric_volume([a, b, c], [2.0, 2.0]) == pytest.approx(4 / 3 * a * b * c)  # octahedron
+    # eps1 = 1, eps2 -> 0: a double cone's rounded cousin, |x|/a, |y|/b as a square: 16/3 abc (a square bicone... of
+    # ellipse profile): the box-section solid x, y in [-a r, a r] x [-b r, b r] with r = sqrt(1 - (z/c)^2)
+    assert sf.superquadric_volume([a, b, c], [1.0, 0.02]) == pytest.approx(16 / 3 * a * b * c, rel=0.03)
+    # eps1 -> 0, eps2 = 1: a cylinder of radius a = b and height 2c
+    assert sf.superquadric_volume([a, a, c], [0.02, 1.0]) == pytest.approx(np.pi * a * a * 2 * c, rel=0.03)
+
+
+def test_inflated_shape_contains_what_it_explains():
+    rng = np.random.default_rng(RNG_SEED)
+    truth = SHAPES["box"]
+    cloud = noisy(surface_samples(truth, 1500, rng), rng)
+    fit = sf.fit_superquadric(cloud, noise_m=0.001)
+    grown = sf.inflated_to_contain(fit, cloud)
+    r = fit.radial_residuals(cloud)
+    explained = cloud[r < 4 * max(fit.rms_radial_m, 5e-4)]
+    assert Superquadric.make(grown.radii, grown.eps, grown.p_WS, grown.q_WS).gauge(explained).max() <= 1.0 + 1e-9
+    growth = grown.radii - fit.radii
+    assert np.allclose(growth, growth[0]) and 0 < growth[0] < 0.01  # one offset, a few noise widths
+
+
+def test_segmentation_on_a_hand_made_scene():
+    rng = np.random.default_rng(1)
+    bench = np.column_stack([rng.uniform(-0.5, 0.5, 20000), rng.uniform(-0.5, 0.5, 20000), rng.normal(0, 5e-4, 20000)])
+    boxes = [Superquadric.make([0.05, 0.05, 0.05], [0.1, 0.1], [0.2, 0.1, 0.05]),
+             Superquadric.make([0.03, 0.03, 0.08], [0.1, 1.0], [-0.2, -0.1, 0.08])]
+    objects = [surface_samples(b, 3000, rng) for b in boxes]
+    robot = rng.normal(size=(500, 3)) * 0.02 + [0.0, 0.3, 0.2]  # a blob where the "robot" is
+    scatter = rng.uniform([-0.5, -0.5, 0.0], [0.5, 0.5, 0.4], (100, 3))
+    cloud = np.concatenate([bench] + objects + [robot, scatter])
+    n, d = seg.dominant_plane(cloud)
+    assert abs(n[2]) > 0.999 and abs(d) < 1e-3
+    keep = seg.above_plane(cloud, (n, d), clearance_m=0.006) & seg.outside_robot(
+        cloud, np.array([[0.0, 0.3, 0.2]]), np.array([0.08]), margin_m=0.02)
+    clusters = seg.euclidean_clusters(cloud[keep], link_m=0.012, min_points=60)
+    assert len(clusters) == 2
+    centres = sorted(cloud[keep][c].mean(0)[:2].tolist() for c in clusters)
+    np.testing.assert_allclose(centres, [[-0.2, -0.1], [0.2, 0.1]], atol=0.01)
+    for c in clusters:  # each cluster is one object's points (a stray scatter point may cling) and none of the robot
+        pts = cloud[keep][c]
+        assert max(np.mean(np.abs(b.gauge(pts) - 1) < 0.05) for b in boxes) > 0.99
+        assert np.linalg.norm(pts - [0.0, 0.3, 0.2], axis=1).min() > 0.1
+
+
+def test_voxel_downsample_keeps_one_mean_per_voxel():
+    p = np.array([[0.001, 0.001, 0.001], [0.003, 0.003, 0.003], [0.011, 0.0, 0.0]])
+    out = seg.voxel_downsample(p, 0.01)
+    assert sorted(map(tuple, np.round(out, 6))) == [(0.002, 0.002, 0.002), (0.011, 0.0, 0.0)]
+
+
+# --- files -----------------------------------------------------------------------------------------
+
+
+def _pose(p, q):
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = to_rotation_matrix(q), p
+    return X
+
+
+def test_hand_written_ascii_ply_and_pcd_with_viewpoint(tmp_path):
+    (tmp_path / "a.ply").write_text("ply\nformat ascii 1.0\ncomment made by hand\nelement vertex 2\n"
+                                    "property float x\nproperty float y\nproperty float z\nproperty uchar red\n"
+                                    "element face 0\nproperty list uchar int vertex_indices\nend_header\n"
+                                    "0.1 0.2 0.3 255\n-1 0 2.5 0\n")
+    np.testing.assert_allclose(read_point_cloud(tmp_path / "a.ply").p_W, [[0.1, 0.2, 0.3], [-1, 0, 2.5]])
+    # a camera 1 m above the origin looking down (180 deg about x): camera point (0, 0, 1) is the origin
+    (tmp_path / "c.pcd").write_text("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+                                    "WIDTH 2\nHEIGHT 1\nVIEWPOINT 0 0 1 0 1 0 0\nPOINTS 2\nDATA ascii\n"
+                                    "0 0 1\n0.1 0.2 0.5\n")
+    cloud = read_point_cloud(tmp_path / "c.pcd")
+    np.testing.assert_allclose(cloud.p_W, [[0, 0, 0], [0.1, -0.2, 0.5]], atol=1e-12)
+    np.testing.assert_allclose(cloud.X_WC, _pose([0, 0, 1], [0, 1, 0, 0]), atol=1e-12)
+
+
+def test_binary_ply_and_pcd_written_with_struct(tmp_path):
+    pts = [(0.5, -0.25, 1.0), (1.5, 2.0, -3.0), (0.0, 0.0, 0.125)]
+    header = ("ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty double x\nproperty float y\n"
+              "property float z\nproperty int extra\nend_header\n").encode()
+    body = b"".join(struct.pack(">dffi", x, y, z, 7) for x, y, z in pts)
+    (tmp_path / "b.ply").write_bytes(header + body)
+    np.testing.assert_allclose(read_point_cloud(tmp_path / "b.ply").p_W, pts)
+    head = ("VERSION 0.7\nFIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\nWIDTH 3\nHEIGHT 1\n"
+            "POINTS 3\nDATA binary\n").encode()
+    (tmp_path / "b.pcd").write_bytes(head + b"".join(struct.pack("<fffI", *p, 0) for p in pts))
+    np.testing.assert_allclose(read_point_cloud(tmp_path / "b.pcd").p_W, pts)
+
+
+def test_round_trip_through_our_writers(tmp_path):
+    cloud = PointCloud(np.random.default_rng(0).normal(size=(100, 3)), X_WC=_pose([1, 2, 3], [1, 0, 0, 0]))
+    write_ply(tmp_path / "c.ply", cloud)
+    write_npz(tmp_path / "c.npz", cloud)
+    np.testing.assert_allclose(read_point_cloud(tmp_path / "c.ply").p_W, cloud.p_W, atol=1e-6)  # float32
+    np.testing.assert_allclose(read_point_cloud(tmp_path / "c.npz").p_W, cloud.p_W)
+
+
+@pytest.mark.parametrize("name, content, match", [
+    ("t.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty float x\nproperty float y\n"
+              b"property float z\nend_header\n" + b"\0" * 12, "truncated"),
+    ("n.ply", b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float a\nend_header\n1\n", "no x, y, z"),
+    ("h.ply", b"plx\nformat ascii 1.0\nend_header\n", "first line"),
+    ("c.pcd", b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA binary_compressed\n", "not supported"),
+    ("v.pcd", b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nVIEWPOINT 0 0 0 0 0 0 0\nPOINTS 1\nDATA ascii\n1 2 3\n",
+     "non-zero quaternion"),
+    ("z.npz", b"PK\x03\x04 not a zip", "not a point-cloud NPZ"),
+    ("x.xyz", b"1 2 3\n", "unknown point-cloud format"),
+])
+def test_malformed_files_are_refused_by_name(tmp_path, name, content, match):
+    (tmp_path / name).write_bytes(content)
+    with pytest.raises(PointCloudError, match=match) as info:
+        read_point_cloud(tmp_path / name)
+    assert name in str(info.value)
+
+
+def test_a_fifo_is_not_read(tmp_path):
+    fifo = tmp_path / "cloud.ply"
+    os.mkfifo(fifo)
+    with pytest.raises(PointCloudError, match="not a regular file"):
+        read_point_cloud(fifo)
+
+
+# --- a rendered cell, end to end --------------------------------------------------------------------
+
+
+def _box_surface(centre, size, rng, n=4000):
+    """Points on the faces of an axis-aligned box (m), area-weighted."""
+    size = np.asarray(size, float)
+    areas = np.array([size[1] * size[2], size[0] * size[2], size[0] * size[1]])
+    axis = rng.choice(3, n, p=areas / areas.sum())
+    p = rng.uniform(-0.5, 0.5, (n, 3)) * size
+    p[np.arange(n), axis] = np.where(rng.random(n) < 0.5, -0.5, 0.5) * size[axis]
+    return p + centre
+
+
+@pytest.fixture(scope="module")
+def validation_fit(tmp_path_factory):
+    from lfdia_drake.cli import main
+    from lfdia_drake.perception.scene_fit import read_shapes
+
+    out = tmp_path_factory.mktemp("fit") / "shapes.yaml"
+    assert main(["fit-scene", "--scenario", "lfdia_validation", "--out", str(out), "--cameras", "4"]) == 0
+    return {e["name"]: e for e in read_shapes(out)}, out
+
+
+def test_fit_scene_of_the_thesis_cell_contains_the_true_wall_and_obstacle(validation_fit):
+    shapes, _ = validation_fit
+    rng = np.random.default_rng(0)
+    # the true geometry, from models/workcell/wall.sdf and lfdia_validation.yaml (not from the fit's inputs)
+    wall = _box_surface([0.0, -0.35, 0.0835], [0.6, 0.06, 0.167], rng)
+    u = rng.uniform(-np.pi, np.pi, 3000)
+    z = rng.uniform(0.0, 0.18, 3000)
+    cylinder = np.column_stack([-0.05 + 0.033 * np.cos(u), -0.48 + 0.033 * np.sin(u), z])
+    for name, truth, centre in (("wall", wall, [0.0, -0.35]), ("obstacle", cylinder, [-0.05, -0.48])):
+        e = shapes[name]
+        shape = Superquadric.make([e["a"], e["b"], e["c"]], [e["eps1"], e["eps2"]], e["position"], e["quaternion"])
+        assert np.linalg.norm(np.asarray(e["position"][:2]) - centre) < 0.003, name
+        seen = truth[truth[:, 2] > 0.01]  # the bench hides the bottom centimetre
+        assert shape.gauge(seen).max() <= 1.0 + 1e-6, name  # conservative: it contains what is there
+        true_volume = 0.6 * 0.06 * 0.167 if name == "wall" else np.pi * 0.033**2 * 0.18
+        assert 0.95 < sf.superquadric_volume(shape.radii, shape.eps) / true_volume < 1.6, name
+
+
+def test_fit_scene_report_and_cloud_file_path(validation_fit, tmp_path, capsys):
+    import yaml
+
+    from lfdia_drake.cli import main
+
+    shapes, out = validation_fit
+    doc = yaml.safe_load(out.read_text())
+    assert doc["schema"] == {"name": "fitted-scene", "version": 1}
+    for r in doc["fit_report"]:
+        assert {"points_used", "rms_radial_residual_m", "volume_m3", "seconds"} <= set(r)
+    # the same cell from a file: a cloud of the obstacle alone on a bench plane, written as PLY
+    rng = np.random.default_rng(2)
+    u, z = rng.uniform(-np.pi, np.pi, 4000), rng.uniform(0.0, 0.18, 4000)
+    cyl = np.column_stack([0.033 * np.cos(u), 0.033 * np.sin(u), z]) + [0.3, 0.2, 0.0]
+    bench = np.column_stack([rng.uniform(0, 0.6, 30000), rng.uniform(0, 0.4, 30000), np.zeros(30000)])
+    write_ply(tmp_path / "cell.ply", PointCloud(np.concatenate([cyl, bench])))
+    assert main(["fit-scene", "--cloud", str(tmp_path / "cell.ply"), "--out", str(tmp_path / "s.yaml")]) == 0
+    assert "object_1" in capsys.readouterr().out
+    from lfdia_drake.perception.scene_fit import read_shapes
+
+    (e,) = read_shapes(tmp_path / "s.yaml")
+    np.testing.assert_allclose(e["position"][:2], [0.3, 0.2], atol=0.003)
+
+
+def test_fit_scene_needs_an_input(tmp_path, capsys):
+    from lfdia_drake.cli import main
+
+    assert main(["fit-scene", "--out", str(tmp_path / "s.yaml")]) == 2
+    assert "--scenario" in capsys.readouterr().err
