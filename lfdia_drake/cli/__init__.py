@@ -34,6 +34,7 @@ SUBCOMMAND_MODULES = [
     "lfdia_drake.cli.hardware_commands",
     "lfdia_drake.cli.hap_commands",
     "lfdia_drake.cli.scene_commands",
+    "lfdia_drake.cli.c3d_commands",
 ]
 
 
