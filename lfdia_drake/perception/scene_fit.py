@@ -51,6 +51,7 @@ class FittedObject:
     def report(self) -> dict:
         return {"name": self.name, "points_used": int(len(self.points)),
                 "rms_radial_residual_m": float(self.fit.rms_radial_m),
+                "rms_surface_distance_m": float(self.fit.rms_distance_m),
                 "inlier_fraction": float(self.fit.inlier_fraction),
                 "volume_m3": float(self.shape.volume_m3), "fitted_volume_m3": float(self.fit.volume_m3),
                 "inflation": float(self.shape.radii[0] / self.fit.radii[0]), "seconds": float(self.seconds)}
@@ -100,7 +101,8 @@ def fit_scene(p_W, *, robot_spheres=None, references=None, settings: Segmentatio
     for k, idx in enumerate(clusters):
         t0 = time.process_time()
         pts = p[idx]
-        fit = fit_superquadric(pts, noise_m=noise_m)
+        fit = resting_on(fit_superquadric(pts, noise_m=noise_m), plane,
+                         gap_m=settings.plane_clearance_m + 3 * noise_m)
         shape = inflated_to_contain(fit, pts) if inflate else fit
         name = _name(fit.p_WS, references or {}, taken) or f"object_{k + 1}"
         taken.add(name)
@@ -108,6 +110,32 @@ def fit_scene(p_W, *, robot_spheres=None, references=None, settings: Segmentatio
         if progress is not None:
             progress(f"fitted {name}: {len(pts)} points, RMS {fit.rms_radial_m * 1e3:.1f} mm")
     return SceneFit(objects=objects, plane=plane, counts=counts)
+
+
+def resting_on(fit: SuperquadricFit, plane: tuple, *, gap_m: float, max_tilt_deg: float = 10.0) -> SuperquadricFit:
+    """The fit extended down to the bench plane when it stands on it.
+
+    The plane's points are removed up to a clearance, so an object on the
+    bench is seen without its lowest few millimetres and its fit floats
+    above the bench by about that much. If one of the shape's axes is
+    within ``max_tilt_deg`` of the plane's normal and the shape's lowest
+    point is less than ``gap_m`` above the plane, the shape is stretched
+    along that axis to reach the plane (its top stays where it was).
+    """
+    from lfdia_drake.common.rotations import to_rotation_matrix
+
+    n, d = plane
+    R = to_rotation_matrix(fit.q_WS)
+    k = int(np.argmax(np.abs(R.T @ n)))
+    if abs(R[:, k] @ n) < np.cos(np.radians(max_tilt_deg)):
+        return fit
+    height = float(fit.p_WS @ n - d)
+    bottom = height - fit.radii[k]
+    if not 0.0 < bottom < gap_m:
+        return fit
+    radii = fit.radii.copy()
+    radii[k] += 0.5 * bottom
+    return dataclasses.replace(fit, radii=radii, p_WS=fit.p_WS - 0.5 * bottom * n)
 
 
 def _name(centre, references: dict, taken: set) -> str | None:

@@ -42,7 +42,8 @@ MIN_POINTS = 30
 class SuperquadricFit:
     """A fitted shape: half sizes ``radii`` (3,) m, ``eps`` (eps1, eps2), pose ``p_WS`` m, ``q_WS`` (w, x, y, z).
 
-    ``rms_radial_m``: RMS radial residual of the inliers; ``inlier_fraction``
+    ``rms_radial_m``: RMS radial residual of the inliers, ``rms_distance_m``
+    their RMS first-order distance to the surface; ``inlier_fraction``
     the points counted as inliers (weight > 0.5); ``n_points`` used;
     ``seconds`` the fit's CPU time.
     """
@@ -52,6 +53,7 @@ class SuperquadricFit:
     p_WS: np.ndarray
     q_WS: np.ndarray
     rms_radial_m: float
+    rms_distance_m: float
     inlier_fraction: float
     n_points: int
     seconds: float
@@ -77,6 +79,17 @@ def superquadric_volume(radii, eps) -> float:
 def _radial(p_S: np.ndarray, params: GaugeParams) -> np.ndarray:
     rho = gauge(p_S, params)
     return np.linalg.norm(p_S, axis=1) * (1.0 - 1.0 / np.maximum(rho, 1e-12))
+
+
+def _surface_distance(p_S: np.ndarray, params: GaugeParams) -> np.ndarray:
+    """First-order Euclidean distance (m, + outside) to the surface, ``(rho - 1) / |grad rho|``.
+
+    The radial distance along the ray from the centre exceeds the distance
+    to the surface by ``1 / cos`` of the angle between ray and normal (about
+    8x on the long face of a 60 x 6 cm wall); this one does not, to first order.
+    """
+    rho, grad = gauge(p_S, params, with_gradient=True)
+    return (rho - 1.0) / np.maximum(np.linalg.norm(grad, axis=1), 1e-12)
 
 
 def _solina(p_S: np.ndarray, params: GaugeParams, radii: np.ndarray) -> np.ndarray:
@@ -235,8 +248,10 @@ def fit_superquadric(p_W, *, residual: str = "radial", outliers: str = "ems", no
     r = _residuals(x, points, np.ones(len(points)), "radial")
     inliers = w > 0.5
     rms = float(np.sqrt(np.mean(r[inliers] ** 2))) if inliers.any() else float("inf")
+    dist = _surface_distance((points - p) @ R, GaugeParams(radii, eps))
+    rms_d = float(np.sqrt(np.mean(dist[inliers] ** 2))) if inliers.any() else float("inf")
     return SuperquadricFit(radii=radii, eps=np.asarray(eps, float), p_WS=p, q_WS=from_rotation_matrix(R),
-                           rms_radial_m=rms, inlier_fraction=float(inliers.mean()), n_points=len(points),
+                           rms_radial_m=rms, rms_distance_m=rms_d, inlier_fraction=float(inliers.mean()), n_points=len(points),
                            seconds=time.process_time() - t0, weights=w)
 
 
@@ -252,18 +267,18 @@ def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.
     """The fit with every radius grown by one offset ``delta`` (m) so that the object's points lie inside it.
 
     Points farther outside than ``outlier_sigmas`` times the fit's RMS
-    radial residual (floored at 0.5 mm) are outliers and not covered. A
+    distance (floored at 0.5 mm) are outliers and not covered. A
     common offset grows a thin shape by as much as a thick one (scaling the
     radii would grow a 60 cm wall by ten times its 3 cm thickness); it
-    starts at the largest radial residual of the covered points and grows
-    until each of them is on or inside the surface (gauge <= 1).
+    starts from the largest distance of the covered points and grows until each of
+    them is on or inside the surface (gauge <= 1).
     """
     points = np.asarray(p_W, float)
     R = Rotation.from_quat(np.roll(fit.q_WS, -1)).as_matrix()
     p_S = (points - fit.p_WS) @ R
     params = GaugeParams(fit.radii, fit.eps)
-    r = _radial(p_S, params)
-    rms = fit.rms_radial_m if np.isfinite(fit.rms_radial_m) else float(np.sqrt(np.mean(r**2)))
+    r = _surface_distance(p_S, params)
+    rms = fit.rms_distance_m if np.isfinite(fit.rms_distance_m) else float(np.sqrt(np.mean(r**2)))
     is_covered = r <= outlier_sigmas * max(rms, 5e-4)
     covered = p_S[is_covered]
     delta = float(r[is_covered].max(initial=0.0))
