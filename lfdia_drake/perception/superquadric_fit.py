@@ -267,7 +267,8 @@ def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.
     """The fit with every radius grown by one offset ``delta`` (m) so that the object's points lie inside it.
 
     Points farther outside than ``outlier_sigmas`` times the fit's RMS
-    distance (floored at 0.5 mm) are outliers and not covered. A
+    distance (floored at 0.5 mm) and among the farthest 1 % are outliers
+    and not covered. A
     common offset grows a thin shape by as much as a thick one (scaling the
     radii would grow a 60 cm wall by ten times its 3 cm thickness); it
     starts from the largest distance of the covered points and grows until each of
@@ -279,7 +280,9 @@ def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.
     params = GaugeParams(fit.radii, fit.eps)
     r = _surface_distance(p_S, params)
     rms = fit.rms_distance_m if np.isfinite(fit.rms_distance_m) else float(np.sqrt(np.mean(r**2)))
-    is_covered = r <= outlier_sigmas * max(rms, 5e-4)
+    # a shape that does not explain its object (a non-convex jig) must still cover it: all but the 1 %
+    # farthest points are covered whatever the fit's residual says
+    is_covered = r <= max(outlier_sigmas * max(rms, 5e-4), float(np.quantile(r, 0.99)) if len(r) else 0.0)
     covered = p_S[is_covered]
     delta = float(r[is_covered].max(initial=0.0))
     for _ in range(40):

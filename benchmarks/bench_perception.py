@@ -1,0 +1,184 @@
+"""Superquadric recovery from virtual depth cameras and C3D import, against the true geometry (issue 22).
+
+For the shipped scenarios' objects (block, wall, cylinder obstacle, dice,
+jig) rendered by 1, 2 and 4 cameras with 1 mm depth noise and 5 % flying
+pixels: surface error (RMS first-order distance from points sampled on the
+true surfaces, above the bench's hidden centimetre, to the fitted surface),
+volume ratio, centre error, CPU time of the fit, and the hand-written
+superquadric of the scenario beside it where there is one. Then the fit
+options side by side on the block cloud (radial vs Solina-Bajcsy residual,
+EMS weights vs none). Then a 60 s, 100 Hz, 4-marker C3D import: time and
+pose error against the generating motion.
+
+Run: ``python benchmarks/bench_perception.py`` (about a minute).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+# true geometry: (scenario, name in the fit, kind, centre, size) from the model files and scenarios
+TRUTH = [
+    ("pick_place_example", "block", "box", [0.5, -0.045, 0.06], [0.10, 0.10, 0.12]),
+    ("lfdia_validation", "wall", "box", [0.0, -0.35, 0.0835], [0.6, 0.06, 0.167]),
+    ("lfdia_validation", "obstacle", "cylinder", [-0.05, -0.48, 0.09], [0.033, 0.18]),
+    ("lfdia_validation", "object@dice", "box", [0.2, -0.6, 0.04], [0.08, 0.08, 0.08]),
+    ("lfdia_validation", "object@jig", "box", [-0.25, -0.6, 0.01], [0.15, 0.15, 0.02]),
+]
+
+
+def true_surface(kind, centre, size, rng, n=6000):
+    if kind == "cylinder":
+        r, h = size
+        u, z = rng.uniform(-np.pi, np.pi, n), rng.uniform(-h / 2, h / 2, n)
+        side = np.column_stack([r * np.cos(u), r * np.sin(u), z])
+        rr, uu = r * np.sqrt(rng.random(n // 4)), rng.uniform(-np.pi, np.pi, n // 4)
+        cap = np.column_stack([rr * np.cos(uu), rr * np.sin(uu), np.full(n // 4, h / 2)])
+        p = np.concatenate([side, cap])
+    else:
+        s = np.asarray(size, float)
+        areas = np.array([s[1] * s[2], s[0] * s[2], s[0] * s[1]])
+        axis = rng.choice(3, n, p=areas / areas.sum())
+        p = rng.uniform(-0.5, 0.5, (n, 3)) * s
+        p[np.arange(n), axis] = np.where(rng.random(n) < 0.5, -0.5, 0.5) * s[axis]
+    p = p + centre
+    return p[p[:, 2] > 0.01]
+
+
+def true_volume(kind, size):
+    return np.pi * size[0] ** 2 * size[1] if kind == "cylinder" else float(np.prod(size))
+
+
+def surface_rms(shape, points):
+    from lfdia_drake.perception.superquadric_fit import _surface_distance
+    from lfdia_drake.fields.superquadric import GaugeParams
+
+    p_S = shape.to_shape_frame(points)
+    return float(np.sqrt(np.mean(_surface_distance(p_S, GaugeParams(shape.radii, shape.eps)) ** 2)))
+
+
+def as_superquadric(entry_or_fit):
+    from lfdia_drake.fields.superquadric import Superquadric
+
+    f = entry_or_fit
+    if isinstance(f, dict):
+        return Superquadric.make([f["a"], f["b"], f["c"]], [f["eps1"], f["eps2"]], f["position"],
+                                 f.get("quaternion", [1, 0, 0, 0]))
+    return Superquadric.make(f.radii, f.eps, f.p_WS, f.q_WS)
+
+
+def scene_rows(n_cameras):
+    from lfdia_drake.apps.fit_scene_job import run_fit_scene
+    from lfdia_drake.diagrams.depth_cameras import CameraRig, SensorNoise
+    from lfdia_drake.perception.superquadric_fit import superquadric_volume
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    rng = np.random.default_rng(0)
+    rows, fits = [], {}
+    for scenario_name in sorted({t[0] for t in TRUTH}):
+        s = load_builtin_scenario(scenario_name)
+        result = run_fit_scene(scenario=s, rig=CameraRig(n_cameras=n_cameras),
+                               noise=SensorNoise(sigma_m=0.001, outliers=0.05, seed=1), progress=lambda m: None)
+        fits[scenario_name] = (s, result.scene.objects)
+    for scenario_name, name, kind, centre, size in TRUTH:
+        s, objects = fits[scenario_name]
+        obj = min(objects, key=lambda o: np.linalg.norm(o.fit.p_WS[:2] - centre[:2]), default=None)
+        if obj is None or np.linalg.norm(obj.fit.p_WS[:2] - centre[:2]) > 0.05:
+            rows.append((n_cameras, name, None))
+            continue
+        truth = true_surface(kind, np.asarray(centre, float), size, rng)
+        fitted = as_superquadric(obj.fit)
+        hand = next((h for h in s.superquadrics if h.name == name and h.role == "obstacle"), None)
+        rows.append((n_cameras, name, {
+            "points": len(obj.points), "surface_rms_mm": 1e3 * surface_rms(fitted, truth),
+            "volume_ratio": obj.fit.volume_m3 / true_volume(kind, size),
+            "centre_mm": 1e3 * float(np.linalg.norm(obj.fit.p_WS - centre)),
+            "fit_cpu_s": obj.seconds,
+            "inflated_contains": bool(as_superquadric(obj.shape).gauge(truth).max() <= 1.0 + 1e-6),
+            "hand_surface_rms_mm": None if hand is None else 1e3 * surface_rms(as_superquadric(
+                {"a": hand.a, "b": hand.b, "c": hand.c, "eps1": hand.eps1, "eps2": hand.eps2,
+                 "position": hand.position, "quaternion": hand.quaternion}), truth),
+            "hand_volume_ratio": None if hand is None else superquadric_volume(
+                [hand.a, hand.b, hand.c], [hand.eps1, hand.eps2]) / true_volume(kind, size),
+        }))
+    return rows
+
+
+def method_rows():
+    from lfdia_drake.apps.fit_scene_job import run_fit_scene
+    from lfdia_drake.diagrams.depth_cameras import CameraRig, SensorNoise
+    from lfdia_drake.perception.superquadric_fit import fit_superquadric
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    s = load_builtin_scenario("pick_place_example")
+    scene = run_fit_scene(scenario=s, rig=CameraRig(n_cameras=4), noise=SensorNoise(0.001, 0.0, 0.15, seed=2),
+                          progress=lambda m: None).scene
+    pts = next(o for o in scene.objects if o.name == "block").points
+    truth = true_surface("box", np.array([0.5, -0.045, 0.06]), [0.1, 0.1, 0.12], np.random.default_rng(0))
+    out = []
+    for residual in ("radial", "solina"):
+        for outliers in ("ems", "none"):
+            t0 = time.process_time()
+            f = fit_superquadric(pts, residual=residual, outliers=outliers, noise_m=0.001)
+            out.append((residual, outliers, 1e3 * surface_rms(as_superquadric(f), truth), time.process_time() - t0))
+    return out
+
+
+def c3d_row():
+    import ezc3d
+
+    from lfdia_drake.common import rotations as rot
+    from lfdia_drake.demonstration.c3d_import import read_c3d_demonstration
+
+    rate, t = 100.0, np.arange(0, 60.0, 0.01)
+    markers_B = np.array([[0, 0, 0], [0.12, 0, 0], [0.03, 0.09, 0], [0.05, 0.04, 0.07]])
+    p = np.stack([0.4 + 0.1 * np.cos(t), -0.2 + 0.1 * np.sin(t), 0.3 + 0.05 * np.sin(2 * t)], axis=1)
+    q = rot.from_axis_angle(np.broadcast_to([0.0, 0.6, 0.8], (len(t), 3)), 0.8 * np.sin(0.5 * t))
+    P = np.einsum("nij,kj->nki", rot.to_rotation_matrix(q), markers_B) + p[:, None]
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [rate]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ["M1", "M2", "M3", "M4"]
+    c["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    data = np.ones((4, 4, len(t)))
+    data[:3] = np.transpose(P * 1000, (2, 1, 0))
+    c["data"]["points"] = data
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "m.c3d")
+        c.write(path)
+        t0 = time.perf_counter()
+        demo = read_c3d_demonstration(path, {"device": ["M1", "M2", "M3", "M4"]})
+        wall = time.perf_counter() - t0
+    body = demo.bodies["device"]
+    return wall, 1e3 * np.abs(body.positions - p).max(), float(np.degrees(rot.angle_between(body.quaternions, q)).max())
+
+
+def main():
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    print(f"machine: {os.cpu_count()} cores, load {open('/proc/loadavg').read().split()[:3]}")
+    print(f"{'cams':>4} {'object':<12} {'points':>6} {'surf mm':>8} {'vol':>6} {'centre mm':>9} {'fit s':>6} "
+          f"{'contains':>8} | {'hand surf mm':>12} {'hand vol':>8}")
+    for n in (1, 2, 4):
+        for cams, name, r in scene_rows(n):
+            if r is None:
+                print(f"{cams:>4} {name:<12} not found")
+                continue
+            hand = (f"{r['hand_surface_rms_mm']:>12.2f} {r['hand_volume_ratio']:>8.3f}"
+                    if r["hand_surface_rms_mm"] is not None else f"{'-':>12} {'-':>8}")
+            print(f"{cams:>4} {name:<12} {r['points']:>6} {r['surface_rms_mm']:>8.2f} {r['volume_ratio']:>6.3f} "
+                  f"{r['centre_mm']:>9.2f} {r['fit_cpu_s']:>6.3f} {str(r['inflated_contains']):>8} | {hand}")
+    print("\nfit options on the block (4 cameras, 15 % flying pixels):")
+    for residual, outliers, rms, cpu in method_rows():
+        print(f"  residual {residual:<7} outliers {outliers:<5} surface RMS {rms:6.2f} mm  CPU {cpu:.3f} s")
+    wall, dp, dq = c3d_row()
+    print(f"\nC3D import, 60 s at 100 Hz, 4 markers: {wall:.2f} s wall; max error {dp:.2e} mm, {dq:.2e} deg")
+
+
+if __name__ == "__main__":
+    main()
