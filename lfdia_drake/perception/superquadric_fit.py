@@ -27,6 +27,7 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.special import beta as beta_function
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from lfdia_drake.common.errors import PointCloudError
@@ -263,12 +264,14 @@ def _scale(residual: str, noise_m: float, x0) -> float:
     return float(np.sqrt(np.prod(radii)) * 2.0 * noise_m / np.min(radii))
 
 
-def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.0) -> SuperquadricFit:
+def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.0, dense_radius_m: float = 0.01,
+                        dense_neighbours: int = 5) -> SuperquadricFit:
     """The fit with every radius grown by one offset ``delta`` (m) so that the object's points lie inside it.
 
     Points farther outside than ``outlier_sigmas`` times the fit's RMS
-    distance (floored at 0.5 mm) and among the farthest 1 % are outliers
-    and not covered. A
+    distance (floored at 0.5 mm) are outliers and not covered unless more
+    than ``dense_neighbours`` other such points lie within ``dense_radius_m``
+    (a part of the object that one superquadric does not follow). A
     common offset grows a thin shape by as much as a thick one (scaling the
     radii would grow a 60 cm wall by ten times its 3 cm thickness); it
     starts from the largest distance of the covered points and grows until each of
@@ -280,9 +283,13 @@ def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.
     params = GaugeParams(fit.radii, fit.eps)
     r = _surface_distance(p_S, params)
     rms = fit.rms_distance_m if np.isfinite(fit.rms_distance_m) else float(np.sqrt(np.mean(r**2)))
-    # a shape that does not explain its object (a non-convex jig) must still cover it: all but the 1 %
-    # farthest points are covered whatever the fit's residual says
-    is_covered = r <= max(outlier_sigmas * max(rms, 5e-4), float(np.quantile(r, 0.99)) if len(r) else 0.0)
+    # a shape that does not explain its object (a non-convex jig's rim) must still cover it: the points it
+    # leaves out are part of the object where they crowd together among themselves; outliers are sparse
+    is_covered = r <= outlier_sigmas * max(rms, 5e-4)
+    far = np.flatnonzero(~is_covered)
+    if len(far) > dense_neighbours:
+        crowd = cKDTree(points[far]).query_ball_point(points[far], dense_radius_m, return_length=True)
+        is_covered[far[crowd > dense_neighbours]] = True
     covered = p_S[is_covered]
     delta = float(r[is_covered].max(initial=0.0))
     for _ in range(40):
