@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 
-from lfdia_drake.common.errors import CheckFailed, LfdiaError
+from lfdia_drake.common.errors import CheckFailed, LfdiaError, Terminated
 
 #: Exit codes of every subcommand (also in ``lfdia --help`` and docs/cli.md).
 EXIT_CODES = {
@@ -21,8 +24,13 @@ EXIT_CODES = {
     2: "bad input: a file, option or value was refused (the message names it)",
     3: "operating-system error: a file or folder could not be read or written",
     4: "out of memory or another resource limit",
+    129: "hung up (SIGHUP), handled as Ctrl-C",
     130: "interrupted (Ctrl-C); nothing half-written is left behind",
+    143: "terminated (SIGTERM), handled as Ctrl-C",
 }
+
+#: Signals handled like Ctrl-C: they raise :class:`~lfdia_drake.common.errors.Terminated` in the main thread.
+TERMINATING_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 # Order is the order in `lfdia --help`. Add a module here to add commands.
 SUBCOMMAND_MODULES = [
@@ -85,7 +93,8 @@ def main(argv=None) -> int:
 
     progress.configure(quiet=args.quiet)
     try:
-        result = args.func(args)
+        with signals_as_interrupts():
+            result = args.func(args)
     except BaseException as exc:  # noqa: BLE001  (sorted into exit codes below; real bugs re-raised)
         code = _exit_code(exc)
         if args.debug or code is None:
@@ -95,8 +104,44 @@ def main(argv=None) -> int:
     return int(result or 0)
 
 
+@contextmanager
+def signals_as_interrupts():
+    """SIGTERM and SIGHUP raise :class:`Terminated` in the main thread while the block runs.
+
+    So a command killed by ``kill``, ``timeout`` or a closed terminal cleans
+    up as on Ctrl-C (staging folders removed, the arm stopped). A signal
+    that is ignored when the block starts (``nohup``) stays ignored; only
+    the first signal raises, later ones are ignored until the block ends so
+    the cleanup is not cut short. The previous handlers are restored after
+    the block. Outside the main thread (where Python cannot install
+    handlers) the block runs unchanged.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raised = []
+
+    def handler(signum, frame):
+        if raised:
+            return
+        raised.append(signum)
+        raise Terminated(signum)
+
+    previous = {}
+    for s in TERMINATING_SIGNALS:
+        if signal.getsignal(s) != signal.SIG_IGN:
+            previous[s] = signal.signal(s, handler)
+    try:
+        yield
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, signal.SIG_DFL if old is None else old)
+
+
 def _exit_code(exc: BaseException):
     """The documented exit code of an expected failure; None for a bug (traceback)."""
+    if isinstance(exc, Terminated):
+        return 128 + exc.signum
     if isinstance(exc, CheckFailed):
         return 1
     if isinstance(exc, LfdiaError):
@@ -111,6 +156,8 @@ def _exit_code(exc: BaseException):
 
 
 def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, Terminated):
+        return f"terminated by {exc.signal_name}"
     if isinstance(exc, KeyboardInterrupt):
         return "interrupted"
     if isinstance(exc, MemoryError):

@@ -88,11 +88,12 @@ def cmd_generate(args) -> int:
     from lfdia_drake.common.atomic_io import schema, write_json
     from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
 
-    from lfdia_drake.common.outputs import check_output_file
+    from lfdia_drake.common.outputs import check_not_input, check_output_file
 
     check_output_file(args.out)
     if args.truth is not None:
         check_output_file(args.truth, option="--truth")
+    check_not_input({"--out": args.out, "--truth": args.truth}, {})
     demo, truth = generate_pick_and_place(params_from_args(args))
     write_demonstration(args.out, demo)
     print(f"wrote {args.out}: {demo.n_samples} samples, {demo.duration:.2f} s at {demo.sample_rate:.0f} Hz, "

@@ -93,13 +93,14 @@ def _settings(args) -> FitSettings:
 def cmd_learn(args) -> int:
     from lfdia_drake.cdmp.json_io import save_cdmp
 
-    from lfdia_drake.common.outputs import check_output_file
+    from lfdia_drake.common.outputs import check_not_input, check_output_file
 
     check_output_file(args.out)
     if getattr(args, "plots", None) is not None:
         from lfdia_drake.common.outputs import check_output_dir
 
         check_output_dir(args.plots, option="--plots")
+    check_not_input({"--out": args.out, "--plots": getattr(args, "plots", None)}, {"DEMO": args.demo})
     if args.segmentation != "none":
         return task_commands.learn_task_command(args)
     from lfdia_drake.cdmp.single import fit_body
@@ -135,9 +136,9 @@ def cmd_rollout(args) -> int:
     from lfdia_drake.common.errors import InputError
     from lfdia_drake.cdmp.single import rollout_report, write_rollout_outputs
 
-    from lfdia_drake.common.outputs import check_output_dir
+    from lfdia_drake.common.outputs import check_replaceable_dir, file_or_none
 
-    check_output_dir(args.out)
+    check_replaceable_dir(args.out, inputs={"MODEL": args.model, "--scenario": file_or_none(args.scenario)})
     if _schema_name(args.model) == "task":
         return task_commands.rollout_task_command(args)
     for flag in ("mode", "taus", "workpiece", "assembly_point"):

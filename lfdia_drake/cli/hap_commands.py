@@ -63,7 +63,13 @@ def cmd_hap(args) -> int:
     from lfdia_drake.hap import build_hap_map
     from lfdia_drake.hap.executor import make_executor
     from lfdia_drake.hap.report import format_report, map_report
+    from lfdia_drake.common.outputs import check_not_input, check_output_dir, check_output_file, file_or_none
 
+    # checked before the (long) build
+    check_output_file(args.out)
+    if args.plots is not None:
+        check_output_dir(args.plots, option="--plots")
+    check_not_input({"--out": args.out, "--plots": args.plots}, {"--scenario": file_or_none(args.scenario)})
     scenario = resolve_scenario(args.scenario)
     params = _parameters(args, scenario)
     from lfdia_drake.common.progress import StageProgress

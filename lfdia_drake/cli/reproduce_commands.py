@@ -147,9 +147,11 @@ def cmd_reproduce(args) -> int:
     from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.cli.task_commands import relocation_from_args
     from lfdia_drake.mtm.task import load_task
-    from lfdia_drake.common.outputs import staged_output_dir
+    from lfdia_drake.common.outputs import check_replaceable_dir, file_or_none, staged_output_dir
     from lfdia_drake.robot.collision import CollisionModel
 
+    check_replaceable_dir(args.out, inputs={"TASK": args.model, "--scenario": file_or_none(args.scenario),
+                                            "--gains": args.gains, "--map": args.map, "--demo": args.demo})
     if args.backend == "rtde" and not args.robot_ip:
         raise InputError("--backend rtde needs --robot-ip, the UR controller's address")
     if args.backend == "rtde" and args.loop_cpu is not None:

@@ -87,3 +87,37 @@ class LfdiaWarning(UserWarning):
 
 class GuidanceError(LfdiaError):
     """An operator-interface action is not possible in the current state."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived; raised like Ctrl-C's KeyboardInterrupt.
+
+    The ``lfdia`` command line (:func:`lfdia_drake.cli.main`) installs a
+    handler for SIGTERM and SIGHUP (unless the signal is ignored, e.g. under
+    ``nohup``) that raises this exception **in the main thread**, at the
+    next Python bytecode the main thread runs, so every ``finally`` and
+    ``except KeyboardInterrupt`` / ``except BaseException`` cleanup runs as
+    for Ctrl-C (staging folders removed; an arm run stopping the arm). It
+    is raised once per run: a second SIGTERM or SIGHUP while the first is
+    being handled is ignored, so the cleanup is not cut short (Ctrl-C and
+    SIGKILL still end the process). ``except Exception`` does not catch it.
+    The CLI exits with ``128 + signum`` (143 for SIGTERM, 129 for SIGHUP).
+
+    Attributes
+    ----------
+    signum : int
+        The signal's number (``signal.SIGTERM`` or ``signal.SIGHUP``).
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(int(signum))
+        self.signum = int(signum)
+
+    @property
+    def signal_name(self) -> str:
+        import signal
+
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"
