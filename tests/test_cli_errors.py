@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from lfdia_drake.cli import EXIT_CODES, _exit_code, _one_line, main
-from lfdia_drake.common.errors import CheckFailed, InputError
+from lfdia_drake.common.errors import CheckFailed, InputError, Terminated
 from lfdia_drake.common.outputs import list_files, staged_output_dir
 from lfdia_drake.data import example_path
 
@@ -67,15 +67,23 @@ def test_exit_codes_of_each_failure_class():
     assert _exit_code(PermissionError(13, "Permission denied", "f")) == 3
     assert _exit_code(MemoryError()) == 4 and _exit_code(KeyboardInterrupt()) == 130
     assert _exit_code(ZeroDivisionError()) is None  # a bug: traceback
-    assert set(EXIT_CODES) == {0, 1, 2, 3, 4, 130}
+    assert set(EXIT_CODES) == {0, 1, 2, 3, 4, 129, 130, 143}
+    assert _exit_code(Terminated(signal.SIGTERM)) == 143 and _exit_code(Terminated(signal.SIGHUP)) == 129
     assert "out of memory" in _one_line(MemoryError("Unable to allocate 81.9 GiB"))
     assert _one_line(PermissionError(13, "Permission denied", "f")) == "error: 'f': Permission denied"
+
+
+def _mark_as_lfdia_output(folder, files):
+    """The marker an lfdia run leaves in its output folder (docs/cli.md, Outputs), written by hand."""
+    (folder / ".lfdia-output.json").write_text(json.dumps(
+        {"schema": {"name": "lfdia.output", "version": 1}, "pid": 1, "complete": True, "files": files}))
 
 
 def test_rollout_report_lists_every_file_and_replaces_the_previous_run(tmp_path, task_file):
     out = tmp_path / "run"
     out.mkdir()
     (out / "replay.html").write_text("from an earlier run")
+    _mark_as_lfdia_output(out, ["replay.html"])  # an earlier run's folder: replaced as a whole
     assert main(["--quiet", "rollout", str(task_file), "--out", str(out)]) == 0
     report = json.loads((out / "report.json").read_text())
     assert report["complete"] is True
@@ -87,11 +95,14 @@ def test_a_failed_job_leaves_the_previous_folder_untouched(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "report.json").write_text("{}")
+    _mark_as_lfdia_output(out, ["report.json"])
+    before = (out / ".lfdia-output.json").read_text()
     with pytest.raises(RuntimeError):
         with staged_output_dir(out) as staging:
             (staging / "report.json").write_text('{"partial": true}')
             raise RuntimeError("job failed")
     assert list_files(out) == ["report.json"] and (out / "report.json").read_text() == "{}"
+    assert (out / ".lfdia-output.json").read_text() == before
     assert os.listdir(tmp_path) == ["out"]
 
 

@@ -96,6 +96,7 @@ def main(argv=None) -> int:
         with signals_as_interrupts():
             result = args.func(args)
     except BaseException as exc:  # noqa: BLE001  (sorted into exit codes below; real bugs re-raised)
+        exc = _interruption(exc) or exc
         code = _exit_code(exc)
         if args.debug or code is None:
             raise
@@ -136,6 +137,22 @@ def signals_as_interrupts():
     finally:
         for s, old in previous.items():
             signal.signal(s, signal.SIG_DFL if old is None else old)
+
+
+def _interruption(exc: BaseException):
+    """The Ctrl-C or :class:`Terminated` behind ``exc``, if any.
+
+    An interrupt that arrives while an extension module initialises (a
+    pydrake import) comes out wrapped, as ``ImportError: initialization
+    failed`` caused by it; it is still an interrupt, not a bug.
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__  # an explicit "raise ... from": not any error raised while cleaning up
+    return None
 
 
 def _exit_code(exc: BaseException):

@@ -209,13 +209,14 @@ def check_not_input(outputs, inputs, *, replaced=()) -> None:
     """OutputError unless no output of a command is one of its inputs, or another of its outputs.
 
     ``outputs`` and ``inputs`` map a flag (``"--out"``, ``"DEMO"``) to a
-    path (None entries are skipped). An output must not be the same file as
+    path (None entries and inputs that do not exist are skipped). An output must not be the same file as
     an input (same resolved path or :func:`os.path.samefile`); an output
     folder whose flag is in ``replaced`` is replaced as a whole, so it must
     not hold an input either. Call it before any work.
     """
     outs = [(flag, Path(p)) for flag, p in outputs.items() if p is not None]
-    ins = [(flag, Path(p)) for flag, p in inputs.items() if p is not None]
+    # a missing input loses nothing; the command's own message about it is the better one
+    ins = [(flag, Path(p)) for flag, p in inputs.items() if p is not None and os.path.lexists(p)]
     for out_flag, out in outs:
         for in_flag, inp in ins:
             if _same_path(out, inp):
