@@ -270,6 +270,13 @@ def test_sigterm_and_sighup_raise_terminated_once_in_the_main_thread():
                         raise
             assert caught.value.signum == sig and isinstance(caught.value, KeyboardInterrupt)
             assert {s: signal.getsignal(s) for s in before} == before  # handlers restored
+        with signals_as_interrupts():  # a forked child (a HAP pool worker) dies on SIGTERM as before
+            pid = os.fork()
+            if pid == 0:
+                os._exit(0 if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL else 1)
+            _, status = os.waitpid(pid, 0)
+            assert os.waitstatus_to_exitcode(status) == 0
+            assert signal.getsignal(signal.SIGTERM) != before[signal.SIGTERM]  # not in this process
         signal.signal(signal.SIGHUP, signal.SIG_IGN)  # as under nohup: stays ignored
         with signals_as_interrupts():
             os.kill(os.getpid(), signal.SIGHUP)

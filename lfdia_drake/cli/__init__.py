@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -114,7 +115,8 @@ def signals_as_interrupts():
     that is ignored when the block starts (``nohup``) stays ignored; only
     the first signal raises, later ones are ignored until the block ends so
     the cleanup is not cut short. The previous handlers are restored after
-    the block. Outside the main thread (where Python cannot install
+    the block; a process forked inside it (a HAP pool worker) starts with
+    them too. Outside the main thread (where Python cannot install
     handlers) the block runs unchanged.
     """
     if threading.current_thread() is not threading.main_thread():
@@ -132,11 +134,32 @@ def signals_as_interrupts():
     for s in TERMINATING_SIGNALS:
         if signal.getsignal(s) != signal.SIG_IGN:
             previous[s] = signal.signal(s, handler)
+    _INSTALLED.update(previous)
     try:
         yield
     finally:
-        for s, old in previous.items():
-            signal.signal(s, signal.SIG_DFL if old is None else old)
+        _restore(previous)
+
+
+# signal -> the handler it had before signals_as_interrupts, while the block runs
+_INSTALLED = {}
+
+
+def _restore(previous) -> None:
+    for s, old in previous.items():
+        signal.signal(s, signal.SIG_DFL if old is None else old)
+        _INSTALLED.pop(s, None)
+
+
+def _default_signals_in_child() -> None:
+    """A forked child (a HAP pool worker) dies on SIGTERM/SIGHUP as before, not by raising Terminated."""
+    try:
+        _restore(dict(_INSTALLED))
+    except ValueError:  # not the child's main thread
+        pass
+
+
+os.register_at_fork(after_in_child=_default_signals_in_child)
 
 
 def _interruption(exc: BaseException):

@@ -86,8 +86,11 @@ def list_files(folder) -> list:
 
 def _entries(folder: Path) -> list:
     """Every file, folder and link below ``folder`` (links not followed), relative POSIX paths, marker left out."""
+    def unreadable(err):  # a folder that cannot be listed is not known to be empty
+        raise err
+
     found = []
-    for dirpath, dirnames, filenames in os.walk(folder, followlinks=False):
+    for dirpath, dirnames, filenames in os.walk(folder, followlinks=False, onerror=unreadable):
         rel = Path(dirpath).relative_to(folder)
         found += [(rel / n).as_posix() for n in dirnames + filenames]
     return sorted(e for e in found if e != MARKER)
@@ -291,7 +294,10 @@ def remove_stale_staging(target) -> list:
         if m is None or not entry.is_dir(follow_symlinks=False) or _pid_alive(int(m.group(1))):
             continue
         folder = Path(entry.path)
-        if _entries(folder) and _files_written_by_us(folder) is None:
+        try:
+            if _entries(folder) and _files_written_by_us(folder) is None:
+                continue
+        except OSError:
             continue
         shutil.rmtree(folder, ignore_errors=True)
         removed.append(folder)
