@@ -22,7 +22,7 @@ import pytest
 
 from lfdia_drake.cli import main, signals_as_interrupts
 from lfdia_drake.common.errors import OutputError, Terminated
-from lfdia_drake.common.outputs import staged_output_dir
+from lfdia_drake.common.outputs import check_not_input, staged_output_dir
 from lfdia_drake.data import example_path
 from lfdia_drake.robot.scenario import scenarios_dir
 
@@ -185,6 +185,9 @@ def test_an_output_is_never_an_input(tmp_path, capsys):
             line = err_line(capsys)
             assert f"--out {out}" in line and "DEMO" in line and str(demo) in line
     assert demo.read_bytes() == original
+    # `sub/../mydemo.csv` lies beside sub, not in it: replacing sub loses nothing
+    check_not_input({"--out": tmp_path / "sub"}, {"DEMO": tmp_path / "sub" / ".." / "mydemo.csv"},
+                    replaced=("--out",))
     assert main(["generate-demo", "--out", str(tmp_path / "d.csv"), "--truth", str(tmp_path / "d.csv")]) == 2
     assert "--truth" in err_line(capsys) and not (tmp_path / "d.csv").exists()
 

@@ -196,8 +196,11 @@ def _same_path(a: Path, b: Path) -> bool:
 
 
 def _inside(item: Path, folder: Path) -> bool:
-    """True when ``item`` lies in ``folder`` (by its written path or the resolved one)."""
-    for i, f in ((item.absolute(), folder.absolute()), (item.resolve(), folder.resolve())):
+    """True when ``item`` lies in ``folder`` (by its written path, ``..`` folded, or the resolved one)."""
+    def written(p):
+        return Path(os.path.normpath(p.absolute()))
+
+    for i, f in ((written(item), written(folder)), (item.resolve(), folder.resolve())):
         if i == f or f in i.parents:
             return True
     return False
