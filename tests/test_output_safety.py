@@ -27,7 +27,6 @@ from lfdia_drake.data import example_path
 from lfdia_drake.robot.scenario import scenarios_dir
 
 DEMO = example_path("pick_and_place.csv")
-LFDIA = [sys.executable, "-m", "lfdia_drake.cli"]
 MARKER = ".lfdia-output.json"
 
 
@@ -312,17 +311,17 @@ def test_an_interrupt_wrapped_by_an_extension_import_is_still_an_interrupt():
         assert _interruption(bug) is None
 
 
-def _default_sighup():
-    signal.signal(signal.SIGHUP, signal.SIG_DFL)  # the child must not inherit an ignored SIGHUP (nohup)
+# lfdia with SIGHUP at its default (an ignored SIGHUP, as under nohup, would survive the exec and stay ignored)
+LFDIA_SIGHUP_DEFAULT = [sys.executable, "-c", "import os, signal, sys; signal.signal(signal.SIGHUP, signal.SIG_DFL); "
+                        "os.execv(sys.executable, [sys.executable, '-m', 'lfdia_drake.cli', *sys.argv[1:]])"]
 
 
 @pytest.mark.parametrize("sig, code, name", [(signal.SIGTERM, 143, "SIGTERM"), (signal.SIGHUP, 129, "SIGHUP")])
 def test_a_signalled_run_removes_its_staging_and_keeps_the_previous_output(tmp_path, sig, code, name):
     ex = lfdia_folder(tmp_path / "ex", {"report.json": '{"earlier": true}', "trajectory.csv": "t\n0\n"})
     before = snapshot(tmp_path)
-    proc = subprocess.Popen([*LFDIA, "--quiet", "example", "--out", "ex", "--no-replay"], cwd=tmp_path,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_default_sighup)
+    proc = subprocess.Popen([*LFDIA_SIGHUP_DEFAULT, "--quiet", "example", "--out", "ex", "--no-replay"],
+                            cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120.0
         while not leftovers(tmp_path) and proc.poll() is None and time.monotonic() < deadline:
