@@ -105,3 +105,13 @@ def test_a_file_that_is_not_c3d_is_refused(tmp_path):
     (tmp_path / "x.c3d").write_bytes(b"not a c3d file at all" * 10)
     with pytest.raises(DemonstrationError, match="x.c3d"):
         read_c3d_demonstration(tmp_path / "x.c3d", {"device": ["M1", "M2", "M3"]})
+
+
+def test_the_output_may_not_be_the_recording(tmp_path, capsys):
+    t = np.arange(0, 1.0, 1 / RATE)
+    write_c3d(tmp_path / "d.c3d", t)
+    before = (tmp_path / "d.c3d").read_bytes()
+    assert main(["import-c3d", str(tmp_path / "d.c3d"), "--body", "device=M1,M2,M3",
+                 "--out", str(tmp_path / "d.c3d")]) == 2
+    assert "is the input" in capsys.readouterr().err
+    assert (tmp_path / "d.c3d").read_bytes() == before

@@ -60,13 +60,12 @@ def _gripper(args):
 
 def cmd_import_c3d(args) -> int:
     from lfdia_drake.common.errors import InputError
-    from lfdia_drake.common.outputs import check_output_file
+    from lfdia_drake.common.outputs import check_not_input, check_output_file
     from lfdia_drake.demonstration import write_demonstration
     from lfdia_drake.demonstration.c3d_import import read_c3d_demonstration
 
     check_output_file(args.out)
-    if args.out.exists() and args.c3d.exists() and args.out.resolve() == args.c3d.resolve():
-        raise InputError(f"--out {args.out}: is the C3D file being read")
+    check_not_input({"--out": args.out}, {"FILE.c3d": args.c3d})
     if not 0.0 <= args.max_gap <= 10.0:
         raise InputError(f"--max-gap {args.max_gap}: must be in [0, 10] s")
     demo = read_c3d_demonstration(args.c3d, _bodies(args.body), max_gap_s=args.max_gap, gripper=_gripper(args))

@@ -26,13 +26,15 @@ def register(subparsers) -> None:
 
 def cmd_fit_scene(args) -> int:
     from lfdia_drake.common.errors import InputError
-    from lfdia_drake.common.outputs import check_output_dir, check_output_file
+    from lfdia_drake.common.outputs import check_not_input, check_output_dir, check_output_file, file_or_none
 
     if args.scenario is None and args.cloud is None:
         raise InputError("fit-scene needs --scenario NAME_OR_FILE or --cloud FILE (or both)")
     check_output_file(args.out)
     if args.plots is not None:
         check_output_dir(args.plots, option="--plots")
+    check_not_input({"--out": args.out, "--plots": args.plots},
+                    {"--cloud": args.cloud, "--scenario": file_or_none(args.scenario) if args.scenario else None})
     from lfdia_drake.apps.fit_scene_job import run_fit_scene
     from lfdia_drake.cli.hap_commands import resolve_scenario
 
