@@ -44,6 +44,7 @@ SUBCOMMAND_MODULES = [
     "lfdia_drake.cli.hap_commands",
     "lfdia_drake.cli.scene_commands",
     "lfdia_drake.cli.c3d_commands",
+    "lfdia_drake.cli.analyse_commands",
 ]
 
 
