@@ -242,6 +242,10 @@ def test_03_chapter5_fields(kernel_env, monkeypatch):
     assert s["exact_field_penetration_free"] and s["exact_field_inside_lowered_workspace"]
     assert s["exact_field_time_to_1mm_s"] == pytest.approx(25.08, abs=0.5)
     assert s["exact_field_workspace_scene_box_mm"] >= s["exact_field_certified_clearance_mm"]["workspace"] - 20.5
+    # the numbers the notebook's text gives for the two boxes
+    assert -6.0 < s["radial_field_workspace_lowered_mm"] < -3.0
+    assert 12.0 < s["exact_field_certified_clearance_mm"]["workspace"] < 20.0
+    assert -6.0 < s["exact_field_workspace_scene_box_mm"] < -1.0
     # Fig. 5.8's caption: the radial runs share one path through the obstacles (goal attraction acts near the goal)
     same = s["within_1mm_of_thesis_with_goal_until_s"]
     assert same["thesis, without goal"] > 15 and same["eq. (5.26), with goal"] > 15
