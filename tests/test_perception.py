@@ -288,3 +288,19 @@ def test_fit_scene_needs_an_input(tmp_path, capsys):
 
     assert main(["fit-scene", "--out", str(tmp_path / "s.yaml")]) == 2
     assert "--scenario" in capsys.readouterr().err
+
+
+def test_fitted_shapes_replace_the_hand_written_ones_by_name(validation_fit):
+    from lfdia_drake.apps.fit_scene_job import scenario_with_fitted_shapes
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    shapes, _ = validation_fit
+    hand = load_builtin_scenario("lfdia_validation")
+    fitted = scenario_with_fitted_shapes(hand, list(shapes.values()))
+    by_name = {s.name: s for s in fitted.superquadrics}
+    assert by_name["wall"].a == pytest.approx(shapes["wall"]["a"])  # replaced
+    assert [s.name for s in fitted.superquadrics].count("wall") == 1
+    ee = [s.name for s in hand.superquadrics if s.role == "end_effector"]
+    assert ee and all(by_name[n] == next(s for s in hand.superquadrics if s.name == n) for n in ee)  # kept
+    assert set(shapes) <= set(by_name)  # the unnamed objects are added
+    assert fitted.dynamic_objects == hand.dynamic_objects  # the collision geometry stays the scenario's

@@ -24,6 +24,28 @@ class FitSceneResult:
     plots: list
 
 
+def scenario_with_fitted_shapes(scenario, entries):
+    """``scenario`` with its world-frame obstacle superquadrics replaced by the fitted ``entries``.
+
+    An entry named like a hand-written obstacle replaces it (so the gains
+    given for that name apply to the fitted shape); other entries are
+    added; hand-written obstacles no entry names stay. End-effector shapes
+    and the collision geometry (what verification measures against) are
+    the scenario's own.
+    """
+    import dataclasses
+
+    from lfdia_drake.robot.scenario import Superquadric
+
+    fitted = {e["name"]: Superquadric(name=e["name"], role="obstacle", a=float(e["a"]), b=float(e["b"]),
+                                      c=float(e["c"]), eps1=float(e["eps1"]), eps2=float(e["eps2"]),
+                                      position=[float(v) for v in e["position"]],
+                                      quaternion=[float(v) for v in e.get("quaternion", [1.0, 0.0, 0.0, 0.0])])
+              for e in entries}
+    kept = [s for s in scenario.superquadrics if not (s.role == "obstacle" and s.frame == "world" and s.name in fitted)]
+    return dataclasses.replace(scenario, superquadrics=kept + list(fitted.values()))
+
+
 def reference_positions(scenario) -> dict:
     """Centres (m, W) of the scenario's hand-written obstacles: superquadrics and dynamic objects."""
     refs = {s.name: s.position for s in scenario.superquadrics if s.role == "obstacle" and s.frame == "world"}
