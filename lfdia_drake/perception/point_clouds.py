@@ -129,6 +129,26 @@ def _pose_from_numbers(path, field: str, values) -> np.ndarray:
     return pose_matrix(v[:3], v[3:])
 
 
+def _ascii_columns(path, data: bytes, body: int, n: int, names: list, what: str) -> dict:
+    """The ``n`` whitespace-separated rows after the header, by column name."""
+    try:
+        table = np.loadtxt(io.BytesIO(data[body:]), ndmin=2, max_rows=n)
+    except ValueError as exc:
+        raise PointCloudError(f"{path}: {what}: {exc}") from None
+    if table.shape != (n, len(names)):
+        raise PointCloudError(f"{path}: {what}: {table.shape[0]} rows of {table.shape[1]} values; "
+                              f"the header says {n} of {len(names)}")
+    return {name: table[:, k] for k, name in enumerate(names)}
+
+
+def _binary_records(path, data: bytes, body: int, n: int, dtype: np.dtype, what: str):
+    """The ``n`` packed records of ``dtype`` after the header."""
+    if len(data) - body < n * dtype.itemsize:
+        raise PointCloudError(f"{path}: truncated: {len(data) - body} bytes of {what}, "
+                              f"the header says {n} x {dtype.itemsize}")
+    return np.frombuffer(data, dtype=dtype, count=n, offset=body)
+
+
 def _read_ply(path: Path, data: bytes):
     lines, body = _header_lines(path, data, b"end_header", b"ply")
     fmt, elements, X_WC = None, [], None
@@ -164,21 +184,10 @@ def _read_ply(path: Path, data: bytes):
     if not {"x", "y", "z"} <= set(names):
         raise PointCloudError(f"{path}: vertex element has no x, y, z properties (has {names})")
     if fmt == "ascii":
-        try:
-            table = np.loadtxt(io.BytesIO(data[body:]), ndmin=2, max_rows=n)
-        except ValueError as exc:
-            raise PointCloudError(f"{path}: vertex data: {exc}") from None
-        if table.shape != (n, len(props)):
-            raise PointCloudError(f"{path}: {table.shape[0]} vertex rows of {table.shape[1]} values; "
-                                  f"the header says {n} of {len(props)}")
-        cols = {name: table[:, k] for k, name in enumerate(names)}
+        cols = _ascii_columns(path, data, body, n, names, "vertex data")
     else:
         order = "<" if fmt == "binary_little_endian" else ">"
-        dtype = np.dtype([(name, order + t) for name, t in props])
-        if len(data) - body < n * dtype.itemsize:
-            raise PointCloudError(f"{path}: truncated: {len(data) - body} bytes of vertex data, "
-                                  f"the header says {n} x {dtype.itemsize}")
-        cols = np.frombuffer(data, dtype=dtype, count=n, offset=body)
+        cols = _binary_records(path, data, body, n, np.dtype([(name, order + t) for name, t in props]), "vertex data")
     return np.stack([np.asarray(cols[k], float) for k in "xyz"], axis=1), X_WC
 
 
@@ -209,20 +218,10 @@ def _read_pcd(path: Path, data: bytes):
     mode = head["DATA"][0] if head["DATA"] else ""
     columns = [f"{f}_{k}" if c > 1 else f for f, _, c in layout for k in range(c)]
     if mode == "ascii":
-        try:
-            table = np.loadtxt(io.BytesIO(data[body:]), ndmin=2, max_rows=n)
-        except ValueError as exc:
-            raise PointCloudError(f"{path}: point data: {exc}") from None
-        if table.shape != (n, len(columns)):
-            raise PointCloudError(f"{path}: {table.shape[0]} rows of {table.shape[1]} values; "
-                                  f"the header says {n} of {len(columns)}")
-        cols = {name: table[:, k] for k, name in enumerate(columns)}
+        cols = _ascii_columns(path, data, body, n, columns, "point data")
     elif mode == "binary":
         dtype = np.dtype([(f, "<" + t, (c,)) if c > 1 else (f, "<" + t) for f, t, c in layout])
-        if len(data) - body < n * dtype.itemsize:
-            raise PointCloudError(f"{path}: truncated: {len(data) - body} bytes of point data, "
-                                  f"the header says {n} x {dtype.itemsize}")
-        cols = np.frombuffer(data, dtype=dtype, count=n, offset=body)
+        cols = _binary_records(path, data, body, n, dtype, "point data")
     else:
         raise PointCloudError(f"{path}: DATA '{mode}' is not supported (ascii, binary)")
     return np.stack([np.asarray(cols[k], float) for k in "xyz"], axis=1), X_WC
