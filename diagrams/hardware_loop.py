@@ -5,7 +5,9 @@ update (read state, check, clamp, servoJ) and whatever the user's Diagram
 computes; the loop then sleeps to the next slot. Tick cost and start jitter
 are recorded; a tick starting a whole period late counts as missed. The
 run ends at ``until``, on the first fault the session latched, or on
-Ctrl-C (the arm is stopped first).
+Ctrl-C, SIGTERM or SIGHUP (any KeyboardInterrupt: the arm is stopped with
+``servoStop`` first, the interrupt is kept in :attr:`HardwareRun.interrupt`
+for the caller to re-raise once it has written its report).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ class HardwareRun:
     tick_jitter_s: np.ndarray
     max_tracking_error_rad: float
     timing: dict = field(default_factory=dict)  # how the loop waited: spin_s, cpu, realtime_priority (applied?)
+    interrupt: BaseException | None = None  # the KeyboardInterrupt (Ctrl-C, a signal) that ended the run, if any
 
     def summary(self) -> dict:
         c, j = self.tick_cost_s, self.tick_jitter_s
@@ -119,12 +122,29 @@ def _run(simulator, session, *, until, period, spin_s, on_tick) -> HardwareRun:
             k += 1
             if on_tick is not None:
                 on_tick(k)
-    except KeyboardInterrupt:
-        session.stop(StopReason.INTERRUPTED, detail="Ctrl-C")
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (the CLI's Terminated): stop the arm first
+        interrupt = exc
+        session.stop(StopReason.INTERRUPTED, detail=interrupt_detail(exc))
+    else:
+        interrupt = None
     if session.stop_reason is None:
         session.stop(StopReason.FINISHED)
     cost, jitter = cost[:k], jitter[:k]
     return HardwareRun(stop_reason=session.stop_reason.value, detail=session.stop_detail,
                        duration_s=time.perf_counter() - start, ticks=k, sent=session.sent_count,
                        clamped=session.clamped_count, missed_ticks=int(np.sum(jitter > period)),
-                       tick_cost_s=cost, tick_jitter_s=jitter, max_tracking_error_rad=session.max_tracking_error)
+                       tick_cost_s=cost, tick_jitter_s=jitter, max_tracking_error_rad=session.max_tracking_error,
+                       interrupt=interrupt)
+
+
+def interrupt_detail(exc: BaseException) -> str:
+    """What interrupted: "SIGTERM" / "SIGHUP" for a signal (an exception with ``signum``), else "Ctrl-C"."""
+    import signal
+
+    signum = getattr(exc, "signum", None)
+    if signum is None:
+        return "Ctrl-C"
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"

@@ -18,10 +18,11 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
 from lfdia_drake.common import rotations as rot
-from lfdia_drake.diagrams.hardware_loop import HardwareRun, run_hardware
+from lfdia_drake.diagrams.hardware_loop import HardwareRun, interrupt_detail, run_hardware
 from lfdia_drake.diagrams.hardware_station import station_session
 from lfdia_drake.diagrams.reproduction import StationRun, start_configuration
 from lfdia_drake.diagrams.station import MakeStation
+from lfdia_drake.hardware.safety import StopReason
 from lfdia_drake.robot.collision import CollisionModel
 from lfdia_drake.systems.motion_generator import MotionGenerator
 from lfdia_drake.systems.pose_trajectory_source import PoseTrajectorySource
@@ -35,7 +36,9 @@ def run_on_rtde(t, positions, quaternions, scenario, *, robot_ip: str, verificat
     ``gripper`` (n,) the gripper signal in [0, 1], 1 = closed (as for
     :class:`PoseTrajectorySource`; None: always open); ``station`` an already built hardware station (else one is
     connected). The session is closed at the end (arm stopped, control
-    script stopped, connections closed).
+    script stopped, connections closed). An interrupt (Ctrl-C, SIGTERM)
+    while streaming ends the run (``HardwareRun.interrupt``); during the
+    moveJ to the start it is re-raised once the session is closed.
     """
     t = np.asarray(t, float)
     kin = CollisionModel(scenario).kinematics
@@ -65,7 +68,11 @@ def run_on_rtde(t, positions, quaternions, scenario, *, robot_ip: str, verificat
         simulator = Simulator(diagram)
         root = simulator.get_mutable_context()
         mg.set_initial_position(mg.GetMyMutableContextFromRoot(root), q0)
-        session.move_to_start(q0, verification=verification, confirmed=confirmed)
+        try:
+            session.move_to_start(q0, verification=verification, confirmed=confirmed)
+        except KeyboardInterrupt as exc:  # the blocking moveJ has returned: latch why before closing
+            session.stop(StopReason.INTERRUPTED, detail=f"{interrupt_detail(exc)} during the moveJ to the start")
+            raise
         simulator.Initialize()
         hw = run_hardware(simulator, session, until=source.end_time + settle_s, period=session.config.period,
                           spin_s=session.config.spin_s, realtime_priority=session.config.realtime_priority,

@@ -221,24 +221,74 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
 
 
 def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,
-                rtde_config=None) -> tuple:
-    """Play the closed-loop reproduction ``result`` on the UR arm at ``robot_ip``.
+                rtde_config=None, acceptance=None) -> tuple:
+    """Play the closed-loop reproduction ``result`` on the UR arm at ``robot_ip``; judge what the arm did.
 
     :func:`~lfdia_drake.diagrams.hardware_reproduction.run_on_rtde` moves
-    only when ``result``'s verification accepted the run and ``confirmed``;
-    its figures (stop reason, ticks, tick cost and jitter, measured tool
-    tracking error in m and rad) are added to the report under
-    ``hardware`` and ``out_dir/report.json`` is rewritten. Returns
+    only when ``result``'s verification accepted the run and ``confirmed``.
+    Its figures (stop reason, ticks, tick cost and jitter, measured tool
+    tracking error in m and rad) and the arm run's own verification
+    (:func:`~lfdia_drake.diagrams.hardware_verification.verify_arm_run`
+    with ``acceptance``; against the stand-in ``lfdia ur-sim`` also where its
+    simulated workpiece ended) go into ``out_dir/report.json`` under
+    ``hardware``, added to the report already there (the simulated run's,
+    kept whatever happens on the arm). A run that could not start, or was
+    interrupted (Ctrl-C, SIGTERM, SIGHUP: the arm is stopped first), is
+    written with its reason, then the error is raised again. Returns
     ``(hardware dict, StationRun)``.
     """
+    from lfdia_drake.common.errors import HardwareError
+    from lfdia_drake.diagrams.hardware_loop import interrupt_detail
     from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
 
     v, r = result.report["verification"], result.rollout
-    station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=robot_ip,
-                                  verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
-                                  confirmed=confirmed, gripper=r.gripper, rtde_config=rtde_config)
+    try:
+        station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=robot_ip,
+                                      verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
+                                      confirmed=confirmed, gripper=r.gripper, rtde_config=rtde_config)
+    except (HardwareError, KeyboardInterrupt) as exc:
+        reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else "not started"
+        detail = interrupt_detail(exc) + " before streaming" if isinstance(exc, KeyboardInterrupt) else str(exc)
+        _write_hardware(out_dir, result.report, {
+            "robot_ip": robot_ip, "stop_reason": reason, "detail": detail, "ticks": 0,
+            "verification": {"accepted": False, "refused_because": [f"{reason}: {detail}"]}})
+        raise
     dp, dq = station_run.tracking_error()
     hardware = dict(hw.summary(), robot_ip=robot_ip, max_tool_position_error_m=dp, max_tool_orientation_error_rad=dq)
-    result.report["hardware"] = hardware
-    write_json(Path(out_dir) / "report.json", result.report)
+    hardware["verification"] = _verify_on_arm(result, scenario, station_run, hw, robot_ip, acceptance)
+    _write_hardware(out_dir, result.report, hardware)
+    if hw.interrupt is not None:
+        raise hw.interrupt
     return hardware, station_run
+
+
+def _verify_on_arm(result, scenario, station_run, hw, robot_ip, acceptance) -> dict:
+    """:func:`verify_arm_run` of the arm run; the workpiece is read from the stand-in when it simulates one."""
+    from lfdia_drake.common.errors import HardwareError
+    from lfdia_drake.diagrams.hardware_verification import verify_arm_run
+    from lfdia_drake.hardware.connection import stand_in_state
+
+    workpiece = None
+    if hw.interrupt is None:
+        try:
+            state = stand_in_state(robot_ip)
+        except HardwareError:
+            state = None
+        workpiece = None if state is None else state.get("workpiece")
+    r = result.rollout
+    return verify_arm_run(station_run, hw, planned_t=r.t - r.t[0], planned_gripper=r.gripper,
+                          open_width_m=scenario.initial_gripper_opening, acceptance=acceptance, workpiece=workpiece)
+
+
+def _write_hardware(out_dir, report: dict, hardware: dict) -> None:
+    """Add ``hardware`` to ``out_dir/report.json`` (the completed report when it is there, else ``report``)."""
+    import json
+
+    path = Path(out_dir) / "report.json"
+    try:
+        on_disk = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        on_disk = None
+    base = on_disk if isinstance(on_disk, dict) and "schema" in on_disk else report
+    base["hardware"] = report["hardware"] = hardware
+    write_json(path, base)

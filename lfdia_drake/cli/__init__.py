@@ -9,10 +9,12 @@ notebooks and GUI call too.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import signal
 import sys
 
-from lfdia_drake.common.errors import CheckFailed, LfdiaError
+from lfdia_drake.common.errors import CheckFailed, LfdiaError, Terminated
 
 #: Exit codes of every subcommand (also in ``lfdia --help`` and docs/cli.md).
 EXIT_CODES = {
@@ -21,8 +23,13 @@ EXIT_CODES = {
     2: "bad input: a file, option or value was refused (the message names it)",
     3: "operating-system error: a file or folder could not be read or written",
     4: "out of memory or another resource limit",
+    129: "ended by SIGHUP (handled like Ctrl-C)",
     130: "interrupted (Ctrl-C); nothing half-written is left behind",
+    143: "ended by SIGTERM (handled like Ctrl-C)",
 }
+
+#: signals handled like Ctrl-C: they raise :class:`Terminated` in the main thread
+TERMINATING_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 # Order is the order in `lfdia --help`. Add a module here to add commands.
 SUBCOMMAND_MODULES = [
@@ -85,7 +92,8 @@ def main(argv=None) -> int:
 
     progress.configure(quiet=args.quiet)
     try:
-        result = args.func(args)
+        with _terminating_signals_raise():
+            result = args.func(args)
     except BaseException as exc:  # noqa: BLE001  (sorted into exit codes below; real bugs re-raised)
         code = _exit_code(exc)
         if args.debug or code is None:
@@ -95,8 +103,28 @@ def main(argv=None) -> int:
     return int(result or 0)
 
 
+@contextlib.contextmanager
+def _terminating_signals_raise():
+    """SIGTERM and SIGHUP raise :class:`Terminated` (a KeyboardInterrupt) while the command runs, so a
+    job cleans up as on Ctrl-C (the arm is stopped, staging removed); the previous handlers come back after."""
+    def handler(signum, frame):
+        raise Terminated(signum)
+
+    try:
+        previous = {s: signal.signal(s, handler) for s in TERMINATING_SIGNALS}
+    except ValueError:  # not the main thread: signals stay as they are
+        previous = {}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
 def _exit_code(exc: BaseException):
     """The documented exit code of an expected failure; None for a bug (traceback)."""
+    if isinstance(exc, Terminated):
+        return 128 + exc.signum
     if isinstance(exc, CheckFailed):
         return 1
     if isinstance(exc, LfdiaError):
@@ -112,7 +140,9 @@ def _exit_code(exc: BaseException):
 
 def _one_line(exc: BaseException) -> str:
     if isinstance(exc, KeyboardInterrupt):
-        return "interrupted"
+        what = f"terminated by {signal.Signals(exc.signum).name}" if isinstance(exc, Terminated) else "interrupted"
+        detail = " ".join(str(exc).split())
+        return f"{what}: {detail}" if detail else what
     if isinstance(exc, MemoryError):
         return ("out of memory" + (f" ({exc})" if str(exc) else "") +
                 "; try a shorter demonstration or fewer basis functions")

@@ -5,11 +5,13 @@
 [--gains GAINS.yaml] [--map MAP.npz] [--no-replay]`` runs
 :func:`lfdia_drake.apps.reproduce_job.run_reproduction` in simulation and
 writes ``report.json`` (with ``verification``), ``trajectory.csv``, plots
-and ``replay.html``. ``--backend rtde --robot-ip IP [--yes]`` then plays
-the accepted reproduction on the UR arm (:func:`run_on_rtde`: moveJ to the
-start after confirmation, servoJ streaming) and adds its figures to
-``report.json`` under ``hardware`` (stop reason, tick cost and jitter,
-measured tool tracking error).
+and ``replay.html``. ``--backend rtde --robot-ip IP [--yes]`` first checks
+that the operator can confirm and that the arm answers and is ready, then
+simulates, writes the simulated run and, when it was accepted and the
+operator confirmed, plays it on the UR arm (:func:`run_on_rtde`: moveJ to
+the start, servoJ streaming) and adds to ``report.json`` under ``hardware``
+its figures (stop reason, tick cost and jitter, measured tool tracking
+error) and its own verification (exit 1 when it refuses the arm run).
 """
 
 from __future__ import annotations
@@ -61,6 +63,12 @@ def register(subparsers) -> None:
     p.add_argument("--stale-s", type=float, default=0.05,
                    help="--backend rtde: stop the arm when the controller's clock stands still this long "
                         "(default 0.05 s)")
+    p.add_argument("--arm-max-tool-error-m", type=float, default=0.05, metavar="M",
+                   help="--backend rtde: the arm run is refused when the measured tool was further than this from "
+                        "the commanded pose (default 0.05 m)")
+    p.add_argument("--arm-max-missed-ticks", type=float, default=0.02, metavar="FRACTION",
+                   help="--backend rtde: the arm run is refused when more than this fraction of the 2 ms ticks "
+                        "started late (default 0.02)")
     p.set_defaults(func=cmd_reproduce)
 
 
@@ -125,21 +133,66 @@ def print_summary(report, out) -> None:
     print(f"wrote {out}/ ({', '.join(files)})")
 
 
-def _run_on_arm(args, scenario, result, staging) -> dict:
-    """--backend rtde: the accepted reproduction on the arm; its figures go into report.json ('hardware')."""
+def _check_arm_first(args) -> dict | None:
+    """--backend rtde, before the simulation: the confirmation path exists and the arm answers, ready.
+
+    No terminal to ask at and no ``--yes``: refused at once (exit 2), not
+    after the simulated run. The arm is probed with socket timeouts only
+    (:func:`~lfdia_drake.hardware.connection.probe_arm`: RTDE, dashboard and
+    script ports, robot mode RUNNING, safety status NORMAL).
+    """
     import sys
 
-    from lfdia_drake.apps.reproduce_job import play_on_arm
-    from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
+    from lfdia_drake.common.errors import HardwareError
+    from lfdia_drake.hardware.connection import probe_arm
 
-    confirmed = args.yes
-    if result.report["verification"]["accepted"] and not confirmed and sys.stdin.isatty():
-        confirmed = input(f"move the UR arm at {args.robot_ip}? [y/N] ").strip().lower() in ("y", "yes")
+    if args.backend != "rtde":
+        return None
+    if not args.yes and not sys.stdin.isatty():
+        raise InputError("--backend rtde: no terminal to confirm the arm's motion at; pass --yes to move it "
+                         "without asking")
+    try:
+        return probe_arm(args.robot_ip)
+    except HardwareError as exc:
+        raise HardwareError(f"--robot-ip {args.robot_ip}: {exc}") from None
+
+
+def _confirm(args) -> bool:
+    """The operator's yes, asked on its own line after the summary it is about (or ``--yes``)."""
+    import sys
+
+    if args.yes:
+        return True
+    sys.stdout.flush()
+    try:
+        answer = input(f"move the UR arm at {args.robot_ip} through this reproduction? [y/N] ")
+    except EOFError:
+        answer = ""
+    return answer.strip().lower() in ("y", "yes")
+
+
+def _run_on_arm(args, scenario, result) -> dict:
+    """--backend rtde: the accepted reproduction on the arm; its figures and verification go into
+    ``args.out/report.json`` ('hardware'), beside the simulated run's, which is already written."""
+    from lfdia_drake.apps.reproduce_job import play_on_arm
+    from lfdia_drake.common.errors import HardwareError
+    from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
+    from lfdia_drake.diagrams.hardware_verification import ArmAcceptance
+
+    if not _confirm(args):
+        raise HardwareError(f"the arm at {args.robot_ip} was not moved: the operator did not confirm "
+                            f"(the simulated run is in {args.out}/)")
     config = RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
                                controller_watchdog_hz=args.controller_watchdog_hz,
                                realtime_priority=args.realtime_priority, loop_cpu=args.loop_cpu)
-    return play_on_arm(result, scenario, staging, robot_ip=args.robot_ip, confirmed=confirmed,
-                       rtde_config=config)[0]
+    acceptance = ArmAcceptance(max_tool_position_error_m=args.arm_max_tool_error_m,
+                               max_missed_tick_fraction=args.arm_max_missed_ticks)
+    try:
+        return play_on_arm(result, scenario, args.out, robot_ip=args.robot_ip, confirmed=True,
+                           rtde_config=config, acceptance=acceptance)[0]
+    except KeyboardInterrupt as exc:  # the arm is stopped and the report written: say so in the exit line
+        exc.args = (f"the arm at {args.robot_ip} was stopped (servoStop); {args.out}/report.json has the run",)
+        raise
 
 
 def cmd_reproduce(args) -> int:
@@ -158,10 +211,15 @@ def cmd_reproduce(args) -> int:
         check_loop_cpu(args.loop_cpu, name="--loop-cpu")
     if not 0.5 <= args.controller_watchdog_hz <= 500.0:
         raise InputError(f"--controller-watchdog-hz {args.controller_watchdog_hz} must be in [0.5, 500]")
+    if not 0.0 < args.arm_max_tool_error_m <= 1.0:
+        raise InputError(f"--arm-max-tool-error-m {args.arm_max_tool_error_m} must be in (0, 1] m")
+    if not 0.0 < args.arm_max_missed_ticks <= 1.0:
+        raise InputError(f"--arm-max-missed-ticks {args.arm_max_missed_ticks} must be in (0, 1]")
     for name in ("loop_deadline_s", "stale_s"):
         value = getattr(args, name)
         if not 0.002 < value <= 5.0:
             raise InputError(f"--{name.replace('_', '-')} {value} must be in (0.002, 5] s")
+    _check_arm_first(args)  # before any long work: the confirmation path and the arm itself
     task = load_task(args.model)
     scenario = _scenario(args.scenario)
     relocation = relocation_from_args(task, args)
@@ -174,17 +232,26 @@ def cmd_reproduce(args) -> int:
         from lfdia_drake.demonstration.csv_format import read_demonstration
 
         demo = read_demonstration(args.demo)
-    with staged_output_dir(args.out) as staging, simulation_progress() as progress:
-        result = run_reproduction(task, scenario, staging, mode=args.mode, taus=taus, relocation=relocation,
-                                  field=field, scenes=scenes, skill_scenes=skill_scenes, hap_map=hap_map,
-                                  record=not args.no_replay, progress=progress, demo=demo)
-        hardware = None
-        if args.backend == "rtde" and result.report["verification"]["accepted"]:
-            hardware = _run_on_arm(args, scenario, result, staging)
+    with staged_output_dir(args.out) as staging:
+        with simulation_progress() as progress:
+            result = run_reproduction(task, scenario, staging, mode=args.mode, taus=taus, relocation=relocation,
+                                      field=field, scenes=scenes, skill_scenes=skill_scenes, hap_map=hap_map,
+                                      record=not args.no_replay, progress=progress, demo=demo)
+    # the simulated run is written (and stays, whatever happens on the arm); the prompt comes after its summary
     print_summary(result.report, args.out)
-    if hardware is not None:
-        print(f"UR arm at {hardware['robot_ip']}: {hardware['stop_reason']} after {hardware['ticks'] * 0.002:.1f} s; "
-              f"tool within {hardware['max_tool_position_error_m'] * 1e3:.1f} mm of the reproduction")
-        if hardware["stop_reason"] != "finished":
-            return 1
-    return 0 if result.report["verification"]["accepted"] else 1
+    if args.backend != "rtde" or not result.report["verification"]["accepted"]:
+        return 0 if result.report["verification"]["accepted"] else 1
+    return _report_arm(_run_on_arm(args, scenario, result))
+
+
+def _report_arm(hardware: dict) -> int:
+    """One line on what the arm did and whether its verification accepted it; the exit code."""
+    v = hardware["verification"]
+    print(f"UR arm at {hardware['robot_ip']}: {hardware['stop_reason']} after {hardware['ticks'] * 0.002:.1f} s; "
+          f"tool within {hardware['max_tool_position_error_m'] * 1e3:.1f} mm of the reproduction; "
+          f"{hardware['missed_ticks']} of {hardware['ticks']} ticks missed")
+    if v["accepted"]:
+        print("arm verification: accepted")
+        return 0
+    print("arm verification: REFUSED: " + "; ".join(v["refused_because"]))
+    return 1

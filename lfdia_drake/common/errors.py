@@ -87,3 +87,16 @@ class LfdiaWarning(UserWarning):
 
 class GuidanceError(LfdiaError):
     """An operator-interface action is not possible in the current state."""
+
+
+class Terminated(KeyboardInterrupt):
+    """The process was asked to end by a signal (SIGTERM, SIGHUP): handled like Ctrl-C.
+
+    Raised in the main thread by the CLI's signal handler, so every
+    ``except KeyboardInterrupt`` (the arm stopping, staging folders removed)
+    runs for it too; the CLI exits with 128 + ``signum``.
+    """
+
+    def __init__(self, signum: int, *args):
+        super().__init__(*args)
+        self.signum = int(signum)

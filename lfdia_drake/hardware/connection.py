@@ -65,6 +65,76 @@ def probe_dashboard(host: str, *, timeout_s: float = 2.0) -> str:
         return version
 
 
+def dashboard_lines(host: str, lines, *, timeout_s: float = 2.0) -> list:
+    """Send each of ``lines`` to the dashboard server (29999) on one connection; returns the replies."""
+    with _connect(host, DASHBOARD_PORT, timeout_s, "dashboard server") as s:
+        f = s.makefile("rb")
+        replies = []
+        try:
+            f.readline()  # greeting
+            for line in lines:
+                s.sendall(line.encode() + b"\n")
+                replies.append(f.readline().decode(errors="replace").strip())
+        except socket.timeout as exc:
+            raise HardwareError(f"dashboard server at {host}: no answer within {timeout_s:g} s") from exc
+        if any(not r for r in replies):
+            raise HardwareError(f"dashboard server at {host}: closed the connection")
+        return replies
+
+
+#: the stand-in's PolyscopeVersion reply ends with this (``lfdia ur-sim``; no UR controller says it)
+STAND_IN_MARK = "(lfdia ur-sim)"
+
+
+def probe_arm(host: str, *, timeout_s: float = 2.0) -> dict:
+    """Is the arm ready to be driven? Checked before any long work, with socket timeouts only.
+
+    The controller must answer on every port ur_rtde uses
+    (:func:`probe_controller`) and, on PolyScope 5 (the dashboard server),
+    be powered with its brakes released (``robotmode`` RUNNING) and its
+    safety status NORMAL (no protective or emergency stop). Returns
+    ``{controller_version, polyscope, robot_mode, safety_status, stand_in}``;
+    ``stand_in`` is True for ``lfdia ur-sim``. Raises HardwareError naming
+    what is wrong.
+    """
+    version = probe_controller(host, timeout_s=timeout_s)
+    info = {"controller_version": list(version), "polyscope": None, "robot_mode": None, "safety_status": None,
+            "stand_in": False}
+    if version[0] >= 10:  # PolyScope X has no dashboard server: its modes are checked when ur_rtde connects
+        return info
+    polyscope, mode, safety = dashboard_lines(host, ["PolyscopeVersion", "robotmode", "safetystatus"],
+                                              timeout_s=timeout_s)
+    info.update(polyscope=polyscope, robot_mode=mode.split(":", 1)[-1].strip(),
+                safety_status=safety.split(":", 1)[-1].strip(), stand_in=polyscope.endswith(STAND_IN_MARK))
+    if info["robot_mode"] != "RUNNING":
+        raise HardwareError(f"the arm at {host} is in robot mode {info['robot_mode']!r}, not RUNNING "
+                            "(power it on and release the brakes)")
+    if info["safety_status"] != "NORMAL":
+        raise HardwareError(f"the arm at {host} has safety status {info['safety_status']!r}, not NORMAL "
+                            "(clear the stop on the teach pendant)")
+    return info
+
+
+def stand_in_state(host: str, *, timeout_s: float = 5.0) -> dict | None:
+    """The stand-in's own state (``lfdia state``: plant, events, the simulated workpiece), None elsewhere.
+
+    Only ``lfdia ur-sim`` answers this (its PolyscopeVersion ends with
+    :data:`STAND_IN_MARK`); a real controller is not asked, and nothing of
+    the arm path needs it: it lets a run against the stand-in be judged by
+    where the simulated workpiece ended.
+    """
+    import json
+
+    (polyscope,) = dashboard_lines(host, ["PolyscopeVersion"], timeout_s=timeout_s)
+    if not polyscope.endswith(STAND_IN_MARK):
+        return None
+    (state,) = dashboard_lines(host, ["lfdia state"], timeout_s=timeout_s)
+    try:
+        return json.loads(state)
+    except ValueError as exc:
+        raise HardwareError(f"the stand-in at {host} answered 'lfdia state' with no JSON: {state[:80]!r}") from exc
+
+
 def probe_controller(host: str, *, timeout_s: float = 2.0, script: bool = True) -> tuple:
     """Probe every port ur_rtde will use; returns the controller version or raises HardwareError."""
     version = probe_rtde(host, timeout_s=timeout_s)

@@ -26,6 +26,7 @@ from lfdia_drake.hardware.ur_motion import JointMove, Trapezoid, limited_step, s
 
 MOVEJ, MOVEL, MOVEL_FK, SPEEDJ, SERVOJ = 1, 3, 4, 9, 11
 SPEED_STOP, SERVO_STOP, PROTECTIVE_STOP, STOPL, STOPJ, SET_WATCHDOG, STOP_SCRIPT = 15, 16, 31, 33, 34, 35, 255
+STOP_NAMES = {SPEED_STOP: "speedStop", SERVO_STOP: "servoStop", STOPL: "stopL", STOPJ: "stopJ"}
 #: commands the script runs without waiting for the client to clear them (rtde_control.script main loop)
 REALTIME_COMMANDS = {24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71}
 READY, DONE = 1, 2
@@ -188,6 +189,7 @@ class UrControllerModel:
             self.motion = ("speedj", (self._q_from_registers(), max(self._reg("double", 6), 1e-6)))
         elif cmd in (SPEED_STOP, SERVO_STOP, STOPJ, STOPL):
             self.motion = ("stop", max(self._reg("double", 0), 1e-3))
+            self._event(f"{STOP_NAMES[cmd]} at {self.motion[1]:g} rad/s^2")
             return cmd in (SPEED_STOP, SERVO_STOP) or sync
         elif cmd == SET_WATCHDOG:
             frequency = self._reg("double", 0)

@@ -1,0 +1,108 @@
+"""The arm run's own verification (issue 20): each check refuses a made-up run that breaks it, by name."""
+
+import numpy as np
+import pytest
+
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.diagrams.hardware_loop import HardwareRun
+from lfdia_drake.diagrams.hardware_verification import ArmAcceptance, gripper_events, verify_arm_run
+from lfdia_drake.diagrams.reproduction import StationRun
+
+OPEN = 0.1
+T = np.arange(0.0, 10.0, 0.01)
+#: the streamed gripper signal: closed from 3 s to 7 s
+PLANNED = ((T >= 3.0) & (T < 7.0)).astype(float)
+IDENTITY = np.tile([1.0, 0.0, 0.0, 0.0], (len(T), 1))
+
+
+def _station_run(*, offset_m=0.0, close_s=3.02, open_s=7.01, closes=True):
+    path = np.c_[0.4 + 0.01 * T, np.zeros_like(T), 0.3 * np.ones_like(T)]
+    tool = path + np.array([0.0, 0.0, offset_m])
+    closed = (T >= close_s) & (T < open_s) if closes else np.zeros(len(T), bool)
+    return StationRun(t=T, q=np.zeros((len(T), 6)), tool_positions=tool, tool_quaternions=IDENTITY,
+                      commanded_positions=path, commanded_quaternions=IDENTITY, ik_ok=True,
+                      gripper_opening=np.where(closed, 0.0, OPEN))
+
+
+def _hw(*, ticks=5000, missed=0, stop="finished", joint_error=0.01):
+    return HardwareRun(stop_reason=stop, detail="", duration_s=ticks * 0.002, ticks=ticks, sent=ticks, clamped=0,
+                       missed_ticks=missed, tick_cost_s=np.zeros(ticks), tick_jitter_s=np.zeros(ticks),
+                       max_tracking_error_rad=joint_error)
+
+
+IN_JIG = {"workpiece_in_jig_error_m": 0.0016, "workpiece_in_jig_yaw_error_deg": 1.3, "grasped": False}
+
+
+def _verify(run=None, hw=None, **kw):
+    return verify_arm_run(run or _station_run(), hw or _hw(), planned_t=T, planned_gripper=PLANNED,
+                          open_width_m=OPEN, **kw)
+
+
+def test_a_run_that_did_what_was_planned_is_accepted():
+    v = _verify(workpiece=IN_JIG)
+    assert v["accepted"] and v["refused_because"] == []
+    assert [e["event"] for e in v["gripper"]["measured"]] == ["close", "open"]
+    assert v["gripper"]["planned"] == [{"event": "close", "t_s": pytest.approx(3.0)},
+                                       {"event": "open", "t_s": pytest.approx(7.0)}]
+    assert v["gripper"]["worst_offset_s"] == pytest.approx(0.02)
+    assert v["workpiece"]["observed"] and v["tracking"]["tool_position_error_m"]["max"] == pytest.approx(0.0)
+    assert not _verify()["workpiece"]["observed"]  # nothing measured the workpiece: not judged
+
+
+def test_missed_ticks_over_the_fraction_refuse_the_run():
+    """The issue's run: 11,239 of 14,875 ticks missed was reported as a success."""
+    v = _verify(hw=_hw(ticks=14875, missed=11239))
+    assert not v["accepted"] and v["missed_tick_fraction"] == pytest.approx(11239 / 14875)
+    assert v["refused_because"] == ["timing: 11239 of 14875 ticks missed (75.6%, limit 2.0%)"]
+    assert _verify(hw=_hw(ticks=1000, missed=20))["accepted"]  # 2.0 % is still within
+
+
+def test_tool_far_from_the_commanded_pose_refuses_the_run():
+    v = _verify(run=_station_run(offset_m=0.06))
+    assert v["accepted"] is False and v["refused_because"] == [
+        "tracking: tool 60.0 mm from the commanded pose at t = 0.00 s (limit 50 mm)"]
+    assert v["tracking"]["tool_position_error_m"]["max"] == pytest.approx(0.06)
+    tight = ArmAcceptance(max_tool_position_error_m=0.04)
+    assert _verify(run=_station_run(offset_m=0.047), acceptance=tight)["refused_because"][0].startswith(
+        "tracking: tool 47.0 mm")  # the issue's "tool within 47.0 mm", under a tighter limit
+    assert _verify(run=_station_run(offset_m=0.03))["accepted"]
+    assert "joint 0.200 rad" in " ".join(_verify(hw=_hw(joint_error=0.2))["refused_because"])
+
+
+def test_gripper_events_must_come_as_planned_and_on_time():
+    late = _verify(run=_station_run(close_s=3.4))
+    assert late["refused_because"] == ["gripper: close planned at 3.00 s, measured at 3.40 s "
+                                       "(+0.40 s, tolerance 0.15 s)"]
+    never = _verify(run=_station_run(closes=False))
+    assert never["refused_because"] == ["gripper: planned close at 3.00 s not measured",
+                                        "gripper: planned open at 7.00 s not measured"]
+
+
+def test_workpiece_not_in_its_place_refuses_the_run():
+    """The issue's dice, never grasped, 0.318 m from the jig, as the stand-in reports it."""
+    v = _verify(workpiece={"workpiece_in_jig_error_m": 0.318, "workpiece_in_jig_yaw_error_deg": 0.0,
+                           "grasped": False})
+    assert v["refused_because"] == ["workpiece: 318.0 mm / 0.0 deg from its place in the jig "
+                                    "(tolerance 5 mm / 5 deg)"]
+    held = _verify(workpiece=dict(IN_JIG, grasped=True))
+    assert held["refused_because"] == ["workpiece: still held by the gripper at the end"]
+
+
+def test_a_stopped_run_is_refused_and_only_the_events_before_the_stop_are_expected():
+    stopped = _station_run()
+    keep = T < 5.0
+    stopped = StationRun(t=T[keep], q=stopped.q[keep], tool_positions=stopped.tool_positions[keep],
+                         tool_quaternions=IDENTITY[keep], commanded_positions=stopped.commanded_positions[keep],
+                         commanded_quaternions=IDENTITY[keep], ik_ok=True, gripper_opening=stopped.gripper_opening[keep])
+    v = _verify(run=stopped, hw=_hw(stop="interrupted", ticks=2500))
+    assert v["refused_because"] == ["stopped: interrupted"]
+    assert [e["event"] for e in v["gripper"]["planned"]] == ["close"]
+
+
+def test_gripper_events_and_acceptance_limits():
+    assert gripper_events([0, 1, 2, 3], [False, True, True, False]) == [{"event": "close", "t_s": 1.0},
+                                                                        {"event": "open", "t_s": 3.0}]
+    with pytest.raises(InputError, match="max_missed_tick_fraction = 2"):
+        ArmAcceptance(max_missed_tick_fraction=2)
+    with pytest.raises(InputError, match="max_tool_position_error_m = nan"):
+        ArmAcceptance(max_tool_position_error_m=float("nan"))
