@@ -1,8 +1,14 @@
 """``lfdia reproduce --backend rtde`` against ``lfdia ur-sim`` simulating the dice: the example task ends with the
-dice in the jig, judged from the stand-in's own plant (issue 11)."""
+dice in the jig, judged from the stand-in's own plant (issue 11); the arm run's own verification, the checks
+before the simulation, SIGTERM mid-run (issue 20)."""
 
 import json
 import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +18,7 @@ from lfdia_drake.apps.example_job import BLOCK_GAINS, SCENARIO, relocation_of
 from lfdia_drake.cli import main
 from lfdia_drake.data import example_path
 from lfdia_drake.mtm.task import load_task, yaw_of
-from tests.ur_sim_fixtures import sim_state, ur_sim
+from tests.ur_sim_fixtures import random_loopback, sim_state, ur_sim, wait_until
 
 pytest.importorskip("rtde_control")
 
@@ -22,29 +28,65 @@ def _xyz_yaw(pose) -> str:
     return ",".join(f"{v:.5f}" for v in (*p, np.degrees(yaw_of(q))))
 
 
-@pytest.mark.timeout(400)  # about 30 s of real-time arm motion after the simulated run
-def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys):
-    task_file = tmp_path / "task.json"
+@pytest.fixture(scope="module")
+def learned(tmp_path_factory):
+    """``(task file, relocation arguments, gains file)`` of the README's example task."""
+    tmp = tmp_path_factory.mktemp("learned")
+    task_file = tmp / "task.json"
     assert main(["learn", str(example_path("pick_and_place.csv")), "--out", str(task_file)]) == 0
     reloc = relocation_of(load_task(task_file))
     moved = ["--workpiece", _xyz_yaw(reloc.workpiece), "--assembly-point", _xyz_yaw(reloc.assembly_point)]
-    gains = tmp_path / "gains.yaml"
+    gains = tmp / "gains.yaml"
     gains.write_text(yaml.safe_dump(BLOCK_GAINS))
+    return task_file, moved, gains
+
+
+#: a functional run on a shared 2-core machine: the watchdogs are tested in test_hardware_station.py, the arm
+#: verification's limits in test_hardware_verification.py. Widened here: the loop's deadline and the stale clock,
+#: the controller's watchdog, the missed-tick fraction (a starved loop runs late all along: 96 % of its ticks
+#: were late at a load of 7) and the tool error (4 to 9 cm at worst were seen at load 8); the gripper events and
+#: the stand-in's dice are judged with their default tolerances.
+TOLERANT = ["--loop-deadline-s", "0.5", "--stale-s", "0.5", "--controller-watchdog-hz", "2",
+            "--arm-max-missed-ticks", "1", "--arm-max-tool-error-m", "0.15"]
+
+
+class _Terminal:
+    """A stdin that says it is a terminal (input() itself is replaced)."""
+
+    def isatty(self):
+        return True
+
+
+@pytest.mark.timeout(400)  # about 30 s of real-time arm motion after the simulated run
+def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys, monkeypatch, learned):
+    task_file, moved, gains = learned
+    reloc = relocation_of(load_task(task_file))
     out = tmp_path / "run"
     cores = os.sched_getaffinity(0)
     own_core = ["--loop-cpu", str(max(cores))] if len(cores) > 1 else []  # the 2 ms loop on a core of its own
+    asked = []
+
+    def answer(prompt):  # the operator answers once the summary and the verification were shown
+        asked.append((capsys.readouterr().out, prompt))
+        return "y"
+
+    monkeypatch.setattr(sys, "stdin", _Terminal())
+    monkeypatch.setattr("builtins.input", answer)
     with ur_sim(SCENARIO, extra=["--task", str(task_file), *moved]) as host:
         before = sim_state(host)["workpiece"]
-        # a functional run on a shared 2-core machine: the watchdogs are tested in test_hardware_station.py
         code = main(["reproduce", str(task_file), "--scenario", SCENARIO, "--out", str(out), *moved,
                      "--gains", str(gains), "--no-replay", "--demo", str(example_path("pick_and_place.csv")),
-                     "--backend", "rtde", "--robot-ip", host, "--yes",
-                     "--loop-deadline-s", "0.5", "--stale-s", "0.5", "--controller-watchdog-hz", "2", *own_core])
+                     "--backend", "rtde", "--robot-ip", host, *TOLERANT, *own_core])
         after = sim_state(host)
     report = json.loads((out / "report.json").read_text())
     hw = report["hardware"]
     assert code == 0 and hw["stop_reason"] == "finished", (hw, after["events"])
     assert "finished after" in capsys.readouterr().out
+    # issue 24: asked once, after the skill table and the verification it is about, on a line of its own
+    [(shown, prompt)] = asked
+    assert "skill " in shown and shown.rstrip("\n").endswith(f"wrote {out}/ (report.json, task_time.png, "
+                                                               "trajectory.csv)")
+    assert "verification: accepted" in shown and shown.endswith("\n") and host in prompt
     # the stand-in's dice started where the relocation put it, on the bench, not grasped
     assert np.linalg.norm(np.array(before["p"][:2]) - reloc.workpiece[0][:2]) < 1e-3 and not before["grasped"]
     # ... was grasped once and released once through the tool output, and rests in the relocated jig
@@ -55,7 +97,16 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys):
     assert np.linalg.norm(np.array(wp["p"]) - before["p"]) > 0.25  # carried, not pushed
     assert not after["protective_stopped"]
     # the simulated run's verification and the arm's measured tracking are both in the report
-    assert report["verification"]["accepted"] and hw["max_tool_position_error_m"] < 0.15
+    assert report["verification"]["accepted"] and report["complete"] and hw["max_tool_position_error_m"] < 0.15
+    # the arm run's own verification: the gripper closed and opened when the streamed signal did, and the
+    # stand-in's dice (read from it, not from the client) is where the stand-in's state says
+    av = hw["verification"]
+    assert av["accepted"] and av["refused_because"] == []
+    assert [e["event"] for e in av["gripper"]["measured"]] == ["close", "open"] == \
+        [e["event"] for e in av["gripper"]["planned"]]
+    assert av["workpiece"]["observed"] and av["workpiece"]["in_jig_error_m"] == pytest.approx(
+        wp["workpiece_in_jig_error_m"], abs=1e-4)
+    assert av["missed_tick_fraction"] == pytest.approx(hw["missed_ticks"] / hw["ticks"])
     # how the loop was timed: on its own core, busy-waiting the whole period
     if own_core:
         assert hw["timing"]["cpu"] == max(cores) and hw["timing"]["spin_s"] == hw["timing"]["period_s"] == 0.002
@@ -63,3 +114,86 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys):
     final = report["skills"][-1]["deviation"]
     assert all(s["deviation"]["max_m"] > 0 for s in report["skills"])
     assert final["reference_object"] == "workpiece_final" and not final["moves_towards_released_object"]
+
+
+def _reproduce_args(learned, out, host):
+    task_file, moved, gains = learned
+    return ["reproduce", str(task_file), "--scenario", SCENARIO, "--out", str(out), *moved, "--gains", str(gains),
+            "--no-replay", "--backend", "rtde", "--robot-ip", host]
+
+
+def test_no_terminal_and_no_yes_or_no_arm_are_refused_before_the_simulation(tmp_path, capsys, monkeypatch,
+                                                                            learned):
+    """Both are found before the 30 s simulation: exit 2, nothing written."""
+    monkeypatch.setattr(sys, "stdin", open(os.devnull))  # not a terminal
+    out = tmp_path / "run"
+    assert main(_reproduce_args(learned, out, random_loopback())) == 2
+    assert "no terminal to confirm" in capsys.readouterr().err and not out.exists()
+    host = random_loopback()  # nobody listens there: the probe fails at once
+    assert main([*_reproduce_args(learned, out, host), "--yes"]) == 2
+    err = capsys.readouterr().err
+    assert f"--robot-ip {host}: RTDE at {host}:30004: cannot connect" in err and not out.exists()
+    assert "closed loop" not in capsys.readouterr().out
+
+
+def _wait_for(predicate, timeout_s, proc):
+    """Poll ``predicate`` until true; fail if ``proc`` ended first or the time is up."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, "lfdia reproduce ended before the arm moved"
+        if predicate():
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"not within {timeout_s} s")
+
+
+@pytest.mark.timeout(400)  # the simulated run (about a minute under load), then a few seconds on the arm
+def test_sigterm_mid_run_stops_the_arm_and_writes_the_report(tmp_path, learned):
+    out = tmp_path / "run"
+    with ur_sim(SCENARIO) as host:
+        with open(tmp_path / "stdout", "w") as stdout, open(tmp_path / "stderr", "w") as stderr:
+            proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", *_reproduce_args(learned, out, host),
+                                     "--yes", *TOLERANT], stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr,
+                                    cwd=Path(__file__).parents[1])
+            try:
+                armed = (lambda: any("RTDE watchdog set" in text for _, text in sim_state(host)["events"]))
+                _wait_for(armed, 300, proc)  # moveJ done, the station streams
+                _wait_for(lambda: max(abs(v) for v in sim_state(host)["qd"]) > 1e-3, 30, proc)  # the arm moves
+                proc.send_signal(signal.SIGTERM)
+                code = proc.wait(60)
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait(10)
+        events = [text for _, text in sim_state(host)["events"]]
+        assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 5.0)  # the arm stops
+    err = (tmp_path / "stderr").read_text()
+    assert code == 128 + signal.SIGTERM == 143, err[-2000:]
+    # the stand-in was stopped by the client's servoStop (a latched stop), before the script was stopped
+    stop = next(i for i, text in enumerate(events) if text.startswith("servoStop"))
+    assert stop > next(i for i, text in enumerate(events) if "RTDE watchdog set" in text)
+    assert not any("watchdog:" in text for text in events[:stop])
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("lfdia reproduce: terminated by SIGTERM: the arm at") and "servoStop" in last
+    report = json.loads((out / "report.json").read_text())
+    hw = report["hardware"]
+    assert report["verification"]["accepted"] and report["complete"]  # the simulated run is kept
+    assert hw["stop_reason"] == "interrupted" and hw["detail"] == "SIGTERM" and 0 < hw["ticks"] < 14875
+    assert not hw["verification"]["accepted"]
+    assert hw["verification"]["refused_because"][0] == "stopped: interrupted (SIGTERM)"
+
+
+def test_sighup_is_handled_like_ctrl_c_with_exit_129(tmp_path):
+    """A command that SIGHUP interrupts ends with 129 and one line, not the default death by signal."""
+    script = ("import os, signal, sys, time\n"
+              "import lfdia_drake.cli.reproduce_commands as rc\n"
+              "def command(args):\n"
+              "    os.kill(os.getpid(), signal.SIGHUP)\n"
+              "    time.sleep(60)\n"
+              "rc.cmd_reproduce = command\n"
+              "from lfdia_drake.cli import main\n"
+              "sys.exit(main(['reproduce', 'task.json', '--scenario', 'x', '--out', 'out']))\n")
+    child = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
+                           cwd=Path(__file__).parents[1])
+    assert child.returncode == 128 + signal.SIGHUP == 129, child.stderr[-2000:]
+    assert child.stderr.strip().splitlines()[-1] == "lfdia reproduce: terminated by SIGHUP"
