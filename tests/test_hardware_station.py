@@ -280,6 +280,11 @@ def test_a_silent_peer_times_out_instead_of_hanging(scenario):
 
 
 def test_emergency_stop_mid_run_ends_the_run_with_the_reason(scenario, host):
+    from lfdia_drake.hardware.connection import probe_arm, stand_in_state
+
+    ready = probe_arm(host)  # what `lfdia reproduce --backend rtde` checks before its simulation
+    assert ready["robot_mode"] == "RUNNING" and ready["safety_status"] == "NORMAL" and ready["stand_in"]
+    assert stand_in_state(host)["program_running"] in (True, False)  # the stand-in-only query answers
     try:
         with _session(scenario, host) as (station, session, q0):
             sim = _diagram(station, ([0.0, 3.0], np.c_[q0, q0 - 0.2]))
@@ -290,6 +295,8 @@ def test_emergency_stop_mid_run_ends_the_run_with_the_reason(scenario, host):
             assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
             with pytest.raises(HardwareError, match="emergency stop before moveJ"):
                 session.move_to_start(q0, verification=PASSED, confirmed=True)
+            with pytest.raises(HardwareError, match="safety status 'ROBOT_EMERGENCY_STOP', not NORMAL"):
+                probe_arm(host)
     finally:
         dashboard(host, "lfdia release emergency stop")
 
@@ -317,3 +324,24 @@ def test_run_on_rtde_plays_a_tool_trajectory_and_reports_tracking(scenario, host
     assert dp < 0.03 and dq < 0.03  # servoJ lag of 0.1 s at the 0.094 m/s peak speed: ~1 cm (+ load)
     assert np.linalg.norm(run.tool_positions[-1] - positions[-1]) < 3e-3
     assert run.gripper_opening[-1] == 0.0 and run.gripper_opening[0] > 0.05
+
+
+def test_a_terminating_signal_mid_run_stops_the_arm_with_servostop(scenario, host):
+    """Any KeyboardInterrupt (here the CLI's Terminated for SIGTERM) ends the run: servoStop, then the reason."""
+    from lfdia_drake.common.errors import Terminated
+
+    def on_tick(k):
+        if k == 200:
+            raise Terminated(signal.SIGTERM)
+
+    with _session(scenario, host) as (station, session, q0):
+        sim = _diagram(station, ([0.0, 2.0], np.c_[q0, q0 + 0.3]))
+        t_start = sim_state(host)["t"]  # the stand-in's clock: its events of this run come after
+        session.move_to_start(q0, verification=PASSED, confirmed=True)
+        run = run_hardware(sim, session, until=2.0, on_tick=on_tick)
+        assert run.stop_reason == "interrupted" and run.detail == "SIGTERM" and run.ticks == 200
+        assert isinstance(run.interrupt, Terminated) and run.interrupt.signum == signal.SIGTERM
+        events = [text for t, text in sim_state(host)["events"] if t > t_start]
+        assert any(text.startswith("servoStop at 4 rad/s^2") for text in events)  # the station's stop_deceleration
+        assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
+        assert sim_state(host)["program_running"]  # a servoStop, not the program ending: the session still holds it

@@ -43,10 +43,11 @@ def learned(tmp_path_factory):
 
 #: a functional run on a shared 2-core machine: the watchdogs are tested in test_hardware_station.py, the arm
 #: verification's limits in test_hardware_verification.py. Widened here: the loop's deadline and the stale clock,
-#: the controller's watchdog, the missed-tick fraction (a starved loop runs late all along: 96 % of its ticks
+#: the controller's watchdog to its slowest, 0.5 Hz (2 Hz stopped a run at a load of 9: a 0.5 s gap), the
+#: missed-tick fraction (a starved loop runs late all along: 96 % of its ticks
 #: were late at a load of 7) and the tool error (4 to 9 cm at worst were seen at load 8); the gripper events and
 #: the stand-in's dice are judged with their default tolerances.
-TOLERANT = ["--loop-deadline-s", "0.5", "--stale-s", "0.5", "--controller-watchdog-hz", "2",
+TOLERANT = ["--loop-deadline-s", "2", "--stale-s", "2", "--controller-watchdog-hz", "0.5",
             "--arm-max-missed-ticks", "1", "--arm-max-tool-error-m", "0.15"]
 
 
@@ -178,9 +179,10 @@ def test_sigterm_mid_run_stops_the_arm_and_writes_the_report(tmp_path, learned):
     report = json.loads((out / "report.json").read_text())
     hw = report["hardware"]
     assert report["verification"]["accepted"] and report["complete"]  # the simulated run is kept
-    assert hw["stop_reason"] == "interrupted" and hw["detail"] == "SIGTERM" and 0 < hw["ticks"] < 14875
+    # (a servoStop the loaded stand-in acknowledged late would add a note to the detail)
+    assert hw["stop_reason"] == "interrupted" and hw["detail"].startswith("SIGTERM") and 0 < hw["ticks"] < 14875
     assert not hw["verification"]["accepted"]
-    assert hw["verification"]["refused_because"][0] == "stopped: interrupted (SIGTERM)"
+    assert hw["verification"]["refused_because"][0].startswith("stopped: interrupted (SIGTERM")
 
 
 def test_sighup_is_handled_like_ctrl_c_with_exit_129(tmp_path):
