@@ -67,7 +67,11 @@ def test_exit_codes_of_each_failure_class():
     assert _exit_code(PermissionError(13, "Permission denied", "f")) == 3
     assert _exit_code(MemoryError()) == 4 and _exit_code(KeyboardInterrupt()) == 130
     assert _exit_code(ZeroDivisionError()) is None  # a bug: traceback
-    assert set(EXIT_CODES) == {0, 1, 2, 3, 4, 130}
+    assert set(EXIT_CODES) == {0, 1, 2, 3, 4, 129, 130, 143}
+    from lfdia_drake.common.errors import Terminated
+
+    assert _exit_code(Terminated(15)) == 143 and _exit_code(Terminated(1)) == 129  # 128 + signal number
+    assert _one_line(Terminated(15)) == "terminated by SIGTERM"
     assert "out of memory" in _one_line(MemoryError("Unable to allocate 81.9 GiB"))
     assert _one_line(PermissionError(13, "Permission denied", "f")) == "error: 'f': Permission denied"
 
