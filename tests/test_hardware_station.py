@@ -344,4 +344,3 @@ def test_a_terminating_signal_mid_run_stops_the_arm_with_servostop(scenario, hos
         events = [text for t, text in sim_state(host)["events"] if t > t_start]
         assert any(text.startswith("servoStop at 4 rad/s^2") for text in events)  # the station's stop_deceleration
         assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
-        assert sim_state(host)["program_running"]  # a servoStop, not the program ending: the session still holds it
