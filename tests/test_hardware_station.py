@@ -28,9 +28,9 @@ from tests.ur_sim_fixtures import dashboard, random_loopback, sim_state, sim_tar
 pytest.importorskip("rtde_control")
 PASSED = {"passed": True}
 #: watchdogs widened (defaults: 0.02 s deadline, 0.05 s stale clock, 10 Hz controller watchdog) so that a
-#: loaded, shared test machine (load averages of 7 on 2 cores were seen) does not trip them in the
-#: functional tests; the watchdog tests set tight values themselves
-TOLERANT = {"deadline_s": 0.3, "stale_s": 0.3, "controller_watchdog_hz": 3.0}
+#: loaded, shared test machine (load averages of 7 on 2 cores were seen; at 10, a 0.3 s stale clock stopped the
+#: tool-trajectory run) does not trip them in the functional tests; the watchdog tests set tight values themselves
+TOLERANT = {"deadline_s": 1.0, "stale_s": 1.0, "controller_watchdog_hz": 1.0}
 
 
 @pytest.fixture(scope="module")
