@@ -106,3 +106,19 @@ def test_gripper_events_and_acceptance_limits():
         ArmAcceptance(max_missed_tick_fraction=2)
     with pytest.raises(InputError, match="max_tool_position_error_m = nan"):
         ArmAcceptance(max_tool_position_error_m=float("nan"))
+
+
+def test_the_cli_exits_1_naming_the_reasons_of_a_refused_arm_run(capsys):
+    """The issue's run as `lfdia reproduce` reports it: no longer "finished ... exit 0"."""
+    from lfdia_drake.cli.reproduce_commands import _report_arm
+
+    hw = _hw(ticks=14875, missed=11239)
+    v = _verify(hw=hw, workpiece={"workpiece_in_jig_error_m": 0.318, "workpiece_in_jig_yaw_error_deg": 0.0,
+                                  "grasped": False})
+    hardware = dict(hw.summary(), robot_ip="127.0.0.9", max_tool_position_error_m=0.047, verification=v)
+    assert _report_arm(hardware) == 1
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last == ("arm verification: REFUSED: timing: 11239 of 14875 ticks missed (75.6%, limit 2.0%); "
+                    "workpiece: 318.0 mm / 0.0 deg from its place in the jig (tolerance 5 mm / 5 deg)")
+    hardware["verification"] = _verify(workpiece=IN_JIG)
+    assert _report_arm(hardware) == 0 and "arm verification: accepted" in capsys.readouterr().out

@@ -101,6 +101,7 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys, mo
     assert report["verification"]["accepted"] and report["complete"] and hw["max_tool_position_error_m"] < 0.15
     # the arm run's own verification: the gripper closed and opened when the streamed signal did, and the
     # stand-in's dice (read from it, not from the client) is where the stand-in's state says
+    assert hw["controller"]["stand_in"] and hw["controller"]["robot_mode"] == "RUNNING"  # probed first
     av = hw["verification"]
     assert av["accepted"] and av["refused_because"] == []
     assert [e["event"] for e in av["gripper"]["measured"]] == ["close", "open"] == \

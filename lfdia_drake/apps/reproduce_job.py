@@ -221,7 +221,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
 
 
 def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,
-                rtde_config=None, acceptance=None) -> tuple:
+                rtde_config=None, acceptance=None, controller: dict | None = None) -> tuple:
     """Play the closed-loop reproduction ``result`` on the UR arm at ``robot_ip``; judge what the arm did.
 
     :func:`~lfdia_drake.diagrams.hardware_reproduction.run_on_rtde` moves
@@ -234,8 +234,9 @@ def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confi
     ``hardware``, added to the report already there (the simulated run's,
     kept whatever happens on the arm). A run that could not start, or was
     interrupted (Ctrl-C, SIGTERM, SIGHUP: the arm is stopped first), is
-    written with its reason, then the error is raised again. Returns
-    ``(hardware dict, StationRun)``.
+    written with its reason, then the error is raised again. ``controller``
+    (what :func:`~lfdia_drake.hardware.connection.probe_arm` found) goes
+    into ``hardware.controller``. Returns ``(hardware dict, StationRun)``.
     """
     from lfdia_drake.common.errors import HardwareError
     from lfdia_drake.diagrams.hardware_loop import interrupt_detail
@@ -250,11 +251,12 @@ def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confi
         reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else "not started"
         detail = interrupt_detail(exc) + " before streaming" if isinstance(exc, KeyboardInterrupt) else str(exc)
         _write_hardware(out_dir, result.report, {
-            "robot_ip": robot_ip, "stop_reason": reason, "detail": detail, "ticks": 0,
+            "robot_ip": robot_ip, "controller": controller, "stop_reason": reason, "detail": detail, "ticks": 0,
             "verification": {"accepted": False, "refused_because": [f"{reason}: {detail}"]}})
         raise
     dp, dq = station_run.tracking_error()
-    hardware = dict(hw.summary(), robot_ip=robot_ip, max_tool_position_error_m=dp, max_tool_orientation_error_rad=dq)
+    hardware = dict(hw.summary(), robot_ip=robot_ip, controller=controller, max_tool_position_error_m=dp,
+                    max_tool_orientation_error_rad=dq)
     hardware["verification"] = _verify_on_arm(result, scenario, station_run, hw, robot_ip, acceptance)
     _write_hardware(out_dir, result.report, hardware)
     if hw.interrupt is not None:

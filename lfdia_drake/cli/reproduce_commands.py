@@ -171,7 +171,7 @@ def _confirm(args) -> bool:
     return answer.strip().lower() in ("y", "yes")
 
 
-def _run_on_arm(args, scenario, result) -> dict:
+def _run_on_arm(args, scenario, result, controller) -> dict:
     """--backend rtde: the accepted reproduction on the arm; its figures and verification go into
     ``args.out/report.json`` ('hardware'), beside the simulated run's, which is already written."""
     from lfdia_drake.apps.reproduce_job import play_on_arm
@@ -189,7 +189,7 @@ def _run_on_arm(args, scenario, result) -> dict:
                                max_missed_tick_fraction=args.arm_max_missed_ticks)
     try:
         return play_on_arm(result, scenario, args.out, robot_ip=args.robot_ip, confirmed=True,
-                           rtde_config=config, acceptance=acceptance)[0]
+                           rtde_config=config, acceptance=acceptance, controller=controller)[0]
     except KeyboardInterrupt as exc:  # the arm is stopped and the report written: say so in the exit line
         exc.args = (f"the arm at {args.robot_ip} was stopped (servoStop); {args.out}/report.json has the run",)
         raise
@@ -219,7 +219,7 @@ def cmd_reproduce(args) -> int:
         value = getattr(args, name)
         if not 0.002 < value <= 5.0:
             raise InputError(f"--{name.replace('_', '-')} {value} must be in (0.002, 5] s")
-    _check_arm_first(args)  # before any long work: the confirmation path and the arm itself
+    controller = _check_arm_first(args)  # before any long work: the confirmation path and the arm itself
     task = load_task(args.model)
     scenario = _scenario(args.scenario)
     relocation = relocation_from_args(task, args)
@@ -241,7 +241,7 @@ def cmd_reproduce(args) -> int:
     print_summary(result.report, args.out)
     if args.backend != "rtde" or not result.report["verification"]["accepted"]:
         return 0 if result.report["verification"]["accepted"] else 1
-    return _report_arm(_run_on_arm(args, scenario, result))
+    return _report_arm(_run_on_arm(args, scenario, result, controller))
 
 
 def _report_arm(hardware: dict) -> int:
