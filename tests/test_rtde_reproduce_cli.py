@@ -45,10 +45,12 @@ def learned(tmp_path_factory):
 #: verification's limits in test_hardware_verification.py. Widened here: the loop's deadline and the stale clock,
 #: the controller's watchdog to its slowest, 0.5 Hz (2 Hz stopped a run at a load of 9: a 0.5 s gap), the
 #: missed-tick fraction (a starved loop runs late all along: 96 % of its ticks
-#: were late at a load of 7) and the tool error (4 to 9 cm at worst were seen at load 8); the gripper events and
-#: the stand-in's dice are judged with their default tolerances.
+#: were late at a load of 7) and the tracking errors (4 to 9 cm at worst were seen at load 8; 10 deg and a joint
+#: 0.19 rad from the one streamed at load 10); the gripper events and the stand-in's dice are judged with their
+#: default tolerances.
 TOLERANT = ["--loop-deadline-s", "2", "--stale-s", "2", "--controller-watchdog-hz", "0.5",
-            "--arm-max-missed-ticks", "1", "--arm-max-tool-error-m", "0.15"]
+            "--arm-max-missed-ticks", "1", "--arm-max-tool-error-m", "0.15", "--arm-max-tool-error-rad", "0.5",
+            "--arm-max-joint-error-rad", "0.5"]
 
 
 class _Terminal:

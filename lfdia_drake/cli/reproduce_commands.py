@@ -66,6 +66,12 @@ def register(subparsers) -> None:
     p.add_argument("--arm-max-tool-error-m", type=float, default=0.05, metavar="M",
                    help="--backend rtde: the arm run is refused when the measured tool was further than this from "
                         "the commanded pose (default 0.05 m)")
+    p.add_argument("--arm-max-tool-error-rad", type=float, default=0.1, metavar="RAD",
+                   help="--backend rtde: the arm run is refused when the measured tool's orientation was further "
+                        "than this from the commanded one (default 0.1 rad)")
+    p.add_argument("--arm-max-joint-error-rad", type=float, default=0.15, metavar="RAD",
+                   help="--backend rtde: the arm run is refused when a measured joint was further than this from "
+                        "the joint streamed (default 0.15 rad)")
     p.add_argument("--arm-max-missed-ticks", type=float, default=0.02, metavar="FRACTION",
                    help="--backend rtde: the arm run is refused when more than this fraction of the 2 ms ticks "
                         "started late (default 0.02)")
@@ -186,6 +192,8 @@ def _run_on_arm(args, scenario, result, controller) -> dict:
                                controller_watchdog_hz=args.controller_watchdog_hz,
                                realtime_priority=args.realtime_priority, loop_cpu=args.loop_cpu)
     acceptance = ArmAcceptance(max_tool_position_error_m=args.arm_max_tool_error_m,
+                               max_tool_orientation_error_rad=args.arm_max_tool_error_rad,
+                               max_joint_error_rad=args.arm_max_joint_error_rad,
                                max_missed_tick_fraction=args.arm_max_missed_ticks)
     try:
         return play_on_arm(result, scenario, args.out, robot_ip=args.robot_ip, confirmed=True,
@@ -213,6 +221,9 @@ def cmd_reproduce(args) -> int:
         raise InputError(f"--controller-watchdog-hz {args.controller_watchdog_hz} must be in [0.5, 500]")
     if not 0.0 < args.arm_max_tool_error_m <= 1.0:
         raise InputError(f"--arm-max-tool-error-m {args.arm_max_tool_error_m} must be in (0, 1] m")
+    for name in ("arm_max_tool_error_rad", "arm_max_joint_error_rad"):
+        if not 0.0 < getattr(args, name) <= 3.2:
+            raise InputError(f"--{name.replace('_', '-')} {getattr(args, name)} must be in (0, 3.2] rad")
     if not 0.0 < args.arm_max_missed_ticks <= 1.0:
         raise InputError(f"--arm-max-missed-ticks {args.arm_max_missed_ticks} must be in (0, 1]")
     for name in ("loop_deadline_s", "stale_s"):
