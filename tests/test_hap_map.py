@@ -52,9 +52,13 @@ def test_tiny_task_space_classes(tiny, checker):
 def test_wall_map_coverage_matches_reference_scale():
     m = wall_map()
     assert len(m) == 1400
+    contact_free = int(np.count_nonzero((~np.isnan(m.branch_clearance)).any(axis=1)))
+    # NOTES / issue 9: 819 poses reachable without contact in this scene; the reference's largest subspace
+    # has 500 poses
+    assert 780 <= contact_free <= 860
+    # issue 19: the 5 mm margin takes out the poses whose every branch is closer (fingertips on the bench)
     reachable = int(np.count_nonzero(m.free.any(axis=1)))
-    # NOTES / issue: 819 poses reachable in this scene; the reference's largest subspace has 500 poses
-    assert 780 <= reachable <= 860
+    assert reachable == int(np.count_nonzero((m.branch_clearance >= 0.005).any(axis=1))) < contact_free
     assert m.r_star_size >= 500
     assert m.subspace_sizes == sorted(m.subspace_sizes, reverse=True)
     assert m.subspace_sizes[0] == m.r_star_size

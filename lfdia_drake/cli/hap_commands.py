@@ -25,6 +25,12 @@ def register(subparsers) -> None:
     p.add_argument("--c-max", type=float, help="cost of an unreached pose (default 5.0)")
     p.add_argument("--zeta", type=float, help="root distance bound of later subspaces, rad (default 6.0)")
     p.add_argument("--seed", type=int, help="seed of the root draws (default 0)")
+    p.add_argument("--clearance-margin", type=float, metavar="M",
+                   help="a configuration closer than this to the scene (signed distance, m) counts as in "
+                        "collision (default 0.005; 0 = contact only)")
+    p.add_argument("--eps-scope", choices=["same-orientation", "tree"],
+                   help="neighbour pairs eps bounds: every same-orientation pair within the ball (default) "
+                        "or the spanning-tree edges only (the HAP reference implementation)")
     p.add_argument("--ik", choices=["closed-form", "drake"], default="closed-form",
                    help="IK of the per-pose stage: the UR5e's closed form (default) or Drake InverseKinematics "
                         "seeded from neighbouring poses (robots without a closed form; about 100x slower)")
@@ -55,7 +61,8 @@ def _parameters(args, scenario):
     base = parameters_of(scenario)
     over = {"eps_rad": args.eps, "ball_radius_m": args.ball_radius, "interpolation_step_rad": args.step,
             "n_subspaces": args.subspaces, "n_roots": args.roots, "c_max": args.c_max, "zeta": args.zeta,
-            "seed": args.seed}
+            "seed": args.seed, "clearance_margin_m": args.clearance_margin,
+            "eps_scope": None if args.eps_scope is None else args.eps_scope.replace("-", "_")}
     return dataclasses.replace(base, **{k: v for k, v in over.items() if v is not None})
 
 

@@ -1,13 +1,15 @@
 """Build the HAP eps-GHA map of a scenario (thesis Section 3.3, Fig. 3.3).
 
 1. Per-pose stage (:mod:`.ik_stage`): all IK branches, joint limits, static
-   collisions; run through the executor in chunks.
+   collisions and the branches' clearance to the scene (a branch closer than
+   ``clearance_margin_m`` counts as colliding); run through the executor in
+   chunks.
 2. The pose graph and its nearest-branch tables (:mod:`.graph`).
 3. Subspaces: up to ``n_subspaces`` rounds; each round draws ``n_roots``
    (pose, branch) roots among the poses no earlier subspace maps (after the
    first round only roots within ``zeta`` of the first subspace's mean
    configuration), grows a map from each (:mod:`.propagation`, through the
-   executor), with a ``c_max`` penalty for entering poses already mapped,
+   executor; eps bounds the pairs ``eps_scope`` names), with a ``c_max`` penalty for entering poses already mapped,
    and keeps the one with the lowest objective.
 4. R* is the subspace that maps the most poses (Problem 1: maximal coverage).
 
@@ -83,26 +85,26 @@ def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor
     else:
         size = max(100, min(IK_CHUNK, -(-len(X) // (4 * getattr(executor, "workers", 1)))))
     chunks = [(X[s:s + size], ts.frame) for s in range(0, len(X), size)]
-    parts = executor.map(_ik_shared, (yaml_text, opening, ik), chunks, progress=lambda d, n: report("ik", d, n))
-    branches = np.concatenate([p[0] for p in parts])
-    n_ik = np.concatenate([p[1] for p in parts])
-    free = np.concatenate([p[2] for p in parts])
+    parts = executor.map(_ik_shared, (yaml_text, opening, ik, params.clearance_margin_m), chunks,
+                         progress=lambda d, n: report("ik", d, n))
+    branches, n_ik, free, clearance = (np.concatenate([p[j] for p in parts]) for j in range(4))
 
     data = ProblemData(scenario_yaml=yaml_text, gripper_opening=opening, positions=ts.positions,
-                       branches=branches, free=free, parameters=params.as_dict())
+                       branches=branches, free=free, parameters=params.as_dict(),
+                       orientation=ts.orientation_labels())
     digest = data.digest()
     subspaces = _grow_subspaces(data, digest, params, executor, report)
     from lfdia_drake.hap.hashing import model_fingerprints
 
     return HapMap(fingerprints=model_fingerprints(model, ts), scenario=scenario, task_space=ts, parameters=params, branches=branches, n_ik=n_ik,
-                  free=free, subspaces=subspaces, lower=model.kinematics.lower, upper=model.kinematics.upper,
+                  free=free, branch_clearance=clearance, subspaces=subspaces, lower=model.kinematics.lower, upper=model.kinematics.upper,
                   build_time_s=time.perf_counter() - t0, gripper_opening=opening,
                   apply_dynamic_objects=True)
 
 
 def _ik_shared(shared, X_WT, frame):
-    yaml_text, opening, ik = shared
-    return ik_task(yaml_text, opening, X_WT, frame, ik)
+    yaml_text, opening, ik, margin = shared
+    return ik_task(yaml_text, opening, X_WT, frame, ik, margin)
 
 
 def _grow_subspaces(data: ProblemData, digest: str, params: HapParameters, executor, report) -> list:

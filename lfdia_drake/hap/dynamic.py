@@ -7,6 +7,11 @@ scene; nothing is recomputed. What the objects block is kept per key, so
 removing an object re-checks only what it blocked against the objects that
 remain, and removing all of them restores the static map exactly.
 
+A configuration is blocked when it touches an object or comes closer to it
+than the map's clearance margin (``HapParameters.clearance_margin_m``, the
+same test as the static build's); edge samples are checked for contact, as
+in the build.
+
 The thesis removes from R* the mapped configurations that collide; here a
 subspace also loses the parts that only a blocked configuration or tree
 edge connected to the rest (:meth:`HapMap._effective`), so every pose left
@@ -37,6 +42,7 @@ class DynamicState:
         from lfdia_drake.robot.collision import CollisionModel
 
         self.map = hap_map
+        self.margin = float(hap_map.parameters.clearance_margin_m)
         static = dataclasses.replace(hap_map.scenario, dynamic_objects=[])
         self.model = CollisionModel(static, gripper_opening=hap_map.gripper_opening)
         self.spheres = RobotSpheres(self.model)
@@ -72,11 +78,13 @@ class DynamicState:
     # -- broad phase ------------------------------------------------------------
 
     def _candidates(self, obj):
-        """Configurations (positions in cfg_keys) and edge samples whose spheres meet the object's box."""
-        box = object_box(obj)
+        """Configurations (positions in cfg_keys) and edge samples whose spheres meet the object's box
+        (grown by the clearance margin for the configurations)."""
+        p, R, h = object_box(obj)
+        box = (p, R, h + self.margin)
         r = self.spheres.radius.astype(np.float32)
         cfg = np.flatnonzero(spheres_touch_box(self.cfg_centres, r, box, self.cfg_bounds))
-        samples = np.flatnonzero(spheres_touch_box(self.sample_centres, r, box, self.sample_bounds))
+        samples = np.flatnonzero(spheres_touch_box(self.sample_centres, r, (p, R, h), self.sample_bounds))
         return cfg, samples
 
     # -- exact checks ---------------------------------------------------------------
@@ -84,7 +92,7 @@ class DynamicState:
     def _check_cfg(self, positions) -> np.ndarray:
         if len(positions) == 0:
             return np.zeros(0, dtype=bool)
-        return self.model.in_collision_batch(self.cfg_q[positions])
+        return self.model.within_margin_batch(self.cfg_q[positions], self.margin)
 
     def _colliding_edges(self, samples) -> np.ndarray:
         """Edge positions with a colliding sample among ``samples`` (sorted by edge; stops at an edge's first hit)."""

@@ -27,7 +27,8 @@ class PoseGraph:
 
     ``ptr`` (N+1,), ``dst`` (M,) int32: edges ptr[u]..ptr[u+1] leave u;
     ``rev`` (M,): index of the opposite edge; ``best_branch`` (M, 8) int8
-    (-1: none within eps); ``best_cost`` (M, 8) float (inf: none).
+    (-1: none within eps); ``best_cost`` (M, 8) float (inf: none);
+    ``same_orientation`` (M,) bool: both ends have the same orientation.
     """
 
     ptr: np.ndarray
@@ -35,6 +36,7 @@ class PoseGraph:
     rev: np.ndarray
     best_branch: np.ndarray
     best_cost: np.ndarray
+    same_orientation: np.ndarray
 
     @property
     def n_edges(self) -> int:
@@ -50,14 +52,16 @@ def neighbour_pairs(positions, radius: float) -> np.ndarray:
     return np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
 
 
-def build_pose_graph(positions, branches, free, *, radius: float, eps: float, wraps, chunk: int = 8192) -> PoseGraph:
+def build_pose_graph(positions, branches, free, *, radius: float, eps: float, wraps, orientation=None,
+                     chunk: int = 8192) -> PoseGraph:
     """The HAP graph over poses that have at least one collision-free branch.
 
     Parameters
     ----------
     positions : (N, 3) m; branches : (N, 8, 6) rad (NaN padded);
     free : (N, 8) bool; radius : ball radius (m); eps : rad;
-    wraps : (6,) bool joints with 2 pi shifts.
+    wraps : (6,) bool joints with 2 pi shifts;
+    orientation : (N,) int labels (equal: same orientation), optional (default: all different).
     """
     n = len(positions)
     usable = free.any(axis=1)
@@ -96,7 +100,10 @@ def build_pose_graph(positions, branches, free, *, radius: float, eps: float, wr
     opposite = np.concatenate([np.arange(P) + P, np.arange(P)])  # in the unsorted numbering
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.add.at(ptr, src + 1, 1)
+    same = np.zeros(len(src), dtype=bool) if orientation is None else (
+        np.asarray(orientation)[src] == np.asarray(orientation)[dst])
     return PoseGraph(
+        same_orientation=same[order],
         ptr=np.cumsum(ptr),
         dst=dst[order].astype(np.int32),
         rev=inverse[opposite[order]],

@@ -4,7 +4,9 @@ Thesis Section 3.3: every pose of the discretised task space gets all its
 IK solutions (the UR5e's closed form, up to 8 branches, inside the joint
 limits); those in collision with the static scene are dropped; a pose
 without any branch is unreachable, a pose whose branches all collide is a
-collision pose (Fig. 3.4, blue and red voxels).
+collision pose (Fig. 3.4, blue and red voxels). "Collide" includes coming
+closer than the clearance margin to the scene (:func:`branch_clearance`,
+``HapParameters.clearance_margin_m``).
 
 Robots without a closed form plug in here through ``ik_function``:
 :class:`.drake_ik.NeighbourSeededIk` (Drake ``InverseKinematics`` seeded
@@ -56,6 +58,22 @@ def solve_poses(model, X_WT, frame: str, *, ik_function=None):
     if exists.any():
         free[exists] = ~model.in_collision_batch(branches[exists])
     return branches, n_ik, free
+
+
+def branch_clearance(model, branches, contact_free, *, horizon: float) -> np.ndarray:
+    """Signed distance (m) of every contact-free branch to the static scene, (n, 8).
+
+    Robot-scene geometry pairs (Drake ``ComputeSignedDistancePairwiseClosestPoints``
+    in :meth:`~lfdia_drake.robot.collision.CollisionModel.clearance_batch`);
+    exact below ``horizon`` m, ``inf`` beyond; NaN where the branch is
+    missing or in contact (``contact_free`` False). A branch touching the
+    scene that ``HasCollisions`` lets pass has a clearance of about 0 (or
+    -1e-16), so the margin test ``clearance >= margin`` refuses it.
+    """
+    out = np.full(contact_free.shape, np.nan)
+    if contact_free.any():
+        out[contact_free] = model.clearance_batch(branches[contact_free], max_distance=horizon)
+    return out
 
 
 def wrapping_joints(lower, upper) -> np.ndarray:

@@ -3,7 +3,8 @@
 Thesis Sections 3.2 and 3.3: R* is the subspace covering most of the task
 space; every other pose is non-reproducible for one of three reasons (Fig.
 3.4): unreachable (no IK solution inside the joint limits), collision
-(every IK branch collides with the scene) or configuration change
+(every IK branch collides with the scene or comes closer to it than the
+clearance margin, ``HapParameters.clearance_margin_m``) or configuration change
 (reachable without collision, but not with a configuration within eps of
 R*'s along a collision-free path). Under run-time objects (:mod:`.dynamic`)
 a subspace keeps the largest part that stays connected through free
@@ -24,7 +25,7 @@ from lfdia_drake.hap.task_space import HapTaskSpace
 REPRODUCIBLE, UNREACHABLE, COLLISION, CONFIGURATION_CHANGE = 0, 1, 2, 3
 STATUS_NAMES = {0: "reproducible", 1: "unreachable", 2: "collision", 3: "configuration_change"}
 SCHEMA_NAME = "lfdia-hap-map"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 
 class HapMap:
@@ -37,19 +38,26 @@ class HapMap:
     status : (N,) int8, see :data:`STATUS_NAMES`.
     configurations : (N, 6) rad, R*'s configuration of each pose, NaN elsewhere.
     in_r_star : (N,) bool.
+    clearance : (N,) m, signed distance of R*'s configuration to the static
+        scene (robot-scene pairs; inf beyond 0.05 m), NaN outside R*.
     subspaces : list of :class:`~.propagation.Subspace` (static maps).
-    branches (N, 8, 6) rad, n_ik (N,), free (N, 8): the per-pose stage.
+    branches (N, 8, 6) rad, n_ik (N,), free (N, 8): the per-pose stage;
+    free = contact-free and at least ``parameters.clearance_margin_m`` from
+    the scene; branch_clearance (N, 8) m: each contact-free branch's
+    clearance (NaN: missing or in contact).
     """
 
     STATUS_NAMES = STATUS_NAMES
 
     def __init__(self, *, scenario, task_space: HapTaskSpace, parameters: HapParameters, branches, n_ik, free,
-                 subspaces, lower, upper, build_time_s: float, gripper_opening: float, fingerprints=None,
-                 apply_dynamic_objects: bool = False):
+                 branch_clearance, subspaces, lower, upper, build_time_s: float, gripper_opening: float,
+                 fingerprints=None, apply_dynamic_objects: bool = False):
         self.scenario = scenario
         self.task_space = task_space
         self.parameters = parameters
         self.branches, self.n_ik, self.free = branches, n_ik, free
+        self.branch_clearance = np.asarray(branch_clearance, dtype=float)
+        self.orientation = task_space.orientation_labels()
         self.subspaces = list(subspaces)
         self.lower, self.upper = np.asarray(lower), np.asarray(upper)
         self.build_time_s = float(build_time_s)
@@ -113,6 +121,10 @@ class HapMap:
         conf = np.full((len(self), 6), np.nan)
         conf[self.in_r_star] = self.subspaces[self.r_star_subspace].configuration[self.in_r_star]
         self.configurations = conf
+        clearance = np.full(len(self), np.nan)
+        idx = np.flatnonzero(self.in_r_star)
+        clearance[idx] = self.branch_clearance[idx, self.subspaces[self.r_star_subspace].branch[idx]]
+        self.clearance = clearance
 
     @property
     def subspace_sizes(self) -> list:
@@ -126,6 +138,20 @@ class HapMap:
     def counts(self) -> dict:
         """Number of poses per status name."""
         return {STATUS_NAMES[k]: int(np.count_nonzero(self.status == k)) for k in STATUS_NAMES}
+
+    @property
+    def min_clearance_m(self) -> float | None:
+        """Smallest clearance (m) of R*'s configurations to the static scene (None: R* empty)."""
+        c = self.clearance[self.in_r_star]
+        return float(c.min()) if len(c) else None
+
+    def neighbour_jumps(self) -> dict:
+        """Largest joint jumps between neighbouring R* poses (:func:`.bounds.neighbour_jumps`)."""
+        from lfdia_drake.hap.bounds import neighbour_jumps
+
+        return neighbour_jumps(self.positions, self.orientation, self.configurations, self.in_r_star,
+                               radius=self.parameters.ball_radius_m, eps=self.parameters.eps_rad,
+                               quaternions=self.quaternions)
 
     def tree_edges(self, k: int | None = None) -> np.ndarray:
         """(E, 2) pose pairs (parent, child) of subspace k's tree (default R*'s, current members only)."""
@@ -196,7 +222,7 @@ class HapMap:
     # -- storage -------------------------------------------------------------------------
 
     def save(self, path) -> None:
-        """Write the map as NPZ (schema ``lfdia-hap-map`` v1) atomically; no pickle."""
+        """Write the map as NPZ (schema ``lfdia-hap-map`` v2) atomically; no pickle."""
         from lfdia_drake.hap.storage import save_map
 
         save_map(self, path)

@@ -10,6 +10,11 @@ from lfdia_drake.robot.scenario import HapSettings
 
 _DEFAULTS = HapSettings()
 
+#: Neighbour pairs eps can bound (see HapParameters.eps_scope).
+EPS_SCOPES = ("same_orientation", "tree")
+#: Largest clearance margin accepted (m); also the horizon below which clearances are exact.
+MAX_CLEARANCE_MARGIN_M = 0.05
+
 
 @dataclasses.dataclass(frozen=True)
 class HapParameters:
@@ -39,6 +44,22 @@ class HapParameters:
         distance (rad) of the first subspace's mean configuration.
     seed : int
         Seed of the root draws (maps are deterministic for a seed).
+    clearance_margin_m : float
+        A configuration whose signed distance to the static scene (robot-scene
+        geometry pairs, Drake ``ComputeSignedDistancePairwiseClosestPoints``)
+        is below this (m) counts as in collision, as does any contact or
+        self-collision (``HasCollisions``). 0 keeps touching poses out too
+        (clearance >= 0 is required). Applied to the mapped configurations
+        (poses) and under run-time objects; segment interiors are checked
+        for contact only, at ``interpolation_step_rad``.
+    eps_scope : str
+        Which neighbour pairs of a subspace eps bounds. "same_orientation"
+        (default): every pair of mapped poses within ``ball_radius_m`` with
+        the same orientation (a pose is mapped only if its configuration is
+        within eps of all such neighbours already mapped). "tree": the
+        spanning-tree edges only (the HAP reference implementation; other
+        neighbour pairs may exceed eps). Pairs of different orientations
+        are never bounded (see :func:`.bounds.neighbour_jumps`).
     """
 
     # defaults: the scenario schema's (one source of the NOTES values)
@@ -50,6 +71,8 @@ class HapParameters:
     c_max: float = _DEFAULTS.c_max
     zeta: float = _DEFAULTS.zeta
     seed: int = _DEFAULTS.seed
+    clearance_margin_m: float = _DEFAULTS.clearance_margin_m
+    eps_scope: str = _DEFAULTS.eps_scope
 
     def __post_init__(self):
         for name in ("eps_rad", "ball_radius_m", "interpolation_step_rad", "c_max", "zeta"):
@@ -62,6 +85,12 @@ class HapParameters:
                 raise InputError(f"HapParameters.{name} = {value!r}: must be an integer >= 1")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise InputError(f"HapParameters.seed = {self.seed!r}: must be an integer >= 0")
+        m = self.clearance_margin_m
+        if not (isinstance(m, (int, float)) and math.isfinite(m) and 0.0 <= m <= MAX_CLEARANCE_MARGIN_M):
+            raise InputError(f"HapParameters.clearance_margin_m = {m!r}: must be a number in "
+                             f"[0, {MAX_CLEARANCE_MARGIN_M}] m")
+        if self.eps_scope not in EPS_SCOPES:
+            raise InputError(f"HapParameters.eps_scope = {self.eps_scope!r}: expected one of {', '.join(EPS_SCOPES)}")
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -11,6 +11,17 @@ segments of the final tree and its rejected rivals are ever checked. When
 a segment collides the next-nearest branch within eps is tried, and v is
 re-relaxed from all its fixed neighbours, so the result is exactly the
 shortest-path tree over the collision-free edges.
+
+eps is a bound on the tree edges by construction. With
+``bound_same_orientation`` (``HapParameters.eps_scope = "same_orientation"``,
+the default) a candidate is also rejected, like a colliding segment, when
+its configuration is farther than eps from any already mapped neighbour of
+the same orientation; then every same-orientation neighbour pair of the
+map is within eps (thesis Section 3.3: "neighbouring poses, i.e. those
+connected by an edge, are within some specified bounded distance"), and the
+tree is the shortest-path tree among the configurations that keep this
+bound, given the order in which Dijkstra fixes the poses (greedy, not a
+global optimum).
 """
 
 from __future__ import annotations
@@ -105,10 +116,14 @@ def segment_samples(q_a, d, step: float, *, interior: bool = False) -> np.ndarra
 
 
 def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float, wraps, lower, upper,
-              penalty, c_max: float, segments: SegmentChecker) -> Subspace:
+              penalty, c_max: float, segments: SegmentChecker, bound_same_orientation: bool = False) -> Subspace:
     """Grow one eps-GHA map from (root, root_branch); see the module docstring.
 
     ``penalty`` (N,) rad added to the cost of entering each pose.
+    ``bound_same_orientation``: a candidate configuration of v must also lie
+    within eps (L-inf, the joint values themselves, no 2 pi wrapping: the
+    arm's actual motion) of every already mapped neighbour of v with v's
+    orientation; else it is rejected like a colliding segment.
     """
     n = len(branches)
     tent = np.full(n, np.inf)
@@ -134,6 +149,17 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
         b = int(np.argmin(c))
         return (b, float(c[b])) if np.isfinite(c[b]) else (-1, math.inf)
 
+    # same-orientation neighbours in CSR form (so_dst[so_ptr[v]:so_ptr[v + 1]])
+    so_dst = dst[graph.same_orientation]
+    src = np.repeat(np.arange(n), np.diff(ptr))
+    so_ptr = np.concatenate([[0], np.cumsum(np.bincount(src[graph.same_orientation], minlength=n))])
+
+    def consistent(v, q) -> bool:
+        """q within eps of every mapped same-orientation neighbour of v."""
+        ws = so_dst[so_ptr[v]:so_ptr[v + 1]]
+        ws = ws[branch[ws] >= 0]
+        return len(ws) == 0 or np.abs(conf[ws] - q).max() <= eps
+
     while heap:
         c, _, v, bv, u = heapq.heappop(heap)
         if branch[v] >= 0:
@@ -147,7 +173,8 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
             d -= w_2pi * np.floor(d * w_inv + 0.5)
             q = conf[u] + d
             key = (u, int(branch[u]), v, bv) if u < v else (v, bv, u, int(branch[u]))
-            if (q < lower).any() or (q > upper).any() or not segments.free(key, conf[u], d):
+            if ((q < lower).any() or (q > upper).any() or (bound_same_orientation and not consistent(v, q))
+                    or not segments.free(key, conf[u], d)):
                 failed.setdefault((u, v), set()).add(bv)
                 sl = slice(ptr[v], ptr[v + 1])
                 ws = dst[sl]

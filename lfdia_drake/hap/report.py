@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from lfdia_drake.hap.map import STATUS_NAMES
+from lfdia_drake.hap.bounds import neighbour_jumps
+from lfdia_drake.hap.map import REPRODUCIBLE, STATUS_NAMES
 from lfdia_drake.hap.storage import read_meta
+from lfdia_drake.hap.task_space import HapTaskSpace
+from lfdia_drake.hap.worker import CLEARANCE_HORIZON_M
 
-REPORT_SCHEMA = {"name": "lfdia-hap-report", "version": 1}
+REPORT_SCHEMA = {"name": "lfdia-hap-report", "version": 2}
 
 
 def map_report(path) -> dict:
@@ -17,7 +20,15 @@ def map_report(path) -> dict:
     collision-free IK branch), ``subspace_sizes`` (descending),
     ``r_star_size``, ``classes`` (counts of ``unreachable``, ``collision``,
     ``configuration_change``), ``reproducible``, ``build_time_s``,
-    ``eps_rad``, ``parameters``, ``dynamic_objects`` (names).
+    ``eps_rad``, ``parameters``, ``dynamic_objects`` (names);
+    measured on the stored R* configurations: ``min_clearance_m`` (smallest
+    signed distance of an R* configuration to the static scene, m; None if
+    R* is empty or every clearance exceeds ``clearance_horizon_m``, the
+    depth of the query), ``clearance_margin_m``, ``eps_scope``,
+    ``max_neighbour_jump_rad`` (largest L-inf joint jump, rad, between R*
+    poses of the same orientation within the ball radius; None without such
+    pairs) and ``neighbour_jumps`` (per orientation and across orientations,
+    :func:`.bounds.neighbour_jumps`).
     """
     meta, a = read_meta(path)
     status = a.get("status")
@@ -26,6 +37,13 @@ def map_report(path) -> dict:
 
         raise SchemaError(f"{path}: HAP map lacks 'status'")
     counts = {STATUS_NAMES[k]: int(np.count_nonzero(status == k)) for k in STATUS_NAMES}
+    params = meta["parameters"]
+    members = status == REPRODUCIBLE
+    ts = HapTaskSpace(positions=a["positions"], quaternions=a["quaternions"], frame=meta["frame"])
+    jumps = neighbour_jumps(ts.positions, ts.orientation_labels(), a["configurations"], members,
+                            radius=float(params["ball_radius_m"]), eps=float(params["eps_rad"]),
+                            quaternions=ts.quaternions)
+    clearance = a["clearance"][members]
     return {
         "schema": REPORT_SCHEMA,
         "scenario": meta["scenario"],
@@ -39,6 +57,12 @@ def map_report(path) -> dict:
         "eps_rad": float(meta["parameters"]["eps_rad"]),
         "parameters": meta["parameters"],
         "dynamic_objects": [o["name"] for o in meta.get("dynamic_objects", [])],
+        "clearance_margin_m": float(params["clearance_margin_m"]),
+        "min_clearance_m": float(clearance.min()) if len(clearance) and np.isfinite(clearance.min()) else None,
+        "clearance_horizon_m": CLEARANCE_HORIZON_M,
+        "eps_scope": params["eps_scope"],
+        "max_neighbour_jump_rad": jumps["max_neighbour_jump_rad"],
+        "neighbour_jumps": jumps,
     }
 
 
@@ -57,7 +81,21 @@ def format_report(r: dict) -> str:
         f"  collision                   {pct(r['classes']['collision'])}",
         f"  configuration change        {pct(r['classes']['configuration_change'])}",
         f"  subspace sizes              {', '.join(map(str, r['subspace_sizes']))}",
+        f"  R* min clearance            {_mm(r['min_clearance_m'])} (margin {1e3 * r['clearance_margin_m']:.1f} mm)",
+        f"  R* max neighbour jump       {_rad(r['max_neighbour_jump_rad'])} same orientation "
+        f"(eps on {r['eps_scope'].replace('_', ' ')} pairs; "
+        f"{r['neighbour_jumps']['pairs_over_eps']} of {r['neighbour_jumps']['neighbour_pairs']} pairs over eps)",
     ]
     if r["dynamic_objects"]:
         lines.append(f"  dynamic objects             {', '.join(r['dynamic_objects'])}")
     return "\n".join(lines)
+
+
+def _mm(x) -> str:
+    if x is None:
+        return f"> {1e3 * CLEARANCE_HORIZON_M:.0f} mm or R* empty"
+    return f"{1e3 * x:.2f} mm"
+
+
+def _rad(x) -> str:
+    return "-" if x is None else f"{x:.3f} rad"

@@ -1,9 +1,15 @@
-"""NPZ storage of HAP maps: schema ``lfdia-hap-map`` v1, fingerprints, no pickle.
+"""NPZ storage of HAP maps: schema ``lfdia-hap-map`` v2, fingerprints, no pickle.
 
-The file holds the per-pose stage and every subspace, plus a JSON ``meta``
-entry: schema, scenario name, parameters, build time, gripper opening,
-fingerprints of the robot, scene and task space (:mod:`.hashing`) and the
-dynamic objects present when saved (re-applied on load).
+The file holds the per-pose stage (with every branch's clearance), every
+subspace, R*'s status, configurations and clearance per pose, plus a JSON
+``meta`` entry: schema, scenario name, parameters, build time, gripper
+opening, fingerprints of the robot, scene and task space (:mod:`.hashing`)
+and the dynamic objects present when saved (re-applied on load).
+
+Version 1 maps (before issue 19) have no clearances and were built without
+the clearance margin and the same-orientation eps bound: they are refused
+with a message to rebuild them (their R* is not the one the parameters now
+define, so no migration can be exact).
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ from lfdia_drake.hap.parameters import HapParameters
 from lfdia_drake.hap.propagation import Subspace
 from lfdia_drake.hap.task_space import HapTaskSpace
 
-SCHEMA = {"name": "lfdia-hap-map", "version": 1}
+SCHEMA = {"name": "lfdia-hap-map", "version": 2}
 _SUB = ("configuration", "branch", "parent", "cost")
 
 
@@ -44,6 +50,7 @@ def save_map(hap_map, path) -> Path:
     arrays = {
         "positions": m.positions, "quaternions": m.quaternions, "branches": m.branches,
         "n_ik": m.n_ik, "free": m.free, "lower": m.lower, "upper": m.upper, "status": m.status,
+        "branch_clearance": m.branch_clearance, "clearance": m.clearance, "configurations": m.configurations,
         "meta": np.array(json.dumps(meta)),
     }
     for name in _SUB:
@@ -72,10 +79,15 @@ def read_meta(path) -> tuple[dict, dict]:
     s = meta.get("schema")
     if not isinstance(s, dict) or s.get("name") != SCHEMA["name"]:
         raise SchemaError(f"{path}: schema is {s!r}, expected name '{SCHEMA['name']}'")
+    if s.get("version") == 1:
+        raise SchemaError(f"{path}: schema '{SCHEMA['name']}' version 1 predates clearance margins and the "
+                          f"same-orientation eps bound (issue 19); rebuild the map with "
+                          f"'lfdia hap --scenario {meta.get('scenario', 'NAME')} --out {path.name}'")
     if s.get("version") != SCHEMA["version"]:
         raise SchemaError(f"{path}: schema '{SCHEMA['name']}' version {s.get('version')!r} is not supported "
                           f"(known: [{SCHEMA['version']}])")
-    missing = [k for k in ("positions", "quaternions", "branches", "n_ik", "free", "lower", "upper")
+    missing = [k for k in ("positions", "quaternions", "branches", "n_ik", "free", "lower", "upper",
+                           "branch_clearance", "clearance", "configurations", "status")
                + tuple(f"subspace_{n}" for n in _SUB) if k not in arrays]
     if missing:
         raise SchemaError(f"{path}: HAP map lacks array(s) {', '.join(missing)}")
@@ -111,7 +123,8 @@ def load_map_parts(path, *, scenario, task_space=None) -> tuple[dict, list]:
         for k in range(len(meta["roots"]))
     ]
     kwargs = dict(scenario=scenario, task_space=ts, parameters=HapParameters.from_dict(meta["parameters"]),
-                  branches=a["branches"], n_ik=a["n_ik"], free=a["free"], subspaces=subspaces, lower=a["lower"],
+                  branches=a["branches"], n_ik=a["n_ik"], free=a["free"], branch_clearance=a["branch_clearance"],
+                  subspaces=subspaces, lower=a["lower"],
                   upper=a["upper"], build_time_s=float(meta["build_time_s"]), gripper_opening=opening,
                   fingerprints=theirs)
     return kwargs, [DynamicObject(**d) for d in meta.get("dynamic_objects", [])]

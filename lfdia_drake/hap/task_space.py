@@ -63,6 +63,21 @@ class HapTaskSpace:
         X[:, :3, 3] = self.positions
         return X
 
+    def orientation_labels(self) -> np.ndarray:
+        """(N,) int: equal for poses of the same orientation (q and -q one rotation, 1e-6 rounding),
+        numbered in order of first appearance."""
+        _, first, labels = np.unique(np.round(self._canonical(), 6), axis=0, return_index=True, return_inverse=True)
+        labels = labels.ravel()
+        rank = np.empty(len(first), dtype=np.int64)
+        rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+        return rank[labels]
+
+    def _canonical(self) -> np.ndarray:
+        q = self.quaternions
+        # sign of the first component whose magnitude is not ~0: q and -q are one rotation
+        lead = np.argmax(np.abs(q) > 1e-6, axis=1)
+        return q * np.where(q[np.arange(len(q)), lead] < 0, -1.0, 1.0)[:, None]
+
     def digest(self) -> str:
         """SHA-256 of the poses (rounded to 1e-9) and the frame."""
         h = hashlib.sha256(self.frame.encode())

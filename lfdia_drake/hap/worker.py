@@ -14,8 +14,8 @@ import hashlib
 import numpy as np
 
 from lfdia_drake.hap.graph import build_pose_graph
-from lfdia_drake.hap.ik_stage import solve_poses, wrapping_joints
-from lfdia_drake.hap.parameters import HapParameters
+from lfdia_drake.hap.ik_stage import branch_clearance, solve_poses, wrapping_joints
+from lfdia_drake.hap.parameters import MAX_CLEARANCE_MARGIN_M, HapParameters
 from lfdia_drake.hap.propagation import SegmentChecker, propagate
 
 _MODELS: dict = {}
@@ -25,7 +25,9 @@ _PROBLEMS: dict = {}
 @dataclasses.dataclass
 class ProblemData:
     """What every root task needs: scenario (Drake YAML text), gripper opening (m),
-    poses' positions (N, 3) m, IK branches (N, 8, 6) rad, free (N, 8) and parameters."""
+    poses' positions (N, 3) m, IK branches (N, 8, 6) rad, free (N, 8) (contact-free
+    and at least the clearance margin from the scene), parameters and the poses'
+    orientation labels (N,) int (equal labels: same orientation)."""
 
     scenario_yaml: str
     gripper_opening: float
@@ -33,11 +35,12 @@ class ProblemData:
     branches: np.ndarray
     free: np.ndarray
     parameters: dict
+    orientation: np.ndarray
 
     def digest(self) -> str:
         h = hashlib.sha256(self.scenario_yaml.encode())
         h.update(repr((self.gripper_opening, sorted(self.parameters.items()))).encode())
-        for a in (self.positions, self.branches, self.free):
+        for a in (self.positions, self.branches, self.free, self.orientation):
             h.update(np.ascontiguousarray(a).tobytes())
         return h.hexdigest()
 
@@ -63,10 +66,17 @@ def collision_model(scenario_yaml: str, gripper_opening: float):
 
 IK_METHODS = ("closed_form", "drake")
 
+#: Clearances below this are stored exactly (m); beyond it as inf (the query's horizon).
+CLEARANCE_HORIZON_M = MAX_CLEARANCE_MARGIN_M
 
-def ik_task(scenario_yaml: str, gripper_opening: float, X_WT: np.ndarray, frame: str, ik: str = "closed_form"):
-    """IK branches and static collision of a chunk of poses (see :func:`.ik_stage.solve_poses`).
 
+def ik_task(scenario_yaml: str, gripper_opening: float, X_WT: np.ndarray, frame: str, ik: str = "closed_form",
+            margin: float = 0.0):
+    """IK branches, static collision and clearance of a chunk of poses.
+
+    Returns ``(branches (n, 8, 6) rad, n_ik (n,), free (n, 8), clearance (n, 8) m)``:
+    :func:`.ik_stage.solve_poses`, then :func:`.ik_stage.branch_clearance` of
+    the contact-free branches; ``free`` = contact-free and clearance >= ``margin`` m.
     ``ik``: "closed_form" (the UR5e's all-branch closed form) or "drake"
     (:class:`.drake_ik.NeighbourSeededIk`, fresh for each chunk so the result
     does not depend on which worker solved which chunk before).
@@ -77,7 +87,9 @@ def ik_task(scenario_yaml: str, gripper_opening: float, X_WT: np.ndarray, frame:
         from lfdia_drake.hap.drake_ik import NeighbourSeededIk
 
         ik_function = NeighbourSeededIk(model.kinematics, q_home=model.scenario.initial_position)
-    return solve_poses(model, X_WT, frame, ik_function=ik_function)
+    branches, n_ik, contact_free = solve_poses(model, X_WT, frame, ik_function=ik_function)
+    clearance = branch_clearance(model, branches, contact_free, horizon=CLEARANCE_HORIZON_M)
+    return branches, n_ik, contact_free & (clearance >= margin), clearance
 
 
 class Problem:
@@ -92,14 +104,15 @@ class Problem:
         self.wraps = wrapping_joints(self.lower, self.upper)
         p = self.parameters
         self.graph = build_pose_graph(data.positions, data.branches, data.free, radius=p.ball_radius_m,
-                                      eps=p.eps_rad, wraps=self.wraps)
+                                      eps=p.eps_rad, wraps=self.wraps, orientation=data.orientation)
         self.segments = SegmentChecker(self.model, p.interpolation_step_rad)
 
     def run_root(self, root: int, branch: int, penalty: np.ndarray):
         p = self.parameters
         return propagate(self.graph, self.data.branches, self.data.free, root=root, root_branch=branch,
                          eps=p.eps_rad, wraps=self.wraps, lower=self.lower, upper=self.upper, penalty=penalty,
-                         c_max=p.c_max, segments=self.segments)
+                         c_max=p.c_max, segments=self.segments,
+                         bound_same_orientation=p.eps_scope == "same_orientation")
 
 
 def problem_for(data: ProblemData, digest: str) -> Problem:

@@ -214,6 +214,35 @@ class CollisionModel:
         pairs = qo.ComputeSignedDistancePairwiseClosestPoints(max_distance)
         return min((d.distance for d in pairs), default=math.inf)
 
+    def clearance_batch(self, Q, *, max_distance: float = 0.25) -> np.ndarray:
+        """:meth:`clearance` (robot-scene pairs) for each row of Q (n, 6) rad; (n,) m.
+
+        ``inf`` where nothing is within ``max_distance`` m: a small horizon
+        keeps the query cheap (SceneGraph's broad phase culls the far pairs),
+        and values below it are exact.
+        """
+        Q = np.asarray(Q, dtype=float)
+        if Q.ndim != 2 or Q.shape[1] != 6:
+            raise InputError(f"configurations must have shape (n, 6) (rad); got {Q.shape}")
+        out = np.full(len(Q), math.inf)
+        qo, ctx, full, idx = self._query["clearance"], self._plant_ctx["clearance"], self._q, self.arm_position_indices
+        for i, q in enumerate(Q):
+            full[idx] = q
+            self.plant.SetPositions(ctx, full)
+            for d in qo.ComputeSignedDistancePairwiseClosestPoints(max_distance):
+                out[i] = min(out[i], d.distance)
+        return out
+
+    def within_margin_batch(self, Q, margin: float) -> np.ndarray:
+        """(n,) bool: the robot at each row of Q (n, 6) rad touches itself or the scene
+        (:meth:`in_collision_batch`) or comes closer than ``margin`` m to the scene
+        (robot-scene signed distance, :meth:`clearance_batch`)."""
+        hit = self.in_collision_batch(Q)
+        rest = np.flatnonzero(~hit)
+        if len(rest):
+            hit[rest] = self.clearance_batch(np.asarray(Q, dtype=float)[rest], max_distance=margin) < margin
+        return hit
+
     def closest_pairs(self, q, *, max_distance: float = 0.25, include_self: bool = False) -> list:
         """(name_A, name_B, distance m) of pairs within ``max_distance``, nearest first."""
         qo = self._set("check" if include_self else "clearance", self._arm(q))

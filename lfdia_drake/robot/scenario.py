@@ -137,6 +137,8 @@ class HapSettings:
     c_max: float = 5.0
     zeta: float = 6.0
     seed: int = 0
+    clearance_margin_m: float = 0.005
+    eps_scope: str = "same_orientation"
 
 
 @dataclasses.dataclass
