@@ -39,14 +39,22 @@ def _components(n, edges):
 def exhaustive(m, objects):
     """Status and configurations of m's subspaces under ``objects``, re-checked from scratch:
     every mapped configuration, every tree segment (CollisionModel.segment_in_collision) and
-    every IK branch on a new collision model that has the objects in its scenario."""
+    every IK branch on a new collision model that has the objects in its scenario; a
+    configuration counts as blocked within the map's clearance margin of the scene."""
     model = CollisionModel(dataclasses.replace(wall_scenario(), dynamic_objects=list(objects)))
     step = m.parameters.interpolation_step_rad
+    margin = m.parameters.clearance_margin_m
+
+    def blocked(Q):
+        """Contact, or closer than the map's margin to the scene (Drake signed distance, one by one)."""
+        return np.array([model.in_collision(q) or model.clearance(q, max_distance=0.1) < margin for q in Q],
+                        dtype=bool).reshape(len(Q))
+
     members, sizes = [], []
     for s in m.subspaces:
         mapped = np.flatnonzero(s.branch >= 0)
         ok = np.zeros(len(m), bool)
-        ok[mapped] = ~model.in_collision_batch(s.configuration[mapped])
+        ok[mapped] = ~blocked(s.configuration[mapped])
         edges = [(int(s.parent[v]), int(v)) for v in np.flatnonzero(ok & (s.parent >= 0))
                  if ok[s.parent[v]] and not model.segment_in_collision(s.configuration[s.parent[v]],
                                                                        s.configuration[v], step=step)]
@@ -63,7 +71,7 @@ def exhaustive(m, objects):
     r = int(np.argmax(sizes))
     exists = ~np.isnan(m.branches[..., 0])
     free = np.zeros_like(exists)
-    free[exists] = ~model.in_collision_batch(m.branches[exists])
+    free[exists] = ~blocked(m.branches[exists])
     status = np.full(len(m), CONFIGURATION_CHANGE)
     status[~free.any(axis=1)] = COLLISION
     status[m.n_ik == 0] = UNREACHABLE

@@ -19,7 +19,8 @@ def tiny():
 
 
 def _assert_same(a, b):
-    for name in ("positions", "quaternions", "status", "configurations", "branches", "free", "n_ik"):
+    for name in ("positions", "quaternions", "status", "configurations", "branches", "free", "n_ik",
+                 "branch_clearance", "clearance"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert a.parameters == b.parameters
     assert a.subspace_sizes == b.subspace_sizes
@@ -73,7 +74,7 @@ def test_cli_hap_and_report(tmp_path, capsys):
     out = tmp_path / "map.npz"
     plots = tmp_path / "plots"
     assert main(["hap", "--scenario", str(scenario_file), "--out", str(out), "--eps", "0.9", "--roots", "3",
-                 "--plots", str(plots)]) == 0
+                 "--clearance-margin", "0.01", "--plots", str(plots)]) == 0
     text = capsys.readouterr().out
     assert "R* (reproducible)" in text and str(out) in text
     assert sorted(p.name for p in plots.glob("*.png")) == ["hap_classes.png", "hap_orientations.png"]
@@ -81,6 +82,10 @@ def test_cli_hap_and_report(tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["poses"] == 210 and report["scenario"] == "chapter3_wall" and report["eps_rad"] == 0.9
     assert report["parameters"]["n_roots"] == 3
+    assert report["clearance_margin_m"] == 0.01 and report["eps_scope"] == "same_orientation"
+    assert report["min_clearance_m"] is None or report["min_clearance_m"] >= 0.01
+    assert report["max_neighbour_jump_rad"] <= 0.9
+    assert report["neighbour_jumps"]["pairs_over_eps"] == 0
     assert report["subspace_sizes"] == sorted(report["subspace_sizes"], reverse=True)
     assert report["r_star_size"] == report["subspace_sizes"][0]
     assert report["r_star_size"] + sum(report["classes"].values()) == report["poses"]

@@ -63,7 +63,17 @@ def _parameters(args, scenario):
             "n_subspaces": args.subspaces, "n_roots": args.roots, "c_max": args.c_max, "zeta": args.zeta,
             "seed": args.seed, "clearance_margin_m": args.clearance_margin,
             "eps_scope": None if args.eps_scope is None else args.eps_scope.replace("-", "_")}
-    return dataclasses.replace(base, **{k: v for k, v in over.items() if v is not None})
+    from lfdia_drake.common.errors import InputError
+
+    flags = {"eps_rad": "--eps", "ball_radius_m": "--ball-radius", "interpolation_step_rad": "--step",
+             "n_subspaces": "--subspaces", "n_roots": "--roots", "c_max": "--c-max", "zeta": "--zeta",
+             "seed": "--seed", "clearance_margin_m": "--clearance-margin", "eps_scope": "--eps-scope"}
+    given = {k: v for k, v in over.items() if v is not None}
+    try:
+        return dataclasses.replace(base, **given)
+    except InputError as exc:
+        named = [flags[k] for k in given if k in str(exc)]
+        raise InputError(f"{named[0]}: {exc}" if named else str(exc)) from None
 
 
 def cmd_hap(args) -> int:

@@ -5,8 +5,12 @@
   the reproducing UR5e.
 - Section 3.3: HAP's eps-GHA map generation over a discretised task space
   (:func:`build_hap_map`), R* as the subspace of largest coverage, the
-  failure classes of Fig. 3.4 (:data:`STATUS_NAMES`) and the update for
-  dynamic objects (:meth:`HapMap.set_dynamic_object`).
+  failure classes of Fig. 3.4 (:data:`STATUS_NAMES`; "collision" includes
+  coming closer than ``clearance_margin_m`` to the scene, Drake signed
+  distance) and the update for dynamic objects
+  (:meth:`HapMap.set_dynamic_object`). eps bounds every same-orientation
+  neighbour pair of a subspace (``eps_scope``); :mod:`.bounds` measures
+  what a map bounds.
 - Section 3.5: the motion generator that keeps a reproduced Cartesian
   trajectory inside R* (:mod:`lfdia_drake.hap.motion`).
 - Section 3.6.1: the validation experiment (``lfdia experiment ch3-validation``).

@@ -3,9 +3,17 @@
 The eps-GHA map is defined on a discrete task space while a reproduced
 trajectory is continuous. For each pose of the trajectory all IK branches
 are computed and the one nearest (Euclidean joint distance) to any of the
-k mapped configurations of R* closest to the pose in task space is taken;
-neighbouring poses of R* have configurations within eps, so a trajectory
-inside R* gets a continuous joint path. Each sample is also located in the
+k mapped configurations of R* closest to the pose in task space is taken.
+What the map bounds (:mod:`.bounds`, ``lfdia hap-report``): R* poses of the
+same orientation within the ball radius have configurations within eps
+(L-inf joint distance; ``HapParameters.eps_scope = "same_orientation"``, the
+default; with ``"tree"`` only the spanning-tree edges are), so a trajectory
+inside R* that keeps one of the task space's orientations gets a joint path
+without jumps above eps between neighbouring voxels. Neighbours of
+different orientations are not bounded (on ``chapter3_wall`` about 60 % of
+those pairs differ by more than eps, up to 2.6 rad): a trajectory that
+turns from one orientation of the grid to another may need a larger joint
+motion between the voxels, and ``continuous`` below is what tells. Each sample is also located in the
 task space (its voxel: the nearest grid position and the nearest
 orientation there), so the generator reports whether and where the
 trajectory leaves R*.
