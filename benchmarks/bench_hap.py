@@ -96,6 +96,11 @@ def run_case(case: str, workers: int) -> dict:
     out = {"case": case, "workers": workers, "poses": len(m), "build_s": build, "cpu_s": cpu,
            "reachable": int(m.free.any(axis=1).sum()), "r_star": m.r_star_size, "subspaces": m.subspace_sizes,
            "peak_rss_mb": _peak_mb()}
+    if hasattr(m, "neighbour_jumps"):  # issue 19 maps (the script also runs on older code for comparison)
+        j = m.neighbour_jumps()
+        out.update(min_clearance_m=m.min_clearance_m, max_neighbour_jump_rad=j["max_neighbour_jump_rad"],
+                   pairs_over_eps=j["pairs_over_eps"], margin_m=m.parameters.clearance_margin_m,
+                   eps_scope=m.parameters.eps_scope)
     if case == "dynamic":
         from lfdia_drake.robot.scenario import DynamicObject
 
@@ -206,6 +211,11 @@ def main(argv=None) -> None:
         print(f"# {case} x{workers}: {rows[-1]}", file=sys.stderr)
     base = next((r for r in rows if r["case"] == "baseline"), None)
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end")
+    for r in rows:
+        if "margin_m" in r:
+            print(f"# {r['case']} x{r['workers']}: margin {r['margin_m'] * 1e3:.1f} mm, eps on {r['eps_scope']}: "
+                  f"R* min clearance {r['min_clearance_m']}, max same-orientation neighbour jump "
+                  f"{r['max_neighbour_jump_rad']:.3f} rad, {r['pairs_over_eps']} pairs over eps")
     print("| case | workers | poses | build wall (s) | build CPU (s) | reachable | R* | subspaces | peak RSS (MB) "
           "| CPU / baseline CPU |")
     print("|---|---|---|---|---|---|---|---|---|---|")

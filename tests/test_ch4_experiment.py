@@ -20,17 +20,31 @@ def report(tmp_path_factory):
 def test_report_and_figures_are_written(report):
     out = report["_out"]
     on_disk = json.loads((out / "report.json").read_text())
-    assert on_disk["schema"] == {"name": "experiment-ch4-mtm", "version": 1}
+    assert on_disk["schema"] == {"name": "experiment-ch4-mtm", "version": 2}
     for name in report["files"]:
         assert (out / name).stat().st_size > 1000
     assert {"fig_4_8.png", "fig_b3_all_models.png", "fig_6_6_learned_low_accuracy.png"} == set(report["plots"])
 
 
-def test_time_saved_is_half_of_reach_and_move(report):
+#: Thesis Table 4.4, typed from the thesis: N and tau_rep / tau_dem per MTM-1 skill
+TABLE_4_4_N = {"reach": 10, "grasp": 200, "move": 10, "position": 200, "release": 200}
+TABLE_4_4_TAU = {"reach": 0.5, "grasp": 1.0, "move": 0.5, "position": 1.0, "release": 1.0}
+
+
+def test_skills_follow_table_4_4_and_time_saved_counts_only_its_skills(report):
     skills = report["skills"]
-    halves = sum(0.5 * (s["t_end_s"] - s["t_start_s"]) for s in skills if s["name"] in ("reach", "move"))
-    assert report["time"]["time_saved_s"] == pytest.approx(halves, abs=0.1)
-    assert [s["n_basis"] for s in skills] == [10, 200, 10, 200, 200, 10]
+    # MTM-1 pick-and-place: the five elements of Table 4.4, then the reach away (not in the table)
+    assert [s["name"] for s in skills] == ["reach", "grasp", "move", "position", "release", "reach"]
+    for s in skills[:5]:
+        assert s["n_basis"] == TABLE_4_4_N[s["name"]]
+        assert s["tau_rep_s"] == pytest.approx(TABLE_4_4_TAU[s["name"]] * (s["t_end_s"] - s["t_start_s"]), rel=1e-9)
+    saved = sum((1.0 - TABLE_4_4_TAU[s["name"]]) * (s["t_end_s"] - s["t_start_s"]) for s in skills[:5])
+    t = report["time"]
+    assert t["time_saved_s"] == pytest.approx(saved, abs=1e-6)
+    final = skills[5]["t_end_s"] - skills[5]["t_start_s"] - skills[5]["tau_rep_s"]
+    assert t["time_saved_final_reach_s"] == pytest.approx(final, abs=1e-6)
+    assert t["time_saved_total_s"] == pytest.approx(saved + final, abs=1e-6)
+    assert t["thesis_time_saved_s"] == 10.0  # Section 4.4: "a reduced reproduction time of 10 seconds"
 
 
 def test_start_offset_is_removed_during_the_reach(report):
@@ -53,10 +67,26 @@ def test_low_rbf_counts_smooth_the_tremor(report):
     assert size["N = 200"] > size["N = 10"]
 
 
-def test_fit_times_are_reported(report):
+def test_fit_cost_is_the_dense_lwr_of_table_4_4_sizes(report):
     fit = report["fit_time"]
-    assert fit["mtm_s"] > 0 and fit["ratio_n200_over_n10"] > 0 and fit["ratio_mtm_over_n10"] > 0
-    assert fit["thesis_ratio_n200_over_n10"] == 1.36
+    skills = report["skills"]
+    n_skills = len(skills)
+    # kernel evaluations N x samples, from Table 4.4's N and the skill windows (100 Hz demonstration),
+    # independent of the experiment's bookkeeping; +-1 sample per window at the slice ends
+    rate = 100.0
+    mtm = sum(s["n_basis"] * (s["t_end_s"] - s["t_start_s"]) * rate for s in skills)
+    samples = fit["single_N=10"]["samples"]
+    assert fit["single_N=10"]["kernel_evaluations"] == 10 * n_skills * samples
+    assert fit["single_N=200"]["kernel_evaluations"] == 200 * n_skills * samples
+    assert fit["mtm"]["kernel_evaluations"] == pytest.approx(mtm, rel=0.01)
+    assert fit["kernel_evaluation_ratio_n200_over_n10"] == pytest.approx(20.0)
+    # the dense weights are the windowed LWR's (same regression, the window only drops negligible kernels)
+    for k in ("mtm", "single_N=10", "single_N=200"):
+        assert fit[k]["max_relative_weight_difference"] < 1e-6
+    # 20x the kernel evaluations cost clearly more in the dense LWR (a loose bound: loaded machines)
+    assert fit["ratio_n200_over_n10"] > 3.0
+    # the thesis' figures beside ours (Section 4.4: "36% higher", "only 6%")
+    assert fit["thesis_ratio_n200_over_n10"] == 1.36 and fit["thesis_ratio_mtm_over_n10"] == 1.06
 
 
 def test_lfdia_experiment_runs_ch4_mtm(tmp_path, capsys):

@@ -12,13 +12,27 @@ demonstration, so it is segmented by pauses):
   *per skill*, i.e. ``N x (number of skills)`` in total, K = 100, no
   spatial or temporal scaling.
 
-Reported (thesis values beside): reproduction time saved (10 s), the start
-offset removed during reaching, position error in the grasp, position and
-release windows (the single N = 10 model's "dips"), the tremor of the
-demonstration (Fig. 4.8's jerk, from the generator's ground truth) and its
-size in each reproduction, fit-time ratios (+36 % for N = 200, +6 % for
-MTM over N = 10), plus Fig. 4.8, its all-models version (Appendix B.3) and
-Fig. 6.6 (learning outcome, Table B.5 low accuracy, no scaling).
+Reported (thesis values beside): reproduction time saved (10 s) on what
+Table 4.4 changes (tau halved for reaching and moving; the final reach
+after the release, which Table 4.4 does not list and the parameter set
+gives the reach column, is reported apart), the start offset removed during
+reaching, position error in the grasp, position and release windows (the
+single N = 10 model's "dips"), the tremor of the demonstration (Fig. 4.8's
+jerk, from the generator's ground truth) and its size in each reproduction,
+the cost of computing the weights (thesis: +36 % for N = 200, +6 % for MTM
+over N = 10), plus Fig. 4.8, its all-models version (Appendix B.3) and Fig.
+6.6 (learning outcome, Table B.5 low accuracy, no scaling).
+
+Fit cost: the project's LWR (:func:`lfdia_drake.cdmp.basis.fit_weights_lwr`)
+sums each sample into at most 41 basis functions (a window of +-20 around
+the nearest centre), so its time barely depends on N and its ratios say
+nothing about the thesis'. The ratios are measured on the dense LWR the
+thesis' weight computation stands for (every kernel evaluated at every
+sample, O(N x samples); :func:`dense_lwr_weights`), on the same phases and
+targets, with its weights checked against the windowed ones; the report
+gives the kernel evaluations of each model beside the times. The thesis
+does not say what its MATLAB timing included, so its ratios are beside ours,
+not a target.
 """
 
 from __future__ import annotations
@@ -64,19 +78,49 @@ def _median_time(fn, repeats=FIT_REPEATS):
 def _single(demo, t0, t1, n_basis):
     part = demo.slice_time(t0, t1)
     p = TABLE_4_4["reach"]
-    return lambda: CartesianDmp.fit(part.t, part.device.positions, part.device.quaternions, n_basis=n_basis,
-                                    stiffness=p.stiffness, alpha_s=p.alpha_s)
+    return CartesianDmp.fit(part.t, part.device.positions, part.device.quaternions, n_basis=n_basis,
+                            stiffness=p.stiffness, alpha_s=p.alpha_s)
 
 
-def _mtm_fits(demo, task):
-    """Callable fitting every skill's CDMP as :func:`learn_task` does (for timing)."""
-    parts = [(demo.slice_time(s.t_start_s, s.t_end_s), s) for s in task.skills]
+def dense_lwr_weights(basis, s, f_target) -> np.ndarray:
+    """LWR weights with every kernel at every sample (the thesis' O(N m) computation).
 
-    def fit_all():
-        return [CartesianDmp.fit(p.t, p.device.positions, p.device.quaternions, n_basis=s.dmp.n_basis,
-                                 stiffness=s.dmp.stiffness, alpha_s=s.dmp.alpha_s) for p, s in parts]
+    ``w_n = sum_i psi_n(s_i) s_i f_i / sum_i psi_n(s_i) s_i^2`` with
+    ``psi_n(s) = exp(-h_n (s - c_n)^2)`` (thesis (3.4)); ``s`` (m,),
+    ``f_target`` (m, d); returns (N, d). The windowed
+    :func:`~lfdia_drake.cdmp.basis.fit_weights_lwr` gives the same weights
+    up to the kernels it leaves out (below exp(-20^2 h ...) of the peak).
+    """
+    psi = np.exp(-basis.widths[None, :] * (s[:, None] - basis.centers[None, :]) ** 2)  # (m, N)
+    num = (psi * s[:, None]).T @ f_target
+    den = psi.T @ (s * s)
+    return num / np.maximum(den, 1e-300)[:, None]
 
-    return fit_all
+
+def _regression_inputs(part, dmp):
+    """Phases s (m,) of a segment's samples and a target (m, 6) for timing the weights.
+
+    The cost of LWR depends on N and the number of samples only, not on the
+    values, so the target is the demonstration's error to the goal (the
+    forcing target without its derivative terms)."""
+    t = part.t
+    s = np.exp(-dmp.alpha_s * (t - t[0]) / dmp.tau)
+    y = np.hstack([part.device.positions - part.device.positions[-1], np.zeros((len(t), 3))])
+    return s, y
+
+
+def _weights_cost(segments):
+    """Median time (s) of the dense and the windowed LWR weights over ``segments``
+    [(basis, s, f)], their kernel evaluations (dense: N x m per segment) and the
+    largest relative difference of their weights."""
+    from lfdia_drake.cdmp.basis import fit_weights_lwr
+
+    dense_s, dense = _median_time(lambda: [dense_lwr_weights(b, s, f) for b, s, f in segments])
+    windowed_s, windowed = _median_time(lambda: [fit_weights_lwr(b, s, f) for b, s, f in segments])
+    diff = max(float(np.max(np.abs(a - w)) / max(float(np.max(np.abs(a))), 1e-300)) for a, w in zip(dense, windowed))
+    return {"dense_s": dense_s, "windowed_s": windowed_s,
+            "kernel_evaluations": int(sum(b.n_basis * len(s) for b, s, _ in segments)),
+            "samples": int(sum(len(s) for _, s, _ in segments)), "max_relative_weight_difference": diff}
 
 
 def _tremor_size(t, positions, window, margin=0.3):
@@ -166,34 +210,29 @@ def run(out_dir) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     demo = resample_uniform(read_demonstration(example_path(DEMO_FILE)))
     task = learn_task(demo, segmentation="pauses", parameters=TABLE_4_4, weights_method="lwr")
-    mtm_fit_s, _ = _median_time(_mtm_fits(demo, task))
+    mtm_cost = _weights_cost([(s.dmp.basis, *_regression_inputs(demo.slice_time(s.t_start_s, s.t_end_s), s.dmp))
+                              for s in task.skills])
     t0, t1 = task.segmentation["crop_s"]
     n_skills = len(task.skills)
     start = (task.start[0] + np.asarray(TABLE_4_4.start_offset_m), task.start[1])
     mtm = reproduce(task, mode="parameters", relocation=Relocation(start=start), dt=1.0 / demo.sample_rate)
     singles = {}
     for label, n in (("N = 10", 10), ("N = 200", 200)):
-        fit_s, dmp = _median_time(_single(demo, t0, t1, n * n_skills))
+        dmp = _single(demo, t0, t1, n * n_skills)
         r = dmp.rollout(dt=1.0 / demo.sample_rate)
-        singles[label] = {"n_basis": n * n_skills, "fit_s": fit_s, "rollout": r,
+        cost = _weights_cost([(dmp.basis, *_regression_inputs(demo.slice_time(t0, t1), dmp))])
+        singles[label] = {"n_basis": n * n_skills, "cost": cost, "rollout": r,
                           "errors": _window_errors(demo, r.t, r.positions, task)}
     window = _tremor_window()
-    demonstrated = float(sum(s.t_end_s - s.t_start_s for s in task.skills))
     report = {
-        "schema": schema("experiment-ch4-mtm", 1), "experiment": NAME, "demonstration": DEMO_FILE,
+        "schema": schema("experiment-ch4-mtm", 2), "experiment": NAME, "demonstration": DEMO_FILE,
         "skills": [{"name": s.name, "t_start_s": s.t_start_s, "t_end_s": s.t_end_s, "n_basis": s.dmp.n_basis,
                     "tau_rep_s": sr.tau_s} for s, sr in zip(task.skills, mtm.skills)],
-        "time": {"demonstrated_s": demonstrated, "mtm_reproduction_s": mtm.duration,
-                 "time_saved_s": demonstrated - mtm.duration, "thesis_time_saved_s": THESIS["time_saved_s"]},
+        "time": _time_saved(task, mtm),
         "start_offset": {"offset_m": list(TABLE_4_4.start_offset_m), **_offset_removal(demo, task, mtm)},
         "tracking_errors": {"mtm": _skill_errors(demo, task, mtm),
                             **{k: v["errors"] for k, v in singles.items()}},
-        "fit_time": {"repeats": FIT_REPEATS, "mtm_s": mtm_fit_s,
-                     **{f"single_{k.replace(' ', '')}_s": v["fit_s"] for k, v in singles.items()},
-                     "ratio_n200_over_n10": singles["N = 200"]["fit_s"] / singles["N = 10"]["fit_s"],
-                     "ratio_mtm_over_n10": mtm_fit_s / singles["N = 10"]["fit_s"],
-                     "thesis_ratio_n200_over_n10": THESIS["fit_ratio_n200_over_n10"],
-                     "thesis_ratio_mtm_over_n10": THESIS["fit_ratio_mtm_over_n10"]},
+        "fit_time": _fit_time_report(mtm_cost, singles),
         "single_model_n_basis": {k: v["n_basis"] for k, v in singles.items()},
     }
     report["dips"] = _dips(report["tracking_errors"])
@@ -206,6 +245,54 @@ def run(out_dir) -> dict:
     report["files"] = report["plots"] + ["report.json"]
     write_json(out / "report.json", report)
     return report
+
+
+def _time_saved(task, mtm) -> dict:
+    """Reproduction time saved, on the skills Table 4.4 parameterises and apart on the final reach.
+
+    Table 4.4 lists one reaching, grasping, moving, positioning and releasing
+    skill and halves tau for reaching and moving; the final reach after the
+    release is not in it (the parameter set gives it the reach column, so it
+    is halved too, and that part of the saving is not the thesis')."""
+    from lfdia_drake.mtm.skills import roles
+
+    rows = []
+    for role, skill, sr in zip(roles([s.name for s in task.skills]), task.skills, mtm.skills):
+        demonstrated = float(skill.t_end_s - skill.t_start_s)
+        rows.append({"role": role, "demonstrated_s": demonstrated, "reproduced_s": float(sr.tau_s),
+                     "saved_s": demonstrated - float(sr.tau_s)})
+    in_table = [r for r in rows if r["role"] != "reach_final"]
+    return {
+        "per_skill": rows,
+        "demonstrated_s": float(sum(r["demonstrated_s"] for r in rows)),
+        "mtm_reproduction_s": mtm.duration,
+        "time_saved_s": float(sum(r["saved_s"] for r in in_table)),
+        "time_saved_final_reach_s": float(sum(r["saved_s"] for r in rows if r["role"] == "reach_final")),
+        "time_saved_total_s": float(sum(r["saved_s"] for r in rows)),
+        "thesis_time_saved_s": THESIS["time_saved_s"],
+        "note": "time_saved_s covers the skills of Table 4.4 (reach and move at tau/2); the final reach "
+                "after the release is not in Table 4.4, its halving is time_saved_final_reach_s",
+    }
+
+
+def _fit_time_report(mtm_cost, singles) -> dict:
+    n10, n200 = singles["N = 10"]["cost"], singles["N = 200"]["cost"]
+    return {
+        "method": "dense LWR weights (every kernel at every sample, O(N x samples)), median of "
+                  f"{FIT_REPEATS}; the project's windowed LWR (at most 41 kernels per sample) is timed beside "
+                  "but its fit time hardly depends on N, so no ratio is formed from it",
+        "repeats": FIT_REPEATS,
+        "mtm": mtm_cost, "single_N=10": n10, "single_N=200": n200,
+        "ratio_n200_over_n10": n200["dense_s"] / n10["dense_s"],
+        "ratio_mtm_over_n10": mtm_cost["dense_s"] / n10["dense_s"],
+        "kernel_evaluation_ratio_n200_over_n10": n200["kernel_evaluations"] / n10["kernel_evaluations"],
+        "kernel_evaluation_ratio_mtm_over_n10": mtm_cost["kernel_evaluations"] / n10["kernel_evaluations"],
+        "thesis_ratio_n200_over_n10": THESIS["fit_ratio_n200_over_n10"],
+        "thesis_ratio_mtm_over_n10": THESIS["fit_ratio_mtm_over_n10"],
+        "note": "the thesis does not say what its MATLAB timing included; a dense LWR's cost grows with "
+                "N x samples (kernel_evaluation ratios), which the thesis' +36 % for 20x the kernels does not "
+                "show, so its ratios are beside ours, not a target",
+    }
 
 
 def _dips(errors):
