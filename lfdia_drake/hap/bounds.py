@@ -7,7 +7,7 @@ no 2 pi wrapping) between R* poses that are graph neighbours (positions
 within the ball radius), per orientation and over all of them, and, apart,
 between neighbours of different orientations, which no variant of the map
 bounds (45 degree tilts between the orientations of ``chapter3_wall`` need
-wrist motions of more than eps for about half of those pairs).
+wrist motions of more than eps for about 60 % of those pairs).
 """
 
 from __future__ import annotations

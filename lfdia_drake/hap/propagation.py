@@ -141,24 +141,26 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
     tent[root] = 0.0
 
     def next_candidate(u, v):
-        """u's best branch for v (and the edge cost) among those not yet failed."""
+        """u's best branch for v (and the edge cost) among those not yet failed, skipping those
+        outside v's admissible box now (they would fail at their pop: the box only narrows)."""
         d = branches[v] - conf[u]
         d -= w_2pi * np.floor(d * w_inv + 0.5)
-        c = np.where((np.max(np.abs(d), axis=1) <= eps) & free[v], np.sqrt(np.sum(d * d, axis=1)), np.inf)
+        q = conf[u] + d
+        ok = (np.max(np.abs(d), axis=1) <= eps) & free[v] & np.all((q >= lo[v]) & (q <= hi[v]), axis=1)
+        c = np.where(ok, np.sqrt(np.sum(d * d, axis=1)), np.inf)
         c[list(failed[(u, v)])] = np.inf
         b = int(np.argmin(c))
         return (b, float(c[b])) if np.isfinite(c[b]) else (-1, math.inf)
 
-    # same-orientation neighbours in CSR form (so_dst[so_ptr[v]:so_ptr[v + 1]])
-    so_dst = dst[graph.same_orientation]
-    src = np.repeat(np.arange(n), np.diff(ptr))
-    so_ptr = np.concatenate([[0], np.cumsum(np.bincount(src[graph.same_orientation], minlength=n))])
-
-    def consistent(v, q) -> bool:
-        """q within eps of every mapped same-orientation neighbour of v."""
-        ws = so_dst[so_ptr[v]:so_ptr[v + 1]]
-        ws = ws[branch[ws] >= 0]
-        return len(ws) == 0 or np.abs(conf[ws] - q).max() <= eps
+    # Admissible box of each pose's configuration: the joint limits, narrowed with
+    # bound_same_orientation to [conf_w - eps, conf_w + eps] of every mapped
+    # same-orientation neighbour w (|q - conf_w|_inf <= eps for all w, one test).
+    lo = np.tile(np.asarray(lower, dtype=float), (n, 1))
+    hi = np.tile(np.asarray(upper, dtype=float), (n, 1))
+    if bound_same_orientation:
+        so_dst = dst[graph.same_orientation]  # same-orientation neighbours, CSR (so_ptr)
+        src = np.repeat(np.arange(n), np.diff(ptr))
+        so_ptr = np.concatenate([[0], np.cumsum(np.bincount(src[graph.same_orientation], minlength=n))])
 
     while heap:
         c, _, v, bv, u = heapq.heappop(heap)
@@ -173,8 +175,7 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
             d -= w_2pi * np.floor(d * w_inv + 0.5)
             q = conf[u] + d
             key = (u, int(branch[u]), v, bv) if u < v else (v, bv, u, int(branch[u]))
-            if ((q < lower).any() or (q > upper).any() or (bound_same_orientation and not consistent(v, q))
-                    or not segments.free(key, conf[u], d)):
+            if (q < lo[v]).any() or (q > hi[v]).any() or not segments.free(key, conf[u], d):
                 failed.setdefault((u, v), set()).add(bv)
                 sl = slice(ptr[v], ptr[v + 1])
                 ws = dst[sl]
@@ -200,14 +201,20 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
                 continue
         conf[v], branch[v], parent[v], cost[v] = q, bv, u, c
         tent[v] = -1.0  # fixed: never improved again
+        if bound_same_orientation:
+            ws = so_dst[so_ptr[v]:so_ptr[v + 1]]
+            lo[ws] = np.maximum(lo[ws], q - eps)
+            hi[ws] = np.minimum(hi[ws], q + eps)
         sl = slice(ptr[v], ptr[v + 1])
         ws = dst[sl]
         cn = c + best_c[sl, bv] + penalty[ws]
-        for j in np.flatnonzero(cn < tent[ws]):
-            w = int(ws[j])
-            tent[w] = cn[j]
-            heapq.heappush(heap, (float(cn[j]), counter, w, int(best_b[sl.start + j, bv]), v))
-            counter += 1
+        better = np.flatnonzero(cn < tent[ws])
+        if len(better):
+            tent[ws[better]] = cn[better]
+            # plain Python numbers in the heap: numpy scalars make every push and comparison slower
+            for cj, w, bj in zip(cn[better].tolist(), ws[better].tolist(), best_b[sl.start + better, bv].tolist()):
+                heapq.heappush(heap, (cj, counter, w, bj, v))
+                counter += 1
     mapped = branch >= 0
     objective = float(np.sum(cost[mapped]) + c_max * np.count_nonzero(~mapped))
     return Subspace(configuration=conf, branch=branch, parent=parent, cost=cost, root=root, objective=objective)
