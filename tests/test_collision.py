@@ -65,6 +65,23 @@ def test_clearance_equals_the_fingertip_height_above_the_bench(bench):
         assert bench.clearance(q) == pytest.approx(h, abs=1e-9)
 
 
+def test_batch_clearance_and_margin_test_match_the_fingertip_height(bench):
+    # closed form as above: flange 0.25 m + h over the bench, tool down -> clearance h
+    heights = np.array([0.002, 0.004, 0.006, 0.02, 0.08])
+    Q = []
+    for h in heights:
+        branches = bench.kinematics.ik(RigidTransform(DOWN, [0.25, -0.3, 0.25 + h]), "flange")
+        Q.append(next(q for q in branches if not bench.in_collision(q)))
+    Q = np.array(Q)
+    c = bench.clearance_batch(Q, max_distance=0.05)
+    np.testing.assert_allclose(c[:4], heights[:4], atol=1e-9)
+    assert c[4] == np.inf  # beyond the 5 cm horizon
+    np.testing.assert_array_equal(bench.within_margin_batch(Q, 0.005), [True, True, False, False, False])
+    # contact counts whatever the margin: a branch inside the bench
+    below = bench.kinematics.ik(RigidTransform(DOWN, [0.25, -0.3, 0.2]), "flange")[0]
+    assert bench.within_margin_batch(below[None], 0.0)[0]
+
+
 def test_self_collision_is_found(wall):
     # elbow folded back: the wrist lies on the shoulder, nothing touches the scene
     q = np.array([0.72, -0.73, 3.12, 3.02, 1.17, 0.95])
