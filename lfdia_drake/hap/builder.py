@@ -96,10 +96,10 @@ def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor
     subspaces = _grow_subspaces(data, digest, params, executor, report)
     from lfdia_drake.hap.hashing import model_fingerprints
 
-    return HapMap(fingerprints=model_fingerprints(model, ts), scenario=scenario, task_space=ts, parameters=params, branches=branches, n_ik=n_ik,
-                  free=free, branch_clearance=clearance, subspaces=subspaces, lower=model.kinematics.lower, upper=model.kinematics.upper,
-                  build_time_s=time.perf_counter() - t0, gripper_opening=opening,
-                  apply_dynamic_objects=True)
+    return HapMap(fingerprints=model_fingerprints(model, ts), scenario=scenario, task_space=ts, parameters=params,
+                  branches=branches, n_ik=n_ik, free=free, branch_clearance=clearance, subspaces=subspaces,
+                  lower=model.kinematics.lower, upper=model.kinematics.upper,
+                  build_time_s=time.perf_counter() - t0, gripper_opening=opening, apply_dynamic_objects=True)
 
 
 def _ik_shared(shared, X_WT, frame):

@@ -225,7 +225,8 @@ class CollisionModel:
         if Q.ndim != 2 or Q.shape[1] != 6:
             raise InputError(f"configurations must have shape (n, 6) (rad); got {Q.shape}")
         out = np.full(len(Q), math.inf)
-        qo, ctx, full, idx = self._query["clearance"], self._plant_ctx["clearance"], self._q, self.arm_position_indices
+        qo, ctx, full = self._query["clearance"], self._plant_ctx["clearance"], self._q
+        idx = self.arm_position_indices
         for i, q in enumerate(Q):
             full[idx] = q
             self.plant.SetPositions(ctx, full)
