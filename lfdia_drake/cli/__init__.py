@@ -10,9 +10,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 
-from lfdia_drake.common.errors import CheckFailed, LfdiaError
+from lfdia_drake.common.errors import CheckFailed, LfdiaError, Terminated
 
 #: Exit codes of every subcommand (also in ``lfdia --help`` and docs/cli.md).
 EXIT_CODES = {
@@ -21,8 +25,13 @@ EXIT_CODES = {
     2: "bad input: a file, option or value was refused (the message names it)",
     3: "operating-system error: a file or folder could not be read or written",
     4: "out of memory or another resource limit",
+    129: "hung up (SIGHUP), handled as Ctrl-C",
     130: "interrupted (Ctrl-C); nothing half-written is left behind",
+    143: "terminated (SIGTERM), handled as Ctrl-C",
 }
+
+#: Signals handled like Ctrl-C: they raise :class:`~lfdia_drake.common.errors.Terminated` in the main thread.
+TERMINATING_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 # Order is the order in `lfdia --help`. Add a module here to add commands.
 SUBCOMMAND_MODULES = [
@@ -33,6 +42,9 @@ SUBCOMMAND_MODULES = [
     "lfdia_drake.cli.gui_commands",
     "lfdia_drake.cli.hardware_commands",
     "lfdia_drake.cli.hap_commands",
+    "lfdia_drake.cli.scene_commands",
+    "lfdia_drake.cli.c3d_commands",
+    "lfdia_drake.cli.analyse_commands",
 ]
 
 
@@ -85,8 +97,10 @@ def main(argv=None) -> int:
 
     progress.configure(quiet=args.quiet)
     try:
-        result = args.func(args)
+        with signals_as_interrupts():
+            result = args.func(args)
     except BaseException as exc:  # noqa: BLE001  (sorted into exit codes below; real bugs re-raised)
+        exc = _interruption(exc) or exc
         code = _exit_code(exc)
         if args.debug or code is None:
             raise
@@ -95,8 +109,82 @@ def main(argv=None) -> int:
     return int(result or 0)
 
 
+@contextmanager
+def signals_as_interrupts():
+    """SIGTERM and SIGHUP raise :class:`Terminated` in the main thread while the block runs.
+
+    So a command killed by ``kill``, ``timeout`` or a closed terminal cleans
+    up as on Ctrl-C (staging folders removed, the arm stopped). A signal
+    that is ignored when the block starts (``nohup``) stays ignored; only
+    the first signal raises, later ones are ignored until the block ends so
+    the cleanup is not cut short. The previous handlers are restored after
+    the block; a process forked inside it (a HAP pool worker) starts with
+    them too. Outside the main thread (where Python cannot install
+    handlers) the block runs unchanged.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raised = []
+
+    def handler(signum, frame):
+        if raised:
+            return
+        raised.append(signum)
+        raise Terminated(signum)
+
+    previous = {}
+    for s in TERMINATING_SIGNALS:
+        if signal.getsignal(s) != signal.SIG_IGN:
+            previous[s] = signal.signal(s, handler)
+    _INSTALLED.update(previous)
+    try:
+        yield
+    finally:
+        _restore(previous)
+
+
+# signal -> the handler it had before signals_as_interrupts, while the block runs
+_INSTALLED = {}
+
+
+def _restore(previous) -> None:
+    for s, old in previous.items():
+        signal.signal(s, signal.SIG_DFL if old is None else old)
+        _INSTALLED.pop(s, None)
+
+
+def _default_signals_in_child() -> None:
+    """A forked child (a HAP pool worker) dies on SIGTERM/SIGHUP as before, not by raising Terminated."""
+    try:
+        _restore(dict(_INSTALLED))
+    except ValueError:  # not the child's main thread
+        pass
+
+
+os.register_at_fork(after_in_child=_default_signals_in_child)
+
+
+def _interruption(exc: BaseException):
+    """The Ctrl-C or :class:`Terminated` behind ``exc``, if any.
+
+    An interrupt that arrives while an extension module initialises (a
+    pydrake import) comes out wrapped, as ``ImportError: initialization
+    failed`` caused by it; it is still an interrupt, not a bug.
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__  # an explicit "raise ... from": not any error raised while cleaning up
+    return None
+
+
 def _exit_code(exc: BaseException):
     """The documented exit code of an expected failure; None for a bug (traceback)."""
+    if isinstance(exc, Terminated):
+        return 128 + exc.signum
     if isinstance(exc, CheckFailed):
         return 1
     if isinstance(exc, LfdiaError):
@@ -111,6 +199,8 @@ def _exit_code(exc: BaseException):
 
 
 def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, Terminated):
+        return f"terminated by {exc.signal_name}"
     if isinstance(exc, KeyboardInterrupt):
         return "interrupted"
     if isinstance(exc, MemoryError):
