@@ -11,6 +11,17 @@ segments of the final tree and its rejected rivals are ever checked. When
 a segment collides the next-nearest branch within eps is tried, and v is
 re-relaxed from all its fixed neighbours, so the result is exactly the
 shortest-path tree over the collision-free edges.
+
+eps is a bound on the tree edges by construction. With
+``bound_same_orientation`` (``HapParameters.eps_scope = "same_orientation"``,
+the default) a candidate is also rejected, like a colliding segment, when
+its configuration is farther than eps from any already mapped neighbour of
+the same orientation; then every same-orientation neighbour pair of the
+map is within eps (thesis Section 3.3: "neighbouring poses, i.e. those
+connected by an edge, are within some specified bounded distance"), and the
+tree is the shortest-path tree among the configurations that keep this
+bound, given the order in which Dijkstra fixes the poses (greedy, not a
+global optimum).
 """
 
 from __future__ import annotations
@@ -105,10 +116,14 @@ def segment_samples(q_a, d, step: float, *, interior: bool = False) -> np.ndarra
 
 
 def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float, wraps, lower, upper,
-              penalty, c_max: float, segments: SegmentChecker) -> Subspace:
+              penalty, c_max: float, segments: SegmentChecker, bound_same_orientation: bool = False) -> Subspace:
     """Grow one eps-GHA map from (root, root_branch); see the module docstring.
 
     ``penalty`` (N,) rad added to the cost of entering each pose.
+    ``bound_same_orientation``: a candidate configuration of v must also lie
+    within eps (L-inf, the joint values themselves, no 2 pi wrapping: the
+    arm's actual motion) of every already mapped neighbour of v with v's
+    orientation; else it is rejected like a colliding segment.
     """
     n = len(branches)
     tent = np.full(n, np.inf)
@@ -126,13 +141,26 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
     tent[root] = 0.0
 
     def next_candidate(u, v):
-        """u's best branch for v (and the edge cost) among those not yet failed."""
+        """u's best branch for v (and the edge cost) among those not yet failed, skipping those
+        outside v's admissible box now (they would fail at their pop: the box only narrows)."""
         d = branches[v] - conf[u]
         d -= w_2pi * np.floor(d * w_inv + 0.5)
-        c = np.where((np.max(np.abs(d), axis=1) <= eps) & free[v], np.sqrt(np.sum(d * d, axis=1)), np.inf)
+        q = conf[u] + d
+        ok = (np.max(np.abs(d), axis=1) <= eps) & free[v] & np.all((q >= lo[v]) & (q <= hi[v]), axis=1)
+        c = np.where(ok, np.sqrt(np.sum(d * d, axis=1)), np.inf)
         c[list(failed[(u, v)])] = np.inf
         b = int(np.argmin(c))
         return (b, float(c[b])) if np.isfinite(c[b]) else (-1, math.inf)
+
+    # Admissible box of each pose's configuration: the joint limits, narrowed with
+    # bound_same_orientation to [conf_w - eps, conf_w + eps] of every mapped
+    # same-orientation neighbour w (|q - conf_w|_inf <= eps for all w, one test).
+    lo = np.tile(np.asarray(lower, dtype=float), (n, 1))
+    hi = np.tile(np.asarray(upper, dtype=float), (n, 1))
+    if bound_same_orientation:
+        so_dst = dst[graph.same_orientation]  # same-orientation neighbours, CSR (so_ptr)
+        src = np.repeat(np.arange(n), np.diff(ptr))
+        so_ptr = np.concatenate([[0], np.cumsum(np.bincount(src[graph.same_orientation], minlength=n))])
 
     while heap:
         c, _, v, bv, u = heapq.heappop(heap)
@@ -147,7 +175,7 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
             d -= w_2pi * np.floor(d * w_inv + 0.5)
             q = conf[u] + d
             key = (u, int(branch[u]), v, bv) if u < v else (v, bv, u, int(branch[u]))
-            if (q < lower).any() or (q > upper).any() or not segments.free(key, conf[u], d):
+            if (q < lo[v]).any() or (q > hi[v]).any() or not segments.free(key, conf[u], d):
                 failed.setdefault((u, v), set()).add(bv)
                 sl = slice(ptr[v], ptr[v + 1])
                 ws = dst[sl]
@@ -173,14 +201,20 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
                 continue
         conf[v], branch[v], parent[v], cost[v] = q, bv, u, c
         tent[v] = -1.0  # fixed: never improved again
+        if bound_same_orientation:
+            ws = so_dst[so_ptr[v]:so_ptr[v + 1]]
+            lo[ws] = np.maximum(lo[ws], q - eps)
+            hi[ws] = np.minimum(hi[ws], q + eps)
         sl = slice(ptr[v], ptr[v + 1])
         ws = dst[sl]
         cn = c + best_c[sl, bv] + penalty[ws]
-        for j in np.flatnonzero(cn < tent[ws]):
-            w = int(ws[j])
-            tent[w] = cn[j]
-            heapq.heappush(heap, (float(cn[j]), counter, w, int(best_b[sl.start + j, bv]), v))
-            counter += 1
+        better = np.flatnonzero(cn < tent[ws])
+        if len(better):
+            tent[ws[better]] = cn[better]
+            # plain Python numbers in the heap: numpy scalars make every push and comparison slower
+            for cj, w, bj in zip(cn[better].tolist(), ws[better].tolist(), best_b[sl.start + better, bv].tolist()):
+                heapq.heappush(heap, (cj, counter, w, bj, v))
+                counter += 1
     mapped = branch >= 0
     objective = float(np.sum(cost[mapped]) + c_max * np.count_nonzero(~mapped))
     return Subspace(configuration=conf, branch=branch, parent=parent, cost=cost, root=root, objective=objective)
