@@ -199,10 +199,11 @@ def _exit_code(exc: BaseException):
 
 
 def _one_line(exc: BaseException) -> str:
-    if isinstance(exc, Terminated):
-        return f"terminated by {exc.signal_name}"
     if isinstance(exc, KeyboardInterrupt):
-        return "interrupted"
+        # a job may say what it did on the way out (an arm run: stopped by servoStop, report written)
+        what = f"terminated by {exc.signal_name}" if isinstance(exc, Terminated) else "interrupted"
+        detail = "" if isinstance(exc, Terminated) and exc.args == (exc.signum,) else " ".join(str(exc).split())
+        return f"{what}: {detail}" if detail else what
     if isinstance(exc, MemoryError):
         return ("out of memory" + (f" ({exc})" if str(exc) else "") +
                 "; try a shorter demonstration or fewer basis functions")
