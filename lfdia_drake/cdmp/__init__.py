@@ -9,10 +9,33 @@ Poses at this layer: positions (3,) m and quaternions (4,) (w, x, y, z) as
 separate arrays.
 """
 
-from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT, RbfBasis  # noqa: F401
-from lfdia_drake.cdmp.json_io import load_cdmp, save_cdmp  # noqa: F401
-from lfdia_drake.cdmp.model import WEIGHT_METHODS, CartesianDmp  # noqa: F401
-from lfdia_drake.cdmp.state import DmpState, Rollout, angular_velocity  # noqa: F401
+import importlib
+
+# Imported on first use (PEP 562): `lfdia --help` reaches the fit defaults of
+# :mod:`.settings` without importing NumPy and SciPy (issue 24).
+_EXPORTS = {
+    "ALPHA_S_DEFAULT": "basis", "RbfBasis": "basis",
+    "load_cdmp": "json_io", "save_cdmp": "json_io",
+    "WEIGHT_METHODS": "model", "CartesianDmp": "model",
+    "DmpState": "state", "Rollout": "state", "angular_velocity": "state",
+}
 
 __all__ = ["CartesianDmp", "DmpState", "Rollout", "RbfBasis", "ALPHA_S_DEFAULT", "WEIGHT_METHODS",
            "angular_velocity", "load_cdmp", "save_cdmp"]
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+        globals()[name] = value
+        return value
+    try:  # a submodule reached as an attribute, as when this file imported them all
+        return importlib.import_module(f"{__name__}.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}.{name}":
+            raise
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -7,7 +7,6 @@ plain dicts with a ``schema`` field written by :func:`io_utils.write_json`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,26 +17,7 @@ from lfdia_drake.demonstration.container import BodyTrajectory, Demonstration
 from lfdia_drake.demonstration.csv_format import read_demonstration, write_demonstration
 from lfdia_drake.common.errors import InputError
 from lfdia_drake.common.atomic_io import schema, write_json
-
-
-@dataclass(frozen=True)
-class FitSettings:
-    """CDMP fit parameters: ``n_basis`` N, ``stiffness`` K (thesis Table 4.4: 100),
-    ``alpha_s`` (6.9, Table B.5), ``weights_method`` and ``differentiation``.
-
-    ``weights_method`` defaults to global least squares (as the task
-    learner): the thesis' LWR fits each weight under its own kernel alone,
-    which at few basis functions (narrow kernels, h = 1/(c_{n+1} - c_n)^2)
-    leaves the forcing term between centres unfitted -- on a 19 s
-    hand-written demonstration with pauses, 62 mm RMS at N = 10 against
-    14 mm with least squares and 16 mm for movement_primitives' DMP
-    (docs/benchmarks.md, issue 13)."""
-
-    n_basis: int = 50
-    stiffness: float = 100.0
-    alpha_s: float = 6.9
-    weights_method: str = "lstsq"
-    differentiation: str = "savgol"
+from lfdia_drake.cdmp.settings import FitSettings  # noqa: F401  (re-exported)
 
 
 def fit_body(demo: Demonstration, *, body: str = "device", settings: FitSettings = FitSettings()) -> CartesianDmp:

@@ -77,10 +77,11 @@ def _choose_plot_backend() -> None:
 
 
 def main(argv=None) -> int:
-    _choose_plot_backend()
-    _plain_numbers()
     parser = build_parser()
     args = parser.parse_args(argv)
+    # after parsing: `--help` and refused options import neither matplotlib nor NumPy (issue 24)
+    _choose_plot_backend()
+    _plain_numbers()
     from lfdia_drake.common import progress
 
     progress.configure(quiet=args.quiet)

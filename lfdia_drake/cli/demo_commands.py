@@ -6,8 +6,6 @@ import argparse
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -60,6 +58,8 @@ def _placement(text, option: str, z_expected: float, what: str):
 
 def params_from_args(args: argparse.Namespace):
     """:class:`~lfdia_drake.demonstration.synthetic.generator.SyntheticParams` of ``generate-demo`` arguments."""
+    import numpy as np
+
     from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.demonstration.synthetic.generator import SyntheticParams
     from lfdia_drake.demonstration.synthetic.plan import DICE_EDGE, JIG_FLOOR
@@ -106,6 +106,8 @@ def cmd_generate(args) -> int:
 
 
 def _closed_spans(t, gripper):
+    import numpy as np
+
     closed = np.concatenate([[False], gripper >= 0.5, [False]])
     edges = np.flatnonzero(np.diff(closed.astype(int)))
     return [(t[a], t[b - 1]) for a, b in zip(edges[::2], edges[1::2])]
@@ -113,6 +115,8 @@ def _closed_spans(t, gripper):
 
 def describe(demo, caught=()) -> str:
     """Human-readable summary of a demonstration (used by ``inspect-demo``)."""
+    import numpy as np
+
     from lfdia_drake.common import rotations
 
     lines = [f"source:   {demo.source}",

@@ -10,10 +10,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-
-from lfdia_drake.common import rotations as rot
-from lfdia_drake.cdmp.single import FitSettings, parse_vector
+# Nothing heavy at module level: `lfdia --help` builds this parser (issue 24).
+from lfdia_drake.cdmp.settings import FitSettings
 from . import task_commands
 
 # `none` learns one CDMP for the whole demonstration; the others an MTM-1 task.
@@ -114,6 +112,11 @@ def cmd_learn(args) -> int:
 
 
 def _rpy_quaternion(text, name):
+    import numpy as np
+
+    from lfdia_drake.cdmp.single import parse_vector
+    from lfdia_drake.common import rotations as rot
+
     return rot.from_rpy(*np.radians(parse_vector(text, n=3, name=name)))
 
 
@@ -133,7 +136,7 @@ def _schema_name(path) -> str:
 def cmd_rollout(args) -> int:
     from lfdia_drake.cdmp.json_io import load_cdmp
     from lfdia_drake.common.errors import InputError
-    from lfdia_drake.cdmp.single import rollout_report, write_rollout_outputs
+    from lfdia_drake.cdmp.single import parse_vector, rollout_report, write_rollout_outputs
 
     from lfdia_drake.common.outputs import check_output_dir
 

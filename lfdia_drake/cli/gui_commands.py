@@ -16,7 +16,13 @@ from lfdia_drake.common.errors import InputError
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("gui", help="guided demonstration and the LfD-IA operator interface in Meshcat")
+    p = subparsers.add_parser(
+        "gui", help="guided demonstration and the LfD-IA operator interface in Meshcat",
+        description="Serve the guidance view and the LfD-IA operator interface in Meshcat on localhost and print "
+                    "its URL: the demonstrator's device shown against the HAP map of reproducible motions "
+                    "(built now unless --map is given), recording demonstrations into --data, learning and "
+                    "reproducing them on the simulated UR5e (or the arm with --robot-ip). Runs until Ctrl-C "
+                    "or --duration.")
     p.add_argument("--scenario", required=True, help="built-in scenario name or scenario YAML file (needs a task_space)")
     p.add_argument("--map", type=Path, help="saved HAP map (.npz); default: build it now")
     p.add_argument("--source", default="sliders", help="device pose source: sliders (default), csv:FILE, lcm:CHANNEL")

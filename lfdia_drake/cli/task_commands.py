@@ -15,8 +15,6 @@ import warnings
 from pathlib import Path
 
 from lfdia_drake.common.errors import InputError
-from lfdia_drake.cdmp.single import parse_vector
-from lfdia_drake.mtm.learning import SKILL_WEIGHTS_METHOD
 
 ACCURACIES = ["low", "moderate", "high"]
 MODES = ["testing", "collaborative", "industrial", "parameters"]
@@ -78,7 +76,7 @@ def _print_skills(task) -> None:
 def learn_task_command(args) -> int:
     from lfdia_drake.demonstration.csv_format import read_demonstration
     from lfdia_drake.mtm.task import save_task
-    from lfdia_drake.mtm.learning import learn_task
+    from lfdia_drake.mtm.learning import SKILL_WEIGHTS_METHOD, learn_task
 
     from lfdia_drake.common import progress
 
@@ -108,6 +106,7 @@ def learn_task_command(args) -> int:
 
 
 def _object_pose(text, name, like_q):
+    from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.mtm.task import pose_from_xyz_yaw
 
     v = parse_vector(text, n=4, name=name)
@@ -116,6 +115,7 @@ def _object_pose(text, name, like_q):
 
 def relocation_from_args(task, args):
     """A :class:`~lfdia_drake.mtm.task.Relocation` from the relocation options (and rollout's --start/--goal)."""
+    from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.mtm.task import Relocation
 
     def obj(attr, name, key):
@@ -149,6 +149,7 @@ def _checks(run, scenario_name) -> list:
 
 
 def rollout_task_command(args) -> int:
+    from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.mtm.task import load_task
     from lfdia_drake.mtm.output import write_task_outputs
     from lfdia_drake.mtm.reproduction import reproduce
