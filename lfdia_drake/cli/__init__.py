@@ -76,12 +76,29 @@ def _choose_plot_backend() -> None:
         matplotlib.use("Agg")
 
 
+def _one_line_warnings() -> None:
+    """Warnings as one ``warning: MESSAGE`` line on stderr, without Python's file path and
+    source line (``--debug`` keeps Python's form). Filters are untouched: what Python would
+    not show stays hidden."""
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        try:
+            print(f"warning: {' '.join(str(message).split())}", file=file or sys.stderr)
+        except OSError:  # stderr gone (a closed pipe): a warning is not worth an error
+            pass
+
+    warnings.showwarning = show
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     # after parsing: `--help` and refused options import neither matplotlib nor NumPy (issue 24)
     _choose_plot_backend()
     _plain_numbers()
+    if not args.debug:
+        _one_line_warnings()
     from lfdia_drake.common import progress
 
     progress.configure(quiet=args.quiet)
