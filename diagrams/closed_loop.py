@@ -138,7 +138,9 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
 
     ``tracked``: optional callable ``t -> {name: (p, q)}`` giving tracked
     object poses (names in :data:`TRACKABLE`), applied every chunk.
-    ``progress``: optional callable ``(t_s, max_time_s)``.
+    ``progress``: optional callable ``(t_s, expected_s)``, ``expected_s`` the
+    run's expected length (the taus plus ``settle_s``; the run can go on
+    longer, up to ``max_time_s``).
     ``period`` (s): control period of sequencer, CDMP, coupling and motion
     generator (0.01: the NumPy reproduction's dt; use 0.002 for RTDE).
     ``plant_time_step`` (s): overrides the scenario's station step.
@@ -159,6 +161,8 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     latch = initialize(diagram, parts, plan, scenario, kinematics, q0, root)
     if max_time_s is None:
         max_time_s = sum(plan.settings.timeout_s(s.tau_s) for s in plan.steps) + settle_s
+    # what progress counts towards: the skills' taus and the settling, not the timeout cap
+    expected_s = min(max_time_s, sum(s.tau_s for s in plan.steps) + settle_s)
     seq, seq_ctx = parts["sequencer"], parts["sequencer"].GetMyContextFromRoot(root)
     dice = _DiceLog(parts["station"], root) if plan.workpiece is not None else None
     recording = meshcat is not None and html_path is not None
@@ -176,7 +180,7 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
             if dice is not None:
                 dice.sample(root)
             if progress is not None:
-                progress(t, max_time_s)
+                progress(t, expected_s)
             s = seq.status(seq_ctx)
             if s == HALTED:
                 status = "halted"

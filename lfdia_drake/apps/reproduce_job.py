@@ -54,17 +54,23 @@ class Reproduction:
 
 @contextmanager
 def simulation_progress(desc: str = "closed loop"):
-    """A callback ``(t_s, max_time_s)`` driving a progress bar of simulated
-    seconds (shown on a terminal only, see :mod:`lfdia_drake.common.progress`)."""
+    """A callback ``(t_s, expected_s)`` driving a progress bar of simulated
+    seconds, ``12.3/33.7 sim s`` (a bar on a terminal, a line every 30 s in a
+    log, see :mod:`lfdia_drake.common.progress`). ``expected_s`` is the
+    run's expected length; a run that goes on longer stretches the total."""
     from lfdia_drake.common.progress import bar
 
-    state = {"bar": None, "t": 0.0}
+    state = {"bar": None}
 
-    def update(t, t_max):
+    def update(t, expected):
         if state["bar"] is None:
-            state["bar"] = bar(total=round(t_max, 1), desc=desc, unit="sim s")
-        state["bar"].update(round(t - state["t"], 2))
-        state["t"] = t
+            state["bar"] = bar(total=round(expected, 1), desc=desc, unit="sim s", decimals=1)
+        b = state["bar"]
+        if t > b.total:
+            b.total = round(t, 1)
+        # the count set, not accumulated: a sum of rounded steps drifts (0.48000000000000015)
+        b.n = round(t, 2)
+        b.refresh()
 
     try:
         yield update

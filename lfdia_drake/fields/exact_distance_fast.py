@@ -27,6 +27,10 @@ import math
 import numpy as np
 from numba import njit
 
+from lfdia_drake.fields import compile_notice
+
+compile_notice.install()  # a cold numba cache says so before its silent minute
+
 Q_INF = 1e300  # dual exponent standing for the max norm (eps = 2)
 _Q_MAX = 1e6  # dual exponents above this are treated as the max norm
 
