@@ -98,6 +98,11 @@ def load_gains(path):
         raise InputError(f"--gains {path}: {exc}") from None
     if not isinstance(data, dict):
         raise InputError(f"--gains {path}: expected a mapping of shape name to gains")
+    if "schema" in data:  # optional in hand-written files; the shipped ones carry it
+        from lfdia_drake.common.atomic_io import check_schema
+
+        check_schema(data, schema="lfdia.field_gains", where=f"--gains {path}")
+        data = {k: v for k, v in data.items() if k != "schema"}
     return data
 
 
