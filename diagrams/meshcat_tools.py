@@ -13,11 +13,25 @@ from lfdia_drake.common.errors import InputError
 from lfdia_drake.common.atomic_io import atomic_write_text
 
 
-def start_meshcat(*, port: int | None = None):
-    """A Meshcat server bound to localhost only (port: first free from 7000)."""
+def start_meshcat(*, port: int | None = None, announce: bool = True):
+    """A Meshcat server bound to localhost only (port: first free from 7000).
+
+    Drake logs its URL at INFO (``Meshcat listening for connections at
+    ...``); ``announce=False`` keeps that line back, for batch jobs whose
+    server only records a replay and dies with the job (issue 24)."""
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    return Meshcat(MeshcatParams(host="localhost", port=port))
+    if announce:
+        return Meshcat(MeshcatParams(host="localhost", port=port))
+    import logging
+
+    logger = logging.getLogger("drake")  # pydrake forwards Drake's log here
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        return Meshcat(MeshcatParams(host="localhost", port=port))
+    finally:
+        logger.setLevel(level)
 
 
 def frame_bench(meshcat, *, camera=(1.3, -0.9, 0.8), target=(0.35, 0.0, 0.1)) -> None:

@@ -200,7 +200,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     if record:
         from lfdia_drake.diagrams.meshcat_tools import frame_bench, start_meshcat
 
-        meshcat = start_meshcat()
+        meshcat = start_meshcat(announce=False)  # it only records replay.html; its URL dies with the job
         frame_bench(meshcat)
     run = simulate_closed_loop(plan, scenario, kinematics=model.kinematics, period=CONTROL_PERIOD_S,
                                plant_time_step=plant_time_step, meshcat=meshcat,
