@@ -105,6 +105,10 @@ def test_radial_vs_exact_report(tmp_path):
         assert row["radial_minus_exact_m"]["min"] > -1e-9  # never below the exact distance
     assert rows[(8.0, (1.0, 1.0))]["radial_minus_exact_m"]["max"] > 0.02
     assert read_json(tmp_path / "report.json", schema="radial-vs-exact-report")["rows"]
+    # its plot, as the README says of every experiment: a PNG file of a real figure
+    assert r["plots"] == ["radial_vs_exact.png"]
+    png = (tmp_path / "radial_vs_exact.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 10_000
 
 
 def _check_exact_safety(block, shapes):

@@ -7,7 +7,8 @@ minimum distance: it over-estimates the clearance (the field under-reacts),
 it is not conservative. Equality holds for spheres. This experiment places
 an end-effector sphere at random around obstacles of growing elongation
 (ellipsoids and boxes, random orientation) and reports the gap, and how
-often the radial distance says "free" while the shapes overlap.
+often the radial distance says "free" while the shapes overlap
+(``report.json`` and the plot ``radial_vs_exact.png``).
 """
 
 from __future__ import annotations
@@ -67,6 +68,7 @@ def compare(elongation: float, eps, *, n: int = 100, seed: int = 0, ee_radius: f
 
 def run(out_dir, *, n: int = 100) -> dict:
     out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     rows = [compare(e, eps, n=n, seed=i) for i, e in enumerate(ELONGATIONS) for eps in ROUNDNESS.values()]
     report = {
         "schema": schema("radial-vs-exact-report"),
@@ -78,5 +80,36 @@ def run(out_dir, *, n: int = 100) -> dict:
                        "roundness": ROUNDNESS, "samples_per_row": n},
         "plots": [],
     }
+    report["plots"] = [plot_gaps(out_dir / "radial_vs_exact.png", rows).name]
     write_json(out_dir / "report.json", report)
     return report
+
+
+def plot_gaps(path, rows) -> Path:
+    """Left: radial minus exact distance (median, max; mm) against elongation, per obstacle
+    family; right: the share of overlapping samples the radial distance calls free."""
+    from lfdia_drake.common.plotting import pyplot, save_figure
+
+    plt = pyplot()
+    fig, (gap_ax, miss_ax) = plt.subplots(1, 2, figsize=(9.0, 3.4))
+    for (family, eps), colour in zip(ROUNDNESS.items(), ("tab:blue", "tab:red")):
+        mine = [r for r in rows if tuple(r["eps"]) == tuple(map(float, eps))]
+        e = [r["elongation"] for r in mine]
+        gap_ax.plot(e, [1e3 * r["radial_minus_exact_m"]["median"] for r in mine], "o-", color=colour,
+                    label=f"{family}, median")
+        gap_ax.plot(e, [1e3 * r["radial_minus_exact_m"]["max"] for r in mine], "s--", color=colour,
+                    label=f"{family}, max")
+        share = [100.0 * r["overlapping_but_radial_positive"] / r["overlapping_samples"]
+                 if r["overlapping_samples"] else np.nan for r in mine]
+        miss_ax.plot(e, share, "o-", color=colour, label=family)
+    gap_ax.set(xscale="log", xlabel="elongation a / b", ylabel="radial - exact distance (mm)",
+               title="over-estimated clearance (separated samples)")
+    miss_ax.set(xscale="log", xlabel="elongation a / b", ylabel="overlaps called free (%)", ylim=(-5, 105),
+                title="overlap unnoticed by the radial distance")
+    for ax in (gap_ax, miss_ax):
+        ax.set_xticks(ELONGATIONS, [f"{x:g}" for x in ELONGATIONS])
+        ax.minorticks_off()
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, path)
