@@ -173,8 +173,9 @@ def cmd_example(args) -> int:
     e = report["example"]
     c = e["block_clearance"]
     print(f"block: {c['without_field']['min_exact_clearance_m'] * 1e3:.1f} mm clearance without the field, "
-          f"{c['with_field']['min_exact_clearance_m'] * 1e3:.1f} mm with it; grasp offset kept to "
-          f"{e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm, release to "
-          f"{e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm")
+          f"{c['with_field']['min_exact_clearance_m'] * 1e3:.1f} mm with it; tool pose in the moved object's "
+          f"frame within {e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm of the demonstrated one "
+          f"at the grasp, {e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm at the release "
+          "(example.object_offsets)")
     print_summary(report, args.out)
     return 0
