@@ -147,3 +147,51 @@ def test_short_work_in_a_log_stays_silent(monkeypatch, capsys):
 @pytest.mark.parametrize("x, decimals, text", [(0.48000000000000015, 2, "0.48"), (69.5, 1, "69.5"), (3, 1, "3.0")])
 def test_number(x, decimals, text):
     assert progress.number(x, decimals) == text
+
+
+def test_a_silent_command_in_a_log_names_its_phase_every_period(monkeypatch, capsys):
+    monkeypatch.setattr(progress, "clock", FakeClock(5.0))  # every reading 5 s later
+    monkeypatch.setattr(progress, "_POLL_S", 0.01)
+    monkeypatch.setattr(progress, "enabled", lambda: False)
+    monkeypatch.setattr(progress, "in_log", lambda: True)
+    import time
+
+    def job():
+        progress.phase("verifying the run")
+        time.sleep(0.4)
+        return 7
+
+    assert progress.watched(job, label="lfdia example") == 7
+    lines = capsys.readouterr().err.splitlines()
+    assert lines, "a long silent job printed nothing in a log"
+    for line in lines:
+        assert re.fullmatch(r"\.\.\. lfdia example: verifying the run; running \(\d+ s\)", line), line
+    assert progress._watch is None  # stopped with the job
+
+
+def test_the_watch_stays_quiet_while_progress_lines_come(monkeypatch, capsys):
+    class ManualClock:  # moves only when the job says so: the scheduler cannot stretch it
+        t = 0.0
+
+        def __call__(self):
+            return self.t
+
+    clock = ManualClock()
+    monkeypatch.setattr(progress, "clock", clock)
+    monkeypatch.setattr(progress, "_POLL_S", 0.001)
+    monkeypatch.setattr(progress, "enabled", lambda: False)
+    monkeypatch.setattr(progress, "in_log", lambda: True)
+    import time
+
+    def job():
+        for _ in range(20):  # 20 fake 10 s steps, a line after each: never 30 s of silence
+            clock.t += 10.0
+            progress.notice("step")
+            time.sleep(0.003)
+        clock.t += 45.0  # then a silence the watch must report
+        time.sleep(0.2)
+
+    progress.watched(job, label="lfdia x")
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[:20] == ["... step"] * 20
+    assert lines[20:] == ["... lfdia x: running (245 s)"]

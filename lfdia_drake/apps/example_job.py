@@ -89,7 +89,10 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
     from lfdia_drake.apps.reproduce_job import run_reproduction
     from lfdia_drake.robot.collision import CollisionModel
 
+    from lfdia_drake.common import progress as phases
+
     out = Path(out_dir)
+    phases.phase(f"learning the MTM-1 task of {demo_name}")
     demo = read_demonstration(example_path(demo_name))
     task = learn_task(demo, segmentation="auto")
     save_task(out / "task.json", task)
@@ -101,6 +104,7 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
                               scenes=scenes, skill_scenes=skill_scenes, record=record, demo=demo,
                               progress=progress)
     report, run = result.report, result.rollout
+    phases.phase("checking the block's clearance and the skills on exact distances")
     plain = reproduce(task, mode="collaborative", relocation=relocation)
     carrying = [k for k, j in skill_scenes.items() if j == 0]
     report["example"] = {

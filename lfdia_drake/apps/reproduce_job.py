@@ -180,11 +180,13 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     from lfdia_drake.diagrams.closed_loop_plan import numpy_couplings, plan_task
     from lfdia_drake.diagrams.verification import verify_run
     from lfdia_drake.mtm.output import write_task_outputs
+    from lfdia_drake.common import progress as phases
     from lfdia_drake.robot.collision import CollisionModel
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     skill_scenes = dict(skill_scenes or {})
+    phases.phase(f"reproducing the {len(task.skills)} skills in NumPy (the closed loop's reference)")
     model = CollisionModel(scenario)
     t0 = time.perf_counter()
     couplings = numpy_couplings(field, list(scenes), skill_scenes) if skill_scenes else None
@@ -193,6 +195,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     if workpiece is None:
         workpiece = all(n in task.objects for n in ("workpiece", "assembly_point")) and \
             any(g.action == "close" for s in task.skills for g in s.gripper)
+    phases.phase("planning the skills on the UR5e and building the closed-loop Diagram")
     plan = plan_task(task, taus=[s.tau_s for s in ref.skills], relocation=relocation, field=field,
                      scenes=scenes, skill_scenes=skill_scenes, X_FT=model.kinematics.tool_transform("tcp"),
                      workpiece=workpiece, open_width_m=scenario.initial_gripper_opening)
@@ -205,6 +208,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     run = simulate_closed_loop(plan, scenario, kinematics=model.kinematics, period=CONTROL_PERIOD_S,
                                plant_time_step=plant_time_step, meshcat=meshcat,
                                html_path=out / "replay.html" if record else None, progress=progress)
+    phases.phase("verifying the run from the plant and writing the outputs")
     verification = verify_run(run, plan, task, model, hap_map=hap_map)
     rollout = closed_loop_rollout(task, run, plan, ref.mode)
     report = write_task_outputs(out, task, rollout, relocation=relocation, demo=demo)

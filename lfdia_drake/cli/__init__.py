@@ -36,6 +36,10 @@ SUBCOMMAND_MODULES = [
 ]
 
 
+#: Commands that serve until stopped (a browser, an RTDE client): silence is their normal state.
+SERVERS = {"gui", "ur-sim"}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lfdia",
@@ -103,7 +107,10 @@ def main(argv=None) -> int:
 
     progress.configure(quiet=args.quiet)
     try:
-        result = args.func(args)
+        if args.command in SERVERS:
+            result = args.func(args)
+        else:  # a job: in a log, a line at least every 30 s
+            result = progress.watched(args.func, args, label=f"lfdia {args.command}")
     except BaseException as exc:  # noqa: BLE001  (sorted into exit codes below; real bugs re-raised)
         code = _exit_code(exc)
         if args.debug or code is None:

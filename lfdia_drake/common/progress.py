@@ -4,8 +4,10 @@ On a terminal (stderr is a tty) phases are announced, bars are tqdm's and
 ``ticking`` shows a status line updated in place within a second. Off a
 terminal (a log, a pipe, a batch job) short phases stay silent, but long
 work -- bars and ``ticking`` blocks -- prints one plain line at least every
-:data:`LOG_PERIOD_S` seconds, so a log is never silent for more than that
-(issue 24). ``lfdia --quiet`` switches everything off.
+:data:`LOG_PERIOD_S` seconds, and a command run through :func:`watched`
+(every ``lfdia`` job) prints its current phase whenever that long passed
+without a line, so a log is never silent for more than that (issue 24).
+``lfdia --quiet`` switches everything off.
 """
 
 from __future__ import annotations
@@ -39,9 +41,59 @@ def in_log() -> bool:
 
 
 def phase(message: str) -> None:
-    """Announce the start of a phase of a long job (on a terminal)."""
+    """Announce the start of a phase of a long job (on a terminal; in a log the
+    command's watch names it if the phase runs long, see :func:`watched`)."""
+    if _watch is not None:
+        _watch.phase = message
     if enabled():
         print(f"... {message}", file=sys.stderr, flush=True)
+
+
+def _heard() -> None:
+    """A progress line was printed: the watch's silence starts again."""
+    if _watch is not None:
+        _watch.last = clock()
+
+
+class _Watch:
+    """A command's silence watch in a log: a line whenever :data:`LOG_PERIOD_S` passed
+    without a progress line, naming the command and its current phase."""
+
+    def __init__(self, label: str):
+        self.label, self.phase = label, None
+        self.start = self.last = clock()
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        while not self.stop.wait(_POLL_S):
+            now = clock()
+            if now - self.last >= LOG_PERIOD_S:
+                self.last = now
+                doing = f"{self.phase}; " if self.phase else ""
+                print(f"... {self.label}: {doing}running ({now - self.start:.0f} s)", file=sys.stderr, flush=True)
+
+
+_watch = None
+#: How often, s of real time, the watch looks at the clock.
+_POLL_S = 1.0
+
+
+def watched(func, *args, label: str):
+    """``func(*args)``; in a log (not quiet, stderr not a terminal) a line
+    ``... LABEL: PHASE; running (60 s)`` whenever :data:`LOG_PERIOD_S` passes
+    without another progress line, so no command is silent longer in a log."""
+    global _watch
+    if not in_log() or _watch is not None:
+        return func(*args)
+    watch = _watch = _Watch(label)
+    thread = threading.Thread(target=watch.run, name="lfdia-watch", daemon=True)
+    thread.start()
+    try:
+        return func(*args)
+    finally:
+        watch.stop.set()
+        thread.join(timeout=2.0)
+        _watch = None
 
 
 def notice(message: str) -> None:
@@ -49,6 +101,7 @@ def notice(message: str) -> None:
     about to start); nothing with --quiet."""
     if not _quiet:
         print(f"... {message}", file=sys.stderr, flush=True)
+        _heard()
 
 
 def number(x, decimals: int) -> str:
@@ -73,6 +126,7 @@ class Heartbeat:
             return False
         self.last = now
         print(f"... {self.label}: {text()} ({now - self.start:.0f} s)", file=self.stream or sys.stderr, flush=True)
+        _heard()
         return True
 
 
@@ -120,6 +174,8 @@ def bar(iterable=None, *, total=None, desc: str = "", unit: str = "it", decimals
     """A progress bar over ``iterable`` (or a manual one with ``total``): tqdm's on a terminal,
     heartbeat lines in a log, nothing with --quiet. ``decimals``: show the count and total
     with that many places (for float counts such as simulated seconds)."""
+    if _watch is not None and desc:
+        _watch.phase = desc
     if not enabled():
         made = _LogBar(total=total, desc=desc, unit=unit, decimals=decimals) if in_log() else _NoBar(total)
         if iterable is None:
