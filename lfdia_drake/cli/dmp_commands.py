@@ -163,6 +163,9 @@ def cmd_rollout(args) -> int:
 
 
 def cmd_example(args) -> int:
+    from lfdia_drake.common import progress
+
+    progress.phase("loading Drake and the scene models")  # the imports below take seconds
     from lfdia_drake.apps.example_job import run_example
     from lfdia_drake.apps.reproduce_job import simulation_progress
     from lfdia_drake.cli.reproduce_commands import print_summary

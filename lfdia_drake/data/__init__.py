@@ -2,6 +2,8 @@
 
 ``demonstrations/`` holds synthetic pick-and-place demonstrations in the
 project's CSV format; its README states the command that regenerates each.
+``gains/`` holds field gains YAML files (docs/formats.md, "Field gains
+YAML"): ``pick_place_example.yaml``, the gains of ``lfdia example``.
 """
 
 from __future__ import annotations
