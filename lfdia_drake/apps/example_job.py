@@ -104,19 +104,20 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
                               scenes=scenes, skill_scenes=skill_scenes, record=record, demo=demo,
                               progress=progress)
     report, run = result.report, result.rollout
-    phases.phase("checking the block's clearance and the skills on exact distances")
-    plain = reproduce(task, mode="collaborative", relocation=relocation)
-    carrying = [k for k, j in skill_scenes.items() if j == 0]
-    report["example"] = {
-        "demonstration": demo_name, "scenario": SCENARIO,
-        "relocation": {"workpiece_shift_m": WORKPIECE_SHIFT_M, "workpiece_yaw_deg": WORKPIECE_YAW_DEG,
-                       "assembly_point_shift_m": ASSEMBLY_SHIFT_M, "assembly_point_yaw_deg": ASSEMBLY_YAW_DEG},
-        "block_gains": BLOCK_GAINS,
-        "avoiding_skills": [task.skills[i].name for i in skill_scenes],
-        "block_clearance": _block_clearance(field, plain, run, carrying),
-        "exact_safety": _exact_safety(task, field, scenes, skill_scenes, relocation, plain),
-        "object_offsets": _object_check(task, demo, run, relocation),
-    }
+    # seconds of NumPy rollouts without steps to count: a status line on a terminal, a line per 30 s in a log
+    with phases.ticking("checking the block's clearance and the skills on exact distances"):
+        plain = reproduce(task, mode="collaborative", relocation=relocation)
+        carrying = [k for k, j in skill_scenes.items() if j == 0]
+        report["example"] = {
+            "demonstration": demo_name, "scenario": SCENARIO,
+            "relocation": {"workpiece_shift_m": WORKPIECE_SHIFT_M, "workpiece_yaw_deg": WORKPIECE_YAW_DEG,
+                           "assembly_point_shift_m": ASSEMBLY_SHIFT_M, "assembly_point_yaw_deg": ASSEMBLY_YAW_DEG},
+            "block_gains": BLOCK_GAINS,
+            "avoiding_skills": [task.skills[i].name for i in skill_scenes],
+            "block_clearance": _block_clearance(field, plain, run, carrying),
+            "exact_safety": _exact_safety(task, field, scenes, skill_scenes, relocation, plain),
+            "object_offsets": _object_check(task, demo, run, relocation),
+        }
     from lfdia_drake.common.atomic_io import write_json
 
     write_json(out / "report.json", report)

@@ -67,7 +67,7 @@ class _Watch:
     def run(self) -> None:
         while not self.stop.wait(_POLL_S):
             now = clock()
-            if now - self.last >= LOG_PERIOD_S:
+            if now - self.last >= LOG_PERIOD_S - _POLL_S:  # a poll late is still within the period
                 self.last = now
                 doing = f"{self.phase}; " if self.phase else ""
                 print(f"... {self.label}: {doing}running ({now - self.start:.0f} s)", file=sys.stderr, flush=True)
@@ -204,6 +204,8 @@ def ticking(label: str, *, period_s: float = 0.5):
     """While the block runs, show ``... label  12 s`` on a terminal, updated in place
     (for long work with no natural steps to count); in a log a line every
     :data:`LOG_PERIOD_S`; nothing with --quiet."""
+    if _watch is not None:
+        _watch.phase = label
     if not enabled() and not in_log():
         yield
         return
