@@ -72,3 +72,14 @@ def test_learn_help_shows_the_fit_defaults():
     text = " ".join(_help_of("learn")["help"].split())
     assert f"(default {FitSettings().n_basis})" in text
     assert f"(default {FitSettings().stiffness})" in text
+
+
+def test_the_lazy_cdmp_package_still_exports_its_names():
+    import lfdia_drake.cdmp as cdmp
+    from lfdia_drake.cdmp import model, state
+
+    assert cdmp.CartesianDmp is model.CartesianDmp and cdmp.Rollout is state.Rollout
+    for name in cdmp.__all__:
+        assert getattr(cdmp, name) is not None, name
+    assert set(cdmp.__all__) <= set(dir(cdmp))
+    assert not hasattr(cdmp, "no_such_thing")

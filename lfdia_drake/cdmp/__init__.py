@@ -29,6 +29,8 @@ def __getattr__(name):
         value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
         globals()[name] = value
         return value
+    if name.startswith("_"):
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     try:  # a submodule reached as an attribute, as when this file imported them all
         return importlib.import_module(f"{__name__}.{name}")
     except ModuleNotFoundError as exc:
