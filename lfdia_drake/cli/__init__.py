@@ -48,6 +48,10 @@ SUBCOMMAND_MODULES = [
 ]
 
 
+#: Commands that serve until stopped (a browser, an RTDE client): silence is their normal state.
+SERVERS = {"gui", "ur-sim"}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lfdia",
@@ -88,17 +92,38 @@ def _choose_plot_backend() -> None:
         matplotlib.use("Agg")
 
 
+def _one_line_warnings() -> None:
+    """Warnings as one ``warning: MESSAGE`` line on stderr, without Python's file path and
+    source line (``--debug`` keeps Python's form). Filters are untouched: what Python would
+    not show stays hidden."""
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        try:
+            print(f"warning: {' '.join(str(message).split())}", file=file or sys.stderr)
+        except OSError:  # stderr gone (a closed pipe): a warning is not worth an error
+            pass
+
+    warnings.showwarning = show
+
+
 def main(argv=None) -> int:
-    _choose_plot_backend()
-    _plain_numbers()
     parser = build_parser()
     args = parser.parse_args(argv)
+    # after parsing: `--help` and refused options import neither matplotlib nor NumPy (issue 24)
+    _choose_plot_backend()
+    _plain_numbers()
+    if not args.debug:
+        _one_line_warnings()
     from lfdia_drake.common import progress
 
     progress.configure(quiet=args.quiet)
     try:
         with signals_as_interrupts():
-            result = args.func(args)
+            if args.command in SERVERS:
+                result = args.func(args)
+            else:  # a job: in a log, a line at least every 30 s
+                result = progress.watched(args.func, args, label=f"lfdia {args.command}")
     except BaseException as exc:  # noqa: BLE001  (sorted into exit codes below; real bugs re-raised)
         exc = _interruption(exc) or exc
         code = _exit_code(exc)

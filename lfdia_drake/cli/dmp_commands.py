@@ -10,10 +10,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-
-from lfdia_drake.common import rotations as rot
-from lfdia_drake.cdmp.single import FitSettings, parse_vector
+# Nothing heavy at module level: `lfdia --help` builds this parser (issue 24).
+from lfdia_drake.cdmp.settings import FitSettings
 from . import task_commands
 
 # `none` learns one CDMP for the whole demonstration; the others an MTM-1 task.
@@ -115,6 +113,11 @@ def cmd_learn(args) -> int:
 
 
 def _rpy_quaternion(text, name):
+    import numpy as np
+
+    from lfdia_drake.cdmp.single import parse_vector
+    from lfdia_drake.common import rotations as rot
+
     return rot.from_rpy(*np.radians(parse_vector(text, n=3, name=name)))
 
 
@@ -134,7 +137,7 @@ def _schema_name(path) -> str:
 def cmd_rollout(args) -> int:
     from lfdia_drake.cdmp.json_io import load_cdmp
     from lfdia_drake.common.errors import InputError
-    from lfdia_drake.cdmp.single import rollout_report, write_rollout_outputs
+    from lfdia_drake.cdmp.single import parse_vector, rollout_report, write_rollout_outputs
 
     from lfdia_drake.common.outputs import check_replaceable_dir, file_or_none
 
@@ -161,6 +164,9 @@ def cmd_rollout(args) -> int:
 
 
 def cmd_example(args) -> int:
+    from lfdia_drake.common import progress
+
+    progress.phase("loading Drake and the scene models")  # the imports below take seconds
     from lfdia_drake.apps.example_job import run_example
     from lfdia_drake.apps.reproduce_job import simulation_progress
     from lfdia_drake.cli.reproduce_commands import print_summary
@@ -171,8 +177,9 @@ def cmd_example(args) -> int:
     e = report["example"]
     c = e["block_clearance"]
     print(f"block: {c['without_field']['min_exact_clearance_m'] * 1e3:.1f} mm clearance without the field, "
-          f"{c['with_field']['min_exact_clearance_m'] * 1e3:.1f} mm with it; grasp offset kept to "
-          f"{e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm, release to "
-          f"{e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm")
+          f"{c['with_field']['min_exact_clearance_m'] * 1e3:.1f} mm with it; tool pose in the moved object's "
+          f"frame within {e['object_offsets']['grasp']['offset_change_m'] * 1e3:.1f} mm of the demonstrated one "
+          f"at the grasp, {e['object_offsets']['release']['offset_change_m'] * 1e3:.1f} mm at the release "
+          "(example.object_offsets)")
     print_summary(report, args.out)
     return 0
