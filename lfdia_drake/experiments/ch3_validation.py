@@ -1,26 +1,54 @@
-"""Experiment of thesis Section 3.6.1: naive vs guided demonstration around the wall.
+"""Experiment of thesis Section 3.6: naive vs guided demonstration, and a simulated user study.
 
-Scene of Fig. 3.3a (``chapter3_wall``), the UR5e as reproducing system,
-operational space of flange poses pointing down with +-45 deg tilts (the
-scenario's task space, 1,400 poses). Two demonstrations of a loop around
-the wall, written as demonstration CSVs (body ``device`` = the flange):
+Scene (``chapter3_post``): the bench and wall of Fig. 3.3a plus a post
+(0.12 x 0.12 x 0.8 m) standing right of the UR5e's base at (0.25, -0.05) m.
+Without the post the task cannot fail: in the plain wall scene the UR5e's
+"normal" arm (shoulder facing the tool) and its "over the head" arm
+(shoulder turned about 150 deg, upper arm leaning back) are both
+collision-free almost everywhere in the task space, so every tool-down
+loop around the wall has a continuous joint path (measured: no pose path
+of 500 random ones with >= 1 cm tool clearance needed a configuration
+change; the former validation "failed" only because its fingertips
+touched the bench).
 
-* **naive** (Fig. 3.7): hugs the wall front, end and back at 0.25 m flange
-  height with the tool pointing down, without seeing the map (the RG6's
-  finger tips, 0.25 m below the flange, then skim the bench);
-* **guided** (Fig. 3.8): the same start and goal, traced only through R*'s
-  voxels (:func:`lfdia_drake.hap.voxel_paths.r_star_voxel_path`, passing
-  behind the wall), pivoting the wrist where the map asks for it.
+**Why the naive demonstration forces a configuration change.** The naive
+operator (Fig. 3.7) hugs the wall with the tool down, 3 cm above the bench:
+from the front right of the wall, round its right end, along its back, round
+its left end to the front left (:data:`NAIVE_WAYPOINTS`, flange height
+0.28 m, tool clearance >= 3 cm everywhere). Right of the post's shadow, in
+front of the wall (x 0.40..0.45 m, y -0.25 m), only the normal arm is free:
+the over-the-head arm's elbow is where the wall and bench leave no room.
+Past x ~ 0.48 m the normal arm's upper arm, which rises from the shoulder
+towards the tool, runs into the post, and only the over-the-head arm is
+free. The two arms are different IK branches (shoulder_pan differs by about
+150 deg); they meet only where the wrist centre is on the shoulder's
+singular column (radius d4 = 0.133 m about the base axis), far from this
+path. So every joint path that follows the demonstration must jump between
+them: :func:`lfdia_drake.robot.lift.continuous_lift` proves it from all
+eight closed-form branches at every sample (no collision-free chain with
+joint steps <= 0.3 rad at 2-4 mm spacing; a second forced change, a wrist
+flip, follows round the end). The best local controllers show it: the
+nearest-collision-free-IK-branch follower jumps by more than 1 rad there,
+Drake's DifferentialIK (no branch choice) drives the normal arm into the
+post, where a real controller stops (a halt).
 
-Each is reproduced by the R*-consistent motion generator (Section 3.5,
-:func:`lfdia_drake.hap.motion.generate_r_star_motion`) and, for comparison,
-by a naive local Cartesian controller (Drake differential IK from the start
-configuration). Reported per demonstration: complement voxels crossed,
-largest joint jump between samples, deviation of the reproduced flange
-path from the demonstration, samples in collision and whether the
-reproduction is faithful. The demonstrations are reproduced as recorded
-(no CDMP in between: the CDMPs reproduce the path to millimetres, Chapter 4,
-and the failure studied here is kinematic).
+**Guided demonstration.** :class:`lfdia_drake.guidance.operator_model.ViewGuidedOperator`
+demonstrates the same route seeing only the guidance view (a
+:class:`lfdia_drake.guidance.rendered.HeadlessView` of the map's voxels:
+the red boxes for the device's tilt, the fade, the arrow), pivoting and
+going round what is red. It is reproduced by the R*-consistent motion
+generator (Section 3.5) and checked the same way.
+
+**User study (simulated, Section 3.6.2).** Nine seeded users, each three
+unguided and then three guided attempts (after a success the task is
+amended, as in the thesis: a new start, goal, height and tilt of the
+loop's kind). Unguided attempts are reproduced by the nearest-branch
+follower, guided ones by the R* generator; an attempt succeeds when the
+reproduction follows the demonstration without a halt, a collision or a
+joint step over ``MAX_JOINT_STEP_RAD``. Reported beside the thesis'
+figures. The demonstrations are reproduced as recorded (no CDMP in
+between: CDMPs reproduce paths to millimetres, Chapter 4, and the failure
+studied here is kinematic).
 """
 
 from __future__ import annotations
@@ -30,28 +58,42 @@ from pathlib import Path
 import numpy as np
 
 from lfdia_drake.common.atomic_io import schema, write_json
+from lfdia_drake.common.errors import GuidanceError
 from lfdia_drake.common.plotting import pyplot, save_figure
 from lfdia_drake.common.rotations import slerp, to_rigid_transform
 from lfdia_drake.demonstration import Demonstration, write_demonstration
 from lfdia_drake.demonstration.synthetic.minimum_jerk import min_jerk
+from lfdia_drake.guidance.operator_model import REPERTOIRE, ViewGuidedOperator
+from lfdia_drake.guidance.rendered import HeadlessView
+from lfdia_drake.guidance.voxels import VoxelMap
 from lfdia_drake.hap import build_hap_map
 from lfdia_drake.hap.motion import TaskSpaceLocator, generate_r_star_motion, naive_cartesian_controller
-from lfdia_drake.hap.voxel_paths import r_star_voxel_path
 from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.robot.kinematics import nearest_equivalent
+from lfdia_drake.robot.lift import continuous_lift
 from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD
 from lfdia_drake.robot.scenario import load_builtin_scenario
 
 NAME = "ch3-validation"
+SCENARIO = "chapter3_post"
 RATE_HZ = 50.0
 SPEED_M_S = 0.1
 DOWN = np.array([0.0, 1.0, 0.0, 0.0])
-#: Naive loop around the wall (flange, m, W): front, right end, back, left end (Fig. 3.7).
-NAIVE_WAYPOINTS = np.array([[0.15, -0.25, 0.25], [0.45, -0.25, 0.25], [0.45, -0.45, 0.25],
-                            [-0.45, -0.45, 0.25], [-0.45, -0.25, 0.25], [-0.15, -0.25, 0.25]])
-#: The guided operator passes behind the wall's middle on the way (nearest R* voxel to this point).
-BEHIND = np.array([0.05, -0.45, 0.25])
+NAIVE_Z_M = 0.28
+#: Naive loop (flange, m, W): front right of the wall, round its right end, along its back, round its left end.
+NAIVE_WAYPOINTS = np.array([[0.40, -0.25, NAIVE_Z_M], [0.50, -0.25, NAIVE_Z_M], [0.50, -0.45, NAIVE_Z_M],
+                            [0.40, -0.50, NAIVE_Z_M], [-0.45, -0.50, NAIVE_Z_M], [-0.45, -0.25, NAIVE_Z_M],
+                            [-0.15, -0.25, NAIVE_Z_M]])
 FAITHFUL_DEVIATION_M = 1e-3
-GUIDED_CLEARANCE_M = 0.02
+#: DifferentialIK counts as halted where it collides or lags the demonstration by more than this, m.
+DIFF_IK_HALT_DEVIATION_M = 0.01
+LARGE_JUMP_RAD = 1.0
+USERS, ATTEMPTS_PER_CONDITION = 9, 3
+THESIS_USER_STUDY = {
+    "attempts": 36, "successful": 13, "successful_near_wall": 7, "failed_configuration_change": 22,
+    "failed_out_of_reach": 2, "note": "counts as printed in Section 3.6.2; they add to 37, not 36",
+    "users": 9, "users_failed_unguided_within_three": 5, "users_succeeded_first_guided": 6,
+}
 
 
 def _timed_segments(positions, quaternions):
@@ -71,113 +113,261 @@ def _timed_segments(positions, quaternions):
     return np.array(t_all), np.array(p_all), np.array(q_all)
 
 
-def naive_demonstration():
-    return _timed_segments(NAIVE_WAYPOINTS, np.tile(DOWN, (len(NAIVE_WAYPOINTS), 1)))
+def naive_demonstration(waypoints=NAIVE_WAYPOINTS, orientation=DOWN):
+    """(t s, P m, Q) of the naive operator's loop, one orientation throughout."""
+    return _timed_segments(np.asarray(waypoints, float), np.tile(orientation, (len(waypoints), 1)))
 
 
-def _nearest_r_star(hap_map, point, where) -> int:
-    """The R* pose nearest to ``point`` (m) among ``where``, tool down preferred on ties."""
-    r = np.flatnonzero(hap_map.in_r_star & where)
-    d = np.linalg.norm(hap_map.positions[r] - point, axis=1) - 1e-6 * np.abs(hap_map.quaternions[r] @ DOWN)
-    return int(r[np.argmin(d)])
+def voxel_view(hap_map, scenario) -> HeadlessView:
+    """The guidance view of a map, as the operator sees it (the voxels ``lfdia gui`` draws)."""
+    return HeadlessView(VoxelMap.from_poses(hap_map.positions, hap_map.forward_axes, hap_map.status,
+                                            size=scenario.task_space.step))
 
 
-def guided_demonstration(hap_map, model):
-    """Start and goal at the R* voxels nearest to the naive ones, through R* behind the wall.
-
-    The operator keeps off the red voxels and off R*'s voxels whose arm
-    configuration comes closer than ``GUIDED_CLEARANCE_M`` to the scene
-    (the map is exact only at its voxels; between them the tool sweeps).
-    """
-    ok = np.zeros(len(hap_map), bool)
-    for i in np.flatnonzero(hap_map.in_r_star):
-        ok[i] = model.clearance(hap_map.configurations[i], max_distance=GUIDED_CLEARANCE_M) >= GUIDED_CLEARANCE_M
-    start = _nearest_r_star(hap_map, NAIVE_WAYPOINTS[0], ok)
-    goal = _nearest_r_star(hap_map, NAIVE_WAYPOINTS[-1], ok)
-    behind = _nearest_r_star(hap_map, BEHIND, ok & (hap_map.positions[:, 1] < -0.40))
-    path = (r_star_voxel_path(hap_map, start, behind, allowed=ok)
-            + r_star_voxel_path(hap_map, behind, goal, allowed=ok)[1:])
-    return _timed_segments(hap_map.positions[path], hap_map.quaternions[path]), path
+def guided_demonstration(view, route=NAIVE_WAYPOINTS, orientation=DOWN, operator=None):
+    """(t, P, Q) of the operator model demonstrating ``route`` while looking at ``view``, and its record."""
+    demo = (operator or ViewGuidedOperator()).demonstrate(view, route, orientation)
+    return _timed_segments(demo.positions, demo.quaternions), demo
 
 
-def _evaluate(hap_map, model, t, P, Q):
+# -- reproduction by local controllers ----------------------------------------------------------------
+
+def nearest_branch_follower(model, t, P, Q, *, q_home):
+    """The best local controller with the closed-form IK: at each sample the collision-free branch
+    nearest (2 pi shifts included) to the previous configuration; the first pose's branch nearest
+    ``q_home``. Returns (q (m, 6) rad up to the halt, halt sample or None, halt reason)."""
+    kin, q_prev, out = model.kinematics, np.asarray(q_home, float), []
+    for i, (p, q) in enumerate(zip(P, Q)):
+        branches = kin.ik(to_rigid_transform(p, q), "flange")
+        if not len(branches):
+            return np.array(out).reshape(-1, 6), i, "out_of_reach"
+        shifted = np.array([nearest_equivalent(b, q_prev) for b in branches])
+        shifted = shifted[~model.in_collision_batch(shifted)]
+        if not len(shifted):
+            return np.array(out).reshape(-1, 6), i, "collision"
+        q_prev = shifted[np.argmin(np.linalg.norm(shifted - q_prev, axis=1))]
+        out.append(q_prev)
+    return np.array(out), None, None
+
+
+def _jumps(q) -> np.ndarray:
+    return np.abs(np.diff(q, axis=0)).max(axis=1) if len(q) > 1 else np.zeros(0)
+
+
+def _deviation(kin, q, P) -> np.ndarray:
+    return np.array([np.linalg.norm(kin.fk(qi).translation() - p) for qi, p in zip(q, P)])
+
+
+def diff_ik_follower(model, t, P, Q, *, q_start):
+    """Drake DifferentialIK from q_start; halted at its first collision or lag > DIFF_IK_HALT_DEVIATION_M."""
     poses = [to_rigid_transform(p, q) for p, q in zip(P, Q)]
-    kin = model.kinematics
+    q = naive_cartesian_controller(model.kinematics, t, poses, q_start=q_start, frame="flange")
+    coll = model.in_collision_batch(q)
+    dev = _deviation(model.kinematics, q, P)
+    bad = np.flatnonzero(coll | (dev > DIFF_IK_HALT_DEVIATION_M))
+    halt = int(bad[0]) if len(bad) else None
+    reason = None if halt is None else ("collision" if coll[halt] else "deviation")
+    followed = q if halt is None else q[:halt]
+    return {"max_joint_jump_rad": float(_jumps(followed).max(initial=0.0)), "halted": halt is not None,
+            "halt_sample": halt, "halt_reason": reason, "max_path_deviation_m": float(dev.max()),
+            "collisions": int(coll.sum())}, q
+
+
+def tool_clearance(model, q) -> float:
+    """Signed distance (m) of the tool (the RG6's geometry) to the scene at arm configuration q."""
+    pairs = model.closest_pairs(q, max_distance=0.2)
+    return min((d for a, b, d in pairs if a.startswith("rg6::") or b.startswith("rg6::")), default=0.2)
+
+
+def _min_tool_clearance(model, P, Q) -> float:
+    """The tool's clearance along the path (any IK branch puts the tool at the same pose)."""
+    out = np.inf
+    for p, q in zip(P, Q):
+        b = model.kinematics.ik(to_rigid_transform(p, q), "flange")
+        if len(b):
+            out = min(out, tool_clearance(model, b[0]))
+    return float(out)
+
+
+def _crossed(hap_map, P, Q) -> list:
     voxel = TaskSpaceLocator(hap_map).locate(P, Q)
-    crossed = sorted({int(v) for v in voxel if not hap_map.in_r_star[v]})
-    motion = generate_r_star_motion(hap_map, kin, t, poses, collision_model=model)
+    return sorted({int(v) for v in voxel if not hap_map.in_r_star[v]})
+
+
+def evaluate_naive(hap_map, model, t, P, Q, q_home):
+    """Report of the naive demonstration: lift analysis, nearest-branch follower, DifferentialIK."""
+    lift = continuous_lift(model, P, Q)
+    q, halt, reason = nearest_branch_follower(model, t, P, Q, q_home=q_home)
+    jumps = _jumps(q)
+    crossed = _crossed(hap_map, P, Q)
+    diff, q_diff = diff_ik_follower(model, t, P, Q, q_start=q[0] if len(q) else q_home)
+    report = {
+        "max_joint_jump_rad": float(jumps.max(initial=0.0)), "halted": halt is not None, "halt_sample": halt,
+        "halt_reason": reason, "min_tool_clearance_m": _min_tool_clearance(model, P, Q),
+        "large_configuration_changes": int(np.sum(jumps > LARGE_JUMP_RAD)),
+        "jump_samples": [int(k) for k in np.flatnonzero(jumps > MAX_JOINT_STEP_RAD)],
+        "complement_voxels_crossed": len(crossed),
+        "complement_classes": _classes(hap_map, crossed),
+        "lift": _lift_report(lift), "diff_ik": diff, "samples": int(len(t)),
+    }
+    report["reproducible"] = bool(halt is None and jumps.max(initial=0.0) <= MAX_JOINT_STEP_RAD)
+    return report, q, q_diff
+
+
+def evaluate_guided(hap_map, model, t, P, Q):
+    """Report of the guided demonstration reproduced by the R* motion generator (Section 3.5)."""
+    poses = [to_rigid_transform(p, q) for p, q in zip(P, Q)]
+    motion = generate_r_star_motion(hap_map, model.kinematics, t, poses, collision_model=model)
     q = motion.trajectory.q
-    gen = _figures(kin, q, P, model)
-    gen["reproducible"] = bool(not crossed and gen["collisions"] == 0 and gen["max_joint_jump_rad"] <= MAX_JOINT_STEP_RAD
-                               and motion.trajectory.speed_ratio <= 1.0 and gen["max_path_deviation_m"] <= FAITHFUL_DEVIATION_M)
-    gen["joint_speed_ratio"] = motion.trajectory.speed_ratio
-    gen["complement_voxels_crossed"] = len(crossed)
-    gen["complement_classes"] = {name: sum(1 for v in crossed if hap_map.status[v] == k)
-                                 for k, name in hap_map.STATUS_NAMES.items() if k}
-    gen["first_sample_outside_r_star"] = motion.first_outside
-    q_naive = naive_cartesian_controller(kin, t, poses, q_start=q[0], frame=hap_map.task_space.frame)
-    ctrl = _figures(kin, q_naive, P, model)
-    ctrl["reproducible"] = bool(ctrl["collisions"] == 0 and ctrl["max_path_deviation_m"] <= FAITHFUL_DEVIATION_M)
-    gen["local_controller"] = ctrl
-    return gen, q, q_naive
+    jumps = _jumps(q)
+    crossed = _crossed(hap_map, P, Q)
+    dev = _deviation(model.kinematics, q, P)
+    lift = continuous_lift(model, P, Q)
+    return {
+        "reproducible": bool(motion.reproducible and dev.max() <= FAITHFUL_DEVIATION_M
+                             and motion.trajectory.speed_ratio <= 1.0),
+        "complement_voxels_crossed": len(crossed), "complement_classes": _classes(hap_map, crossed),
+        "max_joint_jump_rad": float(jumps.max(initial=0.0)),
+        "large_configuration_changes": int(np.sum(jumps > LARGE_JUMP_RAD)),
+        "max_path_deviation_m": float(dev.max()), "collisions": int(motion.collision.sum()),
+        "joint_speed_ratio": float(motion.trajectory.speed_ratio),
+        "first_sample_outside_r_star": motion.first_outside,
+        "min_tool_clearance_m": _min_tool_clearance(model, P, Q), "lift": _lift_report(lift),
+        "samples": int(len(t)),
+    }, q
 
 
-def _figures(kin, q, P, model) -> dict:
-    fk = np.array([kin.fk(qi).translation() for qi in q])
-    steps = np.abs(np.diff(q, axis=0)).max(axis=1)
-    return {"max_joint_jump_rad": float(steps.max()), "max_path_deviation_m": float(np.max(np.linalg.norm(fk - P, axis=1))),
-            "collisions": int(model.in_collision_batch(q).sum()), "samples": int(len(q))}
+def _lift_report(lift) -> dict:
+    return {"exists": lift.exists, "forced_changes_at": list(lift.breaks),
+            "min_free_branches": int(lift.free_branches.min())}
 
 
-def run(out_dir) -> dict:
+def _classes(hap_map, crossed) -> dict:
+    return {name: sum(1 for v in crossed if hap_map.status[v] == k) for k, name in hap_map.STATUS_NAMES.items() if k}
+
+
+# -- simulated user study ---------------------------------------------------------------------------
+
+def study_variant(rng):
+    """A loop of the validation's kind: start on one side of the wall, round one of its ends, goal on
+    the other side; flange height, tool tilt and the hugged end drawn from ``rng``."""
+    z = rng.uniform(0.27, 0.40)
+    front, back = rng.uniform(-0.27, -0.23), rng.uniform(-0.52, -0.45)
+    end = rng.choice([-1.0, 1.0]) * rng.uniform(0.38, 0.52)
+    x0, x1 = rng.uniform(-0.1, 0.45) * np.sign(end), rng.uniform(-0.35, 0.35)
+    ys = (front, back) if rng.random() < 0.5 else (back, front)
+    route = np.array([[x0, ys[0], z], [end, ys[0], z], [end, ys[1], z], [x1, ys[1], z]])
+    o = int(rng.choice(len(REPERTOIRE), p=[0.6, 0.1, 0.1, 0.1, 0.1]))
+    return route, REPERTOIRE[o]
+
+
+def _attempt(hap_map, model, view, q_home, route, orientation, guided):
+    if not guided:
+        t, P, Q = naive_demonstration(route, orientation)
+        q, halt, reason = nearest_branch_follower(model, t, P, Q, q_home=q_home)
+        jump = float(_jumps(q).max(initial=0.0))
+        failure = reason or ("configuration_change" if jump > MAX_JOINT_STEP_RAD else None)
+        return failure, jump
+    try:
+        (t, P, Q), _ = guided_demonstration(view, route, orientation)
+    except GuidanceError:
+        return "no_route_shown", 0.0
+    rep, _ = evaluate_guided(hap_map, model, t, P, Q)
+    if rep["reproducible"]:
+        return None, rep["max_joint_jump_rad"]
+    failure = ("configuration_change" if rep["max_joint_jump_rad"] > MAX_JOINT_STEP_RAD
+               else "collision" if rep["collisions"] else "left_r_star")
+    return failure, rep["max_joint_jump_rad"]
+
+
+def user_study(hap_map, model, view, q_home, *, seed: int = 3, users: int = USERS, progress=None) -> dict:
+    """Nine seeded users, three unguided then three guided attempts each (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    attempts, per_user = [], []
+    for u in range(users):
+        record = {}
+        for guided in (False, True):
+            outcomes = []
+            for a in range(ATTEMPTS_PER_CONDITION):
+                route, orientation = study_variant(rng)
+                failure, jump = _attempt(hap_map, model, view, q_home, route, orientation, guided)
+                outcomes.append(failure is None)
+                attempts.append({"user": u, "guided": guided, "attempt": a + 1, "success": failure is None,
+                                 "failure": failure, "max_joint_jump_rad": jump,
+                                 "route": np.round(route, 3).tolist(), "orientation": np.round(orientation, 6).tolist()})
+                if progress:
+                    progress(len(attempts))
+            record["guided" if guided else "unguided"] = outcomes
+        per_user.append(record)
+    rate = {g: float(np.mean([a["success"] for a in attempts if a["guided"] == g])) for g in (False, True)}
+    failures = {}
+    for a in attempts:
+        if a["failure"]:
+            key = f"{'guided' if a['guided'] else 'unguided'}.{a['failure']}"
+            failures[key] = failures.get(key, 0) + 1
+    return {
+        "attempts": len(attempts), "seed": seed, "users": users,
+        "success_rate_guided": rate[True], "success_rate_unguided": rate[False],
+        "successful": int(sum(a["success"] for a in attempts)), "failures": failures,
+        "users_failed_unguided_within_three": int(sum(not any(r["unguided"]) for r in per_user)),
+        "users_succeeded_first_guided": int(sum(r["guided"][0] for r in per_user)),
+        "thesis": THESIS_USER_STUDY, "attempt_list": attempts,
+    }
+
+
+# -- the experiment ---------------------------------------------------------------------------------
+
+def run(out_dir, *, progress=None) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    scenario = load_builtin_scenario("chapter3_wall")
+    scenario = load_builtin_scenario(SCENARIO)
     hap_map = build_hap_map(scenario)
     model = CollisionModel(scenario)
-    demos = {"naive": naive_demonstration()}
-    guided, path = guided_demonstration(hap_map, model)
-    demos["guided"] = guided
-    report = {"schema": schema("lfdia-experiment-ch3-validation"), "experiment": NAME,
+    view = voxel_view(hap_map, scenario)
+    q_home = np.asarray(scenario.initial_position, float)
+    t, P, Q = naive_demonstration()
+    naive, q_naive, q_diff = evaluate_naive(hap_map, model, t, P, Q, q_home)
+    (tg, Pg, Qg), record = guided_demonstration(view)
+    guided, q_guided = evaluate_guided(hap_map, model, tg, Pg, Qg)
+    guided.update({"pivots": record.pivots, "moved_endpoints": record.moved_endpoints, "looks": record.looks,
+                   "waypoints": np.round(record.positions, 4).tolist()})
+    write_demonstration(out / "naive_demonstration.csv", Demonstration.from_arrays(t, P, Q))
+    write_demonstration(out / "guided_demonstration.csv", Demonstration.from_arrays(tg, Pg, Qg))
+    report = {"schema": schema("lfdia-experiment-ch3-validation"), "experiment": NAME, "scenario": SCENARIO,
               "map": {"poses": len(hap_map), "r_star_size": hap_map.r_star_size, **hap_map.counts(),
                       "build_time_s": hap_map.build_time_s},
-              "guided_voxel_path": [int(i) for i in path]}
-    joints = {}
-    for name, (t, P, Q) in demos.items():
-        write_demonstration(out / f"{name}_demonstration.csv", Demonstration.from_arrays(t, P, Q))
-        report[name], q, q_naive = _evaluate(hap_map, model, t, P, Q)
-        joints[name] = (t, q, q_naive)
-    report["plots"] = _plots(out, hap_map, demos, joints)
+              "naive": naive, "guided": guided,
+              "user_study": user_study(hap_map, model, view, q_home, progress=progress)}
+    report["plots"] = _plots(out, hap_map, {"naive": (t, P), "guided": (tg, Pg)},
+                             {"naive (nearest IK branch)": (t[:len(q_naive)], q_naive), "guided (R* generator)": (tg, q_guided)})
     write_json(out / "report.json", report)
     return report
 
 
-def _plots(out, hap_map, demos, joints) -> list:
+def _plots(out, hap_map, paths, joints) -> list:
     plt = pyplot()
     down = np.flatnonzero(np.all(np.isclose(np.abs(hap_map.quaternions), DOWN), axis=1))
     fig, axes = plt.subplots(1, 2, figsize=(12, 5))
-    for ax, (name, (t, P, Q)) in zip(axes, demos.items()):
-        layer = down[np.isclose(hap_map.positions[down, 2], 0.25)]
+    for ax, (name, (t, P)) in zip(axes, paths.items()):
+        layer = down[np.isclose(hap_map.positions[down, 2], 0.35)]
         for k, colour in ((0, "#3cb44b"), (1, "#4363d8"), (2, "#e6194b"), (3, "#f58231")):
             m = layer[hap_map.status[layer] == k]
-            ax.scatter(hap_map.positions[m, 0], hap_map.positions[m, 1], s=260, marker="s", c=colour, alpha=0.35,
+            ax.scatter(hap_map.positions[m, 0], hap_map.positions[m, 1], s=230, marker="s", c=colour, alpha=0.35,
                        label=hap_map.STATUS_NAMES[k])
         ax.add_patch(plt.Rectangle((-0.3, -0.38), 0.6, 0.06, color="0.4"))
+        ax.add_patch(plt.Rectangle((0.19, -0.11), 0.12, 0.12, color="0.2"))
         ax.plot(P[:, 0], P[:, 1], "k-", lw=1.5, label=f"{name} demonstration")
-        ax.set_title(f"{name}: voxels at z = 0.25 m, tool down")
+        ax.set_title(f"{name}: voxels at z = 0.35 m, tool down")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal")
         ax.legend(fontsize=7, loc="lower left")
-    paths = [save_figure(fig, out / "ch3_demonstrations.png")]
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex="col")
-    for c, (name, (t, q, q_naive)) in enumerate(joints.items()):
-        axes[0, c].plot(t, q)
-        axes[0, c].set_title(f"{name}: R* motion generator")
-        axes[1, c].plot(t, q_naive)
-        axes[1, c].set_title(f"{name}: local Cartesian controller")
-        axes[1, c].set_xlabel("t (s)")
-        for r in range(2):
-            axes[r, c].set_ylabel("q (rad)")
-    paths.append(save_figure(fig, out / "ch3_joints.png"))
-    return [p.name for p in paths]
+    paths_out = [save_figure(fig, out / "ch3_demonstrations.png")]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    for ax, (name, (t, q)) in zip(axes, joints.items()):
+        ax.plot(t, q)
+        ax.set_title(name)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("q (rad)")
+    paths_out.append(save_figure(fig, out / "ch3_joints.png"))
+    return [p.name for p in paths_out]

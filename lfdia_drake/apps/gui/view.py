@@ -20,7 +20,8 @@ import time
 
 import numpy as np
 
-from lfdia_drake.guidance.voxels import Activation, VoxelMap, VoxelRule, activate
+from lfdia_drake.guidance.rendered import render_activation
+from lfdia_drake.guidance.voxels import Activation, VoxelMap, VoxelRule
 from lfdia_drake.common.rotations import to_rigid_transform
 
 ROOT = "/guidance"
@@ -173,11 +174,9 @@ class GuidanceView:
 
     def update(self, p_WD, q_WD) -> FrameStats:
         """Move the arrow to the device pose and redraw what changed."""
-        from lfdia_drake.guidance.voxels import forward_axis, snap_to_grid
-
         start = time.perf_counter()
-        fade_origin = snap_to_grid(self.voxels, p_WD) if self.snap_fade else None
-        a = activate(self.voxels, p_WD, forward_axis(q_WD), self.rule, fade_origin=fade_origin)
+        # the same rule as the headless view a simulated operator looks at (ch3-validation)
+        a = render_activation(self.voxels, self.rule, p_WD, q_WD, snap_fade=self.snap_fade)
         # "active" (every active voxel, faint) changes only when the orientation or the height
         # changes the active set; "near" (drawn over it, stronger) is small, so moving the
         # device re-sends little.

@@ -1,0 +1,200 @@
+"""A simulated operator who demonstrates by looking at the guidance view (thesis Sections 3.4, 3.6).
+
+The operator of the thesis' validation (Fig. 3.8) and user study sees the
+scene, the blue arrow of the device and the red voxels the view activates
+for the device's current orientation; where a route is red it pivots the
+device (red voxels disappear for another tilt) or traces a path around
+them. :class:`ViewGuidedOperator` does that and nothing more:
+
+- its only input about the robot is a *view*: an object with one method,
+  ``look(p_WD, q_WD) -> RenderedFrame`` (red box centres, which are
+  faded, the box edge, the arrow's alert). It never sees HAP status, R*,
+  IK branches or configurations (structurally: the operator calls nothing
+  else on the view; ``tests/test_ch3_validation.py`` gives it a view that
+  raises on any other attribute, and a map with scrambled configurations
+  that renders the same gives the same demonstration);
+- it raises the device above the task space and turns it through its
+  repertoire of tilts (tool down and 45 deg towards +-x, +-y), which shows
+  every layer's red voxels for each tilt (layers above the device are
+  hidden, Section 3.4); the drawn boxes give the grid and its extent;
+- it plans each leg of its intended route (start, via points, goal) as the
+  cheapest chain of grid cells and tilts that are not red: moving costs
+  the distance (m), pivoting ``pivot_cost_m``, and each red box touching
+  the next cell ``proximity_cost_m`` (it keeps away from red, as people do);
+  an intended point that is red for every tilt is moved to the nearest
+  cell that is not (the users of Section 3.6.2 re-placed the weld box);
+- it smooths the chain the way a hand does: straight strokes between
+  pivots as long as the stroke stays ``margin`` (fraction of a box edge)
+  outside every red box, judged from frames along the stroke.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import itertools
+import math
+
+import numpy as np
+
+from lfdia_drake.common.errors import GuidanceError
+from lfdia_drake.common.rotations import from_axis_angle, multiply
+
+_DOWN = np.array([0.0, 1.0, 0.0, 0.0])
+
+
+def _tilt(axis, deg):
+    return multiply(from_axis_angle(axis, math.radians(deg)), _DOWN)
+
+
+#: The operator's repertoire of device orientations (w, x, y, z): tool down, then tilted 45 deg
+#: towards +x, -x, +y, -y (rotations about W y and W x of the downward pose).
+REPERTOIRE = np.array([_DOWN, _tilt([0, 1, 0], -45), _tilt([0, 1, 0], 45), _tilt([1, 0, 0], 45),
+                       _tilt([1, 0, 0], -45)])
+_NEIGHBOURS = np.array([d for d in itertools.product((-1, 0, 1), repeat=3) if any(d)])
+
+
+@dataclasses.dataclass(frozen=True)
+class GuidedDemonstration:
+    """Waypoints of the operator's demonstration: positions (m, 3), quaternions (m, 4) and what it did."""
+
+    positions: np.ndarray
+    quaternions: np.ndarray
+    pivots: int
+    moved_endpoints: int
+    looks: int
+
+
+class _Eyes:
+    """What the operator has seen: red cells per tilt on the lattice the boxes show."""
+
+    def __init__(self, view, repertoire, height_m: float):
+        self.view, self.looks = view, 0
+        frames = [self._look(np.array([0.0, 0.0, height_m]), q) for q in repertoire]
+        seen = [f.red_centres for f in frames if len(f.red_centres)]
+        if not seen:
+            raise GuidanceError("the guidance view shows no red voxel in any tilt: nothing to steer by")
+        self.size = frames[0].voxel_size
+        allc = np.vstack(seen)
+        self.origin = allc[0]
+        cells = [self._cells(f.red_centres) for f in frames]
+        self.red = [set(map(tuple, c)) for c in cells]
+        every = self._cells(allc)
+        self.lo, self.hi = every.min(axis=0), every.max(axis=0)
+
+    def _look(self, p, q):
+        self.looks += 1
+        return self.view.look(p, q)
+
+    def _cells(self, centres):
+        return np.round((np.asarray(centres, float) - self.origin) / self.size).astype(np.int64).reshape(-1, 3)
+
+    def cell_of(self, p):
+        return tuple(np.clip(self._cells(p)[0], self.lo, self.hi))
+
+    def centre(self, c):
+        return self.origin + self.size * np.asarray(c, float)
+
+    def inside(self, c) -> bool:
+        return bool(np.all(np.asarray(c) >= self.lo) and np.all(np.asarray(c) <= self.hi))
+
+    def free(self, c, o) -> bool:
+        return self.inside(c) and tuple(c) not in self.red[o]
+
+    def red_near(self, c, o) -> int:
+        return sum((c[0] + d[0], c[1] + d[1], c[2] + d[2]) in self.red[o] for d in _NEIGHBOURS)
+
+    def stroke_clear(self, a, b, o, margin: float) -> bool:
+        """The straight stroke a -> b (m) keeps ``margin`` box edges outside every red box of tilt o, as seen."""
+        n = max(2, int(math.ceil(np.linalg.norm(b - a) / (0.2 * self.size))) + 1)
+        q = REPERTOIRE[o]
+        reach = (0.5 + margin) * self.size
+        for s in np.linspace(0.0, 1.0, n):
+            p = a + s * (b - a)
+            frame = self._look(p + np.array([0.0, 0.0, 0.5 * self.size]), q)  # the device's own layer is shown
+            if len(frame.red_centres) and np.any(np.all(np.abs(frame.red_centres - p) < reach, axis=1)):
+                return False
+        return True
+
+
+@dataclasses.dataclass
+class ViewGuidedOperator:
+    """The simulated operator (module docstring). Costs in m; ``margin`` in box edges."""
+
+    pivot_cost_m: float = 0.05
+    proximity_cost_m: float = 0.02
+    margin: float = 0.2
+    overview_height_m: float = 2.0
+
+    def demonstrate(self, view, route, orientation=_DOWN) -> GuidedDemonstration:
+        """Demonstrate the intended ``route`` (points (k, 3) m, k >= 2) preferring ``orientation``."""
+        eyes = _Eyes(view, REPERTOIRE, self.overview_height_m)
+        prefer = int(np.argmax(np.abs(REPERTOIRE @ np.asarray(orientation, float))))
+        states, moved = [], 0
+        for p in np.asarray(route, float):
+            s, m = self._settle(eyes, eyes.cell_of(p[None]), prefer)
+            states.append(s)
+            moved += m
+        chain = [states[0]]
+        for a, b in zip(states[:-1], states[1:]):
+            chain += self._plan(eyes, a, b)[1:]
+        P, Q, pivots = self._smooth(eyes, chain)
+        return GuidedDemonstration(positions=P, quaternions=Q, pivots=pivots, moved_endpoints=moved, looks=eyes.looks)
+
+    def _settle(self, eyes, cell, prefer):
+        """The intended cell with the preferred tilt, another tilt, or the nearest cell not red (moved = 1)."""
+        for o in [prefer] + [o for o in range(len(REPERTOIRE)) if o != prefer]:
+            if eyes.free(cell, o):
+                return (cell, o), 0
+        ranges = [range(lo, hi + 1) for lo, hi in zip(eyes.lo, eyes.hi)]
+        best = min(((c, o) for c in itertools.product(*ranges) for o in range(len(REPERTOIRE)) if eyes.free(c, o)),
+                   key=lambda s: (np.linalg.norm(np.subtract(s[0], cell)), s[1] != prefer), default=None)
+        if best is None:
+            raise GuidanceError("every cell of the guidance view is red in every tilt")
+        return best, 1
+
+    def _plan(self, eyes, start, goal):
+        """Cheapest chain of (cell, tilt) states from start to goal that are not red (Dijkstra)."""
+        size = eyes.size
+        dist, back, heap = {start: 0.0}, {}, [(0.0, start)]
+        while heap:
+            d, s = heapq.heappop(heap)
+            if s == goal:
+                break
+            if d > dist[s]:
+                continue
+            c, o = s
+            steps = [((tuple(np.add(c, dc)), o), size * float(np.linalg.norm(dc))) for dc in _NEIGHBOURS]
+            steps += [((c, o2), self.pivot_cost_m) for o2 in range(len(REPERTOIRE)) if o2 != o]
+            for t, w in steps:
+                if not eyes.free(*t):
+                    continue
+                nd = d + w + self.proximity_cost_m * eyes.red_near(*t)
+                if nd < dist.get(t, math.inf):
+                    dist[t], back[t] = nd, s
+                    heapq.heappush(heap, (nd, t))
+        if goal not in dist:
+            raise GuidanceError(f"no route the guidance view shows free from cell {start[0]} to cell {goal[0]}")
+        chain = [goal]
+        while chain[-1] != start:
+            chain.append(back[chain[-1]])
+        return chain[::-1]
+
+    def _smooth(self, eyes, chain):
+        """Straight strokes between pivots while they stay clear of red (as seen); pivots in place."""
+        P, Q, pivots, i = [eyes.centre(chain[0][0])], [REPERTOIRE[chain[0][1]]], 0, 0
+        while i < len(chain) - 1:
+            c, o = chain[i]
+            if chain[i + 1][1] != o:  # a pivot: turn the device where it is
+                P.append(eyes.centre(c))
+                Q.append(REPERTOIRE[chain[i + 1][1]])
+                pivots, i = pivots + 1, i + 1
+                continue
+            j = i + 1
+            while (j + 1 < len(chain) and chain[j + 1][1] == o
+                   and eyes.stroke_clear(eyes.centre(c), eyes.centre(chain[j + 1][0]), o, self.margin)):
+                j += 1
+            P.append(eyes.centre(chain[j][0]))
+            Q.append(REPERTOIRE[o])
+            i = j
+        return np.array(P), np.array(Q), pivots
