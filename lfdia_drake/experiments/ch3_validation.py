@@ -88,6 +88,11 @@ FAITHFUL_DEVIATION_M = 1e-3
 #: DifferentialIK counts as halted where it collides or lags the demonstration by more than this, m.
 DIFF_IK_HALT_DEVIATION_M = 0.01
 LARGE_JUMP_RAD = 1.0
+#: Tool clearances beyond this are reported as this, m (the query's range).
+TOOL_CLEARANCE_RANGE_M = 0.05
+#: Sample rate of the user study's demonstrations, Hz (1 cm apart at 0.1 m/s: joint jumps over
+#: MAX_JOINT_STEP_RAD still stand out, a continuous motion moves far less per sample).
+STUDY_RATE_HZ = 10.0
 USERS, ATTEMPTS_PER_CONDITION = 9, 3
 THESIS_USER_STUDY = {
     "attempts": 36, "successful": 13, "successful_near_wall": 7, "failed_configuration_change": 22,
@@ -96,14 +101,14 @@ THESIS_USER_STUDY = {
 }
 
 
-def _timed_segments(positions, quaternions):
-    """Samples at RATE_HZ along consecutive poses, minimum-jerk on each segment."""
+def _timed_segments(positions, quaternions, rate_hz: float = RATE_HZ):
+    """Samples at ``rate_hz`` along consecutive poses, minimum-jerk on each segment."""
     t_all, p_all, q_all, t0 = [0.0], [positions[0]], [quaternions[0]], 0.0
     for a in range(len(positions) - 1):
         length = float(np.linalg.norm(positions[a + 1] - positions[a]))
         angle = float(2 * np.arccos(np.clip(abs(np.dot(quaternions[a], quaternions[a + 1])), 0, 1)))
         duration = max(length / SPEED_M_S, angle / 0.5, 0.4)
-        n = max(2, int(round(duration * RATE_HZ)))
+        n = max(2, int(round(duration * rate_hz)))
         u = np.arange(1, n + 1) / n
         s = min_jerk(u)
         p_all.extend(positions[a] + s[:, None] * (positions[a + 1] - positions[a]))
@@ -113,9 +118,9 @@ def _timed_segments(positions, quaternions):
     return np.array(t_all), np.array(p_all), np.array(q_all)
 
 
-def naive_demonstration(waypoints=NAIVE_WAYPOINTS, orientation=DOWN):
+def naive_demonstration(waypoints=NAIVE_WAYPOINTS, orientation=DOWN, rate_hz: float = RATE_HZ):
     """(t s, P m, Q) of the naive operator's loop, one orientation throughout."""
-    return _timed_segments(np.asarray(waypoints, float), np.tile(orientation, (len(waypoints), 1)))
+    return _timed_segments(np.asarray(waypoints, float), np.tile(orientation, (len(waypoints), 1)), rate_hz)
 
 
 def voxel_view(hap_map, scenario) -> HeadlessView:
@@ -124,10 +129,10 @@ def voxel_view(hap_map, scenario) -> HeadlessView:
                                             size=scenario.task_space.step))
 
 
-def guided_demonstration(view, route=NAIVE_WAYPOINTS, orientation=DOWN, operator=None):
+def guided_demonstration(view, route=NAIVE_WAYPOINTS, orientation=DOWN, operator=None, rate_hz: float = RATE_HZ):
     """(t, P, Q) of the operator model demonstrating ``route`` while looking at ``view``, and its record."""
     demo = (operator or ViewGuidedOperator()).demonstrate(view, route, orientation)
-    return _timed_segments(demo.positions, demo.quaternions), demo
+    return _timed_segments(demo.positions, demo.quaternions, rate_hz), demo
 
 
 # -- reproduction by local controllers ----------------------------------------------------------------
@@ -175,8 +180,9 @@ def diff_ik_follower(model, t, P, Q, *, q_start):
 
 def tool_clearance(model, q) -> float:
     """Signed distance (m) of the tool (the RG6's geometry) to the scene at arm configuration q."""
-    pairs = model.closest_pairs(q, max_distance=0.2)
-    return min((d for a, b, d in pairs if a.startswith("rg6::") or b.startswith("rg6::")), default=0.2)
+    pairs = model.closest_pairs(q, max_distance=TOOL_CLEARANCE_RANGE_M)
+    return min((d for a, b, d in pairs if a.startswith("rg6::") or b.startswith("rg6::")),
+               default=TOOL_CLEARANCE_RANGE_M)
 
 
 def _min_tool_clearance(model, P, Q) -> float:
@@ -261,23 +267,34 @@ def study_variant(rng):
     return route, REPERTOIRE[o]
 
 
+def _physical_variant(rng, model):
+    """A study variant a person can demonstrate: the device keeps 1 cm from the bench and the wall."""
+    while True:
+        route, orientation = study_variant(rng)
+        t, P, Q = naive_demonstration(route, orientation, STUDY_RATE_HZ)
+        if _min_tool_clearance(model, P, Q) >= 0.01:
+            return route, orientation
+
+
 def _attempt(hap_map, model, view, q_home, route, orientation, guided):
+    """(failure or None, largest joint step rad) of one study attempt."""
     if not guided:
-        t, P, Q = naive_demonstration(route, orientation)
+        t, P, Q = naive_demonstration(route, orientation, STUDY_RATE_HZ)
         q, halt, reason = nearest_branch_follower(model, t, P, Q, q_home=q_home)
         jump = float(_jumps(q).max(initial=0.0))
-        failure = reason or ("configuration_change" if jump > MAX_JOINT_STEP_RAD else None)
-        return failure, jump
+        return reason or ("configuration_change" if jump > MAX_JOINT_STEP_RAD else None), jump
     try:
-        (t, P, Q), _ = guided_demonstration(view, route, orientation)
+        (t, P, Q), _ = guided_demonstration(view, route, orientation, rate_hz=STUDY_RATE_HZ)
     except GuidanceError:
         return "no_route_shown", 0.0
-    rep, _ = evaluate_guided(hap_map, model, t, P, Q)
-    if rep["reproducible"]:
-        return None, rep["max_joint_jump_rad"]
-    failure = ("configuration_change" if rep["max_joint_jump_rad"] > MAX_JOINT_STEP_RAD
-               else "collision" if rep["collisions"] else "left_r_star")
-    return failure, rep["max_joint_jump_rad"]
+    poses = [to_rigid_transform(p, q) for p, q in zip(P, Q)]
+    motion = generate_r_star_motion(hap_map, model.kinematics, t, poses, collision_model=model)
+    jump = float(_jumps(motion.trajectory.q).max(initial=0.0))
+    if motion.reproducible:
+        return None, jump
+    failure = ("configuration_change" if jump > MAX_JOINT_STEP_RAD
+               else "collision" if motion.first_collision is not None else "left_r_star")
+    return failure, jump
 
 
 def user_study(hap_map, model, view, q_home, *, seed: int = 3, users: int = USERS, progress=None) -> dict:
@@ -289,7 +306,7 @@ def user_study(hap_map, model, view, q_home, *, seed: int = 3, users: int = USER
         for guided in (False, True):
             outcomes = []
             for a in range(ATTEMPTS_PER_CONDITION):
-                route, orientation = study_variant(rng)
+                route, orientation = _physical_variant(rng, model)
                 failure, jump = _attempt(hap_map, model, view, q_home, route, orientation, guided)
                 outcomes.append(failure is None)
                 attempts.append({"user": u, "guided": guided, "attempt": a + 1, "success": failure is None,

@@ -23,9 +23,12 @@ them. :class:`ViewGuidedOperator` does that and nothing more:
   the next cell ``proximity_cost_m`` (it keeps away from red, as people do);
   an intended point that is red for every tilt is moved to the nearest
   cell that is not (the users of Section 3.6.2 re-placed the weld box);
-- it smooths the chain the way a hand does: straight strokes between
-  pivots as long as the stroke stays ``margin`` (fraction of a box edge)
-  outside every red box, judged from frames along the stroke.
+- it pivots between tool down and one tilt at a time, where both are
+  not red (a pivot from one tilt to another sweeps through "down");
+- it smooths the chain the way a hand does: straight strokes within one
+  layer between pivots and height changes, as long as the stroke stays
+  ``margin`` (fraction of a box edge) outside every red box, judged from
+  frames along the stroke.
 """
 
 from __future__ import annotations
@@ -51,7 +54,8 @@ def _tilt(axis, deg):
 #: towards +x, -x, +y, -y (rotations about W y and W x of the downward pose).
 REPERTOIRE = np.array([_DOWN, _tilt([0, 1, 0], -45), _tilt([0, 1, 0], 45), _tilt([1, 0, 0], 45),
                        _tilt([1, 0, 0], -45)])
-_NEIGHBOURS = np.array([d for d in itertools.product((-1, 0, 1), repeat=3) if any(d)])
+_NEIGHBOURS = [d for d in itertools.product((-1, 0, 1), repeat=3) if any(d)]
+_STEPS = [(d, math.sqrt(sum(v * v for v in d))) for d in _NEIGHBOURS]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,21 +70,40 @@ class GuidedDemonstration:
 
 
 class _Eyes:
-    """What the operator has seen: red cells per tilt on the lattice the boxes show."""
+    """What the operator has seen: red cells per tilt on the lattice the boxes show.
 
-    def __init__(self, view, repertoire, height_m: float):
+    ``blocked[o][cell]`` red for tilt o, or the device's tip (``tool_length_m``
+    along its forward axis) closer than ``floor_clearance_m`` to the bench top
+    the operator sees at ``floor_z_m``; ``near[o][cell]`` red boxes among the
+    cell's 26 neighbours.
+    """
+
+    def __init__(self, view, repertoire, height_m: float, *, tool_length_m: float, floor_z_m: float,
+                 floor_clearance_m: float):
         self.view, self.looks = view, 0
         frames = [self._look(np.array([0.0, 0.0, height_m]), q) for q in repertoire]
         seen = [f.red_centres for f in frames if len(f.red_centres)]
         if not seen:
             raise GuidanceError("the guidance view shows no red voxel in any tilt: nothing to steer by")
-        self.size = frames[0].voxel_size
+        self.size = float(frames[0].voxel_size)
         allc = np.vstack(seen)
         self.origin = allc[0]
-        cells = [self._cells(f.red_centres) for f in frames]
-        self.red = [set(map(tuple, c)) for c in cells]
         every = self._cells(allc)
         self.lo, self.hi = every.min(axis=0), every.max(axis=0)
+        shape = tuple(self.hi - self.lo + 1)
+        self.blocked = np.zeros((len(repertoire),) + shape, bool)
+        z = self.origin[2] + self.size * (self.lo[2] + np.arange(shape[2]))
+        for o, (f, q) in enumerate(zip(frames, repertoire)):
+            c = self._cells(f.red_centres) - self.lo
+            self.blocked[o][tuple(c.T)] = True
+            tip_z = z + tool_length_m * _forward_z(q)
+            self.blocked[o][:, :, tip_z < floor_z_m + floor_clearance_m] = True
+        red = np.zeros_like(self.blocked)
+        for o, f in enumerate(frames):
+            red[o][tuple((self._cells(f.red_centres) - self.lo).T)] = True
+        padded = np.pad(red, ((0, 0), (1, 1), (1, 1), (1, 1)))
+        self.near = sum(padded[:, 1 + dx:padded.shape[1] - 1 + dx, 1 + dy:padded.shape[2] - 1 + dy,
+                               1 + dz:padded.shape[3] - 1 + dz] for dx, dy, dz in _NEIGHBOURS).astype(int)
 
     def _look(self, p, q):
         self.looks += 1
@@ -90,19 +113,15 @@ class _Eyes:
         return np.round((np.asarray(centres, float) - self.origin) / self.size).astype(np.int64).reshape(-1, 3)
 
     def cell_of(self, p):
-        return tuple(np.clip(self._cells(p)[0], self.lo, self.hi))
+        """Lattice cell (index into the arrays) nearest to point p (m), clipped to the seen extent."""
+        return tuple(int(v) for v in np.clip(self._cells(p)[0], self.lo, self.hi) - self.lo)
 
     def centre(self, c):
-        return self.origin + self.size * np.asarray(c, float)
-
-    def inside(self, c) -> bool:
-        return bool(np.all(np.asarray(c) >= self.lo) and np.all(np.asarray(c) <= self.hi))
+        return self.origin + self.size * (np.asarray(c, float) + self.lo)
 
     def free(self, c, o) -> bool:
-        return self.inside(c) and tuple(c) not in self.red[o]
-
-    def red_near(self, c, o) -> int:
-        return sum((c[0] + d[0], c[1] + d[1], c[2] + d[2]) in self.red[o] for d in _NEIGHBOURS)
+        shape = self.blocked.shape[1:]
+        return all(0 <= c[k] < shape[k] for k in range(3)) and not self.blocked[o][c]
 
     def stroke_clear(self, a, b, o, margin: float) -> bool:
         """The straight stroke a -> b (m) keeps ``margin`` box edges outside every red box of tilt o, as seen."""
@@ -117,6 +136,12 @@ class _Eyes:
         return True
 
 
+def _forward_z(q) -> float:
+    """W z component of the unit forward (tool z) axis of quaternion q (w, x, y, z)."""
+    w, x, y, _ = q
+    return float(1.0 - 2.0 * (x * x + y * y))
+
+
 @dataclasses.dataclass
 class ViewGuidedOperator:
     """The simulated operator (module docstring). Costs in m; ``margin`` in box edges."""
@@ -125,10 +150,22 @@ class ViewGuidedOperator:
     proximity_cost_m: float = 0.02
     margin: float = 0.2
     overview_height_m: float = 2.0
+    #: What the operator knows without the view: its own device (the RG6 mock-up reaches 0.25 m
+    #: beyond the flange) and the bench top it sees (z = 0 m, kept 2 cm below the tip).
+    tool_length_m: float = 0.25
+    floor_z_m: float = 0.0
+    floor_clearance_m: float = 0.02
+
+    #: Moves between cells: the 6 faces (traced round what is red) or also edges and corners (26).
+    diagonal_moves: bool = False
+
+    def _steps(self):
+        return _STEPS if self.diagonal_moves else [(d, w) for d, w in _STEPS if w == 1.0]
 
     def demonstrate(self, view, route, orientation=_DOWN) -> GuidedDemonstration:
         """Demonstrate the intended ``route`` (points (k, 3) m, k >= 2) preferring ``orientation``."""
-        eyes = _Eyes(view, REPERTOIRE, self.overview_height_m)
+        eyes = _Eyes(view, REPERTOIRE, self.overview_height_m, tool_length_m=self.tool_length_m,
+                     floor_z_m=self.floor_z_m, floor_clearance_m=self.floor_clearance_m)
         prefer = int(np.argmax(np.abs(REPERTOIRE @ np.asarray(orientation, float))))
         states, moved = [], 0
         for p in np.asarray(route, float):
@@ -146,12 +183,12 @@ class ViewGuidedOperator:
         for o in [prefer] + [o for o in range(len(REPERTOIRE)) if o != prefer]:
             if eyes.free(cell, o):
                 return (cell, o), 0
-        ranges = [range(lo, hi + 1) for lo, hi in zip(eyes.lo, eyes.hi)]
-        best = min(((c, o) for c in itertools.product(*ranges) for o in range(len(REPERTOIRE)) if eyes.free(c, o)),
-                   key=lambda s: (np.linalg.norm(np.subtract(s[0], cell)), s[1] != prefer), default=None)
-        if best is None:
+        free = np.argwhere(~eyes.blocked)
+        if not len(free):
             raise GuidanceError("every cell of the guidance view is red in every tilt")
-        return best, 1
+        cost = np.linalg.norm(free[:, 1:] - np.asarray(cell), axis=1) + 1e-3 * (free[:, 0] != prefer)
+        o, *c = (int(v) for v in free[np.argmin(cost)])
+        return (tuple(c), o), 1
 
     def _plan(self, eyes, start, goal):
         """Cheapest chain of (cell, tilt) states from start to goal that are not red (Dijkstra)."""
@@ -164,12 +201,13 @@ class ViewGuidedOperator:
             if d > dist[s]:
                 continue
             c, o = s
-            steps = [((tuple(np.add(c, dc)), o), size * float(np.linalg.norm(dc))) for dc in _NEIGHBOURS]
-            steps += [((c, o2), self.pivot_cost_m) for o2 in range(len(REPERTOIRE)) if o2 != o]
+            steps = [(((c[0] + dc[0], c[1] + dc[1], c[2] + dc[2]), o), size * w) for dc, w in self._steps()]
+            # pivots between tool down and one tilt (tilt to tilt passes through down anyway)
+            steps += [((c, o2), self.pivot_cost_m) for o2 in (range(1, len(REPERTOIRE)) if o == 0 else (0,))]
             for t, w in steps:
                 if not eyes.free(*t):
                     continue
-                nd = d + w + self.proximity_cost_m * eyes.red_near(*t)
+                nd = d + w + self.proximity_cost_m * eyes.near[t[1]][t[0]]
                 if nd < dist.get(t, math.inf):
                     dist[t], back[t] = nd, s
                     heapq.heappush(heap, (nd, t))
@@ -191,7 +229,7 @@ class ViewGuidedOperator:
                 pivots, i = pivots + 1, i + 1
                 continue
             j = i + 1
-            while (j + 1 < len(chain) and chain[j + 1][1] == o
+            while (j + 1 < len(chain) and chain[j + 1][1] == o and chain[j + 1][0][2] == c[2]
                    and eyes.stroke_clear(eyes.centre(c), eyes.centre(chain[j + 1][0]), o, self.margin)):
                 j += 1
             P.append(eyes.centre(chain[j][0]))
