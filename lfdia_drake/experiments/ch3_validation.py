@@ -357,8 +357,21 @@ def run(out_dir, *, progress=None) -> dict:
               "user_study": user_study(hap_map, model, view, q_home, progress=progress)}
     report["plots"] = _plots(out, hap_map, {"naive": (t, P), "guided": (tg, Pg)},
                              {"naive (nearest IK branch)": (t[:len(q_naive)], q_naive), "guided (R* generator)": (tg, q_guided)})
+    _save_joints(out / "joints.npz", t_naive=t[:len(q_naive)], q_naive=q_naive, q_naive_diff_ik=q_diff,
+                 t_guided=tg, q_guided=q_guided)
     write_json(out / "report.json", report)
     return report
+
+
+def _save_joints(path, **arrays) -> None:
+    """The reproduced joint trajectories (rad, s) as NPZ with a schema version, written atomically."""
+    import io
+
+    from lfdia_drake.common.atomic_io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    np.savez(buf, schema=np.array("lfdia-ch3-joints/1"), **arrays)
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def _plots(out, hap_map, paths, joints) -> list:
