@@ -107,8 +107,12 @@ def test_operator_model_sees_only_the_rendered_view(post):
     demo = operator_model.ViewGuidedOperator().demonstrate(spy, ch3.NAIVE_WAYPOINTS)
     assert spy.calls == demo.looks > 5
     # a map with scrambled configurations and branches that renders the same gives the same demonstration
-    hap_map.configurations = np.random.default_rng(0).uniform(-3, 3, hap_map.configurations.shape)
-    same = operator_model.ViewGuidedOperator().demonstrate(ch3.voxel_view(hap_map, scenario), ch3.NAIVE_WAYPOINTS)
+    saved = hap_map.configurations
+    try:
+        hap_map.configurations = np.random.default_rng(0).uniform(-3, 3, saved.shape)
+        same = operator_model.ViewGuidedOperator().demonstrate(ch3.voxel_view(hap_map, scenario), ch3.NAIVE_WAYPOINTS)
+    finally:
+        hap_map.configurations = saved
     np.testing.assert_array_equal(same.positions, demo.positions)
     np.testing.assert_array_equal(same.quaternions, demo.quaternions)
     # a frame carries what is drawn and nothing else
@@ -132,8 +136,8 @@ def test_headless_view_draws_what_the_activation_rule_says():
     f = view.look([0.0, 0.0, 0.05], [0.0, 1.0, 0.0, 0.0])
     np.testing.assert_allclose(f.red_centres, [[0, 0, 0]])
     assert f.device_in_red([0.0, 0.0, 0.04]) and not f.device_in_red([0.1, 0.0, 0.0]) and f.alert
-    q_tilt = np.array([math.cos(math.pi / 8) * 0 + 0.382683432, 0.923879533, 0.0, 0.0])
-    assert len(view.look([0.0, 0.0, 0.05], q_tilt / np.linalg.norm(q_tilt)).red_centres) == 0
+    q_tilt = np.array([0.382683432, 0.923879533, 0.0, 0.0])  # forward axis (0, -0.707, -0.707): 45 deg off down
+    assert len(view.look([0.0, 0.0, 0.05], q_tilt).red_centres) == 0
 
 
 @pytest.fixture(scope="module")
@@ -172,8 +176,14 @@ def test_report_fields_match_independent_checks(report, post):
     gd = read_demonstration(out / "guided_demonstration.csv")
     statuses = _voxel_status_brute_force(hap_map, gd.device.positions, gd.device.quaternions)
     assert guided["complement_voxels_crossed"] == len({i for i, s in statuses if s != 0})
-    assert guided["reproducible"] == (guided["max_joint_jump_rad"] <= ch3.MAX_JOINT_STEP_RAD
-                                      and guided["collisions"] == 0 and guided["reproducible"])
+    assert int(model.in_collision_batch(qg).sum()) == guided["collisions"]
+    if guided["reproducible"]:  # a faithful reproduction: continuous, collision-free, on the path
+        assert guided["max_joint_jump_rad"] <= ch3.MAX_JOINT_STEP_RAD and guided["collisions"] == 0
+        fk = np.array([model.kinematics.fk(qi).translation() for qi in qg[::25]])
+        np.testing.assert_allclose(fk, gd.device.positions[::25], atol=1e-3)
+    else:  # R*'s seams: the report says where the generator jumps or collides
+        assert guided["max_joint_jump_rad"] > ch3.MAX_JOINT_STEP_RAD or guided["collisions"] > 0 or \
+            guided["complement_voxels_crossed"] > 0 or guided["max_path_deviation_m"] > ch3.FAITHFUL_DEVIATION_M
     attempts = study["attempt_list"]
     assert study["attempts"] == len(attempts) >= 36
     for g, key in ((True, "success_rate_guided"), (False, "success_rate_unguided")):

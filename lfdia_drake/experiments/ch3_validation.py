@@ -243,6 +243,23 @@ def evaluate_guided(hap_map, model, t, P, Q):
     }, q
 
 
+def r_star_spread(hap_map) -> dict:
+    """Largest joint distance (L-inf, rad, 2 pi wrapped) between R* configurations of neighbouring
+    grid poses: same orientation one step apart, and one position in two orientations (a pivot).
+    HAP bounds its tree edges by eps; these pairs are what a demonstration through R* also uses."""
+    r = np.flatnonzero(hap_map.in_r_star)
+    P, C, Qn = hap_map.positions[r], hap_map.configurations[r], hap_map.quaternions[r]
+    step = float(np.min(np.linalg.norm(np.diff(np.unique(P[:, 0])))) if len(r) > 1 else 0.0)
+    d_pos = np.linalg.norm(P[:, None] - P[None], axis=2)
+    same_o = np.abs(Qn @ Qn.T) > 1 - 1e-9
+    dq = np.abs((C[:, None] - C[None] + np.pi) % (2 * np.pi) - np.pi).max(axis=2)
+    moves = same_o & np.isclose(d_pos, step)
+    pivots = ~same_o & (d_pos < 1e-9)
+    return {"max_neighbour_config_distance_rad": float(dq[moves].max(initial=0.0)),
+            "max_pivot_config_distance_rad": float(dq[pivots].max(initial=0.0)),
+            "pivots_over_1_rad": int(np.sum(dq[pivots] > 1.0) // 2)}
+
+
 def _lift_report(lift) -> dict:
     return {"exists": lift.exists, "forced_changes_at": list(lift.breaks),
             "min_free_branches": int(lift.free_branches.min())}
@@ -352,7 +369,7 @@ def run(out_dir, *, progress=None) -> dict:
     write_demonstration(out / "guided_demonstration.csv", Demonstration.from_arrays(tg, Pg, Qg))
     report = {"schema": schema("lfdia-experiment-ch3-validation"), "experiment": NAME, "scenario": SCENARIO,
               "map": {"poses": len(hap_map), "r_star_size": hap_map.r_star_size, **hap_map.counts(),
-                      "build_time_s": hap_map.build_time_s},
+                      "build_time_s": hap_map.build_time_s, **r_star_spread(hap_map)},
               "naive": naive, "guided": guided,
               "user_study": user_study(hap_map, model, view, q_home, progress=progress)}
     report["plots"] = _plots(out, hap_map, {"naive": (t, P), "guided": (tg, Pg)},

@@ -21,8 +21,10 @@ them. :class:`ViewGuidedOperator` does that and nothing more:
   cheapest chain of grid cells and tilts that are not red: moving costs
   the distance (m), pivoting ``pivot_cost_m``, and each red box touching
   the next cell ``proximity_cost_m`` (it keeps away from red, as people do);
-  an intended point that is red for every tilt is moved to the nearest
-  cell that is not (the users of Section 3.6.2 re-placed the weld box);
+  each intended point is held at the nearest cell and tilt that is not
+  red (the users of Section 3.6.2 re-placed the weld box); a via point
+  with nothing but red within ``via_reach`` box edges is dropped (the
+  operator goes another way);
 - it pivots between tool down and one tilt at a time, where both are
   not red (a pivot from one tilt to another sweeps through "down");
 - it smooths the chain the way a hand does: straight strokes within one
@@ -158,6 +160,8 @@ class ViewGuidedOperator:
 
     #: Moves between cells: the 6 faces (traced round what is red) or also edges and corners (26).
     diagonal_moves: bool = False
+    #: A via point whose nearest cell that is not red lies farther than this (box edges) is dropped.
+    via_reach: float = 1.0
 
     def _steps(self):
         return _STEPS if self.diagonal_moves else [(d, w) for d, w in _STEPS if w == 1.0]
@@ -167,28 +171,30 @@ class ViewGuidedOperator:
         eyes = _Eyes(view, REPERTOIRE, self.overview_height_m, tool_length_m=self.tool_length_m,
                      floor_z_m=self.floor_z_m, floor_clearance_m=self.floor_clearance_m)
         prefer = int(np.argmax(np.abs(REPERTOIRE @ np.asarray(orientation, float))))
+        route = np.asarray(route, float)
         states, moved = [], 0
-        for p in np.asarray(route, float):
-            s, m = self._settle(eyes, eyes.cell_of(p[None]), prefer)
+        for k, p in enumerate(route):
+            s, dist = self._settle(eyes, p, prefer)
+            if 0 < k < len(route) - 1 and dist > self.via_reach * eyes.size:
+                continue  # a via point the view shows red all round: go another way
             states.append(s)
-            moved += m
+            moved += int(dist > 0.5 * eyes.size * math.sqrt(3))
         chain = [states[0]]
         for a, b in zip(states[:-1], states[1:]):
             chain += self._plan(eyes, a, b)[1:]
         P, Q, pivots = self._smooth(eyes, chain)
         return GuidedDemonstration(positions=P, quaternions=Q, pivots=pivots, moved_endpoints=moved, looks=eyes.looks)
 
-    def _settle(self, eyes, cell, prefer):
-        """The intended cell with the preferred tilt, another tilt, or the nearest cell not red (moved = 1)."""
-        for o in [prefer] + [o for o in range(len(REPERTOIRE)) if o != prefer]:
-            if eyes.free(cell, o):
-                return (cell, o), 0
+    def _settle(self, eyes, p, prefer):
+        """The state nearest to point p (m) that is not red, the preferred tilt on ties; (state, distance m)."""
         free = np.argwhere(~eyes.blocked)
         if not len(free):
             raise GuidanceError("every cell of the guidance view is red in every tilt")
-        cost = np.linalg.norm(free[:, 1:] - np.asarray(cell), axis=1) + 1e-3 * (free[:, 0] != prefer)
-        o, *c = (int(v) for v in free[np.argmin(cost)])
-        return (tuple(c), o), 1
+        centres = eyes.centre(free[:, 1:])
+        dist = np.linalg.norm(centres - np.asarray(p, float), axis=1)
+        k = int(np.argmin(dist + 1e-3 * (free[:, 0] != prefer)))
+        o, *c = (int(v) for v in free[k])
+        return (tuple(c), o), float(dist[k])
 
     def _plan(self, eyes, start, goal):
         """Cheapest chain of (cell, tilt) states from start to goal that are not red (Dijkstra)."""
