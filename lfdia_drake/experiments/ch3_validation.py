@@ -155,6 +155,17 @@ def nearest_branch_follower(model, t, P, Q, *, q_home):
     return np.array(out), None, None
 
 
+def _sweep_deviation(kin, q, P, jumps) -> float:
+    """How far the flange leaves the path (m) while the arm moves straight in joint space across each
+    step over MAX_JOINT_STEP_RAD (the "poorly reproduced end-effector trajectory" of Fig. 3.7)."""
+    worst = 0.0
+    for k in np.flatnonzero(jumps > MAX_JOINT_STEP_RAD):
+        for u in np.linspace(0.0, 1.0, 21):
+            p = kin.fk(q[k] + u * (q[k + 1] - q[k])).translation()
+            worst = max(worst, float(np.linalg.norm(p - (P[k] + u * (P[k + 1] - P[k])))))
+    return worst
+
+
 def _jumps(q) -> np.ndarray:
     return np.abs(np.diff(q, axis=0)).max(axis=1) if len(q) > 1 else np.zeros(0)
 
@@ -212,6 +223,7 @@ def evaluate_naive(hap_map, model, t, P, Q, q_home):
         "halt_reason": reason, "min_tool_clearance_m": _min_tool_clearance(model, P, Q),
         "large_configuration_changes": int(np.sum(jumps > LARGE_JUMP_RAD)),
         "jump_samples": [int(k) for k in np.flatnonzero(jumps > MAX_JOINT_STEP_RAD)],
+        "max_path_deviation_during_jumps_m": _sweep_deviation(model.kinematics, q, P, jumps),
         "complement_voxels_crossed": len(crossed),
         "complement_classes": _classes(hap_map, crossed),
         "lift": _lift_report(lift), "diff_ik": diff, "samples": int(len(t)),
