@@ -200,3 +200,18 @@ def _voxel_status_brute_force(m, P, Q):
         v = at[np.argmax(np.abs(m.quaternions[at] @ q))]
         out.append((int(v), int(m.status[v])))
     return out
+
+
+def test_lift_stops_where_no_configuration_reaches(post):
+    """A straight tool-down line out past the UR5e's reach: the lift breaks at the first pose without IK."""
+    from lfdia_drake.robot.lift import densify
+
+    _, model, _ = post
+    P, Q = densify([[0.0, -0.6, 0.4], [0.0, -1.3, 0.4]], [[0, 1, 0, 0]] * 2, step_m=0.01)
+    lift = continuous_lift(model, P, Q)
+    assert not lift.exists and lift.free_branches[lift.breaks[-1]] == 0
+    k = lift.breaks[-1]
+    assert len(model.kinematics.ik(to_rigid_transform(P[k], Q[k]), "flange")) == 0
+    assert len(model.kinematics.ik(to_rigid_transform(P[k - 1], Q[k - 1]), "flange")) > 0
+    short = continuous_lift(model, P[:k // 2], Q[:k // 2])  # the reachable half, in the open above the bench
+    assert short.exists and short.breaks == () and short.first_break is None
