@@ -58,7 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from lfdia_drake.common.atomic_io import schema, write_json
-from lfdia_drake.common.errors import GuidanceError
+from lfdia_drake.common.errors import CheckFailed, GuidanceError
 from lfdia_drake.common.plotting import pyplot, save_figure
 from lfdia_drake.common.rotations import slerp, to_rigid_transform
 from lfdia_drake.demonstration import Demonstration, write_demonstration
@@ -298,11 +298,12 @@ def study_variant(rng):
 
 def _physical_variant(rng, model):
     """A study variant a person can demonstrate: the device keeps 1 cm from the bench and the wall."""
-    while True:
+    for _ in range(200):
         route, orientation = study_variant(rng)
         t, P, Q = naive_demonstration(route, orientation, STUDY_RATE_HZ)
         if _min_tool_clearance(model, P, Q) >= 0.01:
             return route, orientation
+    raise CheckFailed("user study: 200 drawn variants in a row put the tool within 1 cm of the scene")
 
 
 def _attempt(hap_map, model, view, q_home, route, orientation, guided):
