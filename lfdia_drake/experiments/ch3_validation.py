@@ -15,19 +15,22 @@ touched the bench).
 operator (Fig. 3.7) hugs the wall with the tool down, 3 cm above the bench:
 from the front right of the wall, round its right end, along its back, round
 its left end to the front left (:data:`NAIVE_WAYPOINTS`, flange height
-0.28 m, tool clearance >= 3 cm everywhere). Right of the post's shadow, in
-front of the wall (x 0.40..0.45 m, y -0.25 m), only the normal arm is free:
-the over-the-head arm's elbow is where the wall and bench leave no room.
-Past x ~ 0.48 m the normal arm's upper arm, which rises from the shoulder
-towards the tool, runs into the post, and only the over-the-head arm is
-free. The two arms are different IK branches (shoulder_pan differs by about
-150 deg); they meet only where the wrist centre is on the shoulder's
-singular column (radius d4 = 0.133 m about the base axis), far from this
-path. So every joint path that follows the demonstration must jump between
-them: :func:`lfdia_drake.robot.lift.continuous_lift` proves it from all
-eight closed-form branches at every sample (no collision-free chain with
-joint steps <= 0.3 rad at 2-4 mm spacing; a second forced change, a wrist
-flip, follows round the end). The best local controllers show it: the
+0.28 m, tool clearance >= 3 cm everywhere). In front of the wall's right
+part (x 0.40..0.45 m, y -0.25 m) only the normal arm is free (shoulder_pan
+about 43 deg): the over-the-head arm's forearm, coming back over the base,
+runs into the post. A few centimetres further right (x >= 0.48 m) the
+normal arm's upper arm, rising from the shoulder towards the tool, runs
+into the post, and only an over-the-head branch is free (shoulder_pan about
+-103 deg). The two arms are different IK branches; they meet only where
+the wrist centre is on the shoulder's singular column (radius d4 = 0.133 m
+about the base axis), far from this path. Round the wall's end (y -0.25 to
+-0.40 m) that branch's elbow module then meets the wall and only the other
+elbow of the over-the-head arm is free (elbow changes sign): a second
+forced change, an elbow flip. So every joint path that follows the
+demonstration must jump: :func:`lfdia_drake.robot.lift.continuous_lift`
+proves it from all eight closed-form branches at every sample (no
+collision-free chain with joint steps <= 0.3 rad at 2-4 mm spacing). The
+best local controllers show it: the
 nearest-collision-free-IK-branch follower jumps by more than 1 rad there,
 Drake's DifferentialIK (no branch choice) drives the normal arm into the
 post, where a real controller stops (a halt).
