@@ -177,13 +177,13 @@ def test_report_fields_match_independent_checks(report, post):
     statuses = _voxel_status_brute_force(hap_map, gd.device.positions, gd.device.quaternions)
     assert guided["complement_voxels_crossed"] == len({i for i, s in statuses if s != 0})
     assert int(model.in_collision_batch(qg).sum()) == guided["collisions"]
-    if guided["reproducible"]:  # a faithful reproduction: continuous, collision-free, on the path
-        assert guided["max_joint_jump_rad"] <= ch3.MAX_JOINT_STEP_RAD and guided["collisions"] == 0
-        fk = np.array([model.kinematics.fk(qi).translation() for qi in qg[::25]])
-        np.testing.assert_allclose(fk, gd.device.positions[::25], atol=1e-3)
-    else:  # R*'s seams: the report says where the generator jumps or collides
-        assert guided["max_joint_jump_rad"] > ch3.MAX_JOINT_STEP_RAD or guided["collisions"] > 0 or \
-            guided["complement_voxels_crossed"] > 0 or guided["max_path_deviation_m"] > ch3.FAITHFUL_DEVIATION_M
+    # with the map's clearance margin and eps between same-orientation neighbours (issue 19, item 1) the
+    # guided demonstration is reproduced faithfully: continuous, collision-free, on the path
+    assert guided["reproducible"] and guided["complement_voxels_crossed"] == 0
+    assert guided["max_joint_jump_rad"] <= ch3.MAX_JOINT_STEP_RAD and guided["collisions"] == 0
+    fk = np.array([model.kinematics.fk(qi).translation() for qi in qg[::25]])
+    np.testing.assert_allclose(fk, gd.device.positions[::25], atol=1e-3)
+    assert study["success_rate_guided"] > study["success_rate_unguided"]
     attempts = study["attempt_list"]
     assert study["attempts"] == len(attempts) >= 36
     for g, key in ((True, "success_rate_guided"), (False, "success_rate_unguided")):

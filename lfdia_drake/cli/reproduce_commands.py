@@ -39,6 +39,9 @@ def register(subparsers) -> None:
     add_relocation_arguments(p)
     p.add_argument("--gains", type=Path, help="YAML mapping scenario superquadric names to field gains "
                                               "(lam, iota, eta, kappa, c0); couples the skills whose scene has them")
+    p.add_argument("--scene-from", type=Path, metavar="SHAPES.yaml",
+                   help="the scene's obstacle superquadrics from `lfdia fit-scene` (they replace the scenario's "
+                        "by name; --gains given for a name apply to its fitted shape)")
     p.add_argument("--map", type=Path, help="HAP map (NPZ) for the share of the path inside R*")
     p.add_argument("--demo", type=Path, help="the demonstration CSV the task was learned from: report each "
                                              "skill's deviation from it (report.json skills[].deviation)")
@@ -217,7 +220,8 @@ def cmd_reproduce(args) -> int:
     from lfdia_drake.robot.collision import CollisionModel
 
     check_replaceable_dir(args.out, inputs={"TASK": args.model, "--scenario": file_or_none(args.scenario),
-                                            "--gains": args.gains, "--map": args.map, "--demo": args.demo})
+                                            "--gains": args.gains, "--map": args.map, "--demo": args.demo,
+                                            "--scene-from": args.scene_from})
     if args.backend == "rtde" and not args.robot_ip:
         raise InputError("--backend rtde needs --robot-ip, the UR controller's address")
     if args.backend == "rtde" and args.loop_cpu is not None:
@@ -240,11 +244,16 @@ def cmd_reproduce(args) -> int:
     controller = _check_arm_first(args)  # before any long work: the confirmation path and the arm itself
     task = load_task(args.model)
     scenario = _scenario(args.scenario)
+    hap_map = _hap_map(args.map, scenario)  # the map belongs to the scenario as written, not to a fitted scene
+    if args.scene_from is not None:
+        from lfdia_drake.apps.fit_scene_job import scenario_with_fitted_shapes
+        from lfdia_drake.perception.scene_fit import read_shapes
+
+        scenario = scenario_with_fitted_shapes(scenario, read_shapes(args.scene_from))
     relocation = relocation_from_args(task, args)
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
     gains = load_gains(args.gains)
     field, scenes, skill_scenes = scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains)
-    hap_map = _hap_map(args.map, scenario)
     demo = None
     if args.demo is not None:
         from lfdia_drake.demonstration.csv_format import read_demonstration
