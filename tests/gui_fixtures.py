@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 
 import numpy as np
@@ -107,11 +108,27 @@ def fraction_with(mask, pixels, radius: int = 3) -> float:
     return hits / max(len(pixels), 1)
 
 
-def free_port() -> int:
-    """A TCP port free on the loopback interface now (for a Meshcat server in a test), so that
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port free on a loopback address now (for a server in a test), so that
     tests, and test runs side by side on one machine, do not collide on fixed ports."""
     import socket
 
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
+        s.bind((host, 0))
         return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def guarded_meshcat(host: str):
+    """Meshcat and the GUI's front on loopback address ``host`` (ports of their own), as ``lfdia gui`` runs them.
+
+    Yields ``(meshcat, front, controls)``: the app gets ``controls`` (its
+    clicks and slider values come from the front); a page opens ``front.url``.
+    """
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from lfdia_drake.apps.gui.front import GuardedControls, GuiFront
+
+    meshcat = Meshcat(MeshcatParams(host=host, port=free_port(host)))
+    with GuiFront(meshcat.web_url(), host=host, port=free_port(host)) as front:
+        yield meshcat, front, GuardedControls(meshcat, front.records)

@@ -12,16 +12,16 @@ from lfdia_drake.common.errors import GuidanceError
 from lfdia_drake.guidance.operator import Phase
 from lfdia_drake.robot.scenario import load_builtin_scenario
 
-from .gui_fixtures import HandMap, free_port
+from .gui_fixtures import HandMap, free_port, guarded_meshcat
 
 DEMO = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstrations" / "pick_and_place.csv"
 
 
 @pytest.fixture(scope="module")
 def meshcat():
-    from pydrake.geometry import Meshcat, MeshcatParams
-
-    return Meshcat(MeshcatParams(host="127.0.0.1", port=free_port()))
+    """The guarded controls `lfdia gui` gives the app (Meshcat behind the GUI's front)."""
+    with guarded_meshcat("127.0.0.33") as (_, _, controls):
+        yield controls
 
 
 X_LIMIT = 0.5  # the hand-made map is reproducible pointing down for x <= 0.5 m
@@ -132,12 +132,16 @@ def test_record_from_a_playback_source_writes_every_frame(meshcat, tmp_path):
 
 
 def test_lfdia_gui_prints_the_url_and_stops(tmp_path):
-    port = free_port()
-    out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
-                          str(port), "--duration", "1.5", "--data", str(tmp_path)],
+    import re
+
+    port = free_port("127.0.0.34")
+    out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--host",
+                          "127.0.0.34", "--port", str(port), "--duration", "1.5", "--data", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert f"LfD-IA interface: http://localhost:{port}" in out.stdout
+    # the front's URL with this start's token (secrets.token_urlsafe(24): 32 URL-safe characters)
+    assert re.search(rf"LfD-IA interface: http://127\.0\.0\.34:{port}/\?token=[A-Za-z0-9_-]{{32}}$", out.stdout, re.M), out.stdout
+    assert "Meshcat listening" not in out.stderr  # Meshcat's own page (controls ignored) is not advertised
     bad = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--source",
                           "webcam"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--source 'webcam'" in bad.stderr
@@ -184,8 +188,8 @@ def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
     import signal
     import time
 
-    proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
-                             str(free_port()), "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--host",
+                             "127.0.0.35", "--port", str(free_port("127.0.0.35")), "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
         line = ""

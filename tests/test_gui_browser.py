@@ -16,7 +16,7 @@ from lfdia_drake.demonstration import read_demonstration
 from lfdia_drake.guidance.operator import Phase
 from lfdia_drake.robot.scenario import DynamicObject, load_builtin_scenario
 
-from .gui_fixtures import FixedSource, HandMap, free_port, fraction_with, is_blue, is_red, is_reddish, png_to_array, project
+from .gui_fixtures import FixedSource, HandMap, fraction_with, guarded_meshcat, is_blue, is_red, is_reddish, png_to_array, project
 
 pytestmark = pytest.mark.skipif(find_chromium() is None, reason="needs chromium (.ci/run installs it)")
 
@@ -32,21 +32,21 @@ def blocked_below(positions, axes):
 
 @pytest.fixture(scope="module")
 def gui(tmp_path_factory):
-    from pydrake.geometry import Meshcat, MeshcatParams
-
+    """The app on guarded controls; the page opened through the GUI's front (its token URL), as `lfdia gui`."""
     from lfdia_drake.apps.gui.app import GuiApp
 
     scenario = load_builtin_scenario("chapter3_wall")
     hand = HandMap(scenario.task_space, blocked_below)
-    meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=free_port()))
     source = FixedSource([-0.3, -0.55, 0.5], [0.0, 1.0, 0.0, 0.0], objects=WORKPIECE, gripper=0.0)
-    app = GuiApp(meshcat, scenario=scenario, hap_map=hand, source=source,
-                 data_root=tmp_path_factory.mktemp("gui_data"), chunk_size=5)
-    app.step()
-    with HeadlessPage(meshcat.web_url(), width=900, height=700, timeout_s=60) as page:
-        page.wait_for("typeof viewer !== 'undefined' && viewer.scene_tree.find(['guidance','voxels','near']) && "
-                      "viewer.scene_tree.find(['guidance','voxels','near']).object !== undefined", timeout_s=60)
-        yield app, page, source
+    with guarded_meshcat("127.0.0.31") as (_, front, controls):
+        app = GuiApp(controls, scenario=scenario, hap_map=hand, source=source,
+                     data_root=tmp_path_factory.mktemp("gui_data"), chunk_size=5)
+        app.step()
+        with HeadlessPage(front.url, width=900, height=700, timeout_s=60) as page:
+            page.wait_for("typeof viewer !== 'undefined' && viewer.scene_tree.find(['guidance','voxels','near']) && "
+                          "viewer.scene_tree.find(['guidance','voxels','near']).object !== undefined", timeout_s=60)
+            yield app, page, source
+        app.close()
 
 
 def settle(app, page, n: int = 3):
@@ -171,15 +171,13 @@ def test_reason_of_the_red_voxel_the_device_is_in_shows_in_the_panel(gui):
 
 def test_sliders_and_keyboard_move_the_device(tmp_path):
     """Teleoperation without motion capture: a slider typed in the page and a key press move the device."""
-    from pydrake.geometry import Meshcat, MeshcatParams
-
     from lfdia_drake.apps.gui.sources import SliderSource
     from lfdia_drake.guidance.poses import DOWN
 
-    meshcat = Meshcat(MeshcatParams(host="127.0.0.1", port=free_port()))
-    src = SliderSource(meshcat, (np.array([0.1, -0.5, 0.3]), DOWN))
-    np.testing.assert_allclose(src.pose(0.0)[0], [0.1, -0.5, 0.3], atol=1e-9)
-    with HeadlessPage(meshcat.web_url(), width=640, height=480, timeout_s=60) as page:
+    with guarded_meshcat("127.0.0.32") as (_, front, controls), \
+            HeadlessPage(front.url, width=640, height=480, timeout_s=60) as page:
+        src = SliderSource(controls, (np.array([0.1, -0.5, 0.3]), DOWN))
+        np.testing.assert_allclose(src.pose(0.0)[0], [0.1, -0.5, 0.3], atol=1e-9)
         page.wait_for("document.querySelectorAll('.dg li.has-slider').length >= 6")
         page.set_slider("device z", 0.42)
         deadline = time.monotonic() + 10

@@ -5,19 +5,20 @@ import numpy as np
 from lfdia_drake.common.rotations import from_rigid_transform
 from lfdia_drake.robot.scenario import load_builtin_scenario
 
-from .gui_fixtures import FixedSource, HandMap, free_port
+from .gui_fixtures import FixedSource, HandMap, guarded_meshcat
 
 
 def test_robot_follows_the_device_and_stops_where_it_cannot(tmp_path):
-    from pydrake.geometry import Meshcat, MeshcatParams
-
     from lfdia_drake.apps.gui.app import GuiApp
 
     scenario = load_builtin_scenario("chapter3_wall")
     device = FixedSource([0.0, -0.5, 0.3], [0.0, 1.0, 0.0, 0.0])
-    app = GuiApp(Meshcat(MeshcatParams(host="127.0.0.1", port=free_port())), scenario=scenario,
-                 hap_map=HandMap(scenario.task_space, lambda p, z: np.zeros(len(p), int)), source=device,
-                 data_root=tmp_path)
+    with guarded_meshcat("127.0.0.36") as (_, _, controls):
+        _follow_and_stop(GuiApp(controls, scenario=scenario, source=device, data_root=tmp_path,
+                                hap_map=HandMap(scenario.task_space, lambda p, z: np.zeros(len(p), int))), device)
+
+
+def _follow_and_stop(app, device):
     app.step()
     assert "Show robot" in app.panel.labels()
     app.handle(("toggle", "robot"))

@@ -1,10 +1,14 @@
 """``lfdia gui``: the guidance view and operator interface in the browser (issue 12).
 
 ``lfdia gui --scenario NAME_OR_FILE [--map MAP.npz] [--source
-csv:FILE|sliders|lcm:CHANNEL] [--data DIR] [--port N] [--duration S]``
-serves Meshcat on localhost and prints its URL. Without ``--map`` the map
-is built (with progress); without ``--source`` the device starts pointing
-down over the middle of the task space and is moved with sliders.
+csv:FILE|sliders|lcm:CHANNEL] [--data DIR] [--host H] [--port N] [--duration S]``
+serves the interface through the GUI's front (``apps/gui/front.py``, on
+``--host``, loopback by default) and prints its URL, which holds a token
+made at this start; Meshcat itself stays on localhost, and the app reads
+its buttons and sliders only from the page the front let in (right token,
+its own Origin). Without ``--map`` the map is built (with progress);
+without ``--source`` the device starts pointing down over the middle of
+the task space and is moved with sliders.
 """
 
 from __future__ import annotations
@@ -22,7 +26,9 @@ def register(subparsers) -> None:
     p.add_argument("--source", default="sliders", help="device pose source: sliders (default), csv:FILE, lcm:CHANNEL")
     p.add_argument("--lcm-url", help="LCM URL for --source lcm: (default: LCM's default)")
     p.add_argument("--data", type=Path, default=Path("lfdia_data"), help="folder of the series/task folders")
-    p.add_argument("--port", type=int, help="Meshcat port (default: first free from 7000)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address the interface's page is served on (default 127.0.0.1, this machine only)")
+    p.add_argument("--port", type=int, help="port of the interface's page (default: first free from 7000)")
     p.add_argument("--rate", type=float, default=30.0, help="refresh rate, Hz (default 30)")
     p.add_argument("--duration", type=float, help="stop after this many seconds (default: until Ctrl-C)")
     p.add_argument("--gains", type=Path, help="field gains YAML for Reproduce (as `lfdia reproduce --gains`)")
@@ -70,25 +76,44 @@ def make_source(text: str, *, meshcat, start, lcm_url=None):
     raise InputError(f"--source {text!r}: expected sliders, csv:FILE or lcm:CHANNEL")
 
 
-def gui_command(args) -> int:
+def quiet_meshcat(host: str):
+    """A Meshcat on ``host`` (any free port) without its "listening at" line: its own page is not the operator's."""
+    import logging
+
     from pydrake.geometry import Meshcat, MeshcatParams
 
+    log = logging.getLogger("drake")
+    level = log.level
+    log.setLevel(logging.WARNING)
+    try:
+        return Meshcat(MeshcatParams(host=host, port=0))
+    finally:
+        log.setLevel(level)
+
+
+def gui_command(args) -> int:
     from lfdia_drake.apps.gui.app import GuiApp, voxel_map_of
+    from lfdia_drake.apps.gui.front import GuardedControls, GuiFront, is_loopback
     from lfdia_drake.guidance.poses import start_pose
 
     scenario = load_scenario_arg(args.scenario)
     if scenario.task_space is None:
         raise InputError(f"--scenario {args.scenario}: the scenario has no task_space")
+    if args.port is not None and not 0 <= args.port <= 65535:
+        raise InputError(f"--port {args.port}: not a TCP port (0 to 65535)")
     hap_map = load_or_build_map(scenario, args.map)
-    meshcat = Meshcat(MeshcatParams(host="localhost", port=args.port))
-    voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
-    source = make_source(args.source, meshcat=meshcat, start=start_pose(voxels.centres, voxels.size),
-                         lcm_url=args.lcm_url)
-    from lfdia_drake.cli.reproduce_commands import load_gains
+    # Meshcat on loopback only (the front's address when that is loopback: one address per session)
+    meshcat = quiet_meshcat(args.host if is_loopback(args.host) else "127.0.0.1")
+    with GuiFront(meshcat.web_url(), host=args.host, port=args.port) as front:
+        controls = GuardedControls(meshcat, front.records)
+        voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
+        source = make_source(args.source, meshcat=controls, start=start_pose(voxels.centres, voxels.size),
+                             lcm_url=args.lcm_url)
+        from lfdia_drake.cli.reproduce_commands import load_gains
 
-    app = GuiApp(meshcat, scenario=scenario, hap_map=hap_map, source=source, data_root=args.data,
-                 gains=load_gains(args.gains), robot_ip=args.robot_ip)
-    app.step()  # the first frame is drawn before the URL is given out
-    print(f"LfD-IA interface: {meshcat.web_url()}", flush=True)
-    app.run(rate_hz=args.rate, duration_s=args.duration)
+        app = GuiApp(controls, scenario=scenario, hap_map=hap_map, source=source, data_root=args.data,
+                     gains=load_gains(args.gains), robot_ip=args.robot_ip)
+        app.step()  # the first frame is drawn before the URL is given out
+        print(f"LfD-IA interface: {front.url}", flush=True)
+        app.run(rate_hz=args.rate, duration_s=args.duration)
     return 0
