@@ -174,22 +174,27 @@ def test_sliders_and_keyboard_move_the_device(tmp_path):
     from lfdia_drake.apps.gui.sources import SliderSource
     from lfdia_drake.guidance.poses import DOWN
 
-    with guarded_meshcat("127.0.0.32") as (_, front, controls), \
-            HeadlessPage(front.url, width=640, height=480, timeout_s=60) as page:
+    with guarded_meshcat("127.0.0.32") as (_, front, controls):
         src = SliderSource(controls, (np.array([0.1, -0.5, 0.3]), DOWN))
         np.testing.assert_allclose(src.pose(0.0)[0], [0.1, -0.5, 0.3], atol=1e-9)
-        page.wait_for("document.querySelectorAll('.dg li.has-slider').length >= 6")
-        page.set_slider("device z", 0.42)
-        deadline = time.monotonic() + 10
-        while abs(src.pose(0.0)[0][2] - 0.42) > 1e-9:
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
-        page.call("Input.dispatchKeyEvent", type="keyDown", code="KeyW", key="w")
-        page.call("Input.dispatchKeyEvent", type="keyUp", code="KeyW", key="w")
-        deadline = time.monotonic() + 10
-        while abs(src.pose(0.0)[0][0] - 0.105) > 1e-9:
-            assert time.monotonic() < deadline, f"x = {src.pose(0.0)[0][0]} after pressing W"
-            time.sleep(0.05)
+        with HeadlessPage(front.url, width=640, height=480, timeout_s=60) as page:
+            _teleoperate(page, src)
+
+
+def _teleoperate(page, src):
+    page.wait_for("Array.from(document.querySelectorAll('.dg li.has-slider .property-name'))"
+                  ".some(n => n.textContent === 'device z')")
+    page.set_slider("device z", 0.42)
+    deadline = time.monotonic() + 10
+    while abs(src.pose(0.0)[0][2] - 0.42) > 1e-9:
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    page.call("Input.dispatchKeyEvent", type="keyDown", code="KeyW", key="w")
+    page.call("Input.dispatchKeyEvent", type="keyUp", code="KeyW", key="w")
+    deadline = time.monotonic() + 10
+    while abs(src.pose(0.0)[0][0] - 0.105) > 1e-9:
+        assert time.monotonic() < deadline, f"x = {src.pose(0.0)[0][0]} after pressing W"
+        time.sleep(0.05)
 
 
 def test_learn_pressed_in_the_page_shows_the_verification_views(gui):
