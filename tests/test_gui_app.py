@@ -18,10 +18,16 @@ DEMO = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstra
 
 
 @pytest.fixture(scope="module")
-def meshcat():
-    """The guarded controls `lfdia gui` gives the app (Meshcat behind the GUI's front)."""
-    with guarded_meshcat("127.0.0.33") as (_, _, controls):
-        yield controls
+def served():
+    """``(meshcat, front, controls)`` as `lfdia gui` runs them: Meshcat behind the GUI's front."""
+    with guarded_meshcat("127.0.0.33") as served:
+        yield served
+
+
+@pytest.fixture(scope="module")
+def meshcat(served):
+    """The guarded controls the app gets (its clicks and slider values come from the front)."""
+    return served[2]
 
 
 X_LIMIT = 0.5  # the hand-made map is reproducible pointing down for x <= 0.5 m
@@ -206,8 +212,12 @@ def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
             proc.wait(timeout=10)
 
 
-def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(meshcat, tmp_path):
-    """Hardware backend (Fig. 6.1): the first press simulates and verifies, the second moves the arm over RTDE."""
+def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(served, meshcat, tmp_path):
+    """Hardware backend (Fig. 6.1): the first press simulates and verifies, the second moves the arm over RTDE.
+
+    The second press comes over websockets, as from a page: straight to Meshcat's own port (any local
+    process) it arms nothing; through the front with the session's token and Origin it moves the arm.
+    """
     import json
 
     pytest.importorskip("rtde_control")
@@ -215,7 +225,10 @@ def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(mes
     from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
     from lfdia_drake.guidance.poses import Playback
     from lfdia_drake.apps.example_job import BLOCK_GAINS, SCENARIO
-    from tests.ur_sim_fixtures import sim_state, sim_targets, ur_sim
+    import msgpack
+    import websocket
+
+    from tests.ur_sim_fixtures import sim_state, sim_targets, ur_sim, wait_until
 
     # the demonstration's own cell, with the block's field (as `lfdia gui --gains`)
     app = make_app(meshcat, tmp_path, Playback(read_demonstration(DEMO)), scenario_name=SCENARIO, gains=BLOCK_GAINS)
@@ -238,7 +251,22 @@ def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(mes
         app.handle(("cycle", "accuracy"))  # any other action withdraws the pending confirmation ...
         app.press("reproduce")
         assert "Press Reproduce again" in app.state.message and sim_targets(host)["count"] == 0
-        app.press("reproduce")  # ... and the press right after the verification moves the arm
+        raw, front, _ = served
+        bare = websocket.create_connection(raw.ws_url(), timeout=10)  # no page: Meshcat's own websocket
+        clicks = raw.GetButtonClicks("Reproduce")
+        bare.send_binary(msgpack.packb({"type": "button", "name": "Reproduce"}))
+        assert wait_until(lambda: raw.GetButtonClicks("Reproduce") == clicks + 1, 10)  # Meshcat counted it ...
+        for _ in range(3):
+            app.step()
+        bare.close()
+        assert sim_targets(host)["count"] == 0 and app.pending_arm_run is not None  # ... the app did not
+        page = websocket.create_connection(front.url.replace("http://", "ws://"), timeout=10,
+                                           origin=f"http://{front.host}:{front.port}")
+        page.send_binary(msgpack.packb({"type": "button", "name": "Reproduce"}))
+        # ... and the operator's press right after the verification moves the arm
+        assert wait_until(lambda: meshcat.GetButtonClicks("Reproduce") == 1, 10)
+        app.step()
+        page.close()
         state, sent = sim_state(host), sim_targets(host)
     assert f"UR arm at {host}: finished" in app.state.message, app.state.message
     report = json.loads((app.folder.folder / "reproduction_industrial" / "report.json").read_text())

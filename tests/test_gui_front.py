@@ -206,3 +206,57 @@ def test_lfdia_gui_serves_the_token_url_and_logs_a_refused_page(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=10)
+
+
+def test_a_page_retrying_is_refused_every_time_and_logged_once(tmp_path, caplog):
+    """A tab left open from an earlier session reconnects every second: each try refused, one line for them."""
+    caplog.set_level(logging.WARNING, logger=FRONT_LOG)
+    with guarded_meshcat("127.0.0.49") as (meshcat, front, controls):
+        for _ in range(5):
+            with pytest.raises(websocket.WebSocketBadStatusException):
+                websocket.create_connection(ws_url(front, "an-old-token"), origin=f"http://127.0.0.49:{front.port}",
+                                            timeout=10)
+        assert front.refused == 5
+        lines = [r.getMessage() for r in caplog.records if r.name == FRONT_LOG]
+        assert len(lines) == 1 and "wrong token" in lines[0], lines
+
+
+EVIL_PAGE = """<html><body><script>
+window.result = null;
+const ws = new WebSocket(%s);
+ws.onopen = () => { ws.send(new Uint8Array(%s)); window.result = 'open'; };
+ws.onerror = () => { window.result = window.result || 'refused'; };
+</script></body></html>"""
+
+
+def test_another_site_in_the_browser_is_refused_even_with_the_token(tmp_path, caplog):
+    """A real chromium on another origin (a page that even knows the token): the front refuses it by Origin."""
+    import functools
+    import http.server
+    import json
+    import threading
+
+    from lfdia_drake.apps.gui.headless import HeadlessPage, find_chromium
+
+    if find_chromium() is None:
+        pytest.skip("needs chromium (.ci/run installs it)")
+    caplog.set_level(logging.WARNING, logger=FRONT_LOG)
+    with guarded_meshcat("127.0.0.50") as (meshcat, front, controls):
+        app = make_app(controls, tmp_path)
+        frame = list(msgpack.packb({"type": "button", "name": "Check"}))
+        (tmp_path / "evil.html").write_text(EVIL_PAGE % (json.dumps(front.url.replace("http://", "ws://")), frame))
+        handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(tmp_path))
+        handler.log_message = lambda *a: None
+        evil = http.server.ThreadingHTTPServer(("127.0.0.51", 0), handler)
+        threading.Thread(target=evil.serve_forever, daemon=True).start()
+        try:
+            with HeadlessPage(f"http://127.0.0.51:{evil.server_address[1]}/evil.html", timeout_s=60) as page:
+                assert page.wait_for("window.result", timeout_s=30) == "refused"
+        finally:
+            evil.shutdown()
+            evil.server_close()
+        lines = [r.getMessage() for r in caplog.records if r.name == FRONT_LOG]
+        assert len(lines) == 1 and f"'http://127.0.0.51:{evil.server_address[1]}'" in lines[0], lines
+        app.step()
+        assert controls.GetButtonClicks("Check") == 0 and app.state.phase is Phase.UNCHECKED
+        app.close()

@@ -36,6 +36,7 @@ import logging
 import math
 import secrets
 import threading
+import time
 from dataclasses import dataclass
 
 from lfdia_drake.common.errors import GuidanceError
@@ -43,6 +44,7 @@ from lfdia_drake.common.errors import GuidanceError
 LOG = logging.getLogger("lfdia_drake.gui.front")
 TOKEN_PARAM = "token"
 PAGE_FRAME_MAX_BYTES = 1 << 20  # the page sends small maps (clicks, slider values, camera poses, gamepad)
+LOG_EVERY_S = 10.0  # at most one refusal line per kind in this time
 DEFAULT_PORTS = range(7000, 7100)  # "first free from 7000", as Meshcat's own default
 LOOPBACK_NAMES = ("127.0.0.1", "localhost")
 
@@ -218,6 +220,7 @@ class GuiFront:
         self._ready = threading.Event()
         self._error: BaseException | None = None
         self._sockets: set = set()
+        self._last_logged: dict = {}  # (what, why) -> (time logged, refusals not logged since)
 
     # -- what the operator is given ------------------------------------------------
     @property
@@ -309,7 +312,16 @@ class GuiFront:
 
         self.refused += 1
         what = f"websocket {request.path}" if _is_upgrade(request) else f"GET {request.path}"
-        LOG.warning("lfdia gui: refused %s from %s on %s:%s (%s)", what, request.remote, self.host, self.port, why)
+        # a page left open from an earlier session retries every second: one line per kind per LOG_EVERY_S
+        now = time.monotonic()
+        last, quiet = self._last_logged.get((what, why), (-math.inf, 0))
+        if now - last < LOG_EVERY_S:
+            self._last_logged[(what, why)] = (last, quiet + 1)
+        else:
+            more = f"; {quiet} more like it in the last {now - last:.0f} s" if quiet else ""
+            LOG.warning("lfdia gui: refused %s from %s on %s:%s (%s%s)", what, request.remote, self.host, self.port,
+                        why, more)
+            self._last_logged[(what, why)] = (now, 0)
         return web.Response(status=403, text="403: open the URL `lfdia gui` printed (it holds the session's token)\n")
 
     async def _handle(self, request):
@@ -317,7 +329,7 @@ class GuiFront:
         if token is None:
             return self._refuse(request, "no token")
         if not hmac.compare_digest(token.encode(), self.token.encode()):
-            return self._refuse(request, "wrong token")
+            return self._refuse(request, "wrong token: a page of an earlier session?")
         if _is_upgrade(request):
             origin = request.headers.get("Origin")
             if origin not in self.origins:
