@@ -265,8 +265,8 @@ def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(ser
         page.send_binary(msgpack.packb({"type": "button", "name": "Reproduce"}))
         # ... and the operator's press right after the verification moves the arm
         assert wait_until(lambda: meshcat.GetButtonClicks("Reproduce") == 1, 10)
+        page.close()  # the front idle during the arm run (the watchdogs are widened, not off)
         app.step()
-        page.close()
         state, sent = sim_state(host), sim_targets(host)
     assert f"UR arm at {host}: finished" in app.state.message, app.state.message
     report = json.loads((app.folder.folder / "reproduction_industrial" / "report.json").read_text())

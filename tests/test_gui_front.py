@@ -260,3 +260,25 @@ def test_another_site_in_the_browser_is_refused_even_with_the_token(tmp_path, ca
         app.step()
         assert controls.GetButtonClicks("Check") == 0 and app.state.phase is Phase.UNCHECKED
         app.close()
+
+
+def test_lfdia_gui_refuses_a_wildcard_host_and_a_busy_port_before_any_work(tmp_path):
+    import socket
+    import subprocess
+    import sys
+
+    def gui(*extra):
+        return subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall",
+                               "--duration", "1", "--data", str(tmp_path / "data"), *extra],
+                              capture_output=True, text=True, timeout=120)
+
+    wildcard = gui("--host", "0.0.0.0")  # the Origin check needs the address the browser opens
+    assert wildcard.returncode == 2 and wildcard.stderr.count("\n") == 1 and "--host 0.0.0.0" in wildcard.stderr
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.53", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        taken = gui("--host", "127.0.0.53", "--port", str(port))
+    assert taken.returncode == 3 and taken.stderr.count("\n") == 1, taken.stderr
+    assert f"--host 127.0.0.53 --port {port}" in taken.stderr and "in use" in taken.stderr
+    assert "LfD-IA interface" not in taken.stdout and not (tmp_path / "data").exists()

@@ -93,18 +93,19 @@ def quiet_meshcat(host: str):
 
 def gui_command(args) -> int:
     from lfdia_drake.apps.gui.app import GuiApp, voxel_map_of
-    from lfdia_drake.apps.gui.front import GuardedControls, GuiFront, is_loopback
+    from lfdia_drake.apps.gui.front import GuardedControls, GuiFront, check_host, is_loopback
     from lfdia_drake.guidance.poses import start_pose
 
     scenario = load_scenario_arg(args.scenario)
     if scenario.task_space is None:
         raise InputError(f"--scenario {args.scenario}: the scenario has no task_space")
+    check_host(args.host)
     if args.port is not None and not 0 <= args.port <= 65535:
         raise InputError(f"--port {args.port}: not a TCP port (0 to 65535)")
-    hap_map = load_or_build_map(scenario, args.map)
     # Meshcat on loopback only (the front's address when that is loopback: one address per session)
     meshcat = quiet_meshcat(args.host if is_loopback(args.host) else "127.0.0.1")
-    with GuiFront(meshcat.web_url(), host=args.host, port=args.port) as front:
+    with GuiFront(meshcat.web_url(), host=args.host, port=args.port) as front:  # a busy port fails before the map
+        hap_map = load_or_build_map(scenario, args.map)
         controls = GuardedControls(meshcat, front.records)
         voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
         source = make_source(args.source, meshcat=controls, start=start_pose(voxels.centres, voxels.size),

@@ -30,6 +30,7 @@ through this front and reads its controls from the front only:
 from __future__ import annotations
 
 import asyncio
+import errno
 import hmac
 import ipaddress
 import logging
@@ -39,7 +40,7 @@ import threading
 import time
 from dataclasses import dataclass
 
-from lfdia_drake.common.errors import GuidanceError
+from lfdia_drake.common.errors import GuidanceError, InputError
 
 LOG = logging.getLogger("lfdia_drake.gui.front")
 TOKEN_PARAM = "token"
@@ -227,12 +228,12 @@ class GuiFront:
     def origins(self) -> set:
         """The Origin values accepted on the websocket: the front's own page."""
         names = set(LOOPBACK_NAMES) if self.host in LOOPBACK_NAMES else {self.host}
-        return {f"http://{name}:{self.port}" for name in names}
+        return {f"http://{_netloc(name, self.port)}" for name in names}
 
     @property
     def url(self) -> str:
         """The operator's URL, with this session's token."""
-        return f"http://{self.host}:{self.port}/?{TOKEN_PARAM}={self.token}"
+        return f"http://{_netloc(self.host, self.port)}/?{TOKEN_PARAM}={self.token}"
 
     @property
     def cookie(self) -> str:
@@ -292,7 +293,7 @@ class GuiFront:
                 await site.start()
                 break
             except OSError as exc:
-                if k == len(ports) - 1:
+                if k == len(ports) - 1 or exc.errno != errno.EADDRINUSE:
                     await self._stop_server()
                     raise OSError(exc.errno, f"--host {self.host} --port {port}: cannot listen ({exc.strerror})") from None
         self.port = self._runner.addresses[0][1]
@@ -396,6 +397,21 @@ class GuiFront:
         except Exception:  # noqa: BLE001 (not a msgpack map: nothing to record; Meshcat ignores it too)
             return
         self.records.receive(message)
+
+
+def _netloc(host: str, port) -> str:
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"  # an IPv6 address in a URL is bracketed
+
+
+def check_host(host: str) -> None:
+    """Refuse a wildcard address: the Origin check compares the address the browser uses with ``host``."""
+    try:
+        wildcard = ipaddress.ip_address(host).is_unspecified
+    except ValueError:
+        return
+    if wildcard:
+        raise InputError(f"--host {host}: give the address the operator's browser will open (the page's Origin"
+                            " is checked against it), e.g. 127.0.0.1 or this machine's LAN address")
 
 
 def _is_upgrade(request) -> bool:
