@@ -356,7 +356,8 @@ class GuiFront:
         import aiohttp
         from aiohttp import web
 
-        page = web.WebSocketResponse(max_msg_size=PAGE_FRAME_MAX_BYTES)
+        # no per-message deflate: the view streams point clouds at 30 Hz, compressing them costs CPU on loopback
+        page = web.WebSocketResponse(max_msg_size=PAGE_FRAME_MAX_BYTES, compress=False)
         await page.prepare(request)
         self._sockets.add(page)
         ws_url = "ws" + self.meshcat_url[len("http"):] + "/"
