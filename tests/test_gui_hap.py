@@ -8,7 +8,7 @@ import pytest
 
 from lfdia_drake.robot.scenario import DynamicObject, load_builtin_scenario
 
-from .gui_fixtures import free_port
+from .gui_fixtures import free_port, guarded_meshcat
 
 # The HAP map is issue 9's (branch hap); these tests run once it is merged.
 pytestmark = pytest.mark.skipif(not hasattr(__import__("lfdia_drake.hap", fromlist=["x"]), "build_hap_map"),
@@ -36,8 +36,6 @@ class TrackedBox:
 
 @pytest.fixture(scope="module")
 def hap_app(tmp_path_factory):
-    from pydrake.geometry import Meshcat, MeshcatParams
-
     from lfdia_drake.apps.gui.app import GuiApp
     from lfdia_drake.hap import build_hap_map
 
@@ -45,10 +43,11 @@ def hap_app(tmp_path_factory):
     scenario = dataclasses.replace(scenario, dynamic_objects=[WELD_BOX])
     hap_map = build_hap_map(scenario)
     source = TrackedBox([0.0, -0.55, 0.5], [0.0, 1.0, 0.0, 0.0])
-    app = GuiApp(Meshcat(MeshcatParams(host="127.0.0.1", port=free_port())), scenario=scenario, hap_map=hap_map,
-                 source=source, data_root=tmp_path_factory.mktemp("hap_gui"), show_scene=False)
-    yield app, source
-    app.close()
+    with guarded_meshcat("127.0.0.38") as (_, _, controls):
+        app = GuiApp(controls, scenario=scenario, hap_map=hap_map, source=source,
+                     data_root=tmp_path_factory.mktemp("hap_gui"), show_scene=False)
+        yield app, source
+        app.close()
 
 
 def test_moving_the_weld_box_updates_r_star_in_the_background_and_redraws(hap_app):
@@ -108,12 +107,14 @@ def test_lfdia_gui_serves_a_saved_hap_map_with_csv_playback(tmp_path):
     path = tmp_path / "wall.npz"
     build_hap_map(load_builtin_scenario("chapter3_wall")).save(path)
     demo = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstrations" / "pick_and_place.csv"
-    port = free_port()
+    port = free_port("127.0.0.37")
     out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--map",
-                          str(path), "--source", f"csv:{demo}", "--port", str(port), "--duration", "1.5",
-                          "--data", str(tmp_path / "data")], capture_output=True, text=True, timeout=120)
+                          str(path), "--source", f"csv:{demo}", "--host", "127.0.0.37", "--port", str(port),
+                          "--duration", "1.5", "--data", str(tmp_path / "data")], capture_output=True, text=True,
+                         timeout=120)
     assert out.returncode == 0, out.stderr
-    assert f"LfD-IA interface: http://localhost:{port}" in out.stdout
+    assert f"LfD-IA interface: http://127.0.0.37:{port}/?token=" in out.stdout
     other = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "lfdia_validation", "--map",
-                            str(path), "--duration", "0.5"], capture_output=True, text=True, timeout=120)
+                            str(path), "--host", "127.0.0.39", "--port", "0", "--duration", "0.5"],
+                           capture_output=True, text=True, timeout=120)
     assert other.returncode == 2 and "lfdia gui: error:" in other.stderr  # a map of another scenario is refused
