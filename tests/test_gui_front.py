@@ -162,13 +162,24 @@ def test_records_ignore_what_is_not_a_control_message_of_a_known_control():
     records.add_slider("x", 0.0, 1.0, 0.1, 0.5)
     for junk in ([1, 2], "button", {"type": "button"}, {"type": "button", "name": "Other"},
                  {"type": "slider", "name": "x", "value": True}, {"type": "slider", "name": "x", "value": math.nan},
-                 {"type": "slider", "name": "x", "value": "0.9"}, {"type": "gamepad", "name": "Go"}):
+                 {"type": "slider", "name": "x", "value": "0.9"}, {"type": "gamepad", "name": "Go"},
+                 {"type": "button", "name": ["Go"]}, {"type": "slider", "name": {"x": 1}, "value": 0.1}):
         assert not records.receive(junk)
     assert records.clicks("Go") == 0 and records.value("x") == 0.5 and records.received == 0
     records.add_button("Go")  # re-added (as the panel does): counted afresh, as Meshcat does
     assert records.receive({"type": "button", "name": "Go"}) and records.clicks("Go") == 1
     records.forget("Go")
     assert not records.receive({"type": "button", "name": "Go"})
+    from lfdia_drake.apps.gui.front import GuiFront
+
+    front = GuiFront("http://127.0.0.1:1", records=records)  # frames that are not msgpack maps: nothing recorded
+    records.add_button("Go")
+    for frame in (b"", b"\xc1", b"\x92\x01", msgpack.packb({"type": "button", "name": "Go"}) + b"x",
+                  b"\xdd\xff\xff\xff\xff"):
+        front._from_page(frame)
+    assert records.clicks("Go") == 0
+    front._from_page(msgpack.packb({"type": "button", "name": "Go"}))
+    assert records.clicks("Go") == 1
 
 
 def test_lfdia_gui_serves_the_token_url_and_logs_a_refused_page(tmp_path):

@@ -126,9 +126,9 @@ class ControlRecords:
 
     def receive(self, message) -> bool:
         """Record one decoded control message of the page; True if it changed a record."""
-        if not isinstance(message, dict):
+        if not isinstance(message, dict) or not isinstance(message.get("name"), str):
             return False
-        kind, name = message.get("type"), message.get("name")
+        kind, name = message.get("type"), message["name"]
         with self._lock:
             if kind == "button" and name in self._clicks:
                 self._clicks[name] += 1
@@ -329,7 +329,7 @@ class GuiFront:
         token = self._token_of(request)
         if token is None:
             return self._refuse(request, "no token")
-        if not hmac.compare_digest(token.encode(), self.token.encode()):
+        if not hmac.compare_digest(token.encode("utf-8", "replace"), self.token.encode()):
             return self._refuse(request, "wrong token: a page of an earlier session?")
         if _is_upgrade(request):
             origin = request.headers.get("Origin")
@@ -339,14 +339,19 @@ class GuiFront:
         return await self._page(request)
 
     async def _page(self, request):
+        import aiohttp
         from aiohttp import web
 
         query = {k: v for k, v in request.query.items() if k != TOKEN_PARAM}
-        async with self._session.get(self.meshcat_url + request.path, params=query) as up:
-            body = await up.read()
-            response = web.Response(status=up.status, body=body)
-            if "Content-Type" in up.headers:
-                response.headers["Content-Type"] = up.headers["Content-Type"]
+        try:
+            async with self._session.get(self.meshcat_url + request.path, params=query) as up:
+                body = await up.read()
+                response = web.Response(status=up.status, body=body)
+                if "Content-Type" in up.headers:
+                    response.headers["Content-Type"] = up.headers["Content-Type"]
+        except aiohttp.ClientError as exc:
+            LOG.warning("lfdia gui: Meshcat at %s did not answer GET %s: %s", self.meshcat_url, request.path, exc)
+            return web.Response(status=502, text="502: Meshcat did not answer\n")
         response.headers["Cache-Control"] = "no-store"
         if request.query.get(TOKEN_PARAM):  # the page's own requests (script, websocket) then carry it
             response.set_cookie(self.cookie, self.token, httponly=True, samesite="Strict", path="/")
@@ -395,7 +400,7 @@ class GuiFront:
 
         try:
             message = msgpack.unpackb(data, raw=False)
-        except Exception:  # noqa: BLE001 (not a msgpack map: nothing to record; Meshcat ignores it too)
+        except (ValueError, msgpack.UnpackException):  # not msgpack: nothing to record (Meshcat ignores it too)
             return
         self.records.receive(message)
 
@@ -412,7 +417,7 @@ def check_host(host: str) -> None:
         return
     if wildcard:
         raise InputError(f"--host {host}: give the address the operator's browser will open (the page's Origin"
-                            " is checked against it), e.g. 127.0.0.1 or this machine's LAN address")
+                         " is checked against it), e.g. 127.0.0.1 or this machine's LAN address")
 
 
 def _is_upgrade(request) -> bool:
