@@ -24,7 +24,13 @@ through this front and reads its controls from the front only:
   everything is Meshcat's except ``GetButtonClicks`` and
   ``GetSliderValue``, which answer from the front's records. A message sent
   straight to Meshcat's own port therefore changes Meshcat's counters but
-  clicks nothing in the app.
+  clicks nothing in the app. (``GetGamepad`` is still Meshcat's: the GUI
+  reads no gamepad; record it here before it does.)
+
+Refusals of one kind are logged at most once per :data:`LOG_EVERY_S` (a
+tab left open from an earlier session retries every second). Plain HTTP
+on loopback: the token protects against other pages and processes, not
+against someone who can read the operator's terminal or traffic.
 """
 
 from __future__ import annotations
