@@ -12,16 +12,22 @@ from lfdia_drake.common.errors import GuidanceError
 from lfdia_drake.guidance.operator import Phase
 from lfdia_drake.robot.scenario import load_builtin_scenario
 
-from .gui_fixtures import HandMap, free_port
+from .gui_fixtures import HandMap, free_port, guarded_meshcat
 
 DEMO = Path(__file__).resolve().parents[1] / "lfdia_drake" / "data" / "demonstrations" / "pick_and_place.csv"
 
 
 @pytest.fixture(scope="module")
-def meshcat():
-    from pydrake.geometry import Meshcat, MeshcatParams
+def served():
+    """``(meshcat, front, controls)`` as `lfdia gui` runs them: Meshcat behind the GUI's front."""
+    with guarded_meshcat("127.0.0.33") as served:
+        yield served
 
-    return Meshcat(MeshcatParams(host="127.0.0.1", port=free_port()))
+
+@pytest.fixture(scope="module")
+def meshcat(served):
+    """The guarded controls the app gets (its clicks and slider values come from the front)."""
+    return served[2]
 
 
 X_LIMIT = 0.5  # the hand-made map is reproducible pointing down for x <= 0.5 m
@@ -132,12 +138,16 @@ def test_record_from_a_playback_source_writes_every_frame(meshcat, tmp_path):
 
 
 def test_lfdia_gui_prints_the_url_and_stops(tmp_path):
-    port = free_port()
-    out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
-                          str(port), "--duration", "1.5", "--data", str(tmp_path)],
+    import re
+
+    port = free_port("127.0.0.34")
+    out = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--host",
+                          "127.0.0.34", "--port", str(port), "--duration", "1.5", "--data", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert f"LfD-IA interface: http://localhost:{port}" in out.stdout
+    # the front's URL with this start's token (secrets.token_urlsafe(24): 32 URL-safe characters)
+    assert re.search(rf"LfD-IA interface: http://127\.0\.0\.34:{port}/\?token=[A-Za-z0-9_-]{{32}}$", out.stdout, re.M), out.stdout
+    assert "Meshcat listening" not in out.stderr  # Meshcat's own page (controls ignored) is not advertised
     bad = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--source",
                           "webcam"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--source 'webcam'" in bad.stderr
@@ -184,8 +194,8 @@ def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
     import signal
     import time
 
-    proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--port",
-                             str(free_port()), "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--host",
+                             "127.0.0.35", "--port", str(free_port("127.0.0.35")), "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
         line = ""
@@ -202,8 +212,12 @@ def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
             proc.wait(timeout=10)
 
 
-def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(meshcat, tmp_path):
-    """Hardware backend (Fig. 6.1): the first press simulates and verifies, the second moves the arm over RTDE."""
+def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(served, meshcat, tmp_path):
+    """Hardware backend (Fig. 6.1): the first press simulates and verifies, the second moves the arm over RTDE.
+
+    The second press comes over websockets, as from a page: straight to Meshcat's own port (any local
+    process) it arms nothing; through the front with the session's token and Origin it moves the arm.
+    """
     import json
 
     pytest.importorskip("rtde_control")
@@ -211,7 +225,10 @@ def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(mes
     from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
     from lfdia_drake.guidance.poses import Playback
     from lfdia_drake.apps.example_job import BLOCK_GAINS, SCENARIO
-    from tests.ur_sim_fixtures import sim_state, sim_targets, ur_sim
+    import msgpack
+    import websocket
+
+    from tests.ur_sim_fixtures import sim_state, sim_targets, ur_sim, wait_until
 
     # the demonstration's own cell, with the block's field (as `lfdia gui --gains`)
     app = make_app(meshcat, tmp_path, Playback(read_demonstration(DEMO)), scenario_name=SCENARIO, gains=BLOCK_GAINS)
@@ -234,7 +251,22 @@ def test_hardware_reproduce_moves_the_stand_in_arm_only_after_a_second_press(mes
         app.handle(("cycle", "accuracy"))  # any other action withdraws the pending confirmation ...
         app.press("reproduce")
         assert "Press Reproduce again" in app.state.message and sim_targets(host)["count"] == 0
-        app.press("reproduce")  # ... and the press right after the verification moves the arm
+        raw, front, _ = served
+        bare = websocket.create_connection(raw.ws_url(), timeout=10)  # no page: Meshcat's own websocket
+        clicks = raw.GetButtonClicks("Reproduce")
+        bare.send_binary(msgpack.packb({"type": "button", "name": "Reproduce"}))
+        assert wait_until(lambda: raw.GetButtonClicks("Reproduce") == clicks + 1, 10)  # Meshcat counted it ...
+        for _ in range(3):
+            app.step()
+        bare.close()
+        assert sim_targets(host)["count"] == 0 and app.pending_arm_run is not None  # ... the app did not
+        page = websocket.create_connection(front.url.replace("http://", "ws://"), timeout=10,
+                                           origin=f"http://{front.host}:{front.port}")
+        page.send_binary(msgpack.packb({"type": "button", "name": "Reproduce"}))
+        # ... and the operator's press right after the verification moves the arm
+        assert wait_until(lambda: meshcat.GetButtonClicks("Reproduce") == 1, 10)
+        page.close()  # the front idle during the arm run (the watchdogs are widened, not off)
+        app.step()
         state, sent = sim_state(host), sim_targets(host)
     assert f"UR arm at {host}: finished" in app.state.message, app.state.message
     report = json.loads((app.folder.folder / "reproduction_industrial" / "report.json").read_text())
