@@ -5,14 +5,15 @@ between grid neighbours along one axis with the orientation held, or
 pivoting the wrist in place between two orientations of R* (Fig. 3.8:
 "by pivoting the wrist forward, several red voxels disappear"). Such moves
 never enter another voxel on the way, so a demonstration along the path
-stays in R*. :func:`r_star_voxel_path` finds the shortest such path.
+stays in R*. :func:`r_star_voxel_path` finds the shortest such path (SciPy's
+Dijkstra on the graph of these moves).
 """
 
 from __future__ import annotations
 
-import heapq
-
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from lfdia_drake.common.errors import InputError
 
@@ -38,43 +39,37 @@ def r_star_voxel_path(hap_map, start: int, goal: int, *, step: float | None = No
         cells = np.unique(P, axis=0)
         d = np.linalg.norm(cells[:, None] - cells[None], axis=-1)
         step = float(np.min(d[d > 1e-9]))
-    members = np.flatnonzero(inside)
+    graph = _move_graph(hap_map, P, np.flatnonzero(inside), step, pivot_cost_m, max_pivot_rad)
+    dist, prev = dijkstra(graph, directed=False, indices=start, return_predecessors=True)
+    if not np.isfinite(dist[goal]):
+        raise InputError(f"no path through R* from pose {start} to pose {goal}")
+    path = [goal]
+    while path[-1] != start:
+        path.append(int(prev[path[-1]]))
+    return path[::-1]
+
+
+def _move_graph(hap_map, P, members, step, pivot_cost_m, max_pivot_rad):
+    """Sparse (N, N) graph of the allowed moves between ``members``: translations and pivots, with their costs."""
     by_pos: dict = {}
     for i in members:
         by_pos.setdefault(tuple(P[i]), []).append(i)
     key_q = {i: _orientation_key(hap_map.quaternions[i]) for i in members}
     lookup = {(tuple(P[i]), key_q[i]): i for i in members}
-    dist = {start: 0.0}
-    prev = {}
-    heap = [(0.0, start)]
-    while heap:
-        c, u = heapq.heappop(heap)
-        if u == goal:
-            break
-        if c > dist[u]:
-            continue
-        pu = P[u]
+    rows, cols, costs = [], [], []
+    for u in members:
         qu = hap_map.quaternions[u]
-        moves = [(w, pivot_cost_m) for w in by_pos[tuple(pu)]
-                 if w != u and 2 * np.arccos(min(1.0, abs(float(qu @ hap_map.quaternions[w])))) <= max_pivot_rad]
-        for axis in range(3):
-            for sign in (-1.0, 1.0):
-                p = pu.copy()
-                p[axis] = round(p[axis] + sign * step, 9)
-                w = lookup.get((tuple(p), key_q[u]))
-                if w is not None:
-                    moves.append((w, step))
-        for w, dc in moves:
-            if c + dc < dist.get(w, np.inf):
-                dist[w] = c + dc
-                prev[w] = u
-                heapq.heappush(heap, (c + dc, w))
-    if goal not in dist:
-        raise InputError(f"no path through R* from pose {start} to pose {goal}")
-    path = [goal]
-    while path[-1] != start:
-        path.append(prev[path[-1]])
-    return path[::-1]
+        for w in by_pos[tuple(P[u])]:
+            if w > u and 2 * np.arccos(min(1.0, abs(float(qu @ hap_map.quaternions[w])))) <= max_pivot_rad:
+                rows.append(u), cols.append(w), costs.append(pivot_cost_m)
+        for axis in range(3):  # the + neighbour; the graph is undirected
+            p = P[u].copy()
+            p[axis] = round(p[axis] + step, 9)
+            w = lookup.get((tuple(p), key_q[u]))
+            if w is not None:
+                rows.append(u), cols.append(w), costs.append(step)
+    n = len(hap_map.positions)
+    return coo_matrix((costs, (rows, cols)), shape=(n, n)).tocsr()
 
 
 def _orientation_key(q) -> tuple:
