@@ -14,8 +14,12 @@ from lfdia_drake.cdmp.basis import RbfBasis
 from lfdia_drake.common.errors import SchemaError
 from lfdia_drake.common.atomic_io import check_schema, schema, write_json
 from lfdia_drake.common.json_schema import load_json_text, number, validate, vector
+from lfdia_drake.common.values import MAX_DAMPING, MAX_DURATION_S, MAX_POSITION_M, MAX_STIFFNESS
 
 SCHEMA_NAME = "cdmp"
+
+#: A position, m, within the workcell's named bound (MAX_POSITION_M).
+POSITION = vector(3, minimum=-MAX_POSITION_M, maximum=MAX_POSITION_M, limit="MAX_POSITION_M")
 
 #: JSON Schema of a CDMP file (and of a task skill's ``cdmp`` object).
 JSON_SCHEMA = {
@@ -27,10 +31,10 @@ JSON_SCHEMA = {
                    "properties": {"name": {"const": SCHEMA_NAME}, "version": {"const": 1}}},
         "n_basis": {"type": "integer", "minimum": 1},
         "alpha_s": number(exclusive_minimum=0),
-        "tau_s": number(exclusive_minimum=0),
-        "stiffness": vector(6, exclusive_minimum=0),
-        "damping": vector(6, exclusive_minimum=0),
-        "p_start_m": vector(3), "p_goal_m": vector(3),
+        "tau_s": number(exclusive_minimum=0, maximum=MAX_DURATION_S, limit="MAX_DURATION_S"),
+        "stiffness": vector(6, exclusive_minimum=0, maximum=MAX_STIFFNESS, limit="MAX_STIFFNESS"),
+        "damping": vector(6, exclusive_minimum=0, maximum=MAX_DAMPING, limit="MAX_DAMPING"),
+        "p_start_m": POSITION, "p_goal_m": POSITION,
         "q_start_wxyz": vector(4, minimum=-1.01, maximum=1.01),
         "q_goal_wxyz": vector(4, minimum=-1.01, maximum=1.01),
         "weights": {"type": "array", "minItems": 1, "items": vector(6)},

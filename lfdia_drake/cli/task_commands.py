@@ -110,8 +110,13 @@ def learn_task_command(args) -> int:
 def _object_pose(text, name, like_q):
     from lfdia_drake.mtm.task import pose_from_xyz_yaw
 
+    from lfdia_drake.common.values import MAX_YAW_DEG, check_in_range, check_position
+
     v = parse_vector(text, n=4, name=name)
-    return pose_from_xyz_yaw(v[:3], v[3], like_q)
+    xyz = check_position(v[:3], name=f"{name} x,y,z")
+    yaw = check_in_range(v[3], name=f"{name} yaw", low=-MAX_YAW_DEG, high=MAX_YAW_DEG, unit="deg",
+                         limit="MAX_YAW_DEG")
+    return pose_from_xyz_yaw(xyz, yaw, like_q)
 
 
 def relocation_from_args(task, args):

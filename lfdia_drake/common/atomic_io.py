@@ -69,13 +69,10 @@ def read_json(path, *, schema: str, versions=(1,)) -> dict:
     ``schema`` is the expected schema name; the file's ``schema`` field must
     be ``{"name": schema, "version": v}`` with ``v`` in ``versions``.
     """
+    from lfdia_drake.common.json_schema import load_json_text
+
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise SchemaError(f"{path}: file not found") from None
-    except json.JSONDecodeError as exc:
-        raise SchemaError(f"{path}: not valid JSON ({exc})") from None
+    data = load_json_text(path, allow_non_finite=False)
     check_schema(data, schema=schema, versions=versions, where=str(path))
     return data
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.common.errors import InputError, LfdiaWarning
+from lfdia_drake.common.values import MAX_DURATION_S
 from lfdia_drake.mtm.skills import REPRODUCTION_MODES, nominal_tau, parameter_set
 from lfdia_drake.mtm.task import LearnedTask, Relocation
 
@@ -179,8 +180,9 @@ def collaborative_tau(dmp, cap_m_s: float, *, dt: float, coupling=None, method: 
 
 def _check_taus(taus, n):
     taus = np.asarray(taus, float)
-    if taus.shape != (n,) or not np.all(np.isfinite(taus)) or np.any(taus <= 0):
-        raise InputError(f"taus must be {n} positive durations in s, one per skill; got {taus.tolist()!r}")
+    if taus.shape != (n,) or not np.all(np.isfinite(taus)) or np.any(taus <= 0) or np.any(taus > MAX_DURATION_S):
+        raise InputError(f"taus must be {n} positive durations up to {MAX_DURATION_S:g} s (MAX_DURATION_S), "
+                         f"one per skill; got {taus.tolist()!r}")
     return taus
 
 

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import math
 
-from lfdia_drake.cdmp.json_io import JSON_SCHEMA as CDMP_SCHEMA
+from lfdia_drake.cdmp.json_io import JSON_SCHEMA as CDMP_SCHEMA, POSITION
 from lfdia_drake.common.errors import SchemaError
 from lfdia_drake.common.json_schema import number, vector
 from lfdia_drake.common.skill_names import GENERIC, ROLES, SKILLS
+from lfdia_drake.common.values import MAX_DURATION_S, MAX_STIFFNESS
 
 POSE = {"type": "object", "required": ["p_m", "q_wxyz"],
-        "properties": {"p_m": vector(3), "q_wxyz": vector(4, minimum=-1.01, maximum=1.01)}}
+        "properties": {"p_m": POSITION, "q_wxyz": vector(4, minimum=-1.01, maximum=1.01)}}
 
 SKILL = {
     "type": "object",
@@ -28,9 +29,9 @@ SKILL = {
         "name": {"enum": [*SKILLS, GENERIC]},
         "role": {"enum": list(ROLES)},
         "t_start_s": number(), "t_end_s": number(),
-        "tau_demonstration_s": number(exclusive_minimum=0),
+        "tau_demonstration_s": number(exclusive_minimum=0, maximum=MAX_DURATION_S, limit="MAX_DURATION_S"),
         "n_basis": {"type": "integer", "minimum": 1},
-        "stiffness": number(exclusive_minimum=0),
+        "stiffness": number(exclusive_minimum=0, maximum=MAX_STIFFNESS, limit="MAX_STIFFNESS"),
         "alpha_s": number(exclusive_minimum=0),
         "sigma_per_s": {"anyOf": [number(exclusive_minimum=0), {"type": "null"}]},
         "goal_frame": {"enum": ["workpiece", "assembly_point", "world"]},

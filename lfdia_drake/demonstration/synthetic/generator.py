@@ -41,6 +41,7 @@ import numpy as np
 from lfdia_drake.common import rotations
 from lfdia_drake.demonstration.container import BodyTrajectory, Demonstration
 from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.values import MAX_DURATION_S, MAX_POSITION_M, MAX_RATE_HZ, MAX_SPEED_FACTOR, MAX_YAW_DEG
 from lfdia_drake.demonstration.synthetic.plan import Timeline, sample_scene
 from lfdia_drake.demonstration.synthetic.script import plan_device
 
@@ -120,13 +121,26 @@ class SyntheticParams:
         for name, value in nonneg.items():
             if not (np.isfinite(value) and value >= 0):
                 raise InputError(f"{name} must be >= 0; got {value}")
+        # upper bounds, so a typo is refused before the samples are allocated (1e7 Hz asks for GiB)
+        for name, value, high, limit in (("rate", self.rate, MAX_RATE_HZ, "MAX_RATE_HZ"),
+                                         ("speed", self.speed, MAX_SPEED_FACTOR, "MAX_SPEED_FACTOR"),
+                                         ("speed", 1.0 / self.speed, MAX_SPEED_FACTOR, "1 / MAX_SPEED_FACTOR"),
+                                         ("rest", self.rest, MAX_DURATION_S, "MAX_DURATION_S"),
+                                         ("jerk_duration", self.jerk_duration, MAX_DURATION_S, "MAX_DURATION_S")):
+            if value > high:
+                raise InputError(f"{name} = {getattr(self, name):g} is beyond its bound ({limit} = {high:g})")
         lo, hi = self.pause_range
-        if not 0 <= lo <= hi:
-            raise InputError(f"pause_range must satisfy 0 <= min <= max; got {self.pause_range}")
+        if not (0 <= lo <= hi <= MAX_DURATION_S):
+            raise InputError(f"pause_range must satisfy 0 <= min <= max <= {MAX_DURATION_S:g} s (MAX_DURATION_S); "
+                             f"got {self.pause_range}")
         for name in ("workpiece_pose", "assembly_pose", "start_position"):
             value = getattr(self, name)
-            if value is not None and (len(value) != 3 or not np.all(np.isfinite(value))):
-                raise InputError(f"{name} must be three finite numbers; got {value}")
+            # (x, y, yaw_deg) placements or the start (x, y, z): each within MAX_POSITION_M, yaw two turns
+            high = np.array([MAX_POSITION_M, MAX_POSITION_M, MAX_YAW_DEG if name.endswith("_pose") else MAX_POSITION_M])
+            if value is not None and (len(value) != 3 or not np.all(np.isfinite(value))
+                                      or np.any(np.abs(value) > high)):
+                raise InputError(f"{name} must be three finite numbers within +-{high.tolist()} "
+                                 f"(MAX_POSITION_M, MAX_YAW_DEG); got {value}")
 
     @property
     def pauses(self) -> tuple:
