@@ -92,12 +92,20 @@ def load_gains(path):
 
     if path is None:
         return None
+    from lfdia_drake.common.inputs import read_input_text
+    from lfdia_drake.fields.scene import field_gains_of
+
     try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise InputError(f"--gains {path}: {exc}") from None
+        data = yaml.safe_load(read_input_text(path, what="--gains"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise InputError(f"--gains {path}: {' '.join(str(exc).split())}") from None
     if not isinstance(data, dict):
         raise InputError(f"--gains {path}: expected a mapping of shape name to gains")
+    for name, g in data.items():  # a wrong field here, not as a TypeError in the field's constructor
+        try:
+            field_gains_of(name, g)
+        except InputError as exc:
+            raise InputError(f"--gains {path}: {exc}") from None
     return data
 
 

@@ -36,6 +36,7 @@ import numpy as np
 from lfdia_drake.demonstration import container as _dm
 from lfdia_drake.common.errors import DemonstrationError
 from lfdia_drake.common.atomic_io import atomic_write_text
+from lfdia_drake.common.inputs import check_input_file
 from lfdia_drake.common.values import show
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
@@ -156,6 +157,10 @@ def read_demonstration_with_columns(path, *, extra_columns=(), min_samples: int 
     path = Path(path)
     if path.is_dir():
         _fail("is a folder, not a demonstration CSV file", path=path)
+    try:  # a FIFO would block the reads below, /dev/zero never end
+        check_input_file(path, what="demonstration", error=DemonstrationError)
+    except FileNotFoundError:
+        _fail("file not found", path=path)
     header = _header_row(path)
     if header is not None and not any(c.strip() in extra_columns for c in header):
         # fast path: the numeric block parsed in C with bounded memory (long

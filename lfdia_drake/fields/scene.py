@@ -11,12 +11,14 @@ the scenario schema; they are passed as a mapping from shape name to
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from lfdia_drake.common.skill_names import check_role
 from lfdia_drake.common.errors import ScenarioError
+from lfdia_drake.common.values import show
 from lfdia_drake.fields.potential_fields import D_MIN_DEFAULT, FieldShape, PotentialField
 from lfdia_drake.fields.radial_distance import EndEffectorShape
 from lfdia_drake.fields.superquadric import Superquadric
@@ -33,6 +35,20 @@ class FieldGains:
     kappa: list = field(default_factory=lambda: [0.0] * 6)
     c0: float = 0.0
     enabled: bool = True
+
+
+def field_gains_of(name: str, g) -> FieldGains:
+    """``g`` (a FieldGains or a mapping of its fields) as FieldGains; ScenarioError naming the shape and the
+    field otherwise (a gains YAML's ``lambda:`` for ``lam:``)."""
+    if isinstance(g, FieldGains):
+        return g
+    known = [f.name for f in dataclasses.fields(FieldGains)]
+    if not isinstance(g, dict):
+        raise ScenarioError(f"gains of {name!r}: expected a mapping of {', '.join(known)}; got {show(g)}")
+    unknown = [k for k in g if k not in known]
+    if unknown:
+        raise ScenarioError(f"gains of {name!r}: unknown field {unknown[0]!r} (known: {', '.join(known)})")
+    return FieldGains(**g)
 
 
 def superquadric_of(entry, *, renormalize: bool = False) -> Superquadric:
@@ -99,9 +115,14 @@ def build_field(scenario, gains, *, end_effector: str | None = None, skill: str 
     for name, g in gains.items():
         if name not in shapes:
             raise ScenarioError(f"scenario '{scenario.name}': gains given for unknown shape {name!r}; have {sorted(shapes)}")
-        g = g if isinstance(g, FieldGains) else FieldGains(**g)
+        g = field_gains_of(name, g)
         sq, role = shapes[name]
-        field_shapes.append(FieldShape(sq, role, lam=np.asarray(g.lam, float), iota=g.iota, eta=g.eta,
-                                       kappa=np.asarray(g.kappa, float), c0=g.c0, enabled=g.enabled))
+        try:
+            field_shapes.append(FieldShape(sq, role, lam=np.asarray(g.lam, float), iota=g.iota, eta=g.eta,
+                                           kappa=np.asarray(g.kappa, float), c0=g.c0, enabled=g.enabled))
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, ScenarioError):
+                raise
+            raise ScenarioError(f"gains of {name!r}: {exc}") from None
     return PotentialField(ees[end_effector], field_shapes, d_min=d_min, goal_attraction=goal_attraction,
                           distance=distance)

@@ -24,7 +24,7 @@ from lfdia_drake.hap.task_space import HapTaskSpace
 REPRODUCIBLE, UNREACHABLE, COLLISION, CONFIGURATION_CHANGE = 0, 1, 2, 3
 STATUS_NAMES = {0: "reproducible", 1: "unreachable", 2: "collision", 3: "configuration_change"}
 SCHEMA_NAME = "lfdia-hap-map"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 
 class HapMap:
@@ -196,7 +196,7 @@ class HapMap:
     # -- storage -------------------------------------------------------------------------
 
     def save(self, path) -> None:
-        """Write the map as NPZ (schema ``lfdia-hap-map`` v1) atomically; no pickle."""
+        """Write the map as NPZ (schema ``lfdia-hap-map`` v2) atomically; no pickle."""
         from lfdia_drake.hap.storage import save_map
 
         save_map(self, path)
@@ -214,7 +214,12 @@ class HapMap:
 
         kwargs, objects = load_map_parts(path, scenario=scenario, task_space=task_space)
         hap_map = cls(**kwargs)
-        for obj in objects:
-            hap_map.set_dynamic_object(obj)
+        for i, obj in enumerate(objects):
+            try:
+                hap_map.set_dynamic_object(obj)
+            except InputError as exc:
+                from lfdia_drake.common.errors import SchemaError
+
+                raise SchemaError(f"{path}: meta.dynamic_objects[{i}]: {exc}") from None
         return hap_map
 

@@ -1,16 +1,25 @@
-"""NPZ storage of HAP maps: schema ``lfdia-hap-map`` v1, fingerprints, no pickle.
+"""NPZ storage of HAP maps: schema ``lfdia-hap-map`` v2, fingerprints, no pickle.
 
 The file holds the per-pose stage and every subspace, plus a JSON ``meta``
 entry: schema, scenario name, parameters, build time, gripper opening,
-fingerprints of the robot, scene and task space (:mod:`.hashing`) and the
-dynamic objects present when saved (re-applied on load).
+fingerprints of the robot, scene and task space (:mod:`.hashing`), the
+dynamic objects present when saved (re-applied on load) and ``sha256``, a
+digest of every array and of the rest of ``meta``. A load checks the
+digests (an edited array is refused by name), every array's shape against
+the number of poses N and subspaces K, the index ranges, and recomputes
+what follows from the arrays (the status without dynamic objects) instead
+of trusting the stored copy. Version 2 added ``sha256``; version 1 files
+are refused with the advice to rebuild.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import io
 import json
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +30,22 @@ from lfdia_drake.hap.parameters import HapParameters
 from lfdia_drake.hap.propagation import Subspace
 from lfdia_drake.hap.task_space import HapTaskSpace
 
-SCHEMA = {"name": "lfdia-hap-map", "version": 1}
+SCHEMA = {"name": "lfdia-hap-map", "version": 2}
 _SUB = ("configuration", "branch", "parent", "cost")
+_MAX_BRANCHES = 8  # ik_stage.MAX_BRANCHES (not imported: the report needs no Drake)
+
+
+def _sha256(a: np.ndarray) -> str:
+    """Digest of an array's dtype, shape and bytes."""
+    a = np.ascontiguousarray(a)
+    h = hashlib.sha256(f"{a.dtype.str}|{a.shape}|".encode())
+    h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _meta_sha256(meta: dict) -> str:
+    rest = {k: v for k, v in meta.items() if k != "sha256"}
+    return hashlib.sha256(json.dumps(rest, sort_keys=True).encode()).hexdigest()
 
 
 def save_map(hap_map, path) -> Path:
@@ -48,38 +71,143 @@ def save_map(hap_map, path) -> Path:
     }
     for name in _SUB:
         arrays[f"subspace_{name}"] = np.stack([getattr(s, name) for s in m.subspaces])
+    digests = {k: _sha256(v) for k, v in arrays.items() if k != "meta"}
+    digests["meta"] = _meta_sha256(meta)
+    meta["sha256"] = digests
+    arrays["meta"] = np.array(json.dumps(meta))
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     return atomic_write_bytes(path, buf.getvalue())
 
 
 def read_meta(path) -> tuple[dict, dict]:
-    """(meta, arrays) of a map file; SchemaError if it is not one."""
+    """(meta, arrays) of a map file, checked (:func:`check_map_arrays`); SchemaError if it is not one."""
+    from lfdia_drake.common.inputs import check_input_file
+
     path = Path(path)
     try:
+        check_input_file(path, what="HAP map", error=SchemaError)
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except FileNotFoundError:
         raise SchemaError(f"{path}: file not found") from None
-    except (OSError, ValueError) as exc:
-        raise SchemaError(f"{path}: not a HAP map NPZ ({exc})") from None
+    except PermissionError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error):
+        # NumPy's own message would advise allow_pickle for a non-NPZ file
+        raise SchemaError(f"{path}: not a HAP map NPZ (not a NumPy .npz archive, or truncated)") from None
     if "meta" not in arrays:
         raise SchemaError(f"{path}: not a HAP map (no 'meta' entry)")
-    try:
-        meta = json.loads(str(arrays.pop("meta")))
-    except json.JSONDecodeError as exc:
-        raise SchemaError(f"{path}: 'meta' is not valid JSON ({exc})") from None
-    s = meta.get("schema")
+    from lfdia_drake.common.json_schema import parse_json_text, validate
+
+    meta = parse_json_text(str(arrays.pop("meta")), where=f"{path}: meta")
+    s = meta.get("schema") if isinstance(meta, dict) else None
     if not isinstance(s, dict) or s.get("name") != SCHEMA["name"]:
         raise SchemaError(f"{path}: schema is {s!r}, expected name '{SCHEMA['name']}'")
     if s.get("version") != SCHEMA["version"]:
+        hint = "; rebuild it with `lfdia hap`" if s.get("version") == 1 else ""
         raise SchemaError(f"{path}: schema '{SCHEMA['name']}' version {s.get('version')!r} is not supported "
-                          f"(known: [{SCHEMA['version']}])")
-    missing = [k for k in ("positions", "quaternions", "branches", "n_ik", "free", "lower", "upper")
-               + tuple(f"subspace_{n}" for n in _SUB) if k not in arrays]
+                          f"(known: [{SCHEMA['version']}]){hint}")
+    missing = [k for k in _SHAPES if k not in arrays]
     if missing:
         raise SchemaError(f"{path}: HAP map lacks array(s) {', '.join(missing)}")
+    validate(meta, _META_SCHEMA, where=f"{path}: meta")
+    check_map_arrays(path, meta, arrays)
     return meta, arrays
+
+
+#: Shape of every array, in N (poses) and K (subspaces); dtype kind: f float, i integer, b bool.
+_SHAPES = {"positions": (("N", 3), "f"), "quaternions": (("N", 4), "f"), "branches": (("N", _MAX_BRANCHES, 6), "f"),
+           "n_ik": (("N",), "i"), "free": (("N", _MAX_BRANCHES), "b"), "lower": ((6,), "f"), "upper": ((6,), "f"),
+           "status": (("N",), "i"), "subspace_configuration": (("K", "N", 6), "f"),
+           "subspace_branch": (("K", "N"), "i"), "subspace_parent": (("K", "N"), "i"),
+           "subspace_cost": (("K", "N"), "f")}
+
+_INT_LIST = {"type": "array", "items": {"type": "integer", "minimum": 0}}
+_META_SCHEMA = {
+    "type": "object",
+    "required": ["scenario", "parameters", "build_time_s", "gripper_opening_m", "frame", "fingerprints",
+                 "roots", "objectives", "subspace_sizes", "r_star_subspace", "sha256"],
+    "properties": {
+        "scenario": {"type": "string"}, "parameters": {"type": "object"},
+        "build_time_s": {"type": "number", "minimum": 0}, "gripper_opening_m": {"type": "number", "minimum": 0},
+        "frame": {"type": "string"}, "fingerprints": {"type": "object"},
+        "dynamic_objects": {"type": "array", "items": {"type": "object"}},
+        "roots": {**_INT_LIST, "minItems": 1}, "objectives": {"type": "array"}, "subspace_sizes": _INT_LIST,
+        "r_star_subspace": {"type": "integer", "minimum": 0},
+        "sha256": {"type": "object", "additionalProperties": {"type": "string"}},
+    },
+}
+
+
+def check_map_arrays(path, meta: dict, a: dict) -> None:
+    """SchemaError naming ``path`` and the array unless every array is the one saved (sha256), has the shape
+    the numbers of poses and subspaces give, holds indices in range, and the stored status is the one the
+    arrays give (recomputed when the map holds no dynamic objects)."""
+    digests = meta["sha256"]
+    for name in [*_SHAPES, *(k for k in a if k not in _SHAPES)]:
+        if name in a and digests.get(name) != _sha256(a[name]):
+            raise SchemaError(f"{path}: array '{name}' is not the one saved (sha256 differs): the file was edited "
+                              "or damaged; rebuild the map with `lfdia hap`")
+    if digests.get("meta") != _meta_sha256(meta):
+        raise SchemaError(f"{path}: 'meta' is not the one saved (sha256 differs): the file was edited or damaged")
+    sub = a["subspace_branch"]
+    n, k = len(a["positions"]), (sub.shape[0] if sub.ndim == 2 else len(meta["roots"]))
+    for name, (shape, kind) in _SHAPES.items():
+        want = tuple({"N": n, "K": k}.get(d, d) for d in shape)
+        arr = a[name]
+        ok_kind = arr.dtype.kind in ("iu" if kind == "i" else kind)
+        if arr.shape != want or not ok_kind:
+            raise SchemaError(f"{path}: array '{name}' has shape {arr.shape} ({arr.dtype}), expected {want} "
+                              f"({ {'f': 'float', 'i': 'integer', 'b': 'bool'}[kind]}) for {n} poses and "
+                              f"{k} subspace(s)")
+    ranges = {"n_ik": (0, _MAX_BRANCHES), "status": (0, 3), "subspace_branch": (-1, _MAX_BRANCHES - 1),
+              "subspace_parent": (-1, n - 1)}
+    for name, (lo, hi) in ranges.items():
+        arr = a[name]
+        if arr.size and (arr.min() < lo or arr.max() > hi):
+            raise SchemaError(f"{path}: array '{name}' holds {int(arr.min())}..{int(arr.max())}, outside "
+                              f"{lo}..{hi}")
+    roots = np.asarray(meta["roots"])
+    if np.any(roots >= n):
+        raise SchemaError(f"{path}: meta.roots = {roots.tolist()} names poses beyond the {n} of the map")
+    for key in ("roots", "objectives", "subspace_sizes"):
+        if len(meta[key]) != k:
+            raise SchemaError(f"{path}: meta.{key} has {len(meta[key])} entries for {k} subspace(s)")
+    _check_dynamic_objects(path, meta.get("dynamic_objects", []))
+    if not meta.get("dynamic_objects"):
+        sizes = sorted((int(x) for x in (a["subspace_branch"] >= 0).sum(axis=1)), reverse=True)
+        if sorted(meta["subspace_sizes"], reverse=True) != sizes:
+            raise SchemaError(f"{path}: meta.subspace_sizes = {meta['subspace_sizes']} disagrees with the "
+                              f"subspaces' arrays ({sizes})")
+        status = static_status(a)
+        if not np.array_equal(status, a["status"]):
+            bad = np.flatnonzero(status != a["status"])
+            raise SchemaError(f"{path}: array 'status' disagrees with n_ik, free and the subspaces at {len(bad)} "
+                              f"pose(s) (first: pose {int(bad[0])})")
+
+
+def static_status(a: dict) -> np.ndarray:
+    """(N,) status of the arrays of a map without dynamic objects (as :meth:`HapMap._refresh`): R* is the
+    first of the largest subspaces."""
+    mapped = a["subspace_branch"] >= 0
+    r_star = mapped[int(np.argmax(mapped.sum(axis=1)))]
+    status = np.full(len(a["positions"]), 3, dtype=np.int8)  # CONFIGURATION_CHANGE
+    status[~a["free"].any(axis=1)] = 2  # COLLISION
+    status[a["n_ik"] == 0] = 1  # UNREACHABLE
+    status[r_star] = 0  # REPRODUCIBLE
+    return status
+
+
+def _check_dynamic_objects(path, objects) -> None:
+    from lfdia_drake.robot.scenario import DynamicObject
+
+    known = [f.name for f in dataclasses.fields(DynamicObject)]
+    for i, d in enumerate(objects):
+        unknown = [key for key in d if key not in known]
+        if unknown:
+            raise SchemaError(f"{path}: meta.dynamic_objects[{i}] has unknown field {unknown[0]!r} "
+                              f"(known: {', '.join(known)})")
 
 
 def load_map_parts(path, *, scenario, task_space=None) -> tuple[dict, list]:
@@ -114,4 +242,4 @@ def load_map_parts(path, *, scenario, task_space=None) -> tuple[dict, list]:
                   branches=a["branches"], n_ik=a["n_ik"], free=a["free"], subspaces=subspaces, lower=a["lower"],
                   upper=a["upper"], build_time_s=float(meta["build_time_s"]), gripper_opening=opening,
                   fingerprints=theirs)
-    return kwargs, [DynamicObject(**d) for d in meta.get("dynamic_objects", [])]
+    return kwargs, [DynamicObject(**d) for d in meta.get("dynamic_objects", [])]  # fields checked by read_meta

@@ -209,10 +209,14 @@ def load_scenario(filename=None, *, text: str | None = None, name: str | None = 
         raise ScenarioError("load_scenario needs exactly one of filename= and text=")
     source = "<text>" if filename is None else str(filename)
     if filename is not None:
+        from lfdia_drake.common.inputs import read_input_text
+
         try:
-            text = Path(filename).read_text(encoding="utf-8")
+            text = read_input_text(filename, what="scenario file", error=ScenarioError)
         except OSError as exc:
             raise ScenarioError(f"{source}: cannot read scenario file ({exc.strerror})") from None
+        except UnicodeDecodeError:
+            raise ScenarioError(f"{source}: not a text (UTF-8) file") from None
     try:
         root = yaml.compose(text)
     except yaml.YAMLError as exc:
