@@ -13,7 +13,9 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import sys
 import threading
+import time
 
 from lfdia_drake.common.errors import InputError, LfdiaError
 
@@ -58,7 +60,10 @@ class ProcessPoolHapExecutor:
     def map(self, fn, shared, args_list, progress=None):
         if self._pool is None:
             ctx = multiprocessing.get_context(self.mp_context)
-            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
+            # PR_SET_PDEATHSIG fires when the forking *thread* ends: only safe when the main thread forks
+            deathsig = self.mp_context != "fork" or threading.current_thread() is threading.main_thread()
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                                initializer=die_with_parent, initargs=(deathsig,))
         futures = {self._pool.submit(fn, shared, *args): i for i, args in enumerate(args_list)}
         return _gather(futures, len(args_list), progress)
 
@@ -72,6 +77,40 @@ class ProcessPoolHapExecutor:
 
     def __exit__(self, *exc):
         self.close()
+
+
+#: How often a worker looks whether its parent is still there, s.
+PARENT_POLL_S = 0.5
+
+
+def die_with_parent(deathsig: bool = True) -> None:
+    """Worker initializer: end this worker when the process that started it ends, however it ends.
+
+    A SIGKILLed or SIGTERMed ``lfdia hap`` would otherwise leave its workers
+    under init, each holding its memory and the caller's pipes. On Linux
+    the kernel sends SIGKILL when the parent goes (``prctl(PR_SET_PDEATHSIG)``,
+    if ``deathsig``); everywhere a daemon thread polls the parent pid every
+    :data:`PARENT_POLL_S` and exits when it changed (re-parented).
+    """
+    parent = os.getppid()
+    if deathsig and sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass  # the watchdog below still ends the worker
+    if os.getppid() != parent or parent == 1:  # the parent went before the signal was armed
+        os._exit(1)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="lfdia-parent-watchdog", daemon=True).start()
 
 
 def _gather(futures, n, progress):
@@ -148,6 +187,8 @@ def make_executor(*, workers: int | None = None, scheduler: str | None = None):
     ``workers`` > 1, else this process."""
     if scheduler:
         return DaskHapExecutor(scheduler)
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise InputError(f"--workers {workers!r}: must be an integer >= 1 (1 runs in this process)")
     if workers is not None and workers > 1:
         return ProcessPoolHapExecutor(workers)
     return SerialExecutor()
