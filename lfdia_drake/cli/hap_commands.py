@@ -42,7 +42,7 @@ def resolve_scenario(arg: str):
     from lfdia_drake.robot.scenario import load_builtin_scenario, load_scenario
 
     path = Path(arg)
-    if path.suffix in (".yaml", ".yml") or path.is_file():
+    if path.suffix in (".yaml", ".yml") or path.exists():  # exists: a FIFO is refused by the loader
         return load_scenario(path)
     return load_builtin_scenario(arg)
 

@@ -87,6 +87,9 @@ def read_meta(path) -> tuple[dict, dict]:
     path = Path(path)
     try:
         check_input_file(path, what="HAP map", error=SchemaError)
+    except FileNotFoundError:
+        raise SchemaError(f"{path}: file not found") from None
+    try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except FileNotFoundError:

@@ -1,0 +1,210 @@
+"""Bad input is refused in one line naming the file or flag, the field and the value, exit 2 (issue 20,
+"Tracebacks and wrong blame"); nothing is written. Each test is a probe command of the issue."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from lfdia_drake.cli import main
+from lfdia_drake.common.errors import InputError, SchemaError
+from lfdia_drake.data import example_path
+
+DEMO = str(example_path("pick_and_place.csv"))
+
+
+@pytest.fixture(scope="module")
+def task_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("input_errors") / "task.json"
+    assert main(["--quiet", "learn", DEMO, "--out", str(path)]) == 0
+    return path
+
+
+def refused(capsys, argv, *fragments, code=2):
+    """Run the CLI in-process: exit ``code``, one stderr line holding every fragment, no traceback."""
+    assert main(["--quiet", *map(str, argv)]) == code
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for f in fragments:
+        assert f in lines[0], lines[0]
+    return lines[0]
+
+
+def edited_task(task_file, tmp_path, edit, name="edited.json", text=None):
+    data = json.loads(task_file.read_text())
+    edit(data)
+    path = tmp_path / name
+    path.write_text(text(json.dumps(data)) if text else json.dumps(data))
+    return path
+
+
+# -- task JSON: non-finite numbers, nesting, bounds ------------------------------------------------------------
+
+def test_a_number_that_overflows_a_float_is_refused_at_its_path(task_file, tmp_path, capsys):
+    def edit(d):
+        d["skills"][0]["cdmp"]["weights"][0][0] = 12345.5
+
+    path = edited_task(task_file, tmp_path, edit, text=lambda s: s.replace("12345.5", "1e400"))
+    refused(capsys, ["rollout", path, "--out", tmp_path / "out"],
+            "edited.json: skills[0].cdmp.weights[0][0] = 1e400: must be a finite number")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_task_nested_200000_levels_is_not_json_we_read(tmp_path, capsys):
+    path = tmp_path / "deep.json"
+    path.write_text("[" * 200_000 + "]" * 200_000)
+    refused(capsys, ["rollout", path, "--out", tmp_path / "out"], "deep.json", "nested too deeply")
+
+
+@pytest.mark.parametrize("field, value, fragment", [
+    ("stiffness", 1e12, "skills[0].stiffness = 1000000000000.0"),
+    ("tau_demonstration_s", 1e7, "skills[0].tau_demonstration_s = 10000000.0"),
+])
+def test_skill_values_beyond_their_named_limit_are_refused(task_file, tmp_path, capsys, field, value, fragment):
+    def edit(d):
+        s = d["skills"][0]
+        s[field] = value
+        s["cdmp"]["stiffness" if field == "stiffness" else "tau_s"] = [value] * 6 if field == "stiffness" else value
+
+    path = edited_task(task_file, tmp_path, edit)
+    limit = {"stiffness": "MAX_STIFFNESS", "tau_demonstration_s": "MAX_DURATION_S"}[field]
+    line = refused(capsys, ["rollout", path, "--out", tmp_path / "out"], fragment, limit)
+    assert "NaN" not in line
+
+
+def test_huge_positions_are_refused_by_name_without_numpy_warnings(task_file, tmp_path, capsys):
+    def edit(d):
+        d["skills"][1]["cdmp"]["p_start_m"][0] = 1e300
+
+    path = edited_task(task_file, tmp_path, edit)
+    refused(capsys, ["rollout", path, "--out", tmp_path / "out"], "skills[1].cdmp.p_start_m[0] = 1e+300",
+            "MAX_POSITION_M")  # refused() also asserts no RuntimeWarning line
+
+
+def test_taus_beyond_the_duration_limit(task_file, tmp_path, capsys):
+    refused(capsys, ["rollout", task_file, "--taus", "1e7,1,1,1,1,1", "--out", tmp_path / "out"],
+            "taus", "MAX_DURATION_S", "10000000.0")
+
+
+# -- flags -------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("value, fragment", [
+    ("0.55,-0.2,0.04,1e308", "--workpiece yaw"),  # was a 'math domain error' traceback
+    ("1e308,-0.2,0.04,0", "--workpiece x,y,z"),  # was blamed on p_start
+])
+def test_workpiece_values_are_checked_with_a_bound_naming_the_flag(task_file, tmp_path, capsys, value, fragment):
+    line = refused(capsys, ["rollout", task_file, "--workpiece", value, "--out", tmp_path / "out"], fragment)
+    assert "p_start" not in line and "1e+308" in line
+
+
+def test_generate_demo_rate_and_speed_have_named_limits(tmp_path, capsys):
+    refused(capsys, ["generate-demo", "--rate", "1e7", "--out", tmp_path / "d.csv"], "rate", "MAX_RATE_HZ")
+    refused(capsys, ["generate-demo", "--speed", "1e-9", "--out", tmp_path / "d.csv"], "speed", "MAX_SPEED_FACTOR")
+    assert not list(tmp_path.iterdir())
+
+
+def test_hap_workers_below_one_are_refused(tmp_path, capsys):
+    refused(capsys, ["hap", "--scenario", "chapter3_wall", "--workers", "0", "--out", tmp_path / "m.npz"],
+            "--workers 0", ">= 1")
+    assert not list(tmp_path.iterdir())
+
+
+# -- files that are not regular files -------------------------------------------------------------------------
+
+@pytest.fixture
+def fifo(tmp_path):
+    path = tmp_path / "fifo.csv"
+    os.mkfifo(path)
+    return path
+
+
+@pytest.mark.timeout(60)
+def test_a_fifo_or_a_device_is_refused_without_reading(fifo, tmp_path, capsys):
+    # would block forever (no writer) or read without end; every file input goes through common/inputs.py
+    refused(capsys, ["learn", fifo, "--out", tmp_path / "t.json"], "fifo.csv", "FIFO", "not a regular file")
+    refused(capsys, ["inspect-demo", "/dev/zero"], "/dev/zero", "character device")
+    refused(capsys, ["rollout", fifo, "--out", tmp_path / "o"], "fifo.csv", "FIFO")
+    refused(capsys, ["hap-report", fifo], "fifo.csv", "FIFO")
+    refused(capsys, ["hap", "--scenario", fifo, "--out", tmp_path / "m.npz"], "fifo.csv", "FIFO")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo.csv"]
+
+
+def test_read_input_bytes_bounds_the_size(tmp_path):
+    from lfdia_drake.common.inputs import check_input_file, read_input_bytes
+
+    path = tmp_path / "big.json"
+    path.write_bytes(b"x" * 101)
+    with pytest.raises(InputError, match=r"big\.json: is 101 bytes, more than the 100 byte limit"):
+        read_input_bytes(path, what="JSON file", limit=100)
+    assert read_input_bytes(path, limit=101) == b"x" * 101
+    with pytest.raises(InputError, match="a folder"):
+        check_input_file(tmp_path)
+    with pytest.raises(FileNotFoundError):
+        check_input_file(tmp_path / "missing")
+
+
+def test_json_nan_literals_are_left_to_the_schema_and_overflow_is_refused(tmp_path):
+    from lfdia_drake.common.json_schema import load_json_text
+
+    path = tmp_path / "x.json"
+    path.write_text('{"a": [1, {"t_s": NaN}]}')
+    assert load_json_text(path)["a"][1]["t_s"] == "NaN"  # the task schema accepts NaN there
+    with pytest.raises(SchemaError, match=r"a\[1\]\.t_s = NaN: must be a finite number"):
+        load_json_text(path, allow_non_finite=False)
+    path.write_text('{"a": {"b": [0.5, -2e999]}}')
+    with pytest.raises(SchemaError, match=r"x\.json: a\.b\[1\] = -2e999: must be a finite number"):
+        load_json_text(path)
+    assert math.isinf(float("-2e999"))  # what json.loads would have let through
+
+
+# -- hap workers die with the caller -----------------------------------------------------------------------
+
+def _children(pid):
+    kids = []
+    for t in os.listdir(f"/proc/{pid}/task"):
+        try:
+            kids += Path(f"/proc/{pid}/task/{t}/children").read_text().split()
+        except OSError:
+            pass
+    return [int(k) for k in kids]
+
+
+def _alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_hap_workers_die_with_a_killed_parent(tmp_path, sig):
+    proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "--quiet", "hap", "--scenario",
+                             "chapter3_wall", "--workers", "2", "--out", str(tmp_path / "m.npz")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(_children(proc.pid)) < 2 and proc.poll() is None:
+            time.sleep(0.1)
+        workers = _children(proc.pid)
+        assert len(workers) == 2, "the pool did not start"
+        proc.send_signal(sig)
+        proc.wait(timeout=30)
+        # the workers held the caller's pipes: communicate returns once they are closed
+        proc.communicate(timeout=30)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.1)
+        assert not any(_alive(w) for w in workers)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not (tmp_path / "m.npz").exists()
