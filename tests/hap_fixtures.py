@@ -47,3 +47,27 @@ def tiny_task_space():
     positions = np.vstack([grid, [[0.0, -0.35, 0.2]], [[1.2, 0.0, 0.3]], grid[:1]])
     quats = np.vstack([np.tile(DOWN, (len(grid), 1)), DOWN, DOWN, flip])
     return HapTaskSpace(positions=positions, quaternions=quats, frame="flange")
+
+
+def npz_arrays(path) -> dict:
+    """Every array of an NPZ file (a saved map), to edit in a test."""
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def write_edited_map(path, arrays: dict, *, meta=None, rehash: bool = False):
+    """Write ``arrays`` (and ``meta``, a dict, if given) as a map NPZ. ``rehash``: store the digests of the
+    edited arrays, as a careful forger would, so that only the consistency checks can tell."""
+    import json
+
+    from lfdia_drake.hap.storage import _meta_sha256, _sha256
+
+    arrays = dict(arrays)
+    meta = json.loads(str(arrays["meta"])) if meta is None else dict(meta)
+    if rehash:
+        digests = {k: _sha256(v) for k, v in arrays.items() if k != "meta"}
+        digests["meta"] = _meta_sha256(meta)
+        meta["sha256"] = digests
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(path, **arrays)
+    return path

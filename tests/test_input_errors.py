@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from lfdia_drake.cli import main
@@ -208,3 +209,89 @@ def test_hap_workers_die_with_a_killed_parent(tmp_path, sig):
         if proc.poll() is None:
             proc.kill()
     assert not (tmp_path / "m.npz").exists()
+
+
+# -- HAP maps: damaged, edited or inconsistent files ------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def map_file(tmp_path_factory):
+    from lfdia_drake.hap import build_hap_map
+    from tests.hap_fixtures import small_wall_scenario
+
+    path = tmp_path_factory.mktemp("maps") / "small.npz"
+    build_hap_map(small_wall_scenario()).save(path)
+    return path
+
+
+def test_a_truncated_map_is_not_a_hap_map_npz(map_file, task_file, tmp_path, capsys):
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(map_file.read_bytes()[:5000])  # was a BadZipFile traceback
+    refused(capsys, ["hap-report", cut], "cut.npz", "not a HAP map NPZ")
+    refused(capsys, ["reproduce", task_file, "--scenario", "pick_place_example", "--map", cut,
+                     "--out", tmp_path / "out"], "cut.npz", "not a HAP map NPZ")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_task_json_given_as_a_map_gets_no_pickle_advice(task_file, capsys):
+    line = refused(capsys, ["hap-report", task_file], "task.json", "not a HAP map NPZ")
+    assert "pickle" not in line
+
+
+def test_an_edited_array_is_named_by_its_digest(map_file, tmp_path, capsys):
+    from tests.hap_fixtures import npz_arrays, write_edited_map
+
+    a = npz_arrays(map_file)
+    assert (a["status"] != 0).any()  # the probe: every pose made 'reproducible', R* 100 %
+    a["status"][:] = 0
+    path = write_edited_map(tmp_path / "status.npz", a)
+    line = refused(capsys, ["hap-report", path], "status.npz", "array 'status'", "sha256")
+    assert "100.0 %" not in line
+
+
+@pytest.mark.parametrize("edit, fragment", [
+    # status set to 'reproducible' everywhere, digests recomputed: the status follows from the other arrays
+    (lambda a, m: a["status"].__setitem__(slice(None), 0), "array 'status' disagrees with n_ik, free and the subspaces"),
+    (lambda a, m: a.__setitem__("status", a["status"][:1]), "array 'status' has shape (1,)"),  # was '8190.0 %'
+    (lambda a, m: a.__setitem__("branches", np.zeros((20000, 8, 6))), "array 'branches' has shape (20000, 8, 6)"),
+    (lambda a, m: m.__setitem__("roots", m["roots"] + [5, 6]), "meta.roots has 3 entries for 1 subspace(s)"),
+    (lambda a, m: m.__setitem__("roots", [10**6]), "meta.roots = [1000000] names poses beyond the 210"),
+    (lambda a, m: m.__setitem__("dynamic_objects", [{"name": "b", "colour": "red"}]),
+     "meta.dynamic_objects[0] has unknown field 'colour'"),
+    (lambda a, m: m.__setitem__("subspace_sizes", [210]), "meta.subspace_sizes = [210] disagrees"),
+    (lambda a, m: a["subspace_parent"].__setitem__((0, 0), 500), "array 'subspace_parent' holds"),
+])
+def test_map_arrays_are_checked_against_each_other(map_file, tmp_path, capsys, edit, fragment):
+    from tests.hap_fixtures import npz_arrays, write_edited_map
+
+    a = npz_arrays(map_file)
+    meta = json.loads(str(a["meta"]))
+    edit(a, meta)
+    path = write_edited_map(tmp_path / "edited.npz", a, meta=meta, rehash=True)
+    refused(capsys, ["hap-report", path], "edited.npz", fragment)
+
+
+def test_a_map_with_an_unknown_dynamic_object_field_is_refused_on_load(map_file, tmp_path):
+    from lfdia_drake.hap import HapMap
+    from tests.hap_fixtures import npz_arrays, small_wall_scenario, write_edited_map
+
+    a = npz_arrays(map_file)
+    meta = json.loads(str(a["meta"]))
+    meta["dynamic_objects"] = [{"name": "b", "colour": "red"}]  # was a TypeError in DynamicObject(**d)
+    path = write_edited_map(tmp_path / "dyn.npz", a, meta=meta, rehash=True)
+    with pytest.raises(SchemaError, match=r"dyn\.npz: meta\.dynamic_objects\[0\] has unknown field 'colour'"):
+        HapMap.load(path, scenario=small_wall_scenario())
+    meta["dynamic_objects"] = [{"name": "b", "shape": "box", "size": [-1.0, 0.1, 0.1]}]
+    path = write_edited_map(tmp_path / "dyn.npz", a, meta=meta, rehash=True)
+    with pytest.raises(SchemaError, match=r"dyn\.npz: meta\.dynamic_objects\[0\]: "):
+        HapMap.load(path, scenario=small_wall_scenario())
+
+
+def test_a_saved_map_loads_and_reports_what_its_arrays_say(map_file, capsys):
+    from lfdia_drake.hap import HapMap
+    from lfdia_drake.hap.storage import static_status
+    from tests.hap_fixtures import npz_arrays, small_wall_scenario
+
+    loaded = HapMap.load(map_file, scenario=small_wall_scenario())
+    assert main(["hap-report", str(map_file), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["r_star_size"] == loaded.r_star_size == int((static_status(npz_arrays(map_file)) == 0).sum())
