@@ -133,8 +133,12 @@ def relocation_from_args(task, args):
 
     # --start and --goal belong to `lfdia rollout`; the other commands relocate the objects only
     start_text, goal_text = getattr(args, "start", None), getattr(args, "goal", None)
-    start = None if start_text is None else (parse_vector(start_text, n=3, name="--start"), task.start[1])
-    end = None if goal_text is None else (parse_vector(goal_text, n=3, name="--goal"), task.end[1])
+    from lfdia_drake.common.values import check_position
+
+    start = None if start_text is None else (
+        check_position(parse_vector(start_text, n=3, name="--start"), name="--start"), task.start[1])
+    end = None if goal_text is None else (
+        check_position(parse_vector(goal_text, n=3, name="--goal"), name="--goal"), task.end[1])
     return Relocation(workpiece=obj("workpiece", "--workpiece", "workpiece"),
                       assembly_point=obj("assembly_point", "--assembly-point", "assembly_point"),
                       start=start, end=end)

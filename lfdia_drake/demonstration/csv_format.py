@@ -39,6 +39,9 @@ from lfdia_drake.common.atomic_io import atomic_write_text
 from lfdia_drake.common.inputs import check_input_file
 from lfdia_drake.common.values import show
 
+#: Largest position value a demonstration file may hold (m, or mm for the plausibility check to name).
+MAX_FILE_POSITION = 1.0e6
+
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
 _BODY_FIELDS = _dm.POSE_FIELDS + ("visible",)
 POSE_FORMAT = "%.9g"
@@ -65,7 +68,7 @@ def _parse_header(header, *, path, required_bodies):
         if name in ("t", "gripper"):
             continue
         body, _, fld = name.rpartition(".")
-        if not body or fld not in _BODY_FIELDS or not _NAME.match(body):
+        if not body or fld not in _BODY_FIELDS or not _NAME.fullmatch(body):
             unknown.append(name)
             continue
         bodies.setdefault(body, {})[fld] = j
@@ -240,6 +243,13 @@ def _build(data, rows, layout, path):
     if np.any(bad):
         i, j = (int(v) for v in np.argwhere(bad)[0])
         _fail(f"value {data[i, j]} is not finite", path=path, row=int(rows[i]), column=layout["names"][j])
+    # positions beyond any unit mix-up (a workcell in mm is 1e4) would overflow the checks that follow
+    pos = [j for j, name in enumerate(layout["names"]) if name.endswith((".x", ".y", ".z"))]
+    huge = np.abs(data[:, pos]) > MAX_FILE_POSITION
+    if np.any(huge):
+        i, j = (int(v) for v in np.argwhere(huge)[0])
+        _fail(f"position {data[i, pos[j]]:g} is beyond +-{MAX_FILE_POSITION:g} (MAX_FILE_POSITION)", path=path,
+              row=int(rows[i]), column=layout["names"][pos[j]])
     t = data[:, layout["t"]]
     _dm.check_times(t, path=path, rows=rows)
     gripper = None
@@ -278,7 +288,7 @@ def format_demonstration(demo) -> str:
     header = ["t"]
     columns = [[repr(float(v)) for v in demo.t]]
     for name in sorted(demo.bodies, key=lambda b: b != _dm.DEVICE):
-        if not _NAME.match(name):
+        if not _NAME.fullmatch(name):
             raise DemonstrationError(f"body name {show(name)} cannot be written (letters, digits, _ and - only)")
         body = demo.bodies[name]
         header += [f"{name}.{f}" for f in _dm.POSE_FIELDS]

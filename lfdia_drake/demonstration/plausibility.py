@@ -23,6 +23,7 @@ MIN_RATE_HZ = 10.0          # motion capture for LfD runs at 30 Hz or more
 MAX_RATE_HZ = 10_000.0
 MIN_MOTION_M = 0.01         # the device must move at least this far
 MIN_SAMPLES = 10
+MAX_TRACKING_GAP_S = 0.5    # longer without a sample: the motion in between is unknown, not slow
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,12 @@ def check_plausibility(demo) -> list:
         elif rate > MAX_RATE_HZ:
             out.append(Implausibility("rate", f"sample rate {rate:.3g} Hz is above {MAX_RATE_HZ:g} Hz; "
                                               f"times look like they are not in seconds"))
+        dt = np.diff(demo.t)
+        k = int(np.argmax(dt))
+        if dt[k] > MAX_TRACKING_GAP_S:
+            # learning would interpolate across it: a 10 s gap became an 18.7 s skill
+            out.append(Implausibility("gap", f"no sample for {dt[k]:.3g} s after t = {demo.t[k]:.3f} s, more than "
+                                             f"MAX_TRACKING_GAP_S = {MAX_TRACKING_GAP_S:g} s (tracking lost?)"))
     extent = _largest_extent(demo)
     far = max(float(np.abs(b.positions).max()) for b in demo.bodies.values())
     if extent > MAX_EXTENT_M or far > MAX_DISTANCE_M:

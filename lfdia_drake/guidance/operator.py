@@ -43,7 +43,7 @@ class Phase(enum.Enum):
 def check_id(kind: str, value: str) -> str:
     """Validate a series or task ID (letters, digits, '_' and '-', up to 64)."""
     value = str(value)
-    if not _ID.match(value):
+    if not _ID.fullmatch(value):  # fullmatch: "$" of match() also takes "1\n"
         raise InputError(f"{kind} ID {value!r}: use 1 to 64 letters, digits, '_' or '-' (starting with a letter or digit)")
     return value
 

@@ -85,7 +85,7 @@ def variable_type(name: str, *, direction: str) -> str | None:
     table = OUTPUT_TYPES if direction == "output" else INPUT_TYPES
     if name in table:
         return table[name]
-    m = _REGISTER.match(name)
+    m = _REGISTER.fullmatch(name)
     if m and m.group(1) == direction:
         index = int(m.group(3))
         low, high = (64, 127) if m.group(2) == "bit" else (0, 47)

@@ -39,6 +39,7 @@ from lfdia_drake.cdmp.json_io import cdmp_from_dict, cdmp_to_dict
 from lfdia_drake.common.errors import InputError, SchemaError
 from lfdia_drake.common.atomic_io import check_schema, schema, write_json
 from lfdia_drake.common.json_schema import load_json_text, validate
+from lfdia_drake.common.values import show
 
 SCHEMA_NAME = "task"
 WORKPIECE, ASSEMBLY, WORLD = "workpiece", "assembly_point", "world"
@@ -281,18 +282,42 @@ def task_from_dict(data: dict, *, where: str = "task") -> LearnedTask:
         skills = [_skill_from(d, f"{where}: skills[{k}] ('{d['name']}')") for k, d in enumerate(data["skills"])]
         if not skills:
             raise SchemaError(f"{where}: 'skills' is empty")
-        return LearnedTask(
+        task = LearnedTask(
             skills=skills, objects={k: _pose_from(v, f"{where}: objects.{k}") for k, v in data["objects"].items()},
             start=_pose_from(data["start"], f"{where}: start"), end=_pose_from(data["end"], f"{where}: end"),
             accuracy=str(data["accuracy"]), parameters=str(data["parameters"]),
             segmentation=dict(data.get("segmentation", {})), source=str(data.get("source", "")),
             gripper_initial=float(data.get("gripper_initial", 0.0)), fit_seconds=float(data.get("fit_seconds", 0.0)))
+        _check_goals(task, where)
+        return task
     except KeyError as exc:
         raise SchemaError(f"{where}: missing field {exc.args[0]!r}") from None
     except (TypeError, ValueError, InputError) as exc:
         if isinstance(exc, SchemaError):
             raise
         raise SchemaError(f"{where}: {exc}") from None
+
+
+#: How far a skill's X_WGoal may be from its frame's pose composed with X_FGoal (m, rad): rounding, not edits.
+GOAL_TOLERANCE_M, GOAL_TOLERANCE_RAD = 1e-6, 1e-6
+
+
+def _check_goals(task: LearnedTask, where: str) -> None:
+    """SchemaError unless each skill's X_WGoal is its frame's demonstrated pose composed with X_FGoal
+    (X_FGoal itself for the world frame): reproduction reads one or the other, so an edit of one alone
+    would be silently ignored or silently used depending on the relocation."""
+    for k, s in enumerate(task.skills):
+        X_WF = None if s.goal_frame == WORLD else task.objects.get(s.goal_frame)
+        if s.goal_frame != WORLD and X_WF is None:
+            continue  # frame_pose names the untracked frame where it is needed
+        p, q = s.X_FGoal if X_WF is None else compose(X_WF, s.X_FGoal)
+        dp = float(np.linalg.norm(p - s.X_WGoal[0]))
+        da = float(rot.angle_between(q, s.X_WGoal[1]))
+        if dp > GOAL_TOLERANCE_M or da > GOAL_TOLERANCE_RAD:
+            frame = "X_FGoal (goal frame world)" if X_WF is None else f"objects.{s.goal_frame} composed with X_FGoal"
+            raise SchemaError(f"{where}: skills[{k}] ('{s.name}').X_WGoal = {show(np.round(s.X_WGoal[0], 6))} m "
+                              f"disagrees with {frame} by {dp * 1e3:.3g} mm, {np.degrees(da):.3g} deg; "
+                              f"edit both or neither")
 
 
 def save_task(path, task: LearnedTask):
