@@ -57,6 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfdia_drake.common import rotations as rot
 from lfdia_drake.common.errors import HardwareError, InputError
 from lfdia_drake.robot.scenario import Scenario, add_scenario_models, set_default_state, validate_scenario
 
@@ -72,6 +73,45 @@ STATION_PORTS = {
 
 #: Edge of the simulated dice, m (workcell/dice.sdf).
 DICE_EDGE_M = 0.08
+
+
+#: Penetration of the dice into a scenario object tolerated, m (resting on a surface is contact, not penetration).
+WORKPIECE_PENETRATION_TOL_M = 1e-3
+
+
+def _half_extents(obj) -> np.ndarray:
+    """Half extents (3,) m of the box around a scenario DynamicObject, in its own frame."""
+    size = np.asarray(obj.size, float)
+    if obj.shape == "box":
+        return size / 2.0
+    r = size[0]
+    if obj.shape == "sphere":
+        return np.full(3, r)
+    half_z = size[1] / 2.0 + (r if obj.shape == "capsule" else 0.0)
+    return np.array([r, r, half_z])
+
+
+def check_workpiece_clear(X_WWorkpiece, scenario, *, what: str = "the workpiece") -> None:
+    """InputError unless the dice (edge :data:`DICE_EDGE_M`) at ``X_WWorkpiece`` stays out of the
+    scenario's enabled dynamic objects (the block of ``pick_place_example``): the station would start
+    with the two interpenetrating and the contact solver throw the dice out.
+
+    The test separates along the object's axes with the dice's extent along each; for the
+    rounded shapes their bounding box stands in (a stricter test).
+    """
+    p_WD, q_WD = X_WWorkpiece
+    R_WD = rot.to_rotation_matrix(q_WD)
+    for obj in scenario.dynamic_objects:
+        if not obj.enabled:
+            continue
+        R_WO = rot.to_rotation_matrix(rot.normalize(np.asarray(obj.quaternion, float)))
+        p_OD = R_WO.T @ (np.asarray(p_WD, float) - np.asarray(obj.position, float))
+        extent = np.abs(R_WO.T @ R_WD).sum(axis=1) * DICE_EDGE_M / 2.0  # the dice along the object's axes
+        depth = _half_extents(obj) + extent - np.abs(p_OD)
+        if np.all(depth > WORKPIECE_PENETRATION_TOL_M):
+            raise InputError(f"{what} at {np.round(np.asarray(p_WD, float), 4).tolist()} m would penetrate "
+                             f"'{obj.name}' of scenario '{scenario.name}' by {depth.min() * 1e3:.0f} mm "
+                             f"(the {DICE_EDGE_M * 100:.0f} cm dice inside the {obj.shape}); move it clear")
 
 
 @dataclass(frozen=True)

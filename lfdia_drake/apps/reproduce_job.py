@@ -158,6 +158,17 @@ def _difference(ref, run) -> list:
     return out
 
 
+def check_relocated_workpiece(task, relocation, scenario) -> None:
+    """InputError when the simulated dice would start inside one of the scenario's objects."""
+    from lfdia_drake.diagrams.station import check_workpiece_clear
+
+    X_WW = (relocation or Relocation()).workpiece or task.objects.get("workpiece")
+    if X_WW is not None:
+        moved = relocation is not None and relocation.workpiece is not None
+        check_workpiece_clear(X_WW, scenario, what="--workpiece: the workpiece" if moved else
+                              "the task's demonstrated workpiece")
+
+
 def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=None,
                      relocation: Relocation = Relocation(), field=None, scenes=(), skill_scenes=None,
                      hap_map=None, record: bool = False, demo=None, progress=None, workpiece=None,
@@ -176,6 +187,8 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     from lfdia_drake.mtm.output import write_task_outputs
     from lfdia_drake.robot.collision import CollisionModel
 
+    if workpiece is not False:
+        check_relocated_workpiece(task, relocation, scenario)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     skill_scenes = dict(skill_scenes or {})

@@ -72,6 +72,22 @@ def _dh_ik(p, R, q_near):
     return choose_branch(branches, np.asarray(q_near, float))[1]
 
 
+#: Longest stall or unplug of the test hooks, s.
+MAX_HOOK_S = 3600.0
+
+
+def _hook_seconds(words):
+    """The seconds of ``lfdia stall S`` / ``lfdia unplug S``, or the error line to answer."""
+    try:
+        seconds = float(words[1]) if len(words) == 2 else None
+    except ValueError:
+        seconds = None
+    if seconds is None or not 0.0 <= seconds <= MAX_HOOK_S:
+        got = " ".join(words[1:]) or "nothing"
+        return f"error: lfdia {words[0]} needs seconds, a number in [0, {MAX_HOOK_S:g}] (MAX_HOOK_S); got '{got}'"
+    return seconds
+
+
 class UrSim:
     """The stand-in controller: ``start()``, then serve until ``close()`` (also a context manager).
 
@@ -317,16 +333,20 @@ class UrSim:
             if words == ["release", "emergency", "stop"]:
                 c.set_emergency_stop(False)
                 return "emergency stop released"
-            if len(words) == 2 and words[0] == "stall":
-                self.stall_until = time.perf_counter() + float(words[1])
-                return f"stalling {float(words[1]):g} s"
+            if words and words[0] in ("stall", "unplug"):
+                seconds = _hook_seconds(words)
+                if isinstance(seconds, str):
+                    return seconds  # the error line; the connection stays up
+            if words and words[0] == "stall":
+                self.stall_until = time.perf_counter() + seconds
+                return f"stalling {seconds:g} s"
             if words == ["drop", "clients"]:
                 for conn in list(self.rtde_connections):
                     conn.close()
                 return "dropped"
-            if len(words) == 2 and words[0] == "unplug":
+            if words and words[0] == "unplug":
                 # the network link goes down: RTDE and script connections drop, new ones are refused
-                self.unplugged_until = time.perf_counter() + float(words[1])
+                self.unplugged_until = time.perf_counter() + seconds
                 for conn in list(self.rtde_connections):
                     conn.close()
                 if self.script_owner is not None:
@@ -334,7 +354,7 @@ class UrSim:
                         self.script_owner.shutdown(socket.SHUT_RDWR)
                     except OSError:
                         pass
-                return f"unplugged {float(words[1]):g} s"
+                return f"unplugged {seconds:g} s"
             if words == ["state"]:
                 return json.dumps(self.state())
             if words == ["targets"]:

@@ -207,6 +207,12 @@ class RtdeConnection:
             self.conn.close()
 
 
+#: Longest dashboard command line, bytes (the real ones are a few dozen characters).
+MAX_DASHBOARD_LINE = 4096
+#: Largest URScript program the script port keeps before its final ``end``, bytes.
+MAX_SCRIPT_BYTES = 1 << 20
+
+
 def serve_dashboard(sim, conn: socket.socket) -> None:
     """Dashboard line protocol; lines starting with ``lfdia`` are the stand-in's test hooks."""
     try:
@@ -217,8 +223,17 @@ def serve_dashboard(sim, conn: socket.socket) -> None:
             if not data:
                 return
             buffer += data
+            if b"\n" not in buffer and len(buffer) > MAX_DASHBOARD_LINE:
+                # a real controller reads lines too; a client that never ends one does not get our memory
+                conn.sendall(f"error: line longer than {MAX_DASHBOARD_LINE} bytes (MAX_DASHBOARD_LINE); "
+                             "closing\n".encode())
+                return
             while b"\n" in buffer:
                 raw, buffer = buffer.split(b"\n", 1)
+                if len(raw) > MAX_DASHBOARD_LINE:
+                    conn.sendall(f"error: line longer than {MAX_DASHBOARD_LINE} bytes (MAX_DASHBOARD_LINE); "
+                                 "closing\n".encode())
+                    return
                 line = raw.decode("utf-8", "replace").strip()
                 if not line:
                     continue
@@ -244,6 +259,8 @@ def serve_script(sim, conn: socket.socket) -> None:
             if not data:
                 break
             buffer += data.decode("utf-8", "replace")
+            if len(buffer) > MAX_SCRIPT_BYTES:  # a program that never ends with "end" is not kept in memory
+                break
             if buffer.lstrip().startswith("def ") and buffer.rstrip().endswith("end"):
                 with sim.lock:
                     started = sim.controller.upload_program(buffer)

@@ -71,9 +71,13 @@ def _workpiece(args, scenario):
     from lfdia_drake.mtm.task import load_task
     from lfdia_drake.robot.collision import CollisionModel
 
+    from lfdia_drake.apps.reproduce_job import check_relocated_workpiece
+
     task = load_task(args.task)
+    relocation = relocation_from_args(task, args)
+    check_relocated_workpiece(task, relocation, scenario)
     X_FT = CollisionModel(scenario).kinematics.tool_transform("tcp")
-    return workpiece_setup(task, relocation_from_args(task, args), X_FT)
+    return workpiece_setup(task, relocation, X_FT)
 
 
 def ur_sim_command(args) -> int:
