@@ -295,3 +295,168 @@ def test_a_saved_map_loads_and_reports_what_its_arrays_say(map_file, capsys):
     assert main(["hap-report", str(map_file), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["r_star_size"] == loaded.r_star_size == int((static_status(npz_arrays(map_file)) == 0).sum())
+
+
+# -- --gains, goals, demonstrations ----------------------------------------------------------------------------
+
+def test_a_gains_key_that_is_not_a_field_is_named(task_file, tmp_path, capsys):
+    gains = tmp_path / "gains.yaml"
+    gains.write_text("block:\n  lambda: [1, 1, 1, 0, 0, 0]\n")  # lam: (was a TypeError traceback)
+    refused(capsys, ["reproduce", task_file, "--scenario", "pick_place_example", "--gains", gains,
+                     "--out", tmp_path / "out"], "--gains", "gains.yaml", "'block'", "unknown field 'lambda'",
+            "lam")
+    gains.write_text("block: 3\n")
+    refused(capsys, ["reproduce", task_file, "--scenario", "pick_place_example", "--gains", gains,
+                     "--out", tmp_path / "out"], "--gains", "'block'", "expected a mapping")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("skill, key, fragment", [
+    (-1, "X_FGoal", "skills[5] ('reach').X_WGoal"),  # the final, world-frame skill: X_FGoal was ignored
+    (1, "X_WGoal", "skills[1] ('grasp').X_WGoal"),  # a workpiece-frame skill: X_WGoal was ignored
+])
+def test_a_goal_edited_in_one_frame_only_is_refused(task_file, tmp_path, capsys, skill, key, fragment):
+    def edit(d):
+        d["skills"][skill][key]["p_m"][2] += 0.05
+
+    path = edited_task(task_file, tmp_path, edit)
+    refused(capsys, ["rollout", path, "--out", tmp_path / "out"], "edited.json", fragment, "disagrees",
+            "by 50 mm", "edit both or neither")
+
+
+def _demo_rows():
+    import csv
+
+    return list(csv.reader(open(DEMO)))
+
+
+def _write_rows(path, rows):
+    import csv
+
+    with open(path, "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    return path
+
+
+def test_a_ten_second_tracking_gap_is_refused_unless_allowed(tmp_path, capsys):
+    rows = _demo_rows()
+    head, body = rows[0], rows[1:]
+    body = [[f"{float(r[0]) + 10.0:.6f}" if float(r[0]) > 12.0 else r[0], *r[1:]] for r in body]
+    demo = _write_rows(tmp_path / "gap.csv", [head, *body])
+    refused(capsys, ["learn", demo, "--out", tmp_path / "t.json"], "gap.csv", "no sample for 10 s after t = 12",
+            "MAX_TRACKING_GAP_S", "--allow-implausible")
+    assert not (tmp_path / "t.json").exists()
+    assert main(["--quiet", "learn", str(demo), "--out", str(tmp_path / "t.json"), "--allow-implausible"]) == 0
+    assert "no sample for 10 s" in capsys.readouterr().out  # printed as a warning when allowed
+
+
+def test_huge_demonstration_positions_are_refused_before_any_arithmetic(tmp_path, capsys, recwarn):
+    rows = _demo_rows()
+    head = rows[0]
+    j = head.index("device.x")
+    body = [[*r[:j], "1e308" if i % 2 else "-1e308", *r[j + 1:]] for i, r in enumerate(rows[1:])]
+    demo = _write_rows(tmp_path / "huge.csv", [head, *body])
+    refused(capsys, ["learn", demo, "--out", tmp_path / "t.json"], "huge.csv", "row 1", "'device.x'",
+            "-1e+308", "MAX_FILE_POSITION")
+    refused(capsys, ["inspect-demo", demo], "huge.csv", "MAX_FILE_POSITION")
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_rollout_start_and_goal_are_bounded(task_file, tmp_path, capsys):
+    refused(capsys, ["rollout", task_file, "--start", "1e300,0,0", "--out", tmp_path / "o"], "--start",
+            "MAX_POSITION_M")
+    refused(capsys, ["rollout", task_file, "--goal", "0,1e300,0", "--out", tmp_path / "o"], "--goal",
+            "MAX_POSITION_M")
+
+
+@pytest.mark.parametrize("value", ["1\n", "a\n", "ok\nsecond line"])
+def test_check_id_refuses_a_trailing_newline(value):
+    from lfdia_drake.guidance.operator import check_id
+
+    with pytest.raises(InputError, match="series ID"):
+        check_id("series", value)
+    assert check_id("series", value.split("\n")[0]) == value.split("\n")[0]
+
+
+# -- the stand-in ----------------------------------------------------------------------------------------------
+
+def _dashboard(admin):
+    """serve_dashboard on one end of a socket pair (no port); the test talks on the other."""
+    import socket
+    import threading
+    import types
+
+    from lfdia_drake.apps.ur_sim_servers import serve_dashboard
+
+    sim = types.SimpleNamespace(lock=threading.Lock(), controller=None, dashboard=None, admin=admin)
+    ours, theirs = socket.socketpair()
+    ours.settimeout(20)
+    thread = threading.Thread(target=serve_dashboard, args=(sim, theirs), daemon=True)
+    thread.start()
+    reader = ours.makefile("rb")
+    reader.readline()  # the welcome line
+    return ours, reader, thread
+
+
+def test_a_bad_stall_gets_an_error_line_and_the_connection_stays():
+    import threading
+    import types
+
+    from lfdia_drake.apps.ur_sim import UrSim
+
+    fake = types.SimpleNamespace(lock=threading.Lock(), controller=None, stall_until=0.0)
+    sock, reader, thread = _dashboard(lambda cmd: UrSim.admin(fake, cmd))
+    try:
+        for command in (b"lfdia stall abc", b"lfdia stall -1", b"lfdia stall nan", b"lfdia unplug"):
+            sock.sendall(command + b"\n")
+            line = reader.readline().decode()
+            assert line.startswith("error: lfdia ") and "needs seconds" in line, line
+        sock.sendall(b"lfdia stall 0.5\n")
+        assert reader.readline().decode().strip() == "stalling 0.5 s"  # the connection thread survived
+        assert fake.stall_until > 0
+    finally:
+        reader.close()
+        sock.close()
+    thread.join(10)
+    assert not thread.is_alive()
+
+
+def test_an_over_long_dashboard_line_closes_the_connection():
+    from lfdia_drake.apps.ur_sim_servers import MAX_DASHBOARD_LINE
+
+    sock, reader, thread = _dashboard(lambda cmd: "ok")
+    try:
+        sock.sendall(b"x" * (MAX_DASHBOARD_LINE + 1))  # no newline: never a complete line
+        line = reader.readline().decode()
+        assert "longer than" in line and "MAX_DASHBOARD_LINE" in line
+        assert reader.readline() == b""  # closed by the stand-in
+    finally:
+        reader.close()
+        sock.close()
+    thread.join(10)
+    assert not thread.is_alive()
+
+
+def test_a_workpiece_inside_the_block_is_refused(task_file, tmp_path, capsys):
+    # pick_place_example's block: a 10 x 10 x 12 cm box centred at (0.50, -0.045, 0.06)
+    for argv in (["reproduce", task_file, "--scenario", "pick_place_example", "--out", tmp_path / "out"],
+                 ["ur-sim", "--scenario", "pick_place_example", "--task", task_file, "--host", "127.0.0.93"]):
+        refused(capsys, [*argv, "--workpiece", "0.5,-0.045,0.04,0"], "--workpiece", "penetrate 'block'",
+                "pick_place_example")
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_workpiece_check_separates_along_the_objects_axes():
+    from lfdia_drake.diagrams.station import DICE_EDGE_M, check_workpiece_clear
+    from lfdia_drake.robot.scenario import DynamicObject, Scenario
+
+    s = Scenario(name="s", dynamic_objects=[DynamicObject(name="b", size=[0.1, 0.1, 0.1])])
+    up = np.array([1.0, 0.0, 0.0, 0.0])
+    touching = 0.05 + DICE_EDGE_M / 2  # faces in contact: not penetration
+    check_workpiece_clear((np.array([touching, 0.0, 0.0]), up), s)
+    with pytest.raises(InputError, match="by 10 mm"):
+        check_workpiece_clear((np.array([touching - 0.01, 0.0, 0.0]), up), s)
+    # turned 45 deg about z the dice reaches DICE_EDGE_M / sqrt(2) along x: now it penetrates
+    turned = np.array([np.cos(np.pi / 8), 0.0, 0.0, np.sin(np.pi / 8)])
+    with pytest.raises(InputError, match="penetrate 'b'"):
+        check_workpiece_clear((np.array([touching + 0.01, 0.0, 0.0]), turned), s)
