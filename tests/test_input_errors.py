@@ -460,3 +460,11 @@ def test_the_workpiece_check_separates_along_the_objects_axes():
     turned = np.array([np.cos(np.pi / 8), 0.0, 0.0, np.sin(np.pi / 8)])
     with pytest.raises(InputError, match="penetrate 'b'"):
         check_workpiece_clear((np.array([touching + 0.01, 0.0, 0.0]), turned), s)
+
+
+def test_rollout_steps_and_fit_stiffness_have_named_limits(task_file, tmp_path, capsys):
+    refused(capsys, ["rollout", task_file, "--dt", "1e-9", "--out", tmp_path / "o"], "dt = 1e-09",
+            "MAX_ROLLOUT_STEPS")  # was an allocation of 1.6 GiB per array
+    refused(capsys, ["learn", DEMO, "--segmentation", "none", "--stiffness", "1e12", "--out", tmp_path / "c.json"],
+            "stiffness", "MAX_STIFFNESS", "1000000000000.0")
+    assert not list(tmp_path.iterdir())

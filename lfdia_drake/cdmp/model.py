@@ -30,7 +30,7 @@ from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp.differentiation import derivatives
 from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT, MAX_BASIS, RbfBasis, check_positive, fit_weights_lstsq, fit_weights_lwr
 from lfdia_drake.common.errors import InputError, LfdiaWarning
-from lfdia_drake.common.values import gain6
+from lfdia_drake.common.values import MAX_DAMPING, MAX_STIFFNESS, gain6
 from lfdia_drake.cdmp.rollout import rollout as _rollout
 from lfdia_drake.cdmp.state import DmpState, Rollout, angular_velocity  # noqa: F401  (re-exported)
 
@@ -91,8 +91,9 @@ class CartesianDmp:
     def __init__(self, *, basis, weights, stiffness, damping, tau, p_start, q_start, p_goal, q_goal, info=None):
         self.basis = basis
         self.weights = np.asarray(weights, dtype=float)
-        self.stiffness = gain6(stiffness, name="stiffness", positive=True)
-        self.damping = gain6(damping, name="damping", positive=True)
+        self.stiffness = gain6(stiffness, name="stiffness", positive=True, maximum=MAX_STIFFNESS,
+                               limit="MAX_STIFFNESS")
+        self.damping = gain6(damping, name="damping", positive=True, maximum=MAX_DAMPING, limit="MAX_DAMPING")
         self.tau = check_positive(tau, name="tau")
         self.p_start = np.asarray(p_start, float).copy()
         self.p_goal = np.asarray(p_goal, float).copy()
@@ -164,8 +165,9 @@ class CartesianDmp:
             raise InputError(f"need at least 4 samples to fit a CDMP; got {len(t)}")
         if weights_method not in WEIGHT_METHODS:
             raise InputError(f"weights_method must be one of {WEIGHT_METHODS}; got {weights_method!r}")
-        K = gain6(stiffness, name="stiffness", positive=True)
-        D = 2.0 * np.sqrt(K) if damping is None else gain6(damping, name="damping", positive=True)
+        K = gain6(stiffness, name="stiffness", positive=True, maximum=MAX_STIFFNESS, limit="MAX_STIFFNESS")
+        D = 2.0 * np.sqrt(K) if damping is None else gain6(damping, name="damping", positive=True,
+                                                           maximum=MAX_DAMPING, limit="MAX_DAMPING")
         tau = float(t[-1] - t[0])
         p_goal, q_goal = positions[-1], quaternions[-1]
         y = np.hstack([positions - p_goal, rot.orientation_error(q_goal, quaternions)])

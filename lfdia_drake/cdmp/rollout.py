@@ -27,6 +27,10 @@ from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp.state import DmpState, Rollout, angular_velocity
 from lfdia_drake.cdmp.basis import check_positive, euler_phase
 from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.values import MAX_DURATION_S
+
+#: Most steps of one rollout (an hour at 2 ms is 1.8e6).
+MAX_ROLLOUT_STEPS = 2_000_000
 
 METHODS = ("rk4", "euler")
 
@@ -39,6 +43,12 @@ def _resolve(dmp, tau, p_start, q_start, p_goal, q_goal, duration, dt):
     p_goal = dmp.p_goal if p_goal is None else _vec3(p_goal, "p_goal")
     q_start = dmp.q_start if q_start is None else _unit(q_start, "q_start")
     q_goal = dmp.q_goal if q_goal is None else _unit(q_goal, "q_goal")
+    for name, v in (("tau", tau), ("duration", duration)):
+        if v > MAX_DURATION_S:
+            raise InputError(f"{name} = {v:g} s is more than {MAX_DURATION_S:g} s (MAX_DURATION_S)")
+    if duration / dt > MAX_ROLLOUT_STEPS:  # refused before the arrays are allocated (1e9 steps ask 45 GiB)
+        raise InputError(f"duration {duration:g} s at dt = {dt:g} s is {duration / dt:.3g} steps, more than "
+                         f"MAX_ROLLOUT_STEPS = {MAX_ROLLOUT_STEPS:g}; use a larger dt")
     n_steps = max(1, int(round(duration / dt)))
     return tau, dt, n_steps, p_start, q_start, p_goal, q_goal
 

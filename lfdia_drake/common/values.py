@@ -18,12 +18,12 @@ def check_positive(value, *, name: str) -> float:
     return v
 
 
-def gain6(value, *, name: str, positive: bool) -> np.ndarray:
+def gain6(value, *, name: str, positive: bool, maximum: float | None = None, limit: str = "") -> np.ndarray:
     """A per-dimension gain (6,) (3 translational, then 3 rotational) from a
     scalar, a (translation, rotation) pair or 6 values.
 
     InputError naming ``name`` unless every value is finite and > 0
-    (``positive``) or >= 0.
+    (``positive``) or >= 0, and at most ``maximum`` if given (``limit`` names the constant).
     """
     try:
         arr = np.asarray(value, dtype=float)
@@ -36,6 +36,8 @@ def gain6(value, *, name: str, positive: bool) -> np.ndarray:
     bound = "> 0" if positive else ">= 0"
     if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0 if positive else arr < 0):
         raise InputError(f"{name} must be {bound} as a scalar, (translation, rotation) or 6 values; got {show(value)}")
+    if maximum is not None and np.any(arr > maximum):
+        raise InputError(f"{name} must be at most {maximum:g}{f' ({limit})' if limit else ''}; got {show(value)}")
     return arr.copy()
 
 
