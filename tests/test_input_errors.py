@@ -105,6 +105,12 @@ def test_workpiece_values_are_checked_with_a_bound_naming_the_flag(task_file, tm
     assert "p_start" not in line and "1e+308" in line
 
 
+@pytest.mark.parametrize("value, fragment", [("1e308,0,0.04,0", "--workpiece x,y,z"),
+                                             ("0.5,0,0.04,1e308", "--workpiece yaw")])
+def test_generate_demo_workpiece_is_bounded_by_the_flag(tmp_path, capsys, value, fragment):
+    refused(capsys, ["generate-demo", "--workpiece", value, "--out", tmp_path / "d.csv"], fragment, "1e+308")
+
+
 def test_generate_demo_rate_and_speed_have_named_limits(tmp_path, capsys):
     refused(capsys, ["generate-demo", "--rate", "1e7", "--out", tmp_path / "d.csv"], "rate", "MAX_RATE_HZ")
     refused(capsys, ["generate-demo", "--speed", "1e-9", "--out", tmp_path / "d.csv"], "speed", "MAX_SPEED_FACTOR")
@@ -250,7 +256,8 @@ def test_an_edited_array_is_named_by_its_digest(map_file, tmp_path, capsys):
 
 @pytest.mark.parametrize("edit, fragment", [
     # status set to 'reproducible' everywhere, digests recomputed: the status follows from the other arrays
-    (lambda a, m: a["status"].__setitem__(slice(None), 0), "array 'status' disagrees with n_ik, free and the subspaces"),
+    (lambda a, m: a["status"].__setitem__(slice(None), 0),
+     "array 'status' disagrees with n_ik, free and the subspaces"),
     (lambda a, m: a.__setitem__("status", a["status"][:1]), "array 'status' has shape (1,)"),  # was '8190.0 %'
     (lambda a, m: a.__setitem__("branches", np.zeros((20000, 8, 6))), "array 'branches' has shape (20000, 8, 6)"),
     (lambda a, m: m.__setitem__("roots", m["roots"] + [5, 6]), "meta.roots has 3 entries for 1 subspace(s)"),

@@ -51,7 +51,11 @@ def _placement(text, option: str, z_expected: float, what: str):
     from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.common.errors import InputError
 
+    from lfdia_drake.common.values import MAX_YAW_DEG, check_in_range, check_position
+
     x, y, z, yaw = parse_vector(text, n=4, name=option)
+    check_position([x, y, z], name=f"{option} x,y,z")
+    check_in_range(yaw, name=f"{option} yaw", low=-MAX_YAW_DEG, high=MAX_YAW_DEG, unit="deg", limit="MAX_YAW_DEG")
     if abs(z - z_expected) > 1e-3:
         raise InputError(f"{option} {text}: z = {z:g} m, but the {what} rests at z = {z_expected:g} m "
                          f"(table height + its offset)")
