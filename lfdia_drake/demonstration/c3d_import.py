@@ -19,8 +19,6 @@ read with the ``ezc3d`` package.
 from __future__ import annotations
 
 import dataclasses
-import os
-import stat
 
 import numpy as np
 
@@ -44,12 +42,12 @@ class GripperSource:
 
 
 def _read(path):
+    from lfdia_drake.common.inputs import check_input_file
+
     try:
-        st = os.stat(path)
+        check_input_file(path, what="C3D file", limit=MAX_FILE_BYTES, error=DemonstrationError)
     except FileNotFoundError:
         raise DemonstrationError("file not found", path=path) from None
-    if not stat.S_ISREG(st.st_mode) or st.st_size > MAX_FILE_BYTES:
-        raise DemonstrationError("not a regular file of at most 2 GiB", path=path)
     import ezc3d
 
     try:

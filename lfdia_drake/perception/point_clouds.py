@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import os
-import stat
 from pathlib import Path
 
 import numpy as np
@@ -92,16 +90,12 @@ def read_point_cloud(path) -> PointCloud:
 
 
 def _read_bounded(path: Path) -> bytes:
+    from lfdia_drake.common.inputs import read_input_bytes
+
     try:
-        st = os.stat(path)
+        return read_input_bytes(path, what="point cloud", limit=MAX_FILE_BYTES, error=PointCloudError)
     except FileNotFoundError:
         raise PointCloudError(f"{path}: file not found") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise PointCloudError(f"{path}: not a regular file")
-    if st.st_size > MAX_FILE_BYTES:
-        raise PointCloudError(f"{path}: {st.st_size} bytes, above the limit of {MAX_FILE_BYTES}")
-    with open(path, "rb") as f:
-        return f.read(MAX_FILE_BYTES + 1)
 
 
 def _header_lines(path: Path, data: bytes, end_marker: bytes, first: bytes | None):

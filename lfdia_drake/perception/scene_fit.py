@@ -162,12 +162,13 @@ def read_shapes(path) -> list:
     """The ``superquadrics`` entries (dicts in the scenario's format) of a file :func:`write_shapes` wrote."""
     from lfdia_drake.common.atomic_io import check_schema
 
+    from lfdia_drake.common.inputs import read_input_text
+
     try:
-        with open(path, encoding="utf-8") as f:
-            doc = yaml.safe_load(f)
+        doc = yaml.safe_load(read_input_text(path, what="--scene-from", error=SchemaError))
     except FileNotFoundError:
         raise PointCloudError(f"{path}: file not found") from None
-    except yaml.YAMLError as exc:
+    except (UnicodeDecodeError, yaml.YAMLError) as exc:
         raise SchemaError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from None
     check_schema(doc, schema=SCHEMA["name"], where=str(path))
     entries = doc.get("superquadrics")
