@@ -54,17 +54,23 @@ class Reproduction:
 
 @contextmanager
 def simulation_progress(desc: str = "closed loop"):
-    """A callback ``(t_s, max_time_s)`` driving a progress bar of simulated
-    seconds (shown on a terminal only, see :mod:`lfdia_drake.common.progress`)."""
+    """A callback ``(t_s, expected_s)`` driving a progress bar of simulated
+    seconds, ``12.3/33.7 sim s`` (a bar on a terminal, a line every 30 s in a
+    log, see :mod:`lfdia_drake.common.progress`). ``expected_s`` is the
+    run's expected length; a run that goes on longer stretches the total."""
     from lfdia_drake.common.progress import bar
 
-    state = {"bar": None, "t": 0.0}
+    state = {"bar": None}
 
-    def update(t, t_max):
+    def update(t, expected):
         if state["bar"] is None:
-            state["bar"] = bar(total=round(t_max, 1), desc=desc, unit="sim s")
-        state["bar"].update(round(t - state["t"], 2))
-        state["t"] = t
+            state["bar"] = bar(total=round(expected, 1), desc=desc, unit="sim s", decimals=1)
+        b = state["bar"]
+        if t > b.total:
+            b.total = round(t, 1)
+        # the count set, not accumulated: a sum of rounded steps drifts (0.48000000000000015)
+        b.n = round(t, 2)
+        b.refresh()
 
     try:
         yield update
@@ -158,6 +164,17 @@ def _difference(ref, run) -> list:
     return out
 
 
+def check_relocated_workpiece(task, relocation, scenario) -> None:
+    """InputError when the simulated dice would start inside one of the scenario's objects."""
+    from lfdia_drake.diagrams.station import check_workpiece_clear
+
+    X_WW = (relocation or Relocation()).workpiece or task.objects.get("workpiece")
+    if X_WW is not None:
+        moved = relocation is not None and relocation.workpiece is not None
+        check_workpiece_clear(X_WW, scenario, what="--workpiece: the workpiece" if moved else
+                              "the task's demonstrated workpiece")
+
+
 def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=None,
                      relocation: Relocation = Relocation(), field=None, scenes=(), skill_scenes=None,
                      hap_map=None, record: bool = False, demo=None, progress=None, workpiece=None,
@@ -174,11 +191,15 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     from lfdia_drake.diagrams.closed_loop_plan import numpy_couplings, plan_task
     from lfdia_drake.diagrams.verification import verify_run
     from lfdia_drake.mtm.output import write_task_outputs
+    from lfdia_drake.common import progress as phases
     from lfdia_drake.robot.collision import CollisionModel
 
+    if workpiece is not False:
+        check_relocated_workpiece(task, relocation, scenario)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     skill_scenes = dict(skill_scenes or {})
+    phases.phase(f"reproducing the {len(task.skills)} skills in NumPy (the closed loop's reference)")
     model = CollisionModel(scenario)
     t0 = time.perf_counter()
     couplings = numpy_couplings(field, list(scenes), skill_scenes) if skill_scenes else None
@@ -187,6 +208,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     if workpiece is None:
         workpiece = all(n in task.objects for n in ("workpiece", "assembly_point")) and \
             any(g.action == "close" for s in task.skills for g in s.gripper)
+    phases.phase("planning the skills on the UR5e and building the closed-loop Diagram")
     plan = plan_task(task, taus=[s.tau_s for s in ref.skills], relocation=relocation, field=field,
                      scenes=scenes, skill_scenes=skill_scenes, X_FT=model.kinematics.tool_transform("tcp"),
                      workpiece=workpiece, open_width_m=scenario.initial_gripper_opening)
@@ -194,11 +216,12 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     if record:
         from lfdia_drake.diagrams.meshcat_tools import frame_bench, start_meshcat
 
-        meshcat = start_meshcat()
+        meshcat = start_meshcat(announce=False)  # it only records replay.html; its URL dies with the job
         frame_bench(meshcat)
     run = simulate_closed_loop(plan, scenario, kinematics=model.kinematics, period=CONTROL_PERIOD_S,
                                plant_time_step=plant_time_step, meshcat=meshcat,
                                html_path=out / "replay.html" if record else None, progress=progress)
+    phases.phase("verifying the run from the plant and writing the outputs")
     verification = verify_run(run, plan, task, model, hap_map=hap_map)
     rollout = closed_loop_rollout(task, run, plan, ref.mode)
     report = write_task_outputs(out, task, rollout, relocation=relocation, demo=demo)
@@ -221,24 +244,76 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
 
 
 def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,
-                rtde_config=None) -> tuple:
-    """Play the closed-loop reproduction ``result`` on the UR arm at ``robot_ip``.
+                rtde_config=None, acceptance=None, controller: dict | None = None) -> tuple:
+    """Play the closed-loop reproduction ``result`` on the UR arm at ``robot_ip``; judge what the arm did.
 
     :func:`~lfdia_drake.diagrams.hardware_reproduction.run_on_rtde` moves
-    only when ``result``'s verification accepted the run and ``confirmed``;
-    its figures (stop reason, ticks, tick cost and jitter, measured tool
-    tracking error in m and rad) are added to the report under
-    ``hardware`` and ``out_dir/report.json`` is rewritten. Returns
-    ``(hardware dict, StationRun)``.
+    only when ``result``'s verification accepted the run and ``confirmed``.
+    Its figures (stop reason, ticks, tick cost and jitter, measured tool
+    tracking error in m and rad) and the arm run's own verification
+    (:func:`~lfdia_drake.diagrams.hardware_verification.verify_arm_run`
+    with ``acceptance``; against the stand-in ``lfdia ur-sim`` also where its
+    simulated workpiece ended) go into ``out_dir/report.json`` under
+    ``hardware``, added to the report already there (the simulated run's,
+    kept whatever happens on the arm). A run that could not start, or was
+    interrupted (Ctrl-C, SIGTERM, SIGHUP: the arm is stopped first), is
+    written with its reason, then the error is raised again. ``controller``
+    (what :func:`~lfdia_drake.hardware.connection.probe_arm` found) goes
+    into ``hardware.controller``. Returns ``(hardware dict, StationRun)``.
     """
+    from lfdia_drake.common.errors import HardwareError
+    from lfdia_drake.diagrams.hardware_loop import interrupt_detail
     from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
 
     v, r = result.report["verification"], result.rollout
-    station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=robot_ip,
-                                  verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
-                                  confirmed=confirmed, gripper=r.gripper, rtde_config=rtde_config)
+    try:
+        station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=robot_ip,
+                                      verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
+                                      confirmed=confirmed, gripper=r.gripper, rtde_config=rtde_config)
+    except (HardwareError, KeyboardInterrupt) as exc:
+        reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else "not started"
+        detail = interrupt_detail(exc) + " before streaming" if isinstance(exc, KeyboardInterrupt) else str(exc)
+        _write_hardware(out_dir, result.report, {
+            "robot_ip": robot_ip, "controller": controller, "stop_reason": reason, "detail": detail, "ticks": 0,
+            "verification": {"accepted": False, "refused_because": [f"{reason}: {detail}"]}})
+        raise
     dp, dq = station_run.tracking_error()
-    hardware = dict(hw.summary(), robot_ip=robot_ip, max_tool_position_error_m=dp, max_tool_orientation_error_rad=dq)
-    result.report["hardware"] = hardware
-    write_json(Path(out_dir) / "report.json", result.report)
+    hardware = dict(hw.summary(), robot_ip=robot_ip, controller=controller, max_tool_position_error_m=dp,
+                    max_tool_orientation_error_rad=dq)
+    hardware["verification"] = _verify_on_arm(result, scenario, station_run, hw, robot_ip, acceptance)
+    _write_hardware(out_dir, result.report, hardware)
+    if hw.interrupt is not None:
+        raise hw.interrupt
     return hardware, station_run
+
+
+def _verify_on_arm(result, scenario, station_run, hw, robot_ip, acceptance) -> dict:
+    """:func:`verify_arm_run` of the arm run; the workpiece is read from the stand-in when it simulates one."""
+    from lfdia_drake.common.errors import HardwareError
+    from lfdia_drake.diagrams.hardware_verification import verify_arm_run
+    from lfdia_drake.hardware.connection import stand_in_state
+
+    workpiece = None
+    if hw.interrupt is None:
+        try:
+            state = stand_in_state(robot_ip)
+        except HardwareError:
+            state = None
+        workpiece = None if state is None else state.get("workpiece")
+    r = result.rollout
+    return verify_arm_run(station_run, hw, planned_t=r.t - r.t[0], planned_gripper=r.gripper,
+                          open_width_m=scenario.initial_gripper_opening, acceptance=acceptance, workpiece=workpiece)
+
+
+def _write_hardware(out_dir, report: dict, hardware: dict) -> None:
+    """Add ``hardware`` to ``out_dir/report.json`` (the completed report when it is there, else ``report``)."""
+    import json
+
+    path = Path(out_dir) / "report.json"
+    try:
+        on_disk = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        on_disk = None
+    base = on_disk if isinstance(on_disk, dict) and "schema" in on_disk else report
+    base["hardware"] = report["hardware"] = hardware
+    write_json(path, base)

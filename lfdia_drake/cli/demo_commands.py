@@ -6,8 +6,6 @@ import argparse
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -51,7 +49,11 @@ def _placement(text, option: str, z_expected: float, what: str):
     from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.common.errors import InputError
 
+    from lfdia_drake.common.values import MAX_YAW_DEG, check_in_range, check_position
+
     x, y, z, yaw = parse_vector(text, n=4, name=option)
+    check_position([x, y, z], name=f"{option} x,y,z")
+    check_in_range(yaw, name=f"{option} yaw", low=-MAX_YAW_DEG, high=MAX_YAW_DEG, unit="deg", limit="MAX_YAW_DEG")
     if abs(z - z_expected) > 1e-3:
         raise InputError(f"{option} {text}: z = {z:g} m, but the {what} rests at z = {z_expected:g} m "
                          f"(table height + its offset)")
@@ -60,6 +62,8 @@ def _placement(text, option: str, z_expected: float, what: str):
 
 def params_from_args(args: argparse.Namespace):
     """:class:`~lfdia_drake.demonstration.synthetic.generator.SyntheticParams` of ``generate-demo`` arguments."""
+    import numpy as np
+
     from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.demonstration.synthetic.generator import SyntheticParams
     from lfdia_drake.demonstration.synthetic.plan import DICE_EDGE, JIG_FLOOR
@@ -107,6 +111,8 @@ def cmd_generate(args) -> int:
 
 
 def _closed_spans(t, gripper):
+    import numpy as np
+
     closed = np.concatenate([[False], gripper >= 0.5, [False]])
     edges = np.flatnonzero(np.diff(closed.astype(int)))
     return [(t[a], t[b - 1]) for a, b in zip(edges[::2], edges[1::2])]
@@ -114,6 +120,8 @@ def _closed_spans(t, gripper):
 
 def describe(demo, caught=()) -> str:
     """Human-readable summary of a demonstration (used by ``inspect-demo``)."""
+    import numpy as np
+
     from lfdia_drake.common import rotations
 
     lines = [f"source:   {demo.source}",

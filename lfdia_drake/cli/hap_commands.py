@@ -25,6 +25,12 @@ def register(subparsers) -> None:
     p.add_argument("--c-max", type=float, help="cost of an unreached pose (default 5.0)")
     p.add_argument("--zeta", type=float, help="root distance bound of later subspaces, rad (default 6.0)")
     p.add_argument("--seed", type=int, help="seed of the root draws (default 0)")
+    p.add_argument("--clearance-margin", type=float, metavar="M",
+                   help="a configuration closer than this to the scene (signed distance, m) counts as in "
+                        "collision (default 0.005; 0 = contact only)")
+    p.add_argument("--eps-scope", choices=["same-orientation", "tree"],
+                   help="neighbour pairs eps bounds: every same-orientation pair within the ball (default) "
+                        "or the spanning-tree edges only (the HAP reference implementation)")
     p.add_argument("--ik", choices=["closed-form", "drake"], default="closed-form",
                    help="IK of the per-pose stage: the UR5e's closed form (default) or Drake InverseKinematics "
                         "seeded from neighbouring poses (robots without a closed form; about 100x slower)")
@@ -42,7 +48,7 @@ def resolve_scenario(arg: str):
     from lfdia_drake.robot.scenario import load_builtin_scenario, load_scenario
 
     path = Path(arg)
-    if path.suffix in (".yaml", ".yml") or path.is_file():
+    if path.suffix in (".yaml", ".yml") or path.exists():  # exists: a FIFO is refused by the loader
         return load_scenario(path)
     return load_builtin_scenario(arg)
 
@@ -55,8 +61,19 @@ def _parameters(args, scenario):
     base = parameters_of(scenario)
     over = {"eps_rad": args.eps, "ball_radius_m": args.ball_radius, "interpolation_step_rad": args.step,
             "n_subspaces": args.subspaces, "n_roots": args.roots, "c_max": args.c_max, "zeta": args.zeta,
-            "seed": args.seed}
-    return dataclasses.replace(base, **{k: v for k, v in over.items() if v is not None})
+            "seed": args.seed, "clearance_margin_m": args.clearance_margin,
+            "eps_scope": None if args.eps_scope is None else args.eps_scope.replace("-", "_")}
+    from lfdia_drake.common.errors import InputError
+
+    flags = {"eps_rad": "--eps", "ball_radius_m": "--ball-radius", "interpolation_step_rad": "--step",
+             "n_subspaces": "--subspaces", "n_roots": "--roots", "c_max": "--c-max", "zeta": "--zeta",
+             "seed": "--seed", "clearance_margin_m": "--clearance-margin", "eps_scope": "--eps-scope"}
+    given = {k: v for k, v in over.items() if v is not None}
+    try:
+        return dataclasses.replace(base, **given)
+    except InputError as exc:
+        named = [flags[k] for k in given if k in str(exc)]
+        raise InputError(f"{named[0]}: {exc}" if named else str(exc)) from None
 
 
 def cmd_hap(args) -> int:
