@@ -41,18 +41,21 @@ TRACKABLE = ("workpiece", "assembly_point")
 
 
 def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 0.01, log_period: float = 0.01,
-                      meshcat=None, collision=None, tracked=()):
+                      meshcat=None, collision=None, tracked=(), reference=None):
     """The Diagram and a dict of its parts (``station``, ``sequencer``,
     ``cdmp``, ``coupling`` or None, ``motion_generator``, the logs).
 
     ``tracked``: names in :data:`TRACKABLE` whose poses become exported
     inputs ``<name>_pose`` (7: p, q); goals in those frames follow them.
+    ``reference``: the MotionGenerator's branch reference (e.g. R*'s
+    configurations, :func:`lfdia_drake.apps.reproduce_job.r_star_reference`).
     """
     b = DiagramBuilder()
     station = b.AddNamedSystem("station", MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece))
     seq, cdmp, coupling = add_skill_controller(b, plan, period=period)
     mg = b.AddNamedSystem("motion_generator", MotionGenerator(kinematics, q_initial=q_initial, frame="tcp",
-                                                              period=period, collision=collision, interpolate=True))
+                                                              period=period, collision=collision, interpolate=True,
+                                                              reference=reference))
     b.Connect(cdmp.GetOutputPort("pose"), mg.GetInputPort("pose"))
     b.Connect(station.GetOutputPort("ur5e.position_measured"), mg.GetInputPort("position_measured"))
     b.Connect(mg.GetOutputPort("position"), station.GetInputPort("ur5e.position"))
@@ -133,7 +136,7 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
                          plant_time_step: float | None = None,
                          log_period: float = 0.01, chunk_s: float = 0.02, settle_s: float = 1.0,
                          max_time_s: float | None = None, meshcat=None, html_path=None, collision=None,
-                         tracked=None, progress=None) -> ClosedLoopRun:
+                         tracked=None, progress=None, reference=None) -> ClosedLoopRun:
     """Run ``plan`` on the simulated station; see the module docstring.
 
     ``tracked``: optional callable ``t -> {name: (p, q)}`` giving tracked
@@ -144,6 +147,8 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     ``period`` (s): control period of sequencer, CDMP, coupling and motion
     generator (0.01: the NumPy reproduction's dt; use 0.002 for RTDE).
     ``plant_time_step`` (s): overrides the scenario's station step.
+    ``reference``: the MotionGenerator's branch reference ``(X_WT, q) -> q_ref``
+    (TCP poses); the start configuration is then the branch nearest to it.
     """
     if plant_time_step is not None:
         scenario = dataclasses.replace(scenario, plant_time_step=float(plant_time_step))
@@ -151,11 +156,14 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
         from lfdia_drake.robot.collision import CollisionModel
 
         kinematics = CollisionModel(scenario).kinematics
+    if q_near is None and reference is not None:
+        q_near = reference(rot.to_rigid_transform(*plan.start_pose), None)
     q_near = scenario.initial_position if q_near is None else q_near
     q0 = start_configuration(kinematics, *plan.start_pose, frame="tcp", q_near=q_near)
     names = tuple(sorted(tracked(0.0))) if tracked is not None else ()
     diagram, parts = build_closed_loop(plan, scenario, kinematics, q_initial=q0, period=period,
-                                       log_period=log_period, meshcat=meshcat, collision=collision, tracked=names)
+                                       log_period=log_period, meshcat=meshcat, collision=collision, tracked=names,
+                                       reference=reference)
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     latch = initialize(diagram, parts, plan, scenario, kinematics, q0, root)

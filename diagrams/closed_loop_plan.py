@@ -42,6 +42,11 @@ class ClosedLoopPlan:
     scenes: list = dc_field(default_factory=list)
     workpiece: WorkpieceSetup | None = None
     settings: SequencerSettings = SequencerSettings()
+    #: The HAP map's complement of R* as obstacles (thesis 6.4): a second PotentialField on its
+    #: own end-effector (Table B.5's shape "for voxels") and one CouplingScene per entry of
+    #: ``scenes`` (same index, the sequencer's ``scene``), summed with the main coupling.
+    voxel_field: object = None
+    voxel_scenes: list = dc_field(default_factory=list)
 
     @property
     def names(self) -> list:
@@ -53,7 +58,7 @@ class ClosedLoopPlan:
 
 def plan_task(task, *, taus, relocation: Relocation = Relocation(), field=None, scenes=(), skill_scenes=None,
               settings: SequencerSettings = SequencerSettings(), X_FT=None, workpiece: bool = False,
-              open_width_m: float | None = None) -> ClosedLoopPlan:
+              open_width_m: float | None = None, voxels=None) -> ClosedLoopPlan:
     """The closed-loop plan of ``task``.
 
     Parameters
@@ -69,6 +74,8 @@ def plan_task(task, *, taus, relocation: Relocation = Relocation(), field=None, 
     workpiece : simulate the dice (at the relocated workpiece pose) and the
         jig (at the relocated assembly point); the grasp pose of the dice in
         the gripper is the one of the skill that closes the gripper.
+    voxels : :class:`lfdia_drake.apps.reproduce_job.VoxelCoupling` (``field``, ``scenes`` aligned
+        with ``scenes``) or None.
     """
     taus = np.asarray(taus, float)
     if taus.shape != (len(task.skills),) or np.any(~np.isfinite(taus)) or np.any(taus <= 0):
@@ -80,6 +87,8 @@ def plan_task(task, *, taus, relocation: Relocation = Relocation(), field=None, 
             raise InputError(f"skill_scenes[{k}] = {j}: only {len(scenes)} scene(s)")
     if skill_scenes and field is None:
         raise InputError("skill_scenes given without a field")
+    if voxels is not None and len(voxels.scenes) != len(scenes):
+        raise InputError(f"voxels: {len(voxels.scenes)} voxel scene(s) for {len(scenes)} scene(s)")
     if open_width_m is not None:
         settings = SequencerSettings(**{**settings.__dict__, "open_width_m": open_width_m})
     goals = task.goals(relocation)
@@ -91,7 +100,9 @@ def plan_task(task, *, taus, relocation: Relocation = Relocation(), field=None, 
     setup = workpiece_setup(task, relocation, X_FT) if workpiece else None
     return ClosedLoopPlan(steps=steps, dmps=[s.dmp for s in task.skills], start_pose=task.start_pose(relocation),
                           gripper_initial=task.gripper_initial, field=field, scenes=scenes,
-                          workpiece=setup, settings=settings)
+                          workpiece=setup, settings=settings,
+                          voxel_field=None if voxels is None else voxels.field,
+                          voxel_scenes=[] if voxels is None else list(voxels.scenes))
 
 
 def workpiece_setup(task, relocation, X_FT) -> WorkpieceSetup:
@@ -130,7 +141,22 @@ def scene_field(field, scene):
     return PotentialField(scene.end_effector or field.end_effector, shapes, d_min=field.d_min)
 
 
-def numpy_couplings(plan_field, scenes, skill_scenes) -> dict:
-    """``{skill index: coupling callable}`` of the NumPy reproduction for the same scenes."""
+def numpy_couplings(plan_field, scenes, skill_scenes, voxels=None) -> dict:
+    """``{skill index: coupling callable}`` of the NumPy reproduction for the same scenes
+    (with ``voxels``, a VoxelCoupling, its term added where its scene enables shapes)."""
     fields = {j: scene_field(plan_field, scenes[j]) for j in set(skill_scenes.values())}
-    return {k: fields[j].coupling() for k, j in skill_scenes.items()}
+    out = {k: fields[j].coupling() for k, j in skill_scenes.items()}
+    if voxels is None:
+        return out
+    for k, j in skill_scenes.items():
+        if voxels.scenes[j].enabled:
+            out[k] = _summed(out[k], scene_field(voxels.field, voxels.scenes[j]).coupling())
+    return out
+
+
+def _summed(a, b):
+    def couple(state):
+        (acc_a, vel_a), (acc_b, vel_b) = a(state), b(state)
+        return acc_a + acc_b, vel_a + vel_b
+
+    return couple

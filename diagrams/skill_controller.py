@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.primitives import Adder, VectorLogSink
 
 from lfdia_drake.systems.skill_cdmp import SkillCdmpSystem
 from lfdia_drake.systems.skill_sequencer import DONE, HALTED, SkillSequencer
@@ -41,8 +41,25 @@ def add_skill_controller(b: DiagramBuilder, plan, *, period: float = 0.01):
         b.Connect(cdmp.GetOutputPort("error_state"), coupling.GetInputPort("error_state"))
         b.Connect(seq.GetOutputPort("tau"), coupling.GetInputPort("tau"))
         b.Connect(seq.GetOutputPort("scene"), coupling.GetInputPort("scene"))
+        sources = [coupling]
+        if getattr(plan, "voxel_field", None) is not None:
+            # the HAP voxels act on their own end-effector shape (Table B.5 "for voxels"): a second
+            # coupling on the same scene index, summed with the first
+            voxels = b.AddNamedSystem("voxel_coupling", SuperquadricCoupling(plan.voxel_field,
+                                                                             scenes=plan.voxel_scenes, period=None))
+            for port in ("pose", "error_state"):
+                b.Connect(cdmp.GetOutputPort(port), voxels.GetInputPort(port))
+            b.Connect(seq.GetOutputPort("tau"), voxels.GetInputPort("tau"))
+            b.Connect(seq.GetOutputPort("scene"), voxels.GetInputPort("scene"))
+            sources.append(voxels)
         for port in ("coupling_acceleration", "coupling_velocity"):
-            b.Connect(coupling.GetOutputPort(port), cdmp.GetInputPort(port))
+            if len(sources) == 1:
+                b.Connect(coupling.GetOutputPort(port), cdmp.GetInputPort(port))
+                continue
+            adder = b.AddNamedSystem(f"{port}_sum", Adder(len(sources), 6))
+            for i, src in enumerate(sources):
+                b.Connect(src.GetOutputPort(port), adder.get_input_port(i))
+            b.Connect(adder.get_output_port(), cdmp.GetInputPort(port))
     return seq, cdmp, coupling
 
 

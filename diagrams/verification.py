@@ -31,13 +31,14 @@ JIG_BOX = (0.15, 0.15, 0.02)  # m, workcell/jig.sdf outline
 
 
 def in_region_fraction(hap_map, positions, quaternions, *, orientation_weight_m_per_rad: float = 0.1):
-    """Share of flange poses whose nearest HAP map pose is in R* (None without a map).
+    """Share of path poses whose nearest HAP map pose is in R* (None without a map).
 
     The seam to :mod:`lfdia_drake.hap`: ``hap_map`` needs ``positions``
     (N, 3) m, ``quaternions`` (N, 4) and ``in_r_star`` (N,) bool. The
     nearest map pose is the one minimising ``|dp| + w angle`` among the 32
     nearest in position (``w`` = ``orientation_weight_m_per_rad``).
-    ``positions`` (n, 3) m and ``quaternions`` (n, 4) of the path.
+    ``positions`` (n, 3) m and ``quaternions`` (n, 4) of the path, in the
+    map's task-space frame (:func:`verify_run` takes it from the map).
     """
     if hap_map is None:
         return None
@@ -109,7 +110,6 @@ def verify_run(run, plan, task, model, *, hap_map=None, stride: int = 5) -> dict
     """
     kin = model.kinematics
     tcp = [kin.fk(qi, "tcp") for qi in run.q]
-    flange = [kin.fk(qi, "flange") for qi in run.q]
     p_tcp = np.array([X.translation() for X in tcp])
     speed = np.linalg.norm(np.diff(p_tcp, axis=0), axis=1) / np.diff(run.t) if len(run.t) > 1 else np.zeros(1)
     acc = np.diff(run.q_cmd, 2, axis=0) / np.diff(run.t)[1:, None] ** 2 if len(run.t) > 2 else np.zeros((1, 6))
@@ -123,8 +123,7 @@ def verify_run(run, plan, task, model, *, hap_map=None, stride: int = 5) -> dict
         "joint_position_within_limits": bool(np.all((run.q >= kin.lower) & (run.q <= kin.upper))),
         "max_joint_speed_ratio": float(np.max(np.abs(run.v) / JOINT_VELOCITY_LIMIT)),
         "max_joint_acceleration_rad_s2": float(np.abs(acc).max()),
-        "in_region_fraction": in_region_fraction(hap_map, np.array([X.translation() for X in flange]),
-                                                 np.array([rot.from_rigid_transform(X)[1] for X in flange])),
+        "in_region_fraction": in_region_fraction(hap_map, *_map_frame_path(hap_map, kin, run.q)),
         "peak_tcp_speed_mps": float(speed.max()),
         **_workpiece(run, plan),
         "status": run.status, "stop_reason": run.stop_reason,
@@ -137,6 +136,16 @@ def verify_run(run, plan, task, model, *, hap_map=None, stride: int = 5) -> dict
     out["refused_because"] = _reasons(out, plan)
     out["accepted"] = not out["refused_because"]
     return out
+
+
+def _map_frame_path(hap_map, kin, q):
+    """Positions (n, 3) m and quaternions (n, 4) of the map's task-space frame (e.g. "workpiece")
+    at the measured joints ``q`` (empty without a map)."""
+    if hap_map is None:
+        return np.zeros((0, 3)), np.zeros((0, 4))
+    frame = getattr(getattr(hap_map, "task_space", None), "frame", "flange")
+    poses = [rot.from_rigid_transform(kin.fk(qi, frame)) for qi in q]
+    return np.array([p for p, _ in poses]), np.array([r for _, r in poses])
 
 
 def _reasons(v, plan) -> list:

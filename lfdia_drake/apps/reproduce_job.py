@@ -117,16 +117,18 @@ def tcp_end_effector(ee, kinematics):
     return EndEffectorShape.make(ee.shape.radii, ee.shape.eps, X_TF.multiply(ee.p_TE), q_TE, name=ee.shape.name)
 
 
-def scenes_from_scenario(task, scenario, kinematics, gains) -> tuple:
+def scenes_from_scenario(task, scenario, kinematics, gains, relocation=None) -> tuple:
     """``(field, scenes, skill_scenes)`` from a scenario's skill lists.
 
     A skill is coupled when an end-effector shape names its role in its
     ``skills`` list and a shape with ``gains`` is in its scene; skills with
     the same end-effector and shapes share a scene. ``gains`` None: no
-    coupling, ``(None, (), {})``.
+    coupling, ``(None, (), {})``. With ``relocation``, goal shapes move with
+    the assembly point (:func:`relocated_goal_shapes`).
     """
     if gains is None:
         return None, (), {}
+    scenario = relocated_goal_shapes(task, scenario, relocation)
     from lfdia_drake.common.errors import InputError
     from lfdia_drake.fields.potential_fields import PotentialField
     from lfdia_drake.fields.scene import build_field, scene_shapes
@@ -152,6 +154,145 @@ def scenes_from_scenario(task, scenario, kinematics, gains) -> tuple:
     return field, scenes, skill_scenes
 
 
+def relocated_goal_shapes(task, scenario, relocation):
+    """``scenario`` with its goal superquadrics moved with the assembly point (Table B.5: the goal is
+    the workpiece's place at the task's end, so it follows the jig); unchanged without a relocated
+    assembly point or when the task has none."""
+    import dataclasses
+
+    from lfdia_drake.mtm.task import compose, inverse
+
+    new = getattr(relocation, "assembly_point", None) if relocation is not None else None
+    if new is None or "assembly_point" not in task.objects:
+        return scenario
+    X_new_old = compose(new, inverse(task.objects["assembly_point"]))
+    entries = []
+    for e in scenario.superquadrics:
+        if e.role == "goal":
+            p, q = compose(X_new_old, (np.asarray(e.position, float), np.asarray(e.quaternion, float)))
+            e = dataclasses.replace(e, position=[float(v) for v in p], quaternion=[float(v) for v in q])
+        entries.append(e)
+    return dataclasses.replace(scenario, superquadrics=entries)
+
+
+@dataclass
+class VoxelCoupling:
+    """The complement of R* as imaginary obstacles (thesis Section 6.4): ``field`` (the voxel
+    superquadrics, :mod:`lfdia_drake.hap.voxel_obstacles`), ``scenes`` (one CouplingScene per
+    scene of the main coupling, same index; ``enabled=()`` where the voxels do not act),
+    ``skills`` (indices of the skills they act in), ``end_effector`` (its name), ``gains``."""
+
+    field: object
+    scenes: list
+    skills: list
+    end_effector: str
+    gains: dict
+
+    @property
+    def names(self) -> list:
+        return [s.name for s in self.field.shapes]
+
+    def report(self) -> dict:
+        return {"count": len(self.field.shapes), "end_effector": self.end_effector, "gains": self.gains,
+                "skills": self.skills,
+                "boxes": [{"name": s.name, "center_m": s.shape.p_WS.tolist(), "radii_m": s.shape.radii.tolist()}
+                          for s in self.field.shapes]}
+
+
+def split_voxel_gains(gains):
+    """``(gains without 'voxels', the voxels' gains)``: a gains file may name ``voxels`` (the HAP map's
+    imaginary obstacles, not a scenario shape); Table B.5's gains when it does not."""
+    from lfdia_drake.hap.voxel_obstacles import VOXEL_GAINS
+
+    if gains is None or "voxels" not in gains:
+        return gains, dict(VOXEL_GAINS)
+    rest = {k: v for k, v in gains.items() if k != "voxels"}
+    return rest, dict(gains["voxels"])
+
+
+def map_frame_poses(rollout, kinematics, frame: str):
+    """Poses (positions (n, 3) m, quaternions (n, 4)) of tool frame ``frame`` along a TCP rollout."""
+    X_TM = kinematics.tool_transform("tcp").inverse().multiply(kinematics.tool_transform(frame))
+    p_TM, R_TM = X_TM.translation(), X_TM.rotation().matrix()
+    R = np.asarray(rot.to_rotation_matrix(rollout.quaternions))
+    positions = np.asarray(rollout.positions, float) + np.einsum("nij,j->ni", R, p_TM)
+    q_TM = rot.from_rotation_matrix(R_TM)
+    return positions, rot.multiply(np.asarray(rollout.quaternions, float), q_TM)
+
+
+def voxel_coupling(task, scenario, kinematics, hap_map, path, scenes, skill_scenes, *, gains,
+                   end_effector: str = "ee_voxels", near_m: float = 0.15) -> tuple:
+    """``(VoxelCoupling or None, scenes, skill_scenes)``: the complement-of-R* cells near ``path``
+    (a TaskRollout of TCP poses, e.g. the plain reproduction) as obstacles.
+
+    The end-effector that feels them is the scenario's ``end_effector`` shape
+    (Table B.5's shape "for voxels"; its ``skills`` list decides where they
+    act, empty: every skill) or, when the scenario has none, Table B.5's
+    4 cm cube at the map's task-space frame in every skill. A skill with
+    voxels but no scene of its own gets an empty main scene. None when no
+    cell near the path is outside R*.
+    """
+    import dataclasses
+
+    from lfdia_drake.fields.potential_fields import FieldShape, PotentialField
+    from lfdia_drake.fields.radial_distance import EndEffectorShape
+    from lfdia_drake.fields.scene import scene_shapes
+    from lfdia_drake.fields.superquadric import Superquadric
+    from lfdia_drake.hap.voxel_obstacles import VOXEL_END_EFFECTOR_RADII, VOXEL_EPS, voxel_obstacles
+    from lfdia_drake.systems.superquadric_coupling import CouplingScene
+
+    frame = hap_map.task_space.frame
+    p, q = map_frame_poses(path, kinematics, frame)
+    shapes = voxel_obstacles(hap_map, p, q, near_m=near_m)
+    if not shapes:
+        return None, scenes, skill_scenes
+    ees, _ = scene_shapes(scenario)
+    entry = next((e for e in scenario.superquadrics if e.role == "end_effector" and e.name == end_effector), None)
+    if entry is not None:
+        ee, roles = tcp_end_effector(ees[end_effector], kinematics), set(entry.skills)
+    else:
+        p_FM = kinematics.tool_transform(frame).translation()
+        ee = tcp_end_effector(EndEffectorShape(Superquadric.make(VOXEL_END_EFFECTOR_RADII, VOXEL_EPS, p_FM,
+                                                                 name="voxel_end_effector")), kinematics)
+        end_effector, roles = "voxel_end_effector (Table B.5, at the map frame)", set()
+    g = dict(gains)
+    field = PotentialField(ee, [FieldShape(s, "obstacle", lam=np.asarray(g.get("lam", [0.0] * 6), float),
+                                           iota=float(g.get("iota", 1.0)), eta=float(g.get("eta", 1.0)))
+                                for s in shapes])
+    skills = [k for k, s in enumerate(task.skills) if not roles or s.role in roles]
+    scenes, skill_scenes = list(scenes), dict(skill_scenes)
+    for k in skills:  # a skill the voxels act in needs a scene index from the sequencer
+        if k not in skill_scenes:
+            scenes.append(CouplingScene(None, ()))
+            skill_scenes[k] = len(scenes) - 1
+    names = tuple(s.name for s in shapes)
+    used = {skill_scenes[k] for k in skills}
+    vscenes = [CouplingScene(ee, names if j in used else ()) for j in range(len(scenes))]
+    # a scene shared by a voxel skill and one without voxels must split
+    for k, j in list(skill_scenes.items()):
+        if j in used and k not in skills:
+            scenes.append(dataclasses.replace(scenes[j]))
+            vscenes.append(CouplingScene(ee, ()))
+            skill_scenes[k] = len(scenes) - 1
+    return VoxelCoupling(field, vscenes, skills, end_effector, g), scenes, skill_scenes
+
+
+def r_star_reference(hap_map, kinematics):
+    """``reference(X_WT, q) -> q_ref`` for the MotionGenerator (TCP poses): the R* configuration
+    nearest to the pose's IK branches (:class:`lfdia_drake.hap.motion.RStarReference`, Section 3.5),
+    the pose taken to the map's task-space frame first."""
+    from lfdia_drake.hap.motion import RStarReference
+
+    ref = RStarReference(hap_map, kinematics)
+    X_TM = kinematics.tool_transform("tcp").inverse().multiply(kinematics.tool_transform(ref.frame))
+
+    def reference(X_WT, q_prev=None):
+        return ref(X_WT.multiply(X_TM), q_prev)
+
+    reference.r_star = ref
+    return reference
+
+
 def _difference(ref, run) -> list:
     """Largest commanded-position difference (m) per skill, Diagram vs NumPy, at common instants."""
     ref_steps = np.round(ref.t / CONTROL_PERIOD_S).astype(int)
@@ -167,14 +308,21 @@ def _difference(ref, run) -> list:
 def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=None,
                      relocation: Relocation = Relocation(), field=None, scenes=(), skill_scenes=None,
                      hap_map=None, record: bool = False, demo=None, progress=None, workpiece=None,
-                     plant_time_step: float = PLANT_TIME_STEP_S) -> Reproduction:
+                     plant_time_step: float = PLANT_TIME_STEP_S, map_obstacles: bool = True,
+                     voxel_gains=None, voxel_end_effector: str = "ee_voxels",
+                     voxel_near_m: float = 0.15) -> Reproduction:
     """Run steps 1 to 3 of the module docstring; write the outputs.
 
     ``field``, ``scenes``, ``skill_scenes``: the coupling (see
     :func:`~lfdia_drake.diagrams.closed_loop_plan.plan_task`).
     ``workpiece``: simulate the dice (default: when the task knows the
     workpiece and the assembly point). ``hap_map``: a HAP map for the R*
-    share (None: ``in_region_fraction`` is null).
+    share (None: ``in_region_fraction`` is null); with it the
+    MotionGenerator takes R*'s configurations as its reference
+    (:func:`r_star_reference`) and, with ``map_obstacles``, the complement
+    of R* within ``voxel_near_m`` of the NumPy reproduction's path becomes
+    obstacles of the skills' scenes (:func:`voxel_coupling`, thesis 6.4;
+    ``voxel_gains`` default Table B.5's; report section ``voxels``).
     """
     from lfdia_drake.diagrams.closed_loop import simulate_closed_loop
     from lfdia_drake.diagrams.closed_loop_plan import numpy_couplings, plan_task
@@ -191,6 +339,25 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     t0 = time.perf_counter()
     couplings = numpy_couplings(field, list(scenes), skill_scenes) if skill_scenes else None
     ref = reproduce(task, mode=mode, taus=taus, relocation=relocation, dt=CONTROL_PERIOD_S, couplings=couplings)
+    voxels, reference = None, None
+    if hap_map is not None:
+        reference = r_star_reference(hap_map, model.kinematics)
+        if map_obstacles:
+            from lfdia_drake.hap.voxel_obstacles import VOXEL_GAINS
+
+            voxels, scenes, skill_scenes = voxel_coupling(
+                task, scenario, model.kinematics, hap_map, ref, list(scenes), skill_scenes,
+                gains=VOXEL_GAINS if voxel_gains is None else voxel_gains, end_effector=voxel_end_effector,
+                near_m=voxel_near_m)
+        if voxels is not None:
+            if field is None:  # voxels without --gains: an empty main field on the voxels' end-effector
+                from lfdia_drake.fields.potential_fields import PotentialField
+
+                field = PotentialField(voxels.field.end_effector, [])
+            phases.phase(f"reproducing again with {len(voxels.names)} voxel obstacle(s) of the map's "
+                         "complement of R*")
+            ref = reproduce(task, mode=mode, taus=taus, relocation=relocation, dt=CONTROL_PERIOD_S,
+                            couplings=numpy_couplings(field, list(scenes), skill_scenes, voxels))
     numpy_wall = time.perf_counter() - t0
     if workpiece is None:
         workpiece = all(n in task.objects for n in ("workpiece", "assembly_point")) and \
@@ -198,7 +365,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     phases.phase("planning the skills on the UR5e and building the closed-loop Diagram")
     plan = plan_task(task, taus=[s.tau_s for s in ref.skills], relocation=relocation, field=field,
                      scenes=scenes, skill_scenes=skill_scenes, X_FT=model.kinematics.tool_transform("tcp"),
-                     workpiece=workpiece, open_width_m=scenario.initial_gripper_opening)
+                     workpiece=workpiece, open_width_m=scenario.initial_gripper_opening, voxels=voxels)
     meshcat = None
     if record:
         from lfdia_drake.diagrams.meshcat_tools import frame_bench, start_meshcat
@@ -207,7 +374,8 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
         frame_bench(meshcat)
     run = simulate_closed_loop(plan, scenario, kinematics=model.kinematics, period=CONTROL_PERIOD_S,
                                plant_time_step=plant_time_step, meshcat=meshcat,
-                               html_path=out / "replay.html" if record else None, progress=progress)
+                               html_path=out / "replay.html" if record else None, progress=progress,
+                               reference=reference)
     phases.phase("verifying the run from the plant and writing the outputs")
     verification = verify_run(run, plan, task, model, hap_map=hap_map)
     rollout = closed_loop_rollout(task, run, plan, ref.mode)
@@ -219,11 +387,15 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
         "control_period_s": CONTROL_PERIOD_S, "plant_time_step_s": plant_time_step,
         "scenes": [{"skills": [plan.steps[k].name for k, j in skill_scenes.items() if j == i],
                     "end_effector": sc.end_effector.shape.name if sc.end_effector is not None else None,
-                    "enabled": list(sc.enabled) if sc.enabled is not None else None}
+                    "enabled": list(sc.enabled) if sc.enabled is not None else None,
+                    "voxels": list(plan.voxel_scenes[i].enabled) if voxels is not None else []}
                    for i, sc in enumerate(plan.scenes)] if skill_scenes else [],
+        "motion_generator_reference": "r_star" if reference is not None else "measured",
         "numpy_reference": {"wall_s": numpy_wall, "real_time_factor": ref.duration / max(numpy_wall, 1e-9),
                             "max_position_difference_m": _difference(ref, run)},
     }
+    report["voxels"] = None if hap_map is None else (
+        voxels.report() if voxels is not None else {"count": 0, "map_obstacles": bool(map_obstacles)})
     if record:
         report["files"].append("replay.html")
     write_json(out / "report.json", report)

@@ -2,7 +2,7 @@
 
 ``lfdia reproduce TASK.json --scenario NAME_OR_FILE --out DIR [--mode ...]
 [--taus ...] [--workpiece x,y,z,yaw_deg] [--assembly-point x,y,z,yaw_deg]
-[--gains GAINS.yaml] [--map MAP.npz] [--no-replay]`` runs
+[--gains GAINS.yaml] [--map MAP.npz [--no-voxels]] [--no-replay]`` runs
 :func:`lfdia_drake.apps.reproduce_job.run_reproduction` in simulation and
 writes ``report.json`` (with ``verification``), ``trajectory.csv``, plots
 and ``replay.html``. ``--backend rtde --robot-ip IP [--yes]`` first checks
@@ -42,7 +42,12 @@ def register(subparsers) -> None:
     p.add_argument("--scene-from", type=Path, metavar="SHAPES.yaml",
                    help="the scene's obstacle superquadrics from `lfdia fit-scene` (they replace the scenario's "
                         "by name; --gains given for a name apply to its fitted shape)")
-    p.add_argument("--map", type=Path, help="HAP map (NPZ) for the share of the path inside R*")
+    p.add_argument("--map", type=Path,
+                   help="HAP map (NPZ) of the scenario: the complement of R* near the path becomes obstacles of the "
+                        "skills' scenes (gains 'voxels' in --gains, default Table B.5's), R*'s configurations the "
+                        "motion generator's reference, and runs that leave R* are refused")
+    p.add_argument("--no-voxels", action="store_true",
+                   help="with --map: no voxel obstacles (R* reference and the R* check stay)")
     p.add_argument("--demo", type=Path, help="the demonstration CSV the task was learned from: report each "
                                              "skill's deviation from it (report.json skills[].deviation)")
     p.add_argument("--no-replay", action="store_true", help="do not record replay.html")
@@ -137,6 +142,11 @@ def print_summary(report, out) -> None:
           f"time; arm clearance {v['min_clearance_m'] * 1e3:.1f} mm; goal error {v['goal_position_error_m'] * 1e3:.1f} mm"
           + ("" if wp is None else f"; workpiece {wp * 1e3:.1f} mm / {v['workpiece_in_jig_yaw_error_deg']:.1f} deg "
                                    "from its place in the jig"))
+    if v.get("in_region_fraction") is not None:
+        vox = report.get("voxels") or {}
+        print(f"HAP map: {v['in_region_fraction'] * 100:.1f} % of the path inside R*; "
+              f"{vox.get('count', 0)} voxel obstacle(s) in the skills' scenes; "
+              f"largest joint step {v['max_joint_step_rad']:.3f} rad")
     if v["accepted"]:
         print("verification: accepted")
     else:
@@ -212,7 +222,8 @@ def _run_on_arm(args, scenario, result, controller) -> dict:
 
 
 def cmd_reproduce(args) -> int:
-    from lfdia_drake.apps.reproduce_job import run_reproduction, scenes_from_scenario, simulation_progress
+    from lfdia_drake.apps.reproduce_job import (run_reproduction, scenes_from_scenario, simulation_progress,
+                                                split_voxel_gains)
     from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.cli.task_commands import relocation_from_args
     from lfdia_drake.mtm.task import load_task
@@ -252,8 +263,9 @@ def cmd_reproduce(args) -> int:
         scenario = scenario_with_fitted_shapes(scenario, read_shapes(args.scene_from))
     relocation = relocation_from_args(task, args)
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
-    gains = load_gains(args.gains)
-    field, scenes, skill_scenes = scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains)
+    gains, voxel_gains = split_voxel_gains(load_gains(args.gains))
+    field, scenes, skill_scenes = scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains,
+                                                       relocation)
     demo = None
     if args.demo is not None:
         from lfdia_drake.demonstration.csv_format import read_demonstration
@@ -263,7 +275,8 @@ def cmd_reproduce(args) -> int:
         with simulation_progress() as progress:
             result = run_reproduction(task, scenario, staging, mode=args.mode, taus=taus, relocation=relocation,
                                       field=field, scenes=scenes, skill_scenes=skill_scenes, hap_map=hap_map,
-                                      record=not args.no_replay, progress=progress, demo=demo)
+                                      record=not args.no_replay, progress=progress, demo=demo,
+                                      map_obstacles=not args.no_voxels, voxel_gains=voxel_gains)
     # the simulated run is written (and stays, whatever happens on the arm); the prompt comes after its summary
     print_summary(result.report, args.out)
     if args.backend != "rtde" or not result.report["verification"]["accepted"]:
