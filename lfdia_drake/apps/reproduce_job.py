@@ -199,6 +199,28 @@ class VoxelCoupling:
                           for s in self.field.shapes]}
 
 
+def load_gains(path, *, flag: str = "--gains"):
+    """A field gains YAML (docs/formats.md): superquadric name -> field gains (None without a path)."""
+    import yaml
+
+    from lfdia_drake.common.errors import InputError
+
+    if path is None:
+        return None
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(f"{flag} {path}: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{flag} {path}: expected a mapping of shape name to gains")
+    if "schema" in data:  # optional in hand-written files; the shipped ones carry it
+        from lfdia_drake.common.atomic_io import check_schema
+
+        check_schema(data, schema="lfdia.field_gains", where=f"{flag} {path}")
+        data = {k: v for k, v in data.items() if k != "schema"}
+    return data
+
+
 def split_voxel_gains(gains):
     """``(gains without 'voxels', the voxels' gains)``: a gains file may name ``voxels`` (the HAP map's
     imaginary obstacles, not a scenario shape); Table B.5's gains when it does not."""

@@ -110,22 +110,9 @@ def _hap_map(path, scenario):
 
 def load_gains(path):
     """The ``--gains`` YAML: superquadric name -> field gains (None without a path)."""
-    import yaml
+    from lfdia_drake.apps.reproduce_job import load_gains as load
 
-    if path is None:
-        return None
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise InputError(f"--gains {path}: {exc}") from None
-    if not isinstance(data, dict):
-        raise InputError(f"--gains {path}: expected a mapping of shape name to gains")
-    if "schema" in data:  # optional in hand-written files; the shipped ones carry it
-        from lfdia_drake.common.atomic_io import check_schema
-
-        check_schema(data, schema="lfdia.field_gains", where=f"--gains {path}")
-        data = {k: v for k, v in data.items() if k != "schema"}
-    return data
+    return load(path, flag="--gains")
 
 
 def print_summary(report, out) -> None:

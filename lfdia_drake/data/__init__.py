@@ -3,7 +3,8 @@
 ``demonstrations/`` holds synthetic pick-and-place demonstrations in the
 project's CSV format; its README states the command that regenerates each.
 ``gains/`` holds field gains YAML files (docs/formats.md, "Field gains
-YAML"): ``pick_place_example.yaml``, the gains of ``lfdia example``.
+YAML"): ``pick_place_example.yaml``, the gains of ``lfdia example``;
+``lfdia_validation.yaml``, Table B.5's (``lfdia experiment ch6-validation``).
 """
 
 from __future__ import annotations
@@ -13,6 +14,16 @@ from pathlib import Path
 from lfdia_drake.common.errors import InputError
 
 DEMONSTRATIONS = Path(__file__).resolve().parent / "demonstrations"
+GAINS = Path(__file__).resolve().parent / "gains"
+
+
+def gains_path(name: str) -> Path:
+    """Path of a shipped field gains YAML file, e.g. ``"lfdia_validation.yaml"``."""
+    path = GAINS / name
+    if Path(name).name != name or not path.is_file():
+        raise InputError(f"no shipped gains file '{name}' (available: "
+                         f"{', '.join(sorted(p.name for p in GAINS.glob('*.yaml')))})")
+    return path
 
 
 def list_examples() -> list:

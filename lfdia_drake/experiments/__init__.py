@@ -11,5 +11,7 @@ EXPERIMENTS = {
     "ch4-mtm": "lfdia_drake.experiments.ch4_mtm",
     "ch5-exp1": "lfdia_drake.experiments.ch5_exp1",
     "ch5-exp2": "lfdia_drake.experiments.ch5_exp2",
+    # the Chapter 6 experiment runs the main job's path (apps.reproduce_job), so it lives beside it
+    "ch6-validation": "lfdia_drake.apps.ch6_validation",
     "radial-vs-exact": "lfdia_drake.experiments.radial_vs_exact",
 }
