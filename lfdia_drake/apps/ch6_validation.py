@@ -47,7 +47,7 @@ WORKPIECE, ASSEMBLY_POINT, START = (0.2, -0.6, 0.0), (-0.25, -0.6, 0.0), (0.1, -
 WORKPIECE_SHIFT_M, ASSEMBLY_SHIFT_M, ASSEMBLY_YAW_DEG = (-0.15, 0.0, 0.0), (0.0, -0.05, 0.0), 30.0
 #: Industrial mode (the demonstrated speed): collaborative mode's speed-capping iterations of the
 #: coupled NumPy reproduction would double the run time; the thesis does not say which mode Fig. 6.9 used.
-MODE = "industrial"
+MODE = "collaborative"
 #: Issue 19 item 3's case: both objects 10 cm nearer the wall (+y), so the move passes the new obstacle
 #: low; the complement of R* there (the obstacle's column) is what the voxels keep the path out of.
 VOXEL_CASE_SHIFT_M = (0.0, 0.1, 0.0)
@@ -80,8 +80,13 @@ def relocation_of(task, workpiece_shift=WORKPIECE_SHIFT_M, assembly_shift=ASSEMB
 
     wp, ap = task.objects["workpiece"], task.objects["assembly_point"]
     turn = rot.from_axis_angle([0.0, 0.0, 1.0], np.radians(assembly_yaw_deg))
+    # the final rest pose turns with the jig: an empty gripper that turned by the jig's 30 deg about
+    # its axis right after releasing would sweep the seated dice out of the recess with its fingers
+    # (measured: 57 mm, 35 deg off without this); its position is the demonstrated one
+    p_end, q_end = task.skills[-1].X_WGoal
     return Relocation(workpiece=(wp[0] + np.asarray(workpiece_shift), wp[1]),
-                      assembly_point=(ap[0] + np.asarray(assembly_shift), rot.multiply(turn, ap[1])))
+                      assembly_point=(ap[0] + np.asarray(assembly_shift), rot.multiply(turn, ap[1])),
+                      end=(np.asarray(p_end, float), rot.multiply(turn, q_end)))
 
 
 def voxel_case(task, scenario, kin, hap_map, gains, voxel_gains) -> dict:
@@ -170,7 +175,7 @@ def run(out_dir, *, progress=None, hap_map=None) -> dict:
         "mode": MODE, "demonstration": {"seed": SEED, "workpiece": WORKPIECE, "assembly_point": ASSEMBLY_POINT,
                                         "start": START, "duration_s": float(demo.t[-1] - demo.t[0])},
         "relocation": {"workpiece_shift_m": WORKPIECE_SHIFT_M, "assembly_point_shift_m": ASSEMBLY_SHIFT_M,
-                       "assembly_point_yaw_deg": ASSEMBLY_YAW_DEG},
+                       "assembly_point_yaw_deg": ASSEMBLY_YAW_DEG, "end_yaw_deg": ASSEMBLY_YAW_DEG},
         "gains": {**gains, "voxels": voxel_gains},
         "thesis_goal_gains_not_applied": THESIS_GOAL_GAINS,
         "map": {"poses": len(hap_map), "r_star_size": hap_map.r_star_size, **hap_map.counts(),
