@@ -37,9 +37,13 @@ def test_reproduction_scene_is_lfdia_validation_without_the_welded_objects():
     from lfdia_drake.robot.scenario import load_builtin_scenario
 
     a, b = load_builtin_scenario("lfdia_validation"), load_builtin_scenario("lfdia_validation_reproduce")
-    assert [d for d in b.directives] == [d for d in a.directives if "pick_place_objects" not in str(d)]
+    # pydrake's directive objects compare by identity: compare their text
+    assert [str(d) for d in b.directives] == [str(d) for d in a.directives if "pick_place_objects" not in str(d)]
     assert len(b.directives) == len(a.directives) - 1
-    assert a.task_space == b.task_space and a.dynamic_objects == b.dynamic_objects
+    ta, tb = a.task_space, b.task_space
+    assert (ta.lower, ta.upper, ta.step, ta.frame) == (tb.lower, tb.upper, tb.step, tb.frame)
+    assert np.array_equal(np.asarray(ta.orientations), np.asarray(tb.orientations))
+    assert [str(o) for o in a.dynamic_objects] == [str(o) for o in b.dynamic_objects]
     geometry = lambda s: [(e.name, e.role, e.a, e.b, e.c, e.eps1, e.eps2) for e in s.superquadrics]  # noqa: E731
     assert geometry(a) == geometry(b)
 
