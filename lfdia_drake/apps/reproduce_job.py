@@ -128,6 +128,7 @@ def scenes_from_scenario(task, scenario, kinematics, gains, relocation=None) -> 
     """
     if gains is None:
         return None, (), {}
+    gains = {k: v for k, v in gains.items() if k != "voxels"}  # the map's obstacles, not a scenario shape
     scenario = relocated_goal_shapes(task, scenario, relocation)
     from lfdia_drake.common.errors import InputError
     from lfdia_drake.fields.potential_fields import PotentialField
