@@ -281,6 +281,7 @@ def _result_plot(out, demo, result, voxels) -> str:
         ax.set(xlabel=labels[0], ylabel=labels[1])
         ax.set_aspect("equal", adjustable="datalim")
     axes[0].legend(fontsize=8)
-    fig.suptitle("simulated result in the updated scene (cf. thesis Fig. 6.9); yellow: voxel obstacles")
+    fig.suptitle("simulated result in the updated scene (cf. thesis Fig. 6.9): TCP paths; yellow: voxel obstacles "
+                 "(in the workpiece frame, 4 cm below the TCP)")
     save_figure(fig, Path(out) / "simulated_result.png")
     return "simulated_result.png"
