@@ -35,7 +35,7 @@ from lfdia_drake.diagrams.grasp import GraspLatch, workpiece_body
 from lfdia_drake.diagrams.station import MakeStation, station_plant
 from lfdia_drake.diagrams.skill_controller import add_skill_controller, feed_tracked
 from lfdia_drake.systems.motion_generator import MotionGenerator
-from lfdia_drake.systems.skill_sequencer import DONE, HALTED
+from lfdia_drake.systems.status import RunStatus
 
 TRACKABLE = ("workpiece", "assembly_point")
 
@@ -178,10 +178,10 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
             if progress is not None:
                 progress(t, max_time_s)
             s = seq.status(seq_ctx)
-            if s == HALTED:
+            if s == RunStatus.HALTED:
                 status = "halted"
                 break
-            if s == DONE:
+            if s == RunStatus.DONE:
                 t_done = t if t_done is None else t_done
                 if t - t_done >= settle_s - 1e-9:
                     status = "done"

@@ -19,7 +19,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
 from lfdia_drake.systems.skill_cdmp import SkillCdmpSystem
-from lfdia_drake.systems.skill_sequencer import DONE, HALTED, SkillSequencer
+from lfdia_drake.systems.skill_sequencer import SkillSequencer
+from lfdia_drake.systems.status import RunStatus
 from lfdia_drake.systems.superquadric_coupling import SuperquadricCoupling
 
 
@@ -92,7 +93,7 @@ def simulate_skill_controller(plan, *, period: float = 0.01, max_time_s: float |
         feed_tracked(diagram, root, tracked, t)
         t = min(t + chunk_s, max_time_s)
         simulator.AdvanceTo(t)
-        if seq.status(seq.GetMyContextFromRoot(root)) in (DONE, HALTED):
+        if seq.status(seq.GetMyContextFromRoot(root)) in (RunStatus.DONE, RunStatus.HALTED):
             break
     pose, skill = (parts["logs"][n].FindLog(root) for n in ("pose", "skill"))
     n = min(pose.num_samples(), skill.num_samples())

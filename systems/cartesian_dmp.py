@@ -12,10 +12,11 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp.model import CartesianDmp, angular_velocity
+from lfdia_drake.cdmp.rollout import goal_forcing, rates
 from lfdia_drake.cdmp.basis import check_positive
 
 # Continuous state layout.
@@ -52,10 +53,13 @@ class CartesianDmpSystem(LeafSystem):
         self._c_acc = self.DeclareVectorInputPort("coupling_acceleration", 6)
         self._c_vel = self.DeclareVectorInputPort("coupling_velocity", 6)
         self._default_goal = rot.to_rigid_transform(dmp.p_goal, dmp.q_goal)
-        # Goal-dependent terms are cached by value; the cache only saves
-        # work (results are a pure function of the key), so sharing it
-        # between contexts is safe.
-        self._cache_key, self._cache = None, None
+        # Goal terms (goal pose and y0) in the context's cache: recomputed when
+        # the goal input or the start parameter changes, not per derivative.
+        goal_terms = self.DeclareCacheEntry(
+            "goal terms", ValueProducer(allocate=lambda: AbstractValue.Make(None),
+                                        calc=lambda ctx, out: out.set_value(self._calc_goal_terms(ctx))),
+            prerequisites_of_calc={self.all_parameters_ticket(), self._goal.ticket()})
+        self._goal_terms = goal_terms.Eval
         # Declared dependencies: pose and error_state do not depend on the
         # coupling inputs, so a coupling system fed by them forms no
         # algebraic loop; only spatial_velocity feeds coupling_velocity through.
@@ -87,16 +91,12 @@ class CartesianDmpSystem(LeafSystem):
         context.SetContinuousState(np.concatenate([p, q, np.zeros(6)]))
 
     # -- evaluation -----------------------------------------------------------
-    def _goal_terms(self, context):
-        """(p_goal, q_goal, y0), recomputed only when the goal or start changes."""
+    def _calc_goal_terms(self, context):
+        """(p_goal, q_goal, y0) of the goal input (or the demonstrated goal) and the start parameter."""
         X = self._goal.Eval(context) if self._goal.HasValue(context) else self._default_goal
         start = context.get_numeric_parameter(self._start_index).CopyToVector()
-        key = X.GetAsMatrix34().tobytes() + start.tobytes()
-        if key != self._cache_key:
-            p_goal, q_goal = rot.from_rigid_transform(X)
-            y0 = self._dmp.initial_error(start[:3], rot.normalize(start[3:]), p_goal, q_goal)
-            self._cache_key, self._cache = key, (p_goal, q_goal, y0)
-        return self._cache
+        p_goal, q_goal = rot.from_rigid_transform(X)
+        return p_goal, q_goal, self._dmp.initial_error(start[:3], rot.normalize(start[3:]), p_goal, q_goal)
 
     def _vector_or_zero(self, port, context):
         return port.Eval(context) if port.HasValue(context) else np.zeros(6)
@@ -114,8 +114,8 @@ class CartesianDmpSystem(LeafSystem):
         s = float(self._phase.Eval(context)[0])
         c_vel = self._vector_or_zero(self._c_vel, context)
         tau = self.get_tau(context)
-        dz = self._dmp.acceleration(y, z, s, y0, self._vector_or_zero(self._c_acc, context)) / tau
-        dy = (z + c_vel) / tau
+        b = goal_forcing(self._dmp, s, y0)[0]
+        dy, dz = rates(self._dmp, y, z, b, tau, self._vector_or_zero(self._c_acc, context), c_vel)
         omega = angular_velocity(y[3:], dy[3:])
         dq = 0.5 * rot.multiply(np.concatenate([[0.0], omega]), q)
         derivatives.get_mutable_vector().SetFromVector(np.concatenate([dy[:3], dq, dz]))

@@ -30,6 +30,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from lfdia_drake.common.values import check_positive
 from lfdia_drake.robot.kinematics import nearest_equivalent
 from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD
+from lfdia_drake.systems.status import RunStatus
 
 #: Stop reasons (output ``stop_reason``).
 OK, NO_IK, JOINT_JUMP, COLLISION, TRACKING = 0, 1, 2, 3, 4
@@ -40,7 +41,7 @@ STOP_NAMES = {OK: "ok", NO_IK: "no IK solution", JOINT_JUMP: "joint jump beyond 
 class MotionGenerator(LeafSystem):
     """Input ``pose`` (RigidTransform X_WT of tool frame T) and, optionally,
     ``position_measured`` (6, rad); outputs ``position`` (6, rad: the joint
-    command), ``status`` (1: 1 running, 0 stopped), ``stop_reason`` (1:
+    command), ``status`` (1: :class:`RunStatus` RUNNING or HALTED), ``stop_reason`` (1:
     see :data:`STOP_NAMES`) and ``max_step`` (1, rad: largest joint change
     between consecutive commands so far).
 
@@ -75,7 +76,7 @@ class MotionGenerator(LeafSystem):
         q0 = np.asarray(q_initial, float)
         self._q = self.DeclareDiscreteState(BasicVector(np.concatenate([q0, q0, [0.0]])))
         # status, stop reason, stop time, largest step, update count
-        self._s = self.DeclareDiscreteState(BasicVector([1.0, OK, np.nan, 0.0, 0.0]))
+        self._s = self.DeclareDiscreteState(BasicVector([float(RunStatus.RUNNING), OK, np.nan, 0.0, 0.0]))
         self._interpolate = bool(interpolate)
         deps = {self.discrete_state_ticket(self._q)} | ({self.time_ticket()} if interpolate else set())
         self.DeclareVectorOutputPort("position", 6, self._calc_position, prerequisites_of_calc=deps)
@@ -107,14 +108,14 @@ class MotionGenerator(LeafSystem):
         if q is not None:
             q = np.asarray(q, float)
             context.SetDiscreteState(self._q, np.concatenate([q, q, [context.get_time()]]))
-        context.SetDiscreteState(self._s, [1.0, OK, np.nan, 0.0, 0.0])
+        context.SetDiscreteState(self._s, [float(RunStatus.RUNNING), OK, np.nan, 0.0, 0.0])
 
     def stop_reason(self, context) -> str:
         return STOP_NAMES[int(self._status(context)[1])]
 
     def _update(self, context, discrete_state):
         status = self._status(context).copy()
-        if status[0] < 0.5:
+        if status[0] != RunStatus.RUNNING:
             return EventStatus.DidNothing()
         q_prev = context.get_discrete_state(self._q).CopyToVector()[:6]
         measured = self._measured.Eval(context) if self._measured.HasValue(context) else None
@@ -127,7 +128,7 @@ class MotionGenerator(LeafSystem):
             discrete_state.get_mutable_vector(self._q).SetFromVector(np.concatenate([q_prev, q_prev,
                                                                                      [context.get_time()]]))
         if reason != OK:
-            status[:3] = (0.0, reason, context.get_time())
+            status[:3] = (float(RunStatus.HALTED), reason, context.get_time())
         discrete_state.get_mutable_vector(self._s).SetFromVector(status)
         return EventStatus.Succeeded()
 

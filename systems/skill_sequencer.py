@@ -17,7 +17,8 @@ therefore runs on; when it has not settled ``timeout_s(tau_k)`` after its
 start the sequencer hands over anyway and records the reason (code
 :data:`TIMEOUT`) and the distance it was left from its goal, so the next
 skill never starts far away without saying so. A stop of the motion
-generator (input ``motion_status`` = 0) stops the sequence (:data:`STOPPED`).
+generator (input ``motion_status`` = :data:`RunStatus.HALTED`) stops the
+sequence (:data:`STOPPED`).
 
 The decision is a pure function of the state and the inputs (the skill's
 clock is the CDMP's: its phase and step count, input ``cdmp_clock``), so
@@ -40,12 +41,13 @@ from lfdia_drake.common import rotations as rot
 from lfdia_drake.cdmp.basis import ALPHA_S_DEFAULT
 from lfdia_drake.common.values import check_positive
 from lfdia_drake.common.errors import InputError
+from lfdia_drake.systems.status import RunStatus
 
 #: Per-skill end reasons recorded in the state.
 PENDING, SETTLED, TIMEOUT, STOPPED = 0, 1, 2, 3
 REASON_NAMES = {PENDING: "pending", SETTLED: "settled", TIMEOUT: "timeout", STOPPED: "stopped"}
-#: Sequence status (output ``status``).
-RUNNING, DONE, HALTED = 0.0, 1.0, 2.0
+#: Sequence status (output ``status``), as every control system's.
+RUNNING, DONE, HALTED = RunStatus.RUNNING, RunStatus.DONE, RunStatus.HALTED
 #: Tracked objects whose pose may come from an input port.
 TRACKED_FRAMES = ("workpiece", "assembly_point")
 
@@ -111,13 +113,13 @@ class SkillSequencer(LeafSystem):
         ``cdmp_pose`` (7: p, q of the CDMP; needed for hand-over),
         ``cdmp_velocity`` (6: v m/s, omega rad/s), ``cdmp_clock`` (3: the
         CDMP's skill index, phase and steps in the skill; needed for
-        hand-over and gripper), ``motion_status`` (1: 0
-        stops the sequence), ``workpiece_pose`` and ``assembly_point_pose``
+        hand-over and gripper), ``motion_status`` (1: a
+        :class:`RunStatus`; HALTED stops the sequence), ``workpiece_pose`` and ``assembly_point_pose``
         (7 each: tracked object poses; goals in that frame follow them).
     Output ports
         ``skill_index`` (1), ``tau`` (1, s), ``goal_pose`` (7),
         ``start_pose`` (7), ``gripper_opening`` (1, m), ``scene`` (1),
-        ``status`` (1: 0 running, 1 done, 2 halted).
+        ``status`` (1: a :class:`RunStatus`).
     Discrete state
         ``[k, t_start, gripper at skill start, status]``, the start pose
         (7) and per skill ``[t_start, t_end, reason, distance to goal at
@@ -139,7 +141,7 @@ class SkillSequencer(LeafSystem):
         n = self.n = len(self._steps)
         self._goals = np.array([np.concatenate([s.goal[0], rot.normalize(s.goal[1])]) for s in self._steps])
         p0, q0 = start_pose
-        init = np.concatenate([[0.0, 0.0, float(gripper_initial >= 0.5), RUNNING], p0, rot.normalize(q0),
+        init = np.concatenate([[0.0, 0.0, float(gripper_initial >= 0.5), float(RUNNING)], p0, rot.normalize(q0),
                                np.zeros(4 * n)])
         self._xd = self.DeclareDiscreteState(BasicVector(init))
         self._in = {name: self.DeclareVectorInputPort(name, size) for name, size in (
@@ -192,7 +194,7 @@ class SkillSequencer(LeafSystem):
             return d
         k, step, cfg = d.k, self._steps[d.k], self.settings
         motion = self._input("motion_status", context)
-        if motion is not None and motion[0] < 0.5:
+        if motion is not None and int(round(motion[0])) == HALTED:
             d.reason, d.dist, d.status = STOPPED, np.nan, HALTED
             return d
         pose = self._input("cdmp_pose", context)
@@ -266,8 +268,8 @@ class SkillSequencer(LeafSystem):
             np.concatenate([[d.k, t_start, d.grip, d.status], d.start, log]))
 
     # -- reading the state ----------------------------------------------------------
-    def status(self, context) -> float:
-        return float(context.get_discrete_state(self._xd).get_value()[3])
+    def status(self, context) -> RunStatus:
+        return RunStatus(int(context.get_discrete_state(self._xd).get_value()[3]))
 
     def skill_log(self, context) -> list:
         """Per skill: dict ``name``, ``t_start_s``, ``t_end_s`` (None while

@@ -81,8 +81,17 @@ class SuperquadricCoupling(LeafSystem):
             unknown = set(sc.enabled) - set(self.names)
             if unknown:
                 raise InputError(f"scenes[{i}] enables unknown shapes {sorted(unknown)}; have {self.names}")
-        self._fields, self._all = {}, {}
+        # Every scene's field over all shapes (distances of those switched off) is fixed;
+        # the fields of the shapes switched on depend on the ``enabled`` parameter and
+        # live in the context's cache.
+        self._all = [PotentialField(sc.end_effector, [dataclasses.replace(s, enabled=True) for s in self._shapes],
+                                    d_min=self._d_min) for sc in self.scenes]
         self._enabled = self.DeclareNumericParameter(BasicVector(np.ones(n)))
+        scene_fields = self.DeclareCacheEntry(
+            "scene fields", ValueProducer(allocate=lambda: AbstractValue.Make(None),
+                                          calc=lambda ctx, out: out.set_value(self._calc_scene_fields(ctx))),
+            prerequisites_of_calc={self.all_parameters_ticket()})
+        self._scene_fields = scene_fields.Eval
         self._pose = self.DeclareAbstractInputPort("pose", AbstractValue.Make(RigidTransform()))
         self._state = self.DeclareVectorInputPort("error_state", 12)
         self._tau = self.DeclareVectorInputPort("tau", 1)
@@ -127,20 +136,19 @@ class SuperquadricCoupling(LeafSystem):
         return [v > 0.5 and nm in allowed for v, nm in zip(on, self.names)]
 
     # -- evaluation -------------------------------------------------------------
-    def field(self, scene: int, mask) -> PotentialField:
-        """The field of ``scene`` with the shapes of ``mask`` switched on (cached)."""
-        key = (scene, tuple(mask))
-        if key not in self._fields:
-            shapes = [dataclasses.replace(s, enabled=m) for s, m in zip(self._shapes, key[1])]
-            self._fields[key] = PotentialField(self.scenes[scene].end_effector, shapes, d_min=self._d_min)
-        return self._fields[key]
+    def _calc_scene_fields(self, context) -> list:
+        """Per scene ``(mask, field of the shapes switched on or None)`` for the ``enabled`` parameter."""
+        out = []
+        for scene in range(len(self.scenes)):
+            mask = tuple(self.enabled(context, scene))
+            shapes = [dataclasses.replace(s, enabled=m) for s, m in zip(self._shapes, mask)]
+            out.append((mask, PotentialField(self.scenes[scene].end_effector, shapes, d_min=self._d_min)
+                        if any(mask) else None))
+        return out
 
-    def _all_shapes(self, scene: int) -> PotentialField:
-        if scene not in self._all:
-            self._all[scene] = PotentialField(self.scenes[scene].end_effector,
-                                              [dataclasses.replace(s, enabled=True) for s in self._shapes],
-                                              d_min=self._d_min)
-        return self._all[scene]
+    def field(self, context, scene: int) -> PotentialField | None:
+        """The field of ``scene`` in ``context`` (its shapes switched on; None: none is)."""
+        return self._scene_fields(context)[scene][1]
 
     def _scene_index(self, context) -> int:
         if not self._scene.HasValue(context):
@@ -156,16 +164,15 @@ class SuperquadricCoupling(LeafSystem):
         scene = self._scene_index(context)
         X = self._pose.Eval(context)
         p, R = X.translation(), X.rotation().matrix()
-        mask = self.enabled(context, scene) if scene >= 0 else [False] * self.n
+        mask, field = self._scene_fields(context)[scene] if scene >= 0 else ((False,) * self.n, None)
         if not all(mask):  # distances of the shapes switched off too (the active ones come with the field)
-            everything = self._all_shapes(max(scene, 0))
+            everything = self._all[max(scene, 0)]
             d_all, _ = everything.model.evaluate(p, R, with_gradient=False)
             out[12:12 + self.n] = d_all[[everything.names.index(nm) for nm in self.names]]
         if not any(mask):
             return out, None
         s = self._state.Eval(context)
         tau = check_positive(float(self._tau.Eval(context)[0]), name="tau")
-        field = self.field(scene, mask)
         res = field.evaluate(p, R, s[3:6], s[6:] / tau, tau)
         if warn and res.clamped:
             field.report_clamped(res)
@@ -184,8 +191,7 @@ class SuperquadricCoupling(LeafSystem):
         if res is not None:
             new = [nm for nm in res.clamped if not reported[self.names.index(nm)]]
             if new:
-                scene = self._scene_index(context)
-                self.field(scene, self.enabled(context, scene)).report_clamped(res, set(res.clamped) - set(new))
+                self.field(context, self._scene_index(context)).report_clamped(res, set(res.clamped) - set(new))
                 for nm in new:
                     reported[self.names.index(nm)] = True
         discrete_state.get_mutable_vector(self._xd).SetFromVector(np.concatenate([values, reported.astype(float)]))

@@ -60,13 +60,48 @@ def _max_difference(ref, run):
     return np.array(out)
 
 
+def _cdmp_references(dmp, tau, start, goal, n):
+    """Positions (n + 1, 3) m of one uncoupled skill every DT from ``start`` to ``goal`` ((p, q)
+    each): a classical RK4 stepped stage by stage on the CDMP ODE (eqs. 3.5 to 3.7 in error
+    coordinates, phase in closed form), and SciPy's DOP853 on the same ODE. Written here, apart
+    from the step maps that the NumPy rollout and the Diagram share."""
+    from scipy.integrate import solve_ivp
+
+    K, D = dmp.stiffness, dmp.damping
+    y0 = np.concatenate([start[0] - goal[0], rot.orientation_error(goal[1], start[1])])
+
+    def f(t, x):
+        s = np.exp(-dmp.alpha_s * t / tau)
+        return np.concatenate([x[6:], K * (y0 * s + dmp.forcing([s])[0] - x[:6]) - D * x[6:]]) / tau
+
+    x = np.concatenate([y0, np.zeros(6)])
+    rk4 = [x]
+    for j in range(n):
+        t = j * DT
+        k1 = f(t, x)
+        k2 = f(t + DT / 2, x + DT / 2 * k1)
+        k3 = f(t + DT / 2, x + DT / 2 * k2)
+        k4 = f(t + DT, x + DT * k3)
+        x = x + DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        rk4.append(x)
+    ivp = solve_ivp(f, (0.0, n * DT), rk4[0], method="DOP853", rtol=1e-11, atol=1e-12, t_eval=DT * np.arange(n + 1))
+    return np.array(rk4)[:, :3] + goal[0], ivp.y[:3].T + goal[0]
+
+
 def test_uncoupled_task_equals_numpy_also_with_changed_tau(example):
     task, rel, _, _ = example
     for scale in (1.0, 0.5):
         taus = scale * np.array([s.dmp.tau for s in task.skills])
         ref = reproduce(task, taus=taus, relocation=rel, dt=DT)
-        run = simulate_skill_controller(plan_task(task, taus=taus, relocation=rel), period=DT)
+        plan = plan_task(task, taus=taus, relocation=rel)
+        run = simulate_skill_controller(plan, period=DT)
         assert np.all(_max_difference(ref, run) < 1e-9)
+        for k, step in enumerate(plan.steps):  # each skill from where the last one ended
+            m = np.flatnonzero(run.skill == k)
+            start = plan.start_pose if k == 0 else (run.pose[m[0] - 1, :3], run.pose[m[0] - 1, 3:])
+            rk4, ivp = _cdmp_references(plan.dmps[k], taus[k], start, step.goal, len(m))
+            assert np.abs(run.pose[m, :3] - rk4[1:]).max() < 1e-9  # the same scheme: to rounding
+            assert np.abs(run.pose[m, :3] - ivp[1:]).max() < 1e-6  # RK4's error at 10 ms: about 1e-8 m
         np.testing.assert_allclose([s["t_end_s"] for s in run.skills], [s.t_end_s for s in ref.skills], atol=1e-9)
         assert all(s["reason"] == "settled" for s in run.skills)
 

@@ -198,8 +198,3 @@ class CartesianDmp:
         """``y_0 = [p_start - p_goal, 2 log(q_goal * conj(q_start))]`` (6,)."""
         return np.concatenate([p_start - p_goal, rot.orientation_error(q_goal, q_start)])
 
-    def acceleration(self, y, z, s, y0, c_acc=None) -> np.ndarray:
-        """``tau dz/dt`` (6,) of the transformation systems at one instant."""
-        K, D = self.stiffness, self.damping
-        a = -K * y - D * z + K * (y0 * s + self.forcing(s)[0])
-        return a if c_acc is None else a + c_acc

@@ -100,7 +100,7 @@ def transformation_system_matrices(dmp, tau):
     """Per-dimension ``A`` (6, 2, 2) of ``dX/dt = A X + B`` with X = (y, z).
 
     The linear part of the transformation systems (eqs. (3.5), (3.6)) at time
-    scale ``tau`` (s); shared by the NumPy rollout and the CDMP LeafSystem.
+    scale ``tau`` (s).
     """
     K, D = dmp.stiffness, dmp.damping
     A = np.zeros((6, 2, 2))
@@ -132,29 +132,79 @@ def linear_step_maps(A, h, method):
     return eye + comb[0], comb[1], comb[2], comb[3]
 
 
+# -- the transformation step: one definition for the NumPy rollouts and the Drake systems --------
+
+#: Rows of a :func:`step_map` (each (6,), one entry per dimension).
+STEP_MAP_ROWS = ("p_yy", "p_yz", "p_zy", "p_zz", "g_y0", "g_ym", "g_y1", "g_z0", "g_zm", "g_z1",
+                 "c_yv", "c_ya", "c_zv", "c_za")
+
+
+def step_map(dmp, tau, h, method: str = "rk4") -> np.ndarray:
+    """One step of ``h`` s of the transformation systems (eqs. (3.5), (3.6)) at ``tau`` (s), (14, 6).
+
+    Per dimension (rows :data:`STEP_MAP_ROWS`)::
+
+        y+ = p_yy y + p_yz z + g_y0 b(t) + g_ym b(t + h/2) + g_y1 b(t + h) + c_yv c_vel + c_ya c_acc
+        z+ = p_zy y + p_zz z + g_z0 b(t) + g_zm b(t + h/2) + g_z1 b(t + h) + c_zv c_vel + c_za c_acc
+
+    with ``b = K (y0 s + f(s)) / tau`` (:func:`goal_forcing` / tau) and the
+    coupling terms (eqs. 5.26, 5.27) held over the step. ``method``: "rk4"
+    (classical Runge-Kutta, exact as a linear map) or "euler".
+    """
+    P, G0, Gm, G1 = linear_step_maps(transformation_system_matrices(dmp, tau), h, method)
+    Gs = (G0 + Gm + G1) / tau
+    return np.ascontiguousarray(np.stack([
+        P[:, 0, 0], P[:, 0, 1], P[:, 1, 0], P[:, 1, 1], G0[:, 0, 1], Gm[:, 0, 1], G1[:, 0, 1],
+        G0[:, 1, 1], Gm[:, 1, 1], G1[:, 1, 1], Gs[:, 0, 0], Gs[:, 0, 1], Gs[:, 1, 0], Gs[:, 1, 1]]))
+
+
+def goal_forcing(dmp, s, y0) -> np.ndarray:
+    """``K (y0 s + f(s))`` (m, 6): goal scaling and forcing of eq. (3.6) at phases ``s`` (m,)."""
+    s = np.atleast_1d(np.asarray(s, dtype=float))
+    return dmp.stiffness * (np.outer(s, y0) + dmp.forcing(s))
+
+
+def step_input(M, b0, bm, b1, c_vel=None, c_acc=None):
+    """``(u_y, u_z)``: the inputs of one :func:`step_map` ``M`` step (any leading shape, last axis 6)."""
+    u_y = M[4] * b0 + M[5] * bm + M[6] * b1
+    u_z = M[7] * b0 + M[8] * bm + M[9] * b1
+    if c_vel is not None:
+        u_y += M[10] * c_vel
+        u_z += M[12] * c_vel
+    if c_acc is not None:
+        u_y += M[11] * c_acc
+        u_z += M[13] * c_acc
+    return u_y, u_z
+
+
+def advance(M, y, z, u_y, u_z):
+    """``(y+, z+)`` of one :func:`step_map` ``M`` step from ``(y, z)`` with inputs from :func:`step_input`."""
+    return M[0] * y + M[1] * z + u_y, M[2] * y + M[3] * z + u_z
+
+
+def rates(dmp, y, z, b, tau, c_acc, c_vel):
+    """``(dy/dt, dz/dt)`` of eqs. (3.5), (3.6) with coupling (5.26, 5.27); ``b`` from :func:`goal_forcing`."""
+    return (z + c_vel) / tau, (b - dmp.stiffness * y - dmp.damping * z + c_acc) / tau
+
+
 def _linear_rollout(dmp, y0, s, tau, dt, method):
     n = len(s) - 1
-    A = transformation_system_matrices(dmp, tau)
-    P, G0, Gm, G1 = linear_step_maps(A, dt, method)
-    K = dmp.stiffness
-    # B = (0, b/tau) with b = K (y0 s + f(s)); only column 1 of each G acts.
-    b = K * (np.outer(s, y0) + dmp.forcing(s)) / tau  # (n+1, 6)
-    u = G0[None, :, :, 1] * b[:-1, :, None] + G1[None, :, :, 1] * b[1:, :, None]  # (n, 6, 2)
+    M = step_map(dmp, tau, dt, method)
+    b = goal_forcing(dmp, s, y0) / tau  # (n+1, 6)
     if method == "rk4":
-        s_mid = s[:-1] * np.exp(-dmp.alpha_s * dt / (2.0 * tau))
-        b_mid = K * (np.outer(s_mid, y0) + dmp.forcing(s_mid)) / tau
-        u += Gm[None, :, :, 1] * b_mid[:, :, None]
-    X = np.empty((n + 1, 6, 2))
-    X[0, :, 0] = y0
-    X[0, :, 1] = 0.0
-    # The recurrence itself: a tight loop of 2x2 products per dimension.
-    p00, p01, p10, p11 = P[:, 0, 0], P[:, 0, 1], P[:, 1, 0], P[:, 1, 1]
-    yk, zk = X[0, :, 0].copy(), X[0, :, 1].copy()
-    for k in range(n):
-        yk, zk = p00 * yk + p01 * zk + u[k, :, 0], p10 * yk + p11 * zk + u[k, :, 1]
-        X[k + 1, :, 0] = yk
-        X[k + 1, :, 1] = zk
-    return X[:, :, 0], X[:, :, 1]
+        b_mid = goal_forcing(dmp, s[:-1] * np.exp(-dmp.alpha_s * dt / (2.0 * tau)), y0) / tau
+    else:
+        b_mid = 0.0
+    u_y, u_z = step_input(M, b[:-1], b_mid, b[1:])  # all steps at once: (n, 6) each
+    y = np.empty((n + 1, 6))
+    z = np.empty((n + 1, 6))
+    y[0], z[0] = y0, 0.0
+    yk, zk = y[0].copy(), z[0].copy()
+    for k in range(n):  # the recurrence itself: 2x2 maps per dimension
+        yk, zk = advance(M, yk, zk, u_y[k], u_z[k])
+        y[k + 1] = yk
+        z[k + 1] = zk
+    return y, z
 
 
 def _coupled_rollout(dmp, y0, t, s, tau, dt, method, coupling, p_goal, q_goal):
@@ -164,16 +214,15 @@ def _coupled_rollout(dmp, y0, t, s, tau, dt, method, coupling, p_goal, q_goal):
     c_acc = np.zeros((n + 1, 6))
     c_vel = np.zeros((n + 1, 6))
     y[0], z[0] = y0, 0.0
-    K, D = dmp.stiffness, dmp.damping
     # The phase is known in closed form at every stage, so the goal-scaling
     # and forcing terms are evaluated for all stages at once, up front.
-    b = K * (np.outer(s, y0) + dmp.forcing(s))
+    b = goal_forcing(dmp, s, y0)
     s_mid = s[:-1] * np.exp(-dmp.alpha_s * dt / (2.0 * tau))
-    b_mid = K * (np.outer(s_mid, y0) + dmp.forcing(s_mid)) if method == "rk4" else None
+    b_mid = goal_forcing(dmp, s_mid, y0) if method == "rk4" else None
 
     def deriv(tk, sk, bk, yk, zk):
         ca, cv = _call_coupling(coupling, DmpState(tk, sk, yk, zk, tau, p_goal, q_goal))
-        return (zk + cv) / tau, (bk - K * yk - D * zk + ca) / tau, ca, cv
+        return (*rates(dmp, yk, zk, bk, tau, ca, cv), ca, cv)
 
     for k in range(n):
         dy1, dz1, ca, cv = deriv(t[k], s[k], b[k], y[k], z[k])
