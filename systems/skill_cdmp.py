@@ -170,7 +170,8 @@ class SkillCdmpSystem(LeafSystem):
         y[3:] = rot.orientation_error(q_goal, _unit(x[_Q]))
         s = x[_S]
         decay = math.exp(-dmp.alpha_s * self.period / tau)
-        b = goal_forcing(dmp, (s, s * math.sqrt(decay), s * decay), y0) / tau  # stages k, k + 1/2, k + 1
+        b = goal_forcing(dmp, (s, s * math.sqrt(decay), s * decay), y0)
+        b /= tau  # stages k, k + 1/2, k + 1
         y_new, z_new = advance(M, y, x[_Z], *step_input(M, b[0], b[1], b[2], c_vel, c_acc))
         out = x.copy()
         out[_P] = y_new[:3] + p_goal

@@ -86,6 +86,8 @@ class SuperquadricCoupling(LeafSystem):
         # live in the context's cache.
         self._all = [PotentialField(sc.end_effector, [dataclasses.replace(s, enabled=True) for s in self._shapes],
                                     d_min=self._d_min) for sc in self.scenes]
+        # rows of each all-shapes field's distances in the order of ``names``
+        self._all_rows = [np.array([f.names.index(nm) for nm in self.names], dtype=int) for f in self._all]
         self._enabled = self.DeclareNumericParameter(BasicVector(np.ones(n)))
         scene_fields = self.DeclareCacheEntry(
             "scene fields", ValueProducer(allocate=lambda: AbstractValue.Make(None),
@@ -137,13 +139,15 @@ class SuperquadricCoupling(LeafSystem):
 
     # -- evaluation -------------------------------------------------------------
     def _calc_scene_fields(self, context) -> list:
-        """Per scene ``(mask, field of the shapes switched on or None)`` for the ``enabled`` parameter."""
+        """Per scene ``(mask, field of the shapes switched on or None, their rows in names)``
+        for the ``enabled`` parameter."""
         out = []
         for scene in range(len(self.scenes)):
             mask = tuple(self.enabled(context, scene))
             shapes = [dataclasses.replace(s, enabled=m) for s, m in zip(self._shapes, mask)]
-            out.append((mask, PotentialField(self.scenes[scene].end_effector, shapes, d_min=self._d_min)
-                        if any(mask) else None))
+            field = PotentialField(self.scenes[scene].end_effector, shapes, d_min=self._d_min) if any(mask) else None
+            rows = None if field is None else np.array([self.names.index(nm) for nm in field.names], dtype=int)
+            out.append((mask, field, rows))
         return out
 
     def field(self, context, scene: int) -> PotentialField | None:
@@ -160,16 +164,17 @@ class SuperquadricCoupling(LeafSystem):
 
     def _compute(self, context, *, warn: bool = False):
         """``(values, FieldResult or None)`` at the context's inputs."""
+        n = self.n
         out = np.zeros(self._size)
         scene = self._scene_index(context)
         X = self._pose.Eval(context)
         p, R = X.translation(), X.rotation().matrix()
-        mask, field = self._scene_fields(context)[scene] if scene >= 0 else ((False,) * self.n, None)
-        if not all(mask):  # distances of the shapes switched off too (the active ones come with the field)
+        mask, field, rows = self._scene_fields(context)[scene] if scene >= 0 else ((False,) * n, None, None)
+        if field is None or len(rows) < n:  # distances of the shapes switched off too
             everything = self._all[max(scene, 0)]
             d_all, _ = everything.model.evaluate(p, R, with_gradient=False)
-            out[12:12 + self.n] = d_all[[everything.names.index(nm) for nm in self.names]]
-        if not any(mask):
+            out[12:12 + n] = d_all[self._all_rows[max(scene, 0)]]
+        if field is None:
             return out, None
         s = self._state.Eval(context)
         tau = check_positive(float(self._tau.Eval(context)[0]), name="tau")
@@ -177,12 +182,9 @@ class SuperquadricCoupling(LeafSystem):
         if warn and res.clamped:
             field.report_clamped(res)
         out[:6], out[6:12] = res.c_acc, res.c_vel
-        if all(mask):
-            out[12:12 + self.n] = res.distances[[res.names.index(nm) for nm in self.names]]
-        W = np.zeros((self.n, 6))
-        for j, nm in enumerate(res.names):
-            W[self.names.index(nm)] = res.wrenches[j]
-        out[12 + self.n:] = W.ravel()
+        if len(rows) == n:
+            out[12 + rows] = res.distances
+        out[12 + n:].reshape(n, 6)[rows] = res.wrenches
         return out, res
 
     def _update(self, context, discrete_state) -> None:

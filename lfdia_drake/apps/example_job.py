@@ -110,7 +110,7 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
         "block_gains": BLOCK_GAINS,
         "avoiding_skills": [task.skills[i].name for i in skill_scenes],
         "block_clearance": _block_clearance(field, plain, run, carrying),
-        "exact_safety": _exact_safety(task, field, scenes, skill_scenes, relocation, plain),
+        "exact_safety": _exact_safety(task, field, scenes, skill_scenes, relocation, plain, result.reference),
         "object_offsets": _object_check(task, demo, run, relocation),
     }
     from lfdia_drake.common.atomic_io import write_json
@@ -119,21 +119,16 @@ def run_example(out_dir, *, record: bool = True, demo_name: str = "pick_and_plac
     return report
 
 
-def _exact_safety(task, field, scenes, skill_scenes, relocation, plain) -> dict:
+def _exact_safety(task, field, scenes, skill_scenes, relocation, plain, radial) -> dict:
     """The avoiding skills reproduced (NumPy rollout) with the field on certified
-    exact distances (``distance="exact"``) and with the radial one:
+    exact distances (``distance="exact"``) and with the radial one (``radial``: the
+    reproduce job's NumPy reference, the same scenes at the same dt):
     :func:`lfdia_drake.fields.path_clearance.exact_safety` per skill, against the
     skill's end without a field, beside the radial field's time to 1 mm."""
-    def fields(distance):
-        return [PotentialField(sc.end_effector or field.end_effector, field.shapes, d_min=field.d_min,
-                               distance=distance) for sc in scenes]
-
-    runs = {}
-    for distance in ("exact", "radial"):
-        fs = fields(distance)
-        runs[distance] = (fs, reproduce(task, mode="collaborative", relocation=relocation,
-                                        couplings={i: fs[j].coupling() for i, j in skill_scenes.items()}))
-    (fs, run), (_, radial) = runs["exact"], runs["radial"]
+    fs = [PotentialField(sc.end_effector or field.end_effector, field.shapes, d_min=field.d_min, distance="exact")
+          for sc in scenes]
+    run = reproduce(task, mode="collaborative", relocation=relocation,
+                    couplings={i: fs[j].coupling() for i, j in skill_scenes.items()})
     out = {"field": "distance='exact' (lfdia_drake.fields.exact_field)", "skills": {}}
     for i, j in skill_scenes.items():
         k, kp, kr = run.skill_index == i, plain.skill_index == i, radial.skill_index == i

@@ -35,8 +35,10 @@ from lfdia_drake.mtm.skills import parameter_set
 from lfdia_drake.mtm.task import Relocation
 
 #: Control period of the closed loop (s; the NumPy reproduction's dt) and the
-#: station's plant step used for it (s); see docs/benchmarks.md for why.
-CONTROL_PERIOD_S, PLANT_TIME_STEP_S = 0.01, 0.005
+#: station's plant step used for it (s): one plant step per control step (SAP
+#: integrates the arm's PD drives implicitly, so 10 ms is stable; the example's
+#: verification figures move by < 0.2 mm against 5 ms); see docs/benchmarks.md.
+CONTROL_PERIOD_S, PLANT_TIME_STEP_S = 0.01, 0.01
 
 
 @dataclass

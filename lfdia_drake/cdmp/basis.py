@@ -104,6 +104,17 @@ class RbfBasis:
 
     def evaluate(self, s, weights) -> np.ndarray:
         """Forcing ``f(s) = features(s) @ weights``, (m, d), without the dense matrix."""
+        if self.n_basis <= 2 * self.WINDOW + 1:
+            # every basis function is in every window: the same sums without the index
+            # search and gather (a discrete CDMP evaluates 3 phases per control step)
+            s = np.atleast_1d(np.asarray(s, dtype=float))
+            a = s[:, None] - self.centers
+            a *= a
+            a *= -self.widths
+            a -= a.max(axis=1, keepdims=True)
+            e = np.exp(a, out=a)
+            e *= (s / e.sum(axis=1))[:, None]
+            return e @ weights
         idx, phi = self._normalised(s)
         return np.einsum("mk,mkd->md", phi, weights[idx])
 

@@ -60,8 +60,11 @@ def angular_velocity(e_q, de_q) -> np.ndarray:
 
     ``q = Exp(-e_q) q_T`` with a constant goal, so ``omega = J_l(-e_q) (-de_q/dt)``.
     """
-    jl = rot.left_jacobian(-np.asarray(e_q, float))
-    return -np.einsum("...ij,...j->...i", jl, np.asarray(de_q, float))
+    e_q, de_q = np.asarray(e_q, float), np.asarray(de_q, float)
+    jl = rot.left_jacobian(-e_q)
+    if e_q.ndim == 1 and de_q.ndim == 1:  # one state (every control step)
+        return -(jl @ de_q)
+    return -np.einsum("...ij,...j->...i", jl, de_q)
 
 
 @dataclass

@@ -143,6 +143,8 @@ def exp(r) -> np.ndarray:
 def shortest(q) -> np.ndarray:
     """Same rotation with ``w >= 0`` (the shorter of the two arcs)."""
     q = np.asarray(q, dtype=float)
+    if q.ndim == 1:
+        return -q if q[0] < 0.0 else q
     return np.where(q[..., :1] < 0.0, -q, q)
 
 
@@ -162,6 +164,20 @@ def orientation_error(q_goal, q) -> np.ndarray:
     The rotation vector, in the world frame, that turns ``q`` into
     ``q_goal``. It is taken on the shorter arc, so |e_q| <= pi.
     """
+    q_goal = np.asarray(q_goal, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if q_goal.ndim == 1 and q.ndim == 1:  # one pair (every control step): the same product in floats
+        pw, px, py, pz = q_goal.tolist()
+        qw, qx, qy, qz = q.tolist()
+        w = pw * qw + px * qx + py * qy + pz * qz
+        x = -pw * qx + px * qw - py * qz + pz * qy
+        y = -pw * qy + px * qz + py * qw - pz * qx
+        z = -pw * qz - px * qy + py * qx + pz * qw
+        if w < 0.0:
+            w, x, y, z = -w, -x, -y, -z
+        nv = math.sqrt(x * x + y * y + z * z)
+        scale = 2.0 * (math.atan2(nv, w) / nv if nv > _SMALL else (1.0 / w if w != 0 else 1.0))
+        return np.array([x * scale, y * scale, z * scale])
     return 2.0 * log(shortest(multiply(q_goal, conjugate(q))))
 
 

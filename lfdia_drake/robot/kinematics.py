@@ -150,9 +150,10 @@ def nearest_equivalent(q, q_ref, lower=JOINT_LOWER, upper=JOINT_UPPER) -> np.nda
     q = np.asarray(q, dtype=float)
     q_ref = np.asarray(q_ref, dtype=float)
     out = q_ref + wrap_to_pi(q - q_ref)
-    # shift back inside the limits where the nearest copy lies outside
-    out = np.where(out > upper, out - 2 * math.pi, out)
-    out = np.where(out < lower, out + 2 * math.pi, out)
+    # shift back inside the limits where the nearest copy lies outside (in place: this
+    # runs on every branch at every control step)
+    out[out > upper] -= 2 * math.pi
+    out[out < lower] += 2 * math.pi
     return out
 
 
