@@ -29,7 +29,7 @@ def add_skill_controller(b: DiagramBuilder, plan, *, period: float = 0.01):
     seq = b.AddNamedSystem("sequencer", SkillSequencer(plan.steps, start_pose=plan.start_pose,
                                                        gripper_initial=plan.gripper_initial, period=period,
                                                        settings=plan.settings))
-    cdmp = b.AddNamedSystem("cdmp", SkillCdmpSystem(plan.dmps, period=period))
+    cdmp = b.AddNamedSystem("cdmp", SkillCdmpSystem(plan.dmps, period=period, taus=[s.tau_s for s in plan.steps]))
     for port in ("skill_index", "tau", "goal_pose", "start_pose"):
         b.Connect(seq.GetOutputPort(port), cdmp.GetInputPort(port))
     b.Connect(cdmp.GetOutputPort("pose_vector"), seq.GetInputPort("cdmp_pose"))

@@ -62,6 +62,10 @@ _Y0, _GOAL, _START = (_span(StepTerms, n, c) for n, c in (("y0_0", 6), ("goal_0"
 _MAP = slice(StepTerms.get_fields().index("p_yy_0"), len(StepTerms.get_fields()))
 
 
+#: Length of the forcing tables, in multiples of tau (a braked skill runs on past tau).
+_TABLE_TAUS = 2.5
+
+
 def _unit(q):
     return q / math.sqrt(q @ q)
 
@@ -82,14 +86,22 @@ class SkillCdmpSystem(LeafSystem):
     Output port ``error_state`` (12: y then z with the current goal, as
         :class:`CartesianDmpSystem`; depends on ``goal_pose``).
     Discrete state: :data:`CdmpState` and the step terms :data:`StepTerms`.
+    ``taus`` (s, one per skill, optional): the temporal scales the sequencer
+    will send; their forcing values are tabulated at construction (the same
+    values, evaluated once instead of at every step).
     """
 
-    def __init__(self, dmps, *, period: float = 0.002):
+    def __init__(self, dmps, *, period: float = 0.002, taus=None):
         super().__init__()
         self._dmps = list(dmps)
         if not self._dmps:
             raise InputError("SkillCdmpSystem needs at least one CDMP")
         self.period = check_positive(period, name="period")
+        # Forcing tables for the taus the sequencer will send (construction data, not a
+        # cache): f at steps j, j + 1/2, j + 1; any other tau evaluates f per step.
+        self._tables = [None] * len(self._dmps) if taus is None else [
+            (check_positive(float(tau), name=f"taus[{k}]"), self._forcing_table(dmp, float(tau)))
+            for k, (dmp, tau) in enumerate(zip(self._dmps, taus, strict=True))]
         x0 = CdmpState(np.zeros(STATE_SIZE))
         x0.q_w, x0.s, x0.k = 1.0, 1.0, -1.0
         self._xd = self.DeclareDiscreteState(BasicVector(x0[:]))
@@ -111,6 +123,13 @@ class SkillCdmpSystem(LeafSystem):
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
 
     dmps = property(lambda self: list(self._dmps))
+
+    def _forcing_table(self, dmp, tau) -> np.ndarray:
+        """Forcing f (m, 3, 6) at the phases of steps j, j + 1/2, j + 1, for 2.5 tau."""
+        m = int(np.ceil(_TABLE_TAUS * tau / self.period)) + 2
+        f = dmp.forcing(np.exp(-dmp.alpha_s * (0.5 * np.arange(2 * m + 1)) * self.period / tau))
+        j = np.arange(m)
+        return np.stack([f[2 * j], f[2 * j + 1], f[2 * j + 2]], axis=1)
 
     def _vector(self, name, context, default):
         port = self._in[name]
@@ -170,8 +189,13 @@ class SkillCdmpSystem(LeafSystem):
         y[3:] = rot.orientation_error(q_goal, _unit(x[_Q]))
         s = x[_S]
         decay = math.exp(-dmp.alpha_s * self.period / tau)
-        b = goal_forcing(dmp, (s, s * math.sqrt(decay), s * decay), y0)
-        b /= tau  # stages k, k + 1/2, k + 1
+        phases = (s, s * math.sqrt(decay), s * decay)  # stages k, k + 1/2, k + 1
+        table, j = self._tables[k], int(x[_J])
+        if table is not None and table[0] == tau and j < len(table[1]):
+            b = goal_forcing(dmp, phases, y0, forcing=table[1][j])
+        else:
+            b = goal_forcing(dmp, phases, y0)
+        b /= tau
         y_new, z_new = advance(M, y, x[_Z], *step_input(M, b[0], b[1], b[2], c_vel, c_acc))
         out = x.copy()
         out[_P] = y_new[:3] + p_goal

@@ -214,3 +214,33 @@ def test_noisy_demo_settles_after_tau_thanks_to_rest_padding():
         padded, bare = wander(0.1, n), wander(0.0, n)
         assert padded < limit
         assert bare > 5 * padded
+
+
+@pytest.mark.parametrize("n_basis", [1, 9, 41, 42, 200])
+def test_forcing_equals_the_dense_feature_product(n_basis):
+    """The forcing (windowed, or all functions at once for small N) is ``features @ w`` (eq. 3.3)
+    with the features ``psi_n s / sum psi`` written out here."""
+    from lfdia_drake.cdmp.basis import RbfBasis
+
+    basis = RbfBasis(n_basis)
+    w = np.random.default_rng(n_basis).normal(scale=50.0, size=(n_basis, 6))
+    s = np.exp(-np.linspace(0.0, 12.0, 301))  # past the last centre too
+    psi = np.exp(-basis.widths * (s[:, None] - basis.centers) ** 2)
+    dense = (psi * (s / psi.sum(axis=1))[:, None]) @ w
+    # rows where the sum of psi underflows in this naive form are left out
+    ok = psi.sum(axis=1) > 1e-200
+    # all functions at once (N <= 41): to rounding; the window leaves out terms of ~1e-10
+    atol = 1e-10 if n_basis <= 2 * basis.WINDOW + 1 else 1e-7
+    np.testing.assert_allclose(basis.evaluate(s, w)[ok], dense[ok], rtol=1e-10, atol=atol)
+
+
+def test_angular_velocity_of_one_state_equals_the_batched_form():
+    from lfdia_drake.cdmp.state import angular_velocity
+
+    rng = np.random.default_rng(3)
+    e, de = rng.normal(size=(40, 3)), rng.normal(size=(40, 3))
+    e[:3] *= 1e-9  # the small-angle branch
+    single = np.array([angular_velocity(a, b) for a, b in zip(e, de)])
+    np.testing.assert_allclose(single, angular_velocity(e, de), atol=1e-14)
+    # omega = J_l(-e) (-de/dt): against the left Jacobian's matrix form
+    np.testing.assert_allclose(single[5], -rot.left_jacobian(-e[5]) @ de[5], atol=1e-14)

@@ -90,6 +90,12 @@ def test_single_quaternion_fast_paths_match_batched():
     np.testing.assert_allclose(np.array([rot.left_jacobian(a) for a in r]), rot.left_jacobian(r), atol=1e-14)
     tiny = np.array([1e-8, 0, 0])
     np.testing.assert_allclose(rot.left_jacobian(tiny), rot.left_jacobian(tiny[None])[0], atol=1e-15)
+    # the control step's pair form: against the product it stands for, and the shorter arc
+    q[:3] = -p[:3]  # the same rotation with the other sign: zero error
+    single = np.array([rot.orientation_error(a, b) for a, b in zip(p, q)])
+    np.testing.assert_allclose(single, rot.orientation_error(p, q), atol=1e-15)
+    np.testing.assert_allclose(single[:3], 0.0, atol=1e-15)
+    np.testing.assert_array_equal(rot.shortest(-p[0]), p[0] if p[0][0] >= 0 else -p[0])
 
 
 def test_slerp_endpoints_constant_rate_and_shorter_arc():

@@ -158,10 +158,11 @@ def step_map(dmp, tau, h, method: str = "rk4") -> np.ndarray:
         G0[:, 1, 1], Gm[:, 1, 1], G1[:, 1, 1], Gs[:, 0, 0], Gs[:, 0, 1], Gs[:, 1, 0], Gs[:, 1, 1]]))
 
 
-def goal_forcing(dmp, s, y0) -> np.ndarray:
-    """``K (y0 s + f(s))`` (m, 6): goal scaling and forcing of eq. (3.6) at phases ``s`` (m,)."""
+def goal_forcing(dmp, s, y0, forcing=None) -> np.ndarray:
+    """``K (y0 s + f(s))`` (m, 6): goal scaling and forcing of eq. (3.6) at phases ``s`` (m,);
+    ``forcing``: f(s) (m, 6) if already known."""
     s = np.atleast_1d(np.asarray(s, dtype=float))
-    return dmp.stiffness * (np.outer(s, y0) + dmp.forcing(s))
+    return dmp.stiffness * (np.outer(s, y0) + (dmp.forcing(s) if forcing is None else forcing))
 
 
 def step_input(M, b0, bm, b1, c_vel=None, c_acc=None):

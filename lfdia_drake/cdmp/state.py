@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 
+import math
+
 import numpy as np
 
 from lfdia_drake.common import rotations as rot
@@ -61,10 +63,26 @@ def angular_velocity(e_q, de_q) -> np.ndarray:
     ``q = Exp(-e_q) q_T`` with a constant goal, so ``omega = J_l(-e_q) (-de_q/dt)``.
     """
     e_q, de_q = np.asarray(e_q, float), np.asarray(de_q, float)
+    if e_q.ndim == 1 and de_q.ndim == 1:  # one state (every control step): J_l(-e) v in floats
+        return -_left_jacobian_neg_apply(e_q.tolist(), de_q.tolist())
     jl = rot.left_jacobian(-e_q)
-    if e_q.ndim == 1 and de_q.ndim == 1:  # one state (every control step)
-        return -(jl @ de_q)
     return -np.einsum("...ij,...j->...i", jl, de_q)
+
+
+def _left_jacobian_neg_apply(e, v) -> np.ndarray:
+    """``J_l(-e) v`` for one rotation vector: ``v - c1 e x v + c2 e x (e x v)`` with the
+    coefficients of :func:`lfdia_drake.common.rotations.left_jacobian`."""
+    ex, ey, ez = e
+    vx, vy, vz = v
+    a2 = ex * ex + ey * ey + ez * ez
+    a = math.sqrt(a2)
+    if a < 1e-6:
+        c1, c2 = 0.5 - a2 / 24.0, 1.0 / 6.0 - a2 / 120.0
+    else:
+        c1, c2 = (1.0 - math.cos(a)) / a2, (a - math.sin(a)) / (a2 * a)
+    cx, cy, cz = ey * vz - ez * vy, ez * vx - ex * vz, ex * vy - ey * vx  # e x v
+    dx, dy, dz = ey * cz - ez * cy, ez * cx - ex * cz, ex * cy - ey * cx  # e x (e x v)
+    return np.array([vx - c1 * cx + c2 * dx, vy - c1 * cy + c2 * dy, vz - c1 * cz + c2 * dz])
 
 
 @dataclass
