@@ -116,12 +116,16 @@ def run_example(path: Path) -> dict:
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         # cwd = tmp: with ``-m`` the working directory comes first on sys.path, before PYTHONPATH
-        subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "example", "--out", f"{tmp}/example"], env=env,
-                       check=True, capture_output=True, timeout=1800, cwd=tmp)
+        done = subprocess.run([sys.executable, "-m", "lfdia_drake.cli", "example", "--out", f"{tmp}/example"],
+                              env=env, capture_output=True, text=True, timeout=1800, cwd=tmp)
         wall = time.perf_counter() - t0
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if done.returncode not in (0, 1):  # 1: verification refused, the report is still written
+            raise RuntimeError(f"lfdia example exited {done.returncode}: {done.stderr.strip().splitlines()[-1:]}")
         report = json.loads(Path(f"{tmp}/example/report.json").read_text())
     v, cl = report["verification"], report["closed_loop"]
+    if done.returncode:
+        print(f"lfdia example ({path}) exited 1: {v.get('refused_because')}", file=sys.stderr)
     return {"cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), "wall_s": wall,
             "closed_loop_wall_s": cl["wall_s"], "goal_error_mm": 1e3 * v["goal_position_error_m"],
             "clearance_mm": 1e3 * v["min_clearance_m"], "dice_in_jig_mm": 1e3 * v["workpiece_in_jig_error_m"],
