@@ -19,7 +19,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, VectorLogSink
 
 from lfdia_drake.systems.skill_cdmp import SkillCdmpSystem
-from lfdia_drake.systems.skill_sequencer import DONE, HALTED, SkillSequencer
+from lfdia_drake.systems.skill_sequencer import SkillSequencer
+from lfdia_drake.systems.status import RunStatus
 from lfdia_drake.systems.superquadric_coupling import SuperquadricCoupling
 
 
@@ -28,7 +29,7 @@ def add_skill_controller(b: DiagramBuilder, plan, *, period: float = 0.01):
     seq = b.AddNamedSystem("sequencer", SkillSequencer(plan.steps, start_pose=plan.start_pose,
                                                        gripper_initial=plan.gripper_initial, period=period,
                                                        settings=plan.settings))
-    cdmp = b.AddNamedSystem("cdmp", SkillCdmpSystem(plan.dmps, period=period))
+    cdmp = b.AddNamedSystem("cdmp", SkillCdmpSystem(plan.dmps, period=period, taus=[s.tau_s for s in plan.steps]))
     for port in ("skill_index", "tau", "goal_pose", "start_pose"):
         b.Connect(seq.GetOutputPort(port), cdmp.GetInputPort(port))
     b.Connect(cdmp.GetOutputPort("pose_vector"), seq.GetInputPort("cdmp_pose"))
@@ -109,7 +110,7 @@ def simulate_skill_controller(plan, *, period: float = 0.01, max_time_s: float |
         feed_tracked(diagram, root, tracked, t)
         t = min(t + chunk_s, max_time_s)
         simulator.AdvanceTo(t)
-        if seq.status(seq.GetMyContextFromRoot(root)) in (DONE, HALTED):
+        if seq.status(seq.GetMyContextFromRoot(root)) in (RunStatus.DONE, RunStatus.HALTED):
             break
     pose, skill = (parts["logs"][n].FindLog(root) for n in ("pose", "skill"))
     n = min(pose.num_samples(), skill.num_samples())

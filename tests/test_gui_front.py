@@ -23,7 +23,7 @@ from lfdia_drake.robot.scenario import load_builtin_scenario
 
 from .gui_fixtures import FixedSource, HandMap, guarded_meshcat
 
-FRONT_LOG = "lfdia_drake.gui.front"
+FRONT_LOG = "lfdia_drake.apps.gui.front"
 
 
 def make_app(controls, data_root):

@@ -14,7 +14,7 @@ through this front and reads its controls from the front only:
   HttpOnly, SameSite=Strict cookie. Every HTTP request needs the token
   (query or cookie). The websocket upgrade needs the token AND an
   ``Origin`` equal to the front's own origin; otherwise it is refused with
-  HTTP 403 and one line is logged (``lfdia_drake.gui.front``, a warning:
+  HTTP 403 and one line is logged (``lfdia_drake.apps.gui.front``, a warning:
   stderr when logging is not configured).
 - The page's frames to Meshcat are msgpack maps; the front decodes them
   and records the control messages (``{type: "button", name}``,
@@ -48,7 +48,7 @@ from dataclasses import dataclass
 
 from lfdia_drake.common.errors import GuidanceError, InputError
 
-LOG = logging.getLogger("lfdia_drake.gui.front")
+LOG = logging.getLogger("lfdia_drake.apps.gui.front")
 TOKEN_PARAM = "token"
 PAGE_FRAME_MAX_BYTES = 1 << 20  # the page sends small maps (clicks, slider values, camera poses, gamepad)
 LOG_EVERY_S = 10.0  # at most one refusal line per kind in this time
