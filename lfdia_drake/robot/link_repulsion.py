@@ -1,0 +1,224 @@
+"""Repulsion of the arm's links from the scene's obstacles, felt by the end-effector (thesis 7.2.3).
+
+Each link shape L (:mod:`lfdia_drake.robot.link_shapes`) has, against each
+obstacle i, a distance ``d_Li`` -- radial (5.12) or a certified lower bound
+on the exact one (:mod:`lfdia_drake.fields.exact_field`), computed by the
+end-effector's own distance models with L in the end-effector's place --
+and its gradient ``g_L = [dd/dp_WL; dd/dtheta_L]`` with respect to the link
+frame's pose (position, world rotation increment).
+
+Mapping to the end-effector. The UR5e has 6 joints, so a tool pose fixes
+the configuration on its branch (``q = q(x_T)``, no null space): a link
+cannot be moved without moving the tool. Its distance is therefore a
+function of the tool pose, and its gradient there follows from the chain
+rule through the joints (the transpose-Jacobian route)::
+
+    dd/dq   = J_L^T g_L                       (6,)  "joint torque" of the unit force
+    dd/dx_T = J_T^-T dd/dq                    (6,)  the tool wrench that balances it
+
+(``J_L``, ``J_T`` the geometric Jacobians of the link frame and of the
+tool frame T; ``x_T`` the tool pose as position and world rotation
+increment). ``J_T^-T`` is taken damped, ``(J_T J_T^T + mu^2 I)^-1 J_T``
+(equal to ``J_T^-T`` for ``mu = 0``), so near a wrist singularity the
+correction stays bounded instead of exploding. This route, rather than
+``J_T J_L^+``, keeps the link's field a potential of the tool pose:
+the *same* repulsion (5.19, 5.20 with NOTES erratum 2) then acts on the
+CDMP as for the end-effector, with the same gain semantics per obstacle
+(``lam`` (6,) per CDMP dimension, ``iota``, ``eta``), the same direction
+gate (only while the tool's motion brings the link closer,
+``cos th < 0``), and the CDMP's own attractor takes the deviation back as
+soon as the link no longer approaches::
+
+    c_acc = sum_{L,i} lam_i (-cos th_Li)^iota_i eta_i |v| d_Li^-(eta_i+1) dd_Li/dy
+
+in the CDMP's error coordinates ``y = [x - x_T, e_q]``
+(:mod:`lfdia_drake.fields.potential_fields` for the rotational part and
+the velocity ``v = dy/dt``). Distances at or below ``d_min`` are clamped as
+there (the caller warns).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.values import gain6
+from lfdia_drake.fields.potential_fields import D_MIN_DEFAULT, DISTANCE_MODES, rotation_terms
+from lfdia_drake.fields.radial_distance import EndEffectorShape, RadialDistances
+from lfdia_drake.robot.link_shapes import ArmFrames, LinkShape
+
+DAMPING_DEFAULT = 1e-3  # mu of the damped J_T^-T (m-scale; the UR5e's J_T entries are ~0.1 to 1)
+
+
+@dataclass
+class LinkObstacle:
+    """An obstacle the links keep away from: ``shape`` (Superquadric, world
+    pose), its repulsive gains ``lam`` (6,), ``iota``, ``eta`` (as a
+    :class:`~lfdia_drake.fields.potential_fields.FieldShape`)."""
+
+    shape: object
+    lam: np.ndarray
+    iota: float = 1.0
+    eta: float = 1.0
+
+    def __post_init__(self):
+        name = self.shape.name or "?"
+        self.lam = gain6(self.lam, name=f"link obstacle '{name}' lam", positive=False)
+        for key in ("iota", "eta"):
+            v = float(getattr(self, key))
+            if not math.isfinite(v) or v < 0.0 or (key == "eta" and v <= 0.0):
+                raise InputError(f"link obstacle '{name}': {key} must be finite and {'> 0' if key == 'eta' else '>= 0'}; "
+                                 f"got {v!r}")
+            setattr(self, key, v)
+
+
+class LinkResult:
+    """One evaluation: ``c_acc`` (6,), ``distances`` (links, obstacles) m,
+    ``gradients`` (links, obstacles, 6) ``dd/dy``, ``clamped`` ((link,
+    obstacle) names at or below d_min)."""
+
+    __slots__ = ("c_acc", "distances", "gradients", "clamped")
+
+    def __init__(self, c_acc, distances, gradients, clamped=()):
+        self.c_acc, self.distances, self.gradients, self.clamped = c_acc, distances, gradients, tuple(clamped)
+
+
+class LinkRepulsion:
+    """Link-obstacle distances, their tool-pose gradients and the CDMP coupling term.
+
+    Parameters
+    ----------
+    links : sequence of LinkShape.
+    obstacles : sequence of LinkObstacle.
+    frames : ArmFrames (base pose in world, tool frame T in the flange).
+    distance : "exact" (default: certified lower bounds, so a run whose
+        link distances stay > 0 keeps the links' collision geometry clear)
+        or "radial" (thesis 5.12).
+    d_min : m, distances are clamped to at least this.
+    damping : mu of the damped ``J_T^-T``.
+    """
+
+    def __init__(self, links, obstacles, frames: ArmFrames, *, distance: str = "exact",
+                 d_min: float = D_MIN_DEFAULT, damping: float = DAMPING_DEFAULT):
+        self.links, self.obstacles = list(links), list(obstacles)
+        if distance not in DISTANCE_MODES:
+            raise InputError(f"distance must be one of {DISTANCE_MODES}; got {distance!r}")
+        if not (math.isfinite(d_min) and d_min > 0):
+            raise InputError(f"d_min must be > 0 (m); got {d_min!r}")
+        if not (math.isfinite(damping) and damping >= 0):
+            raise InputError(f"damping must be >= 0; got {damping!r}")
+        self.frames, self.distance, self.d_min, self.mu2 = frames, distance, float(d_min), float(damping) ** 2
+        shapes = [o.shape for o in self.obstacles]
+        roles = ["obstacle"] * len(shapes)
+        self.link_names = [ls.name for ls in self.links]
+        self.obstacle_names = [s.name for s in shapes]
+        if distance == "exact":
+            from lfdia_drake.fields.exact_field import ExactDistances
+
+            self.models = [ExactDistances(EndEffectorShape(ls.shape), shapes, roles) for ls in self.links]
+        else:
+            self.models = [RadialDistances(EndEffectorShape(ls.shape), shapes, roles) for ls in self.links]
+        self.lam = np.array([o.lam for o in self.obstacles]).reshape(-1, 6)
+        self.iota = np.array([o.iota for o in self.obstacles])
+        self.eta = np.array([o.eta for o in self.obstacles])
+        self._iota_one = bool(np.all(self.iota == 1.0))
+
+    @property
+    def shape(self) -> tuple:
+        return len(self.links), len(self.obstacles)
+
+    def link_poses(self, q) -> list:
+        """World poses X_WL (4, 4) of the link frames at q (6,) rad."""
+        X, axes, origins = self.frames.evaluate(q)
+        return [self.frames.link(ls, X, axes, origins)[0] for ls in self.links]
+
+    def distances(self, q) -> np.ndarray:
+        """Link-obstacle distances (links, obstacles) m at q (6,) rad."""
+        X, axes, origins = self.frames.evaluate(q)
+        out = np.empty(self.shape)
+        for j, (ls, model) in enumerate(zip(self.links, self.models)):
+            X_WL = self.frames.link(ls, X, axes, origins)[0]
+            out[j] = model.evaluate(X_WL[:3, 3], X_WL[:3, :3], with_gradient=False)[0]
+        return out
+
+    def joint_gradients(self, q):
+        """``(d (links, obstacles) m, dd/dq (links, obstacles, 6) m/rad, J_T (6, 6))`` at q."""
+        X, axes, origins = self.frames.evaluate(q)
+        nl, no = self.shape
+        d = np.empty((nl, no))
+        gq = np.empty((nl, no, 6))
+        g = np.empty((no, 6))
+        for j, (ls, model) in enumerate(zip(self.links, self.models)):
+            X_WL, J_L = self.frames.link(ls, X, axes, origins)
+            d[j], _, g[:, :3], g[:, 3:] = model.evaluate(X_WL[:3, 3], X_WL[:3, :3])
+            gq[j] = g @ J_L  # rows: (J_L^T g)^T
+        return d, gq, self.frames.tool(X, axes, origins)[1]
+
+    def tool_gradients(self, q):
+        """``(d, dd/dx_T (links, obstacles, 6))``: gradients with respect to the tool's
+        position (m) and world rotation increment (rad), through the damped ``J_T^-T``."""
+        d, gq, J_T = self.joint_gradients(q)
+        A = J_T @ J_T.T
+        A[np.diag_indices(6)] += self.mu2
+        # J_T^-T gq_k = (J_T J_T^T + mu^2 I)^-1 J_T gq_k, all rows at once
+        gx = np.linalg.solve(A, J_T @ gq.reshape(-1, 6).T).T
+        return d, gx.reshape(gq.shape)
+
+    def evaluate(self, q, e_q, dy) -> LinkResult:
+        """Coupling term at configuration q (6,) rad, CDMP rotational state e_q (3,) rad and rate dy (6,)."""
+        d, gx = self.tool_gradients(q)
+        J = rotation_terms(e_q)[1]
+        g = gx.copy()
+        g[..., 3:] = -(gx[..., 3:] @ J)  # dd/de_q = -J_l(e_q) dd/dtheta (potential_fields.PotentialField.gradients)
+        clamped = ()
+        if d.min() <= self.d_min:
+            clamped = tuple((self.link_names[a], self.obstacle_names[b]) for a, b in np.argwhere(d <= self.d_min))
+        speed = math.sqrt(float(dy @ dy))
+        c_acc = np.zeros(6)
+        if speed > 0.0 and d.size:
+            dr = np.maximum(d, self.d_min)
+            neg = -np.minimum(g @ dy, 0.0)  # (links, obstacles)
+            if neg.any():
+                gn = np.maximum(np.linalg.norm(g, axis=-1), 1e-300)
+                if self._iota_one:
+                    mag = neg / gn * self.eta * dr ** -(self.eta + 1.0)
+                else:
+                    mag = (neg / (gn * speed)) ** self.iota * (self.eta * speed) * dr ** -(self.eta + 1.0)
+                c_acc = np.einsum("lo,ok,lok->k", mag, self.lam, g)
+        return LinkResult(c_acc, d, g, clamped)
+
+
+def link_repulsion_from_scenario(scenario, kinematics, gains, *, links=None, distance: str = "exact",
+                                 tool_frame: str = "tcp", **kwargs) -> LinkRepulsion:
+    """A :class:`LinkRepulsion` of a scenario's obstacle superquadrics named in ``gains``.
+
+    ``gains``: mapping obstacle name -> dict (or object) with ``lam``,
+    ``iota``, ``eta``. ``kinematics``: the scenario's RobotKinematics (for
+    the base pose and the tool frame ``tool_frame``).
+    """
+    from lfdia_drake.common.errors import ScenarioError
+    from lfdia_drake.fields.scene import scene_shapes
+    from lfdia_drake.robot.link_shapes import LINK_NAMES, ur5e_link_shapes
+
+    _, shapes = scene_shapes(scenario)
+    obstacles = []
+    for name, g in gains.items():
+        if name not in shapes or shapes[name][1] != "obstacle":
+            have = sorted(n for n, (_, r) in shapes.items() if r == "obstacle")
+            raise ScenarioError(f"scenario '{scenario.name}': link gains for {name!r}, not an obstacle superquadric; "
+                                f"have {have}")
+        g = g if isinstance(g, dict) else vars(g)
+        unknown = set(g) - {"lam", "iota", "eta"}
+        if unknown:
+            raise ScenarioError(f"link gains for {name!r}: unknown fields {sorted(unknown)} (lam, iota, eta)")
+        obstacles.append(LinkObstacle(shapes[name][0], **g))
+    X_WB = np.linalg.inv(kinematics._X_BW)
+    frames = ArmFrames(X_WB, kinematics.tool_transform(tool_frame).GetAsMatrix4())
+    shapes_ = ur5e_link_shapes(LINK_NAMES if links is None else links)
+    return LinkRepulsion(shapes_, obstacles, frames, distance=distance, **kwargs)
+
+
+__all__ = ["LinkObstacle", "LinkRepulsion", "LinkResult", "LinkShape", "link_repulsion_from_scenario"]
