@@ -41,9 +41,13 @@ TRACKABLE = ("workpiece", "assembly_point")
 
 
 def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 0.01, log_period: float = 0.01,
-                      meshcat=None, collision=None, tracked=()):
+                      meshcat=None, collision=None, tracked=(), link_repulsion=None):
     """The Diagram and a dict of its parts (``station``, ``sequencer``,
     ``cdmp``, ``coupling`` or None, ``motion_generator``, the logs).
+
+    ``link_repulsion``: a :class:`~lfdia_drake.robot.link_repulsion.LinkRepulsion`
+    whose term adds to the coupling's (:mod:`lfdia_drake.diagrams.link_repulsion_loop`;
+    part ``links``, log ``link_distances``).
 
     ``tracked``: names in :data:`TRACKABLE` whose poses become exported
     inputs ``<name>_pose`` (7: p, q); goals in those frames follow them.
@@ -60,6 +64,12 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     b.Connect(seq.GetOutputPort("gripper_opening"), station.GetInputPort("gripper.command"))
     for name in tracked:
         b.ExportInput(seq.GetInputPort(f"{name}_pose"), f"{name}_pose")
+    links = None
+    if link_repulsion is not None:  # issue 23: the arm's links repel too, through the tool
+        from lfdia_drake.diagrams.link_repulsion_loop import add_link_repulsion
+
+        links = add_link_repulsion(b, link_repulsion, cdmp=cdmp, coupling=coupling,
+                                   position_port=mg.GetOutputPort("position"), tau_port=seq.GetOutputPort("tau"))
     logs = {}
     sources = [("q", station.GetOutputPort("ur5e.position_measured")),
                ("v", station.GetOutputPort("ur5e.velocity_estimated")), ("q_cmd", mg.GetOutputPort("position")),
@@ -67,12 +77,14 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
                ("gripper", station.GetOutputPort("gripper.state")), ("status", mg.GetOutputPort("status"))]
     if coupling is not None:
         sources.append(("distances", coupling.GetOutputPort("distances")))
+    if links is not None:
+        sources.append(("link_distances", links.GetOutputPort("distances")))
     for name, port in sources:
         logs[name] = b.AddNamedSystem(f"log.{name}", VectorLogSink(port.size(), log_period))
         b.Connect(port, logs[name].get_input_port())
     diagram = b.Build()
     return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
-                         logs=logs)
+                         logs=logs, links=links)
 
 
 @dataclass
@@ -106,6 +118,7 @@ class ClosedLoopRun:
     workpiece: dict | None = None
     wall_s: float = 0.0
     html_path: str | None = None
+    link_distances: np.ndarray | None = None  # (n, links x obstacles) m, with link repulsion
 
     @property
     def real_time_factor(self) -> float:
@@ -133,7 +146,7 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
                          plant_time_step: float | None = None,
                          log_period: float = 0.01, chunk_s: float = 0.02, settle_s: float = 1.0,
                          max_time_s: float | None = None, meshcat=None, html_path=None, collision=None,
-                         tracked=None, progress=None) -> ClosedLoopRun:
+                         tracked=None, progress=None, link_repulsion=None) -> ClosedLoopRun:
     """Run ``plan`` on the simulated station; see the module docstring.
 
     ``tracked``: optional callable ``t -> {name: (p, q)}`` giving tracked
@@ -144,6 +157,7 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     ``period`` (s): control period of sequencer, CDMP, coupling and motion
     generator (0.01: the NumPy reproduction's dt; use 0.002 for RTDE).
     ``plant_time_step`` (s): overrides the scenario's station step.
+    ``link_repulsion``: see :func:`build_closed_loop` (``run.link_distances``).
     """
     if plant_time_step is not None:
         scenario = dataclasses.replace(scenario, plant_time_step=float(plant_time_step))
@@ -155,7 +169,8 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     q0 = start_configuration(kinematics, *plan.start_pose, frame="tcp", q_near=q_near)
     names = tuple(sorted(tracked(0.0))) if tracked is not None else ()
     diagram, parts = build_closed_loop(plan, scenario, kinematics, q_initial=q0, period=period,
-                                       log_period=log_period, meshcat=meshcat, collision=collision, tracked=names)
+                                       log_period=log_period, meshcat=meshcat, collision=collision, tracked=names,
+                                       link_repulsion=link_repulsion)
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     latch = initialize(diagram, parts, plan, scenario, kinematics, q0, root)
@@ -231,4 +246,4 @@ def _collect(parts, root, status, latch, dice, wall, html_path) -> ClosedLoopRun
         grasp_events=[] if latch is None else list(latch.events),
         workpiece=None if dice is None else {"t": np.array(dice.t), "p": np.array(dice.p),
                                              "q": rot.make_continuous(np.array(dice.q))},
-        wall_s=wall, html_path=None if html_path is None else str(html_path))
+        wall_s=wall, html_path=None if html_path is None else str(html_path), link_distances=arr.get("link_distances"))

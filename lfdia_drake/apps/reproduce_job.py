@@ -167,14 +167,16 @@ def _difference(ref, run) -> list:
 def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=None,
                      relocation: Relocation = Relocation(), field=None, scenes=(), skill_scenes=None,
                      hap_map=None, record: bool = False, demo=None, progress=None, workpiece=None,
-                     plant_time_step: float = PLANT_TIME_STEP_S) -> Reproduction:
+                     plant_time_step: float = PLANT_TIME_STEP_S, link_repulsion=None) -> Reproduction:
     """Run steps 1 to 3 of the module docstring; write the outputs.
 
     ``field``, ``scenes``, ``skill_scenes``: the coupling (see
     :func:`~lfdia_drake.diagrams.closed_loop_plan.plan_task`).
     ``workpiece``: simulate the dice (default: when the task knows the
     workpiece and the assembly point). ``hap_map``: a HAP map for the R*
-    share (None: ``in_region_fraction`` is null).
+    share (None: ``in_region_fraction`` is null). ``link_repulsion``: a
+    :class:`~lfdia_drake.robot.link_repulsion.LinkRepulsion` coupled in the
+    closed loop (issue 23; report ``link_repulsion``).
     """
     from lfdia_drake.diagrams.closed_loop import simulate_closed_loop
     from lfdia_drake.diagrams.closed_loop_plan import numpy_couplings, plan_task
@@ -207,7 +209,8 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
         frame_bench(meshcat)
     run = simulate_closed_loop(plan, scenario, kinematics=model.kinematics, period=CONTROL_PERIOD_S,
                                plant_time_step=plant_time_step, meshcat=meshcat,
-                               html_path=out / "replay.html" if record else None, progress=progress)
+                               html_path=out / "replay.html" if record else None, progress=progress,
+                               link_repulsion=link_repulsion)
     phases.phase("verifying the run from the plant and writing the outputs")
     verification = verify_run(run, plan, task, model, hap_map=hap_map)
     rollout = closed_loop_rollout(task, run, plan, ref.mode)
@@ -224,10 +227,31 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
         "numpy_reference": {"wall_s": numpy_wall, "real_time_factor": ref.duration / max(numpy_wall, 1e-9),
                             "max_position_difference_m": _difference(ref, run)},
     }
+    if link_repulsion is not None:
+        report["link_repulsion"] = link_repulsion_report(link_repulsion, run, ref)
     if record:
         report["files"].append("replay.html")
     write_json(out / "report.json", report)
     return Reproduction(report=report, rollout=rollout, run=run, plan=plan, reference=ref)
+
+
+def link_repulsion_report(link_field, run, ref) -> dict:
+    """The ``link_repulsion`` object of a report: links, obstacles, distance
+    measure, each pair's smallest field distance (m) along the run, and the
+    commanded TCP path length (m) against the NumPy reference's (which has no
+    arm, hence no link repulsion): the extra path the links cost."""
+    def length(p):
+        return float(np.linalg.norm(np.diff(np.asarray(p)[:, :3], axis=0), axis=1).sum())
+
+    d = run.link_distances
+    nl, no = link_field.shape
+    mins = d.min(axis=0).reshape(nl, no) if d is not None and len(d) else np.full((nl, no), np.nan)
+    path, ref_path = length(run.pose), length(ref.positions)
+    return {"links": link_field.link_names, "obstacles": link_field.obstacle_names,
+            "distance": link_field.distance,
+            "min_distance_m": {ln: {on: float(mins[a, b]) for b, on in enumerate(link_field.obstacle_names)}
+                               for a, ln in enumerate(link_field.link_names)},
+            "path_length_m": path, "reference_path_length_m": ref_path, "extra_path_length_m": path - ref_path}
 
 
 def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,

@@ -42,6 +42,10 @@ def register(subparsers) -> None:
     p.add_argument("--scene-from", type=Path, metavar="SHAPES.yaml",
                    help="the scene's obstacle superquadrics from `lfdia fit-scene` (they replace the scenario's "
                         "by name; --gains given for a name apply to its fitted shape)")
+    p.add_argument("--link-repulsion", type=Path, metavar="LINK_GAINS.yaml",
+                   help="repel the arm's upper arm, forearm and wrist from the obstacle superquadrics named in this "
+                        "YAML (per obstacle: lam, iota, eta; optional links, distance), through the tool (issue 23; "
+                        "report.json link_repulsion)")
     p.add_argument("--map", type=Path, help="HAP map (NPZ) for the share of the path inside R*")
     p.add_argument("--demo", type=Path, help="the demonstration CSV the task was learned from: report each "
                                              "skill's deviation from it (report.json skills[].deviation)")
@@ -123,6 +127,48 @@ def load_gains(path):
     return data
 
 
+def load_link_gains(path) -> dict | None:
+    """The ``--link-repulsion`` YAML (schema lfdia.link_gains): ``{"obstacles": {name: gains}, "links": [...]
+    or None, "distance": "exact" or "radial"}``; None without a path."""
+    import yaml
+
+    from lfdia_drake.common.atomic_io import check_schema
+
+    if path is None:
+        return None
+    where = f"--link-repulsion {path}"
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(f"{where}: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{where}: expected a mapping with 'obstacles'")
+    check_schema(data, schema="lfdia.link_gains", where=where)
+    unknown = set(data) - {"schema", "obstacles", "links", "distance"}
+    if unknown:
+        raise InputError(f"{where}: unknown fields {sorted(unknown)} (obstacles, links, distance)")
+    obstacles = data.get("obstacles")
+    if not isinstance(obstacles, dict) or not obstacles:
+        raise InputError(f"{where}: 'obstacles' must map obstacle superquadric names to gains (lam, iota, eta)")
+    if any(not isinstance(g, dict) for g in obstacles.values()):
+        raise InputError(f"{where}: every entry of 'obstacles' must be a mapping of gains (lam, iota, eta)")
+    return {"obstacles": obstacles, "links": data.get("links"), "distance": data.get("distance", "exact")}
+
+
+def link_repulsion_from_args(path, scenario, kinematics):
+    """The LinkRepulsion of ``--link-repulsion`` (None without it)."""
+    from lfdia_drake.robot.link_repulsion import link_repulsion_from_scenario
+
+    cfg = load_link_gains(path)
+    if cfg is None:
+        return None
+    try:
+        return link_repulsion_from_scenario(scenario, kinematics, cfg["obstacles"], links=cfg["links"],
+                                            distance=cfg["distance"])
+    except InputError as exc:
+        raise InputError(f"--link-repulsion {path}: {exc}") from None
+
+
 def print_summary(report, out) -> None:
     """The skills and the verification of a report, on stdout."""
     v = report["verification"]
@@ -137,6 +183,12 @@ def print_summary(report, out) -> None:
           f"time; arm clearance {v['min_clearance_m'] * 1e3:.1f} mm; goal error {v['goal_position_error_m'] * 1e3:.1f} mm"
           + ("" if wp is None else f"; workpiece {wp * 1e3:.1f} mm / {v['workpiece_in_jig_yaw_error_deg']:.1f} deg "
                                    "from its place in the jig"))
+    lr = report.get("link_repulsion")
+    if lr is not None:
+        closest = min(d for row in lr["min_distance_m"].values() for d in row.values())
+        print(f"link repulsion ({', '.join(lr['links'])} vs {', '.join(lr['obstacles'])}): closest link "
+              f"{closest * 1e3:.1f} mm ({lr['distance']}); tool path {lr['path_length_m']:.3f} m, "
+              f"{lr['extra_path_length_m'] * 1e3:+.1f} mm against the reference without links")
     if v["accepted"]:
         print("verification: accepted")
     else:
@@ -221,7 +273,8 @@ def cmd_reproduce(args) -> int:
 
     check_replaceable_dir(args.out, inputs={"TASK": args.model, "--scenario": file_or_none(args.scenario),
                                             "--gains": args.gains, "--map": args.map, "--demo": args.demo,
-                                            "--scene-from": args.scene_from})
+                                            "--scene-from": args.scene_from,
+                                            "--link-repulsion": args.link_repulsion})
     if args.backend == "rtde" and not args.robot_ip:
         raise InputError("--backend rtde needs --robot-ip, the UR controller's address")
     if args.backend == "rtde" and args.loop_cpu is not None:
@@ -253,7 +306,9 @@ def cmd_reproduce(args) -> int:
     relocation = relocation_from_args(task, args)
     taus = None if args.taus is None else parse_vector(args.taus, n=len(task.skills), name="--taus")
     gains = load_gains(args.gains)
-    field, scenes, skill_scenes = scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains)
+    kinematics = CollisionModel(scenario).kinematics
+    field, scenes, skill_scenes = scenes_from_scenario(task, scenario, kinematics, gains)
+    link_repulsion = link_repulsion_from_args(args.link_repulsion, scenario, kinematics)
     demo = None
     if args.demo is not None:
         from lfdia_drake.demonstration.csv_format import read_demonstration
@@ -263,7 +318,8 @@ def cmd_reproduce(args) -> int:
         with simulation_progress() as progress:
             result = run_reproduction(task, scenario, staging, mode=args.mode, taus=taus, relocation=relocation,
                                       field=field, scenes=scenes, skill_scenes=skill_scenes, hap_map=hap_map,
-                                      record=not args.no_replay, progress=progress, demo=demo)
+                                      record=not args.no_replay, progress=progress, demo=demo,
+                                      link_repulsion=link_repulsion)
     # the simulated run is written (and stays, whatever happens on the arm); the prompt comes after its summary
     print_summary(result.report, args.out)
     if args.backend != "rtde" or not result.report["verification"]["accepted"]:
