@@ -1,0 +1,148 @@
+"""Link repulsion (issue 23, item 1; thesis 7.2.3): link shapes, frames, gradients, the coupled run."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.robot.link_repulsion import LinkObstacle, LinkRepulsion, link_repulsion_from_scenario
+from lfdia_drake.robot.link_shapes import ArmFrames, ur5e_link_shapes
+from lfdia_drake.robot.scenario import load_builtin_scenario
+
+URDF_LINKS = {"upper_arm": "upper_arm_link", "forearm": "forearm_link", "wrist": "wrist_1_link"}
+Q_TEST = np.array([[0.3, -1.2, 1.4, -1.6, -1.5, 0.2], [-0.8, -2.0, -1.1, 0.4, 1.2, -2.5],
+                   [2.0, -0.6, 2.2, -2.6, 0.7, 1.1]])
+
+
+@pytest.fixture(scope="module")
+def model():
+    return CollisionModel(load_builtin_scenario("beam_over_forearm"))
+
+
+@pytest.fixture(scope="module")
+def frames(model):
+    k = model.kinematics
+    return ArmFrames(np.linalg.inv(k._X_BW), k.tool_transform("tcp").GetAsMatrix4())
+
+
+def test_link_frames_and_tool_match_drakes_plant(model, frames):
+    k = model.kinematics
+    for q in Q_TEST:
+        X, axes, origins = frames.evaluate(q)
+        k.set_positions(q)
+        for ls in ur5e_link_shapes():
+            body = k.plant.GetBodyByName(URDF_LINKS[ls.name], k.robot)
+            X_drake = k.plant.EvalBodyPoseInWorld(k.context, body).GetAsMatrix4()
+            assert np.allclose(frames.link(ls, X, axes, origins)[0], X_drake, atol=1e-12)
+        X_WT, J_T = frames.tool(X, axes, origins)
+        assert np.allclose(X_WT, k.fk(q, "tcp").GetAsMatrix4(), atol=1e-12)
+        # the tool Jacobian against Drake's own
+        from pydrake.multibody.tree import JacobianWrtVariable
+
+        tcp = k.plant.GetFrameByName("tcp")
+        Jd = k.plant.CalcJacobianSpatialVelocity(k.context, JacobianWrtVariable.kQDot, tcp, np.zeros(3),
+                                                 k.plant.world_frame(), k.plant.world_frame())
+        Jd = Jd[:, k.arm_position_indices]
+        assert np.allclose(J_T[:3], Jd[3:], atol=1e-9) and np.allclose(J_T[3:], Jd[:3], atol=1e-9)
+
+
+def _link_geometry_ids(model, urdf_link):
+    k = model.kinematics
+    body = k.plant.GetBodyByName(urdf_link, k.robot)
+    return set(k.plant.GetCollisionGeometriesForBody(body))
+
+
+def test_link_shapes_contain_the_urdf_collision_geometry(model):
+    """Every point of each link superquadric's surface is outside the link's collision geometry (Drake signed
+    distance > 0), and each geometry's centre is inside the superquadric: so the geometry is inside."""
+    k = model.kinematics
+    q = Q_TEST[0]
+    k.set_positions(q)
+    query = k.plant.get_geometry_query_input_port().Eval(k.context)
+    for ls in ur5e_link_shapes():
+        ids = _link_geometry_ids(model, URDF_LINKS[ls.name])
+        X_WL = k.plant.EvalBodyPoseInWorld(k.context, k.plant.GetBodyByName(URDF_LINKS[ls.name], k.robot))
+        X = X_WL.GetAsMatrix4()
+        surface = ls.shape.surface_points(30, 60).reshape(-1, 3)
+        worst = math.inf
+        for p_L in surface[::3]:
+            p_W = X[:3, :3] @ p_L + X[:3, 3]
+            for sd in query.ComputeSignedDistanceToPoint(p_W, 0.05):
+                if sd.id_G in ids:
+                    worst = min(worst, sd.distance)
+        assert worst > 0.0, (ls.name, worst)
+        for prim in ls.primitives:
+            assert ls.shape.gauge(prim["X_LG"][:3, 3]) < 1.0
+
+
+def _ik_near(kin, X_WT, q_ref):
+    sols = kin.ik(X_WT, "tcp")
+    return sols[np.argmin(np.linalg.norm(sols - q_ref, axis=1))]
+
+
+def test_tool_gradient_is_the_finite_difference_through_the_arm(model, frames):
+    """dd/dx_T by J_L^T and J_T^-T equals a central difference of the link distance along tool moves (closed-form IK)."""
+    from pydrake.math import RigidTransform
+
+    sc = model.scenario
+    lf = link_repulsion_from_scenario(sc, model.kinematics, {"bar": {"lam": 1.0}}, distance="radial", damping=0.0)
+    q = np.array([0.1, -1.4, 1.5, -1.7, -1.6, 0.3])
+    d, gx = lf.tool_gradients(q)
+    X0 = frames.tool(*frames.evaluate(q))[0]
+    h = 1e-5
+    for axis in range(6):
+        fd = []
+        for s in (1.0, -1.0):
+            X = X0.copy()
+            if axis < 3:
+                X[axis, 3] += s * h
+            else:
+                w = np.zeros(3)
+                w[axis - 3] = s * h
+                X[:3, :3] = _exp(w) @ X0[:3, :3]
+            fd.append(lf.distances(_ik_near(model.kinematics, RigidTransform(X), q)))
+        num = (fd[0] - fd[1]) / (2 * h)
+        assert np.allclose(gx[..., axis], num, atol=1e-5), (axis, gx[..., axis], num)
+
+
+def _exp(w):
+    a = np.linalg.norm(w)
+    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    return np.eye(3) + math.sin(a) / a * K + (1 - math.cos(a)) / a**2 * K @ K
+
+
+def test_repulsion_is_the_gated_negative_potential_gradient(model):
+    """c_acc = lam (-cos th) eta |v| d^-(eta+1) dd/dy for one link and one obstacle (5.20), with dd/dy from a
+    finite difference of the link distance in joint space mapped by J_T^-1 (e_q = 0: dd/de_q = -dd/dtheta)."""
+    sc = model.scenario
+    base = link_repulsion_from_scenario(sc, model.kinematics, {"bar": {"lam": 2.0, "eta": 1.5}}, links=["forearm"],
+                                        distance="radial", damping=0.0)
+    q = np.array([0.1, -1.4, 1.5, -1.7, -1.6, 0.3])
+    h = 1e-6
+    gq = np.array([(base.distances(q + h * e) - base.distances(q - h * e))[0, 0] / (2 * h) for e in np.eye(6)])
+    X, axes, origins = base.frames.evaluate(q)
+    J_T = base.frames.tool(X, axes, origins)[1]
+    gx = np.linalg.solve(J_T.T, gq)
+    g = np.concatenate([gx[:3], -gx[3:]])
+    d = base.distances(q)[0, 0]
+    v = -0.2 * g / np.linalg.norm(g) + 0.05 * np.array([0, 0, 0, 1.0, 0, 0])  # approaching
+    res = base.evaluate(q, np.zeros(3), v)
+    cos = g @ v / (np.linalg.norm(g) * np.linalg.norm(v))
+    expected = 2.0 * (-cos) * 1.5 * np.linalg.norm(v) * d ** -2.5 * g
+    assert cos < 0 and np.allclose(res.c_acc, expected, rtol=1e-4, atol=1e-9)
+    assert np.allclose(base.evaluate(q, np.zeros(3), -v).c_acc, 0.0)  # moving away: no repulsion
+
+
+def test_link_obstacle_gains_are_checked():
+    from lfdia_drake.common.errors import InputError
+    from lfdia_drake.fields.superquadric import Superquadric
+
+    sq = Superquadric.make([0.1, 0.1, 0.1], [1, 1], name="o")
+    with pytest.raises(InputError, match="eta"):
+        LinkObstacle(sq, lam=1.0, eta=0.0)
+    with pytest.raises(InputError, match="distance"):
+        LinkRepulsion([], [LinkObstacle(sq, lam=1.0)], ArmFrames(), distance="nearest")
