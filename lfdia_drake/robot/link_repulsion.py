@@ -4,8 +4,9 @@ Each link shape L (:mod:`lfdia_drake.robot.link_shapes`) has, against each
 obstacle i, a distance ``d_Li`` -- radial (5.12) or a certified lower bound
 on the exact one (:mod:`lfdia_drake.fields.exact_field`), computed by the
 end-effector's own distance models with L in the end-effector's place --
-and its gradient ``g_L = [dd/dp_WL; dd/dtheta_L]`` with respect to the link
-frame's pose (position, world rotation increment).
+and its gradient ``g_L = [dd/dp_WS; dd/dtheta_L]`` with respect to the link
+shape's centre pose (position, world rotation increment), all pairs in one
+call (:class:`~lfdia_drake.fields.link_distances.LinkPairDistances`).
 
 Mapping to the end-effector. The UR5e has 6 joints, so a tool pose fixes
 the configuration on its branch (``q = q(x_T)``, no null space): a link
@@ -16,7 +17,7 @@ rule through the joints (the transpose-Jacobian route)::
     dd/dq   = J_L^T g_L                       (6,)  "joint torque" of the unit force
     dd/dx_T = J_T^-T dd/dq                    (6,)  the tool wrench that balances it
 
-(``J_L``, ``J_T`` the geometric Jacobians of the link frame and of the
+(``J_L``, ``J_T`` the geometric Jacobians of the link shape's centre and of the
 tool frame T; ``x_T`` the tool pose as position and world rotation
 increment). ``J_T^-T`` is taken damped, ``(J_T J_T^T + mu^2 I)^-1 J_T``
 (equal to ``J_T^-T`` for ``mu = 0``), so near a wrist singularity the
@@ -47,7 +48,7 @@ import numpy as np
 from lfdia_drake.common.errors import InputError
 from lfdia_drake.common.values import gain6
 from lfdia_drake.fields.potential_fields import D_MIN_DEFAULT, DISTANCE_MODES, rotation_terms
-from lfdia_drake.fields.radial_distance import EndEffectorShape, RadialDistances
+from lfdia_drake.fields.link_distances import LinkPairDistances, _cross
 from lfdia_drake.robot.link_shapes import ArmFrames, LinkShape
 
 DAMPING_DEFAULT = 1e-3  # mu of the damped J_T^-T (m-scale; the UR5e's J_T entries are ~0.1 to 1)
@@ -112,23 +113,28 @@ class LinkRepulsion:
             raise InputError(f"damping must be >= 0; got {damping!r}")
         self.frames, self.distance, self.d_min, self.mu2 = frames, distance, float(d_min), float(damping) ** 2
         shapes = [o.shape for o in self.obstacles]
-        roles = ["obstacle"] * len(shapes)
         self.link_names = [ls.name for ls in self.links]
         self.obstacle_names = [s.name for s in shapes]
-        if distance == "exact":
-            from lfdia_drake.fields.exact_field import ExactDistances
-
-            self.models = [ExactDistances(EndEffectorShape(ls.shape), shapes, roles) for ls in self.links]
-        else:
-            self.models = [RadialDistances(EndEffectorShape(ls.shape), shapes, roles) for ls in self.links]
+        self.model = LinkPairDistances([ls.shape for ls in self.links], shapes, distance=distance)
+        # shape centre in its DH frame k: X_DHk,S = X_DHk,L X_LS
+        self._X_DH_S = np.array([ls.X_DH_L @ _as4(ls.shape) for ls in self.links]).reshape(-1, 4, 4)
+        self._k = np.array([ls.k for ls in self.links], int)
+        self._mask = (np.arange(6)[None, :] < self._k[:, None]).astype(float)  # joints moving each link
         self.lam = np.array([o.lam for o in self.obstacles]).reshape(-1, 6)
         self.iota = np.array([o.iota for o in self.obstacles])
         self.eta = np.array([o.eta for o in self.obstacles])
+        self._eta1 = -(self.eta + 1.0)
         self._iota_one = bool(np.all(self.iota == 1.0))
 
     @property
     def shape(self) -> tuple:
         return len(self.links), len(self.obstacles)
+
+    def _centres(self, q):
+        """World poses X_WS (links, 4, 4) of the link shapes and the frames' (X, axes, origins)."""
+        X, axes, origins = self.frames.evaluate(q)
+        X_WS = X[self._k] @ self._X_DH_S
+        return X_WS, X, axes, origins
 
     def link_poses(self, q) -> list:
         """World poses X_WL (4, 4) of the link frames at q (6,) rad."""
@@ -137,25 +143,24 @@ class LinkRepulsion:
 
     def distances(self, q) -> np.ndarray:
         """Link-obstacle distances (links, obstacles) m at q (6,) rad."""
-        X, axes, origins = self.frames.evaluate(q)
-        out = np.empty(self.shape)
-        for j, (ls, model) in enumerate(zip(self.links, self.models)):
-            X_WL = self.frames.link(ls, X, axes, origins)[0]
-            out[j] = model.evaluate(X_WL[:3, 3], X_WL[:3, :3], with_gradient=False)[0]
-        return out
+        X_WS = self._centres(q)[0]
+        return self.model.evaluate(X_WS[:, :3, 3], X_WS[:, :3, :3], with_gradient=False)
 
     def joint_gradients(self, q):
-        """``(d (links, obstacles) m, dd/dq (links, obstacles, 6) m/rad, J_T (6, 6))`` at q."""
-        X, axes, origins = self.frames.evaluate(q)
-        nl, no = self.shape
-        d = np.empty((nl, no))
-        gq = np.empty((nl, no, 6))
-        g = np.empty((no, 6))
-        for j, (ls, model) in enumerate(zip(self.links, self.models)):
-            X_WL, J_L = self.frames.link(ls, X, axes, origins)
-            d[j], _, g[:, :3], g[:, 3:] = model.evaluate(X_WL[:3, 3], X_WL[:3, :3])
-            gq[j] = g @ J_L  # rows: (J_L^T g)^T
-        return d, gq, self.frames.tool(X, axes, origins)[1]
+        """``(d (links, obstacles) m, dd/dq (links, obstacles, 6) m/rad, J_T (6, 6))`` at q.
+
+        ``dd/dq = J_S^T [dd/dp_WS; dd/dtheta]`` with ``J_S`` the Jacobian of the
+        shape's centre (moved by the link's joints only)."""
+        X_WS, X, axes, origins = self._centres(q)
+        p_S = X_WS[:, :3, 3]
+        d, gp, gth = self.model.evaluate(p_S, X_WS[:, :3, :3])
+        X_WT = X[6] @ self.frames.X_FT
+        pts = np.vstack([p_S, X_WT[None, :3, 3]])  # link centres, then the tool
+        Jv = _cross(axes[None, :, :], pts[:, None, :] - origins[None, :, :])  # (links + 1, joints, 3)
+        gq = (np.einsum("abx,ajx->abj", gp, Jv[:-1]) + gth @ axes.T) * self._mask[:, None, :]
+        J_T = np.empty((6, 6))
+        J_T[:3], J_T[3:] = Jv[-1].T, axes.T
+        return d, gq, J_T
 
     def tool_gradients(self, q):
         """``(d, dd/dx_T (links, obstacles, 6))``: gradients with respect to the tool's
@@ -169,26 +174,31 @@ class LinkRepulsion:
 
     def evaluate(self, q, e_q, dy) -> LinkResult:
         """Coupling term at configuration q (6,) rad, CDMP rotational state e_q (3,) rad and rate dy (6,)."""
-        d, gx = self.tool_gradients(q)
+        d, g = self.tool_gradients(q)
         J = rotation_terms(e_q)[1]
-        g = gx.copy()
-        g[..., 3:] = -(gx[..., 3:] @ J)  # dd/de_q = -J_l(e_q) dd/dtheta (potential_fields.PotentialField.gradients)
+        g[..., 3:] = -(g[..., 3:] @ J)  # dd/de_q = -J_l(e_q) dd/dtheta (potential_fields.PotentialField.gradients)
         clamped = ()
         if d.min() <= self.d_min:
             clamped = tuple((self.link_names[a], self.obstacle_names[b]) for a, b in np.argwhere(d <= self.d_min))
         speed = math.sqrt(float(dy @ dy))
         c_acc = np.zeros(6)
         if speed > 0.0 and d.size:
-            dr = np.maximum(d, self.d_min)
-            neg = -np.minimum(g @ dy, 0.0)  # (links, obstacles)
+            neg = -np.minimum(g @ dy, 0.0)  # (links, obstacles): -<grad d, v> where approaching
             if neg.any():
-                gn = np.maximum(np.linalg.norm(g, axis=-1), 1e-300)
+                dr = np.maximum(d, self.d_min)
+                gn = np.maximum(np.sqrt(np.einsum("abk,abk->ab", g, g)), 1e-300)
                 if self._iota_one:
-                    mag = neg / gn * self.eta * dr ** -(self.eta + 1.0)
+                    mag = neg / gn * self.eta * dr ** self._eta1
                 else:
-                    mag = (neg / (gn * speed)) ** self.iota * (self.eta * speed) * dr ** -(self.eta + 1.0)
+                    mag = (neg / (gn * speed)) ** self.iota * (self.eta * speed) * dr ** self._eta1
                 c_acc = np.einsum("lo,ok,lok->k", mag, self.lam, g)
         return LinkResult(c_acc, d, g, clamped)
+
+
+def _as4(shape) -> np.ndarray:
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = shape.R_WS, shape.p_WS
+    return X
 
 
 def link_repulsion_from_scenario(scenario, kinematics, gains, *, links=None, distance: str = "exact",

@@ -38,7 +38,7 @@ import numpy as np
 
 from lfdia_drake.common.errors import InputError, ModelError
 from lfdia_drake.fields.superquadric import GaugeParams, Superquadric, gauge
-from lfdia_drake.robot.kinematics import DH_A, DH_D, DH_ALPHA, dh_link_frames
+from lfdia_drake.robot.kinematics import DH_A, DH_ALPHA, DH_D
 
 #: The links that get a shape: name -> (URDF link, DH frame index k of the link's last joint).
 LINK_NAMES = ("upper_arm", "forearm", "wrist")
@@ -196,6 +196,9 @@ def ur5e_link_shapes(links=LINK_NAMES, *, margin: float = DEFAULT_MARGIN, urdf=N
     return out
 
 
+_CA, _SA = np.cos(DH_ALPHA), np.sin(DH_ALPHA)
+
+
 class ArmFrames:
     """Link-frame poses and Jacobians of the UR5e at a configuration, from the DH table.
 
@@ -210,9 +213,25 @@ class ArmFrames:
         self.X_FT = np.eye(4) if X_FT is None else np.asarray(X_FT, float)
 
     def evaluate(self, q):
-        """``(X_W_DH (7, 4, 4), axes (6, 3), origins (6, 3))`` in world at q (6,) rad."""
-        X = self.X_WB @ dh_link_frames(q)
-        return X, X[:6, :3, 2].copy(), X[:6, :3, 3].copy()
+        """``(X_W_DH (7, 4, 4), axes (6, 3), origins (6, 3))`` in world at q (6,) rad.
+
+        The DH product of :func:`~lfdia_drake.robot.kinematics.dh_link_frames`
+        for one configuration (that function broadcasts over batches, which
+        costs more than the product itself at one q; the tests compare both)."""
+        q = np.asarray(q, float)
+        if q.shape != (6,):
+            raise InputError(f"q must have shape (6,) (rad); got {q.shape}")
+        out = np.empty((7, 4, 4))
+        X = out[0] = self.X_WB
+        T = np.zeros((4, 4))
+        T[3, 3] = 1.0
+        for i in range(6):
+            ct, st = math.cos(q[i]), math.sin(q[i])
+            T[0] = (ct, -st * _CA[i], st * _SA[i], DH_A[i] * ct)
+            T[1] = (st, ct * _CA[i], -ct * _SA[i], DH_A[i] * st)
+            T[2] = (0.0, _SA[i], _CA[i], DH_D[i])
+            X = out[i + 1] = X @ T
+        return out, out[:6, :3, 2], out[:6, :3, 3]
 
     @staticmethod
     def jacobian(p_W, k: int, axes, origins) -> np.ndarray:

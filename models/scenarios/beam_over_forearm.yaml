@@ -25,7 +25,7 @@ directives:
 initial_gripper_opening: 0.1
 workpiece_offset: [0.0, 0.0, 0.27]
 dynamic_objects:
-- {name: bar, shape: box, size: [0.10, 0.04, 0.04], position: &bar_position [0.25, -0.15, 0.62]}
+- {name: bar, shape: box, size: [0.10, 0.04, 0.04], position: &bar_position [0.26, -0.20, 0.62]}
 superquadrics:
 # the gripper's fingers holding the 8 cm dice, centred on the RG6 TCP
 # (0.23 m from the flange): a rounded box 12 x 12 x 14 cm
