@@ -146,3 +146,23 @@ def test_link_obstacle_gains_are_checked():
         LinkObstacle(sq, lam=1.0, eta=0.0)
     with pytest.raises(InputError, match="distance"):
         LinkRepulsion([], [LinkObstacle(sq, lam=1.0)], ArmFrames(), distance="nearest")
+
+
+@pytest.mark.parametrize("distance", ["radial", "exact"])
+def test_compiled_step_equals_the_numpy_path(model, distance):
+    from lfdia_drake.fields.superquadric import Superquadric
+
+    obstacles = {"bar": {"lam": [1.0, 2.0, 3.0, 0.5, 0.5, 0.5], "eta": 1.5}}
+    lf = link_repulsion_from_scenario(model.scenario, model.kinematics, obstacles, distance=distance)
+    extra = Superquadric.make([0.2, 0.1, 0.05], [0.5, 1.0], [0.4, 0.1, 0.3], name="slab")
+    lf = LinkRepulsion(lf.links, lf.obstacles + [LinkObstacle(extra, lam=2.0, iota=2.0)], lf.frames, distance=distance)
+    rng = np.random.default_rng(3)
+    for q in Q_TEST:
+        e_q, dy = rng.normal(0, 0.2, 3), rng.normal(0, 0.3, 6)
+        fast, ref = lf.evaluate(q, e_q, dy), lf.evaluate_numpy(q, e_q, dy)
+        # exact rows: GJK stops at a distance tolerance, so the separating normal (the gradient) of two
+        # warm-started calls agrees to ~1e-4 only
+        tol = 1e-9 if distance == "radial" else 1e-3
+        assert np.allclose(fast.distances, ref.distances, atol=1e-9)
+        assert np.allclose(fast.gradients, ref.gradients, atol=tol)
+        assert np.allclose(fast.c_acc, ref.c_acc, rtol=tol * 10, atol=1e-9)

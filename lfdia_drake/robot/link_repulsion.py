@@ -49,7 +49,9 @@ from lfdia_drake.common.errors import InputError
 from lfdia_drake.common.values import gain6
 from lfdia_drake.fields.potential_fields import D_MIN_DEFAULT, DISTANCE_MODES, rotation_terms
 from lfdia_drake.fields.link_distances import LinkPairDistances, _cross
-from lfdia_drake.robot.link_shapes import ArmFrames, LinkShape
+from lfdia_drake.fields.superquadric import GaugeParams
+from lfdia_drake.robot.kinematics import DH_A, DH_D
+from lfdia_drake.robot.link_shapes import _CA, _SA, ArmFrames, LinkShape
 
 DAMPING_DEFAULT = 1e-3  # mu of the damped J_T^-T (m-scale; the UR5e's J_T entries are ~0.1 to 1)
 
@@ -125,6 +127,8 @@ class LinkRepulsion:
         self.eta = np.array([o.eta for o in self.obstacles])
         self._eta1 = -(self.eta + 1.0)
         self._iota_one = bool(np.all(self.iota == 1.0))
+        self._ir_S, self._e_S = _gauge_rows([ls.shape for ls in self.links])
+        self._ir_O, self._e_O = _gauge_rows(shapes)
 
     @property
     def shape(self) -> tuple:
@@ -173,7 +177,35 @@ class LinkRepulsion:
         return d, gx.reshape(gq.shape)
 
     def evaluate(self, q, e_q, dy) -> LinkResult:
-        """Coupling term at configuration q (6,) rad, CDMP rotational state e_q (3,) rad and rate dy (6,)."""
+        """Coupling term at configuration q (6,) rad, CDMP rotational state e_q (3,) rad and rate dy (6,).
+
+        The compiled kernels of :mod:`lfdia_drake.robot.link_kernels` (the
+        same math as :meth:`evaluate_numpy`, which the tests compare)."""
+        from lfdia_drake.robot import link_kernels as lk
+
+        q = np.asarray(q, float)
+        dy = np.asarray(dy, float)
+        nl, no = self.shape
+        X_WS, axes, origins, p_T = np.empty((nl, 4, 4)), np.empty((6, 3)), np.empty((6, 3)), np.empty(3)
+        lk.arm_frames(q, self.frames.X_WB, self._X_DH_S, self._k, DH_A, DH_D, _CA, _SA, self.frames.X_FT,
+                      X_WS, axes, origins, p_T)
+        if self.distance == "radial":
+            d, gp, gth = np.empty((nl, no)), np.empty((nl, no, 3)), np.empty((nl, no, 3))
+            lk.radial_pairs(X_WS, self.model.p_Wi, self.model.R_Wi, self._ir_S, self._e_S, self._ir_O, self._e_O,
+                            d, gp, gth)
+        else:
+            d, gp, gth = self.model.evaluate(X_WS[:, :3, 3], X_WS[:, :3, :3])
+        g = np.empty((nl, no, 6))
+        c_acc = np.empty(6)
+        lk.couple(d, gp, gth, X_WS, self._k, axes, origins, p_T, self.mu2, rotation_terms(e_q)[1], dy,
+                  self.lam, self.eta, self.iota, self.d_min, g, c_acc)
+        clamped = ()
+        if d.min() <= self.d_min:
+            clamped = tuple((self.link_names[a], self.obstacle_names[b]) for a, b in np.argwhere(d <= self.d_min))
+        return LinkResult(c_acc, d, g, clamped)
+
+    def evaluate_numpy(self, q, e_q, dy) -> LinkResult:
+        """:meth:`evaluate` by the NumPy path (reference for the compiled one)."""
         d, g = self.tool_gradients(q)
         J = rotation_terms(e_q)[1]
         g[..., 3:] = -(g[..., 3:] @ J)  # dd/de_q = -J_l(e_q) dd/dtheta (potential_fields.PotentialField.gradients)
@@ -193,6 +225,14 @@ class LinkRepulsion:
                     mag = (neg / (gn * speed)) ** self.iota * (self.eta * speed) * dr ** self._eta1
                 c_acc = np.einsum("lo,ok,lok->k", mag, self.lam, g)
         return LinkResult(c_acc, d, g, clamped)
+
+
+def _gauge_rows(shapes):
+    """Inverse radii (n, 3) and gauge exponents (n, 4) = (p1, p2, r21, h1) for the compiled kernels."""
+    if not shapes:
+        return np.zeros((0, 3)), np.zeros((0, 4))
+    P = GaugeParams(np.array([s.radii for s in shapes]), np.array([s.eps for s in shapes]))
+    return np.ascontiguousarray(P.inv_radii), np.ascontiguousarray(np.stack([P.p1, P.p2, P.r21, P.h1], axis=1))
 
 
 def _as4(shape) -> np.ndarray:
