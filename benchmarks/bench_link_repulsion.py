@@ -60,12 +60,20 @@ def main(n: int = 400) -> None:
         field.evaluate(*ee_args[0]), links.evaluate(Q[0], e_q[0], dy[0])  # warm up (compiled kernels)
         t_ee = _cpu_per_call(field.evaluate, ee_args)
         t_links = _cpu_per_call(links.evaluate, list(zip(Q, e_q, dy)))
-        rows.append((distance, t_ee, t_links))
-    print("| distance | EE-only step (3 obstacles) | link term (3 links x 3 obstacles) | coupled step | ratio |")
-    print("|---|---|---|---|---|")
-    for distance, t_ee, t_links in rows:
+        near = 0
+        if distance == "exact":
+            m = links.model
+            for q in Q:
+                X_WS = links._centres(q)[0]
+                L = np.linalg.norm(X_WS[:, None, :3, 3] - m.p_Wi[None], axis=-1)
+                near += int(np.sum(L - m._r_bound <= m.far_m))
+        rows.append((distance, t_ee, t_links, near / len(Q)))
+    print("| distance | EE-only step (3 obstacles) | link term (3 links x 3 obstacles) | coupled step | ratio | "
+          "GJK pairs per step |")
+    print("|---|---|---|---|---|---|")
+    for distance, t_ee, t_links, near in rows:
         print(f"| {distance} | {t_ee * 1e6:.0f} us | {t_links * 1e6:.0f} us | {(t_ee + t_links) * 1e6:.0f} us | "
-              f"{(t_ee + t_links) / t_ee:.2f}x |")
+              f"{(t_ee + t_links) / t_ee:.2f}x | {'3 (EE) + %.1f' % near if distance == 'exact' else '-'} |")
 
 
 if __name__ == "__main__":

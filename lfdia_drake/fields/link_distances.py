@@ -86,6 +86,8 @@ class LinkPairDistances:
             self._tails = [pack(s)[12:] for s in self.moving]
             self._packed = [pack(s) for s in self.obstacles]
             self._state = _Warm(m * n)
+            self.tails = np.ascontiguousarray(np.array(self._tails).reshape(m, 5))
+            self.packed = np.ascontiguousarray(np.array(self._packed).reshape(n, 17))
 
     def evaluate(self, p_WS, R_WS, *, with_gradient: bool = True):
         """``d`` (m, n) m and, with gradients, ``dd/dp_WS`` and ``dd/dtheta`` (m, n, 3) for the moving

@@ -23,6 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
+from lfdia_drake.fields.sphere_search import sd_kernel
+
 _TINY = 1e-300
 
 
@@ -160,3 +162,47 @@ def couple(d, gp, gth, X_WS, ks, axes, origins, p_T, mu2, J_eq, dy, lam, eta, io
                 mag = (-dot / (gn * speed)) ** iota[b] * eta[b] * speed * dr ** (-(eta[b] + 1.0))
             for i in range(6):
                 c_acc[i] += mag * lam[b, i] * g[i]
+
+
+@njit(cache=True)
+def exact_pairs(X_WS, tails, packed, far_m, r_bound, warm, has_warm, scan, n_starts, out, d, gp, gth):
+    """Certified lower bounds (m, n) on the exact distances and their gradients (m, n, 3) in the centre pose
+    (:class:`~lfdia_drake.fields.link_distances.LinkPairDistances`, exact mode, in one compiled loop):
+    GJK's dual value for near pairs (warm-started from ``warm`` (m n, 3) when ``has_warm``), the
+    bounding-sphere gap beyond ``far_m``."""
+    m, n = d.shape
+    E = np.empty(17)
+    for a in range(m):
+        for r in range(3):
+            E[r] = X_WS[a, r, 3]
+            for k in range(3):
+                E[3 + 3 * r + k] = X_WS[a, r, k]
+        for r in range(5):
+            E[12 + r] = tails[a, r]
+        for b in range(n):
+            c0 = E[0] - packed[b, 0]
+            c1 = E[1] - packed[b, 1]
+            c2 = E[2] - packed[b, 2]
+            L = max(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), 1e-9)
+            gap = L - r_bound[a, b]
+            if gap > far_m:
+                d[a, b] = gap
+                gp[a, b, 0], gp[a, b, 1], gp[a, b, 2] = c0 / L, c1 / L, c2 / L
+                gth[a, b, 0], gth[a, b, 1], gth[a, b, 2] = 0.0, 0.0, 0.0
+                continue
+            j = a * n + b
+            if has_warm[j]:
+                w = warm[j].copy()
+            else:
+                w = np.array([-c0 / L, -c1 / L, -c2 / L])
+            sd_kernel(E, packed[b], w, scan, n_starts, 1e-9, 200, out)
+            for r in range(3):
+                warm[j, r] = out[2 + r]
+            has_warm[j] = True
+            d[a, b] = out[0]
+            n0, n1, n2 = out[2], out[3], out[4]
+            r0, r1, r2 = out[5] - E[0], out[6] - E[1], out[7] - E[2]
+            gp[a, b, 0], gp[a, b, 1], gp[a, b, 2] = -n0, -n1, -n2
+            gth[a, b, 0] = n1 * r2 - n2 * r1
+            gth[a, b, 1] = n2 * r0 - n0 * r2
+            gth[a, b, 2] = n0 * r1 - n1 * r0

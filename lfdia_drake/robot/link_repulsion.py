@@ -41,6 +41,7 @@ there (the caller warns).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,6 +128,7 @@ class LinkRepulsion:
         self.eta = np.array([o.eta for o in self.obstacles])
         self._eta1 = -(self.eta + 1.0)
         self._iota_one = bool(np.all(self.iota == 1.0))
+        self._exact_state = _ExactWarm(len(self.links) * len(shapes))
         self._ir_S, self._e_S = _gauge_rows([ls.shape for ls in self.links])
         self._ir_O, self._e_O = _gauge_rows(shapes)
 
@@ -194,7 +196,10 @@ class LinkRepulsion:
             lk.radial_pairs(X_WS, self.model.p_Wi, self.model.R_Wi, self._ir_S, self._e_S, self._ir_O, self._e_O,
                             d, gp, gth)
         else:
-            d, gp, gth = self.model.evaluate(X_WS[:, :3, 3], X_WS[:, :3, :3])
+            d, gp, gth = np.empty((nl, no)), np.empty((nl, no, 3)), np.empty((nl, no, 3))
+            st = self._exact_state
+            lk.exact_pairs(X_WS, self.model.tails, self.model.packed, self.model.far_m, self.model._r_bound,
+                           st.warm, st.has_warm, self.model._scan, self.model._starts, st.out, d, gp, gth)
         g = np.empty((nl, no, 6))
         c_acc = np.empty(6)
         lk.couple(d, gp, gth, X_WS, self._k, axes, origins, p_T, self.mu2, rotation_terms(e_q)[1], dy,
@@ -225,6 +230,15 @@ class LinkRepulsion:
                     mag = (neg / (gn * speed)) ** self.iota * (self.eta * speed) * dr ** self._eta1
                 c_acc = np.einsum("lo,ok,lok->k", mag, self.lam, g)
         return LinkResult(c_acc, d, g, clamped)
+
+
+class _ExactWarm(threading.local):
+    """Per-thread warm starts of the compiled exact pairs (they change how fast GJK converges, not its answer)."""
+
+    def __init__(self, n_pairs):
+        self.warm = np.zeros((n_pairs, 3))
+        self.has_warm = np.zeros(n_pairs, dtype=np.bool_)
+        self.out = np.empty(12)
 
 
 def _gauge_rows(shapes):
