@@ -166,3 +166,55 @@ def test_compiled_step_equals_the_numpy_path(model, distance):
         assert np.allclose(fast.distances, ref.distances, atol=1e-9)
         assert np.allclose(fast.gradients, ref.gradients, atol=tol)
         assert np.allclose(fast.c_acc, ref.c_acc, rtol=tol * 10, atol=1e-9)
+
+
+def test_link_term_adds_to_the_end_effector_coupling_at_the_cdmp(model):
+    """With an end-effector coupling present, the CDMP's coupling_acceleration input is the sum of the
+    coupling's and the link system's outputs (the Adder replaces the one connection)."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from lfdia_drake.cdmp import CartesianDmp
+    from lfdia_drake.diagrams.cdmp_diagram import add_cdmp, configure_cdmp
+    from lfdia_drake.diagrams.link_repulsion_loop import add_link_repulsion
+    from lfdia_drake.diagrams.reproduction_coupled import add_superquadric_coupling
+    from lfdia_drake.fields.potential_fields import FieldShape, PotentialField
+    from lfdia_drake.fields.radial_distance import EndEffectorShape
+    from lfdia_drake.fields.superquadric import Superquadric
+
+    q = np.array([0.1, -1.4, 1.5, -1.7, -1.6, 0.3])
+    k = model.kinematics
+    X = k.fk(q, "tcp")
+    p0, R0 = X.translation(), X.rotation().matrix()
+    from lfdia_drake.common import rotations as rot
+
+    q_W = rot.from_rotation_matrix(R0)
+    t = np.linspace(0.0, 2.0, 201)
+    P = p0 + np.outer(t / 2.0, [0.0, 0.0, 0.1])
+    dmp = CartesianDmp.fit(t, P, np.tile(q_W, (len(t), 1)), n_basis=10, stiffness=100)
+    field = PotentialField(EndEffectorShape.make([0.05, 0.05, 0.05], [1, 1]),
+                           [FieldShape(Superquadric.make([0.05, 0.05, 0.05], [1, 1], p0 + [0, 0, 0.2], name="o"),
+                                       "obstacle", lam=np.full(6, 1.0))])
+    lf = link_repulsion_from_scenario(model.scenario, k, {"bar": {"lam": 1.0}}, distance="radial")
+    b = DiagramBuilder()
+    canonical, cdmp = add_cdmp(b, dmp)
+    coupling = add_superquadric_coupling(b, cdmp, field, tau_port=canonical.GetOutputPort("tau"), period=None)
+    qs = b.AddSystem(ConstantVectorSource(q))
+    links = add_link_repulsion(b, lf, cdmp=cdmp, coupling=coupling, position_port=qs.get_output_port(),
+                               tau_port=canonical.GetOutputPort("tau"))
+    diagram = b.Build()
+    root = diagram.CreateDefaultContext()
+    goal = configure_cdmp(root, canonical, cdmp, dmp)
+    cdmp.GetInputPort("goal_pose").FixValue(cdmp.GetMyMutableContextFromRoot(root),
+                                            goal or rot.to_rigid_transform(dmp.p_goal, dmp.q_goal))
+    from pydrake.systems.analysis import Simulator
+
+    sim = Simulator(diagram, root)
+    sim.AdvanceTo(0.5)  # moving: both terms are gated by the velocity
+    c_ee = coupling.GetOutputPort("coupling_acceleration").Eval(coupling.GetMyContextFromRoot(root))
+    c_links = links.GetOutputPort("coupling_acceleration").Eval(links.GetMyContextFromRoot(root))
+    total = cdmp.GetInputPort("coupling_acceleration").Eval(cdmp.GetMyContextFromRoot(root))
+    assert np.linalg.norm(c_links) > 0 and np.linalg.norm(c_ee) > 0
+    assert np.allclose(total, c_ee + c_links)
+    d = links.GetOutputPort("distances").Eval(links.GetMyContextFromRoot(root))
+    assert np.allclose(d, lf.distances(q).ravel())
