@@ -279,7 +279,8 @@ def link_repulsion_from_scenario(scenario, kinematics, gains, *, links=None, dis
         if unknown:
             raise ScenarioError(f"link gains for {name!r}: unknown fields {sorted(unknown)} (lam, iota, eta)")
         obstacles.append(LinkObstacle(shapes[name][0], **g))
-    X_WB = np.linalg.inv(kinematics._X_BW)
+    X_WB = kinematics.plant.CalcRelativeTransform(kinematics.context, kinematics.plant.world_frame(),
+                                                  kinematics.base).GetAsMatrix4()
     frames = ArmFrames(X_WB, kinematics.tool_transform(tool_frame).GetAsMatrix4())
     shapes_ = ur5e_link_shapes(LINK_NAMES if links is None else links)
     return LinkRepulsion(shapes_, obstacles, frames, distance=distance, **kwargs)

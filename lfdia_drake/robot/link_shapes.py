@@ -204,7 +204,7 @@ class ArmFrames:
 
     Parameters
     ----------
-    X_WB : (4, 4) the arm base's pose in world (``RobotKinematics``: the inverse of its ``_X_BW``).
+    X_WB : (4, 4) the arm base's pose in world (the plant's ``ur5e::base_link`` in W).
     X_FT : (4, 4) the tool frame T (e.g. the TCP) in the flange F.
     """
 
