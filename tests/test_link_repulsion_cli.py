@@ -64,6 +64,7 @@ def test_with_link_repulsion_the_run_is_accepted(task_file, tmp_path, capsys):
     assert lr["links"] == ["upper_arm", "forearm", "wrist"] and lr["obstacles"] == ["bar"]
     assert all(d > 0.0 for row in lr["min_distance_m"].values() for d in row.values())
     assert lr["path_length_m"] > 0.0 and "extra_path_length_m" in lr
+    assert "link_repulsion.png" in report["files"] and (out / "link_repulsion.png").stat().st_size > 0
     assert "link repulsion" in capsys.readouterr().out
 
 

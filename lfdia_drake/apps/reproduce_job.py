@@ -229,6 +229,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     }
     if link_repulsion is not None:
         report["link_repulsion"] = link_repulsion_report(link_repulsion, run, ref)
+        report["files"].append(plot_link_repulsion(link_repulsion, run, ref, out).name)
     if record:
         report["files"].append("replay.html")
     write_json(out / "report.json", report)
@@ -252,6 +253,29 @@ def link_repulsion_report(link_field, run, ref) -> dict:
             "min_distance_m": {ln: {on: float(mins[a, b]) for b, on in enumerate(link_field.obstacle_names)}
                                for a, ln in enumerate(link_field.link_names)},
             "path_length_m": path, "reference_path_length_m": ref_path, "extra_path_length_m": path - ref_path}
+
+
+def plot_link_repulsion(link_field, run, ref, out_dir) -> Path:
+    """``link_repulsion.png``: each link-obstacle field distance over time (m), and the commanded TCP
+    path against the NumPy reference's (no arm, so no link repulsion) in x-z and x-y."""
+    from lfdia_drake.common.plotting import pyplot, save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    nl, no = link_field.shape
+    if run.link_distances is not None:
+        for a, ln in enumerate(link_field.link_names):
+            for b, on in enumerate(link_field.obstacle_names):
+                axes[0].plot(run.t, run.link_distances[:, a * no + b], label=f"{ln} - {on}")
+    axes[0].axhline(0.0, color="k", lw=0.8)
+    axes[0].set(xlabel="t (s)", ylabel=f"{link_field.distance} distance (m)", title="link field distances")
+    axes[0].legend(fontsize=8)
+    for ax, (i, j) in zip(axes[1:], ((0, 2), (0, 1))):
+        ax.plot(ref.positions[:, i], ref.positions[:, j], color="0.6", label="reference (no links)")
+        ax.plot(run.pose[:, i], run.pose[:, j], label="closed loop with link repulsion")
+        ax.set(xlabel="xyz"[i] + " (m)", ylabel="xyz"[j] + " (m)", title="TCP path", aspect="equal")
+        ax.legend(fontsize=8)
+    return save_figure(fig, Path(out_dir) / "link_repulsion.png")
 
 
 def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,
