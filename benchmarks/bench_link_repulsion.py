@@ -62,11 +62,13 @@ def main(n: int = 400) -> None:
         t_links = _cpu_per_call(links.evaluate, list(zip(Q, e_q, dy)))
         near = 0
         if distance == "exact":
+            from lfdia_drake.fields.link_distances import box_sphere_gaps
+
             m = links.model
             for q in Q:
                 X_WS = links._centres(q)[0]
-                L = np.linalg.norm(X_WS[:, None, :3, 3] - m.p_Wi[None], axis=-1)
-                near += int(np.sum(L - m._r_bound <= m.far_m))
+                gap = box_sphere_gaps(X_WS[:, :3, 3], X_WS[:, :3, :3], m.half, m.p_Wi, m.r_O)[0]
+                near += int(np.sum(gap <= m.far_m))
         rows.append((distance, t_ee, t_links, near / len(Q)))
     print("| distance | EE-only step (3 obstacles) | link term (3 links x 3 obstacles) | coupled step | ratio | "
           "GJK pairs per step |")

@@ -218,3 +218,26 @@ def test_link_term_adds_to_the_end_effector_coupling_at_the_cdmp(model):
     assert np.allclose(total, c_ee + c_links)
     d = links.GetOutputPort("distances").Eval(links.GetMyContextFromRoot(root))
     assert np.allclose(d, lf.distances(q).ravel())
+
+
+def test_exact_link_distances_are_lower_bounds_of_the_sampled_distance(model):
+    """Near pairs (GJK) and far pairs (box to bounding sphere) alike stay below the distance between dense
+    surface samples of the two shapes (itself at or above the true distance), and near pairs are tight."""
+    from scipy.spatial import cKDTree
+
+    from lfdia_drake.common import rotations as rot
+    from lfdia_drake.fields.superquadric import Superquadric
+
+    lf = link_repulsion_from_scenario(model.scenario, model.kinematics, {"bar": {"lam": 1.0}}, distance="exact")
+    bar = lf.obstacles[0].shape
+    tree = cKDTree(bar.surface_points(60, 120).reshape(-1, 3))
+    for q in (*Q_TEST, np.array([0.1, -1.4, 1.5, -1.7, -1.6, 0.3])):
+        d = lf.evaluate(q, np.zeros(3), np.zeros(6)).distances[:, 0]
+        X_WS = lf._centres(q)[0]
+        for a, ls in enumerate(lf.links):
+            S = Superquadric.make(ls.shape.radii, ls.shape.eps, X_WS[a, :3, 3],
+                                  rot.from_rotation_matrix(X_WS[a, :3, :3]))
+            sampled = tree.query(S.surface_points(60, 120).reshape(-1, 3))[0].min()
+            assert d[a] <= sampled + 1e-9
+            if d[a] <= lf.model.far_m:
+                assert d[a] > sampled - 0.01  # GJK: the exact distance (sampling gaps ~ mm)

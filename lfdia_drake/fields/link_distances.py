@@ -11,11 +11,14 @@ exact rows (certified lower bounds, the compiled GJK dual of
 compiled kernel with per-pair warm starts -- the same math as those
 classes, with the moving shape's pose given per row.
 
-Far pairs, exact mode: when the bounding spheres' gap ``L - |radii_S| -
-|radii_O|`` exceeds ``far_m``, that gap is the pair's distance (it is a
-certified lower bound too, with gradient ``u`` and none in rotation), so
-only the near pairs cost a GJK query; the field there is ``far_m^-(eta+1)``
-weak and the step at the switch bounded.
+Far pairs, exact mode: the moving shape lies in its box ``|x| <= a, |y| <=
+b, |z| <= c`` and the obstacle in its bounding sphere (radius
+``|radii_O|``), so their gap (box to sphere centre minus that radius) is a
+certified lower bound too; when it exceeds ``far_m`` it is the pair's
+distance (gradient as for GJK with ``n`` the unit vector from the box's
+nearest point to the sphere's centre), so only the near pairs cost a GJK
+query; the field there is ``far_m^-(eta+1)`` weak and the step at the
+switch bounded (the bound is below the exact distance).
 
 Gradients are with respect to each moving shape's *centre* pose: position
 ``p_WS`` (m) and a world rotation increment ``theta`` (rad) of ``R_WS``;
@@ -41,6 +44,19 @@ def _cross(a, b):
     return a[..., _I1] * b[..., _I2] - a[..., _I2] * b[..., _I1]
 
 
+def box_sphere_gaps(P, R, half, p_O, r_O):
+    """Gaps (m, n) m between boxes (centres P (m, 3), rotations R (m, 3, 3), half extents ``half``
+    (m, 3)) and spheres (centres ``p_O`` (n, 3), radii ``r_O`` (n,)), with ``u`` (m, n, 3) the unit
+    vector from each box's nearest point to the sphere's centre and ``r`` that point minus the box centre."""
+    w = p_O[None, :, :] - P[:, None, :]  # (m, n, 3) world
+    local = np.einsum("aji,abj->abi", R, w)
+    clamped = np.clip(local, -half[:, None, :], half[:, None, :])
+    r = np.einsum("aij,abj->abi", R, clamped)
+    v = w - r
+    n = np.maximum(np.sqrt(np.einsum("abk,abk->ab", v, v)), 1e-12)
+    return n - r_O[None, :], v / n[..., None], r
+
+
 class _Warm(threading.local):
     def __init__(self, n_pairs):
         self.warm = [None] * n_pairs
@@ -63,9 +79,8 @@ class LinkPairDistances:
             raise InputError(f"distance must be 'radial' or 'exact'; got {distance!r}")
         self.distance = distance
         self.far_m = float(far_m)
-        self._r_bound = np.add.outer([float(np.linalg.norm(s.radii)) for s in self.moving],
-                                     [float(np.linalg.norm(s.radii)) for s in self.obstacles]).reshape(
-            len(self.moving), len(self.obstacles))
+        self.half = np.array([s.radii for s in self.moving], float).reshape(-1, 3)  # the moving shapes' boxes
+        self.r_O = np.array([float(np.linalg.norm(s.radii)) for s in self.obstacles])  # obstacles' spheres
         m, n = self.m, self.n = len(self.moving), len(self.obstacles)
         self.p_Wi = np.array([s.p_WS for s in self.obstacles], float).reshape(n, 3)
         self.R_Wi = np.array([s.R_WS for s in self.obstacles], float).reshape(n, 3, 3)
@@ -129,13 +144,11 @@ class LinkPairDistances:
         gth = np.empty((m, n, 3))
         st = self._state
         out = st.out
-        c = P[:, None, :] - self.p_Wi[None, :, :]
-        L = np.maximum(np.sqrt(np.einsum("abk,abk->ab", c, c)), 1e-9)
-        gap = L - self._r_bound
+        gap, u, r = box_sphere_gaps(P, R, self.half, self.p_Wi, self.r_O)
         far = gap > self.far_m
         d[far] = gap[far]
-        gp[far] = c[far] / L[far][:, None]
-        gth[far] = 0.0
+        gp[far] = -u[far]
+        gth[far] = _cross(u[far], r[far])
         for a in range(m):
             if far[a].all():
                 continue

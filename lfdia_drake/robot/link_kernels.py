@@ -165,11 +165,11 @@ def couple(d, gp, gth, X_WS, ks, axes, origins, p_T, mu2, J_eq, dy, lam, eta, io
 
 
 @njit(cache=True)
-def exact_pairs(X_WS, tails, packed, far_m, r_bound, warm, has_warm, scan, n_starts, out, d, gp, gth):
+def exact_pairs(X_WS, tails, packed, far_m, half, r_O, warm, has_warm, scan, n_starts, out, d, gp, gth):
     """Certified lower bounds (m, n) on the exact distances and their gradients (m, n, 3) in the centre pose
     (:class:`~lfdia_drake.fields.link_distances.LinkPairDistances`, exact mode, in one compiled loop):
     GJK's dual value for near pairs (warm-started from ``warm`` (m n, 3) when ``has_warm``), the
-    bounding-sphere gap beyond ``far_m``."""
+    box-to-bounding-sphere gap beyond ``far_m`` (link_distances.box_sphere_gaps)."""
     m, n = d.shape
     E = np.empty(17)
     for a in range(m):
@@ -184,11 +184,23 @@ def exact_pairs(X_WS, tails, packed, far_m, r_bound, warm, has_warm, scan, n_sta
             c1 = E[1] - packed[b, 1]
             c2 = E[2] - packed[b, 2]
             L = max(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), 1e-9)
-            gap = L - r_bound[a, b]
+            # box of the link shape to the obstacle's bounding sphere
+            rr = np.zeros(3)
+            for i in range(3):
+                li = -(X_WS[a, 0, i] * c0 + X_WS[a, 1, i] * c1 + X_WS[a, 2, i] * c2)  # R^T (p_O - p_S)
+                li = min(max(li, -half[a, i]), half[a, i])
+                for k in range(3):
+                    rr[k] += X_WS[a, k, i] * li
+            v0, v1, v2 = -c0 - rr[0], -c1 - rr[1], -c2 - rr[2]
+            nv = max(math.sqrt(v0 * v0 + v1 * v1 + v2 * v2), 1e-12)
+            gap = nv - r_O[b]
             if gap > far_m:
+                u0, u1, u2 = v0 / nv, v1 / nv, v2 / nv
                 d[a, b] = gap
-                gp[a, b, 0], gp[a, b, 1], gp[a, b, 2] = c0 / L, c1 / L, c2 / L
-                gth[a, b, 0], gth[a, b, 1], gth[a, b, 2] = 0.0, 0.0, 0.0
+                gp[a, b, 0], gp[a, b, 1], gp[a, b, 2] = -u0, -u1, -u2
+                gth[a, b, 0] = u1 * rr[2] - u2 * rr[1]
+                gth[a, b, 1] = u2 * rr[0] - u0 * rr[2]
+                gth[a, b, 2] = u0 * rr[1] - u1 * rr[0]
                 continue
             j = a * n + b
             if has_warm[j]:

@@ -198,7 +198,7 @@ class LinkRepulsion:
         else:
             d, gp, gth = np.empty((nl, no)), np.empty((nl, no, 3)), np.empty((nl, no, 3))
             st = self._exact_state
-            lk.exact_pairs(X_WS, self.model.tails, self.model.packed, self.model.far_m, self.model._r_bound,
+            lk.exact_pairs(X_WS, self.model.tails, self.model.packed, self.model.far_m, self.model.half, self.model.r_O,
                            st.warm, st.has_warm, self.model._scan, self.model._starts, st.out, d, gp, gth)
         g = np.empty((nl, no, 6))
         c_acc = np.empty(6)
