@@ -354,7 +354,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
                      hap_map=None, record: bool = False, demo=None, progress=None, workpiece=None,
                      plant_time_step: float = PLANT_TIME_STEP_S, map_obstacles: bool = True,
                      voxel_gains=None, voxel_end_effector: str = "ee_voxels",
-                     voxel_near_m: float = 0.15) -> Reproduction:
+                     voxel_near_m: float = 0.15, link_repulsion=None) -> Reproduction:
     """Run steps 1 to 3 of the module docstring; write the outputs.
 
     ``field``, ``scenes``, ``skill_scenes``: the coupling (see
@@ -366,7 +366,9 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     (:func:`r_star_reference`) and, with ``map_obstacles``, the complement
     of R* within ``voxel_near_m`` of the NumPy reproduction's path becomes
     obstacles of the skills' scenes (:func:`voxel_coupling`, thesis 6.4;
-    ``voxel_gains`` default Table B.5's; report section ``voxels``).
+    ``voxel_gains`` default Table B.5's; report section ``voxels``). ``link_repulsion``: a
+    :class:`~lfdia_drake.robot.link_repulsion.LinkRepulsion` coupled in the
+    closed loop (issue 23; report ``link_repulsion``).
     """
     from lfdia_drake.diagrams.closed_loop import simulate_closed_loop
     from lfdia_drake.diagrams.closed_loop_plan import numpy_couplings, plan_task
@@ -421,7 +423,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     run = simulate_closed_loop(plan, scenario, kinematics=model.kinematics, period=CONTROL_PERIOD_S,
                                plant_time_step=plant_time_step, meshcat=meshcat,
                                html_path=out / "replay.html" if record else None, progress=progress,
-                               reference=reference)
+                               reference=reference, link_repulsion=link_repulsion)
     phases.phase("verifying the run from the plant and writing the outputs")
     verification = verify_run(run, plan, task, model, hap_map=hap_map)
     rollout = closed_loop_rollout(task, run, plan, ref.mode)
@@ -442,10 +444,55 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     }
     report["voxels"] = None if hap_map is None else (
         voxels.report() if voxels is not None else {"count": 0, "map_obstacles": bool(map_obstacles)})
+    if link_repulsion is not None:
+        report["link_repulsion"] = link_repulsion_report(link_repulsion, run, ref)
+        report["files"].append(plot_link_repulsion(link_repulsion, run, ref, out).name)
     if record:
         report["files"].append("replay.html")
     write_json(out / "report.json", report)
     return Reproduction(report=report, rollout=rollout, run=run, plan=plan, reference=ref)
+
+
+def link_repulsion_report(link_field, run, ref) -> dict:
+    """The ``link_repulsion`` object of a report: links, obstacles, distance
+    measure, each pair's smallest field distance (m) along the run, and the
+    commanded TCP path length (m) against the NumPy reference's (which has no
+    arm, hence no link repulsion): the extra path the links cost."""
+    def length(p):
+        return float(np.linalg.norm(np.diff(np.asarray(p)[:, :3], axis=0), axis=1).sum())
+
+    d = run.link_distances
+    nl, no = link_field.shape
+    mins = d.min(axis=0).reshape(nl, no) if d is not None and len(d) else np.full((nl, no), np.nan)
+    path, ref_path = length(run.pose), length(ref.positions)
+    return {"links": link_field.link_names, "obstacles": link_field.obstacle_names,
+            "distance": link_field.distance,
+            "min_distance_m": {ln: {on: float(mins[a, b]) for b, on in enumerate(link_field.obstacle_names)}
+                               for a, ln in enumerate(link_field.link_names)},
+            "path_length_m": path, "reference_path_length_m": ref_path, "extra_path_length_m": path - ref_path}
+
+
+def plot_link_repulsion(link_field, run, ref, out_dir) -> Path:
+    """``link_repulsion.png``: each link-obstacle field distance over time (m), and the commanded TCP
+    path against the NumPy reference's (no arm, so no link repulsion) in x-z and x-y."""
+    from lfdia_drake.common.plotting import pyplot, save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    nl, no = link_field.shape
+    if run.link_distances is not None:
+        for a, ln in enumerate(link_field.link_names):
+            for b, on in enumerate(link_field.obstacle_names):
+                axes[0].plot(run.t, run.link_distances[:, a * no + b], label=f"{ln} - {on}")
+    axes[0].axhline(0.0, color="k", lw=0.8)
+    axes[0].set(xlabel="t (s)", ylabel=f"{link_field.distance} distance (m)", title="link field distances")
+    axes[0].legend(fontsize=8)
+    for ax, (i, j) in zip(axes[1:], ((0, 2), (0, 1))):
+        ax.plot(ref.positions[:, i], ref.positions[:, j], color="0.6", label="reference (no links)")
+        ax.plot(run.pose[:, i], run.pose[:, j], label="closed loop with link repulsion")
+        ax.set(xlabel="xyz"[i] + " (m)", ylabel="xyz"[j] + " (m)", title="TCP path", aspect="equal")
+        ax.legend(fontsize=8)
+    return save_figure(fig, Path(out_dir) / "link_repulsion.png")
 
 
 def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,
