@@ -32,6 +32,17 @@ _SUB = ("configuration", "branch", "parent", "cost")
 
 
 def save_map(hap_map, path) -> Path:
+    return _write_npz(path, map_arrays(hap_map))
+
+
+def _write_npz(path, arrays: dict) -> Path:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def map_arrays(hap_map) -> dict:
+    """The NPZ entries of one map (``meta`` a JSON string)."""
     m = hap_map
     meta = {
         "schema": SCHEMA,
@@ -55,21 +66,30 @@ def save_map(hap_map, path) -> Path:
     }
     for name in _SUB:
         arrays[f"subspace_{name}"] = np.stack([getattr(s, name) for s in m.subspaces])
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+    return arrays
 
 
-def read_meta(path) -> tuple[dict, dict]:
-    """(meta, arrays) of a map file; SchemaError if it is not one."""
+def read_npz(path) -> dict:
+    """All arrays of an NPZ file (no pickle); SchemaError if unreadable."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+            return {k: z[k] for k in z.files}
     except FileNotFoundError:
         raise SchemaError(f"{path}: file not found") from None
     except (OSError, ValueError) as exc:
         raise SchemaError(f"{path}: not a HAP map NPZ ({exc})") from None
+
+
+def read_meta(path) -> tuple[dict, dict]:
+    """(meta, arrays) of a map file; SchemaError if it is not one."""
+    return parse_map_arrays(read_npz(path), path)
+
+
+def parse_map_arrays(arrays: dict, path, *, part: str = "") -> tuple[dict, dict]:
+    """(meta, arrays) of one map's NPZ entries (``part`` names it inside a multi-direction file)."""
+    path = Path(path)
+    arrays = dict(arrays)
     if "meta" not in arrays:
         raise SchemaError(f"{path}: not a HAP map (no 'meta' entry)")
     try:
@@ -77,6 +97,9 @@ def read_meta(path) -> tuple[dict, dict]:
     except json.JSONDecodeError as exc:
         raise SchemaError(f"{path}: 'meta' is not valid JSON ({exc})") from None
     s = meta.get("schema")
+    if isinstance(s, dict) and s.get("name") == "lfdia-hap-directions" and not part:
+        raise SchemaError(f"{path}: a multi-direction map ({len(meta.get('directions', []))} task spaces); "
+                          f"load it with lfdia_drake.hap.load_map_file or MultiDirectionMap.load")
     if not isinstance(s, dict) or s.get("name") != SCHEMA["name"]:
         raise SchemaError(f"{path}: schema is {s!r}, expected name '{SCHEMA['name']}'")
     if s.get("version") == 1:
@@ -90,18 +113,19 @@ def read_meta(path) -> tuple[dict, dict]:
                            "branch_clearance", "clearance", "configurations", "status")
                + tuple(f"subspace_{n}" for n in _SUB) if k not in arrays]
     if missing:
-        raise SchemaError(f"{path}: HAP map lacks array(s) {', '.join(missing)}")
+        raise SchemaError(f"{path}: HAP map{' ' + part if part else ''} lacks array(s) {', '.join(missing)}")
     return meta, arrays
 
 
-def load_map_parts(path, *, scenario, task_space=None) -> tuple[dict, list]:
-    """(HapMap keyword arguments, dynamic objects to re-apply) of the map file at ``path``."""
+def load_map_parts(path, *, scenario, task_space=None, parsed=None) -> tuple[dict, list]:
+    """(HapMap keyword arguments, dynamic objects to re-apply) of the map file at ``path``
+    (or of ``parsed`` = (meta, arrays) of one part of it)."""
     from lfdia_drake.hap.hashing import model_fingerprints
     from lfdia_drake.hap.task_space import task_space_of
     from lfdia_drake.hap.worker import collision_model, static_scenario_yaml
     from lfdia_drake.robot.scenario import DynamicObject
 
-    meta, a = read_meta(path)
+    meta, a = read_meta(path) if parsed is None else parsed
     ts = HapTaskSpace(positions=a["positions"], quaternions=a["quaternions"], frame=meta["frame"])
     opening = float(meta["gripper_opening_m"])
     model = collision_model(static_scenario_yaml(scenario), opening)

@@ -91,7 +91,14 @@ def task_space_of(scenario: Scenario) -> HapTaskSpace:
     """The scenario's ``task_space`` as poses (grid x orientations)."""
     ts = scenario.task_space
     if ts is None:
-        raise ScenarioError(f"scenario '{scenario.name}': no task_space (HAP needs one)")
+        more = f" (it has {len(scenario.task_spaces)} task_spaces: lfdia_drake.hap.directions)" \
+            if getattr(scenario, "task_spaces", None) else ""
+        raise ScenarioError(f"scenario '{scenario.name}': no task_space (HAP needs one){more}")
+    return task_space_from(ts)
+
+
+def task_space_from(ts) -> HapTaskSpace:
+    """A scenario :class:`~lfdia_drake.robot.scenario.TaskSpace` as poses (grid x orientations)."""
     grid = ts.positions()
     quats = ts.quaternions()
     positions = np.repeat(grid, len(quats), axis=0)

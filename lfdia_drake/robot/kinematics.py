@@ -79,6 +79,31 @@ def dh_forward_kinematics(q) -> np.ndarray:
     return dh_link_frames(q)[..., 6, :, :]
 
 
+def configuration_branch(q) -> np.ndarray:
+    """Closed-form IK branch of UR configurations, (..., 6) rad -> (...,) int in 0..7 (-1 for NaN rows).
+
+    The UR's eight branches are the three binary choices of the closed form:
+    shoulder (the two pan angles q1 = phi + pi/2 +- acos(d4 / r), phi the
+    azimuth of the wrist centre p_B5 = p_BF - d6 z_BF, r its distance from
+    the base axis), elbow (sign of q3) and wrist (sign of sin q5). The id is
+    4 shoulder + 2 elbow + wrist, from the configuration alone (DH forward
+    kinematics), so it names the branch a continuous motion stays on: it
+    changes only through a singularity (wrist centre on the base axis,
+    stretched elbow, q5 = 0 or pi) or by a jump.
+    """
+    q = np.asarray(q, dtype=float)
+    bad = ~np.all(np.isfinite(q), axis=-1)
+    q = np.where(bad[..., None], 0.0, q)
+    X = dh_forward_kinematics(q)
+    p5 = X[..., :3, 3] - DH_D[5] * X[..., :3, 2]
+    phi = np.arctan2(p5[..., 1], p5[..., 0])
+    shoulder = wrap_to_pi(q[..., 0] - phi - 0.5 * math.pi) >= 0.0
+    elbow = np.sin(q[..., 2]) >= 0.0
+    wrist = np.sin(q[..., 4]) >= 0.0
+    ids = 4 * shoulder.astype(np.int64) + 2 * elbow + wrist
+    return np.where(bad, -1, ids)
+
+
 def _roll(delta: float) -> np.ndarray:
     c, s = math.cos(delta), math.sin(delta)
     M = np.eye(4)

@@ -101,6 +101,12 @@ class TaskSpace:
     ``upper`` inclusive; every position is combined with every orientation
     in ``orientations`` (w, x, y, z, W frame). ``frame`` is the tool frame
     whose pose is meant: "flange", "tcp" or "workpiece".
+
+    In a scenario's ``task_spaces`` list (several nominal directions,
+    thesis Section 7.2.3) each entry has a ``name`` and a nominal
+    ``direction``: the tool z axis in W (normalised; default the z axis of
+    the first orientation). The guidance view chooses the entry whose
+    direction is nearest the device's forward axis (with hysteresis).
     """
 
     lower: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
@@ -108,6 +114,8 @@ class TaskSpace:
     step: float = 0.1
     orientations: List[np.ndarray] = field(default_factory=lambda: [np.array([0.0, 1.0, 0.0, 0.0])])
     frame: str = "flange"
+    name: str = ""
+    direction: List[float] = field(default_factory=list)
 
     def positions(self) -> np.ndarray:
         """Grid positions, shape (n, 3), m; x varies slowest, z fastest."""
@@ -150,7 +158,10 @@ class Scenario:
     ``initial_gripper_opening`` (m) are the plant's default state;
     ``workpiece_offset`` (m, flange frame) locates a grasped workpiece
     (thesis Section 6.2: about 0.27 m along the tool axis);
-    ``plant_time_step`` (s) is the simulated station's step.
+    ``plant_time_step`` (s) is the simulated station's step. ``task_space``
+    is the one-direction form of the HAP task space; ``task_spaces`` lists
+    several, one per nominal direction (:func:`task_spaces_of`); a scenario
+    has at most one of the two.
     """
 
     name: str = ""
@@ -165,6 +176,7 @@ class Scenario:
     dynamic_objects: List[DynamicObject] = field(default_factory=list)
     superquadrics: List[Superquadric] = field(default_factory=list)
     task_space: Optional[TaskSpace] = None
+    task_spaces: List[TaskSpace] = field(default_factory=list)
     hap: Optional[HapSettings] = None
 
 
@@ -290,21 +302,64 @@ def validate_scenario(scenario: Scenario, *, where: str = "scenario") -> None:
         if len(o.size) != DYNAMIC_SHAPES[o.shape] or not all(x > 0.0 for x in o.size):
             fail(f + ".size", o.size, f"a {o.shape} needs {DYNAMIC_SHAPES[o.shape]} positive lengths (m)")
         _check_pose(fail, f, o.position, o.quaternion)
-    ts = scenario.task_space
-    if ts is not None:
-        if len(ts.lower) != 3 or len(ts.upper) != 3:
-            fail("task_space.lower/upper", (ts.lower, ts.upper), "need 3 coordinates each (m)")
-        if any(lo > hi for lo, hi in zip(ts.lower, ts.upper)):
-            fail("task_space.lower", ts.lower, f"must not exceed task_space.upper {ts.upper}")
-        if not ts.step > 0.0:
-            fail("task_space.step", ts.step, "must be > 0 m")
-        if ts.frame not in TOOL_FRAMES:
-            fail("task_space.frame", ts.frame, f"unknown frame; expected one of {', '.join(TOOL_FRAMES)}")
-        if not ts.orientations:
-            fail("task_space.orientations", ts.orientations, "needs at least one quaternion")
-        for j, q in enumerate(ts.orientations):
-            if len(q) != 4 or np.linalg.norm(q) < 1e-9:
-                fail(f"task_space.orientations[{j}]", q, "must be a non-zero quaternion (w, x, y, z)")
+    if scenario.task_space is not None and scenario.task_spaces:
+        fail("task_spaces", f"{len(scenario.task_spaces)} entries",
+             "give either task_space (one direction) or task_spaces (several), not both")
+    if scenario.task_space is not None:
+        _check_task_space(fail, "task_space", scenario.task_space)
+    names = set()
+    for i, ts in enumerate(scenario.task_spaces):
+        f = f"task_spaces[{i}]" + (f" ('{ts.name}')" if ts.name else "")
+        if not ts.name or ts.name in names:
+            fail(f + ".name", ts.name, "must be a non-empty name unique among the task spaces")
+        names.add(ts.name)
+        _check_task_space(fail, f, ts)
+        first = scenario.task_spaces[0]
+        if ts.frame != first.frame:
+            fail(f + ".frame", ts.frame, f"must equal task_spaces[0].frame '{first.frame}' (one device, one tool frame)")
+        if abs(ts.step - first.step) > 1e-12:
+            fail(f + ".step", ts.step, f"must equal task_spaces[0].step {first.step} m (one voxel grid in the view)")
+
+
+def _check_task_space(fail, f: str, ts) -> None:
+    if len(ts.lower) != 3 or len(ts.upper) != 3:
+        fail(f"{f}.lower/upper", (ts.lower, ts.upper), "need 3 coordinates each (m)")
+    if any(lo > hi for lo, hi in zip(ts.lower, ts.upper)):
+        fail(f"{f}.lower", ts.lower, f"must not exceed {f}.upper {ts.upper}")
+    if not ts.step > 0.0:
+        fail(f"{f}.step", ts.step, "must be > 0 m")
+    if ts.frame not in TOOL_FRAMES:
+        fail(f"{f}.frame", ts.frame, f"unknown frame; expected one of {', '.join(TOOL_FRAMES)}")
+    if not ts.orientations:
+        fail(f"{f}.orientations", ts.orientations, "needs at least one quaternion")
+    for j, q in enumerate(ts.orientations):
+        if len(q) != 4 or np.linalg.norm(q) < 1e-9:
+            fail(f"{f}.orientations[{j}]", q, "must be a non-zero quaternion (w, x, y, z)")
+    if ts.direction and (len(ts.direction) != 3 or not np.linalg.norm(ts.direction) > 1e-9):
+        fail(f"{f}.direction", ts.direction, "must be a non-zero 3-vector (the nominal tool z axis in W)")
+
+
+def task_spaces_of(scenario: Scenario) -> list:
+    """The scenario's task spaces: ``[task_space]`` (one direction), ``task_spaces`` or [] (none)."""
+    if scenario.task_space is not None:
+        return [scenario.task_space]
+    return list(scenario.task_spaces)
+
+
+def primary_task_space(scenario: Scenario):
+    """The first task space (its ``step`` and ``frame`` hold for all), or None."""
+    spaces = task_spaces_of(scenario)
+    return spaces[0] if spaces else None
+
+
+def nominal_direction(ts) -> np.ndarray:
+    """Unit nominal tool z axis (W) of a task space: its ``direction``, else its first orientation's z axis."""
+    if ts.direction:
+        d = np.asarray(ts.direction, dtype=float)
+        return d / np.linalg.norm(d)
+    from lfdia_drake.common.rotations import z_axis
+
+    return z_axis(ts.quaternions()[0])
 
 
 def _check_pose(fail, f: str, position, quaternion) -> None:
