@@ -132,3 +132,56 @@ def guarded_meshcat(host: str):
     meshcat = Meshcat(MeshcatParams(host=host, port=free_port(host)))
     with GuiFront(meshcat.web_url(), host=host, port=free_port(host)) as front:
         yield meshcat, front, GuardedControls(meshcat, front.records)
+
+
+class HandDirectionMap:
+    """MultiDirectionMap-like map of a scenario's ``task_spaces`` with hand-made free branches.
+
+    Every pose gets its true closed-form IK branches (``kinematics.ik``) and
+    their ids; ``free_of(k, positions, forward_axes, ids) -> (N, 8) bool``
+    says which are free in direction k (only existing branches count).
+    R* of a direction: the poses free on branch ``r_star_branch_id``.
+    """
+
+    def __init__(self, scenario, kinematics, free_of, *, r_star_branch_id: int = 6):
+        from lfdia_drake.hap.map import CONFIGURATION_CHANGE, REPRODUCIBLE, UNREACHABLE
+        from lfdia_drake.hap.task_space import task_space_from
+        from lfdia_drake.robot.kinematics import configuration_branch
+        from lfdia_drake.robot.scenario import nominal_direction
+
+        spaces = scenario.task_spaces
+        self.names = [ts.name for ts in spaces]
+        self.directions = np.array([nominal_direction(ts) for ts in spaces])
+        parts = [task_space_from(ts) for ts in spaces]
+        sizes = [len(p) for p in parts]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.direction_of_pose = np.repeat(np.arange(len(parts)), sizes)
+        self.positions = np.concatenate([p.positions for p in parts])
+        self.quaternions = np.concatenate([p.quaternions for p in parts])
+        self.forward_axes = forward_axis(self.quaternions)
+        X = np.concatenate([p.transforms() for p in parts])
+        self.branches = np.full((len(X), 8, 6), np.nan)
+        for i, x in enumerate(X):
+            Q = kinematics.ik(x, parts[0].frame)
+            self.branches[i, :len(Q)] = Q
+        self.n_ik = np.isfinite(self.branches[..., 0]).sum(axis=1)
+        self.branch_ids = configuration_branch(self.branches)
+        self.free = np.zeros((len(X), 8), dtype=bool)
+        for k in range(len(parts)):
+            s = self.direction_poses(k)
+            self.free[s] = free_of(k, self.positions[s], self.forward_axes[s], self.branch_ids[s])
+        self.free &= self.branch_ids >= 0
+        on = self.free & (self.branch_ids == r_star_branch_id)
+        self.in_r_star = on.any(axis=1)
+        self.r_star_branch = np.where(self.in_r_star, np.argmax(on, axis=1), -1)
+        self.status = np.where(self.in_r_star, REPRODUCIBLE, CONFIGURATION_CHANGE).astype(np.int8)
+        self.status[self.n_ik == 0] = UNREACHABLE
+
+    def __len__(self):
+        return len(self.positions)
+
+    def direction_poses(self, k):
+        return slice(int(self.offsets[k]), int(self.offsets[k + 1]))
+
+    def set_dynamic_object(self, obj):
+        return np.empty(0, dtype=np.int64)

@@ -27,7 +27,8 @@ def register(subparsers) -> None:
                     "(built now unless --map is given), recording demonstrations into --data, learning and "
                     "reproducing them on the simulated UR5e (or the arm with --robot-ip). Runs until Ctrl-C "
                     "or --duration.")
-    p.add_argument("--scenario", required=True, help="built-in scenario name or scenario YAML file (needs a task_space)")
+    p.add_argument("--scenario", required=True,
+                   help="built-in scenario name or scenario YAML file (needs a task_space or task_spaces)")
     p.add_argument("--map", type=Path, help="saved HAP map (.npz); default: build it now")
     p.add_argument("--source", default="sliders", help="device pose source: sliders (default), csv:FILE, lcm:CHANNEL")
     p.add_argument("--lcm-url", help="LCM URL for --source lcm: (default: LCM's default)")
@@ -55,12 +56,15 @@ def load_scenario_arg(text: str):
 def load_or_build_map(scenario, map_path):
     """The HAP map of ``map_path``, or one built now for the scenario (with progress)."""
     from lfdia_drake.common.progress import StageProgress
-    from lfdia_drake.hap import HapMap, build_hap_map
+    from lfdia_drake.hap import build_hap_map
+    from lfdia_drake.hap.directions import build_direction_maps, load_map_file
 
     if map_path is not None:
-        return HapMap.load(map_path, scenario=scenario)
+        return load_map_file(map_path, scenario=scenario)
     report = StageProgress("map")
     try:
+        if scenario.task_spaces:  # one map and R* per nominal direction
+            return build_direction_maps(scenario, progress=report)
         return build_hap_map(scenario, progress=report)
     finally:
         report.close()
@@ -102,9 +106,11 @@ def gui_command(args) -> int:
     from lfdia_drake.apps.gui.front import GuardedControls, GuiFront, check_host, is_loopback
     from lfdia_drake.guidance.poses import start_pose
 
+    from lfdia_drake.robot.scenario import primary_task_space
+
     scenario = load_scenario_arg(args.scenario)
-    if scenario.task_space is None:
-        raise InputError(f"--scenario {args.scenario}: the scenario has no task_space")
+    if primary_task_space(scenario) is None:
+        raise InputError(f"--scenario {args.scenario}: the scenario has no task_space or task_spaces")
     check_host(args.host)
     if args.port is not None and not 0 <= args.port <= 65535:
         raise InputError(f"--port {args.port}: not a TCP port (0 to 65535)")
@@ -113,7 +119,7 @@ def gui_command(args) -> int:
     with GuiFront(meshcat.web_url(), host=args.host, port=args.port) as front:  # a busy port fails before the map
         hap_map = load_or_build_map(scenario, args.map)
         controls = GuardedControls(meshcat, front.records)
-        voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
+        voxels = voxel_map_of(hap_map, size=primary_task_space(scenario).step)
         source = make_source(args.source, meshcat=controls, start=start_pose(voxels.centres, voxels.size),
                              lcm_url=args.lcm_url)
         from lfdia_drake.cli.reproduce_commands import load_gains

@@ -11,7 +11,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "hap", help="build the HAP eps-GHA map of reproducible motions (R*) of a scenario",
         description="Compute the HAP map (thesis Section 3.3) of the scenario's task space and save it as NPZ. "
-                    "Parameters default to the scenario's 'hap' entry, else the reference values.")
+                    "A scenario with task_spaces (several nominal directions) gets one map and R* per "
+                    "direction, in one file. Parameters default to the scenario's 'hap' entry, else the "
+                    "reference values.")
     p.add_argument("--scenario", required=True, metavar="NAME_OR_FILE", help="built-in scenario name or YAML file")
     p.add_argument("--out", type=Path, required=True, metavar="MAP.npz", help="output map file")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
@@ -94,8 +96,14 @@ def cmd_hap(args) -> int:
     executor = make_executor(workers=args.workers, scheduler=args.scheduler)
     bar = StageProgress("map")
     try:
-        hap_map = build_hap_map(scenario, parameters=params, executor=executor, progress=bar,
-                                ik=args.ik.replace("-", "_"))
+        if scenario.task_spaces:
+            from lfdia_drake.hap.directions import build_direction_maps
+
+            hap_map = build_direction_maps(scenario, parameters=params, executor=executor, progress=bar,
+                                           ik=args.ik.replace("-", "_"))
+        else:
+            hap_map = build_hap_map(scenario, parameters=params, executor=executor, progress=bar,
+                                    ik=args.ik.replace("-", "_"))
     finally:
         bar.close()
         executor.close()
@@ -105,8 +113,10 @@ def cmd_hap(args) -> int:
     if args.plots:
         from lfdia_drake.hap.plots import plot_map
 
-        for path in plot_map(hap_map, args.plots):
-            print(f"wrote {path}")
+        names = getattr(hap_map, "names", None)  # several directions: one set of plots each
+        for k, one in enumerate(getattr(hap_map, "maps", [hap_map])):
+            for path in plot_map(one, args.plots, stem="hap" if names is None else f"hap_{names[k]}"):
+                print(f"wrote {path}")
     return 0
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 from lfdia_drake.hap.bounds import neighbour_jumps
@@ -11,6 +13,7 @@ from lfdia_drake.hap.task_space import HapTaskSpace
 from lfdia_drake.hap.worker import CLEARANCE_HORIZON_M
 
 REPORT_SCHEMA = {"name": "lfdia-hap-report", "version": 2}
+DIRECTIONS_REPORT_SCHEMA = {"name": "lfdia-hap-directions-report", "version": 1}
 
 
 def map_report(path) -> dict:
@@ -29,8 +32,30 @@ def map_report(path) -> dict:
     poses of the same orientation within the ball radius; None without such
     pairs) and ``neighbour_jumps`` (per orientation and across orientations,
     :func:`.bounds.neighbour_jumps`).
+
+    A multi-direction file (``lfdia-hap-directions``) gives ``schema``,
+    ``scenario`` and ``directions``: per task space its ``name``,
+    ``direction`` (unit tool z axis, W) and ``report`` (the dict above).
     """
-    meta, a = read_meta(path)
+    from lfdia_drake.hap.directions import SCHEMA as DIRECTIONS
+    from lfdia_drake.hap.storage import parse_map_arrays, read_npz
+
+    arrays = read_npz(path)
+    try:
+        top = json.loads(str(arrays["meta"])) if "meta" in arrays else {}
+    except json.JSONDecodeError:
+        top = {}
+    if top.get("schema") == DIRECTIONS:
+        out = []
+        for k, (name, d) in enumerate(zip(top["names"], top["directions"])):
+            part = {key[len(f"d{k}/"):]: v for key, v in arrays.items() if key.startswith(f"d{k}/")}
+            out.append({"name": name, "direction": d,
+                        "report": _report(*parse_map_arrays(part, path, part=f"'{name}'"), path)})
+        return {"schema": DIRECTIONS_REPORT_SCHEMA, "scenario": top["scenario"], "directions": out}
+    return _report(*read_meta(path), path)
+
+
+def _report(meta, a, path) -> dict:
     status = a.get("status")
     if status is None:
         from lfdia_drake.common.errors import SchemaError
@@ -68,6 +93,12 @@ def map_report(path) -> dict:
 
 def format_report(r: dict) -> str:
     """Human-readable lines of :func:`map_report`'s dict."""
+    if "directions" in r:
+        parts = [f"HAP maps of scenario '{r['scenario']}': {len(r['directions'])} nominal directions"]
+        for d in r["directions"]:
+            v = ", ".join(f"{x:.3f}" for x in d["direction"])
+            parts.append(f"direction '{d['name']}' (tool z [{v}]):\n" + format_report(d["report"]))
+        return "\n".join(parts)
     n = r["poses"]
 
     def pct(k):

@@ -7,6 +7,14 @@ the :class:`~lfdia_drake.apps.gui.view.GuidanceView`, the
 folders. :meth:`GuiApp.step` is one frame: read the panel, act, read the
 source, move dynamic objects (map update + redraw), update the view, append
 to the recording. :meth:`GuiApp.run` steps at a fixed rate until stopped.
+
+With a :class:`~lfdia_drake.hap.directions.MultiDirectionMap` (a scenario
+with ``task_spaces``) each frame first asks
+:class:`~lfdia_drake.guidance.directions.DirectionalGuidance` which
+direction the device is in (hysteresis) and which branch the device's
+history is on, and draws that direction's poses by the branch rule; the
+panel names the direction and, for :data:`WARNING_HOLD_S`, warns that the
+demonstration just required a configuration change.
 """
 
 from __future__ import annotations
@@ -26,6 +34,10 @@ from lfdia_drake.guidance.operator import OperatorState, Phase
 from lfdia_drake.guidance.recording import DemonstrationRecorder
 from lfdia_drake.guidance.store import TaskFolder
 from lfdia_drake.guidance.voxels import VoxelMap, VoxelRule
+from lfdia_drake.robot.scenario import primary_task_space
+
+#: How long the panel keeps the configuration-change warning, s.
+WARNING_HOLD_S = 3.0
 
 
 def voxel_map_of(hap_map, *, size: float) -> VoxelMap:
@@ -64,7 +76,8 @@ class GuiApp(OperatorActions):
         self.gains, self.robot_ip, self.rtde_config = gains, robot_ip, rtde_config
         self.pending_arm_run = None  # (key, Reproduction, folder) verified, awaiting the second press
         self._collision_model = None
-        self.voxels = voxel_map_of(hap_map, size=scenario.task_space.step)
+        self.task_space = primary_task_space(scenario)
+        self.voxels = voxel_map_of(hap_map, size=self.task_space.step)
         self.view = GuidanceView(meshcat, self.voxels, rule)
         self.scene = None
         self.robot = None  # FollowingRobot once shown
@@ -76,6 +89,9 @@ class GuiApp(OperatorActions):
             self.scene = SceneModel(scenario)
             self.view.draw_scene(scenario, self.scene)
         self.view.look_at_task_space()
+        self.directional = self._directional(hap_map)
+        self.guidance = None  # the last GuidanceFrame (several directions)
+        self._warning, self._warning_until = "", -1.0
         self.panel = OperatorPanel(meshcat)
         self.state = OperatorState().with_ids(*self.panel.ids())
         self.recorder: DemonstrationRecorder | None = None
@@ -92,11 +108,48 @@ class GuiApp(OperatorActions):
         self.last_stats = None
         self._show_panel()
 
+    def _directional(self, hap_map):
+        """DirectionalGuidance for a map of several directions (None for a one-direction map)."""
+        if not hasattr(hap_map, "directions"):
+            return None
+        from lfdia_drake.guidance.directions import DirectionalGuidance
+
+        kin = self.scene.kinematics if self.scene is not None else self.collision_model.kinematics
+        return DirectionalGuidance(hap_map, kin.ik, kin.lower, kin.upper, frame=self.task_space.frame)
+
     def _show_panel(self) -> None:
         reason = self.view.last.reason_text() if self.view.last is not None else ""
         if self.robot_shown and self.robot is not None and not self._robot_start and not self.robot.following:
             reason = (reason + "; " if reason else "") + "the robot stopped: this motion needs a jump or leaves its reach"
-        self.panel.show(self.state, reason, robot_shown=None if self.scene is None else self.robot_shown)
+        self.panel.show(self.state, reason, robot_shown=None if self.scene is None else self.robot_shown,
+                        notice=self.notice())
+
+    def notice(self) -> str:
+        """The panel's last line with several directions: the direction in use and a recent warning."""
+        if self.guidance is None:
+            return ""
+        text = f"direction: {self.guidance.name}"
+        if self._now <= self._warning_until:
+            text += f"; {self._warning}"
+        elif self.guidance.warning and not self.guidance.track.reachable:
+            text += f"; {self.guidance.warning}"
+        return text
+
+    def reset_history(self) -> None:
+        """Forget the device's orientation and branch history (several directions) and any warning."""
+        if self.directional is not None:
+            self.directional.reset()
+        self.guidance, self._warning, self._warning_until = None, "", -1.0
+
+    def _guide(self, t: float, p, q) -> None:
+        """Several directions: choose the direction, follow the branch, redraw what the branch cannot reach."""
+        g = self.directional.update(p, q)
+        self.guidance = g
+        if g.status_changed:
+            self.voxels = self.voxels.with_status(g.status)
+            self.view.set_voxels(self.voxels)
+        if g.track.configuration_change:
+            self._warning, self._warning_until = g.warning, t + WARNING_HOLD_S
 
     @property
     def collision_model(self):
@@ -124,6 +177,8 @@ class GuiApp(OperatorActions):
             # Fig. 6.7: the voxels seen from the workpiece at its new place, pointing down
             p, q = self.relocation.update(self.view)
         self._move_dynamic(objects)
+        if self.directional is not None and self.relocation is None:
+            self._guide(t, p, q)
         self.last_stats = self.view.update(p, q)
         if self.robot_shown:
             if self._robot_start:  # (re)start from the IK branch of this pose nearest the home position
@@ -170,7 +225,7 @@ class GuiApp(OperatorActions):
         if error is not None:
             self.state = dataclasses.replace(self.state, message=f"map update failed: {error}")
         if changed:
-            self.voxels = self.voxels.with_status(status)
+            self.voxels = self.voxels.with_status(status if self.directional is None else self.directional.refresh())
             self.view.set_voxels(self.voxels)
 
     def move_object(self, obj) -> np.ndarray:
@@ -190,7 +245,8 @@ class GuiApp(OperatorActions):
         self.view.move_dynamic_object(obj.name, obj.position, obj.quaternion)
         self.view.meshcat.SetProperty(f"/guidance/objects/{obj.name}", "visible", True)
         if len(changed):
-            self.voxels = self.voxels.with_status(self.map.status)
+            status = self.map.status if self.directional is None else self.directional.refresh()
+            self.voxels = self.voxels.with_status(status)
             self.view.set_voxels(self.voxels)
         return changed
 
@@ -223,12 +279,14 @@ class GuiApp(OperatorActions):
         from lfdia_drake.robot.motion import choose_branch
 
         q_ref = np.asarray(self.scenario.initial_position, float)
-        branches = self.scene.kinematics.ik(to_rigid_transform(p, q), self.scenario.task_space.frame)
+        if self.directional is not None and self.directional.tracker.q is not None:
+            q_ref = self.directional.tracker.q  # the branch the demonstration is on
+        branches = self.scene.kinematics.ik(to_rigid_transform(p, q), self.task_space.frame)
         q0 = choose_branch(branches, q_ref)[1] if len(branches) else q_ref
         if self.robot is None:
             from lfdia_drake.apps.gui.robot import FollowingRobot
 
-            self.robot = FollowingRobot(self.meshcat, self.scene, frame=self.scenario.task_space.frame, q_initial=q0)
+            self.robot = FollowingRobot(self.meshcat, self.scene, frame=self.task_space.frame, q_initial=q0)
         else:
             self.robot.reset(q0)
         self._robot_start = False

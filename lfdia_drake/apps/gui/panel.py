@@ -9,7 +9,10 @@ Meshcat's control panel has buttons and sliders only, so:
 - accuracy mode, reproduction mode and Simulation/Hardware are buttons
   whose label shows the current choice; a click selects the next one;
 - the interface's indicative text and the reason a voxel is red are shown
-  as labels (inert buttons, wrapped over several) at the top and bottom.
+  as labels (inert buttons, wrapped over several) at the top and bottom;
+  with several nominal directions, a last line names the direction in use
+  and warns when the demonstration has just required a configuration
+  change (``lfdia_drake.guidance.directions``).
 
 :class:`OperatorPanel` owns only the widgets; the app decides what an
 event does (``lfdia_drake.apps.gui.app``).
@@ -23,7 +26,7 @@ LABELS = {"check": "Check", "record": "Record", "stop": "Stop", "learn": "Learn"
           "done": "Done", "reproduce": "Reproduce"}
 ORDER = ("check", "record", "stop", "learn", "relocate", "done", "reproduce")
 SERIES_SLIDER, TASK_SLIDER = "Series ID", "Task ID"
-STATUS_PREFIX, REASON_PREFIX = "\u2139 ", "Why red: "
+STATUS_PREFIX, REASON_PREFIX, NOTICE_PREFIX = "\u2139 ", "Why red: ", "\u26a0 "
 CONTINUATION = "\u2026 "  # an ellipsis starts the further lines of a wrapped text
 WRAP = 40  # characters per label line: the panel is about that wide
 CHOICES = {"accuracy": ("Accuracy: ", ACCURACY_MODES), "mode": ("Reproduction: ", REPRODUCTION_MODES),
@@ -48,10 +51,12 @@ def text_of(labels) -> str:
     return " ".join(label[len(CONTINUATION):] if label.startswith(CONTINUATION) else label for label in labels)
 
 
-def desired_controls(state: OperatorState, reason: str = "", *, robot_shown: bool | None = None) -> list:
+def desired_controls(state: OperatorState, reason: str = "", *, robot_shown: bool | None = None,
+                     notice: str = "") -> list:
     """Ordered ``(label, event)`` of the buttons the panel shows for ``state``.
 
-    ``robot_shown`` adds the Show/Hide robot toggle (None: no toggle).
+    ``robot_shown`` adds the Show/Hide robot toggle (None: no toggle);
+    ``notice`` a last text (direction in use, configuration-change warning).
     """
     enabled = state.enabled()
     out = _text(STATUS_PREFIX + state.message)
@@ -65,6 +70,8 @@ def desired_controls(state: OperatorState, reason: str = "", *, robot_shown: boo
         out.append(("Hide robot" if robot_shown else "Show robot", ("toggle", "robot")))
     if reason:
         out += _text(REASON_PREFIX + reason)
+    if notice:
+        out += _text(NOTICE_PREFIX + notice)
     return _unique(out)
 
 
@@ -103,9 +110,10 @@ class OperatorPanel:
         return (str(int(round(self.meshcat.GetSliderValue(SERIES_SLIDER)))),
                 str(int(round(self.meshcat.GetSliderValue(TASK_SLIDER)))))
 
-    def show(self, state: OperatorState, reason: str = "", *, robot_shown: bool | None = None) -> None:
+    def show(self, state: OperatorState, reason: str = "", *, robot_shown: bool | None = None,
+             notice: str = "") -> None:
         """Make the panel show exactly :func:`desired_controls` (re-adding from the first difference)."""
-        want = desired_controls(state, reason, robot_shown=robot_shown)
+        want = desired_controls(state, reason, robot_shown=robot_shown, notice=notice)
         k = 0
         while k < min(len(want), len(self._shown)) and want[k][0] == self._shown[k][0]:
             k += 1
