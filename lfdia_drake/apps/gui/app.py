@@ -112,10 +112,12 @@ class GuiApp(OperatorActions):
         """DirectionalGuidance for a map of several directions (None for a one-direction map)."""
         if not hasattr(hap_map, "directions"):
             return None
-        from lfdia_drake.guidance.directions import DirectionalGuidance
+        from lfdia_drake.guidance.directions import JUMP_RAD, DirectionalGuidance
 
         kin = self.scene.kinematics if self.scene is not None else self.collision_model.kinematics
-        return DirectionalGuidance(hap_map, kin.ik, kin.lower, kin.upper, frame=self.task_space.frame)
+        maps = getattr(hap_map, "maps", None)  # a jump over the map's eps is a configuration change (Section 3.3)
+        jump = maps[0].parameters.eps_rad if maps else JUMP_RAD
+        return DirectionalGuidance(hap_map, kin.ik, kin.lower, kin.upper, frame=self.task_space.frame, jump_rad=jump)
 
     def _show_panel(self) -> None:
         reason = self.view.last.reason_text() if self.view.last is not None else ""
