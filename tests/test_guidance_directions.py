@@ -234,3 +234,33 @@ def test_a_one_direction_map_file_still_loads_as_before(tmp_path):
     back = load_map_file(tmp_path / "one.npz", scenario=scenario)
     assert isinstance(back, HapMap)
     np.testing.assert_array_equal(back.status, m.status)
+
+
+def test_lfdia_hap_and_hap_report_on_a_two_direction_scenario(tmp_path, capsys, small_map):
+    import json
+
+    from lfdia_drake.cli import main
+    from lfdia_drake.hap.directions import load_map_file
+
+    scenario, multi = small_map
+    yaml_path = tmp_path / "small_two.yaml"
+    yaml_path.write_text(SMALL)
+    out = tmp_path / "two.npz"
+    assert main(["hap", "--scenario", str(yaml_path), "--out", str(out), "--workers", "1"]) == 0
+    assert "direction 'horizontal'" in capsys.readouterr().out
+    assert main(["hap-report", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["schema"]["name"] == "lfdia-hap-directions-report"
+    assert [d["name"] for d in report["directions"]] == ["down", "horizontal"]
+    back = load_map_file(out, scenario=load_scenario(yaml_path))
+    for k, d in enumerate(report["directions"]):
+        status = back.status[back.direction_poses(k)]
+        assert d["report"]["poses"] == len(status) == 18
+        assert d["report"]["r_star_size"] == int(np.count_nonzero(status == REPRODUCIBLE))
+    np.testing.assert_array_equal(back.status, multi.status)  # the same build as in this process
+    one = tmp_path / "one.yaml"
+    one.write_text(SMALL.split("task_spaces:")[0] + (
+        "task_space: {lower: [-0.05, -0.65, 0.35], upper: [0.05, -0.55, 0.35], step: 0.1, "
+        "orientations: [[0, 1, 0, 0]]}\n"))
+    assert main(["gui", "--scenario", str(one), "--map", str(out), "--duration", "0", "--host", "127.0.0.124"]) == 2
+    assert "a map of 2 task spaces (down, horizontal)" in capsys.readouterr().err

@@ -11,6 +11,8 @@
   (:meth:`HapMap.set_dynamic_object`). eps bounds every same-orientation
   neighbour pair of a subspace (``eps_scope``); :mod:`.bounds` measures
   what a map bounds.
+- Section 7.2.3: several nominal directions, one map and R* each
+  (:mod:`.directions`, :class:`MultiDirectionMap`).
 - Section 3.5: the motion generator that keeps a reproduced Cartesian
   trajectory inside R* (:mod:`lfdia_drake.hap.motion`).
 - Section 3.6.1: the validation experiment (``lfdia experiment ch3-validation``).
@@ -20,6 +22,7 @@ implementation's parameters (:class:`HapParameters` defaults).
 """
 
 from lfdia_drake.hap.builder import build_hap_map
+from lfdia_drake.hap.directions import MultiDirectionMap, build_direction_maps, load_map_file
 from lfdia_drake.hap.map import COLLISION, CONFIGURATION_CHANGE, REPRODUCIBLE, STATUS_NAMES, UNREACHABLE, HapMap
 from lfdia_drake.hap.parameters import HapParameters
 from lfdia_drake.hap.task_space import HapTaskSpace, task_space_of
@@ -27,4 +30,5 @@ from lfdia_drake.hap.task_space import HapTaskSpace, task_space_of
 __all__ = [
     "COLLISION", "CONFIGURATION_CHANGE", "REPRODUCIBLE", "STATUS_NAMES", "UNREACHABLE",
     "HapMap", "HapParameters", "HapTaskSpace", "build_hap_map", "task_space_of",
+    "MultiDirectionMap", "build_direction_maps", "load_map_file",
 ]

@@ -156,9 +156,12 @@ def _from_arrays(cls, arrays: dict, path, scenario) -> MultiDirectionMap:
     names = list(meta.get("names", []))
     spaces = task_spaces_of(scenario)
     mine = [ts.name for ts in spaces]
+    if not scenario.task_spaces:
+        raise ScenarioError(f"{path}: a map of {len(names)} task spaces ({', '.join(names)}), but scenario "
+                            f"'{scenario.name}' has one task_space; give its own map or rebuild with 'lfdia hap'")
     if names != mine:
-        raise ScenarioError(f"{path}: the map's task spaces {names} are not scenario '{scenario.name}''s "
-                            f"task_spaces {mine}; rebuild it with 'lfdia hap --scenario ...'")
+        raise ScenarioError(f"{path}: the map's task spaces ({', '.join(names)}) are not the task_spaces of "
+                            f"scenario '{scenario.name}' ({', '.join(mine)}); rebuild it with 'lfdia hap'")
     maps = []
     for k, ts in enumerate(spaces):
         prefix = f"d{k}/"
