@@ -61,15 +61,19 @@ def main() -> None:
     kin = CollisionModel(two).kinematics
     g = DirectionalGuidance(multi, kin.ik, kin.lower, kin.upper)
     p = np.array([0.05, -0.55, 0.35])
-    times = []
-    for th in np.radians(np.arange(0, 721, 2)):
+    times, cpu = [], []
+    thetas = np.radians(np.arange(0, 721, 2))
+    c0 = time.process_time()
+    for th in thetas:
         x, y, z, w = Rotation.from_euler("x", -th + math.pi).as_quat()
         t0 = time.perf_counter()
         g.update(p, np.array([w, x, y, z]))
         times.append(time.perf_counter() - t0)
+    cpu_ms = 1e3 * (time.process_time() - c0) / len(thetas)
     t = 1e3 * np.array(times)
-    print(f"DirectionalGuidance.update over {len(t)} frames: median {np.median(t):.2f} ms, "
-          f"p95 {np.percentile(t, 95):.2f} ms, worst {t.max():.2f} ms; configuration changes {g.changes}")
+    print(f"DirectionalGuidance.update over {len(t)} frames: wall median {np.median(t):.2f} ms, "
+          f"p95 {np.percentile(t, 95):.2f} ms, worst {t.max():.2f} ms; CPU mean {cpu_ms:.2f} ms; "
+          f"configuration changes {g.changes}")
     print(f"load average at end {os.getloadavg()[0]:.1f}")
 
 
