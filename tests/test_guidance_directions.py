@@ -264,3 +264,61 @@ def test_lfdia_hap_and_hap_report_on_a_two_direction_scenario(tmp_path, capsys, 
         "orientations: [[0, 1, 0, 0]]}\n"))
     assert main(["gui", "--scenario", str(one), "--map", str(out), "--duration", "0", "--host", "127.0.0.124"]) == 2
     assert "a map of 2 task spaces (down, horizontal)" in capsys.readouterr().err
+
+
+# -- DirectionalGuidance on a real map and on a hand-made one -------------------------------------------
+def test_guidance_starts_on_r_stars_branch_and_draws_the_branch_rule(small_map, kinematics):
+    from lfdia_drake.guidance.directions import DirectionalGuidance
+
+    _, multi = small_map
+    g = DirectionalGuidance(multi, kinematics.ik, kinematics.lower, kinematics.upper)
+    p = np.array([0.05, -0.55, 0.35])  # a grid point of both task spaces
+    f = g.update(p, about_x(0.0))
+    assert f.name == "down" and not f.track.configuration_change
+    i = int(np.flatnonzero(np.all(np.abs(multi.positions - p) < 1e-9, axis=1) & (multi.direction_of_pose == 0))[0])
+    assert multi.in_r_star[i]
+    assert f.track.branch == multi.branch_ids[i, multi.r_star_branch[i]]  # R*'s branch at the device's pose
+    np.testing.assert_allclose(f.track.q, multi.branches[i, multi.r_star_branch[i]], atol=1e-6)
+    s = multi.direction_poses(0)
+    expected = branch_status(multi.free[s], multi.branch_ids[s], multi.n_ik[s], f.track.branch)
+    np.testing.assert_array_equal(f.status[s], expected)
+    assert np.all(f.status[multi.direction_poses(1)] == REPRODUCIBLE)  # the other direction draws nothing
+    f = g.update(p, about_x(-math.pi / 2))  # pointing along -y: horizontal
+    assert f.name == "horizontal" and np.all(f.status[s] == REPRODUCIBLE)
+
+
+def test_a_branch_the_scene_blocks_at_the_devices_voxel_forces_a_warned_change(kinematics):
+    """Hand-made: in the down direction the start branch 6 is blocked (scene) at x = 0.15 m and free
+    elsewhere. Moving the device, tool down, from x = -0.05 to 0.15 m along the grid: the tracker must
+    leave branch 6 on entering that voxel, with a configuration change (another branch is > eps away)."""
+    from lfdia_drake.guidance.directions import DirectionalGuidance
+
+    from .gui_fixtures import HandDirectionMap
+
+    scenario = load_builtin_scenario("chapter3_wall_directions")
+
+    def free_of(k, P, Z, ids):
+        free = ids >= 0
+        if k == 0:
+            free &= ~((np.abs(P[:, 0] - 0.15) < 1e-6)[:, None] & (ids == 6))
+        return free
+
+    hand = HandDirectionMap(scenario, kinematics, free_of, r_star_branch_id=6)
+    g = DirectionalGuidance(hand, kinematics.ik, kinematics.lower, kinematics.upper, jump_rad=1.0)
+    xs = np.arange(-0.05, 0.1501, 0.02)  # -0.05 ... 0.09, then 0.11 in the voxel of x = 0.15 (0.10 to 0.20)
+    frames = [g.update(np.array([x, -0.55, 0.35]), about_x(0.0)) for x in xs]
+    enter = int(np.argmax(xs > 0.10))
+    assert [f.track.branch for f in frames[:enter]] == [6] * enter
+    assert not any(f.track.configuration_change for f in frames[:enter])
+    last = frames[enter]
+    assert last.track.branch != 6 and last.track.configuration_change and "configuration change" in last.warning
+    assert not any(f.track.configuration_change for f in frames[enter + 1:])  # and it stays on the new one
+    # independent: every other branch of that pose is more than eps from branch 6's configuration there
+    # (differences wrapped to (-pi, pi]: never larger than the true joint motion)
+    X = to_rigid_transform([xs[enter], -0.55, 0.35], about_x(0.0)).GetAsMatrix4()
+    Q = kinematics.ik(X, "flange")
+    ids = configuration_branch(Q)
+    q6 = Q[ids == 6][0]
+    d = np.abs((Q[ids != 6] - q6 + math.pi) % (2 * math.pi) - math.pi).max(axis=1)
+    assert d.min() > 1.0
+    assert g.changes == 1

@@ -276,14 +276,15 @@ class DirectionalGuidance:
             self.tracker.reset(Q[same[0]] if len(same) else self.map.branches[i, b])
 
     def _blocked(self, k: int, p_WD, q_WD) -> set:
-        """Branch ids not free at the map pose of direction k nearest the device (within half a voxel
-        and 30 deg of its axis): the scene blocks them there."""
+        """Branch ids not free at the map pose of direction k in the device's voxel (its centre within
+        half a grid step on every axis) and within 30 deg of its axis: the scene blocks them there."""
         sl = self.map.direction_poses(k)
         P = self.map.positions[sl]
-        d = np.linalg.norm(P - np.asarray(p_WD, float), axis=1)
-        half = self._half[k]
+        offset = np.abs(P - np.asarray(p_WD, float))
+        d = np.linalg.norm(offset, axis=1)
         z = z_axis(np.asarray(q_WD, float))
-        near = np.flatnonzero((d <= half * math.sqrt(3) + 1e-9) & (self.map.forward_axes[sl] @ z >= math.cos(math.pi / 6)))
+        inside = np.all(offset <= self._half[k] + 1e-9, axis=1)  # the device's voxel
+        near = np.flatnonzero(inside & (self.map.forward_axes[sl] @ z >= math.cos(math.pi / 6)))
         if not len(near):
             return set()
         i = sl.start + near[np.argmin(d[near])]
