@@ -322,3 +322,24 @@ def test_a_branch_the_scene_blocks_at_the_devices_voxel_forces_a_warned_change(k
     d = np.abs((Q[ids != 6] - q6 + math.pi) % (2 * math.pi) - math.pi).max(axis=1)
     assert d.min() > 1.0
     assert g.changes == 1
+
+
+def test_a_dynamic_object_updates_every_direction_as_its_own_map_would():
+    from lfdia_drake.hap import build_hap_map
+    from lfdia_drake.hap.directions import build_direction_maps
+    from lfdia_drake.hap.task_space import task_space_from
+    from lfdia_drake.robot.scenario import DynamicObject
+
+    scenario = load_scenario(text=SMALL)
+    multi = build_direction_maps(scenario)
+    box = DynamicObject(name="box", shape="box", size=[0.15, 0.15, 0.1], position=[0.05, -0.55, 0.12])
+    changed = multi.set_dynamic_object(box)
+    assert len(changed)
+    for k, ts in enumerate(scenario.task_spaces):
+        alone = build_hap_map(scenario, task_space=task_space_from(ts))
+        alone.set_dynamic_object(box)
+        s = multi.direction_poses(k)
+        np.testing.assert_array_equal(multi.status[s], alone.status)
+        assert not np.any(multi.free[s] & ~alone.free)  # the box blocks branches; it frees none
+    multi.remove_dynamic_object("box")
+    assert multi.dynamic_objects == []
