@@ -316,7 +316,8 @@ def validate_scenario(scenario: Scenario, *, where: str = "scenario") -> None:
         _check_task_space(fail, f, ts)
         first = scenario.task_spaces[0]
         if ts.frame != first.frame:
-            fail(f + ".frame", ts.frame, f"must equal task_spaces[0].frame '{first.frame}' (one device, one tool frame)")
+            fail(f + ".frame", ts.frame,
+                 f"must equal task_spaces[0].frame '{first.frame}' (one device, one tool frame)")
         if abs(ts.step - first.step) > 1e-12:
             fail(f + ".step", ts.step, f"must equal task_spaces[0].step {first.step} m (one voxel grid in the view)")
 
