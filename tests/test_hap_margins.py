@@ -152,11 +152,13 @@ def test_with_enforcement_no_same_orientation_pair_exceeds_eps_and_without_some_
         assert np.max(np.abs(hm.configurations[e[:, 0]] - hm.configurations[e[:, 1]])) <= eps + 1e-12
 
 
-def test_version_1_maps_are_refused_with_a_rebuild_hint(tmp_path):
+@pytest.mark.parametrize("version", [1, 2])
+def test_older_maps_are_refused_with_a_rebuild_hint(tmp_path, version):
     path = tmp_path / "old.npz"
-    np.savez(path, meta=np.array(json.dumps({"schema": {"name": "lfdia-hap-map", "version": 1},
+    np.savez(path, meta=np.array(json.dumps({"schema": {"name": "lfdia-hap-map", "version": version},
                                              "scenario": "chapter3_wall"})))
-    with pytest.raises(SchemaError, match="version 1 predates clearance margins.*lfdia hap --scenario chapter3_wall"):
+    with pytest.raises(SchemaError, match=f"version {version} is not supported.*predates the clearance margins"
+                                          ".*lfdia hap --scenario chapter3_wall"):
         HapMap.load(path, scenario=wall_scenario())
 
 

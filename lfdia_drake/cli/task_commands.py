@@ -109,8 +109,13 @@ def _object_pose(text, name, like_q):
     from lfdia_drake.cdmp.single import parse_vector
     from lfdia_drake.mtm.task import pose_from_xyz_yaw
 
+    from lfdia_drake.common.values import MAX_YAW_DEG, check_in_range, check_position
+
     v = parse_vector(text, n=4, name=name)
-    return pose_from_xyz_yaw(v[:3], v[3], like_q)
+    xyz = check_position(v[:3], name=f"{name} x,y,z")
+    yaw = check_in_range(v[3], name=f"{name} yaw", low=-MAX_YAW_DEG, high=MAX_YAW_DEG, unit="deg",
+                         limit="MAX_YAW_DEG")
+    return pose_from_xyz_yaw(xyz, yaw, like_q)
 
 
 def relocation_from_args(task, args):
@@ -128,8 +133,12 @@ def relocation_from_args(task, args):
 
     # --start and --goal belong to `lfdia rollout`; the other commands relocate the objects only
     start_text, goal_text = getattr(args, "start", None), getattr(args, "goal", None)
-    start = None if start_text is None else (parse_vector(start_text, n=3, name="--start"), task.start[1])
-    end = None if goal_text is None else (parse_vector(goal_text, n=3, name="--goal"), task.end[1])
+    from lfdia_drake.common.values import check_position
+
+    start = None if start_text is None else (
+        check_position(parse_vector(start_text, n=3, name="--start"), name="--start"), task.start[1])
+    end = None if goal_text is None else (
+        check_position(parse_vector(goal_text, n=3, name="--goal"), name="--goal"), task.end[1])
     return Relocation(workpiece=obj("workpiece", "--workpiece", "workpiece"),
                       assembly_point=obj("assembly_point", "--assembly-point", "assembly_point"),
                       start=start, end=end)

@@ -18,10 +18,11 @@ which the view's branch rule needs. Dynamic objects update every
 direction's map.
 
 Storage: one NPZ of schema ``lfdia-hap-directions`` v1 whose entries are
-each direction's ``lfdia-hap-map`` v2 entries prefixed ``d{k}/`` plus a
-JSON ``meta`` (schema, scenario, names, directions). A one-direction
-scenario keeps writing plain v2 map files; :func:`load_map_file` reads
-either kind.
+each direction's ``lfdia-hap-map`` v3 entries (with their digests)
+prefixed ``d{k}/`` plus a JSON ``meta`` (schema, scenario, names,
+directions, the digest of the rest of it). A one-direction scenario keeps
+writing plain ``lfdia-hap-map`` files; :func:`load_map_file` reads either
+kind.
 """
 
 from __future__ import annotations
@@ -128,9 +129,12 @@ class MultiDirectionMap:
         """One NPZ (schema ``lfdia-hap-directions`` v1) atomically; no pickle."""
         from lfdia_drake.hap.storage import _write_npz, map_arrays
 
-        arrays = {"meta": np.array(json.dumps({
-            "schema": SCHEMA, "scenario": self.scenario_name, "names": self.names,
-            "directions": self.directions.tolist()}))}
+        from lfdia_drake.hap.storage import _meta_sha256
+
+        meta = {"schema": SCHEMA, "scenario": self.scenario_name, "names": self.names,
+                "directions": self.directions.tolist()}
+        meta["sha256"] = {"meta": _meta_sha256(meta)}  # each part's meta holds its arrays' digests
+        arrays = {"meta": np.array(json.dumps(meta))}
         for k, m in enumerate(self.maps):
             arrays.update({f"d{k}/{key}": v for key, v in map_arrays(m).items()})
         _write_npz(path, arrays)
@@ -176,16 +180,48 @@ def _from_arrays(cls, arrays: dict, path, scenario) -> MultiDirectionMap:
 
 
 def _meta(arrays: dict, path) -> dict:
+    from lfdia_drake.common.json_schema import parse_json_text, validate
+    from lfdia_drake.hap.storage import _meta_sha256
+
     if "meta" not in arrays:
         raise SchemaError(f"{path}: not a HAP map (no 'meta' entry)")
-    try:
-        meta = json.loads(str(arrays["meta"]))
-    except json.JSONDecodeError as exc:
-        raise SchemaError(f"{path}: 'meta' is not valid JSON ({exc})") from None
-    s = meta.get("schema")
+    meta = parse_json_text(str(arrays["meta"]), where=f"{path}: meta")
+    s = meta.get("schema") if isinstance(meta, dict) else None
     if s != SCHEMA:
         raise SchemaError(f"{path}: schema is {s!r}, expected {SCHEMA!r}")
+    validate(meta, _META_SCHEMA, where=f"{path}: meta")
+    if meta["sha256"].get("meta") != _meta_sha256(meta):
+        raise SchemaError(f"{path}: 'meta' is not the one saved (sha256 differs): the file was edited or damaged")
+    if len(meta["names"]) != len(meta["directions"]):
+        raise SchemaError(f"{path}: meta has {len(meta['names'])} names and {len(meta['directions'])} directions")
     return meta
+
+
+_META_SCHEMA = {
+    "type": "object",
+    "required": ["scenario", "names", "directions", "sha256"],
+    "properties": {
+        "scenario": {"type": "string"},
+        "names": {"type": "array", "minItems": 1, "items": {"type": "string"}},
+        "directions": {"type": "array", "items": {"type": "array", "minItems": 3, "maxItems": 3,
+                                                  "items": {"type": "number"}}},
+        "sha256": {"type": "object", "additionalProperties": {"type": "string"}},
+    },
+}
+
+
+def _schema_name(arrays: dict, path):
+    """The ``schema.name`` of an NPZ's ``meta`` (None when it has none; the loader then says why)."""
+    from lfdia_drake.common.json_schema import parse_json_text
+
+    if "meta" not in arrays:
+        return None
+    try:
+        meta = parse_json_text(str(arrays["meta"]), where=f"{path}: meta")
+    except SchemaError:
+        return None
+    s = meta.get("schema") if isinstance(meta, dict) else None
+    return s.get("name") if isinstance(s, dict) else None
 
 
 def _r_star_branch(m: HapMap) -> np.ndarray:
@@ -220,14 +256,11 @@ def build_direction_maps(scenario, *, progress=None, **kwargs) -> MultiDirection
 
 
 def load_map_file(path, *, scenario):
-    """A :class:`HapMap` (schema ``lfdia-hap-map`` v2) or :class:`MultiDirectionMap` file for ``scenario``."""
+    """A :class:`HapMap` (schema ``lfdia-hap-map``) or :class:`MultiDirectionMap` file for ``scenario``."""
     from lfdia_drake.hap.storage import read_npz
 
     arrays = read_npz(path)
-    try:
-        kind = json.loads(str(arrays["meta"])).get("schema", {}).get("name") if "meta" in arrays else None
-    except (json.JSONDecodeError, AttributeError):
-        kind = None
+    kind = _schema_name(arrays, path)
     if kind == SCHEMA["name"]:
         return _from_arrays(MultiDirectionMap, arrays, path, scenario)
     if scenario.task_spaces:

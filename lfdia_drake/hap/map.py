@@ -240,7 +240,12 @@ class HapMap:
 
         kwargs, objects = load_map_parts(path, scenario=scenario, task_space=task_space)
         hap_map = cls(**kwargs)
-        for obj in objects:
-            hap_map.set_dynamic_object(obj)
+        for i, obj in enumerate(objects):
+            try:
+                hap_map.set_dynamic_object(obj)
+            except InputError as exc:
+                from lfdia_drake.common.errors import SchemaError
+
+                raise SchemaError(f"{path}: meta.dynamic_objects[{i}]: {exc}") from None
         return hap_map
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
 from lfdia_drake.hap.bounds import neighbour_jumps
@@ -38,13 +36,11 @@ def map_report(path) -> dict:
     ``direction`` (unit tool z axis, W) and ``report`` (the dict above).
     """
     from lfdia_drake.hap.directions import SCHEMA as DIRECTIONS
+    from lfdia_drake.hap.directions import _meta, _schema_name
     from lfdia_drake.hap.storage import parse_map_arrays, read_npz
 
     arrays = read_npz(path)
-    try:
-        top = json.loads(str(arrays["meta"])) if "meta" in arrays else {}
-    except json.JSONDecodeError:
-        top = {}
+    top = _meta(arrays, path) if _schema_name(arrays, path) == DIRECTIONS["name"] else {}
     if top.get("schema") == DIRECTIONS:
         out = []
         for k, (name, d) in enumerate(zip(top["names"], top["directions"])):
