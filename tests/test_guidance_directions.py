@@ -343,3 +343,26 @@ def test_a_dynamic_object_updates_every_direction_as_its_own_map_would():
         assert not np.any(multi.free[s] & ~alone.free)  # the box blocks branches; it frees none
     multi.remove_dynamic_object("box")
     assert multi.dynamic_objects == []
+
+
+def test_an_edited_multi_direction_file_is_refused_by_name(small_map, tmp_path):
+    import json
+
+    from lfdia_drake.hap.directions import load_map_file
+
+    scenario, multi = small_map
+    path = tmp_path / "two.npz"
+    multi.save(path)
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    edited = dict(arrays)
+    edited["d1/status"] = (arrays["d1/status"] + 1) % 4
+    np.savez(tmp_path / "status.npz", **edited)
+    with pytest.raises(SchemaError, match="'status' is not the one saved"):
+        load_map_file(tmp_path / "status.npz", scenario=scenario)
+    meta = json.loads(str(arrays["meta"]))
+    meta["directions"][1] = [0.0, 1.0, 0.0]
+    edited = dict(arrays, meta=np.array(json.dumps(meta)))
+    np.savez(tmp_path / "meta.npz", **edited)
+    with pytest.raises(SchemaError, match="'meta' is not the one saved"):
+        load_map_file(tmp_path / "meta.npz", scenario=scenario)
