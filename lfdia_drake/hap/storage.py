@@ -52,6 +52,17 @@ def _meta_sha256(meta: dict) -> str:
 
 
 def save_map(hap_map, path) -> Path:
+    return _write_npz(path, map_arrays(hap_map))
+
+
+def _write_npz(path, arrays: dict) -> Path:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def map_arrays(hap_map) -> dict:
+    """The NPZ entries of one map (``meta`` a JSON string holding the digests)."""
     m = hap_map
     meta = {
         "schema": SCHEMA,
@@ -79,13 +90,16 @@ def save_map(hap_map, path) -> Path:
     digests["meta"] = _meta_sha256(meta)
     meta["sha256"] = digests
     arrays["meta"] = np.array(json.dumps(meta))
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+    return arrays
 
 
 def read_meta(path) -> tuple[dict, dict]:
     """(meta, arrays) of a map file, checked (:func:`check_map_arrays`); SchemaError if it is not one."""
+    return parse_map_arrays(read_npz(path), path)
+
+
+def read_npz(path) -> dict:
+    """All arrays of a HAP map NPZ file (no pickle); SchemaError if it is not one."""
     from lfdia_drake.common.inputs import check_input_file
 
     path = Path(path)
@@ -103,12 +117,22 @@ def read_meta(path) -> tuple[dict, dict]:
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error):
         # NumPy's own message would advise allow_pickle for a non-NPZ file
         raise SchemaError(f"{path}: not a HAP map NPZ (not a NumPy .npz archive, or truncated)") from None
+    return arrays
+
+
+def parse_map_arrays(arrays: dict, path, *, part: str = "") -> tuple[dict, dict]:
+    """(meta, arrays) of one map's NPZ entries, checked (``part`` names it inside a multi-direction file)."""
+    path = Path(path)
+    arrays = dict(arrays)
     if "meta" not in arrays:
         raise SchemaError(f"{path}: not a HAP map (no 'meta' entry)")
     from lfdia_drake.common.json_schema import parse_json_text, validate
 
     meta = parse_json_text(str(arrays.pop("meta")), where=f"{path}: meta")
     s = meta.get("schema") if isinstance(meta, dict) else None
+    if isinstance(s, dict) and s.get("name") == "lfdia-hap-directions" and not part:
+        raise SchemaError(f"{path}: a multi-direction map ({len(meta.get('names', []))} task spaces); load it "
+                          f"with lfdia_drake.hap.directions.load_map_file or MultiDirectionMap.load")
     if not isinstance(s, dict) or s.get("name") != SCHEMA["name"]:
         raise SchemaError(f"{path}: schema is {s!r}, expected name '{SCHEMA['name']}'")
     if s.get("version") != SCHEMA["version"]:
@@ -119,7 +143,7 @@ def read_meta(path) -> tuple[dict, dict]:
                           f"(known: [{SCHEMA['version']}]){hint}")
     missing = [k for k in _SHAPES if k not in arrays]
     if missing:
-        raise SchemaError(f"{path}: HAP map lacks array(s) {', '.join(missing)}")
+        raise SchemaError(f"{path}: HAP map{' ' + part if part else ''} lacks array(s) {', '.join(missing)}")
     validate(meta, _META_SCHEMA, where=f"{path}: meta")
     check_map_arrays(path, meta, arrays)
     return meta, arrays
@@ -220,14 +244,15 @@ def _check_dynamic_objects(path, objects) -> None:
                               f"(known: {', '.join(known)})")
 
 
-def load_map_parts(path, *, scenario, task_space=None) -> tuple[dict, list]:
-    """(HapMap keyword arguments, dynamic objects to re-apply) of the map file at ``path``."""
+def load_map_parts(path, *, scenario, task_space=None, parsed=None) -> tuple[dict, list]:
+    """(HapMap keyword arguments, dynamic objects to re-apply) of the map file at ``path``
+    (or of ``parsed`` = (meta, arrays) of one part of it, from :func:`parse_map_arrays`)."""
     from lfdia_drake.hap.hashing import model_fingerprints
     from lfdia_drake.hap.task_space import task_space_of
     from lfdia_drake.hap.worker import collision_model, static_scenario_yaml
     from lfdia_drake.robot.scenario import DynamicObject
 
-    meta, a = read_meta(path)
+    meta, a = read_meta(path) if parsed is None else parsed
     ts = HapTaskSpace(positions=a["positions"], quaternions=a["quaternions"], frame=meta["frame"])
     opening = float(meta["gripper_opening_m"])
     model = collision_model(static_scenario_yaml(scenario), opening)
