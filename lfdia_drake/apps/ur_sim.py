@@ -128,6 +128,10 @@ class UrSim:
         if workpiece is not None:
             self.latch, self._dice = GraspLatch(self.station, workpiece), workpiece_body(self.station)
             self.latch.set_active(self.context, False)
+        self._arm = self.plant.GetModelInstanceByName(scenario.robot)
+        self._torque_port = self.plant.get_net_actuation_output_port(self._arm)
+        self._reaction_port = self.plant.get_reaction_forces_output_port()
+        self._tool_weld = self._tool_weld_joint()
         self._arm_geometries = self._arm_geometry_ids(scenario)
         self._baseline_pairs = self._penetrating_pairs(0.0) if collision_stop else set()
         self.values = self._step(advance=False)
@@ -193,6 +197,13 @@ class UrSim:
                 self.rtde_connections.remove(rtde)
             if rtde.claims_commands:
                 self.controller.stop_program("RTDE connection of the control client closed")
+
+    def inputs_in_use(self, rtde: RtdeConnection) -> set:
+        """Input variables written by the recipes of the other open RTDE clients (a controller answers
+        ``IN_USE`` for them and refuses the recipe)."""
+        with self.lock:
+            others = [c for c in self.rtde_connections if c is not rtde and not c.closed]
+        return set().union(*(c.input_names() for c in others)) if others else set()
 
     # ----- the controller cycle ------------------------------------------------------------
     def _tick_loop(self) -> None:
@@ -270,7 +281,33 @@ class UrSim:
         self._prev = (qd, p)
         tp, tR = _dh_fk(c.q_ref)
         return output_values(c, self.dashboard, timestamp=c.t, q=q, qd=qd, qdd=qdd, tcp_pose=pose,
-                             tcp_speed=speed, target_tcp_pose=pose_vector(tp, tR))
+                             tcp_speed=speed, target_tcp_pose=pose_vector(tp, tR),
+                             joint_torques=self._torque_port.Eval(self.plant_context), tcp_wrench=self._tool_wrench())
+
+    # ----- forces from the plant -----------------------------------------------------------
+    def _tool_weld_joint(self):
+        """The weld of the tool (the gripper) to the arm's last link, or None without a tool."""
+        last = self.plant.GetBodyByName("wrist_3_link", self._arm) if self.plant.HasBodyNamed(
+            "wrist_3_link", self._arm) else None
+        for i in self.plant.GetJointIndices(self.plant.GetModelInstanceByName("rg6")) \
+                if self.plant.HasModelInstanceNamed("rg6") else []:
+            joint = self.plant.get_joint(i)
+            if last is not None and joint.parent_body().index() == last.index() and joint.num_velocities() == 0:
+                return joint
+        return None
+
+    def _tool_wrench(self) -> np.ndarray:
+        """[F, M] (N, N m) the tool exerts on the flange, about the flange origin, in the base frame:
+        the reaction at the tool's weld, what a flange force/torque sensor measures (no payload
+        compensation; the stand-in reports payload 0). Zero without a tool."""
+        if self._tool_weld is None:
+            return np.zeros(6)
+        F_CJc = self._reaction_port.Eval(self.plant_context)[int(self._tool_weld.index())]
+        X_WJc = self._tool_weld.frame_on_child().CalcPoseInWorld(self.plant_context)
+        X_WB = self.plant.GetFrameByName("base_link", self._arm).CalcPoseInWorld(self.plant_context)
+        R_BJc = (X_WB.rotation().inverse() @ X_WJc.rotation()).matrix()
+        # the reaction is the force on the tool (the child) from the arm; the flange feels its opposite
+        return -np.concatenate([R_BJc @ F_CJc.translational(), R_BJc @ F_CJc.rotational()])
 
     # ----- collision detection -------------------------------------------------------------
     def _check_blocked(self, q, qd, cycles: int) -> None:

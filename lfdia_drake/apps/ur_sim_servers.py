@@ -145,8 +145,13 @@ class RtdeConnection:
         elif kind == Message.SETUP_INPUTS:
             names = split_names(payload)
             types = [variable_type(n, direction="input") or "NOT_FOUND" for n in names]
+            taken = self.sim.inputs_in_use(self)
+            types = ["IN_USE" if t != "NOT_FOUND" and n in taken else t for n, t in zip(names, types)]
+            if "IN_USE" in types:  # a controller refuses inputs another client's recipe writes
+                self.sim.log(f"RTDE: input recipe refused, in use by another client: "
+                             f"{[n for n, t in zip(names, types) if t == 'IN_USE']}")
             recipe_id = 0
-            if "NOT_FOUND" not in types:
+            if "NOT_FOUND" not in types and "IN_USE" not in types:
                 recipe_id = len(self.inputs) + 1
                 self.inputs[recipe_id] = Recipe(recipe_id, tuple(names), tuple(types))
                 self.claims_commands |= "input_int_register_0" in names or "input_int_register_24" in names
@@ -159,6 +164,10 @@ class RtdeConnection:
             self._reply(kind, struct.pack(">B", 1))
         else:
             self.sim.log(f"RTDE: ignored message type {kind}")
+
+    def input_names(self) -> set:
+        """The input variables this client's recipes write."""
+        return {n for r in self.inputs.values() for n in r.names}
 
     def send_outputs(self, values: dict, t: float) -> None:
         """Queue this cycle's output package if it is due at controller time ``t`` (tick thread).

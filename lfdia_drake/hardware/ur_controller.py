@@ -29,6 +29,19 @@ SPEED_STOP, SERVO_STOP, PROTECTIVE_STOP, STOPL, STOPJ, SET_WATCHDOG, STOP_SCRIPT
 STOP_NAMES = {SPEED_STOP: "speedStop", SERVO_STOP: "servoStop", STOPL: "stopL", STOPJ: "stopJ"}
 #: commands the script runs without waiting for the client to clear them (rtde_control.script main loop)
 REALTIME_COMMANDS = {24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71}
+#: names (ur_rtde 1.6's rtde_control.script) of commands the stand-in does not simulate; any of them,
+#: or a number not listed, stops the program with a script error naming it
+UNSIMULATED_NAMES = {
+    2: "moveJ_IK", 6: "forceMode", 7: "forceModeStop", 8: "zeroFtSensor", 10: "speedL", 12: "servoC",
+    17: "setPayload", 18: "teachMode", 19: "endTeachMode", 20: "forceModeSetDamping",
+    21: "forceModeSetGainScaling", 25: "toolContact", 26: "getStepTime", 28: "getTargetWaypoint", 29: "setTcp",
+    30: "getInverseKinematics", 36: "isPoseWithinSafetyLimits", 39: "poseTrans", 40: "getTCPOffset",
+    41: "jogStart", 42: "jogStop", 44: "getForwardKinematics", 46: "getInverseKinematics (default TCP)",
+    47: "isSteady", 51: "moveUntilContact", 53: "endFreedriveMode", 54: "getFreedriveStatus",
+    56: "ftRtdeInputEnable", 57: "enableExternalFtSensor", 59: "setGravity", 62: "startContactDetection",
+    63: "stopContactDetection", 64: "readContactDetection", 65: "setTargetPayload", 66: "directTorque",
+    70: "getJacobian",
+}
 READY, DONE = 1, 2
 RUNTIME_STOPPED, RUNTIME_PLAYING = 1, 2
 #: deceleration of a controller-initiated stop (program stop, protective stop), rad/s^2
@@ -61,6 +74,7 @@ class UrControllerModel:
         # (t, command, q (6,)) of the joint targets received (the last 10 min at 500 Hz)
         self.received_targets = deque(maxlen=300_000)
         self._async = [0, 0]  # write count, operation id
+        self.script_error = None  # the last command refused (see refuse_command)
 
     # ----- inputs from clients -------------------------------------------------------------
     def write_inputs(self, values: dict) -> None:
@@ -153,7 +167,7 @@ class UrControllerModel:
         elif not self.executing:
             self.executing = True
             blocking = self._process(cmd)
-            if cmd == STOP_SCRIPT:
+            if cmd == STOP_SCRIPT or not self.program_running:  # a refused command is never "done"
                 return
             if blocking and self.motion is not None:
                 self.busy = cmd
@@ -201,8 +215,16 @@ class UrControllerModel:
         elif cmd == STOP_SCRIPT:
             self.stop_program("stopScript from the client")
         else:
-            self._event(f"command {cmd} is not simulated (acknowledged, no effect)")
+            self.refuse_command(cmd)
         return False
+
+    def refuse_command(self, cmd: int) -> None:
+        """A command the stand-in does not simulate: a script error that stops the program (as a runtime
+        error on a real controller does), so the client's call fails instead of being told it was done."""
+        self.script_error = (f"command {cmd} ({UNSIMULATED_NAMES.get(cmd, 'unknown command')}) is not simulated "
+                             "by lfdia ur-sim")
+        self._event(f"script error: {self.script_error}")
+        self.stop_program(f"script error: {self.script_error}")
 
     def _start_movel(self, cmd: int, sync: bool) -> bool:
         if self.fk is None or self.ik is None:

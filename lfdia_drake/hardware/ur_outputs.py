@@ -2,10 +2,12 @@
 
 Simulated (from the plant and the controller model): timestamp, actual and
 target joint positions/velocities/accelerations, TCP poses and speed, robot,
-safety and runtime status, digital outputs, output registers. Constant
-placeholders (documented values of an idle UR5e): currents, voltages,
-temperatures, forces and torques (zero: the stand-in has no F/T model),
-analog I/O, payload.
+safety and runtime status, digital outputs, output registers, joint torques
+(``target_moment``, ``actual_current_as_torque``: the plant's net actuation of
+the arm, N m) and the tool's wrench on the flange (``actual_TCP_force``,
+``ft_raw_wrench``: N, N m in the base frame, not payload-compensated: the
+payload is reported as 0). Constant placeholders (documented values of an
+idle UR5e): currents, voltages, temperatures, analog I/O, payload.
 """
 
 from __future__ import annotations
@@ -34,8 +36,7 @@ _CONSTANTS = {
     "output_bit_registers32_to_63": 0, "speed_slider_mask": 0, "tool_mode": 0, "tool_output_mode": 0,
     "tool_digital_output0_mode": 0, "tool_digital_output1_mode": 0,
 }
-_ZERO6 = ("target_current", "target_moment", "actual_current", "actual_current_as_torque", "actual_moment",
-          "joint_control_output", "actual_TCP_force", "ft_raw_wrench")
+_ZERO6 = ("target_current", "actual_current", "actual_moment", "joint_control_output")
 
 
 _FIXED = {**_CONSTANTS, **{name: (0.0,) * 6 for name in _ZERO6}}
@@ -61,11 +62,13 @@ def status_values(controller: UrControllerModel, dashboard: DashboardState) -> d
 
 
 def output_values(controller: UrControllerModel, dashboard: DashboardState, *, timestamp: float, q, qd, qdd,
-                  tcp_pose, tcp_speed, target_tcp_pose) -> dict:
+                  tcp_pose, tcp_speed, target_tcp_pose, joint_torques=(0.0,) * 6,
+                  tcp_wrench=(0.0,) * 6) -> dict:
     """Every RTDE output variable the stand-in serves (name -> value) for this cycle.
 
     The names cover ``OUTPUT_TYPES`` (tests/test_rtde_protocol.py checks it;
     the set of names is the same every cycle, so it is not re-checked here).
+    ``joint_torques`` (6,) N m, ``tcp_wrench`` (6,) N, N m: from the plant.
     """
     values = dict(_FIXED)
     values.update(status_values(controller, dashboard))
@@ -76,6 +79,8 @@ def output_values(controller: UrControllerModel, dashboard: DashboardState, *, t
         "target_TCP_pose": tuple(target_tcp_pose), "target_TCP_speed": tuple(tcp_speed),
         "joint_mode": (JOINT_MODE_RUNNING,) * 6, "speed_scaling": 1.0,
         "target_speed_fraction": controller.speed_fraction, "actual_digital_output_bits": controller.digital_out,
+        "target_moment": tuple(joint_torques), "actual_current_as_torque": tuple(joint_torques),
+        "actual_TCP_force": tuple(tcp_wrench), "ft_raw_wrench": tuple(tcp_wrench),
     })
     values.update(zip(_INT_REGISTERS, map(int, controller.out_int)))
     values.update(zip(_DOUBLE_REGISTERS, map(float, controller.out_double)))

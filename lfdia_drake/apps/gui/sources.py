@@ -15,7 +15,9 @@ ships with pydrake, one message per tracker frame on one channel
 - ``position[i]``: float[3], position of the body frame in W, m;
 - ``quaternion[i]``: float[4], (w, x, y, z), orientation in W.
 
-:func:`encode_tracker_message` writes this layout (for bridges and tests).
+:func:`encode_tracker_message` writes this layout (for bridges and tests); both
+live in :mod:`lfdia_drake.common.tracker_message`, which the tracked-pose system
+of the closed loop shares.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.tracker_message import decode_tracker_message, encode_tracker_message  # noqa: F401
 from lfdia_drake.guidance.poses import SLIDERS, pose_from_sliders, sliders_from_pose
 
 DEFAULT_CHANNEL = "LFDIA_TRACKER"
@@ -56,38 +59,6 @@ class SliderSource:
 
     def gripper(self, t: float):
         return None
-
-
-def encode_tracker_message(poses: dict, *, timestamp_ms: int = 0) -> bytes:
-    """``lcmt_viewer_draw`` bytes of ``{name: (p (3,) m, q (4,) wxyz)}``."""
-    from drake import lcmt_viewer_draw
-
-    msg = lcmt_viewer_draw()
-    msg.timestamp = int(timestamp_ms)
-    msg.num_links = len(poses)
-    msg.link_name = list(poses)
-    msg.robot_num = [0] * len(poses)
-    msg.position = [[float(v) for v in np.asarray(p, float).reshape(3)] for p, _ in poses.values()]
-    msg.quaternion = [[float(v) for v in np.asarray(q, float).reshape(4)] for _, q in poses.values()]
-    return msg.encode()
-
-
-def decode_tracker_message(data: bytes) -> tuple:
-    """``(timestamp_ms, {name: (p, q)})`` of an ``lcmt_viewer_draw`` message; quaternions normalised."""
-    from drake import lcmt_viewer_draw
-
-    try:
-        msg = lcmt_viewer_draw.decode(data)
-    except ValueError as exc:
-        raise InputError(f"tracker message is not an lcmt_viewer_draw: {exc}") from None
-    poses = {}
-    for i, name in enumerate(msg.link_name):
-        p, q = np.array(msg.position[i], float), np.array(msg.quaternion[i], float)
-        n = np.linalg.norm(q)
-        if not (np.all(np.isfinite(p)) and np.isfinite(n) and n > 1e-9):
-            raise InputError(f"tracker message: body '{name}' has pose {p}, {q}; need finite values, non-zero q")
-        poses[name] = (p, q / n)
-    return msg.timestamp, poses
 
 
 class LcmSource:

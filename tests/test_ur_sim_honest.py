@@ -1,0 +1,96 @@
+"""``lfdia ur-sim`` cannot lie: what it does not simulate is refused to the unmodified ur_rtde client, a
+second client's recipe writing the same inputs is refused as a UR controller refuses it (``IN_USE``),
+and the joint torques and the tool's wrench come from the plant (issue 18, item 4)."""
+
+import numpy as np
+import pytest
+
+from tests.ur_sim_fixtures import sim_state, ur_sim, wait_until
+
+rtde_receive = pytest.importorskip("rtde_receive")
+rtde_control = pytest.importorskip("rtde_control")
+
+
+@pytest.fixture(scope="module")
+def host():
+    with ur_sim() as h:
+        yield h
+
+
+@pytest.fixture
+def clients(host):
+    c = rtde_control.RTDEControlInterface(host)
+    r = rtde_receive.RTDEReceiveInterface(host, 125.0)
+    try:
+        yield c, r
+    finally:
+        c.disconnect()
+        r.disconnect()
+
+
+@pytest.mark.timeout(60)
+def test_an_unsimulated_script_command_fails_at_the_client_with_its_name(host, clients):
+    c, _ = clients
+    assert c.isProgramRunning()
+    assert c.zeroFtSensor() is False  # a real controller zeroes its sensor; the stand-in has none
+    assert not c.isProgramRunning()
+    events = [text for _, text in sim_state(host)["events"]]
+    assert any("script error: command 8 (zeroFtSensor) is not simulated" in e for e in events), events
+    assert not any("acknowledged" in e for e in events)
+    # the program can be started again and a simulated command then works
+    assert c.reuploadScript() and wait_until(c.isProgramRunning, 5.0)
+    assert c.servoStop(4.0)
+
+
+@pytest.mark.timeout(60)
+def test_a_second_control_client_is_refused_while_the_first_writes_the_registers(host, clients):
+    c, _ = clients
+    with pytest.raises(RuntimeError, match="already in use"):
+        rtde_control.RTDEControlInterface(host)
+    assert c.isConnected() and c.isProgramRunning()  # the first client is not disturbed
+    # once the first is gone, the inputs are free again
+    c.disconnect()
+    second = rtde_control.RTDEControlInterface(host)
+    try:
+        assert second.isProgramRunning()
+    finally:
+        second.disconnect()
+
+
+def _holding_torques(q, opening):
+    """The torques that hold the arm (with the gripper at ``opening``) still at q: Drake's gravity
+    generalized forces of a plant built here, negated."""
+    from lfdia_drake.diagrams.station import MakeStation, station_plant
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    plant = station_plant(MakeStation(load_builtin_scenario("pick_place_example")))
+    ctx = plant.CreateDefaultContext()
+    arm = plant.GetModelInstanceByName("ur5e")
+    plant.SetPositions(ctx, arm, q)
+    gripper = plant.GetModelInstanceByName("rg6")
+    plant.SetPositions(ctx, gripper, np.full(2, 0.5 * opening))
+    tau = -plant.CalcGravityGeneralizedForces(ctx)
+    return plant.GetVelocitiesFromArray(arm, tau), plant.CalcTotalMass(ctx, [gripper])
+
+
+@pytest.mark.timeout(90)
+def test_joint_torques_and_tool_force_are_the_plants(host, clients):
+    """At rest at two configurations the reported torques are gravity's (Drake's own
+    CalcGravityGeneralizedForces), differ between the two, and the tool force is the gripper's weight."""
+    c, r = clients
+    q0 = np.array(r.getActualQ())
+    seen = []
+    for dq in (np.zeros(6), np.array([0.0, 0.5, -0.6, 0.4, 0.3, 0.0])):
+        target = q0 + dq
+        assert c.moveJ(target.tolist(), 1.0, 2.0)
+        assert wait_until(lambda: np.abs(np.array(r.getActualQd())).max() < 1e-3, 5.0)
+        assert wait_until(lambda: np.abs(np.array(r.getActualQ()) - target).max() < 2e-3, 5.0)
+        state = sim_state(host)
+        expected, tool_mass = _holding_torques(np.array(state["q"]), state["gripper_opening"])
+        moment = np.array(r.getTargetMoment())
+        assert np.abs(moment - expected).max() < 0.02 * np.abs(expected).max() + 0.05, (moment, expected)
+        force = np.array(r.getActualTCPForce())
+        # the tool's weight, pulling down (the base frame's z is up here)
+        assert force[:3] == pytest.approx([0.0, 0.0, -9.81 * tool_mass], abs=0.05 * 9.81 * tool_mass)
+        seen.append(moment)
+    assert np.abs(seen[0] - seen[1]).max() > 5.0  # not constants: the shoulder's load changed by newtons-metres
