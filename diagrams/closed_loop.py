@@ -41,12 +41,16 @@ TRACKABLE = ("workpiece", "assembly_point")
 
 
 def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 0.01, log_period: float = 0.01,
-                      meshcat=None, collision=None, tracked=()):
+                      meshcat=None, collision=None, tracked=(), tracker=None):
     """The Diagram and a dict of its parts (``station``, ``sequencer``,
     ``cdmp``, ``coupling`` or None, ``motion_generator``, the logs).
 
     ``tracked``: names in :data:`TRACKABLE` whose poses become exported
     inputs ``<name>_pose`` (7: p, q); goals in those frames follow them.
+    ``tracker``: a system with outputs ``<name>_pose`` (names in
+    :data:`TRACKABLE`) and optionally ``shape_poses`` (e.g.
+    :class:`~lfdia_drake.systems.tracked_poses.LcmTrackedPoses`), wired to the
+    sequencer and the coupling: goals follow the objects, fields the shapes.
     """
     b = DiagramBuilder()
     station = b.AddNamedSystem("station", MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece))
@@ -60,6 +64,8 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     b.Connect(seq.GetOutputPort("gripper_opening"), station.GetInputPort("gripper.command"))
     for name in tracked:
         b.ExportInput(seq.GetInputPort(f"{name}_pose"), f"{name}_pose")
+    if tracker is not None:
+        _connect_tracker(b, tracker, seq, coupling)
     logs = {}
     sources = [("q", station.GetOutputPort("ur5e.position_measured")),
                ("v", station.GetOutputPort("ur5e.velocity_estimated")), ("q_cmd", mg.GetOutputPort("position")),
@@ -73,6 +79,15 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     diagram = b.Build()
     return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
                          logs=logs)
+
+
+def _connect_tracker(b, tracker, seq, coupling) -> None:
+    b.AddNamedSystem("tracker", tracker)
+    for name in TRACKABLE:
+        if tracker.HasOutputPort(f"{name}_pose"):
+            b.Connect(tracker.GetOutputPort(f"{name}_pose"), seq.GetInputPort(f"{name}_pose"))
+    if tracker.HasOutputPort("shape_poses") and coupling is not None:
+        b.Connect(tracker.GetOutputPort("shape_poses"), coupling.GetInputPort("shape_poses"))
 
 
 @dataclass
@@ -133,12 +148,15 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
                          plant_time_step: float | None = None,
                          log_period: float = 0.01, chunk_s: float = 0.02, settle_s: float = 1.0,
                          max_time_s: float | None = None, meshcat=None, html_path=None, collision=None,
-                         tracked=None, progress=None) -> ClosedLoopRun:
+                         tracked=None, progress=None, tracker=None) -> ClosedLoopRun:
     """Run ``plan`` on the simulated station; see the module docstring.
 
     ``tracked``: optional callable ``t -> {name: (p, q)}`` giving tracked
     object poses (names in :data:`TRACKABLE`), applied every chunk.
     ``progress``: optional callable ``(t_s, max_time_s)``.
+    ``tracker``: see :func:`build_closed_loop`; its ``stop_reason()`` (a
+    stale tracker) halts the run between chunks, and the run is paced to
+    real time, the tracker's clock.
     ``period`` (s): control period of sequencer, CDMP, coupling and motion
     generator (0.01: the NumPy reproduction's dt; use 0.002 for RTDE).
     ``plant_time_step`` (s): overrides the scenario's station step.
@@ -153,8 +171,11 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     q0 = start_configuration(kinematics, *plan.start_pose, frame="tcp", q_near=q_near)
     names = tuple(sorted(tracked(0.0))) if tracked is not None else ()
     diagram, parts = build_closed_loop(plan, scenario, kinematics, q_initial=q0, period=period,
-                                       log_period=log_period, meshcat=meshcat, collision=collision, tracked=names)
+                                       log_period=log_period, meshcat=meshcat, collision=collision, tracked=names,
+                                       tracker=tracker)
     simulator = Simulator(diagram)
+    if tracker is not None:
+        simulator.set_target_realtime_rate(1.0)
     root = simulator.get_mutable_context()
     latch = initialize(diagram, parts, plan, scenario, kinematics, q0, root)
     if max_time_s is None:
@@ -164,7 +185,7 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     recording = meshcat is not None and html_path is not None
     if recording:
         meshcat.StartRecording(frames_per_second=32.0, set_visualizations_while_recording=False)
-    wall, t, t_done, status = time.perf_counter(), 0.0, None, "timeout"
+    wall, t, t_done, status, stop_reason = time.perf_counter(), 0.0, None, "timeout", None
     try:
         simulator.Initialize()
         while t < max_time_s - 1e-9:
@@ -178,6 +199,9 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
             if progress is not None:
                 progress(t, max_time_s)
             s = seq.status(seq_ctx)
+            if tracker is not None and tracker.stop_reason() is not None:
+                status, stop_reason = "halted", tracker.stop_reason()
+                break
             if s == HALTED:
                 status = "halted"
                 break
@@ -195,7 +219,10 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
 
         meshcat.PublishRecording()
         write_static_html(meshcat, html_path)
-    return _collect(parts, root, status, latch, dice, wall, html_path)
+    run = _collect(parts, root, status, latch, dice, wall, html_path)
+    if stop_reason is not None:
+        run.stop_reason = stop_reason
+    return run
 
 
 class _DiceLog:

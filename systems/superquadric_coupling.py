@@ -43,7 +43,10 @@ class SuperquadricCoupling(LeafSystem):
         velocities ``z``; the CDMP velocity is ``z / tau``), as the CDMP
         systems' ``error_state`` output; ``tau`` (1, s: the CDMP's temporal
         scale, from the system that owns it); ``scene`` (1, optional:
-        index into ``scenes``, -1 = no coupling; default 0).
+        index into ``scenes``, -1 = no coupling; default 0); ``shape_poses``
+        (7 n, optional: each shape's pose p (m), q (w, x, y, z) in W, in the
+        order of ``names``; unconnected: the field's poses), how tracked
+        obstacles move the field (:class:`~lfdia_drake.systems.tracked_poses.LcmTrackedPoses`).
     Output ports
         ``coupling_acceleration`` (6), ``coupling_velocity`` (6): in the
         CDMP's error coordinates, to its inputs of the same names;
@@ -87,6 +90,8 @@ class SuperquadricCoupling(LeafSystem):
         self._state = self.DeclareVectorInputPort("error_state", 12)
         self._tau = self.DeclareVectorInputPort("tau", 1)
         self._scene = self.DeclareVectorInputPort("scene", 1)
+        self._shape_poses = self.DeclareVectorInputPort("shape_poses", 7 * n)
+        self._nominal, self._pose_key = list(self._shapes), None
         self._size = 12 + 7 * n
         if period is None:
             deps = {self.all_input_ports_ticket(), self.all_parameters_ticket()}
@@ -150,8 +155,21 @@ class SuperquadricCoupling(LeafSystem):
             raise InputError(f"scene {k} out of range: {len(self.scenes)} scene(s)")
         return k
 
+    def _move_shapes(self, context) -> None:
+        """Shapes at the ``shape_poses`` input (the field caches are of one set of poses: rebuilt on a move)."""
+        poses = self._shape_poses.Eval(context) if self._shape_poses.HasValue(context) else None
+        key = None if poses is None else poses.tobytes()
+        if key == self._pose_key:
+            return
+        self._pose_key = key
+        self._shapes = list(self._nominal) if poses is None else [
+            dataclasses.replace(s, shape=s.shape.moved(poses[7 * i:7 * i + 3], poses[7 * i + 3:7 * i + 7]))
+            for i, s in enumerate(self._nominal)]
+        self._fields, self._all = {}, {}
+
     def _compute(self, context, *, warn: bool = False):
         """``(values, FieldResult or None)`` at the context's inputs."""
+        self._move_shapes(context)
         out = np.zeros(self._size)
         scene = self._scene_index(context)
         X = self._pose.Eval(context)

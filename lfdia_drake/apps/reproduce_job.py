@@ -161,14 +161,16 @@ def _difference(ref, run) -> list:
 def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=None,
                      relocation: Relocation = Relocation(), field=None, scenes=(), skill_scenes=None,
                      hap_map=None, record: bool = False, demo=None, progress=None, workpiece=None,
-                     plant_time_step: float = PLANT_TIME_STEP_S) -> Reproduction:
+                     plant_time_step: float = PLANT_TIME_STEP_S, track: dict | None = None) -> Reproduction:
     """Run steps 1 to 3 of the module docstring; write the outputs.
 
     ``field``, ``scenes``, ``skill_scenes``: the coupling (see
     :func:`~lfdia_drake.diagrams.closed_loop_plan.plan_task`).
     ``workpiece``: simulate the dice (default: when the task knows the
     workpiece and the assembly point). ``hap_map``: a HAP map for the R*
-    share (None: ``in_region_fraction`` is null).
+    share (None: ``in_region_fraction`` is null). ``track``: tracked objects
+    live (:func:`make_tracker`'s keywords); the report's
+    ``closed_loop.tracking`` says what the tracker gave and what it refused.
     """
     from lfdia_drake.diagrams.closed_loop import simulate_closed_loop
     from lfdia_drake.diagrams.closed_loop_plan import numpy_couplings, plan_task
@@ -196,9 +198,11 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
 
         meshcat = start_meshcat()
         frame_bench(meshcat)
+    tracker = None if track is None else make_tracker(plan, task, relocation, **track)
     run = simulate_closed_loop(plan, scenario, kinematics=model.kinematics, period=CONTROL_PERIOD_S,
                                plant_time_step=plant_time_step, meshcat=meshcat,
-                               html_path=out / "replay.html" if record else None, progress=progress)
+                               html_path=out / "replay.html" if record else None, progress=progress,
+                               tracker=tracker)
     verification = verify_run(run, plan, task, model, hap_map=hap_map)
     rollout = closed_loop_rollout(task, run, plan, ref.mode)
     report = write_task_outputs(out, task, rollout, relocation=relocation, demo=demo)
@@ -211,6 +215,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
                     "end_effector": sc.end_effector.shape.name if sc.end_effector is not None else None,
                     "enabled": list(sc.enabled) if sc.enabled is not None else None}
                    for i, sc in enumerate(plan.scenes)] if skill_scenes else [],
+        "tracking": None if tracker is None else tracker.summary(),
         "numpy_reference": {"wall_s": numpy_wall, "real_time_factor": ref.duration / max(numpy_wall, 1e-9),
                             "max_position_difference_m": _difference(ref, run)},
     }
@@ -218,6 +223,30 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
         report["files"].append("replay.html")
     write_json(out / "report.json", report)
     return Reproduction(report=report, rollout=rollout, run=run, plan=plan, reference=ref)
+
+
+def make_tracker(plan, task, relocation, *, channel: str, url: str | None = None, stale_s: float = 0.2,
+                 max_speed_m_s: float = 1.0, lcm=None):
+    """An :class:`~lfdia_drake.systems.tracked_poses.LcmTrackedPoses` for ``plan``: the task's workpiece and
+    assembly point at the relocation's (or demonstrated) poses, the field's superquadrics at the scenario's."""
+    from pydrake.lcm import DrakeLcm
+
+    from lfdia_drake.common.errors import InputError
+    from lfdia_drake.systems.tracked_poses import LcmTrackedPoses
+
+    objects = {}
+    for name in ("workpiece", "assembly_point"):
+        pose = getattr(relocation, name, None) or task.objects.get(name)
+        if pose is not None:
+            objects[name] = pose
+    shapes = [] if plan.field is None else [(s.name, s.shape.p_WS, s.shape.q_WS) for s in plan.field.shapes]
+    if lcm is None:
+        try:
+            lcm = DrakeLcm() if url is None else DrakeLcm(url)
+        except RuntimeError as exc:
+            raise InputError(f"--lcm-url {url}: {exc}") from None
+    return LcmTrackedPoses(lcm, channel, objects=objects, shapes=shapes, stale_s=stale_s, max_speed_m_s=max_speed_m_s,
+                           period=CONTROL_PERIOD_S)
 
 
 def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,

@@ -75,7 +75,33 @@ def register(subparsers) -> None:
     p.add_argument("--arm-max-missed-ticks", type=float, default=0.02, metavar="FRACTION",
                    help="--backend rtde: the arm run is refused when more than this fraction of the 2 ms ticks "
                         "started late (default 0.02)")
+    p.add_argument("--track", metavar="lcm:CHANNEL",
+                   help="tracked objects live: poses of the workpiece, the assembly point and the scenario's "
+                        "superquadrics (by name) from Drake lcmt_viewer_draw messages on CHANNEL; goals follow "
+                        "the objects, fields the obstacles (the run is paced to real time)")
+    p.add_argument("--lcm-url", help="--track: LCM URL (default: LCM's default; e.g. udpm://239.255.76.67:7667?ttl=0)")
+    p.add_argument("--track-stale-s", type=float, default=0.2,
+                   help="--track: stop the run when no tracker message came for this long (default 0.2 s)")
+    p.add_argument("--track-max-speed", type=float, default=1.0, metavar="M_PER_S",
+                   help="--track: refuse (hold) a tracked pose that moved faster than this (default 1 m/s)")
     p.set_defaults(func=cmd_reproduce)
+
+
+def parse_track(args) -> dict | None:
+    """``--track lcm:CHANNEL`` and its options as run_reproduction's ``track``; None without --track."""
+    if args.track is None:
+        if args.lcm_url is not None:
+            raise InputError("--lcm-url applies to --track lcm:CHANNEL only")
+        return None
+    kind, _, channel = args.track.partition(":")
+    if kind != "lcm" or not channel:
+        raise InputError(f"--track {args.track!r}: expected lcm:CHANNEL")
+    if not 0.0 < args.track_stale_s <= 10.0:
+        raise InputError(f"--track-stale-s {args.track_stale_s} must be in (0, 10] s")
+    if not 0.0 < args.track_max_speed <= 100.0:
+        raise InputError(f"--track-max-speed {args.track_max_speed} must be in (0, 100] m/s")
+    return {"channel": channel, "url": args.lcm_url, "stale_s": args.track_stale_s,
+            "max_speed_m_s": args.track_max_speed}
 
 
 def _scenario(text):
@@ -232,6 +258,7 @@ def cmd_reproduce(args) -> int:
         value = getattr(args, name)
         if not 0.002 < value <= 5.0:
             raise InputError(f"--{name.replace('_', '-')} {value} must be in (0.002, 5] s")
+    track = parse_track(args)
     controller = _check_arm_first(args)  # before any long work: the confirmation path and the arm itself
     task = load_task(args.model)
     scenario = _scenario(args.scenario)
@@ -249,7 +276,7 @@ def cmd_reproduce(args) -> int:
         with simulation_progress() as progress:
             result = run_reproduction(task, scenario, staging, mode=args.mode, taus=taus, relocation=relocation,
                                       field=field, scenes=scenes, skill_scenes=skill_scenes, hap_map=hap_map,
-                                      record=not args.no_replay, progress=progress, demo=demo)
+                                      record=not args.no_replay, progress=progress, demo=demo, track=track)
     # the simulated run is written (and stays, whatever happens on the arm); the prompt comes after its summary
     print_summary(result.report, args.out)
     if args.backend != "rtde" or not result.report["verification"]["accepted"]:

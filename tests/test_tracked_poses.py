@@ -1,0 +1,204 @@
+"""Tracked objects live (issue 18, item 2): LcmTrackedPoses takes poses from lcmt_viewer_draw messages, refuses
+implausible jumps, stops on a stale tracker; in ``lfdia reproduce --track`` the coupling's field follows a
+tracked obstacle (the distances logged by the Diagram are those to the moved shape, computed here)."""
+
+import dataclasses
+import json
+import random
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from lfdia_drake.common.tracker_message import encode_tracker_message
+from lfdia_drake.systems.tracked_poses import LcmTrackedPoses
+
+Q0 = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+class _Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+def _system(**kw):
+    lcm = DrakeLcm("memq://")
+    clock = _Clock()
+    tracker = LcmTrackedPoses(lcm, "T", objects={"workpiece": ([0.5, 0.0, 0.1], Q0)},
+                              shapes=[("block", [0.4, 0.2, 0.1], Q0)], clock=clock, **kw)
+    b = DiagramBuilder()
+    b.AddSystem(tracker)
+    sim = Simulator(b.Build())
+    sim.Initialize()
+    return lcm, clock, tracker, sim
+
+
+def _step(sim, clock, dt=0.01):
+    clock.t += dt
+    sim.AdvanceTo(sim.get_context().get_time() + dt)
+
+
+def _outputs(tracker, sim):
+    ctx = tracker.GetMyContextFromRoot(sim.get_context())
+    return tracker.GetOutputPort("workpiece_pose").Eval(ctx), tracker.GetOutputPort("shape_poses").Eval(ctx)
+
+
+@pytest.mark.timeout(60)
+def test_nominal_until_a_message_then_the_tracked_pose():
+    lcm, clock, tracker, sim = _system()
+    wp, shapes = _outputs(tracker, sim)
+    assert wp[:3].tolist() == [0.5, 0.0, 0.1] and shapes[:3].tolist() == [0.4, 0.2, 0.1]
+    q = np.array([np.cos(0.2), 0.0, 0.0, np.sin(0.2)])  # 0.4 rad about z
+    lcm.Publish("T", encode_tracker_message({"block": ([0.41, 0.2, 0.1], q), "other": ([9, 9, 9], Q0)},
+                                            timestamp_ms=1000))
+    _step(sim, clock)
+    wp, shapes = _outputs(tracker, sim)
+    assert shapes[:3] == pytest.approx([0.41, 0.2, 0.1]) and shapes[3:] == pytest.approx(q)
+    assert wp[:3].tolist() == [0.5, 0.0, 0.1]  # not in the message: still nominal
+    assert tracker.summary()["used"]["block"]["p"] == pytest.approx([0.41, 0.2, 0.1])
+
+
+@pytest.mark.timeout(60)
+def test_an_implausible_jump_is_refused_and_held():
+    lcm, clock, tracker, sim = _system(max_speed_m_s=1.0)
+    lcm.Publish("T", encode_tracker_message({"block": ([0.4, 0.2, 0.1], Q0)}, timestamp_ms=1000))
+    _step(sim, clock)
+    # 0.5 m in 20 ms of tracker time: 25 m/s
+    lcm.Publish("T", encode_tracker_message({"block": ([0.9, 0.2, 0.1], Q0)}, timestamp_ms=1020))
+    _step(sim, clock)
+    _, shapes = _outputs(tracker, sim)
+    assert shapes[:3] == pytest.approx([0.4, 0.2, 0.1])
+    [refusal] = tracker.summary()["refused"]
+    assert refusal["name"] == "block" and "faster than --track-max-speed 1 m/s" in refusal["reason"]
+    # 1 cm in 20 ms (0.5 m/s) from the last accepted pose: plausible, taken
+    lcm.Publish("T", encode_tracker_message({"block": ([0.41, 0.2, 0.1], Q0)}, timestamp_ms=1040))
+    _step(sim, clock)
+    assert _outputs(tracker, sim)[1][:3] == pytest.approx([0.41, 0.2, 0.1])
+    assert tracker.stop_reason() is None
+
+
+@pytest.mark.timeout(60)
+def test_a_stale_tracker_stops_with_its_reason():
+    lcm, clock, tracker, sim = _system(stale_s=0.2)
+    lcm.Publish("T", encode_tracker_message({"block": ([0.4, 0.2, 0.1], Q0)}, timestamp_ms=1000))
+    for _ in range(15):  # 0.15 s without a message: not yet stale
+        _step(sim, clock)
+    assert tracker.stop_reason() is None
+    for _ in range(10):
+        _step(sim, clock)
+    assert "tracker stale: nothing on LCM channel T for more than --track-stale-s 0.2 s" in tracker.stop_reason()
+
+
+# -- the closed loop through the CLI -------------------------------------------------------------------------------
+
+def _url():
+    return f"udpm://239.255.76.67:{random.randint(20000, 60000)}?ttl=0"
+
+
+class _Publisher:
+    """Publishes ``poses`` at 50 Hz with increasing tracker timestamps for ``seconds`` (None: until stopped)."""
+
+    def __init__(self, url, channel, poses, seconds=None):
+        self.lcm, self.channel, self.poses, self.seconds = DrakeLcm(url), channel, poses, seconds
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        t0 = time.monotonic()
+        while not self.stop.is_set() and (self.seconds is None or time.monotonic() - t0 < self.seconds):
+            self.lcm.Publish(self.channel, encode_tracker_message(
+                self.poses, timestamp_ms=int((time.monotonic() - t0) * 1000) + 1))
+            time.sleep(0.02)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join(5)
+
+
+@pytest.fixture(scope="module")
+def learned(tmp_path_factory):
+    from lfdia_drake.apps.example_job import BLOCK_GAINS
+    from lfdia_drake.cli import main
+    from lfdia_drake.data import example_path
+
+    tmp = tmp_path_factory.mktemp("learned")
+    task_file = tmp / "task.json"
+    assert main(["learn", str(example_path("pick_and_place.csv")), "--out", str(task_file)]) == 0
+    gains = tmp / "gains.yaml"
+    gains.write_text(yaml.safe_dump(BLOCK_GAINS))
+    return task_file, gains, sorted(BLOCK_GAINS)
+
+
+@pytest.mark.timeout(600)
+def test_reproduce_with_a_tracked_obstacle_field_follows_it(tmp_path, learned):
+    """The block tracked 6 cm from its scenario pose: the Diagram's logged distances to it are the radial
+    distances to the moved superquadric (computed here from the logged tool poses), not to the nominal one."""
+    from lfdia_drake.apps.example_job import SCENARIO
+    from lfdia_drake.apps.reproduce_job import run_reproduction, scenes_from_scenario
+    from lfdia_drake.cli.reproduce_commands import _scenario
+    from lfdia_drake.diagrams.closed_loop_plan import scene_field
+    from lfdia_drake.mtm.task import load_task
+    from lfdia_drake.robot.collision import CollisionModel
+
+    task_file, gains_file, names = learned
+    task, scenario = load_task(task_file), _scenario(SCENARIO)
+    gains = yaml.safe_load(gains_file.read_text())
+    field, scenes, skill_scenes = scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains)
+    name = names[0]
+    nominal = next(s.shape for s in field.shapes if s.name == name)
+    moved_p = nominal.p_WS + np.array([0.0, 0.06, 0.0])
+    url, channel = _url(), f"TRACK_{random.randint(0, 10**6)}"
+    with _Publisher(url, channel, {name: (moved_p, nominal.q_WS)}):
+        time.sleep(0.2)
+        result = run_reproduction(task, scenario, tmp_path / "run", field=field, scenes=scenes,
+                                  skill_scenes=skill_scenes, workpiece=False,
+                                  track={"channel": channel, "url": url, "stale_s": 2.0, "max_speed_m_s": 1.0})
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    tracking = report["closed_loop"]["tracking"]
+    assert tracking["used"][name]["p"] == pytest.approx(moved_p.tolist()) and tracking["refused"] == []
+    assert tracking["messages"] > 10 and tracking["stop_reason"] is None
+    run, plan = result.run, result.plan
+    j = [s.name for s in plan.field.shapes].index(name)
+    k = next(iter(skill_scenes))  # a coupled skill: its scene's end-effector and shapes
+    moved = dataclasses.replace(plan.field, shapes=[dataclasses.replace(s, shape=s.shape.moved(moved_p))
+                                                    if s.name == name else s for s in plan.field.shapes])
+    f_moved, f_nominal = scene_field(moved, plan.scenes[skill_scenes[k]]), scene_field(plan.field,
+                                                                                        plan.scenes[skill_scenes[k]])
+    rows = np.flatnonzero(run.skill == k)[5::20]
+    assert len(rows) > 3
+    d_log = run.distances[rows, j]
+    d_moved = np.array([f_moved.distances(run.pose[i, :3], run.pose[i, 3:])[f_moved.names.index(name)]
+                        if name in f_moved.names else np.nan for i in rows])
+    d_nominal = np.array([f_nominal.distances(run.pose[i, :3], run.pose[i, 3:])[f_nominal.names.index(name)]
+                          if name in f_nominal.names else np.nan for i in rows])
+    assert np.nanmax(np.abs(d_log - d_moved)) < 2e-3  # the logged distance lags one control period at most
+    assert np.nanmax(np.abs(d_log - d_nominal)) > 0.01
+
+
+@pytest.mark.timeout(600)
+def test_reproduce_stops_when_the_tracker_goes_stale(tmp_path, learned):
+    from lfdia_drake.apps.example_job import SCENARIO
+    from lfdia_drake.cli import main
+
+    task_file, gains_file, names = learned
+    url, channel = _url(), f"TRACK_{random.randint(0, 10**6)}"
+    with _Publisher(url, channel, {"unrelated": ([0, 0, 0], Q0)}, seconds=1.0):
+        code = main(["reproduce", str(task_file), "--scenario", SCENARIO, "--out", str(tmp_path / "run"),
+                     "--no-replay", "--track", f"lcm:{channel}", "--lcm-url", url, "--track-stale-s", "0.5"])
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    cl = report["closed_loop"]
+    assert code == 1 and cl["status"] == "halted"
+    assert cl["stop_reason"].startswith(f"tracker stale: nothing on LCM channel {channel}")
+    assert cl["simulated_s"] < 0.9 * sum(s["demonstrated_s"] for s in report["verification"]["skills"])
