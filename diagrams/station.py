@@ -90,7 +90,7 @@ class WorkpieceSetup:
 
 
 def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, workpiece: WorkpieceSetup | None = None,
-                robot_ip: str | None = None, rtde_config=None, gripper=None):
+                robot_ip: str | None = None, rtde_config=None, gripper=None, movable=()):
     """Build the station Diagram of a scenario.
 
     Parameters
@@ -109,6 +109,10 @@ def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, wor
         servoJ, limit, watchdog and timeout parameters (hardware only).
     gripper : Gripper, optional
         Replaces the default digital-output gripper driver (hardware only).
+    movable : names of dynamic objects that a caller moves at run time
+        (simulated only; ``lfdia ur-sim --move``): free bodies of their own
+        model instance ``dynamic::NAME`` instead of anchored geometry, posed
+        by the caller (``SetFreeBodyPose``) every step.
 
     Returns
     -------
@@ -138,7 +142,7 @@ def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, wor
     config = MultibodyPlantConfig(time_step=scenario.plant_time_step, discrete_contact_approximation="lagged")
     plant, scene_graph = AddMultibodyPlant(config, builder)
     instances = add_scenario_models(scenario, plant, Parser(plant))
-    _add_dynamic_objects(scenario, plant)
+    _add_dynamic_objects(scenario, plant, movable=movable)
     if workpiece is not None:
         _add_workpiece(plant, instances.gripper, workpiece)
     plant.Finalize()
@@ -208,21 +212,31 @@ def _actuation_selector(plant, instance) -> np.ndarray:
     return S
 
 
-def _add_dynamic_objects(scenario: Scenario, plant) -> None:
-    """Register the enabled dynamic objects as anchored scene geometry."""
+def _add_dynamic_objects(scenario: Scenario, plant, movable=()) -> None:
+    """Register the enabled dynamic objects as anchored scene geometry (the ``movable`` ones as free bodies)."""
     from pydrake.geometry import ProximityProperties
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.tree import SpatialInertia
 
     from lfdia_drake.robot.collision import make_shape
     from lfdia_drake.common.rotations import to_rigid_transform
 
+    unknown = set(movable) - {o.name for o in scenario.dynamic_objects if o.enabled}
+    if unknown:
+        raise InputError(f"movable objects {sorted(unknown)}: not enabled dynamic objects of scenario '{scenario.name}'")
     for obj in scenario.dynamic_objects:
         if not obj.enabled:
             continue
         X_WO = to_rigid_transform(obj.position, obj.quaternion)
         shape = make_shape(obj)
-        world = plant.world_body()
-        plant.RegisterCollisionGeometry(world, X_WO, shape, f"dynamic::{obj.name}", ProximityProperties())
-        plant.RegisterVisualGeometry(world, X_WO, shape, f"dynamic::{obj.name}", np.array([0.9, 0.5, 0.1, 1.0]))
+        body, X_BO = plant.world_body(), X_WO
+        if obj.name in movable:  # posed by the caller each step: the inertia only keeps the solver sane
+            body = plant.AddRigidBody(obj.name, plant.AddModelInstance(f"dynamic::{obj.name}"),
+                                      SpatialInertia.SolidBoxWithMass(10.0, 0.1, 0.1, 0.1))
+            plant.SetDefaultFreeBodyPose(body, X_WO)
+            X_BO = RigidTransform()
+        plant.RegisterCollisionGeometry(body, X_BO, shape, f"dynamic::{obj.name}", ProximityProperties())
+        plant.RegisterVisualGeometry(body, X_BO, shape, f"dynamic::{obj.name}", np.array([0.9, 0.5, 0.1, 1.0]))
 
 
 def _export_absent_gripper(builder) -> None:

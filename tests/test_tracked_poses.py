@@ -149,6 +149,7 @@ def test_reproduce_with_a_tracked_obstacle_field_follows_it(tmp_path, learned):
     from lfdia_drake.apps.reproduce_job import run_reproduction, scenes_from_scenario
     from lfdia_drake.cli.reproduce_commands import _scenario
     from lfdia_drake.diagrams.closed_loop_plan import scene_field
+    from lfdia_drake.fields.potential_fields import PotentialField
     from lfdia_drake.mtm.task import load_task
     from lfdia_drake.robot.collision import CollisionModel
 
@@ -172,8 +173,9 @@ def test_reproduce_with_a_tracked_obstacle_field_follows_it(tmp_path, learned):
     run, plan = result.run, result.plan
     j = [s.name for s in plan.field.shapes].index(name)
     k = next(iter(skill_scenes))  # a coupled skill: its scene's end-effector and shapes
-    moved = dataclasses.replace(plan.field, shapes=[dataclasses.replace(s, shape=s.shape.moved(moved_p))
-                                                    if s.name == name else s for s in plan.field.shapes])
+    moved = PotentialField(plan.field.end_effector, [dataclasses.replace(s, shape=s.shape.moved(moved_p))
+                                                     if s.name == name else s for s in plan.field.shapes],
+                           d_min=plan.field.d_min)
     f_moved, f_nominal = scene_field(moved, plan.scenes[skill_scenes[k]]), scene_field(plan.field,
                                                                                         plan.scenes[skill_scenes[k]])
     rows = np.flatnonzero(run.skill == k)[5::20]

@@ -94,3 +94,34 @@ def test_joint_torques_and_tool_force_are_the_plants(host, clients):
         assert force[:3] == pytest.approx([0.0, 0.0, -9.81 * tool_mass], abs=0.05 * 9.81 * tool_mass)
         seen.append(moment)
     assert np.abs(seen[0] - seen[1]).max() > 5.0  # not constants: the shoulder's load changed by newtons-metres
+
+
+@pytest.mark.timeout(90)
+def test_the_stand_in_moves_an_obstacle_on_schedule_and_publishes_it():
+    """``--move block@0.5:0.5,0.1,0.06,30`` at 0.1 m/s: the block leaves (0.50, -0.045, 0.06) at 0.5 s and
+    arrives 0.145 m later, at 1.95 s; the published poses follow that line on the stand-in's clock and the
+    plant's collision geometry ends there."""
+    import random
+
+    from pydrake.lcm import DrakeLcm
+
+    from lfdia_drake.common.tracker_message import decode_tracker_message
+
+    url = f"udpm://239.255.76.67:{random.randint(20000, 60000)}?ttl=0"
+    lcm, got = DrakeLcm(url), []
+    lcm.Subscribe("UR_SIM_TRACK", lambda data: got.append(decode_tracker_message(data)))
+    start, end = np.array([0.5, -0.045, 0.06]), np.array([0.5, 0.1, 0.06])
+    with ur_sim(extra=["--move", "block@0.5:0.5,0.1,0.06,30", "--publish-tracking", "lcm:UR_SIM_TRACK",
+                       "--lcm-url", url]) as host:
+        assert wait_until(lambda: lcm.HandleSubscriptions(10) >= 0 and got and got[-1][0] > 2500, 30.0)
+        state = sim_state(host)
+    for stamp, poses in got:
+        t = (stamp - 1) * 1e-3
+        s = np.clip((t - 0.5) / 1.45, 0.0, 1.0)
+        assert poses["block"][0] == pytest.approx(start + s * (end - start), abs=1e-6)
+    yaw_end = 2 * np.arctan2(got[-1][1]["block"][1][3], got[-1][1]["block"][1][0])
+    assert np.degrees(yaw_end) == pytest.approx(30.0, abs=1e-6)
+    stamps = np.array([s for s, _ in got])
+    # at most 50 Hz on its clock (fewer arrive when the loaded stand-in catches up several cycles at once)
+    assert len(stamps) > 20 and np.diff(stamps).min() >= 19
+    assert state["obstacle_geometry"]["block"]["p"] == pytest.approx(end.tolist(), abs=1e-9)

@@ -82,11 +82,17 @@ class UrSim:
 
     TCP poses are the flange in the arm's base frame (UR DH frame 0), as a UR
     controller with a zero TCP offset reports them.
+
+    ``moves`` (:class:`~lfdia_drake.apps.ur_sim_tracking.Move` list) move
+    scenario obstacles on a schedule at ``move_speed`` m/s; ``publisher``
+    (a :class:`~lfdia_drake.apps.ur_sim_tracking.TrackingPublisher`) gets
+    every tracked pose each 20 ms (:mod:`lfdia_drake.apps.ur_sim_tracking`).
     """
 
     def __init__(self, scenario, *, host: str = "127.0.0.1", ports=None, period: float = 0.002,
                  gripper: DigitalOutputMapping | None = None, collision_stop: bool = True, workpiece=None,
-                 plant_time_step: float | None = None, realtime_priority: int | None = None, log=None):
+                 plant_time_step: float | None = None, realtime_priority: int | None = None, log=None,
+                 moves=(), move_speed: float = 0.1, publisher=None):
         from pydrake.systems.analysis import Simulator
 
         from lfdia_drake.diagrams.grasp import GraspLatch, workpiece_body
@@ -99,12 +105,15 @@ class UrSim:
         # one plant step per controller cycle by default: the stand-in must keep up with the wall clock
         # on a shared machine, and the arm follows its joint reference either way
         step = period if plant_time_step is None else plant_time_step
-        self.station = MakeStation(dataclasses.replace(scenario, plant_time_step=step), workpiece=workpiece)
+        movable = sorted({m.name for m in moves} & {o.name for o in scenario.dynamic_objects if o.enabled})
+        self.station = MakeStation(dataclasses.replace(scenario, plant_time_step=step), workpiece=workpiece,
+                                   movable=movable)
         self.workpiece = workpiece
         self.simulator = Simulator(self.station)
         self.context = self.simulator.get_mutable_context()
         self.plant = station_plant(self.station)
         self.plant_context = self.plant.GetMyContextFromRoot(self.context)
+        self.plant_context_mutable = self.plant.GetMyMutableContextFromRoot(self.context)
         self._q_port = self.station.GetInputPort("ur5e.position")
         self._g_port = self.station.GetInputPort("gripper.command")
         q0 = np.asarray(scenario.initial_position, float)
@@ -134,7 +143,39 @@ class UrSim:
         self._tool_weld = self._tool_weld_joint()
         self._arm_geometries = self._arm_geometry_ids(scenario)
         self._baseline_pairs = self._penetrating_pairs(0.0) if collision_stop else set()
+        self._setup_tracking(scenario, moves, move_speed, publisher)
         self.values = self._step(advance=False)
+
+    def _setup_tracking(self, scenario, moves, move_speed, publisher) -> None:
+        from lfdia_drake.apps.ur_sim_tracking import ObstacleSchedule, PlantObstacles, obstacle_poses
+
+        self._obstacles = obstacle_poses(scenario)
+        self.schedule = ObstacleSchedule(list(moves), self._obstacles, speed=move_speed)
+        self._plant_obstacles = PlantObstacles(self.plant, [n for n in self.schedule.segments
+                                                            if self.plant.HasModelInstanceNamed(f"dynamic::{n}")])
+        self._next_publish = 0.0
+        self.publisher = publisher
+
+    def tracked_poses(self) -> dict:
+        """name -> (p, q) in W: the dice and the jig (when simulated), every obstacle where it is now."""
+        poses = {name: self.schedule.pose(name, self.controller.t) for name in self._obstacles}
+        if self._dice is not None:
+            from lfdia_drake.common.rotations import from_rigid_transform
+
+            poses["workpiece"] = from_rigid_transform(self.plant.EvalBodyPoseInWorld(self.plant_context, self._dice))
+            poses["assembly_point"] = tuple(np.asarray(v, float) for v in self.workpiece.X_WAssembly)
+        return poses
+
+    def _track(self) -> None:
+        """Scheduled obstacle moves into the plant; the tracked poses out every 20 ms."""
+        from lfdia_drake.apps.ur_sim_tracking import PUBLISH_PERIOD_S
+
+        t = self.controller.t
+        for name in self._plant_obstacles.bodies:
+            self._plant_obstacles.move(self.plant_context_mutable, name, *self.schedule.pose(name, t))
+        if self.publisher is not None and t + 1e-9 >= self._next_publish:
+            self.publisher.publish(self.tracked_poses(), t)
+            self._next_publish = t + PUBLISH_PERIOD_S
 
     # ----- lifecycle -----------------------------------------------------------------------
     def start(self) -> "UrSim":
@@ -257,6 +298,7 @@ class UrSim:
             self._g_port.FixValue(self.context, [self.gripper.opening_for(c.digital_out)])
             self.simulator.AdvanceTo(c.t)
             self.ticks += 1
+            self._track()
             if self.latch is not None and self.ticks % GRASP_CHECK_EVERY == 0:
                 self.latch.update(self.context)
             if self.collision_stop and self.ticks % COLLISION_CHECK_EVERY == 0:
@@ -387,7 +429,11 @@ class UrSim:
                 "program_running": c.program_running, "protective_stopped": c.protective_stopped,
                 "emergency_stopped": c.emergency_stopped, "digital_out": c.digital_out,
                 "gripper_opening": float(g[0]), "ticks": self.ticks, "late_ticks": self.late_ticks,
-                "worst_cost_s": self.worst_cost_s, "events": c.events[-20:], "workpiece": self._workpiece_state()}
+                "worst_cost_s": self.worst_cost_s, "events": c.events[-20:], "workpiece": self._workpiece_state(),
+                "obstacles": {n: {"p": p.tolist(), "q": q.tolist()} for n, (p, q) in self.tracked_poses().items()
+                              if n not in ("workpiece", "assembly_point")},
+                "obstacle_geometry": self._plant_obstacles.poses(self.plant_context),
+                "tracking_published": 0 if self.publisher is None else self.publisher.published}
 
     def _workpiece_state(self) -> dict | None:
         """The simulated dice: pose in W, grasped or not, grasp events, and how far it is from the jig."""

@@ -33,6 +33,16 @@ def register(subparsers) -> None:
     add_relocation_arguments(p, "with --task: ")
     p.add_argument("--realtime-priority", type=int, metavar="N",
                    help="run the controller cycles under SCHED_FIFO at priority N (needs root or CAP_SYS_NICE)")
+    p.add_argument("--move", action="append", default=[], metavar="NAME@T:x,y,z[,yaw_deg]",
+                   help="move the scenario obstacle NAME from T s of the stand-in's clock to x,y,z m (and yaw "
+                        "deg) in a straight line at --move-speed; the plant's collision geometry moves with it "
+                        "(repeatable; one obstacle's moves run in T order)")
+    p.add_argument("--move-speed", type=float, default=0.1, metavar="M_PER_S",
+                   help="speed of the --move motions (default 0.1 m/s)")
+    p.add_argument("--publish-tracking", metavar="lcm:CHANNEL",
+                   help="publish the dice, the jig and every obstacle by name every 20 ms as lcmt_viewer_draw "
+                        "on CHANNEL (what `lfdia reproduce --track lcm:CHANNEL` reads)")
+    p.add_argument("--lcm-url", help="--publish-tracking: LCM URL (default: LCM's default)")
     p.add_argument("--verbose", action="store_true", help="log controller events and connection errors")
     p.set_defaults(func=ur_sim_command)
 
@@ -85,8 +95,15 @@ def ur_sim_command(args) -> int:
     scenario = resolve_scenario(args.scenario)
     workpiece = _workpiece(args, scenario)
     log = (lambda text: print(f"ur-sim: {text}", file=sys.stderr, flush=True)) if args.verbose else None
+    from lfdia_drake.apps.ur_sim_tracking import TrackingPublisher, parse_move
+
+    moves = [parse_move(m) for m in args.move]
+    if args.lcm_url is not None and args.publish_tracking is None:
+        raise InputError("--lcm-url applies to --publish-tracking lcm:CHANNEL only")
+    publisher = None if args.publish_tracking is None else TrackingPublisher(args.publish_tracking, url=args.lcm_url)
     sim = UrSim(scenario, host=args.host, collision_stop=not args.no_collision_stop, workpiece=workpiece,
-                realtime_priority=args.realtime_priority, log=log)
+                realtime_priority=args.realtime_priority, log=log, moves=moves, move_speed=args.move_speed,
+                publisher=publisher)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
