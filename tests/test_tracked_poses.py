@@ -204,3 +204,26 @@ def test_reproduce_stops_when_the_tracker_goes_stale(tmp_path, learned):
     assert code == 1 and cl["status"] == "halted"
     assert cl["stop_reason"].startswith(f"tracker stale: nothing on LCM channel {channel}")
     assert cl["simulated_s"] < 0.9 * sum(s["demonstrated_s"] for s in report["verification"]["skills"])
+
+
+@pytest.mark.timeout(600)
+def test_the_stand_in_is_the_tracker_of_a_reproduction(tmp_path, learned):
+    """No third program: ``lfdia ur-sim --move block@0:... --publish-tracking lcm:CH`` moves the block 6 cm and
+    publishes it; ``lfdia reproduce --track lcm:CH`` uses the block where the stand-in's plant has it."""
+    from lfdia_drake.apps.example_job import SCENARIO
+    from lfdia_drake.cli import main
+    from tests.ur_sim_fixtures import sim_state, ur_sim
+
+    task_file, gains_file, names = learned
+    url, channel = _url(), f"TRACK_{random.randint(0, 10**6)}"
+    with ur_sim(SCENARIO, extra=["--move", "block@0:0.5,0.015,0.06", "--publish-tracking", f"lcm:{channel}",
+                                 "--lcm-url", url]) as host:
+        code = main(["reproduce", str(task_file), "--scenario", SCENARIO, "--out", str(tmp_path / "run"),
+                     "--gains", str(gains_file), "--no-replay", "--track", f"lcm:{channel}", "--lcm-url", url,
+                     "--track-stale-s", "2"])
+        in_plant = sim_state(host)["obstacle_geometry"]["block"]["p"]
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    tracking = report["closed_loop"]["tracking"]
+    assert code in (0, 1) and tracking["stop_reason"] is None and tracking["refused"] == []
+    assert tracking["used"]["block"]["p"] == pytest.approx([0.5, 0.015, 0.06], abs=1e-6)  # float32 on the wire
+    assert in_plant == pytest.approx([0.5, 0.015, 0.06], abs=1e-9)
