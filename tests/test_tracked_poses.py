@@ -227,3 +227,37 @@ def test_the_stand_in_is_the_tracker_of_a_reproduction(tmp_path, learned):
     assert code in (0, 1) and tracking["stop_reason"] is None and tracking["refused"] == []
     assert tracking["used"]["block"]["p"] == pytest.approx([0.5, 0.015, 0.06], abs=1e-6)  # float32 on the wire
     assert in_plant == pytest.approx([0.5, 0.015, 0.06], abs=1e-9)
+
+
+def test_coupling_shape_poses_input_moves_the_field():
+    """SuperquadricCoupling's ``shape_poses``: the outputs equal those of a PotentialField built with the moved
+    shape; unconnected (or back at the nominal poses) they are the field's own."""
+    from lfdia_drake.common import rotations as rot
+    from lfdia_drake.fields.potential_fields import FieldShape, PotentialField
+    from lfdia_drake.fields.radial_distance import EndEffectorShape
+    from lfdia_drake.fields.superquadric import Superquadric
+    from lfdia_drake.systems.superquadric_coupling import SuperquadricCoupling
+
+    ee = EndEffectorShape.make([0.05, 0.05, 0.1], [1, 1])
+    shape = Superquadric.make([0.1, 0.3, 0.1], [0.1, 0.1], [0.4, 0.0, -0.1], name="obstacle")
+    gains = dict(lam=[2.0] * 3 + [60.0] * 3, iota=2.0, eta=2.0)
+    field = PotentialField(ee, [FieldShape(shape, "obstacle", **gains)])
+    p_moved, q_moved = np.array([0.35, 0.05, -0.12]), rot.from_axis_angle([0, 0, 1], 0.5)
+    moved = PotentialField(ee, [FieldShape(shape.moved(p_moved, q_moved), "obstacle", **gains)])
+    system = SuperquadricCoupling(field, period=None)
+    ctx = system.CreateDefaultContext()
+    p, q = np.array([0.3, 0.0, 0.08]), rot.from_axis_angle([0, 1, 0], 0.2)
+    e_q = rot.orientation_error(np.array([1.0, 0, 0, 0]), q)
+    z = np.array([1.0, 0.0, -0.3, 0.0, 0.4, 0.0])
+    system.GetInputPort("tau").FixValue(ctx, [10.0])
+    system.GetInputPort("pose").FixValue(ctx, rot.to_rigid_transform(p, q))
+    system.GetInputPort("error_state").FixValue(ctx, np.concatenate([p - [1.0, 0, 0], e_q, z]))
+    for ref, poses in ((field, None), (moved, np.concatenate([p_moved, q_moved])),
+                       (field, np.concatenate([shape.p_WS, shape.q_WS]))):
+        if poses is not None:
+            system.GetInputPort("shape_poses").FixValue(ctx, poses)
+        want = ref.evaluate(p, rot.to_rotation_matrix(q), e_q, z / 10.0, 10.0)
+        np.testing.assert_allclose(system.GetOutputPort("distances").Eval(ctx), want.distances, rtol=1e-12)
+        np.testing.assert_allclose(system.GetOutputPort("coupling_acceleration").Eval(ctx), want.c_acc, rtol=1e-10,
+                                   atol=1e-14)
+    assert abs(moved.distances(p, q)[0] - field.distances(p, q)[0]) > 2e-3  # the move mattered (4 mm here)
