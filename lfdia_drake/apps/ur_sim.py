@@ -50,6 +50,7 @@ from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_lo
 MAX_CATCH_UP = 25  # cycles (50 ms) a late tick may catch up before the clock is reset
 PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
+WRENCH_EVERY = 5  # ticks: the tool's wrench at 100 Hz
 GRASP_CHECK_EVERY = 5  # ticks: the grasp weld switches within 10 ms of the fingers closing or opening
 #: a joint that lags its reference by more than this for BLOCKED_S is blocked: a collision (rad, s)
 BLOCKED_DEVIATION_RAD, BLOCKED_S = 0.05, 0.1
@@ -140,7 +141,8 @@ class UrSim:
         self._arm = self.plant.GetModelInstanceByName(scenario.robot)
         self._torque_port = self.plant.get_net_actuation_output_port(self._arm)
         self._reaction_port = self.plant.get_reaction_forces_output_port()
-        self._tool_weld = self._tool_weld_joint()
+        self._tool_weld, self._last_wrench = self._tool_weld_joint(), None
+        self._base_frame = self.plant.GetFrameByName("base_link", self._arm)
         self._arm_geometries = self._arm_geometry_ids(scenario)
         self._baseline_pairs = self._penetrating_pairs(0.0) if collision_stop else set()
         self._setup_tracking(scenario, moves, move_speed, publisher)
@@ -324,7 +326,7 @@ class UrSim:
         tp, tR = _dh_fk(c.q_ref)
         return output_values(c, self.dashboard, timestamp=c.t, q=q, qd=qd, qdd=qdd, tcp_pose=pose,
                              tcp_speed=speed, target_tcp_pose=pose_vector(tp, tR),
-                             joint_torques=self._torque_port.Eval(self.plant_context), tcp_wrench=self._tool_wrench())
+                             joint_torques=self._torque_port.Eval(self.plant_context), tcp_wrench=self._wrench(advance))
 
     # ----- forces from the plant -----------------------------------------------------------
     def _tool_weld_joint(self):
@@ -338,6 +340,12 @@ class UrSim:
                 return joint
         return None
 
+    def _wrench(self, advance: bool) -> np.ndarray:
+        """The tool wrench, recomputed every WRENCH_EVERY ticks (0.1 ms each: a quarter of a cycle's cost)."""
+        if not advance or self.ticks % WRENCH_EVERY == 0 or self._last_wrench is None:
+            self._last_wrench = self._tool_wrench()
+        return self._last_wrench
+
     def _tool_wrench(self) -> np.ndarray:
         """[F, M] (N, N m) the tool exerts on the flange, about the flange origin, in the base frame:
         the reaction at the tool's weld, what a flange force/torque sensor measures (no payload
@@ -346,7 +354,7 @@ class UrSim:
             return np.zeros(6)
         F_CJc = self._reaction_port.Eval(self.plant_context)[int(self._tool_weld.index())]
         X_WJc = self._tool_weld.frame_on_child().CalcPoseInWorld(self.plant_context)
-        X_WB = self.plant.GetFrameByName("base_link", self._arm).CalcPoseInWorld(self.plant_context)
+        X_WB = self._base_frame.CalcPoseInWorld(self.plant_context)
         R_BJc = (X_WB.rotation().inverse() @ X_WJc.rotation()).matrix()
         # the reaction is the force on the tool (the child) from the arm; the flange feels its opposite
         return -np.concatenate([R_BJc @ F_CJc.translational(), R_BJc @ F_CJc.rotational()])
