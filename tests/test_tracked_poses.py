@@ -261,3 +261,23 @@ def test_coupling_shape_poses_input_moves_the_field():
         np.testing.assert_allclose(system.GetOutputPort("coupling_acceleration").Eval(ctx), want.c_acc, rtol=1e-10,
                                    atol=1e-14)
     assert abs(moved.distances(p, q)[0] - field.distances(p, q)[0]) > 2e-3  # the move mattered (4 mm here)
+
+
+@pytest.mark.timeout(120)
+def test_bad_tracking_flags_are_refused_with_their_names(tmp_path, capsys, learned):
+    from lfdia_drake.cli import main
+
+    task_file, _, _ = learned
+    base = ["reproduce", str(task_file), "--scenario", "pick_place_example", "--out", str(tmp_path / "r")]
+    assert main([*base, "--track", "udp:X"]) == 2
+    assert "--track 'udp:X': expected lcm:CHANNEL" in capsys.readouterr().err
+    assert main([*base, "--lcm-url", "memq://"]) == 2
+    assert main([*base, "--track", "lcm:X", "--track-stale-s", "0"]) == 2
+    assert "--track-stale-s 0.0 must be in (0, 10] s" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+    sim = ["ur-sim", "--scenario", "pick_place_example", "--host", "127.0.0.1", "--duration", "0.1"]
+    assert main([*sim, "--move", "block@x:1,2,3"]) == 2
+    assert "--move 'block@x:1,2,3': T and x,y,z[,yaw_deg] must be numbers" in capsys.readouterr().err
+    assert main([*sim, "--move", "nothing@1:0.5,0,0.1"]) == 2
+    assert "--move: no obstacle named ['nothing'] in the scenario; have ['block']" in capsys.readouterr().err
+    assert main([*sim, "--publish-tracking", "tcp:X"]) == 2
