@@ -50,7 +50,7 @@ from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_lo
 MAX_CATCH_UP = 25  # cycles (50 ms) a late tick may catch up before the clock is reset
 PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
-WRENCH_EVERY = 5  # ticks: the tool's wrench at 100 Hz
+FORCES_EVERY = 5  # ticks: joint torques and the tool's wrench at 100 Hz
 GRASP_CHECK_EVERY = 5  # ticks: the grasp weld switches within 10 ms of the fingers closing or opening
 #: a joint that lags its reference by more than this for BLOCKED_S is blocked: a collision (rad, s)
 BLOCKED_DEVIATION_RAD, BLOCKED_S = 0.05, 0.1
@@ -141,7 +141,7 @@ class UrSim:
         self._arm = self.plant.GetModelInstanceByName(scenario.robot)
         self._torque_port = self.plant.get_net_actuation_output_port(self._arm)
         self._reaction_port = self.plant.get_reaction_forces_output_port()
-        self._tool_weld, self._last_wrench = self._tool_weld_joint(), None
+        self._tool_weld, self._last_forces = self._tool_weld_joint(), None
         self._base_frame = self.plant.GetFrameByName("base_link", self._arm)
         self._arm_geometries = self._arm_geometry_ids(scenario)
         self._baseline_pairs = self._penetrating_pairs(0.0) if collision_stop else set()
@@ -326,7 +326,7 @@ class UrSim:
         tp, tR = _dh_fk(c.q_ref)
         return output_values(c, self.dashboard, timestamp=c.t, q=q, qd=qd, qdd=qdd, tcp_pose=pose,
                              tcp_speed=speed, target_tcp_pose=pose_vector(tp, tR),
-                             joint_torques=self._torque_port.Eval(self.plant_context), tcp_wrench=self._wrench(advance))
+                             **self._forces(advance))
 
     # ----- forces from the plant -----------------------------------------------------------
     def _tool_weld_joint(self):
@@ -340,11 +340,13 @@ class UrSim:
                 return joint
         return None
 
-    def _wrench(self, advance: bool) -> np.ndarray:
-        """The tool wrench, recomputed every WRENCH_EVERY ticks (0.1 ms each: a quarter of a cycle's cost)."""
-        if not advance or self.ticks % WRENCH_EVERY == 0 or self._last_wrench is None:
-            self._last_wrench = self._tool_wrench()
-        return self._last_wrench
+    def _forces(self, advance: bool) -> dict:
+        """Joint torques and tool wrench from the plant, recomputed every FORCES_EVERY ticks: evaluating them
+        after a step costs the plant a second discrete solve (0.1 and 0.25 ms, a cycle is about 0.7 ms)."""
+        if not advance or self.ticks % FORCES_EVERY == 0 or self._last_forces is None:
+            self._last_forces = {"joint_torques": self._torque_port.Eval(self.plant_context).copy(),
+                                 "tcp_wrench": self._tool_wrench()}
+        return self._last_forces
 
     def _tool_wrench(self) -> np.ndarray:
         """[F, M] (N, N m) the tool exerts on the flange, about the flange origin, in the base frame:
