@@ -190,7 +190,7 @@ def test_reproduce_with_a_tracked_obstacle_field_follows_it(tmp_path, learned):
 
 
 @pytest.mark.timeout(600)
-def test_reproduce_stops_when_the_tracker_goes_stale(tmp_path, learned):
+def test_reproduce_stops_when_the_tracker_goes_stale(tmp_path, capsys, learned):
     from lfdia_drake.apps.example_job import SCENARIO
     from lfdia_drake.cli import main
 
@@ -201,6 +201,7 @@ def test_reproduce_stops_when_the_tracker_goes_stale(tmp_path, learned):
                      "--no-replay", "--track", f"lcm:{channel}", "--lcm-url", url, "--track-stale-s", "0.5"])
     report = json.loads((tmp_path / "run" / "report.json").read_text())
     cl = report["closed_loop"]
+    assert f"on LCM channel {channel}; used no pose; 0 refused; stopped: tracker stale" in capsys.readouterr().out
     assert code == 1 and cl["status"] == "halted"
     assert cl["stop_reason"].startswith(f"tracker stale: nothing on LCM channel {channel}")
     assert cl["simulated_s"] < 0.9 * sum(s["demonstrated_s"] for s in report["verification"]["skills"])

@@ -155,6 +155,11 @@ def print_summary(report, out) -> None:
           f"time; arm clearance {v['min_clearance_m'] * 1e3:.1f} mm; goal error {v['goal_position_error_m'] * 1e3:.1f} mm"
           + ("" if wp is None else f"; workpiece {wp * 1e3:.1f} mm / {v['workpiece_in_jig_yaw_error_deg']:.1f} deg "
                                    "from its place in the jig"))
+    tr = cl.get("tracking")
+    if tr:
+        used = ", ".join(f"{n} at ({', '.join(f'{x:.3f}' for x in u['p'])})" for n, u in tr["used"].items())
+        print(f"tracking: {tr['messages']} message(s) on LCM channel {tr['channel']}; used {used or 'no pose'}; "
+              f"{tr['refused_count']} refused" + (f"; stopped: {tr['stop_reason']}" if tr["stop_reason"] else ""))
     if v["accepted"]:
         print("verification: accepted")
     else:
