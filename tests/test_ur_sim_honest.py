@@ -125,3 +125,21 @@ def test_the_stand_in_moves_an_obstacle_on_schedule_and_publishes_it():
     # at most 50 Hz on its clock (fewer arrive when the loaded stand-in catches up several cycles at once)
     assert len(stamps) > 20 and np.diff(stamps).min() >= 19
     assert state["obstacle_geometry"]["block"]["p"] == pytest.approx(end.tolist(), abs=1e-9)
+
+
+@pytest.mark.timeout(90)
+def test_an_obstacle_moved_onto_the_arm_is_a_protective_stop():
+    """``--move`` puts the block where the resting arm's wrist is (from a plant built here): the stand-in's
+    collision detection sees it there, a protective stop naming the block."""
+    from lfdia_drake.diagrams.station import MakeStation, station_plant
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    scenario = load_builtin_scenario("pick_place_example")
+    plant = station_plant(MakeStation(scenario))
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, plant.GetModelInstanceByName("ur5e"), scenario.initial_position)
+    p = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName("wrist_2_link")).translation()
+    with ur_sim(extra=["--move", "block@0.2:" + ",".join(f"{v:.4f}" for v in p), "--move-speed", "0.5"]) as host:
+        assert wait_until(lambda: sim_state(host)["protective_stopped"], 20.0)
+        state = sim_state(host)
+    assert any("protective stop: collision of" in e and "block" in e for _, e in state["events"]), state["events"]
