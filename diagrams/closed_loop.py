@@ -41,7 +41,8 @@ TRACKABLE = ("workpiece", "assembly_point")
 
 
 def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 0.01, log_period: float = 0.01,
-                      meshcat=None, collision=None, tracked=(), reference=None, link_repulsion=None):
+                      meshcat=None, collision=None, tracked=(), reference=None, link_repulsion=None,
+                      tracker=None):
     """The Diagram and a dict of its parts (``station``, ``sequencer``,
     ``cdmp``, ``coupling`` or None, ``motion_generator``, the logs).
 
@@ -53,6 +54,10 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     inputs ``<name>_pose`` (7: p, q); goals in those frames follow them.
     ``reference``: the MotionGenerator's branch reference (e.g. R*'s
     configurations, :func:`lfdia_drake.apps.reproduce_job.r_star_reference`).
+    ``tracker``: a system with outputs ``<name>_pose`` (names in
+    :data:`TRACKABLE`) and optionally ``shape_poses`` (e.g.
+    :class:`~lfdia_drake.systems.tracked_poses.LcmTrackedPoses`), wired to the
+    sequencer and the coupling: goals follow the objects, fields the shapes.
     """
     b = DiagramBuilder()
     station = b.AddNamedSystem("station", MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece))
@@ -73,6 +78,8 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
 
         links = add_link_repulsion(b, link_repulsion, cdmp=cdmp, coupling=coupling,
                                    position_port=mg.GetOutputPort("position"), tau_port=seq.GetOutputPort("tau"))
+    if tracker is not None:
+        _connect_tracker(b, tracker, seq, coupling)
     logs = {}
     sources = [("q", station.GetOutputPort("ur5e.position_measured")),
                ("v", station.GetOutputPort("ur5e.velocity_estimated")), ("q_cmd", mg.GetOutputPort("position")),
@@ -88,6 +95,15 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     diagram = b.Build()
     return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
                          logs=logs, links=links)
+
+
+def _connect_tracker(b, tracker, seq, coupling) -> None:
+    b.AddNamedSystem("tracker", tracker)
+    for name in TRACKABLE:
+        if tracker.HasOutputPort(f"{name}_pose"):
+            b.Connect(tracker.GetOutputPort(f"{name}_pose"), seq.GetInputPort(f"{name}_pose"))
+    if tracker.HasOutputPort("shape_poses") and coupling is not None:
+        b.Connect(tracker.GetOutputPort("shape_poses"), coupling.GetInputPort("shape_poses"))
 
 
 @dataclass
@@ -149,7 +165,8 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
                          plant_time_step: float | None = None,
                          log_period: float = 0.01, chunk_s: float = 0.02, settle_s: float = 1.0,
                          max_time_s: float | None = None, meshcat=None, html_path=None, collision=None,
-                         tracked=None, progress=None, reference=None, link_repulsion=None) -> ClosedLoopRun:
+                         tracked=None, progress=None, reference=None, link_repulsion=None,
+                         tracker=None) -> ClosedLoopRun:
     """Run ``plan`` on the simulated station; see the module docstring.
 
     ``tracked``: optional callable ``t -> {name: (p, q)}`` giving tracked
@@ -157,6 +174,9 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     ``progress``: optional callable ``(t_s, expected_s)``, ``expected_s`` the
     run's expected length (the taus plus ``settle_s``; the run can go on
     longer, up to ``max_time_s``).
+    ``tracker``: see :func:`build_closed_loop`; its ``stop_reason()`` (a
+    stale tracker) halts the run between chunks, and the run is paced to
+    real time, the tracker's clock.
     ``period`` (s): control period of sequencer, CDMP, coupling and motion
     generator (0.01: the NumPy reproduction's dt; use 0.002 for RTDE).
     ``plant_time_step`` (s): overrides the scenario's station step.
@@ -177,8 +197,10 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     names = tuple(sorted(tracked(0.0))) if tracked is not None else ()
     diagram, parts = build_closed_loop(plan, scenario, kinematics, q_initial=q0, period=period,
                                        log_period=log_period, meshcat=meshcat, collision=collision, tracked=names,
-                                       reference=reference, link_repulsion=link_repulsion)
+                                       reference=reference, link_repulsion=link_repulsion, tracker=tracker)
     simulator = Simulator(diagram)
+    if tracker is not None:
+        simulator.set_target_realtime_rate(1.0)
     root = simulator.get_mutable_context()
     latch = initialize(diagram, parts, plan, scenario, kinematics, q0, root)
     if max_time_s is None:
@@ -190,7 +212,7 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     recording = meshcat is not None and html_path is not None
     if recording:
         meshcat.StartRecording(frames_per_second=32.0, set_visualizations_while_recording=False)
-    wall, t, t_done, status = time.perf_counter(), 0.0, None, "timeout"
+    wall, t, t_done, status, stop_reason = time.perf_counter(), 0.0, None, "timeout", None
     try:
         simulator.Initialize()
         while t < max_time_s - 1e-9:
@@ -204,6 +226,9 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
             if progress is not None:
                 progress(t, expected_s)
             s = seq.status(seq_ctx)
+            if tracker is not None and tracker.stop_reason() is not None:
+                status, stop_reason = "halted", tracker.stop_reason()
+                break
             if s == RunStatus.HALTED:
                 status = "halted"
                 break
@@ -221,7 +246,10 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
 
         meshcat.PublishRecording()
         write_static_html(meshcat, html_path)
-    return _collect(parts, root, status, latch, dice, wall, html_path)
+    run = _collect(parts, root, status, latch, dice, wall, html_path)
+    if stop_reason is not None:
+        run.stop_reason = stop_reason
+    return run
 
 
 class _DiceLog:

@@ -43,7 +43,10 @@ class SuperquadricCoupling(LeafSystem):
         velocities ``z``; the CDMP velocity is ``z / tau``), as the CDMP
         systems' ``error_state`` output; ``tau`` (1, s: the CDMP's temporal
         scale, from the system that owns it); ``scene`` (1, optional:
-        index into ``scenes``, -1 = no coupling; default 0).
+        index into ``scenes``, -1 = no coupling; default 0); ``shape_poses``
+        (7 n, optional: each shape's pose p (m), q (w, x, y, z) in W, in the
+        order of ``names``; unconnected: the field's poses), how tracked
+        obstacles move the field (:class:`~lfdia_drake.systems.tracked_poses.LcmTrackedPoses`).
     Output ports
         ``coupling_acceleration`` (6), ``coupling_velocity`` (6): in the
         CDMP's error coordinates, to its inputs of the same names;
@@ -89,15 +92,17 @@ class SuperquadricCoupling(LeafSystem):
         # rows of each all-shapes field's distances in the order of ``names``
         self._all_rows = [np.array([f.names.index(nm) for nm in self.names], dtype=int) for f in self._all]
         self._enabled = self.DeclareNumericParameter(BasicVector(np.ones(n)))
-        scene_fields = self.DeclareCacheEntry(
-            "scene fields", ValueProducer(allocate=lambda: AbstractValue.Make(None),
-                                          calc=lambda ctx, out: out.set_value(self._calc_scene_fields(ctx))),
-            prerequisites_of_calc={self.all_parameters_ticket()})
-        self._scene_fields = scene_fields.Eval
         self._pose = self.DeclareAbstractInputPort("pose", AbstractValue.Make(RigidTransform()))
         self._state = self.DeclareVectorInputPort("error_state", 12)
         self._tau = self.DeclareVectorInputPort("tau", 1)
         self._scene = self.DeclareVectorInputPort("scene", 1)
+        self._shape_poses = self.DeclareVectorInputPort("shape_poses", 7 * n)
+        scene_fields = self.DeclareCacheEntry(
+            "scene fields", ValueProducer(allocate=lambda: AbstractValue.Make(None),
+                                          calc=lambda ctx, out: out.set_value(self._calc_scene_fields(ctx))),
+            prerequisites_of_calc={self.all_parameters_ticket(),
+                                   self.input_port_ticket(self._shape_poses.get_index())})
+        self._scene_fields = scene_fields.Eval
         self._size = 12 + 7 * n
         if period is None:
             deps = {self.all_input_ports_ticket(), self.all_parameters_ticket()}
@@ -138,16 +143,32 @@ class SuperquadricCoupling(LeafSystem):
         return [v > 0.5 and nm in allowed for v, nm in zip(on, self.names)]
 
     # -- evaluation -------------------------------------------------------------
+    def _shapes_at(self, context) -> list | None:
+        """The shapes moved to the ``shape_poses`` input; None when it is unconnected or holds the nominal poses."""
+        if not self._shape_poses.HasValue(context):
+            return None
+        poses = self._shape_poses.Eval(context)
+        moved = [dataclasses.replace(s, shape=s.shape.moved(poses[7 * i:7 * i + 3], poses[7 * i + 3:7 * i + 7]))
+                 for i, s in enumerate(self._shapes)]
+        same = all(np.array_equal(m.shape.p_WS, s.shape.p_WS) and np.array_equal(m.shape.q_WS, s.shape.q_WS)
+                   for m, s in zip(moved, self._shapes))
+        return None if same else moved
+
     def _calc_scene_fields(self, context) -> list:
-        """Per scene ``(mask, field of the shapes switched on or None, their rows in names)``
-        for the ``enabled`` parameter."""
+        """Per scene ``(mask, field of the shapes switched on or None, their rows in names, the field of
+        all shapes)`` for the ``enabled`` parameter and the ``shape_poses`` input."""
+        moved = self._shapes_at(context)
+        base = self._shapes if moved is None else moved
         out = []
         for scene in range(len(self.scenes)):
             mask = tuple(self.enabled(context, scene))
-            shapes = [dataclasses.replace(s, enabled=m) for s, m in zip(self._shapes, mask)]
+            shapes = [dataclasses.replace(s, enabled=m) for s, m in zip(base, mask)]
             field = PotentialField(self.scenes[scene].end_effector, shapes, d_min=self._d_min) if any(mask) else None
             rows = None if field is None else np.array([self.names.index(nm) for nm in field.names], dtype=int)
-            out.append((mask, field, rows))
+            everything = self._all[scene] if moved is None else PotentialField(
+                self.scenes[scene].end_effector, [dataclasses.replace(s, enabled=True) for s in moved],
+                d_min=self._d_min)
+            out.append((mask, field, rows, everything))
         return out
 
     def field(self, context, scene: int) -> PotentialField | None:
@@ -169,9 +190,9 @@ class SuperquadricCoupling(LeafSystem):
         scene = self._scene_index(context)
         X = self._pose.Eval(context)
         p, R = X.translation(), X.rotation().matrix()
-        mask, field, rows = self._scene_fields(context)[scene] if scene >= 0 else ((False,) * n, None, None)
+        fields = self._scene_fields(context)
+        mask, field, rows, everything = fields[scene] if scene >= 0 else ((False,) * n, None, None, fields[0][3])
         if field is None or len(rows) < n:  # distances of the shapes switched off too
-            everything = self._all[max(scene, 0)]
             d_all, _ = everything.model.evaluate(p, R, with_gradient=False)
             out[12:12 + n] = d_all[self._all_rows[max(scene, 0)]]
         if field is None:

@@ -8,7 +8,7 @@ Ctrl-C are marked here, by kind:
 
 * ``lfdia gui``: run with ``--duration`` (a few seconds) unless it has one;
   it must start, serve and exit 0.
-* ``lfdia ur-sim`` and ``--backend rtde``: skipped, they need each other
+* ``lfdia ur-sim``, ``--backend rtde`` and ``--track``: skipped, they need each other
   (the stand-in in one shell, the arm run in another); the RTDE path is run
   against the stand-in in tests/test_rtde_reproduce_cli.py.
 """
@@ -44,7 +44,8 @@ def using_it_lines() -> list:
 
 
 def _kind(argv) -> str:
-    if argv[1] == "ur-sim" or "--backend" in argv and argv[argv.index("--backend") + 1] == "rtde":
+    if argv[1] == "ur-sim" or "--backend" in argv and argv[argv.index("--backend") + 1] == "rtde" \
+            or "--track" in argv:  # a tracked reproduction listens to the stand-in's LCM poses
         return "needs a second shell"
     if argv[1] == "gui":
         return "gui"
@@ -52,13 +53,14 @@ def _kind(argv) -> str:
 
 
 def test_the_block_is_what_this_test_expects():
-    """Every line is an `lfdia` command, and only the RTDE pair is skipped (a new kind fails here)."""
+    """Every line is an `lfdia` command, and only the stand-in's lines and their clients are skipped (a new
+    kind fails here)."""
     lines = using_it_lines()
     assert len(lines) >= 10
     argvs = [shlex.split(line) for line in lines]
     assert all(a[0] == "lfdia" for a in argvs), lines
     skipped = [a[1] for a in argvs if _kind(a) == "needs a second shell"]
-    assert skipped == ["ur-sim", "reproduce"]
+    assert skipped == ["ur-sim", "ur-sim", "reproduce", "reproduce"]
 
 
 def test_every_file_the_block_writes_is_ignored_by_git():

@@ -354,7 +354,8 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
                      hap_map=None, record: bool = False, demo=None, progress=None, workpiece=None,
                      plant_time_step: float = PLANT_TIME_STEP_S, map_obstacles: bool = True,
                      voxel_gains=None, voxel_end_effector: str = "ee_voxels",
-                     voxel_near_m: float = 0.15, link_repulsion=None) -> Reproduction:
+                     voxel_near_m: float = 0.15, link_repulsion=None,
+                     track: dict | None = None) -> Reproduction:
     """Run steps 1 to 3 of the module docstring; write the outputs.
 
     ``field``, ``scenes``, ``skill_scenes``: the coupling (see
@@ -368,7 +369,9 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
     obstacles of the skills' scenes (:func:`voxel_coupling`, thesis 6.4;
     ``voxel_gains`` default Table B.5's; report section ``voxels``). ``link_repulsion``: a
     :class:`~lfdia_drake.robot.link_repulsion.LinkRepulsion` coupled in the
-    closed loop (issue 23; report ``link_repulsion``).
+    closed loop (issue 23; report ``link_repulsion``). ``track``: tracked objects
+    live (:func:`make_tracker`'s keywords); the report's
+    ``closed_loop.tracking`` says what the tracker gave and what it refused.
     """
     from lfdia_drake.diagrams.closed_loop import simulate_closed_loop
     from lfdia_drake.diagrams.closed_loop_plan import numpy_couplings, plan_task
@@ -420,10 +423,11 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
 
         meshcat = start_meshcat(announce=False)  # it only records replay.html; its URL dies with the job
         frame_bench(meshcat)
+    tracker = None if track is None else make_tracker(plan, task, relocation, **track)
     run = simulate_closed_loop(plan, scenario, kinematics=model.kinematics, period=CONTROL_PERIOD_S,
                                plant_time_step=plant_time_step, meshcat=meshcat,
                                html_path=out / "replay.html" if record else None, progress=progress,
-                               reference=reference, link_repulsion=link_repulsion)
+                               reference=reference, link_repulsion=link_repulsion, tracker=tracker)
     phases.phase("verifying the run from the plant and writing the outputs")
     verification = verify_run(run, plan, task, model, hap_map=hap_map)
     rollout = closed_loop_rollout(task, run, plan, ref.mode)
@@ -439,6 +443,7 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
                     "voxels": list(plan.voxel_scenes[i].enabled) if voxels is not None else []}
                    for i, sc in enumerate(plan.scenes)] if skill_scenes else [],
         "motion_generator_reference": "r_star" if reference is not None else "measured",
+        "tracking": None if tracker is None else tracker.summary(),
         "numpy_reference": {"wall_s": numpy_wall, "real_time_factor": ref.duration / max(numpy_wall, 1e-9),
                             "max_position_difference_m": _difference(ref, run)},
     }
@@ -493,6 +498,30 @@ def plot_link_repulsion(link_field, run, ref, out_dir) -> Path:
         ax.set(xlabel="xyz"[i] + " (m)", ylabel="xyz"[j] + " (m)", title="TCP path", aspect="equal")
         ax.legend(fontsize=8)
     return save_figure(fig, Path(out_dir) / "link_repulsion.png")
+
+
+def make_tracker(plan, task, relocation, *, channel: str, url: str | None = None, stale_s: float = 0.2,
+                 max_speed_m_s: float = 1.0, lcm=None):
+    """An :class:`~lfdia_drake.systems.tracked_poses.LcmTrackedPoses` for ``plan``: the task's workpiece and
+    assembly point at the relocation's (or demonstrated) poses, the field's superquadrics at the scenario's."""
+    from pydrake.lcm import DrakeLcm
+
+    from lfdia_drake.common.errors import InputError
+    from lfdia_drake.systems.tracked_poses import LcmTrackedPoses
+
+    objects = {}
+    for name in ("workpiece", "assembly_point"):
+        pose = getattr(relocation, name, None) or task.objects.get(name)
+        if pose is not None:
+            objects[name] = pose
+    shapes = [] if plan.field is None else [(s.name, s.shape.p_WS, s.shape.q_WS) for s in plan.field.shapes]
+    if lcm is None:
+        try:
+            lcm = DrakeLcm() if url is None else DrakeLcm(url)
+        except RuntimeError as exc:
+            raise InputError(f"--lcm-url {url}: {exc}") from None
+    return LcmTrackedPoses(lcm, channel, objects=objects, shapes=shapes, stale_s=stale_s, max_speed_m_s=max_speed_m_s,
+                           period=CONTROL_PERIOD_S)
 
 
 def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,

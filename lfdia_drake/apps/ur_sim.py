@@ -50,6 +50,7 @@ from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_lo
 MAX_CATCH_UP = 25  # cycles (50 ms) a late tick may catch up before the clock is reset
 PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
+FORCES_EVERY = 5  # ticks: joint torques and the tool's wrench at 100 Hz
 GRASP_CHECK_EVERY = 5  # ticks: the grasp weld switches within 10 ms of the fingers closing or opening
 #: a joint that lags its reference by more than this for BLOCKED_S is blocked: a collision (rad, s)
 BLOCKED_DEVIATION_RAD, BLOCKED_S = 0.05, 0.1
@@ -98,11 +99,17 @@ class UrSim:
 
     TCP poses are the flange in the arm's base frame (UR DH frame 0), as a UR
     controller with a zero TCP offset reports them.
+
+    ``moves`` (:class:`~lfdia_drake.apps.ur_sim_tracking.Move` list) move
+    scenario obstacles on a schedule at ``move_speed`` m/s; ``publisher``
+    (a :class:`~lfdia_drake.apps.ur_sim_tracking.TrackingPublisher`) gets
+    every tracked pose each 20 ms (:mod:`lfdia_drake.apps.ur_sim_tracking`).
     """
 
     def __init__(self, scenario, *, host: str = "127.0.0.1", ports=None, period: float = 0.002,
                  gripper: DigitalOutputMapping | None = None, collision_stop: bool = True, workpiece=None,
-                 plant_time_step: float | None = None, realtime_priority: int | None = None, log=None):
+                 plant_time_step: float | None = None, realtime_priority: int | None = None, log=None,
+                 moves=(), move_speed: float = 0.1, publisher=None):
         from pydrake.systems.analysis import Simulator
 
         from lfdia_drake.diagrams.grasp import GraspLatch, workpiece_body
@@ -115,12 +122,15 @@ class UrSim:
         # one plant step per controller cycle by default: the stand-in must keep up with the wall clock
         # on a shared machine, and the arm follows its joint reference either way
         step = period if plant_time_step is None else plant_time_step
-        self.station = MakeStation(dataclasses.replace(scenario, plant_time_step=step), workpiece=workpiece)
+        movable = sorted({m.name for m in moves} & {o.name for o in scenario.dynamic_objects if o.enabled})
+        self.station = MakeStation(dataclasses.replace(scenario, plant_time_step=step), workpiece=workpiece,
+                                   movable=movable)
         self.workpiece = workpiece
         self.simulator = Simulator(self.station)
         self.context = self.simulator.get_mutable_context()
         self.plant = station_plant(self.station)
         self.plant_context = self.plant.GetMyContextFromRoot(self.context)
+        self.plant_context_mutable = self.plant.GetMyMutableContextFromRoot(self.context)
         self._q_port = self.station.GetInputPort("ur5e.position")
         self._g_port = self.station.GetInputPort("gripper.command")
         q0 = np.asarray(scenario.initial_position, float)
@@ -144,9 +154,46 @@ class UrSim:
         if workpiece is not None:
             self.latch, self._dice = GraspLatch(self.station, workpiece), workpiece_body(self.station)
             self.latch.set_active(self.context, False)
+        self._arm = self.plant.GetModelInstanceByName(scenario.robot)
+        self._torque_port = self.plant.get_net_actuation_output_port(self._arm)
+        self._reaction_port = self.plant.get_reaction_forces_output_port()
+        self._tool_weld, self._last_forces = self._tool_weld_joint(), None
+        self._base_frame = self.plant.GetFrameByName("base_link", self._arm)
         self._arm_geometries = self._arm_geometry_ids(scenario)
         self._baseline_pairs = self._penetrating_pairs(0.0) if collision_stop else set()
+        self._setup_tracking(scenario, moves, move_speed, publisher)
         self.values = self._step(advance=False)
+
+    def _setup_tracking(self, scenario, moves, move_speed, publisher) -> None:
+        from lfdia_drake.apps.ur_sim_tracking import ObstacleSchedule, PlantObstacles, obstacle_poses
+
+        self._obstacles = obstacle_poses(scenario)
+        self.schedule = ObstacleSchedule(list(moves), self._obstacles, speed=move_speed)
+        self._plant_obstacles = PlantObstacles(self.plant, [n for n in self.schedule.segments
+                                                            if self.plant.HasModelInstanceNamed(f"dynamic::{n}")])
+        self._next_publish = 0.0
+        self.publisher = publisher
+
+    def tracked_poses(self) -> dict:
+        """name -> (p, q) in W: the dice and the jig (when simulated), every obstacle where it is now."""
+        poses = {name: self.schedule.pose(name, self.controller.t) for name in self._obstacles}
+        if self._dice is not None:
+            from lfdia_drake.common.rotations import from_rigid_transform
+
+            poses["workpiece"] = from_rigid_transform(self.plant.EvalBodyPoseInWorld(self.plant_context, self._dice))
+            poses["assembly_point"] = tuple(np.asarray(v, float) for v in self.workpiece.X_WAssembly)
+        return poses
+
+    def _track(self) -> None:
+        """Scheduled obstacle moves into the plant; the tracked poses out every 20 ms."""
+        from lfdia_drake.apps.ur_sim_tracking import PUBLISH_PERIOD_S
+
+        t = self.controller.t
+        for name in self._plant_obstacles.bodies:
+            self._plant_obstacles.move(self.plant_context_mutable, name, *self.schedule.pose(name, t))
+        if self.publisher is not None and t + 1e-9 >= self._next_publish:
+            self.publisher.publish(self.tracked_poses(), t)
+            self._next_publish = t + PUBLISH_PERIOD_S
 
     # ----- lifecycle -----------------------------------------------------------------------
     def start(self) -> "UrSim":
@@ -210,6 +257,13 @@ class UrSim:
             if rtde.claims_commands:
                 self.controller.stop_program("RTDE connection of the control client closed")
 
+    def inputs_in_use(self, rtde: RtdeConnection) -> set:
+        """Input variables written by the recipes of the other open RTDE clients (a controller answers
+        ``IN_USE`` for them and refuses the recipe)."""
+        with self.lock:
+            others = [c for c in self.rtde_connections if c is not rtde and not c.closed]
+        return set().union(*(c.input_names() for c in others)) if others else set()
+
     # ----- the controller cycle ------------------------------------------------------------
     def _tick_loop(self) -> None:
         with realtime_thread(self.realtime_priority):
@@ -262,6 +316,7 @@ class UrSim:
             self._g_port.FixValue(self.context, [self.gripper.opening_for(c.digital_out)])
             self.simulator.AdvanceTo(c.t)
             self.ticks += 1
+            self._track()
             if self.latch is not None and self.ticks % GRASP_CHECK_EVERY == 0:
                 self.latch.update(self.context)
             if self.collision_stop and self.ticks % COLLISION_CHECK_EVERY == 0:
@@ -286,7 +341,41 @@ class UrSim:
         self._prev = (qd, p)
         tp, tR = _dh_fk(c.q_ref)
         return output_values(c, self.dashboard, timestamp=c.t, q=q, qd=qd, qdd=qdd, tcp_pose=pose,
-                             tcp_speed=speed, target_tcp_pose=pose_vector(tp, tR))
+                             tcp_speed=speed, target_tcp_pose=pose_vector(tp, tR),
+                             **self._forces(advance))
+
+    # ----- forces from the plant -----------------------------------------------------------
+    def _tool_weld_joint(self):
+        """The weld of the tool (the gripper) to the arm's last link, or None without a tool."""
+        last = self.plant.GetBodyByName("wrist_3_link", self._arm) if self.plant.HasBodyNamed(
+            "wrist_3_link", self._arm) else None
+        for i in self.plant.GetJointIndices(self.plant.GetModelInstanceByName("rg6")) \
+                if self.plant.HasModelInstanceNamed("rg6") else []:
+            joint = self.plant.get_joint(i)
+            if last is not None and joint.parent_body().index() == last.index() and joint.num_velocities() == 0:
+                return joint
+        return None
+
+    def _forces(self, advance: bool) -> dict:
+        """Joint torques and tool wrench from the plant, recomputed every FORCES_EVERY ticks: evaluating them
+        after a step costs the plant a second discrete solve (0.1 and 0.25 ms, a cycle is about 0.7 ms)."""
+        if not advance or self.ticks % FORCES_EVERY == 0 or self._last_forces is None:
+            self._last_forces = {"joint_torques": self._torque_port.Eval(self.plant_context).copy(),
+                                 "tcp_wrench": self._tool_wrench()}
+        return self._last_forces
+
+    def _tool_wrench(self) -> np.ndarray:
+        """[F, M] (N, N m) the tool exerts on the flange, about the flange origin, in the base frame:
+        the reaction at the tool's weld, what a flange force/torque sensor measures (no payload
+        compensation; the stand-in reports payload 0). Zero without a tool."""
+        if self._tool_weld is None:
+            return np.zeros(6)
+        F_CJc = self._reaction_port.Eval(self.plant_context)[int(self._tool_weld.index())]
+        X_WJc = self._tool_weld.frame_on_child().CalcPoseInWorld(self.plant_context)
+        X_WB = self._base_frame.CalcPoseInWorld(self.plant_context)
+        R_BJc = (X_WB.rotation().inverse() @ X_WJc.rotation()).matrix()
+        # the reaction is the force on the tool (the child) from the arm; the flange feels its opposite
+        return -np.concatenate([R_BJc @ F_CJc.translational(), R_BJc @ F_CJc.rotational()])
 
     # ----- collision detection -------------------------------------------------------------
     def _check_blocked(self, q, qd, cycles: int) -> None:
@@ -370,7 +459,11 @@ class UrSim:
                 "program_running": c.program_running, "protective_stopped": c.protective_stopped,
                 "emergency_stopped": c.emergency_stopped, "digital_out": c.digital_out,
                 "gripper_opening": float(g[0]), "ticks": self.ticks, "late_ticks": self.late_ticks,
-                "worst_cost_s": self.worst_cost_s, "events": c.events[-20:], "workpiece": self._workpiece_state()}
+                "worst_cost_s": self.worst_cost_s, "events": c.events[-20:], "workpiece": self._workpiece_state(),
+                "obstacles": {n: {"p": p.tolist(), "q": q.tolist()} for n, (p, q) in self.tracked_poses().items()
+                              if n not in ("workpiece", "assembly_point")},
+                "obstacle_geometry": self._plant_obstacles.poses(self.plant_context),
+                "tracking_published": 0 if self.publisher is None else self.publisher.published}
 
     def _workpiece_state(self) -> dict | None:
         """The simulated dice: pose in W, grasped or not, grasp events, and how far it is from the jig."""
