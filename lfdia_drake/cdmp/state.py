@@ -10,8 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 
-import math
-
 import numpy as np
 
 from lfdia_drake.common import rotations as rot
@@ -74,12 +72,7 @@ def _left_jacobian_neg_apply(e, v) -> np.ndarray:
     coefficients of :func:`lfdia_drake.common.rotations.left_jacobian`."""
     ex, ey, ez = e
     vx, vy, vz = v
-    a2 = ex * ex + ey * ey + ez * ez
-    a = math.sqrt(a2)
-    if a < 1e-6:
-        c1, c2 = 0.5 - a2 / 24.0, 1.0 / 6.0 - a2 / 120.0
-    else:
-        c1, c2 = (1.0 - math.cos(a)) / a2, (a - math.sin(a)) / (a2 * a)
+    c1, c2 = rot.left_jacobian_coefficients(ex * ex + ey * ey + ez * ez)
     cx, cy, cz = ey * vz - ez * vy, ez * vx - ex * vz, ex * vy - ey * vx  # e x v
     dx, dy, dz = ey * cz - ez * cy, ez * cx - ex * cz, ex * cy - ey * cx  # e x (e x v)
     return np.array([vx - c1 * cx + c2 * dx, vy - c1 * cy + c2 * dy, vz - c1 * cz + c2 * dz])

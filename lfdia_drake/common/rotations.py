@@ -219,14 +219,18 @@ def left_jacobian(r) -> np.ndarray:
     return eye + c1[..., None, None] * K + c2[..., None, None] * (K @ K)
 
 
-def _left_jacobian_single(r) -> np.ndarray:
-    x, y, z = r.tolist()
-    a2 = x * x + y * y + z * z
+def left_jacobian_coefficients(a2: float) -> tuple:
+    """``(c1, c2)`` of ``J_l(r) = I + c1 [r]x + c2 [r]x^2`` for one rotation of squared angle ``a2`` (rad^2):
+    ``(1 - cos a) / a^2`` and ``(a - sin a) / a^3``, by their series below 1e-6 rad."""
     a = math.sqrt(a2)
     if a < 1e-6:
-        c1, c2 = 0.5 - a2 / 24.0, 1.0 / 6.0 - a2 / 120.0
-    else:
-        c1, c2 = (1.0 - math.cos(a)) / a2, (a - math.sin(a)) / (a2 * a)
+        return 0.5 - a2 / 24.0, 1.0 / 6.0 - a2 / 120.0
+    return (1.0 - math.cos(a)) / a2, (a - math.sin(a)) / (a2 * a)
+
+
+def _left_jacobian_single(r) -> np.ndarray:
+    x, y, z = r.tolist()
+    c1, c2 = left_jacobian_coefficients(x * x + y * y + z * z)
     K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     return np.eye(3) + c1 * K + c2 * (K @ K)
 
