@@ -65,6 +65,10 @@ THESIS = {
 }
 
 
+#: Plant step of the closed loop (s): 5 ms, as the experiment was validated (see run)
+PLANT_TIME_STEP_S = 0.005
+
+
 def demonstration():
     """The synthetic demonstration of the Chapter 6 task (Demonstration, GroundTruth)."""
     from lfdia_drake.demonstration.synthetic.generator import generate_pick_and_place
@@ -158,9 +162,11 @@ def run(out_dir, *, progress=None, hap_map=None) -> dict:
     relocation = relocation_of(task)
     gains, voxel_gains = split_voxel_gains(load_gains(gains_path()))
     field, scenes, skill_scenes = scenes_from_scenario(task, scenario, kin, gains, relocation)
+    # the plant at 5 ms, as this experiment was validated: at the 10 ms default the carried dice grazes the
+    # wall by 0.2 mm (arm clearance -0.2 mm, refused); at 5 ms it passes 0.6 mm clear
     result = run_reproduction(task, scenario, out / "reproduction", mode=MODE, relocation=relocation, field=field,
                               scenes=scenes, skill_scenes=skill_scenes, hap_map=hap_map, voxel_gains=voxel_gains,
-                              record=False, demo=demo, progress=progress)
+                              record=False, demo=demo, progress=progress, plant_time_step=PLANT_TIME_STEP_S)
     rep = result.report
     phases.phase("item 3's case: the path in R* without and with the voxel obstacles (NumPy)")
     case = voxel_case(task, scenario, kin, hap_map, gains, voxel_gains)
