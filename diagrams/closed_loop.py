@@ -41,15 +41,25 @@ TRACKABLE = ("workpiece", "assembly_point")
 
 
 def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 0.01, log_period: float = 0.01,
-                      meshcat=None, collision=None, tracked=()):
+                      meshcat=None, collision=None, tracked=(), station=None, monitor=None):
     """The Diagram and a dict of its parts (``station``, ``sequencer``,
     ``cdmp``, ``coupling`` or None, ``motion_generator``, the logs).
 
     ``tracked``: names in :data:`TRACKABLE` whose poses become exported
     inputs ``<name>_pose`` (7: p, q); goals in those frames follow them.
+    ``station``: the station to drive, by default the simulated one of
+    ``MakeStation(scenario, workpiece=plan.workpiece)``; pass
+    ``MakeStation(scenario, hardware=True, ...)`` to run the same
+    sequencer, CDMP, coupling and motion generator on the arm (the ports
+    are the same). ``monitor``: a system with inputs ``position_measured``,
+    ``velocity_estimated`` and the tracked ``<name>_pose`` (e.g.
+    :class:`~lfdia_drake.diagrams.hardware_monitor.VerifiedPathMonitor`),
+    fed from the station and the tracked inputs.
     """
     b = DiagramBuilder()
-    station = b.AddNamedSystem("station", MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece))
+    if station is None:
+        station = MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece)
+    station = b.AddNamedSystem("station", station)
     seq, cdmp, coupling = add_skill_controller(b, plan, period=period)
     mg = b.AddNamedSystem("motion_generator", MotionGenerator(kinematics, q_initial=q_initial, frame="tcp",
                                                               period=period, collision=collision, interpolate=True))
@@ -60,6 +70,13 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     b.Connect(seq.GetOutputPort("gripper_opening"), station.GetInputPort("gripper.command"))
     for name in tracked:
         b.ExportInput(seq.GetInputPort(f"{name}_pose"), f"{name}_pose")
+    if monitor is not None:
+        monitor = b.AddNamedSystem("monitor", monitor)
+        b.Connect(station.GetOutputPort("ur5e.position_measured"), monitor.GetInputPort("position_measured"))
+        b.Connect(station.GetOutputPort("ur5e.velocity_estimated"), monitor.GetInputPort("velocity_estimated"))
+        for name in tracked:
+            if monitor.HasInputPort(f"{name}_pose"):
+                b.ConnectInput(f"{name}_pose", monitor.GetInputPort(f"{name}_pose"))
     logs = {}
     sources = [("q", station.GetOutputPort("ur5e.position_measured")),
                ("v", station.GetOutputPort("ur5e.velocity_estimated")), ("q_cmd", mg.GetOutputPort("position")),
@@ -72,7 +89,7 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
         b.Connect(port, logs[name].get_input_port())
     diagram = b.Build()
     return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
-                         logs=logs)
+                         logs=logs, monitor=monitor)
 
 
 @dataclass

@@ -41,6 +41,12 @@ class HardwareRun:
     max_tracking_error_rad: float
     timing: dict = field(default_factory=dict)  # how the loop waited: spin_s, cpu, realtime_priority (applied?)
     interrupt: BaseException | None = None  # the KeyboardInterrupt (Ctrl-C, a signal) that ended the run, if any
+    # with a ServoSender (buffered): each Diagram step's cost (s), the longest gap between two sends (s),
+    # the sends made from an empty buffer; ticks/cost/jitter are then the sender's
+    diagram_step_s: np.ndarray | None = None
+    max_send_gap_s: float | None = None
+    starved_ticks: int = 0
+    monitor: dict = field(default_factory=dict)  # the live run's check against the verified run, if any
 
     def summary(self) -> dict:
         c, j = self.tick_cost_s, self.tick_jitter_s
@@ -51,7 +57,17 @@ class HardwareRun:
                                  "max": 1e6 * float(c.max()) if len(c) else 0.0},
                 "tick_jitter_us": {"p50": 1e6 * pct(j, 50), "p99": 1e6 * pct(j, 99),
                                    "max": 1e6 * float(j.max()) if len(j) else 0.0},
-                "max_tracking_error_rad": self.max_tracking_error_rad, "timing": self.timing}
+                "max_tracking_error_rad": self.max_tracking_error_rad, "timing": self.timing,
+                **self._buffered_summary()}
+
+    def _buffered_summary(self) -> dict:
+        if self.diagram_step_s is None:
+            return {"monitor": self.monitor} if self.monitor else {}
+        d = self.diagram_step_s
+        pct = (lambda p: 1e6 * float(np.percentile(d, p)) if len(d) else 0.0)
+        return {"diagram_step_us": {"p50": pct(50), "p99": pct(99), "max": 1e6 * float(d.max()) if len(d) else 0.0},
+                "diagram_steps": int(len(d)), "max_send_gap_ms": 1e3 * (self.max_send_gap_s or 0.0),
+                "starved_ticks": self.starved_ticks, "monitor": self.monitor}
 
 
 def wait_until(slot: float, spin_s: float) -> None:
@@ -98,6 +114,9 @@ def run_hardware(simulator, session, *, until: float, period: float = 0.002, spi
         raise InputError(f"run_hardware: realtime_priority = {realtime_priority} with spin_s = {spin_s} s "
                          "(busy-waiting the whole period): Linux would stop the loop for 50 ms every second "
                          "(kernel.sched_rt_runtime_us); sleep between ticks (a smaller spin_s) or drop the priority")
+    if session.config.control_period is not None:
+        return _run_buffered(simulator, session, until=until, spin_s=spin_s, realtime_priority=realtime_priority,
+                             cpu=cpu, on_tick=on_tick)
     with dedicated_core(cpu), realtime_thread(realtime_priority) as prioritised:
         run = _run(simulator, session, until=until, period=period, spin_s=spin_s, on_tick=on_tick)
     run.timing = {"period_s": period, "spin_s": spin_s, "cpu": cpu, "realtime_priority": realtime_priority,
@@ -135,6 +154,59 @@ def _run(simulator, session, *, until, period, spin_s, on_tick) -> HardwareRun:
                        clamped=session.clamped_count, missed_ticks=int(np.sum(jitter > period)),
                        tick_cost_s=cost, tick_jitter_s=jitter, max_tracking_error_rad=session.max_tracking_error,
                        interrupt=interrupt)
+
+
+def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, on_tick) -> HardwareRun:
+    """The Diagram at ``config.control_period``, a :class:`ServoSender` thread at ``config.period``.
+
+    The Diagram computes its target for time t only once the sender's
+    playback is within ``buffer_delay_s`` of t (it never runs further
+    ahead); between steps this thread sleeps. The sender, not this loop,
+    is real-time: its thread gets the core (``cpu``) and the priority.
+    """
+    from lfdia_drake.hardware.servo_sender import ServoSender
+
+    c = session.config
+    sender = ServoSender(session, delay=c.buffer_delay_s, starve_s=c.starve_s,
+                         max_tracking_error_rad=c.max_tracking_error_rad, spin_s=spin_s,
+                         realtime_priority=realtime_priority, cpu=cpu)
+    cp, t0 = c.control_period, simulator.get_context().get_time()
+    n = int(round(until / cp))
+    steps = np.zeros(n)
+    g0 = session.gripper.state()[0] if session.gripper is not None else 0.0
+    sender.start(t0, session.link.receive.getActualQ(), g0)
+    session.sender = sender
+    start, k, interrupt = time.perf_counter(), 0, None
+    try:
+        while k < n and session.stop_reason is None:
+            while not sender.may_step_to(t0 + k * cp) and session.stop_reason is None:
+                time.sleep(0.0005)
+            begin = time.perf_counter()
+            simulator.AdvanceTo(t0 + (k + 1) * cp)
+            steps[k] = time.perf_counter() - begin
+            k += 1
+            if on_tick is not None:
+                on_tick(k)
+        # the last targets still in the buffer are played before the run ends
+        while session.stop_reason is None and sender.playback_time() < sender.buffered_until() and sender.alive():
+            time.sleep(0.002)
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM/SIGHUP: stop the arm first
+        interrupt = exc
+        session.stop(StopReason.INTERRUPTED, detail=interrupt_detail(exc))
+    finally:
+        sender.join(5.0)
+        session.sender = None
+    if session.stop_reason is None:
+        session.stop(StopReason.FINISHED)
+    st = sender.stats
+    return HardwareRun(stop_reason=session.stop_reason.value, detail=session.stop_detail,
+                       duration_s=time.perf_counter() - start, ticks=st.ticks, sent=st.sent, clamped=st.clamped,
+                       missed_ticks=st.missed, tick_cost_s=np.array(st.cost), tick_jitter_s=np.array(st.jitter),
+                       max_tracking_error_rad=st.max_tracking_error_rad, interrupt=interrupt,
+                       diagram_step_s=steps[:k], max_send_gap_s=st.max_gap_s, starved_ticks=st.starved,
+                       timing={"period_s": c.period, "control_period_s": cp, "buffer_delay_s": c.buffer_delay_s,
+                               "spin_s": spin_s, "cpu": cpu, "realtime_priority": realtime_priority,
+                               "realtime_applied": sender.realtime_applied, "sender": "thread"})
 
 
 def interrupt_detail(exc: BaseException) -> str:

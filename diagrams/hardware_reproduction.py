@@ -94,3 +94,87 @@ def _collect(logs, root, kin, frame) -> StationRun:
                       commanded_positions=poses[:n, :3], commanded_quaternions=poses[:n, 3:],
                       ik_ok=bool(status.size == 0 or status.min() > 0.5),
                       gripper_opening=logs["gripper"].FindLog(root).data()[0][:n])
+
+
+#: control period of the live closed loop on the arm (s): the simulated run's, so the same Diagram steps alike
+LIVE_CONTROL_PERIOD_S = 0.01
+
+
+def run_closed_loop_on_rtde(plan, scenario, verified_run, *, robot_ip: str, verification, confirmed: bool,
+                            kinematics=None, rtde_config=None, tube_m: float | None = None, margin_m: float = 0.0,
+                            tracked=None, verified_poses=None, collision=None, settle_s: float = 0.5,
+                            log_period: float = 0.01, station=None, on_tick=None) -> tuple[StationRun, HardwareRun]:
+    """The closed loop of the verified simulated run (``verified_run``, a ClosedLoopRun of ``plan``), live on the arm.
+
+    The same :func:`~lfdia_drake.diagrams.closed_loop.build_closed_loop`
+    Diagram (sequencer, CDMP, coupling, motion generator) with the hardware
+    station in place of the simulated one, at :data:`LIVE_CONTROL_PERIOD_S`,
+    fed with ``ur5e.position_measured``; a
+    :class:`~lfdia_drake.diagrams.hardware_monitor.VerifiedPathMonitor`
+    stops the arm when the tool leaves the verified path's tube (``tube_m``,
+    default 20 mm) while no tracked object moved, or when after a move the
+    predicted clearance falls below ``margin_m``. ``tracked``: optional
+    callable ``t -> {name: (p, q)}`` (names in
+    :data:`~lfdia_drake.diagrams.closed_loop.TRACKABLE`) applied every
+    control step; ``verified_poses`` where the verified run had them
+    (default ``tracked(0)``). ``rtde_config``'s ``control_period`` is set to
+    the live period when it is None (a :class:`ServoSender` sends at 500 Hz).
+    Moves only after ``verification`` passed and ``confirmed``.
+    """
+    import dataclasses
+
+    from lfdia_drake.diagrams.closed_loop import build_closed_loop
+    from lfdia_drake.diagrams.hardware_monitor import TUBE_M, VerifiedPathMonitor, verified_tool_path
+    from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
+    from lfdia_drake.diagrams.skill_controller import feed_tracked
+    from lfdia_drake.systems.skill_sequencer import HALTED
+
+    config = rtde_config or RtdeStationConfig()
+    if config.control_period is None:
+        config = dataclasses.replace(config, control_period=LIVE_CONTROL_PERIOD_S)
+    kin = kinematics or CollisionModel(scenario).kinematics
+    q0 = np.asarray(verified_run.q[0], float)
+    if station is None:
+        station = MakeStation(scenario, hardware=True, robot_ip=robot_ip, rtde_config=config)
+    session = station_session(station)
+    names = tuple(sorted(tracked(0.0))) if tracked is not None else ()
+    try:
+        monitor = VerifiedPathMonitor(kin, verified_tool_path(kin, verified_run.q), session,
+                                      period=config.control_period, tube_m=TUBE_M if tube_m is None else tube_m,
+                                      tracked=names, verified_poses=verified_poses or (tracked(0.0) if tracked else {}),
+                                      collision=collision, margin_m=margin_m)
+        diagram, parts = build_closed_loop(plan, scenario, kin, q_initial=q0, period=config.control_period,
+                                           log_period=log_period, tracked=names, station=station, monitor=monitor)
+        simulator = Simulator(diagram)
+        root = simulator.get_mutable_context()
+        mg = parts["motion_generator"]
+        mg.set_initial_position(mg.GetMyMutableContextFromRoot(root), q0)  # no plant here: the arm is measured
+        feed_tracked(diagram, root, tracked, 0.0)
+        try:
+            session.move_to_start(q0, verification=verification, confirmed=confirmed)
+        except KeyboardInterrupt as exc:
+            session.stop(StopReason.INTERRUPTED, detail=f"{interrupt_detail(exc)} during the moveJ to the start")
+            raise
+        simulator.Initialize()
+        seq = parts["sequencer"]
+        seq_ctx, mg_ctx = seq.GetMyContextFromRoot(root), mg.GetMyContextFromRoot(root)
+
+        def step(k):
+            t = root.get_time()
+            feed_tracked(diagram, root, tracked, t)
+            if seq.status(seq_ctx) == HALTED and session.stop_reason is None:
+                reason = mg.stop_reason(mg_ctx)
+                session.stop(StopReason.TRACKING_ERROR if reason == "arm does not follow the command"
+                             else StopReason.CONTROL_HALTED, detail=f"at t = {t:.2f} s: motion generator: {reason}")
+            if on_tick is not None:
+                on_tick(k)
+
+        hw = run_hardware(simulator, session, until=float(verified_run.t[-1]) + settle_s, period=config.period,
+                          spin_s=config.spin_s, realtime_priority=config.realtime_priority, cpu=config.loop_cpu,
+                          on_tick=step)
+        hw.monitor = monitor.report()
+    finally:
+        session.close()
+    logs = parts["logs"]
+    return _collect({"q": logs["q"], "pose": logs["pose"], "status": logs["status"], "gripper": logs["gripper"]},
+                    root, kin, "tcp"), hw

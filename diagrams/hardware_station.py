@@ -62,6 +62,14 @@ class RtdeStationConfig:
     spin_s: float | None = None  # busy-wait before each tick (run_hardware); None: its default, 300 us
     realtime_priority: int | None = None  # SCHED_FIFO priority of the loop thread (run_hardware); None: not
     loop_cpu: int | None = None  # a core of the loop's own, busy-waiting unless spin_s is set (run_hardware)
+    # None: the Diagram itself ticks at ``period`` and sends (the 500 Hz driver). A control period (s, e.g.
+    # 0.01): the Diagram runs at that rate and a ServoSender thread sends at ``period`` from a buffer that
+    # trails the Diagram by ``buffer_delay_s`` (its stall budget); it stops the arm after ``starve_s`` without
+    # targets and when a measured joint is more than ``max_tracking_error_rad`` from the one sent
+    control_period: float | None = None
+    buffer_delay_s: float = 0.04
+    starve_s: float = 0.1
+    max_tracking_error_rad: float | None = 0.3
 
     def __post_init__(self):
         for name in ("period", "deadline_s", "stale_s", "controller_watchdog_hz", "connect_timeout_s",
@@ -72,6 +80,17 @@ class RtdeStationConfig:
                 raise InputError(f"RtdeStationConfig.{name} = {getattr(self, name)} must be in [{lo:g}, {hi:g}]")
         if self.loop_cpu is not None and not (isinstance(self.loop_cpu, int) and self.loop_cpu >= 0):
             raise InputError(f"RtdeStationConfig.loop_cpu = {self.loop_cpu!r} must be a core number >= 0 or None")
+        if self.control_period is not None:
+            check_positive(self.control_period, name="RtdeStationConfig.control_period")
+            ratio = self.control_period / self.period
+            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+                raise InputError(f"RtdeStationConfig.control_period = {self.control_period} s must be a whole "
+                                 f"multiple of the period {self.period} s")
+            for name in ("buffer_delay_s", "starve_s"):
+                check_positive(getattr(self, name), name=f"RtdeStationConfig.{name}")
+            if self.buffer_delay_s < self.control_period:
+                raise InputError(f"RtdeStationConfig.buffer_delay_s = {self.buffer_delay_s} s must be at least "
+                                 f"the control period {self.control_period} s")
         if not self.deadline_s > self.period:
             raise InputError(f"RtdeStationConfig.deadline_s = {self.deadline_s} must exceed the period "
                              f"{self.period} s")
@@ -95,6 +114,9 @@ class RtdeSession:
         self.watchdog = DeadlineWatchdog(deadline_s=config.deadline_s, stale_s=config.stale_s)
         self.sent_count, self.clamped_count = 0, 0
         self.max_tracking_error = 0.0
+        self.sender = None  # the ServoSender while one streams (control_period set)
+        # held around "still armed? then servoJ" by the sender and by stop(): no command after the servoStop
+        self.command_lock = threading.RLock()
 
     def move_to_start(self, q_start, *, verification, confirmed: bool) -> None:
         """moveJ to ``q_start`` (6,) rad after the checks, then arm streaming."""
@@ -155,11 +177,12 @@ class RtdeSession:
         not, the controller's own RTDE watchdog (armed in
         :meth:`move_to_start`) stops the program once no command refreshes it.
         """
-        if self.stop_reason is not None:
-            return
-        self.stop_reason, self.stop_detail = reason, detail
-        control, was_armed = self.link.control, self.armed
-        self.armed = False
+        with self.command_lock:
+            if self.stop_reason is not None:
+                return
+            self.stop_reason, self.stop_detail = reason, detail
+            control, was_armed = self.link.control, self.armed
+            self.armed = False
         if was_armed and control is not None and reason is not StopReason.CONNECTION_LOST:
             worker = threading.Thread(target=_quiet_call, args=(control.servoStop, self.config.stop_deceleration),
                                       daemon=True)
@@ -203,7 +226,8 @@ class UrRtdeDriver(LeafSystem):
             self.DeclareVectorOutputPort(name, n, self._make_output(lo, n),
                                          prerequisites_of_calc={self.xd_ticket()})
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
-        self.DeclarePeriodicDiscreteUpdateEvent(session.config.period, 0.0, self._update)
+        c = session.config
+        self.DeclarePeriodicDiscreteUpdateEvent(c.control_period or c.period, 0.0, self._update)
 
     def _make_output(self, lo: int, n: int):
         def calc(context, output: BasicVector):
@@ -240,6 +264,9 @@ class UrRtdeDriver(LeafSystem):
         return EventStatus.Succeeded()
 
     def _tick(self, context, s: RtdeSession, x) -> None:
+        if s.sender is not None:
+            self._buffered_tick(context, s, x)
+            return
         connected = s.link.connected()
         if connected:
             self._read(x)  # one read of the state per tick: the status below is that of the joints read
@@ -256,6 +283,16 @@ class UrRtdeDriver(LeafSystem):
             x[12:18], x[18:24] = x[0:6], 0.0
         if s.gripper is not None and connected:
             x[24:26] = s.gripper.state()
+
+    def _buffered_tick(self, context, s: RtdeSession, x) -> None:
+        """With a ServoSender streaming: the state it read last, and this step's target into its buffer."""
+        snap = s.sender.snapshot()
+        if snap is not None:
+            q, qd, tcp, force, status, q_sent, v_sent, g = snap
+            x[0:6], x[6:12], x[12:18], x[18:24] = q, qd, q_sent, v_sent
+            x[24:26], x[26:32], x[32:38], x[38:41] = g, tcp, force, status
+        if s.armed:
+            s.sender.push(context.get_time(), self._q_in.Eval(context), float(self._g_in.Eval(context)[0]))
 
     def _send(self, context, s: RtdeSession, x) -> None:
         """Clamp the command and stream it (servoJ), then the gripper."""

@@ -127,6 +127,10 @@ class StopReason(str, Enum):
     CONTROLLER_STALLED = "controller state stale (watchdog)"
     LOOP_OVERRUN = "loop missed its deadline (watchdog)"
     INTERRUPTED = "interrupted"
+    TRACKING_ERROR = "arm does not follow the command (tracking error)"
+    TUBE_EXIT = "tool left the verified path's tube"
+    CLEARANCE = "predicted clearance below the margin after a tracked object moved"
+    CONTROL_HALTED = "the control Diagram halted (motion generator stop)"
 
 
 # bit numbers of RTDE safety_status_bits and robot_status_bits (RTDE guide)

@@ -1,0 +1,155 @@
+"""The live run on the arm, checked against the verified simulated run (issue 18, item 1).
+
+The simulated closed loop, verified, is the gate before the arm moves. On
+the arm the same Diagram runs again, and :class:`VerifiedPathMonitor`
+checks it every control step:
+
+- while no tracked object has moved from where the verified run saw it,
+  the measured tool (FK of ``ur5e.position_measured``, tool frame "tcp")
+  must stay within ``tube_m`` (default 20 mm) of the verified run's tool
+  path (the polyline of FK of its measured joints); leaving the tube stops
+  the arm (:attr:`StopReason.TUBE_EXIT`);
+- once a tracked object has moved (more than ``moved_m`` / ``moved_rad``),
+  the path may leave the tube (goals follow the objects, fields follow the
+  obstacles): instead the exact whole-arm clearance
+  (:meth:`CollisionModel.clearance`, SceneGraph signed distances, with the
+  tracked obstacles moved in the model) is computed for the arm's
+  predicted configurations over the next ``horizon_s`` (the measured
+  joints extrapolated with the measured joint velocities, clipped to the
+  joint limits), every ``clearance_every`` steps; below ``margin_m`` the
+  arm is stopped (:attr:`StopReason.CLEARANCE`).
+
+A stop goes through :meth:`RtdeSession.stop` (servoStop, latched, the
+reason reported as the run's stop reason); what the monitor saw is
+:meth:`VerifiedPathMonitor.report` (``hardware.monitor`` in report.json).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+from lfdia_drake.common import rotations as rot
+from lfdia_drake.hardware.safety import JointLimits, StopReason
+
+#: default tube radius around the verified tool path, m
+TUBE_M = 0.02
+
+
+def polyline_distance(p, path) -> float:
+    """Distance (m) from point ``p`` (3,) to the polyline through ``path`` (n, 3) m (n >= 1)."""
+    path = np.asarray(path, float)
+    if len(path) == 1:
+        return float(np.linalg.norm(p - path[0]))
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    s = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    return float(np.sqrt(np.min(np.sum((a + s[:, None] * ab - p) ** 2, axis=1))))
+
+
+def verified_tool_path(kinematics, q, *, frame: str = "tcp", min_step_m: float = 0.001) -> np.ndarray:
+    """The verified run's tool path: FK of its joints ``q`` (n, 6) rad, points closer than ``min_step_m`` dropped."""
+    pts = [kinematics.fk(qi, frame).translation() for qi in np.asarray(q, float)]
+    keep = [pts[0]]
+    for p in pts[1:]:
+        if np.linalg.norm(p - keep[-1]) >= min_step_m:
+            keep.append(p)
+    if np.linalg.norm(pts[-1] - keep[-1]) > 0:
+        keep.append(pts[-1])
+    return np.array(keep)
+
+
+class VerifiedPathMonitor(LeafSystem):
+    """Inputs ``position_measured`` and ``velocity_estimated`` (6 each; rad, rad/s) and one
+    ``<name>_pose`` (7: p m, q wxyz) per tracked object; no outputs, it stops the session.
+
+    ``verified_path`` (n, 3) m: the verified tool path; ``verified_poses``
+    ``{name: (p, q)}`` where the verified run had the tracked objects;
+    ``collision``: a :class:`~lfdia_drake.robot.collision.CollisionModel`
+    (its dynamic objects are moved to the tracked poses of the same name)
+    or None (no clearance check).
+    """
+
+    def __init__(self, kinematics, verified_path, session, *, period: float, tube_m: float = TUBE_M,
+                 tracked=(), verified_poses=None, collision=None, margin_m: float = 0.0, horizon_s: float = 1.0,
+                 horizon_samples: int = 6, clearance_every: int = 5, moved_m: float = 0.005,
+                 moved_rad: float = 0.035, limits: JointLimits | None = None):
+        super().__init__()
+        self._kin, self._path, self.session = kinematics, np.asarray(verified_path, float), session
+        self.tube_m, self.margin_m = float(tube_m), float(margin_m)
+        self._collision, self._every = collision, max(1, int(clearance_every))
+        self._horizon = np.linspace(0.0, horizon_s, max(2, int(horizon_samples)))
+        self._moved_m, self._moved_rad = moved_m, moved_rad
+        self._verified = {k: (np.asarray(p, float), np.asarray(q, float)) for k, (p, q) in
+                          (verified_poses or {}).items()}
+        lo, hi, _, _ = (limits or JointLimits()).arrays()
+        self._lo, self._hi = lo, hi
+        self._q = self.DeclareVectorInputPort("position_measured", 6)
+        self._v = self.DeclareVectorInputPort("velocity_estimated", 6)
+        self._tracked = {name: self.DeclareVectorInputPort(f"{name}_pose", 7) for name in tracked}
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._check)
+        self.steps, self.max_tube_m, self.min_clearance_m = 0, 0.0, np.inf
+        self.moved: list[str] = []
+        self.clearance_checks = 0
+
+    def _moved_objects(self, context) -> list:
+        out = []
+        for name, port in self._tracked.items():
+            if not port.HasValue(context) or name not in self._verified:
+                continue
+            x = port.Eval(context)
+            p0, q0 = self._verified[name]
+            if np.linalg.norm(x[:3] - p0) > self._moved_m or rot.angle_between(x[3:], q0) > self._moved_rad:
+                out.append(name)
+        return out
+
+    def _check(self, context):
+        s = self.session
+        if not s.armed or s.stop_reason is not None:
+            return EventStatus.DidNothing()
+        self.steps += 1
+        q = self._q.Eval(context)
+        moved = self._moved_objects(context)
+        for name in moved:
+            if name not in self.moved:
+                self.moved.append(name)
+        t = context.get_time()
+        if not self.moved:
+            d = polyline_distance(self._kin.fk(q, "tcp").translation(), self._path)
+            self.max_tube_m = max(self.max_tube_m, d)
+            if d > self.tube_m:
+                s.stop(StopReason.TUBE_EXIT, detail=f"at t = {t:.2f} s the tool was {d * 1e3:.1f} mm from the "
+                                                    f"verified path (tube {self.tube_m * 1e3:g} mm), no tracked "
+                                                    "object moved")
+            return EventStatus.Succeeded()
+        if self._collision is not None and self.steps % self._every == 0:
+            self._clearance(context, q, t)
+        return EventStatus.Succeeded()
+
+    def _clearance(self, context, q, t) -> None:
+        model = self._collision
+        present = set(model.dynamic_objects)
+        for name in self.moved:
+            if name in present:
+                x = self._tracked[name].Eval(context)
+                model.move_dynamic_object(name, x[:3], x[3:])
+        v = self._v.Eval(context)
+        worst = min(model.clearance(np.clip(q + v * h, self._lo, self._hi)) for h in self._horizon)
+        self.clearance_checks += 1
+        self.min_clearance_m = min(self.min_clearance_m, worst)
+        if worst < self.margin_m:
+            self.session.stop(StopReason.CLEARANCE,
+                              detail=f"at t = {t:.2f} s after {', '.join(self.moved)} moved: predicted arm clearance "
+                                     f"{worst * 1e3:.1f} mm over the next {self._horizon[-1]:g} s (margin "
+                                     f"{self.margin_m * 1e3:g} mm)")
+
+    def report(self) -> dict:
+        """What the monitor saw: tube radius and largest distance from the verified path (m) while nothing
+        moved, the tracked objects that moved (the run deviated from the verified plan because of them),
+        clearance checks and the smallest predicted clearance (m, None without a check)."""
+        return {"tube_m": self.tube_m, "max_distance_from_verified_path_m": self.max_tube_m,
+                "steps": self.steps, "moved": list(self.moved), "deviated_from_verified_plan": bool(self.moved),
+                "clearance_checks": self.clearance_checks, "margin_m": self.margin_m,
+                "min_predicted_clearance_m": None if not np.isfinite(self.min_clearance_m)
+                else float(self.min_clearance_m)}
