@@ -30,6 +30,8 @@ import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.values import check_positive
 from lfdia_drake.hardware.safety import JointLimits, StopReason
 
 #: default tube radius around the verified tool path, m
@@ -76,6 +78,9 @@ class VerifiedPathMonitor(LeafSystem):
                  horizon_samples: int = 6, clearance_every: int = 5, moved_m: float = 0.005,
                  moved_rad: float = 0.035, limits: JointLimits | None = None):
         super().__init__()
+        check_positive(tube_m, name="tube_m (--arm-tube-m)")
+        if not (np.isfinite(margin_m) and margin_m >= 0.0):
+            raise InputError(f"margin_m (--arm-clearance-margin-m) = {margin_m} must be a finite number >= 0 m")
         self._kin, self._path, self.session = kinematics, np.asarray(verified_path, float), session
         self.tube_m, self.margin_m = float(tube_m), float(margin_m)
         self._collision, self._every = collision, max(1, int(clearance_every))

@@ -221,10 +221,15 @@ def run_reproduction(task, scenario, out_dir, *, mode: str = "industrial", taus=
 
 
 def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confirmed: bool,
-                rtde_config=None, acceptance=None, controller: dict | None = None) -> tuple:
-    """Play the closed-loop reproduction ``result`` on the UR arm at ``robot_ip``; judge what the arm did.
+                rtde_config=None, acceptance=None, controller: dict | None = None, tube_m: float | None = None,
+                margin_m: float = 0.0, tracked=None) -> tuple:
+    """Run the closed-loop reproduction ``result`` live on the UR arm at ``robot_ip``; judge what the arm did.
 
-    :func:`~lfdia_drake.diagrams.hardware_reproduction.run_on_rtde` moves
+    :func:`~lfdia_drake.diagrams.hardware_reproduction.run_closed_loop_on_rtde`
+    runs the verified run's Diagram (sequencer, CDMP, coupling, motion
+    generator) on the arm, checked against the verified run (the tool
+    within ``tube_m`` of its path while no tracked object moved; after a
+    move the predicted clearance above ``margin_m``); it moves
     only when ``result``'s verification accepted the run and ``confirmed``.
     Its figures (stop reason, ticks, tick cost and jitter, measured tool
     tracking error in m and rad) and the arm run's own verification
@@ -240,13 +245,17 @@ def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confi
     """
     from lfdia_drake.common.errors import HardwareError
     from lfdia_drake.diagrams.hardware_loop import interrupt_detail
-    from lfdia_drake.diagrams.hardware_reproduction import run_on_rtde
+    from lfdia_drake.diagrams.hardware_reproduction import run_closed_loop_on_rtde
+    from lfdia_drake.robot.collision import CollisionModel
 
-    v, r = result.report["verification"], result.rollout
+    v = result.report["verification"]
+    model = CollisionModel(scenario)
     try:
-        station_run, hw = run_on_rtde(r.t, r.positions, r.quaternions, scenario, robot_ip=robot_ip,
-                                      verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")},
-                                      confirmed=confirmed, gripper=r.gripper, rtde_config=rtde_config)
+        station_run, hw = run_closed_loop_on_rtde(
+            result.plan, scenario, result.run, robot_ip=robot_ip,
+            verification={"passed": bool(v["accepted"]), "reasons": v.get("refused_because")}, confirmed=confirmed,
+            kinematics=model.kinematics, collision=model, rtde_config=rtde_config, tube_m=tube_m,
+            margin_m=margin_m, tracked=tracked)
     except (HardwareError, KeyboardInterrupt) as exc:
         reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else "not started"
         detail = interrupt_detail(exc) + " before streaming" if isinstance(exc, KeyboardInterrupt) else str(exc)

@@ -75,6 +75,15 @@ def register(subparsers) -> None:
     p.add_argument("--arm-max-missed-ticks", type=float, default=0.02, metavar="FRACTION",
                    help="--backend rtde: the arm run is refused when more than this fraction of the 2 ms ticks "
                         "started late (default 0.02)")
+    p.add_argument("--arm-tube-m", type=float, default=0.02, metavar="M",
+                   help="--backend rtde: stop the arm (servoStop) when the measured tool leaves the verified "
+                        "simulated run's tool path by more than this while no tracked object moved (default 0.02 m)")
+    p.add_argument("--arm-clearance-margin-m", type=float, default=0.0, metavar="M",
+                   help="--backend rtde: after a tracked object moved, stop the arm when the exact arm clearance "
+                        "predicted for the next second falls below this (default 0 m: contact)")
+    p.add_argument("--arm-buffer-s", type=float, default=0.04, metavar="S",
+                   help="--backend rtde: how far the 100 Hz control Diagram runs ahead of the 500 Hz servoJ "
+                        "sender (its stall budget, default 0.04 s)")
     p.set_defaults(func=cmd_reproduce)
 
 
@@ -190,14 +199,16 @@ def _run_on_arm(args, scenario, result, controller) -> dict:
                             f"(the simulated run is in {args.out}/)")
     config = RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
                                controller_watchdog_hz=args.controller_watchdog_hz,
-                               realtime_priority=args.realtime_priority, loop_cpu=args.loop_cpu)
+                               realtime_priority=args.realtime_priority, loop_cpu=args.loop_cpu,
+                               control_period=0.01, buffer_delay_s=args.arm_buffer_s)
     acceptance = ArmAcceptance(max_tool_position_error_m=args.arm_max_tool_error_m,
                                max_tool_orientation_error_rad=args.arm_max_tool_error_rad,
                                max_joint_error_rad=args.arm_max_joint_error_rad,
                                max_missed_tick_fraction=args.arm_max_missed_ticks)
     try:
         return play_on_arm(result, scenario, args.out, robot_ip=args.robot_ip, confirmed=True,
-                           rtde_config=config, acceptance=acceptance, controller=controller)[0]
+                           rtde_config=config, acceptance=acceptance, controller=controller, tube_m=args.arm_tube_m,
+                           margin_m=args.arm_clearance_margin_m)[0]
     except KeyboardInterrupt as exc:  # the arm is stopped and the report written: say so in the exit line
         exc.args = (f"the arm at {args.robot_ip} was stopped (servoStop); {args.out}/report.json has the run",)
         raise
@@ -226,6 +237,13 @@ def cmd_reproduce(args) -> int:
     for name in ("arm_max_tool_error_rad", "arm_max_joint_error_rad"):
         if not 0.0 < getattr(args, name) <= 3.2:
             raise InputError(f"--{name.replace('_', '-')} {getattr(args, name)} must be in (0, 3.2] rad")
+    if not 0.0 < args.arm_tube_m <= 1.0:
+        raise InputError(f"--arm-tube-m {args.arm_tube_m} must be in (0, 1] m")
+    if not 0.0 <= args.arm_clearance_margin_m <= 0.5:
+        raise InputError(f"--arm-clearance-margin-m {args.arm_clearance_margin_m} must be in [0, 0.5] m")
+    if not 0.01 <= args.arm_buffer_s <= 0.5:
+        raise InputError(f"--arm-buffer-s {args.arm_buffer_s} must be in [0.01, 0.5] s (at least one 10 ms "
+                         "control period)")
     if not 0.0 < args.arm_max_missed_ticks <= 1.0:
         raise InputError(f"--arm-max-missed-ticks {args.arm_max_missed_ticks} must be in (0, 1]")
     for name in ("loop_deadline_s", "stale_s"):

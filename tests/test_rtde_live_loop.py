@@ -1,0 +1,321 @@
+"""The learned task's closed loop live on the arm (issue 18): the same Diagram as the verified simulated run,
+with the hardware station, a 100 Hz Diagram feeding the 500 Hz ServoSender, checked against the verified run.
+
+Against ``lfdia ur-sim`` (the real ur_rtde client) simulating the dice: the example task ends with the dice in
+the jig as the stand-in's plant says; a verified path that ends early is left by the arm (tube exit, a latched
+servoStop); an arm that lags the command beyond the sender's limit is stopped (tracking error). Without a
+controller: the sender's interpolation, clamp and starvation stop (a fake link), the monitor's tube and
+clearance checks (a fake session), the polyline distance against closed forms.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from lfdia_drake.diagrams.hardware_monitor import VerifiedPathMonitor, polyline_distance, verified_tool_path
+from lfdia_drake.hardware.safety import JointLimits, StopReason
+from lfdia_drake.hardware.servo_sender import ServoSender
+
+
+# -- without a controller ---------------------------------------------------------------------------------------
+
+
+def test_polyline_distance_matches_closed_forms():
+    path = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
+    assert polyline_distance(np.array([0.5, 0.3, 0.4]), path) == pytest.approx(0.5)  # off the first segment
+    assert polyline_distance(np.array([2.0, 0.5, 0.0]), path) == pytest.approx(1.0)  # beside the second
+    assert polyline_distance(np.array([-3.0, 4.0, 0.0]), path) == pytest.approx(5.0)  # beyond the first end
+    assert polyline_distance(np.array([1.0, 0.2, 0.0]), path) == pytest.approx(0.0, abs=1e-12)
+    assert polyline_distance(np.array([0.0, 0.0, 2.0]), path[:1]) == pytest.approx(2.0)
+
+
+class _FakeSession:
+    def __init__(self):
+        self.armed, self.stop_reason, self.stop_detail = True, None, ""
+        self.command_lock = threading.RLock()
+
+    def stop(self, reason, detail=""):
+        if self.stop_reason is None:
+            self.stop_reason, self.stop_detail, self.armed = reason, detail, False
+
+
+class _Kin:
+    """FK of a 'robot' whose tool sits at the first three joint values (m)."""
+
+    def fk(self, q, frame):
+        from pydrake.math import RigidTransform
+
+        return RigidTransform(np.asarray(q[:3], float))
+
+
+class _Clearance:
+    """A wall at x = 1 m: clearance 1 - x of the 'tool' at q[:3], obstacle poses recorded."""
+
+    def __init__(self):
+        self.dynamic_objects, self.moved = ["box"], []
+
+    def move_dynamic_object(self, name, p, q):
+        self.moved.append((name, np.array(p)))
+
+    def clearance(self, q):
+        return 1.0 - q[0]
+
+
+def _monitor_run(q, v, box_p, *, tube_m=0.02, margin_m=0.05):
+    session = _FakeSession()
+    path = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    model = _Clearance()
+    mon = VerifiedPathMonitor(_Kin(), path, session, period=0.01, tube_m=tube_m, tracked=("box",),
+                              verified_poses={"box": ([1.2, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])}, collision=model,
+                              margin_m=margin_m, clearance_every=1)
+    b = DiagramBuilder()
+    m = b.AddSystem(mon)
+    for port, value in (("position_measured", q), ("velocity_estimated", v), ("box_pose", [*box_p, 1, 0, 0, 0])):
+        src = b.AddSystem(ConstantVectorSource(np.asarray(value, float)))
+        b.Connect(src.get_output_port(), m.GetInputPort(port))
+    sim = Simulator(b.Build())
+    sim.AdvanceTo(0.05)
+    return session, mon, model
+
+
+def test_monitor_stops_on_a_tube_exit_only_while_nothing_moved():
+    still = [1.2, 0.0, 0.0]
+    session, mon, _ = _monitor_run([0.25, 0.015, 0.0, 0, 0, 0], np.zeros(6), still)
+    assert session.stop_reason is None and mon.max_tube_m == pytest.approx(0.015)
+    session, mon, _ = _monitor_run([0.25, 0.025, 0.0, 0, 0, 0], np.zeros(6), still)
+    assert session.stop_reason is StopReason.TUBE_EXIT and "25.0 mm" in session.stop_detail
+    # the box moved: the tube no longer applies, the predicted clearance decides (1 - 0.25 m now, the
+    # velocity 0.5 m/s carries the tool to x = 0.75 m in 1 s: 0.25 m left, above the 0.05 m margin)
+    session, mon, model = _monitor_run([0.25, 0.025, 0.0, 0, 0, 0], [0.5, 0, 0, 0, 0, 0], [1.0, 0.0, 0.0])
+    assert session.stop_reason is None and mon.moved == ["box"] and mon.clearance_checks > 0
+    assert mon.min_clearance_m == pytest.approx(0.25) and model.moved[0][0] == "box"
+    assert mon.report()["deviated_from_verified_plan"]
+
+
+def test_monitor_stops_when_the_predicted_clearance_falls_below_the_margin():
+    # tool at x = 0.25 m moving at 0.75 m/s: in 1 s at x = 1.0 m, the wall: 0 m < 0.05 m margin
+    session, mon, _ = _monitor_run([0.25, 0.0, 0.0, 0, 0, 0], [0.75, 0, 0, 0, 0, 0], [1.0, 0.0, 0.0])
+    assert session.stop_reason is StopReason.CLEARANCE and "box moved" in session.stop_detail
+    assert mon.min_clearance_m == pytest.approx(0.0, abs=1e-9)
+
+
+class _FakeReceive:
+    def __init__(self, q):
+        self.q, self.t0 = list(q), time.perf_counter()
+
+    def getActualQ(self):
+        return list(self.q)
+
+    def getActualQd(self):
+        return [0.0] * 6
+
+    def getActualTCPPose(self):
+        return [0.0] * 6
+
+    def getActualTCPForce(self):
+        return [0.0] * 6
+
+    def getRuntimeState(self):
+        return 2
+
+    def getRobotMode(self):
+        return 7
+
+    def getSafetyStatusBits(self):
+        return 1
+
+    def getTimestamp(self):
+        return round((time.perf_counter() - self.t0) / 0.002) * 0.002
+
+
+class _FakeControl:
+    def __init__(self, receive):
+        self.sent, self.receive = [], receive
+
+    def servoJ(self, q, v, a, t, lookahead, gain):
+        self.sent.append(list(q))
+        self.receive.q = list(q)  # a perfect arm
+        return True
+
+    def servoStop(self, a):
+        return True
+
+
+def _fake_session(q0):
+    from lfdia_drake.diagrams.hardware_station import RtdeSession, RtdeStationConfig
+
+    class Link:
+        def __init__(self):
+            self.receive = _FakeReceive(q0)
+            self.control = _FakeControl(self.receive)
+
+        def connected(self):
+            return True
+
+    config = RtdeStationConfig(deadline_s=5.0, stale_s=5.0, control_period=0.01)
+    session = RtdeSession(Link(), config, None)
+    session.armed = True
+    return session
+
+
+@pytest.mark.timeout(60)
+def test_sender_plays_the_buffer_on_the_pushed_segments_within_the_speed_limit():
+    q0 = np.zeros(6)
+    session = _fake_session(q0)
+    sender = ServoSender(session, delay=0.04, starve_s=10.0)
+    sender.start(0.0, q0, 0.1)
+    # a ramp of joint 0 at 1 rad/s (within pi rad/s), pushed 10 ms apart as the Diagram would
+    for k in range(1, 31):
+        while not sender.may_step_to(k * 0.01):
+            time.sleep(0.001)
+        sender.push(k * 0.01, np.r_[k * 0.01, np.zeros(5)], 0.1)
+    while sender.playback_time() < 0.3:
+        time.sleep(0.005)
+    session.stop(StopReason.FINISHED)
+    sender.join(5.0)
+    sent = np.array(session.link.control.sent)
+    assert len(sent) > 10 and np.all(sent[:, 1:] == 0.0)
+    # each send is on the ramp: from 0 to its end, plus the braking distance v^2 / (2 a) at 15 rad/s^2 from
+    # 1 rad/s once the targets stop; no step exceeds the joint speed limit per tick
+    assert np.all((sent[:, 0] >= -1e-12) & (sent[:, 0] <= 0.3 + 1.0 / 30.0 + np.pi * 0.002))
+    assert sent[-1, 0] > 0.29
+    assert np.max(np.abs(np.diff(sent[:, 0]))) <= np.pi * 0.002 + 1e-9
+    assert len(sender._times) <= 10  # bounded: played targets are dropped
+
+
+@pytest.mark.timeout(60)
+def test_sender_stops_the_arm_when_the_diagram_sends_no_more_targets():
+    session = _fake_session(np.zeros(6))
+    sender = ServoSender(session, delay=0.02, starve_s=0.05)
+    sender.start(0.0, np.zeros(6), 0.1)
+    deadline = time.monotonic() + 30.0
+    while session.stop_reason is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    sender.join(5.0)
+    assert session.stop_reason is StopReason.LOOP_OVERRUN and "no joint target" in session.stop_detail
+    assert sender.stats.starved > 0
+
+
+def test_joint_limits_bound_a_tick_to_the_ur5e_speed():
+    from lfdia_drake.hardware.safety import clamp_joint_command
+
+    q, v, clamped = clamp_joint_command(np.full(6, 0.5), np.zeros(6), np.full(6, np.pi), 0.002, JointLimits())
+    assert clamped and np.allclose(q, np.pi * 0.002)
+
+
+# -- against the stand-in -----------------------------------------------------------------------------------------
+
+rtde = pytest.importorskip("rtde_control")
+
+from lfdia_drake.apps.example_job import SCENARIO, example_scenes, relocation_of  # noqa: E402
+from lfdia_drake.diagrams.hardware_reproduction import run_closed_loop_on_rtde  # noqa: E402
+from lfdia_drake.diagrams.hardware_station import RtdeStationConfig  # noqa: E402
+from tests.ur_sim_fixtures import sim_state, ur_sim  # noqa: E402
+
+#: functional runs on a loaded 2-core machine: the controller clock and the loop deadline widened (they are
+#: tested in test_hardware_station.py); the sender's starvation stop and tracking limit stay at their defaults
+TOLERANT = dict(deadline_s=1.0, stale_s=1.0, controller_watchdog_hz=1.0, buffer_delay_s=0.1, starve_s=0.5)
+
+
+@pytest.fixture(scope="module")
+def verified(tmp_path_factory):
+    """The README's example task, reproduced and verified in the simulated closed loop; the stand-in's arguments."""
+    from lfdia_drake.apps.reproduce_job import run_reproduction
+    from lfdia_drake.data import example_path
+    from lfdia_drake.demonstration.csv_format import read_demonstration
+    from lfdia_drake.mtm.learning import learn_task
+    from lfdia_drake.mtm.task import save_task, yaw_of
+    from lfdia_drake.robot.collision import CollisionModel
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    out = tmp_path_factory.mktemp("verified")
+    task = learn_task(read_demonstration(example_path("pick_and_place.csv")), segmentation="auto")
+    save_task(out / "task.json", task)
+    scenario = load_builtin_scenario(SCENARIO)
+    model = CollisionModel(scenario)
+    field, scenes, skill_scenes = example_scenes(task, scenario, model.kinematics)
+    reloc = relocation_of(task)
+    res = run_reproduction(task, scenario, out, mode="collaborative", relocation=reloc, field=field, scenes=scenes,
+                           skill_scenes=skill_scenes)
+    assert res.report["verification"]["accepted"]
+
+    def xy(pose):
+        return ",".join(f"{v:.5f}" for v in (*pose[0], np.degrees(yaw_of(pose[1]))))
+
+    stand_in = ["--task", str(out / "task.json"), "--workpiece", xy(reloc.workpiece),
+                "--assembly-point", xy(reloc.assembly_point)]
+    return res, scenario, model, stand_in
+
+
+@pytest.mark.timeout(300)
+def test_the_verified_closed_loop_runs_live_and_the_dice_ends_in_the_jig(verified):
+    res, scenario, model, stand_in = verified
+    with ur_sim(SCENARIO, extra=stand_in) as host:
+        before = sim_state(host)["workpiece"]
+        station_run, hw = run_closed_loop_on_rtde(res.plan, scenario, res.run, robot_ip=host,
+                                                  verification={"passed": True}, confirmed=True,
+                                                  kinematics=model.kinematics, collision=model,
+                                                  rtde_config=RtdeStationConfig(**TOLERANT))
+        after = sim_state(host)
+    assert hw.stop_reason == "finished", (hw.summary(), after["events"])
+    wp = after["workpiece"]
+    assert [e["event"] for e in wp["grasp_events"]] == ["grasp", "release"] and not wp["grasped"]
+    assert wp["workpiece_in_jig_error_m"] < 5e-3 and np.linalg.norm(np.array(wp["p"]) - before["p"]) > 0.25
+    assert not after["protective_stopped"]
+    # the live Diagram ran at the verified run's 10 ms period, as long as it, inside the 20 mm tube
+    assert hw.timing["control_period_s"] == 0.01 and hw.diagram_step_s is not None
+    assert len(hw.diagram_step_s) == pytest.approx((res.run.t[-1] + 0.5) / 0.01, abs=1)
+    assert hw.monitor["max_distance_from_verified_path_m"] < 0.02 and not hw.monitor["deviated_from_verified_plan"]
+    assert station_run.ik_ok and hw.sent > 0.9 * hw.ticks
+
+
+def _early_ending(run, t_end: float):
+    """The verified run with its joint path cut at ``t_end`` s (held there afterwards)."""
+    q = run.q.copy()
+    k = int(np.searchsorted(run.t, t_end))
+    q[k:] = q[k]
+    return dataclasses.replace(run, q=q), k
+
+
+@pytest.mark.timeout(300)
+def test_leaving_the_verified_tube_stops_the_arm_latched(verified):
+    """The 'verified' path ends at t = 2 s while the task goes on: the arm leaves the 20 mm tube and is stopped."""
+    res, scenario, model, stand_in = verified
+    cut, k = _early_ending(res.run, 2.0)
+    path = verified_tool_path(model.kinematics, cut.q)
+    # where the real task's tool goes 20 mm beyond the cut path: the earliest the stop may come
+    tool = np.array([model.kinematics.fk(q, "tcp").translation() for q in res.run.q])
+    leaves = next(i for i in range(k, len(tool)) if polyline_distance(tool[i], path) > 0.02)
+    with ur_sim(SCENARIO, extra=stand_in) as host:
+        _, hw = run_closed_loop_on_rtde(res.plan, scenario, cut, robot_ip=host, verification={"passed": True},
+                                        confirmed=True, kinematics=model.kinematics,
+                                        rtde_config=RtdeStationConfig(**TOLERANT))
+        time.sleep(0.5)
+        state = sim_state(host)
+    assert hw.stop_reason == StopReason.TUBE_EXIT.value and "from the verified path" in hw.detail, hw.summary()
+    t_stop = float(hw.detail.split("t = ")[1].split(" s")[0])
+    assert t_stop >= res.run.t[leaves] - 0.2  # servoJ lags the command: never before the plan leaves the tube
+    assert any("servoStop" in e[1] for e in state["events"])  # the client's stop, not the program ending
+    assert max(abs(v) for v in state["qd"]) < 1e-3  # at rest
+
+
+@pytest.mark.timeout(300)
+def test_an_arm_lagging_the_command_is_stopped_by_the_sender(verified):
+    res, scenario, model, stand_in = verified
+    config = RtdeStationConfig(**{**TOLERANT, "max_tracking_error_rad": 0.002})
+    with ur_sim(SCENARIO, extra=stand_in) as host:
+        _, hw = run_closed_loop_on_rtde(res.plan, scenario, res.run, robot_ip=host, verification={"passed": True},
+                                        confirmed=True, kinematics=model.kinematics, rtde_config=config)
+        time.sleep(0.5)
+        state = sim_state(host)
+    assert hw.stop_reason == StopReason.TRACKING_ERROR.value and "(limit 0.002 rad)" in hw.detail, hw.summary()
+    assert any("servoStop" in e[1] for e in state["events"])
+    assert hw.max_tracking_error_rad > 0.002 and hw.ticks * 0.002 < res.run.t[-1]
