@@ -34,6 +34,7 @@ from lfdia_drake.diagrams.reproduction import start_configuration
 from lfdia_drake.diagrams.grasp import GraspLatch, workpiece_body
 from lfdia_drake.diagrams.station import MakeStation, station_plant
 from lfdia_drake.diagrams.skill_controller import add_skill_controller, feed_tracked
+from lfdia_drake.robot.motion import max_joint_step
 from lfdia_drake.systems.motion_generator import MotionGenerator
 from lfdia_drake.systems.skill_sequencer import DONE, HALTED
 
@@ -61,8 +62,10 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
         station = MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece)
     station = b.AddNamedSystem("station", station)
     seq, cdmp, coupling = add_skill_controller(b, plan, period=period)
+    # a step per control period beyond the UR5e's joint speed limits is a stop, in simulation as on the arm
     mg = b.AddNamedSystem("motion_generator", MotionGenerator(kinematics, q_initial=q_initial, frame="tcp",
-                                                              period=period, collision=collision, interpolate=True))
+                                                              period=period, collision=collision, interpolate=True,
+                                                              max_step_rad=max_joint_step(period)))
     b.Connect(cdmp.GetOutputPort("pose"), mg.GetInputPort("pose"))
     b.Connect(station.GetOutputPort("ur5e.position_measured"), mg.GetInputPort("position_measured"))
     b.Connect(mg.GetOutputPort("position"), station.GetInputPort("ur5e.position"))

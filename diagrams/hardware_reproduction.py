@@ -24,6 +24,7 @@ from lfdia_drake.diagrams.reproduction import StationRun, start_configuration
 from lfdia_drake.diagrams.station import MakeStation
 from lfdia_drake.hardware.safety import StopReason
 from lfdia_drake.robot.collision import CollisionModel
+from lfdia_drake.robot.motion import max_joint_step
 from lfdia_drake.systems.motion_generator import MotionGenerator
 from lfdia_drake.systems.pose_trajectory_source import PoseTrajectorySource
 
@@ -53,7 +54,9 @@ def run_on_rtde(t, positions, quaternions, scenario, *, robot_ip: str, verificat
         builder.AddNamedSystem("trajectory", source)
         st = builder.AddNamedSystem("station", station)
         mg = builder.AddNamedSystem("motion_generator", MotionGenerator(kin, q_initial=q0, frame=frame,
-                                                                        period=session.config.period))
+                                                                        period=session.config.period,
+                                                                        max_step_rad=max_joint_step(
+                                                                            session.config.period)))
         builder.Connect(source.GetOutputPort("pose"), mg.GetInputPort("pose"))
         builder.Connect(mg.GetOutputPort("position"), st.GetInputPort("ur5e.position"))
         builder.Connect(source.GetOutputPort("gripper_opening"), st.GetInputPort("gripper.command"))

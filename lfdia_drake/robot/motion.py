@@ -18,9 +18,24 @@ import numpy as np
 from lfdia_drake.common.errors import KinematicsError
 from lfdia_drake.robot.kinematics import JOINT_VELOCITY_LIMIT, nearest_equivalent
 
-#: A joint step larger than this (rad) between consecutive samples is a
-#: branch switch or a pass near a singularity, not a continuous motion.
+#: A joint step larger than this (rad) between consecutive samples of a
+#: sampled trajectory is a branch switch or a pass near a singularity, not a
+#: continuous motion. Not a bound per command tick (at 2 ms it would allow
+#: 250 rad/s): that is :func:`max_joint_step`.
 MAX_JOINT_STEP_RAD = 0.5
+
+
+def max_joint_step(period_s: float) -> float:
+    """The largest joint change (rad) the UR5e can make in one command period of ``period_s`` s.
+
+    Its joint speed limit (``JOINT_VELOCITY_LIMIT``, 180 deg/s on every
+    joint, UR5e technical specification) times the period: 6.3 mrad per
+    2 ms servo tick, 31 mrad per 10 ms control step. A command that asks for
+    more is faster than the arm can follow.
+    """
+    if not period_s > 0.0:
+        raise KinematicsError(f"max_joint_step: period_s = {period_s} must be > 0 s")
+    return float(np.max(JOINT_VELOCITY_LIMIT)) * float(period_s)
 
 
 @dataclass
