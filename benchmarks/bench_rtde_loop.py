@@ -28,13 +28,25 @@ The machine's own floor: a bare Python loop busy on the loop's core for as
 long, counting its gaps over one period (nothing of ours runs on that core).
 Target (issue 11): station cost < 200 us per tick, no missed tick in 60 s
 on a quiet machine.
+
+``--live [--load 2] [--runs 1] [--seconds 30]`` (issue 18): while ``--load``
+CPU-bound processes run (started and killed by this script), the bare
+ur_rtde servoJ loop for ``--seconds`` and the live closed loop of the
+README's example task (verified in simulation first; the 100 Hz Diagram
+filling the ServoSender's buffer, 500 Hz servoJ), each against a fresh
+stand-in simulating the dice: late and starved sends at the client, missed
+cycles and the largest gap between servoJ arrivals at the controller, the
+sender's own cost per send, the Diagram's step at its rate.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import platform
+import signal
+import subprocess
 import sys
 import time
 
@@ -203,12 +215,107 @@ def _measure(scenario, host, seconds, spin_s, priority, cpu, steal_core):
     return rows, (np.median(b_cost), np.median(run.tick_cost_s))
 
 
+@contextlib.contextmanager
+def cpu_hogs(n: int):
+    """``n`` CPU-bound processes (``python -c 'while 1: pass'``) for the body's duration, killed by pid."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(n)]
+    try:
+        yield [p.pid for p in procs]
+    finally:
+        for p in procs:
+            os.kill(p.pid, signal.SIGKILL)
+            p.wait(10)
+
+
+def _verified_example():
+    """The README's example task, reproduced and verified in the simulated closed loop (as `lfdia reproduce`);
+    returns ``(result, scenario, model, stand-in arguments)``."""
+    import tempfile
+    from pathlib import Path
+
+    from lfdia_drake.apps.example_job import SCENARIO, example_scenes, relocation_of
+    from lfdia_drake.apps.reproduce_job import run_reproduction
+    from lfdia_drake.data import example_path
+    from lfdia_drake.demonstration.csv_format import read_demonstration
+    from lfdia_drake.mtm.learning import learn_task
+    from lfdia_drake.mtm.task import save_task, yaw_of
+    from lfdia_drake.robot.collision import CollisionModel
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    out = Path(tempfile.mkdtemp(prefix="bench_rtde_live_"))
+    task = learn_task(read_demonstration(example_path("pick_and_place.csv")), segmentation="auto")
+    save_task(out / "task.json", task)
+    scenario = load_builtin_scenario(SCENARIO)
+    model = CollisionModel(scenario)
+    field, scenes, skill_scenes = example_scenes(task, scenario, model.kinematics)
+    reloc = relocation_of(task)
+    res = run_reproduction(task, scenario, out, mode="collaborative", relocation=reloc, field=field, scenes=scenes,
+                           skill_scenes=skill_scenes)
+    xy = (lambda pose: ",".join(f"{v:.5f}" for v in (*pose[0], np.degrees(yaw_of(pose[1])))))
+    return res, scenario, model, ["--task", str(out / "task.json"), "--workpiece", xy(reloc.workpiece),
+                                  "--assembly-point", xy(reloc.assembly_point)]
+
+
+def live_comparison(seconds_bare: float, load: int, runs: int) -> None:
+    """Issue 18: the bare ur_rtde servoJ loop and the live closed loop (100 Hz Diagram + 500 Hz ServoSender) of
+    the example task, each against a fresh stand-in, while ``load`` CPU-bound processes run; figures at the
+    client (sender) and at the controller (the stand-in's servoJ arrivals)."""
+    from lfdia_drake.diagrams.hardware_reproduction import run_closed_loop_on_rtde
+    from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
+    from tests.ur_sim_fixtures import sim_state, sim_targets, ur_sim
+
+    res, scenario, model, stand_in = _verified_example()
+    print(f"verified: {res.report['verification']['accepted']}, task {res.run.t[-1]:.1f} s; {load} CPU hogs")
+    rows = []
+    with cpu_hogs(load) as pids:
+        print(f"hogs {pids}; load average {os.getloadavg()[0]:.2f}", file=sys.stderr)
+        for i in range(runs):
+            with ur_sim("pick_place_example") as host:
+                cost, jitter, _ = baseline_loop(host, seconds_bare, DEFAULT_SPIN)
+                tg = sim_targets(host)
+            rows.append(("bare ur_rtde servoJ loop", "-", int(np.sum(jitter > PERIOD)), len(jitter), tg,
+                         cost, None, os.getloadavg()[0]))
+            with ur_sim("pick_place_example", extra=stand_in) as host:
+                _, hw = run_closed_loop_on_rtde(res.plan, scenario, res.run, robot_ip=host,
+                                                verification={"passed": True}, confirmed=True,
+                                                kinematics=model.kinematics, collision=model,
+                                                rtde_config=RtdeStationConfig())
+                tg, st = sim_targets(host), sim_state(host)
+            wp = (st.get("workpiece") or {}).get("workpiece_in_jig_error_m")
+            rows.append((f"live closed loop ({hw.stop_reason}; dice {1e3 * wp:.1f} mm from the jig)"
+                         if wp is not None else f"live closed loop ({hw.stop_reason})", hw.starved_ticks,
+                         hw.missed_ticks, hw.ticks, tg, hw.tick_cost_s, hw.diagram_step_s, os.getloadavg()[0]))
+        print(f"load average {os.getloadavg()[0]:.2f} at the end (hogs killed next)", file=sys.stderr)
+    print("\n| loop | sends | late sends (client) | starved | missed cycles at the controller | largest gap at "
+          "the controller (ms) | own cost per send p50 / p99 (us) | Diagram step at 100 Hz p50 / p99 / max (us) "
+          "| load |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, starved, late, ticks, tg, cost, steps, la in rows:
+        c = np.asarray(cost) * 1e6
+        d = "-" if steps is None else " / ".join(f"{v:.0f}" for v in (
+            np.percentile(steps, 50) * 1e6, np.percentile(steps, 99) * 1e6, np.max(steps) * 1e6))
+        missed = tg["servoj_missed_cycles"]
+        print(f"| {name} | {tg['servoj_count']} | {late} of {ticks} | {starved} | {missed} "
+              f"({missed / max(1, tg['servoj_count'] + missed):.2%}) | {1e3 * tg['servoj_max_gap_s']:.1f} | "
+              f"{np.percentile(c, 50):.0f} / {np.percentile(c, 99):.0f} | {d} | {la:.1f} |")
+
+
+DEFAULT_SPIN = 0.0003
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--scenario", default="pick_place_example")
     ap.add_argument("--only", choices=[w[0] for w in WAITS], action="append", help="run only these modes")
+    ap.add_argument("--live", action="store_true",
+                    help="issue 18: the bare loop beside the live closed loop of the example task (ServoSender)")
+    ap.add_argument("--load", type=int, default=2, help="--live: CPU-bound processes running meanwhile")
+    ap.add_argument("--runs", type=int, default=1, help="--live: pairs of runs")
     args = ap.parse_args()
+    if args.live:
+        live_comparison(args.seconds, args.load, args.runs)
+        return
     from lfdia_drake.robot.scenario import load_builtin_scenario
     from tests.ur_sim_fixtures import ur_sim
 

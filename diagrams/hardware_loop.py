@@ -46,6 +46,7 @@ class HardwareRun:
     diagram_step_s: np.ndarray | None = None
     max_send_gap_s: float | None = None
     starved_ticks: int = 0
+    paused_s: float = 0.0  # how long the playback paused for a late Diagram (the run took that much longer)
     monitor: dict = field(default_factory=dict)  # the live run's check against the verified run, if any
 
     def summary(self) -> dict:
@@ -67,7 +68,7 @@ class HardwareRun:
         pct = (lambda p: 1e6 * float(np.percentile(d, p)) if len(d) else 0.0)
         return {"diagram_step_us": {"p50": pct(50), "p99": pct(99), "max": 1e6 * float(d.max()) if len(d) else 0.0},
                 "diagram_steps": int(len(d)), "max_send_gap_ms": 1e3 * (self.max_send_gap_s or 0.0),
-                "starved_ticks": self.starved_ticks, "monitor": self.monitor}
+                "starved_ticks": self.starved_ticks, "paused_s": self.paused_s, "monitor": self.monitor}
 
 
 def wait_until(slot: float, spin_s: float) -> None:
@@ -204,6 +205,7 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
                        missed_ticks=st.missed, tick_cost_s=np.array(st.cost), tick_jitter_s=np.array(st.jitter),
                        max_tracking_error_rad=st.max_tracking_error_rad, interrupt=interrupt,
                        diagram_step_s=steps[:k], max_send_gap_s=st.max_gap_s, starved_ticks=st.starved,
+                       paused_s=st.paused_s,
                        timing={"period_s": c.period, "control_period_s": cp, "buffer_delay_s": c.buffer_delay_s,
                                "spin_s": spin_s, "cpu": cpu, "realtime_priority": realtime_priority,
                                "realtime_applied": sender.realtime_applied, "sender": "thread"})

@@ -64,11 +64,12 @@ class RtdeStationConfig:
     loop_cpu: int | None = None  # a core of the loop's own, busy-waiting unless spin_s is set (run_hardware)
     # None: the Diagram itself ticks at ``period`` and sends (the 500 Hz driver). A control period (s, e.g.
     # 0.01): the Diagram runs at that rate and a ServoSender thread sends at ``period`` from a buffer that
-    # trails the Diagram by ``buffer_delay_s`` (its stall budget); it stops the arm after ``starve_s`` without
-    # targets and when a measured joint is more than ``max_tracking_error_rad`` from the one sent
+    # trails the Diagram by ``buffer_delay_s`` (its stall budget; a longer stall pauses the playback); it stops
+    # the arm after ``starve_s`` without targets and when a measured joint is more than
+    # ``max_tracking_error_rad`` from the one sent
     control_period: float | None = None
     buffer_delay_s: float = 0.04
-    starve_s: float = 0.1
+    starve_s: float = 1.0
     max_tracking_error_rad: float | None = 0.3
 
     def __post_init__(self):

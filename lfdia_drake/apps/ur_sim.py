@@ -41,7 +41,7 @@ from lfdia_drake.common.errors import HardwareError
 from lfdia_drake.hardware.gripper import DigitalOutputMapping
 from lfdia_drake.hardware.realtime import realtime_thread
 from lfdia_drake.hardware.safety import JointLimits
-from lfdia_drake.hardware.ur_controller import UrControllerModel
+from lfdia_drake.hardware.ur_controller import SERVOJ, UrControllerModel
 from lfdia_drake.hardware.ur_dashboard import DashboardState
 from lfdia_drake.hardware.ur_outputs import output_values, pose_vector, ur5e_flange_pose
 from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_loop, listen, serve_dashboard,
@@ -369,5 +369,10 @@ class UrSim:
         targets = np.array([q for _, _, q in self.controller.received_targets]).reshape(-1, 6)
         lo, hi, _, _ = self.controller.limits.arrays()
         excess = 0.0 if len(targets) == 0 else float(max(np.max(targets - hi), np.max(lo - targets), 0.0))
+        # the gaps between consecutive servoJ targets in controller time (what the arm saw of a client's stream)
+        t = np.array([t for t, cmd, _ in self.controller.received_targets if cmd == SERVOJ])
+        gaps = np.diff(t) if len(t) > 1 else np.zeros(0)
         return {"count": int(len(targets)), "max_beyond_limits_rad": excess,
-                "commands": sorted({int(cmd) for _, cmd, _ in self.controller.received_targets})}
+                "commands": sorted({int(cmd) for _, cmd, _ in self.controller.received_targets}),
+                "servoj_count": int(len(t)), "servoj_max_gap_s": float(gaps.max()) if len(gaps) else 0.0,
+                "servoj_missed_cycles": int(np.sum(np.maximum(np.round(gaps / 0.002) - 1, 0)))}

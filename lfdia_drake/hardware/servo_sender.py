@@ -8,9 +8,12 @@ linearly at its playback time ``t_play = t0 + (now - start) - delay``,
 clamps the result (:func:`~lfdia_drake.hardware.safety.clamp_joint_command`:
 position, velocity, acceleration, braking distance) and sends it with
 ``servoJ``. The Diagram stays at most ``delay`` ahead of the playback, so a
-Python stall of the Diagram shorter than ``delay`` costs no servo tick; a
-longer one empties the buffer: the sender holds the last target (the
-clamp brakes it) and stops the arm once it has starved for ``starve_s``.
+Python stall of the Diagram shorter than ``delay`` costs nothing; a longer
+one empties the buffer: the playback then pauses at the newest target (its
+clock slips by the stall, reported as ``paused_s``), the sender keeps
+sending that target at 500 Hz (the clamp brakes the arm to it, the
+controller sees no gap) and resumes where it paused once the Diagram
+pushes again. A Diagram silent for ``starve_s`` stops the arm.
 
 Safety stays here, at the sender, whatever the Diagram does: the clamp, the
 stop on a controller fault, the watchdog on the sender's own ticks
@@ -62,6 +65,7 @@ class SenderStats:
     clamped: int = 0
     missed: int = 0
     starved: int = 0
+    paused_s: float = 0.0
     max_tracking_error_rad: float = 0.0
     cost: list = field(default_factory=list)
     jitter: list = field(default_factory=list)
@@ -77,7 +81,7 @@ class ServoSender:
     the largest tolerated |measured - sent| of any joint (None: not checked).
     """
 
-    def __init__(self, session, *, delay: float = 0.04, starve_s: float = 0.1,
+    def __init__(self, session, *, delay: float = 0.04, starve_s: float = 1.0,
                  max_tracking_error_rad: float | None = 0.3, spin_s: float = 0.0003,
                  realtime_priority: int | None = None, cpu: int | None = None, switch_interval_s: float = 0.0005):
         if not delay > 0.0 or not starve_s > 0.0:
@@ -95,6 +99,7 @@ class ServoSender:
         self._thread: threading.Thread | None = None
         self._snapshot = None
         self._t0 = 0.0
+        self._slip = 0.0
         self._start = None
         self._error: BaseException | None = None
 
@@ -123,7 +128,7 @@ class ServoSender:
         """The Diagram time the sender plays now (s); before :meth:`start`, ``-inf``."""
         if self._start is None:
             return -np.inf
-        return self._t0 + (time.perf_counter() - self._start) - self.delay
+        return self._t0 + (time.perf_counter() - self._start) - self.delay - self._slip
 
     def may_step_to(self, t: float) -> bool:
         """True when the Diagram may compute its target for time ``t``: at most ``delay`` ahead of playback."""
@@ -194,7 +199,7 @@ class ServoSender:
             if fault is not None:
                 s.stop(fault, detail=f"sender at t = {self.playback_time():.3f} s")
                 break
-            q_target, gripper, starving = self._target(self.playback_time())
+            q_target, gripper, starving = self._target()
             if starving:
                 st.starved += 1
                 starved_since = begin if starved_since is None else starved_since
@@ -247,14 +252,19 @@ class ServoSender:
                           self._q_sent.copy(), self._v_sent.copy(), np.asarray(g, float))
         return stop_reason_from_status(status[1], status[2])
 
-    def _target(self, t: float):
-        """``(q, gripper, starving)``: the buffer interpolated at ``t``; the newest target once it ran out."""
+    def _target(self):
+        """``(q, gripper, starving)``: the buffer interpolated at the playback time; past the newest target the
+        playback pauses there (the clock slips) and that target is held."""
         with self._lock:
+            t = self.playback_time()
             times, targets = self._times, self._targets
-            i = bisect.bisect_right(times, t)
-            if i >= len(times):
+            if t >= times[-1]:
+                late = t - times[-1]
+                self._slip += late
+                self.stats.paused_s += late
                 q, g = targets[-1]
-                return q, g, True
+                return q, g, late > 0.0
+            i = bisect.bisect_right(times, t)
             if i == 0:
                 q, g = targets[0]
                 return q, g, False
