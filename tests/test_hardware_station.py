@@ -178,10 +178,13 @@ def _faulted(scenario, host, hook: str, **config):
 
 
 def test_server_stall_trips_the_station_watchdog(scenario):
-    """The stand-in stops for 100 ms: the controller clock stands still > 50 ms -> stop. """
-    with _faulted_run(scenario, "lfdia stall 0.1", stale_s=0.05) as (_, _, _, run):
-        assert run.stop_reason == "controller state stale (watchdog)"
-        assert 0.3 < run.ticks * 0.002 < 1.5
+    """The stand-in stops for 1 s, 0.5 s in: the controller clock stands still > 0.3 s -> stop, during the stall.
+
+    (A stale limit of 0.3 s, not the 50 ms default: a stand-in starved by a loaded machine stood still for
+    over 50 ms on its own; the stall, not the load, must trip it.)"""
+    with _faulted_run(scenario, "lfdia stall 1.0", stale_s=0.3) as (_, _, _, run):
+        assert run.stop_reason == "controller state stale (watchdog)", run.summary()
+        assert 0.6 < run.duration_s < 3.0
 
 
 class _SlowOnce(LeafSystem):
@@ -320,8 +323,13 @@ def test_run_on_rtde_plays_a_tool_trajectory_and_reports_tracking(scenario, host
     run, hw = run_on_rtde(t, positions, quats, scenario, robot_ip=host, verification=PASSED, confirmed=True,
                           gripper=closed, rtde_config=RtdeStationConfig(**TOLERANT))
     assert hw.stop_reason == "finished" and run.ik_ok
+    # servoJ lags by about 0.1 s (lookahead 0.1 s, gain 300): ~1 cm at the 0.094 m/s peak speed. The median
+    # error must stay within it; the maximum depends on the machine's load (a starved stand-in catches up in
+    # jumps), so it is bounded loosely
+    err = np.linalg.norm(run.tool_positions - run.commanded_positions, axis=1)
+    assert np.median(err[run.t >= 0.1]) < 0.094 * 0.1 + 0.005
     dp, dq = run.tracking_error(skip_s=0.1)
-    assert dp < 0.03 and dq < 0.03  # servoJ lag of 0.1 s at the 0.094 m/s peak speed: ~1 cm (+ load)
+    assert dp < 0.1 and dq < 0.1
     assert np.linalg.norm(run.tool_positions[-1] - positions[-1]) < 3e-3
     assert run.gripper_opening[-1] == 0.0 and run.gripper_opening[0] > 0.05
 
