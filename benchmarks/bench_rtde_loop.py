@@ -256,7 +256,7 @@ def _verified_example():
                                   "--assembly-point", xy(reloc.assembly_point)]
 
 
-def live_comparison(seconds_bare: float, load: int, runs: int) -> None:
+def live_comparison(seconds_bare: float, load: int, runs: int, tolerant: bool = False) -> None:
     """Issue 18: the bare ur_rtde servoJ loop and the live closed loop (100 Hz Diagram + 500 Hz ServoSender) of
     the example task, each against a fresh stand-in, while ``load`` CPU-bound processes run; figures at the
     client (sender) and at the controller (the stand-in's servoJ arrivals)."""
@@ -279,7 +279,7 @@ def live_comparison(seconds_bare: float, load: int, runs: int) -> None:
                 _, hw = run_closed_loop_on_rtde(res.plan, scenario, res.run, robot_ip=host,
                                                 verification={"passed": True}, confirmed=True,
                                                 kinematics=model.kinematics, collision=model,
-                                                rtde_config=RtdeStationConfig())
+                                                rtde_config=RtdeStationConfig(**(TOLERANT if tolerant else {})))
                 tg, st = sim_targets(host), sim_state(host)
             wp = (st.get("workpiece") or {}).get("workpiece_in_jig_error_m")
             rows.append((f"live closed loop ({hw.stop_reason}; dice {1e3 * wp:.1f} mm from the jig)"
@@ -301,6 +301,9 @@ def live_comparison(seconds_bare: float, load: int, runs: int) -> None:
 
 
 DEFAULT_SPIN = 0.0003
+#: --tolerant: the watchdogs widened (the loop's deadline, the controller clock, the controller's own watchdog) so
+#: that a run on an overloaded machine plays to its end and its figures can be read
+TOLERANT = {"deadline_s": 0.5, "stale_s": 0.5, "controller_watchdog_hz": 2.0}
 
 
 def main() -> None:
@@ -312,9 +315,10 @@ def main() -> None:
                     help="issue 18: the bare loop beside the live closed loop of the example task (ServoSender)")
     ap.add_argument("--load", type=int, default=2, help="--live: CPU-bound processes running meanwhile")
     ap.add_argument("--runs", type=int, default=1, help="--live: pairs of runs")
+    ap.add_argument("--tolerant", action="store_true", help="--live: widened watchdogs (see TOLERANT)")
     args = ap.parse_args()
     if args.live:
-        live_comparison(args.seconds, args.load, args.runs)
+        live_comparison(args.seconds, args.load, args.runs, args.tolerant)
         return
     from lfdia_drake.robot.scenario import load_builtin_scenario
     from tests.ur_sim_fixtures import ur_sim

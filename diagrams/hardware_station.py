@@ -10,6 +10,14 @@ acceleration limits and streams them with ``servoJ``; the gripper command
 goes to a :class:`~lfdia_drake.hardware.gripper.Gripper` (default: a tool
 digital output through ``RTDEIOInterface``).
 
+With ``RtdeStationConfig.control_period`` set (the live closed loop: 10 ms)
+the driver updates at that rate instead and sends nothing itself: it pushes
+each step's target into the buffer of a
+:class:`~lfdia_drake.hardware.servo_sender.ServoSender` thread (started by
+:func:`~lfdia_drake.diagrams.hardware_loop.run_hardware`), which streams at
+500 Hz with the same checks and clamp, and reports what the sender read
+last.
+
 Nothing moves until :meth:`RtdeSession.move_to_start` was called with a
 passed verification and the operator's confirmation: it ``moveJ``s to the
 start configuration, arms the controller's RTDE watchdog and only then

@@ -252,12 +252,12 @@ def verified(tmp_path_factory):
 
     stand_in = ["--task", str(out / "task.json"), "--workpiece", xy(reloc.workpiece),
                 "--assembly-point", xy(reloc.assembly_point)]
-    return res, scenario, model, stand_in
+    return res, scenario, model, stand_in, reloc
 
 
 @pytest.mark.timeout(300)
 def test_the_verified_closed_loop_runs_live_and_the_dice_ends_in_the_jig(verified):
-    res, scenario, model, stand_in = verified
+    res, scenario, model, stand_in, _ = verified
     with ur_sim(SCENARIO, extra=stand_in) as host:
         before = sim_state(host)["workpiece"]
         station_run, hw = run_closed_loop_on_rtde(res.plan, scenario, res.run, robot_ip=host,
@@ -288,7 +288,7 @@ def _early_ending(run, t_end: float):
 @pytest.mark.timeout(300)
 def test_leaving_the_verified_tube_stops_the_arm_latched(verified):
     """The 'verified' path ends at t = 2 s while the task goes on: the arm leaves the 20 mm tube and is stopped."""
-    res, scenario, model, stand_in = verified
+    res, scenario, model, stand_in, _ = verified
     cut, k = _early_ending(res.run, 2.0)
     path = verified_tool_path(model.kinematics, cut.q)
     # where the real task's tool goes 20 mm beyond the cut path: the earliest the stop may come
@@ -309,7 +309,7 @@ def test_leaving_the_verified_tube_stops_the_arm_latched(verified):
 
 @pytest.mark.timeout(300)
 def test_an_arm_lagging_the_command_is_stopped_by_the_sender(verified):
-    res, scenario, model, stand_in = verified
+    res, scenario, model, stand_in, _ = verified
     config = RtdeStationConfig(**{**TOLERANT, "max_tracking_error_rad": 0.002})
     with ur_sim(SCENARIO, extra=stand_in) as host:
         _, hw = run_closed_loop_on_rtde(res.plan, scenario, res.run, robot_ip=host, verification={"passed": True},
@@ -319,3 +319,31 @@ def test_an_arm_lagging_the_command_is_stopped_by_the_sender(verified):
     assert hw.stop_reason == StopReason.TRACKING_ERROR.value and "(limit 0.002 rad)" in hw.detail, hw.summary()
     assert any("servoStop" in e[1] for e in state["events"])
     assert hw.max_tracking_error_rad > 0.002 and hw.ticks * 0.002 < res.run.t[-1]
+
+
+@pytest.mark.timeout(300)
+def test_a_tracked_goal_that_moves_is_followed_live_and_checked_by_clearance(verified):
+    """The assembly point is tracked and rises 2 cm at t = 10 s (before the dice is placed): the live loop
+    places 2 cm higher than the verified run did, the tube no longer applies, the predicted clearance does."""
+    res, scenario, model, stand_in, reloc = verified
+    p_A, q_A = np.asarray(reloc.assembly_point[0], float), np.asarray(reloc.assembly_point[1], float)
+
+    def tracked(t):
+        return {"assembly_point": (p_A + (np.array([0.0, 0.0, 0.02]) if t >= 10.0 else 0.0), q_A)}
+
+    with ur_sim(SCENARIO, extra=stand_in) as host:
+        station_run, hw = run_closed_loop_on_rtde(res.plan, scenario, res.run, robot_ip=host,
+                                                  verification={"passed": True}, confirmed=True,
+                                                  kinematics=model.kinematics, collision=model, tracked=tracked,
+                                                  verified_poses={"assembly_point": (p_A, q_A)},
+                                                  rtde_config=RtdeStationConfig(**TOLERANT))
+        state = sim_state(host)
+    assert hw.stop_reason == "finished", (hw.summary(), state["events"])
+    m = hw.monitor
+    assert m["moved"] == ["assembly_point"] and m["deviated_from_verified_plan"]
+    assert m["clearance_checks"] > 0 and m["min_predicted_clearance_m"] > 0.0
+    # the lowest commanded tool point after the move (the placing) is the moved goal's: 2 cm higher, within the
+    # sequencer's 5 mm hand-over tolerance
+    late_live = station_run.commanded_positions[station_run.t >= 10.0, 2].min()
+    late_verified = res.run.pose[res.run.t >= 10.0, 2].min()
+    assert late_live - late_verified == pytest.approx(0.02, abs=0.006)
