@@ -14,10 +14,20 @@ checks it every control step:
   obstacles): instead the exact whole-arm clearance
   (:meth:`CollisionModel.clearance`, SceneGraph signed distances, with the
   tracked obstacles moved in the model) is computed for the arm's
-  predicted configurations over the next ``horizon_s`` (the measured
-  joints extrapolated with the measured joint velocities, clipped to the
-  joint limits), every ``clearance_every`` steps; below ``margin_m`` the
-  arm is stopped (:attr:`StopReason.CLEARANCE`).
+  predicted configurations over the next ``horizon_s``, every
+  ``clearance_every`` steps; below ``margin_m`` the arm is stopped
+  (:attr:`StopReason.CLEARANCE`). The prediction: from the measured
+  joints, the verified run's joint motion over the next ``horizon_s``
+  (q(h) = q_measured + q_verified(t + h) - q_verified(t), t the Diagram's
+  time, the same clock in both runs), clipped to the joint limits: the arm
+  goes on as planned from where it is. A goal that moved shifts the live
+  path gradually, and each check re-anchors at the measured joints; the
+  verified motion carries the field's avoidance of the known obstacles
+  (extrapolating the measured velocity instead ran the approaches through
+  the bench, a straight line to the goal through the block). For a moved
+  obstacle it is conservative: it predicts the motion without the field's
+  reaction to the move. Without ``verified_q``: the measured joints
+  extrapolated with the measured joint velocities.
 
 A stop goes through :meth:`RtdeSession.stop` (servoStop, latched, the
 reason reported as the run's stop reason); what the monitor saw is
@@ -76,7 +86,7 @@ class VerifiedPathMonitor(LeafSystem):
     def __init__(self, kinematics, verified_path, session, *, period: float, tube_m: float = TUBE_M,
                  tracked=(), verified_poses=None, collision=None, margin_m: float = 0.0, horizon_s: float = 1.0,
                  horizon_samples: int = 6, clearance_every: int = 5, moved_m: float = 0.005,
-                 moved_rad: float = 0.035, limits: JointLimits | None = None):
+                 moved_rad: float = 0.035, limits: JointLimits | None = None, verified_t=None, verified_q=None):
         super().__init__()
         check_positive(tube_m, name="tube_m (--arm-tube-m)")
         if not (np.isfinite(margin_m) and margin_m >= 0.0):
@@ -93,6 +103,8 @@ class VerifiedPathMonitor(LeafSystem):
         self._q = self.DeclareVectorInputPort("position_measured", 6)
         self._v = self.DeclareVectorInputPort("velocity_estimated", 6)
         self._tracked = {name: self.DeclareVectorInputPort(f"{name}_pose", 7) for name in tracked}
+        self._vt = None if verified_t is None else np.asarray(verified_t, float)
+        self._vq = None if verified_q is None else np.asarray(verified_q, float)
         self.DeclarePeriodicPublishEvent(period, 0.0, self._check)
         self.steps, self.max_tube_m, self.min_clearance_m = 0, 0.0, np.inf
         self.moved: list[str] = []
@@ -139,8 +151,7 @@ class VerifiedPathMonitor(LeafSystem):
             if name in present:
                 x = self._tracked[name].Eval(context)
                 model.move_dynamic_object(name, x[:3], x[3:])
-        v = self._v.Eval(context)
-        worst = min(model.clearance(np.clip(q + v * h, self._lo, self._hi)) for h in self._horizon)
+        worst = min(model.clearance(qp) for qp in self.predicted(context, q))
         self.clearance_checks += 1
         self.min_clearance_m = min(self.min_clearance_m, worst)
         if worst < self.margin_m:
@@ -148,6 +159,16 @@ class VerifiedPathMonitor(LeafSystem):
                               detail=f"at t = {t:.2f} s after {', '.join(self.moved)} moved: predicted arm clearance "
                                      f"{worst * 1e3:.1f} mm over the next {self._horizon[-1]:g} s (margin "
                                      f"{self.margin_m * 1e3:g} mm)")
+
+    def predicted(self, context, q) -> list:
+        """The arm's predicted configurations (rad) over the horizon; see the module docstring."""
+        if self._vq is None:
+            v = self._v.Eval(context)
+            return [np.clip(q + v * h, self._lo, self._hi) for h in self._horizon]
+        t = context.get_time()
+        at = (lambda tt: np.array([np.interp(tt, self._vt, self._vq[:, j]) for j in range(6)]))
+        now = at(t)
+        return [np.clip(q + at(t + h) - now, self._lo, self._hi) for h in self._horizon]
 
     def report(self) -> dict:
         """What the monitor saw: tube radius and largest distance from the verified path (m) while nothing

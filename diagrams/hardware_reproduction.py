@@ -145,7 +145,8 @@ def run_closed_loop_on_rtde(plan, scenario, verified_run, *, robot_ip: str, veri
         monitor = VerifiedPathMonitor(kin, verified_tool_path(kin, verified_run.q), session,
                                       period=config.control_period, tube_m=TUBE_M if tube_m is None else tube_m,
                                       tracked=names, verified_poses=verified_poses or (tracked(0.0) if tracked else {}),
-                                      collision=collision, margin_m=margin_m)
+                                      collision=collision, margin_m=margin_m, verified_t=verified_run.t,
+                                      verified_q=verified_run.q)
         diagram, parts = build_closed_loop(plan, scenario, kin, q_initial=q0, period=config.control_period,
                                            log_period=log_period, tracked=names, station=station, monitor=monitor)
         simulator = Simulator(diagram)

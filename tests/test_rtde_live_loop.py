@@ -69,13 +69,14 @@ class _Clearance:
         return 1.0 - q[0]
 
 
-def _monitor_run(q, v, box_p, *, tube_m=0.02, margin_m=0.05):
+def _monitor_run(q, v, box_p, *, tube_m=0.02, margin_m=0.05, verified=None):
     session = _FakeSession()
     path = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
     model = _Clearance()
     mon = VerifiedPathMonitor(_Kin(), path, session, period=0.01, tube_m=tube_m, tracked=("box",),
                               verified_poses={"box": ([1.2, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])}, collision=model,
-                              margin_m=margin_m, clearance_every=1)
+                              margin_m=margin_m, clearance_every=1,
+                              **({} if verified is None else {"verified_t": verified[0], "verified_q": verified[1]}))
     b = DiagramBuilder()
     m = b.AddSystem(mon)
     for port, value in (("position_measured", q), ("velocity_estimated", v), ("box_pose", [*box_p, 1, 0, 0, 0])):
@@ -98,6 +99,20 @@ def test_monitor_stops_on_a_tube_exit_only_while_nothing_moved():
     assert session.stop_reason is None and mon.moved == ["box"] and mon.clearance_checks > 0
     assert mon.min_clearance_m == pytest.approx(0.25) and model.moved[0][0] == "box"
     assert mon.report()["deviated_from_verified_plan"]
+
+
+def test_the_prediction_follows_the_verified_joint_motion_from_the_measured_joints():
+    # the verified run moves joint 0 at 0.5 rad/s ('tool' x at 0.5 m/s); measured at rest at x = 0.1 m off it
+    t = np.array([0.0, 10.0])
+    q = np.zeros((2, 6))
+    q[:, 0] = [0.15, 5.15]
+    session, mon, _ = _monitor_run([0.25, 0.0, 0.0, 0, 0, 0], np.zeros(6), [1.0, 0.0, 0.0], verified=(t, q))
+    # the last check at t = 0.04 s: x = 0.25 + 0.5 * 1 s = 0.75 m in a second, 0.25 m from the wall (the
+    # measured velocity, zero, is not what predicts)
+    assert session.stop_reason is None and mon.min_clearance_m == pytest.approx(0.25)
+    q[:, 0] = [0.15, 8.15]  # 0.8 rad/s: 5 cm past the wall within the second
+    session, mon, _ = _monitor_run([0.25, 0.0, 0.0, 0, 0, 0], np.zeros(6), [1.0, 0.0, 0.0], verified=(t, q))
+    assert session.stop_reason is StopReason.CLEARANCE
 
 
 def test_monitor_stops_when_the_predicted_clearance_falls_below_the_margin():
@@ -338,7 +353,7 @@ def test_a_tracked_goal_that_moves_is_followed_live_and_checked_by_clearance(ver
                                                   verified_poses={"assembly_point": (p_A, q_A)},
                                                   rtde_config=RtdeStationConfig(**TOLERANT))
         state = sim_state(host)
-    assert hw.stop_reason == "finished", (hw.summary(), state["events"])
+    assert hw.stop_reason == "finished", f"{hw.stop_reason}: {hw.detail}; {hw.monitor}; {hw.summary()['diagram_step_us']}"
     m = hw.monitor
     assert m["moved"] == ["assembly_point"] and m["deviated_from_verified_plan"]
     assert m["clearance_checks"] > 0 and m["min_predicted_clearance_m"] > 0.0
