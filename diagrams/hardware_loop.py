@@ -12,6 +12,7 @@ for the caller to re-raise once it has written its report).
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass, field
 
@@ -175,6 +176,10 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
     n = int(round(until / cp))
     steps = np.zeros(n)
     g0 = session.gripper.state()[0] if session.gripper is not None else 0.0
+    # what exists now (the Diagram, pydrake, the plan) is never garbage: out of the collector's scans, so that
+    # a full collection in the Diagram's thread (GIL held) stays short
+    gc.collect()
+    gc.freeze()
     sender.start(t0, session.link.receive.getActualQ(), g0)
     session.sender = sender
     start, k, interrupt = time.perf_counter(), 0, None
@@ -197,6 +202,7 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
     finally:
         sender.join(5.0)
         session.sender = None
+        gc.unfreeze()
     if session.stop_reason is None:
         session.stop(StopReason.FINISHED)
     st = sender.stats

@@ -192,7 +192,9 @@ def test_sender_plays_the_buffer_on_the_pushed_segments_within_the_speed_limit()
         while not sender.may_step_to(k * 0.01):
             time.sleep(0.001)
         sender.push(k * 0.01, np.r_[k * 0.01, np.zeros(5)], 0.1)
-    while sender.playback_time() < 0.3:
+    sent = session.link.control.sent
+    deadline = time.monotonic() + 30.0  # the sender holds the last target: it gets there, however loaded
+    while not (sent and sent[-1][0] > 0.3 - 1e-9) and time.monotonic() < deadline:
         time.sleep(0.005)
     session.stop(StopReason.FINISHED)
     sender.join(5.0)
