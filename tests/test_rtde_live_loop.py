@@ -199,11 +199,11 @@ def test_sender_plays_the_buffer_on_the_pushed_segments_within_the_speed_limit()
     session.stop(StopReason.FINISHED)
     sender.join(5.0)
     sent = np.array(session.link.control.sent)
-    assert len(sent) > 10 and np.all(sent[:, 1:] == 0.0)
+    assert len(sent) > 10 and np.all(sent[:, 1:] == 0.0), (session.stop_reason, session.stop_detail)
     # each send is on the ramp: from 0 to its end, plus the braking distance v^2 / (2 a) at 15 rad/s^2 from
     # 1 rad/s once the targets stop; no step exceeds the joint speed limit per tick
     assert np.all((sent[:, 0] >= -1e-12) & (sent[:, 0] <= 0.3 + 1.0 / 30.0 + np.pi * 0.002))
-    assert sent[-1, 0] > 0.29
+    assert sent[-1, 0] > 0.29, (session.stop_reason, session.stop_detail, len(sent), sender.stats.missed)
     assert np.max(np.abs(np.diff(sent[:, 0]))) <= np.pi * 0.002 + 1e-9
     assert len(sender._times) <= 10  # bounded: played targets are dropped
 

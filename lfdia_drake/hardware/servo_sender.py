@@ -131,7 +131,12 @@ class ServoSender:
         return self._t0 + (time.perf_counter() - self._start) - self.delay - self._slip
 
     def may_step_to(self, t: float) -> bool:
-        """True when the Diagram may compute its target for time ``t``: at most ``delay`` ahead of playback."""
+        """True when the Diagram may compute its target for time ``t``: at most ``delay`` ahead of playback.
+
+        Targets must come at most ``delay`` apart (a control period <= the
+        delay, as ``RtdeStationConfig`` checks): while the playback pauses at
+        the newest target, only a target within ``delay`` of it may be computed.
+        """
         return t <= self.playback_time() + self.delay + 1e-9
 
     def buffered_until(self) -> float:
@@ -145,7 +150,10 @@ class ServoSender:
         q_start = np.asarray(q_start, float)
         self._t0 = float(t0)
         with self._lock:
-            self._times, self._targets = [self._t0 - self.delay], [(q_start, float(gripper))]
+            # held from the playback's start to t0: the Diagram's first target (for t0 + its period) comes
+            # within ``delay`` of the last one here, so it may always compute it (no wait on an empty buffer)
+            self._times = [self._t0 - self.delay, self._t0]
+            self._targets = [(q_start, float(gripper)), (q_start, float(gripper))]
         self._q_sent, self._v_sent = q_start.copy(), np.zeros(6)
         self._read()
         self._start = time.perf_counter()
