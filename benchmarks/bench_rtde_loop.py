@@ -281,6 +281,7 @@ def live_comparison(seconds_bare: float, load: int, runs: int, tolerant: bool = 
                                                 kinematics=model.kinematics, collision=model,
                                                 rtde_config=RtdeStationConfig(**(TOLERANT if tolerant else {})))
                 tg, st = sim_targets(host), sim_state(host)
+            print(f"live run: {hw.stop_reason} ({hw.detail}); paused {hw.paused_s:.3f} s", file=sys.stderr)
             wp = (st.get("workpiece") or {}).get("workpiece_in_jig_error_m")
             rows.append((f"live closed loop ({hw.stop_reason}; dice {1e3 * wp:.1f} mm from the jig)"
                          if wp is not None else f"live closed loop ({hw.stop_reason})", hw.starved_ticks,
@@ -291,8 +292,8 @@ def live_comparison(seconds_bare: float, load: int, runs: int, tolerant: bool = 
           "| load |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name, starved, late, ticks, tg, cost, steps, la in rows:
-        c = np.asarray(cost) * 1e6
-        d = "-" if steps is None else " / ".join(f"{v:.0f}" for v in (
+        c = np.asarray(cost) * 1e6 if len(cost) else np.zeros(1)
+        d = "-" if steps is None or not len(steps) else " / ".join(f"{v:.0f}" for v in (
             np.percentile(steps, 50) * 1e6, np.percentile(steps, 99) * 1e6, np.max(steps) * 1e6))
         missed = tg["servoj_missed_cycles"]
         print(f"| {name} | {tg['servoj_count']} | {late} of {ticks} | {starved} | {missed} "
