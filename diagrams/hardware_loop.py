@@ -177,8 +177,8 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
     steps = np.zeros(n)
     g0 = session.gripper.state()[0] if session.gripper is not None else 0.0
     # what exists now (the Diagram, pydrake, the plan) is never garbage: out of the collector's scans, so that
-    # a full collection in the Diagram's thread (GIL held) stays short
-    gc.collect()
+    # a full collection in the Diagram's thread (GIL held) stays short. No gc.collect() here: the controller's
+    # RTDE watchdog is armed and waits for the first servoJ (the caller collects before the moveJ)
     gc.freeze()
     sender.start(t0, session.link.receive.getActualQ(), g0)
     session.sender = sender

@@ -154,6 +154,9 @@ def run_closed_loop_on_rtde(plan, scenario, verified_run, *, robot_ip: str, veri
         mg = parts["motion_generator"]
         mg.set_initial_position(mg.GetMyMutableContextFromRoot(root), q0)  # no plant here: the arm is measured
         feed_tracked(diagram, root, tracked, 0.0)
+        import gc
+
+        gc.collect()  # now, not once the controller's watchdog is armed (the sender freezes what is left)
         try:
             session.move_to_start(q0, verification=verification, confirmed=confirmed)
         except KeyboardInterrupt as exc:
