@@ -34,6 +34,7 @@ from lfdia_drake.diagrams.reproduction import start_configuration
 from lfdia_drake.diagrams.grasp import GraspLatch, workpiece_body
 from lfdia_drake.diagrams.station import MakeStation, station_plant
 from lfdia_drake.diagrams.skill_controller import add_skill_controller, feed_tracked
+from lfdia_drake.robot.motion import max_joint_step
 from lfdia_drake.systems.motion_generator import MotionGenerator
 from lfdia_drake.systems.status import RunStatus
 
@@ -42,7 +43,7 @@ TRACKABLE = ("workpiece", "assembly_point")
 
 def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 0.01, log_period: float = 0.01,
                       meshcat=None, collision=None, tracked=(), reference=None, link_repulsion=None,
-                      tracker=None):
+                      tracker=None, station=None, monitor=None):
     """The Diagram and a dict of its parts (``station``, ``sequencer``,
     ``cdmp``, ``coupling`` or None, ``motion_generator``, the logs).
 
@@ -58,13 +59,25 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     :data:`TRACKABLE`) and optionally ``shape_poses`` (e.g.
     :class:`~lfdia_drake.systems.tracked_poses.LcmTrackedPoses`), wired to the
     sequencer and the coupling: goals follow the objects, fields the shapes.
+    ``station``: the station to drive, by default the simulated one of
+    ``MakeStation(scenario, workpiece=plan.workpiece)``; pass
+    ``MakeStation(scenario, hardware=True, ...)`` to run the same
+    sequencer, CDMP, coupling and motion generator on the arm (the ports
+    are the same). ``monitor``: a system with inputs ``position_measured``,
+    ``velocity_estimated`` and the tracked ``<name>_pose`` (e.g.
+    :class:`~lfdia_drake.diagrams.hardware_monitor.VerifiedPathMonitor`),
+    fed from the station and the tracked inputs.
     """
     b = DiagramBuilder()
-    station = b.AddNamedSystem("station", MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece))
+    if station is None:
+        station = MakeStation(scenario, meshcat=meshcat, workpiece=plan.workpiece)
+    station = b.AddNamedSystem("station", station)
     seq, cdmp, coupling = add_skill_controller(b, plan, period=period)
+    # a step per control period beyond the UR5e's joint speed limits is a stop, in simulation as on the arm
     mg = b.AddNamedSystem("motion_generator", MotionGenerator(kinematics, q_initial=q_initial, frame="tcp",
                                                               period=period, collision=collision, interpolate=True,
-                                                              reference=reference))
+                                                              reference=reference,
+                                                              max_step_rad=max_joint_step(period)))
     b.Connect(cdmp.GetOutputPort("pose"), mg.GetInputPort("pose"))
     b.Connect(station.GetOutputPort("ur5e.position_measured"), mg.GetInputPort("position_measured"))
     b.Connect(mg.GetOutputPort("position"), station.GetInputPort("ur5e.position"))
@@ -80,6 +93,13 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
                                    position_port=mg.GetOutputPort("position"), tau_port=seq.GetOutputPort("tau"))
     if tracker is not None:
         _connect_tracker(b, tracker, seq, coupling)
+    if monitor is not None:
+        monitor = b.AddNamedSystem("monitor", monitor)
+        b.Connect(station.GetOutputPort("ur5e.position_measured"), monitor.GetInputPort("position_measured"))
+        b.Connect(station.GetOutputPort("ur5e.velocity_estimated"), monitor.GetInputPort("velocity_estimated"))
+        for name in tracked:
+            if monitor.HasInputPort(f"{name}_pose"):
+                b.ConnectInput(f"{name}_pose", monitor.GetInputPort(f"{name}_pose"))
     logs = {}
     sources = [("q", station.GetOutputPort("ur5e.position_measured")),
                ("v", station.GetOutputPort("ur5e.velocity_estimated")), ("q_cmd", mg.GetOutputPort("position")),
@@ -94,7 +114,7 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
         b.Connect(port, logs[name].get_input_port())
     diagram = b.Build()
     return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
-                         logs=logs, links=links)
+                         logs=logs, links=links, monitor=monitor)
 
 
 def _connect_tracker(b, tracker, seq, coupling) -> None:
