@@ -109,10 +109,25 @@ def _path_text(parts) -> str:
     return out or "(top level)"
 
 
-def validate(data, json_schema: dict, *, where: str) -> None:
-    """SchemaError naming ``where`` and the path of the first bad value unless ``data`` fits."""
+def _import_jsonschema():
+    """jsonschema, without the optional ``rfc3987_syntax`` format checker.
+
+    jsonschema imports ``rfc3987_syntax`` when it is installed (the Jupyter
+    extra brings it), which builds its grammars at import: about 2.4 s of CPU,
+    more than a HAP map build. The project's schemas use no ``format``, so the
+    checker is kept out unless something else has already imported it.
+    """
+    import sys
+
+    sys.modules.setdefault("rfc3987_syntax", None)  # None: "import rfc3987_syntax" raises ImportError
     import jsonschema
 
+    return jsonschema
+
+
+def validate(data, json_schema: dict, *, where: str) -> None:
+    """SchemaError naming ``where`` and the path of the first bad value unless ``data`` fits."""
+    jsonschema = _import_jsonschema()
     validator = jsonschema.Draft202012Validator(json_schema)
     errors = sorted(validator.iter_errors(data), key=lambda e: (list(e.absolute_path).__len__(), str(e.absolute_path)))
     if not errors:
