@@ -69,11 +69,40 @@ class PoseGraph:
         ptr = self.ptr.tolist()
         return [[w for w, same in zip(nbr[u], so[ptr[u]:ptr[u + 1]]) if same] for u in range(len(nbr))]
 
+    @functools.cached_property
+    def relax_lists(self) -> tuple:
+        """Row u's edges that have a branch within eps from branch b of u, ``(neighbours[u][b], cost[u][b],
+        branch[u][b])`` (CSR order; about half of a row: the others can never be relaxed from b)."""
+        n = len(self.ptr) - 1
+        out = ([[None] * MAX_BRANCHES for _ in range(n)] for _ in range(3))
+        out_w, out_c, out_b = out
+        for b in range(MAX_BRANCHES):
+            sel = self.best_branch[:, b] >= 0
+            ends = np.concatenate([[0], np.cumsum(sel)])[self.ptr].tolist()
+            ws, cs = self.dst[sel].tolist(), self.best_cost[sel, b].tolist()
+            bs = self.best_branch[sel, b].astype(np.int64).tolist()
+            for u in range(n):
+                s, e = ends[u], ends[u + 1]
+                out_w[u][b], out_c[u][b], out_b[u][b] = ws[s:e], cs[s:e], bs[s:e]
+        return out_w, out_c, out_b
+
+    @functools.cached_property
+    def same_orientation_arrays(self) -> list:
+        """:attr:`same_orientation_lists` as int arrays (fancy indices)."""
+        return [np.array(r, dtype=np.intp) for r in self.same_orientation_lists]
+
     def branch_lists(self, branches) -> list:
         """``branches`` (N, 8, 6) as nested lists, cached for the array object the graph was built on."""
-        cached = self.__dict__.get("_branch_lists")
-        if cached is None or cached[0] is not branches:
-            cached = self.__dict__["_branch_lists"] = (branches, np.asarray(branches).tolist())
+        return self._cached_lists("_branch_lists", branches, lambda a: np.asarray(a).tolist())
+
+    def free_lists(self, free) -> list:
+        """``free`` (N, 8) as lists of each pose's free branch indices (ascending), cached like :meth:`branch_lists`."""
+        return self._cached_lists("_free_lists", free, lambda a: [np.flatnonzero(r).tolist() for r in np.asarray(a)])
+
+    def _cached_lists(self, name, array, convert):
+        cached = self.__dict__.get(name)
+        if cached is None or cached[0] is not array:
+            cached = self.__dict__[name] = (array, convert(array))
         return cached[1]
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import heapq
 import math
+from operator import add, gt, lt, neg, sub
 
 import numpy as np
 
@@ -143,16 +144,20 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
     parent = np.full(n, -1, dtype=np.int32)
     failed: dict = {}  # (u, v) -> branches of v whose segment from f(u) collides or leaves the limits
     alt: dict = {}  # v -> {j: (branch, edge cost)}: best candidate from v's j-th neighbour after a failure
-    nbr, nbr_cost, nbr_branch = graph.lists
-    e_ptr, e_rev = graph.edge_lists
+    nbr = graph.lists[0]
+    r_nbr, r_cost, r_branch = graph.relax_lists
+    e_ptr = graph.edge_lists[0]
+    dst, rev, best_cost, best_branch = graph.dst, graph.rev, graph.best_cost, graph.best_branch
     cost_l = [math.inf] * n  # cost, as a list
     pen = np.asarray(penalty, dtype=float).tolist()
-    w_2pi = 2 * math.pi * np.asarray(wraps, dtype=float)
-    w_inv = np.asarray(wraps, dtype=float) / (2 * math.pi)
-    W, WI = w_2pi.tolist(), w_inv.tolist()
+    W = (2 * math.pi * np.asarray(wraps, dtype=float)).tolist()
+    WI = (np.asarray(wraps, dtype=float) / (2 * math.pi)).tolist()
+    wrap_j = [j for j in range(6) if W[j] != 0.0]  # elsewhere x = 0.5 below: nothing to subtract
     B = graph.branch_lists(branches)  # B[v][b]: branch b of v (NaN for missing branches, never candidates)
+    F = graph.free_lists(free)  # F[v]: v's free branches
     C: list = [None] * n  # C[v]: f(v) as a list, once fixed
-    floor = math.floor
+    floor, sqrt, inf = math.floor, math.sqrt, math.inf
+    heappush, heappop = heapq.heappush, heapq.heappop
     heap = [(0.0, 0, root, root_branch, -1)]
     counter = 1
     tent[root] = 0.0
@@ -165,30 +170,48 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
     settled = c_max * (n - n_open)
     check_bound = math.isfinite(bound)
 
+    def wrapped(b, cu):
+        """b - cu, wrapped on the wrapping joints: the difference the arm moves by (as joint_difference)."""
+        d = list(map(sub, b, cu))
+        for j in wrap_j:
+            x = d[j] * WI[j] + 0.5
+            if x < 0.0 or x >= 1.0:  # else floor(x) = 0: nothing to subtract
+                d[j] -= W[j] * floor(x)
+        return d
+
     def next_candidate(u, v):
         """u's best branch for v (and the edge cost) among those not yet failed, skipping those
-        outside v's admissible box now (they would fail at their pop: the box only narrows)."""
-        d = branches[v] - conf[u]
-        d -= w_2pi * np.floor(d * w_inv + 0.5)
-        q = conf[u] + d
-        # ndarray methods, not np.max etc.: the same reductions without the dispatch wrappers
-        ok = (np.abs(d).max(axis=1) <= eps) & free[v] & ((q >= lo[v]) & (q <= hi[v])).all(axis=1)
-        c = np.where(ok, np.sqrt((d * d).sum(axis=1)), np.inf)
-        c[list(failed[(u, v)])] = np.inf
-        b = int(c.argmin())
-        return (b, float(c[b])) if np.isfinite(c[b]) else (-1, math.inf)
+        outside v's admissible box now (they would fail at their pop: the box only narrows).
+        The first of the lowest costs, as an argmin over the branches would take it."""
+        bx = box[v].tolist()
+        cu, lv, hv, gone = C[u], bx[:6], [-x for x in bx[6:]], failed[(u, v)]
+        best_b, best_c = -1, inf
+        for bb in F[v]:
+            if bb in gone:
+                continue
+            d = wrapped(B[v][bb], cu)
+            if max(map(abs, d)) > eps:
+                continue
+            q = list(map(add, cu, d))
+            if any(map(lt, q, lv)) or any(map(gt, q, hv)):
+                continue
+            sq = d[0] * d[0]  # summed in joint order, as graph.py's edge costs
+            for x in d[1:]:
+                sq += x * x
+            ce = sqrt(sq)
+            if ce < best_c:
+                best_b, best_c = bb, ce
+        return best_b, best_c
 
-    # Admissible box of each pose's configuration, lo[v] <= f(v) <= hi[v] (lists): the joint limits,
-    # narrowed with bound_same_orientation to [conf_w - eps, conf_w + eps] of every mapped
-    # same-orientation neighbour w (|q - conf_w|_inf <= eps for all w, one test); only unfixed poses'
-    # boxes are kept up to date (a fixed pose's is never read again).
-    # Every pose starts on the same two lists of joint limits, copied when first narrowed.
-    lo0, hi0 = [float(x) for x in lower], [float(x) for x in upper]
-    lo, hi = [lo0] * n, [hi0] * n
-    so_nbr = graph.same_orientation_lists if bound_same_orientation else None
+    # Admissible box of each pose's configuration, lo[v] <= f(v) <= hi[v]: the joint limits, narrowed with
+    # bound_same_orientation to [conf_w - eps, conf_w + eps] of every mapped same-orientation neighbour w
+    # (|q - conf_w|_inf <= eps for all w, one test). Row v of ``box`` is (lo[v], -hi[v]), so one maximum
+    # narrows both sides (negation is exact; min(a, b) = -max(-a, -b)); only unfixed poses' rows are read.
+    box = np.tile(np.concatenate([np.asarray(lower, dtype=float), -np.asarray(upper, dtype=float)]), (n, 1))
+    so_nbr = graph.same_orientation_arrays if bound_same_orientation else None
 
     while heap:
-        c, _, v, bv, u = heapq.heappop(heap)
+        c, _, v, bv, u = heappop(heap)
         if fixed_branch[v] >= 0:
             continue
         if check_bound and settled + n_open * min(c, c_max) > bound:
@@ -200,20 +223,11 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
         else:
             if bv in failed.get((u, v), ()):
                 continue  # a stale duplicate of a rejected candidate
-            cu, lv, hv = C[u], lo[v], hi[v]
-            d = [0.0] * 6
-            q = [0.0] * 6
-            outside = False
-            for j in range(6):  # wrapped joint difference, the configuration it leads to, in v's box?
-                dj = b[j] - cu[j]
-                x = dj * WI[j] + 0.5
-                if x < 0.0 or x >= 1.0:  # else floor(x) = 0: nothing to subtract
-                    dj -= W[j] * floor(x)
-                qj = cu[j] + dj
-                d[j] = dj
-                q[j] = qj
-                if qj < lv[j] or qj > hv[j]:
-                    outside = True
+            cu = C[u]
+            d = wrapped(b, cu)
+            q = list(map(add, cu, d))  # the configuration it leads to: in v's box?
+            bx = box[v].tolist()
+            outside = any(map(lt, q, bx[:6])) or any(map(gt, q, map(neg, bx[6:])))
             bu = fixed_branch[u]
             key = (u, bu, v, bv) if u < v else (v, bv, u, bu)
             if outside or not segments.free(key, cu, d):
@@ -221,29 +235,25 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
                 # alt[v][j]: the best not-yet-failed candidate from v's j-th neighbour
                 av = alt.setdefault(v, {})
                 av[nbr[v].index(u)] = next_candidate(u, v)
-                # v's best remaining candidate over its fixed neighbours (one push; others are
+                # v's best remaining candidate over its fixed neighbours w (one push; others are
                 # recomputed if it fails too, and later neighbours push when they improve on it):
-                # the first of the lowest path costs, as an argmin would take it
-                e0, top, top_j, top_b = e_ptr[v], math.inf, -1, -1
-                for j, w in enumerate(nbr[v]):
-                    bw = fixed_branch[w]
-                    if bw < 0:
-                        continue  # (alt holds fixed neighbours only)
-                    if j in av:
-                        bj, ce = av[j]
-                    else:  # the table's best from f(w): edge w -> v is row w's entry e - ptr[w]
-                        k = e_rev[e0 + j] - e_ptr[w]
-                        bj, ce = nbr_branch[w][bw][k], nbr_cost[w][bw][k]
-                    if bj >= 0:
-                        total = cost_l[w] + ce
-                        if total < top:
-                            top, top_j, top_b = total, j, bj
-                if top < math.inf:
+                # cost(w) + the table's edge cost from f(w) (edge w -> v: rev of v's edge), or alt's;
+                # inf for unfixed w (cost inf); the first of the lowest path costs (argmin)
+                e0, e1 = e_ptr[v], e_ptr[v + 1]
+                ws, ie = dst[e0:e1], rev[e0:e1]
+                bws = branch[ws]
+                total = cost[ws] + best_cost[ie, bws]
+                for j, (bj, ce) in av.items():
+                    total[j] = cost_l[nbr[v][j]] + ce
+                top_j = int(total.argmin())
+                top = float(total[top_j])
+                if top < inf:
+                    top_b = av[top_j][0] if top_j in av else int(best_branch[ie[top_j], bws[top_j]])
                     tent[v] = top + pen[v]
-                    heapq.heappush(heap, (tent[v], counter, v, top_b, nbr[v][top_j]))
+                    heappush(heap, (tent[v], counter, v, top_b, nbr[v][top_j]))
                     counter += 1
                 else:
-                    tent[v] = math.inf
+                    tent[v] = inf
                 continue
         conf[v], branch[v], parent[v], cost[v] = q, bv, u, c
         C[v], fixed_branch[v], cost_l[v] = q, bv, c
@@ -253,27 +263,16 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
             settled += c
             n_open -= 1
         tent[v] = -1.0  # fixed: never improved again
-        if bound_same_orientation:
-            q_lo, q_hi = [x - eps for x in q], [x + eps for x in q]
-            for w in so_nbr[v]:
-                if fixed_branch[w] >= 0:
-                    continue
-                lw, hw = lo[w], hi[w]
-                if lw is lo0:
-                    lw = lo[w] = lo0.copy()
-                if hw is hi0:
-                    hw = hi[w] = hi0.copy()
-                for j in range(6):
-                    if q_lo[j] > lw[j]:
-                        lw[j] = q_lo[j]
-                    if q_hi[j] < hw[j]:
-                        hw[j] = q_hi[j]
-        # relax v's edges (plain Python numbers in the heap: NumPy scalars make every push and comparison slower)
-        for w, ce, bw in zip(nbr[v], nbr_cost[v][bv], nbr_branch[v][bv]):
+        if bound_same_orientation:  # narrow the boxes of v's same-orientation neighbours (fixed ones: unread)
+            ws = so_nbr[v]
+            box[ws] = np.maximum(box[ws], [x - eps for x in q] + [-(x + eps) for x in q])
+        # relax v's edges that have a branch within eps of f(v) (plain Python numbers in the heap: NumPy
+        # scalars make every push and comparison slower)
+        for w, ce, bw in zip(r_nbr[v][bv], r_cost[v][bv], r_branch[v][bv]):
             cw = c + ce + pen[w]
             if cw < tent[w]:
                 tent[w] = cw
-                heapq.heappush(heap, (cw, counter, w, bw, v))
+                heappush(heap, (cw, counter, w, bw, v))
                 counter += 1
     mapped = branch >= 0
     objective = float(np.sum(cost[mapped]) + c_max * np.count_nonzero(~mapped))
