@@ -132,22 +132,32 @@ def build_pose_graph(positions, branches, free, *, radius: float, eps: float, wr
     fwd_c = np.full((P, MAX_BRANCHES), np.inf)
     bwd_b = np.full((P, MAX_BRANCHES), -1, dtype=np.int8)
     bwd_c = np.full((P, MAX_BRANCHES), np.inf)
-    Bf = np.where(free[..., None], branches, np.nan)
     wraps = np.asarray(wraps, dtype=bool)
+    k = free.sum(axis=1)
+    free_first = np.argsort(~free, axis=1, kind="stable")  # row u: u's free branches first, ascending
+    joints = np.ascontiguousarray(np.asarray(branches, dtype=float).reshape(-1, 6).T)  # (6, N * 8)
     for s in range(0, P, chunk):
         u, v = pairs[s:s + chunk, 0], pairs[s:s + chunk, 1]
-        Bu, Bv = Bf[u], Bf[v]
-        linf = np.zeros((len(u), MAX_BRANCHES, MAX_BRANCHES))
-        sq = np.zeros_like(linf)
-        for j in range(6):  # joint by joint: d[k, a, b] = branch b of v minus branch a of u
-            d = Bv[:, None, :, j] - Bu[:, :, None, j]
+        # only the (free branch of u, free branch of v) entries (a fifth of the 8 x 8 on chapter3_wall):
+        # entry t of pair i is u's (t // k_v)-th and v's (t % k_v)-th free branch
+        m = k[u] * k[v]
+        i = np.repeat(np.arange(len(u)), m)
+        t = np.arange(len(i)) - np.repeat(np.cumsum(m) - m, m)
+        a, b = free_first[u[i], t // k[v[i]]], free_first[v[i], t % k[v[i]]]
+        ia, ib = u[i] * MAX_BRANCHES + a, v[i] * MAX_BRANCHES + b  # rows of the (N * 8, 6) branches
+        linf = np.zeros(len(i))
+        sq = np.zeros(len(i))
+        for j in range(6):  # joint by joint: d = branch b of v minus branch a of u
+            d = joints[j].take(ib) - joints[j].take(ia)
             if wraps[j]:
                 d -= TWO_PI * np.floor(d * (1.0 / TWO_PI) + 0.5)
-            np.maximum(linf, np.abs(d), out=linf)  # NaN (missing branch) propagates
+            np.maximum(linf, np.abs(d), out=linf)
             d *= d
             sq += d
-        cost = np.sqrt(sq)
-        cost[~(linf <= eps)] = np.inf
+        c = np.sqrt(sq)
+        c[~(linf <= eps)] = np.inf
+        cost = np.full((len(u), MAX_BRANCHES, MAX_BRANCHES), np.inf)  # [k, a, b]; inf: a or b not free
+        cost[i, a, b] = c
         _fill(cost, fwd_b[s:s + chunk], fwd_c[s:s + chunk], axis=2)  # u -> v: for each a, best b
         _fill(cost, bwd_b[s:s + chunk], bwd_c[s:s + chunk], axis=1)  # v -> u: for each b, best a
     src = np.concatenate([pairs[:, 0], pairs[:, 1]])
@@ -174,6 +184,6 @@ def build_pose_graph(positions, branches, free, *, radius: float, eps: float, wr
 
 def _fill(cost, out_branch, out_cost, *, axis: int) -> None:
     best = np.argmin(cost, axis=axis)
-    value = np.min(cost, axis=axis)
+    value = np.take_along_axis(cost, np.expand_dims(best, axis), axis).squeeze(axis)  # = the min (no NaN)
     out_branch[:] = np.where(np.isfinite(value), best, -1)
     out_cost[:] = value
