@@ -31,7 +31,8 @@ from lfdia_drake.hap.executor import SerialExecutor
 from lfdia_drake.hap.ik_stage import joint_difference
 from lfdia_drake.hap.parameters import HapParameters
 from lfdia_drake.hap.task_space import HapTaskSpace, task_space_of
-from lfdia_drake.hap.worker import IK_METHODS, ProblemData, collision_model, ik_task, root_task, static_scenario_yaml
+from lfdia_drake.hap.worker import (IK_METHODS, ProblemData, collision_model, gc_paused, ik_task, root_task,
+                                    static_scenario_yaml)
 
 #: Poses per IK task.
 IK_CHUNK = 500
@@ -66,10 +67,15 @@ def build_hap_map(scenario, *, parameters: HapParameters | None = None, executor
     -------
     HapMap
     """
-    from lfdia_drake.hap.map import HapMap
-
     if ik not in IK_METHODS:
         raise InputError(f"build_hap_map: ik = {ik!r}; expected one of {', '.join(IK_METHODS)}")
+    with gc_paused():  # here; pool workers pause it per root task (forked ones inherit it paused)
+        return _build(scenario, parameters, executor, progress, task_space, gripper_opening, ik)
+
+
+def _build(scenario, parameters, executor, progress, task_space, gripper_opening, ik):
+    from lfdia_drake.hap.map import HapMap
+
     t0 = time.perf_counter()
     params = parameters_of(scenario) if parameters is None else parameters
     ts = task_space_of(scenario) if task_space is None else task_space

@@ -8,7 +8,9 @@ once. Results do not depend on where a task ran.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import gc
 import hashlib
 import math
 
@@ -67,6 +69,24 @@ def collision_model(scenario_yaml: str, gripper_opening: float):
         _MODELS.clear()
         _MODELS[key] = CollisionModel(load_scenario(text=scenario_yaml), gripper_opening=gripper_opening)
     return _MODELS[key]
+
+
+@contextlib.contextmanager
+def gc_paused():
+    """Python's cyclic garbage collector paused for a build step (restored after, if it was on).
+
+    A build allocates millions of short-lived lists and tuples (the graph's rows, heap entries);
+    their count triggers collections, and a full one traverses every object of the process, pydrake's
+    included: about 0.3 s of a 2 s ``chapter3_wall`` build. Nothing a build makes is cyclic garbage
+    (reference counting frees it); anything that is, is collected once the collector runs again.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 IK_METHODS = ("closed_form", "drake")
@@ -138,4 +158,5 @@ def problem_for(data: ProblemData, digest: str) -> Problem:
 
 def root_task(data: ProblemData, digest: str, root: int, branch: int, penalty: np.ndarray):
     """One map generation from a root (see :func:`.propagation.propagate`)."""
-    return problem_for(data, digest).run_root(root, branch, penalty)
+    with gc_paused():
+        return problem_for(data, digest).run_root(root, branch, penalty)
