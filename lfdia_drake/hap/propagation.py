@@ -81,11 +81,13 @@ class SegmentChecker:
         hit = self.cache.get(key)
         if hit is not None:
             return hit
-        samples = segment_samples(np.asarray(q_a, dtype=float), np.asarray(d, dtype=float), self.step, interior=True)
+        # segment_samples(q_a, d, step, interior=True), rows middle first (the ends are free, so collisions
+        # are likeliest far from them): the same fractions and products, on Python floats where it is cheaper
+        n = max(1, int(math.ceil(max(map(abs, d)) / self.step)))
         ok = True
-        if len(samples):
-            # middle first: the ends are free, so collisions are likeliest far from them
-            hit = self.model.first_collision(samples[_middle_first(len(samples))])
+        if n > 1:
+            samples = np.asarray(q_a, dtype=float) + _interior_middle_first(n) * np.asarray(d, dtype=float)
+            hit = self.model.first_collision(samples)
             ok = hit < 0
             self.samples += len(samples) if ok else hit + 1
         self.checked += 1
@@ -104,6 +106,17 @@ def _middle_first(n: int) -> np.ndarray:
     if order is None:
         order = _ORDERS[n] = np.argsort(np.abs(np.arange(n) - 0.5 * (n - 1)), kind="stable")
     return order
+
+
+_INTERIOR: dict = {}
+
+
+def _interior_middle_first(n: int) -> np.ndarray:
+    """The interior fractions of :func:`segment_samples` for n steps, (n - 1, 1), middle first (cached)."""
+    s = _INTERIOR.get(n)
+    if s is None:
+        s = _INTERIOR[n] = np.linspace(0.0, 1.0, n + 1)[1:-1][_middle_first(n - 1)][:, None]
+    return s
 
 
 def segment_samples(q_a, d, step: float, *, interior: bool = False) -> np.ndarray:
