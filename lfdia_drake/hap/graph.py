@@ -47,15 +47,11 @@ class PoseGraph:
         return slice(int(self.ptr[u]), int(self.ptr[u + 1]))
 
     @functools.cached_property
-    def lists(self) -> tuple:
-        """The adjacency as Python lists, for the propagation's per-pose loops (a list index costs
-        a tenth of a NumPy gather on these short rows): ``(neighbours[u], cost[u][b], branch[u][b])``,
-        row u's edges in CSR order, for each branch b of u."""
+    def neighbour_lists(self) -> list:
+        """``neighbours[u]``: row u's edge ends as Python lists, CSR order (a list index costs a tenth
+        of a NumPy gather on these short rows)."""
         ptr, dst = self.ptr.tolist(), self.dst.tolist()
-        cost, branch = self.best_cost.T.tolist(), self.best_branch.T.astype(np.int64).tolist()
-        rows = [(ptr[u], ptr[u + 1]) for u in range(len(ptr) - 1)]
-        return ([dst[s:e] for s, e in rows], [[c[s:e] for c in cost] for s, e in rows],
-                [[b[s:e] for b in branch] for s, e in rows])
+        return [dst[ptr[u]:ptr[u + 1]] for u in range(len(ptr) - 1)]
 
     @functools.cached_property
     def edge_lists(self) -> tuple:
@@ -63,11 +59,12 @@ class PoseGraph:
         return self.ptr.tolist(), self.rev.tolist()
 
     @functools.cached_property
-    def same_orientation_lists(self) -> list:
-        """``neighbours[u]``: u's neighbours of its own orientation (Python lists, CSR order)."""
-        nbr, so = self.lists[0], self.same_orientation.tolist()
-        ptr = self.ptr.tolist()
-        return [[w for w, same in zip(nbr[u], so[ptr[u]:ptr[u + 1]]) if same] for u in range(len(nbr))]
+    def same_orientation_arrays(self) -> list:
+        """``neighbours[u]``: u's neighbours of its own orientation (int arrays for fancy indexing, CSR order)."""
+        sel = self.same_orientation
+        ends = np.concatenate([[0], np.cumsum(sel)])[self.ptr].tolist()
+        d = self.dst[sel].astype(np.intp)
+        return [d[ends[u]:ends[u + 1]] for u in range(len(ends) - 1)]
 
     @functools.cached_property
     def relax_lists(self) -> tuple:
@@ -85,11 +82,6 @@ class PoseGraph:
                 s, e = ends[u], ends[u + 1]
                 out_w[u][b], out_c[u][b], out_b[u][b] = ws[s:e], cs[s:e], bs[s:e]
         return out_w, out_c, out_b
-
-    @functools.cached_property
-    def same_orientation_arrays(self) -> list:
-        """:attr:`same_orientation_lists` as int arrays (fancy indices)."""
-        return [np.array(r, dtype=np.intp) for r in self.same_orientation_lists]
 
     def branch_lists(self, branches) -> list:
         """``branches`` (N, 8, 6) as nested lists, cached for the array object the graph was built on."""

@@ -157,7 +157,7 @@ def propagate(graph, branches, free, *, root: int, root_branch: int, eps: float,
     parent = np.full(n, -1, dtype=np.int32)
     failed: dict = {}  # (u, v) -> branches of v whose segment from f(u) collides or leaves the limits
     alt: dict = {}  # v -> {j: (branch, edge cost)}: best candidate from v's j-th neighbour after a failure
-    nbr = graph.lists[0]
+    nbr = graph.neighbour_lists
     r_nbr, r_cost, r_branch = graph.relax_lists
     e_ptr = graph.edge_lists[0]
     dst, rev, best_cost, best_branch = graph.dst, graph.rev, graph.best_cost, graph.best_branch
