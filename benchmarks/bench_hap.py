@@ -22,7 +22,7 @@ line; the parent prints a Markdown table. Cases:
 Targets (2 cores): wall < 2 s, no wall < 5 s, fine < 30 s, update < 100 ms,
 R* >= 500 poses on the wall scene.
 
-Side by side: ``--against DIR [--rounds N] [--cases wall]`` runs every case
+Side by side: ``--against DIR [--rounds N] [--cases wall] [--against-workers K]`` runs every case
 of this tree and of the source tree DIR (e.g. ``git archive <commit> | tar
 x -C DIR``) alternately, N rounds, each run in its own process with
 PYTHONPATH on its tree, and prints per tree the median and smallest wall and
@@ -30,7 +30,8 @@ CPU time, the load average (``/proc/loadavg``, 1 min) around each run and
 whether the two trees built the same map (reachable poses, R*, subspace
 sizes, R* min clearance, neighbour jumps). On a shared machine the CPU column
 is the figure to compare, and the alternation exposes both trees to the same
-load.
+load. ``--against-workers K`` builds on a fork pool of K processes instead
+(``lfdia hap``'s default is one per core).
 """
 
 from __future__ import annotations
@@ -212,20 +213,20 @@ def _run_in(tree: str, case: str, workers: int) -> dict:
 _SAME_MAP = ("reachable", "r_star", "subspaces", "min_clearance_m", "max_neighbour_jump_rad", "pairs_over_eps")
 
 
-def side_by_side(against: str, cases, rounds: int) -> None:
+def side_by_side(against: str, cases, rounds: int, workers: int = 1) -> None:
     """See the module docstring (``--against``)."""
     import statistics as st
 
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     trees = {"this tree": here, f"against ({against})": os.path.abspath(against)}
     rows = {(name, c): [] for name in trees for c in cases}
-    print(f"machine: {os.cpu_count()} cores; {rounds} rounds, trees alternating; load average at the start "
-          f"{os.getloadavg()[0]:.1f}")
+    print(f"machine: {os.cpu_count()} cores; {rounds} rounds, trees alternating, {workers} worker(s); load average "
+          f"at the start {os.getloadavg()[0]:.1f}")
     for k in range(rounds):
         order = list(trees.items()) if k % 2 == 0 else list(trees.items())[::-1]
         for c in cases:
             for name, tree in order:
-                r = _run_in(tree, c, 1)
+                r = _run_in(tree, c, workers)
                 rows[(name, c)].append(r)
                 print(f"# round {k + 1} {name} {c}: wall {r['build_s']:.2f} s, CPU {r['cpu_s']:.2f} s, "
                       f"load {r['load']:.1f}", file=sys.stderr)
@@ -252,12 +253,15 @@ def main(argv=None) -> None:
     parser.add_argument("--skip-baseline", action="store_true")
     parser.add_argument("--against", metavar="DIR", help="a source tree to run side by side (see the docstring)")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--against-workers", type=int, default=1, metavar="N",
+                        help="with --against: build in N processes (a fork pool; 1 = in the process)")
     args = parser.parse_args(argv)
     if args.case:
         print(json.dumps(run_case(args.case, args.workers)))
         return
     if args.against:
-        side_by_side(args.against, [c for c in args.cases.split(",") if c != "baseline"], args.rounds)
+        side_by_side(args.against, [c for c in args.cases.split(",") if c != "baseline"], args.rounds,
+                     args.against_workers)
         return
     plan = []
     for case in args.cases.split(","):
