@@ -47,15 +47,11 @@ class PoseGraph:
         return slice(int(self.ptr[u]), int(self.ptr[u + 1]))
 
     @functools.cached_property
-    def lists(self) -> tuple:
-        """The adjacency as Python lists, for the propagation's per-pose loops (a list index costs
-        a tenth of a NumPy gather on these short rows): ``(neighbours[u], cost[u][b], branch[u][b])``,
-        row u's edges in CSR order, for each branch b of u."""
+    def neighbour_lists(self) -> list:
+        """``neighbours[u]``: row u's edge ends as Python lists, CSR order (a list index costs a tenth
+        of a NumPy gather on these short rows)."""
         ptr, dst = self.ptr.tolist(), self.dst.tolist()
-        cost, branch = self.best_cost.T.tolist(), self.best_branch.T.astype(np.int64).tolist()
-        rows = [(ptr[u], ptr[u + 1]) for u in range(len(ptr) - 1)]
-        return ([dst[s:e] for s, e in rows], [[c[s:e] for c in cost] for s, e in rows],
-                [[b[s:e] for b in branch] for s, e in rows])
+        return [dst[ptr[u]:ptr[u + 1]] for u in range(len(ptr) - 1)]
 
     @functools.cached_property
     def edge_lists(self) -> tuple:
@@ -63,17 +59,42 @@ class PoseGraph:
         return self.ptr.tolist(), self.rev.tolist()
 
     @functools.cached_property
-    def same_orientation_lists(self) -> list:
-        """``neighbours[u]``: u's neighbours of its own orientation (Python lists, CSR order)."""
-        nbr, so = self.lists[0], self.same_orientation.tolist()
-        ptr = self.ptr.tolist()
-        return [[w for w, same in zip(nbr[u], so[ptr[u]:ptr[u + 1]]) if same] for u in range(len(nbr))]
+    def same_orientation_arrays(self) -> list:
+        """``neighbours[u]``: u's neighbours of its own orientation (int arrays for fancy indexing, CSR order)."""
+        sel = self.same_orientation
+        ends = np.concatenate([[0], np.cumsum(sel)])[self.ptr].tolist()
+        d = self.dst[sel].astype(np.intp)
+        return [d[ends[u]:ends[u + 1]] for u in range(len(ends) - 1)]
+
+    @functools.cached_property
+    def relax_lists(self) -> tuple:
+        """Row u's edges that have a branch within eps from branch b of u, ``(neighbours[u][b], cost[u][b],
+        branch[u][b])`` (CSR order; about half of a row: the others can never be relaxed from b)."""
+        n = len(self.ptr) - 1
+        out = ([[None] * MAX_BRANCHES for _ in range(n)] for _ in range(3))
+        out_w, out_c, out_b = out
+        for b in range(MAX_BRANCHES):
+            sel = self.best_branch[:, b] >= 0
+            ends = np.concatenate([[0], np.cumsum(sel)])[self.ptr].tolist()
+            ws, cs = self.dst[sel].tolist(), self.best_cost[sel, b].tolist()
+            bs = self.best_branch[sel, b].astype(np.int64).tolist()
+            for u in range(n):
+                s, e = ends[u], ends[u + 1]
+                out_w[u][b], out_c[u][b], out_b[u][b] = ws[s:e], cs[s:e], bs[s:e]
+        return out_w, out_c, out_b
 
     def branch_lists(self, branches) -> list:
         """``branches`` (N, 8, 6) as nested lists, cached for the array object the graph was built on."""
-        cached = self.__dict__.get("_branch_lists")
-        if cached is None or cached[0] is not branches:
-            cached = self.__dict__["_branch_lists"] = (branches, np.asarray(branches).tolist())
+        return self._cached_lists("_branch_lists", branches, lambda a: np.asarray(a).tolist())
+
+    def free_lists(self, free) -> list:
+        """``free`` (N, 8) as lists of each pose's free branch indices (ascending), cached like :meth:`branch_lists`."""
+        return self._cached_lists("_free_lists", free, lambda a: [np.flatnonzero(r).tolist() for r in np.asarray(a)])
+
+    def _cached_lists(self, name, array, convert):
+        cached = self.__dict__.get(name)
+        if cached is None or cached[0] is not array:
+            cached = self.__dict__[name] = (array, convert(array))
         return cached[1]
 
 
@@ -103,22 +124,32 @@ def build_pose_graph(positions, branches, free, *, radius: float, eps: float, wr
     fwd_c = np.full((P, MAX_BRANCHES), np.inf)
     bwd_b = np.full((P, MAX_BRANCHES), -1, dtype=np.int8)
     bwd_c = np.full((P, MAX_BRANCHES), np.inf)
-    Bf = np.where(free[..., None], branches, np.nan)
     wraps = np.asarray(wraps, dtype=bool)
+    k = free.sum(axis=1)
+    free_first = np.argsort(~free, axis=1, kind="stable")  # row u: u's free branches first, ascending
+    joints = np.ascontiguousarray(np.asarray(branches, dtype=float).reshape(-1, 6).T)  # (6, N * 8)
     for s in range(0, P, chunk):
         u, v = pairs[s:s + chunk, 0], pairs[s:s + chunk, 1]
-        Bu, Bv = Bf[u], Bf[v]
-        linf = np.zeros((len(u), MAX_BRANCHES, MAX_BRANCHES))
-        sq = np.zeros_like(linf)
-        for j in range(6):  # joint by joint: d[k, a, b] = branch b of v minus branch a of u
-            d = Bv[:, None, :, j] - Bu[:, :, None, j]
+        # only the (free branch of u, free branch of v) entries (a fifth of the 8 x 8 on chapter3_wall):
+        # entry t of pair i is u's (t // k_v)-th and v's (t % k_v)-th free branch
+        m = k[u] * k[v]
+        i = np.repeat(np.arange(len(u)), m)
+        t = np.arange(len(i)) - np.repeat(np.cumsum(m) - m, m)
+        a, b = free_first[u[i], t // k[v[i]]], free_first[v[i], t % k[v[i]]]
+        ia, ib = u[i] * MAX_BRANCHES + a, v[i] * MAX_BRANCHES + b  # rows of the (N * 8, 6) branches
+        linf = np.zeros(len(i))
+        sq = np.zeros(len(i))
+        for j in range(6):  # joint by joint: d = branch b of v minus branch a of u
+            d = joints[j].take(ib) - joints[j].take(ia)
             if wraps[j]:
                 d -= TWO_PI * np.floor(d * (1.0 / TWO_PI) + 0.5)
-            np.maximum(linf, np.abs(d), out=linf)  # NaN (missing branch) propagates
+            np.maximum(linf, np.abs(d), out=linf)
             d *= d
             sq += d
-        cost = np.sqrt(sq)
-        cost[~(linf <= eps)] = np.inf
+        c = np.sqrt(sq)
+        c[~(linf <= eps)] = np.inf
+        cost = np.full((len(u), MAX_BRANCHES, MAX_BRANCHES), np.inf)  # [k, a, b]; inf: a or b not free
+        cost[i, a, b] = c
         _fill(cost, fwd_b[s:s + chunk], fwd_c[s:s + chunk], axis=2)  # u -> v: for each a, best b
         _fill(cost, bwd_b[s:s + chunk], bwd_c[s:s + chunk], axis=1)  # v -> u: for each b, best a
     src = np.concatenate([pairs[:, 0], pairs[:, 1]])
@@ -145,6 +176,6 @@ def build_pose_graph(positions, branches, free, *, radius: float, eps: float, wr
 
 def _fill(cost, out_branch, out_cost, *, axis: int) -> None:
     best = np.argmin(cost, axis=axis)
-    value = np.min(cost, axis=axis)
+    value = np.take_along_axis(cost, np.expand_dims(best, axis), axis).squeeze(axis)  # = the min (no NaN)
     out_branch[:] = np.where(np.isfinite(value), best, -1)
     out_cost[:] = value
