@@ -146,13 +146,20 @@ def _build(scenario, rig: CameraRig):
 
 
 def _deproject(depth: np.ndarray, info, X_WC: np.ndarray) -> tuple:
-    """World points (k, 3) and their pixel indices (k,) of the finite depths of one image."""
+    """World points (k, 3) and their pixel indices (k,) of the finite depths of one image.
+
+    The ray of pixel (u, v) goes through image coordinates (u + 0.5, v + 0.5):
+    measured on the VTK renderer, noise-free points of a box's faces then lie
+    within 0.01 mm of them; at (u, v), as CameraInfo's pinhole model reads,
+    they lay half a pixel's footprint (about 1 mm at 1.2 m) off, and every fit
+    with them (tests/test_perception.py::test_rendered_points_lie_on_the_rendered_box).
+    """
     h, w = depth.shape
     v, u = np.mgrid[0:h, 0:w]
     ok = np.isfinite(depth) & (depth > 0)
     d = depth[ok]
-    p_C = np.stack([(u[ok] - info.center_x()) * d / info.focal_x(), (v[ok] - info.center_y()) * d / info.focal_y(), d],
-                   axis=1)
+    p_C = np.stack([(u[ok] + 0.5 - info.center_x()) * d / info.focal_x(),
+                    (v[ok] + 0.5 - info.center_y()) * d / info.focal_y(), d], axis=1)
     return p_C @ X_WC[:3, :3].T + X_WC[:3, 3], np.flatnonzero(ok.ravel())
 
 

@@ -541,3 +541,19 @@ def test_gui_scene_from_gives_reproduce_the_fitted_shapes_and_keeps_the_map_of_t
     seen.clear()
     assert main(["gui", "--scenario", "lfdia_validation", "--scene-from", str(bad)]) == 2
     assert not seen  # refused before the map
+
+
+def test_rendered_points_lie_on_the_rendered_box():
+    """Noise-free depth of the example's block (a 10 x 10 x 12 cm box at (0.5, -0.045, 0.06), from
+    pick_place_example.yaml) deprojected: every point the label names the block lies on one of its faces.
+    Half a pixel off, the points stood about 1 mm off the faces and every fit inherited it."""
+    from lfdia_drake.diagrams.depth_cameras import CameraRig, SensorNoise, render_point_clouds
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    rendered = render_point_clouds(load_builtin_scenario("pick_place_example"), rig=CameraRig(n_cameras=1),
+                                   noise=SensorNoise())
+    p = rendered.clouds[0].p_W[rendered.labels[0] == "block"]
+    assert len(p) > 500
+    local = np.abs(p - [0.5, -0.045, 0.06]) - [0.05, 0.05, 0.06]  # <= 0 inside, per axis; 0 on a face
+    on_face = np.abs(local.max(axis=1))
+    assert np.all(local.max(axis=1) < 2e-4) and np.percentile(on_face, 99) < 2e-4
