@@ -9,7 +9,7 @@ import pytest
 from scipy.optimize._numdiff import approx_derivative
 
 from lfdia_drake.common.errors import PointCloudError
-from lfdia_drake.common.rotations import from_rpy, to_rotation_matrix
+from lfdia_drake.common.rotations import from_rpy, rotation_vector_to_quaternion, to_rotation_matrix
 from lfdia_drake.fields.superquadric import Superquadric
 from lfdia_drake.perception import segmentation as seg
 from lfdia_drake.perception import superquadric_fit as sf
@@ -557,3 +557,17 @@ def test_rendered_points_lie_on_the_rendered_box():
     local = np.abs(p - [0.5, -0.045, 0.06]) - [0.05, 0.05, 0.06]  # <= 0 inside, per axis; 0 on a face
     on_face = np.abs(local.max(axis=1))
     assert np.all(local.max(axis=1) < 2e-4) and np.percentile(on_face, 99) < 2e-4
+
+
+def test_batched_forward_differences_match_central_differences_of_the_surface_distance():
+    """The one-evaluation forward differences (sizes and pose through p_S) against SciPy's central
+    differences of the residual itself, off the surface too (where the Gauss-Newton Jacobian is not exact)."""
+    rng = np.random.default_rng(7)
+    x = np.concatenate([np.log([0.05, 0.07, 0.06]), [0.3, 0.7], [0.01, -0.02, 0.03], [0.3, -0.5, 0.9]])
+    radii, eps, p, R = sf._unpack(x)
+    np.testing.assert_allclose(R, to_rotation_matrix(rotation_vector_to_quaternion(x[8:11])), atol=1e-12)
+    pts = p + rng.normal(size=(60, 3)) * 0.06
+    w = rng.uniform(0.2, 1.0, 60)
+    J = sf._numeric_jacobian(x, pts, w)
+    numeric = approx_derivative(lambda y: sf._residuals(y, pts, w, "distance"), x, method="3-point")
+    np.testing.assert_allclose(J, numeric, atol=2e-5 * np.abs(numeric).max())

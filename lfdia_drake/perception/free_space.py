@@ -122,22 +122,35 @@ class FreeRays:
 
 
 def free_rays(views, lo, hi, *, margin_m: float = 0.005, neighbour_radius_m: float = 0.01,
-              min_neighbours: int = 3, max_rays: int = 30000, seed: int = 0) -> FreeRays:
+              min_neighbours: int = 3, max_rays: int = 30000, seed: int = 0, surface=None,
+              surface_radius_m: float = 0.006, surface_fraction: float = 0.25) -> FreeRays:
     """The parts inside the box ``[lo, hi]`` (W, m) of the views' rays, each ending ``margin_m`` short of its point.
 
     Only rays whose end point has at least ``min_neighbours`` other points
     of the same view within ``neighbour_radius_m`` are used (a flying
     pixel's ray would cut through what is there); at most ``max_rays`` per
     view (a seeded subsample: neighbouring pixels see through the same space).
+    With ``surface`` (the object's points (k, 3) m) only ``surface_fraction``
+    of the rays that end within ``surface_radius_m`` of them are kept (a
+    seeded sample): their free part lies in front of a surface the points
+    themselves place, so it is the rays that pass the object that bound what
+    the cameras did not see; the sample keeps a non-convex object's recess
+    free (the rays to a jig's floor). On one camera's view of a box the
+    rays to the box were two thirds of those near it, each searched at every solve.
     """
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     rng = np.random.default_rng(seed)
+    on_surface = None if surface is None or len(surface) == 0 else cKDTree(np.asarray(surface, float))
     parts = []
     for view in views:
         c, p = view.p_WC, view.p_W
         t0, t1, u, length = _segment_in_box(c, p, lo, hi, view._u, view._length)
         t1 = np.minimum(t1, length - margin_m)
         crosses = np.flatnonzero(t1 > t0)
+        if on_surface is not None and len(crosses):
+            d, _ = on_surface.query(p[crosses], distance_upper_bound=surface_radius_m)
+            ends_on = np.isfinite(d)
+            crosses = crosses[~ends_on | (rng.random(len(crosses)) < surface_fraction)]
         if len(crosses) == 0:
             continue
         # neighbouring pixels' rays cross the box too: their end points are where a true end has neighbours

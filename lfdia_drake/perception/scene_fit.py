@@ -21,7 +21,8 @@ import yaml
 from lfdia_drake.common.atomic_io import atomic_write_text
 from lfdia_drake.common.errors import PointCloudError, SchemaError
 from lfdia_drake.perception import segmentation as seg
-from lfdia_drake.perception.superquadric_fit import SuperquadricFit, fit_superquadric, inflated_to_contain
+from lfdia_drake.perception.superquadric_fit import (SuperquadricFit, fit_superquadric, inflated_to_contain,
+                                                     one_blas_thread)
 
 SCHEMA = {"name": "fitted-scene", "version": 1}
 
@@ -99,6 +100,14 @@ def fit_scene(p_W, *, robot_spheres=None, references=None, settings: Segmentatio
         An object whose lowest points are within the plane clearance of the
         bench is fitted with its lowest point on the bench plane.
     """
+    with one_blas_thread():
+        return _fit_scene(p_W, robot_spheres=robot_spheres, references=references, settings=settings,
+                          noise_m=noise_m, inflate=inflate, progress=progress, views=views, visibility=visibility,
+                          support=support)
+
+
+def _fit_scene(p_W, *, robot_spheres, references, settings, noise_m, inflate, progress, views, visibility,
+               support) -> SceneFit:
     p = np.asarray(p_W, float)
     counts = {"points": int(len(p))}
     p = seg.voxel_downsample(p, settings.voxel_m)
@@ -116,11 +125,15 @@ def fit_scene(p_W, *, robot_spheres=None, references=None, settings: Segmentatio
         t0 = time.process_time()
         pts = p[idx]
 
-        def fit_one(q, rests=None):
-            return _fit_object(q, plane, views if visibility else None, support=support, noise_m=noise_m,
-                               gap_m=settings.plane_clearance_m + 3 * noise_m, rests=rests)
+        def fit_one(q, rests=None, part=False, rays=True):
+            return _fit_object(q, plane, views if visibility and rays else None, support=support, noise_m=noise_m,
+                               gap_m=settings.plane_clearance_m + 3 * noise_m, rests=rests, part=part)
 
         whole = fit_one(pts)
+        if settings.max_parts > 1 and views and visibility and _rms_all(whole, pts) > settings.split_rms_m:
+            # one superquadric does not explain it: a non-convex object, whose own rays (to a recess's floor)
+            # say what its points do not; fitted again with all of them, in whose frame it is cut
+            whole = fit_one(pts, part=True)
         parts = [(whole, pts)]
         if settings.max_parts > 1:
             parts = split_object(pts, whole, fit_one, plane=plane, rms_m=settings.split_rms_m,
@@ -145,7 +158,7 @@ def split_object(pts, fit: SuperquadricFit, fit_one, *, plane, rms_m: float, max
 
     Hierarchical splitting (Chevalier et al., 2003; the hierarchical EMS of
     Liu et al., 2022) of a cluster whose fit leaves an RMS surface distance
-    above ``rms_m``: the points are cut in two by a plane across one of the
+    (of all its points, each capped at 5 mm) above ``rms_m``: the points are cut in two by a plane across one of the
     whole fit's axes (:func:`_best_cut`), and each side again, while a
     side's points are farther than ``1.5 rms_m`` (RMS) from the faces of
     their own box and a cut lowers that by a tenth; then each part is
@@ -157,7 +170,7 @@ def split_object(pts, fit: SuperquadricFit, fit_one, *, plane, rms_m: float, max
     plate between them. The parts are kept if they explain the points better
     than the one fit.
     """
-    if fit.rms_distance_m <= rms_m or len(pts) < 2 * min_points:
+    if _rms_all(fit, pts) <= rms_m or len(pts) < 2 * min_points:
         return [(fit, pts)]
     from lfdia_drake.common.rotations import to_rotation_matrix
 
@@ -187,10 +200,32 @@ def split_object(pts, fit: SuperquadricFit, fit_one, *, plane, rms_m: float, max
     for idx in done:
         lo, hi = np.percentile(local[idx], [1, 99], axis=0)
         grown.append(np.flatnonzero(np.all((local >= lo - overlap_m) & (local <= hi + overlap_m), axis=1)))
-    parts = [(fit_one(pts[idx], rests=rests), pts[idx]) for idx in grown]
-    if sum(g.rms_distance_m**2 * len(q) for g, q in parts) >= fit.rms_distance_m**2 * len(pts):
+    parts = [(_part_fit(fit_one, pts[idx], rests), pts[idx]) for idx in grown]
+    if sum(_rms_all(g, q) ** 2 * len(q) for g, q in parts) >= _rms_all(fit, pts) ** 2 * len(pts):
         return [(fit, pts)]
     return parts
+
+
+def _part_fit(fit_one, q, rests: bool) -> SuperquadricFit:
+    """A part's fit; one whose centre falls outside its points' box grown by 1 cm (the free space of a recess
+    can push a small part's fit off its points: a jig's corner was fitted 5 cm outside it) is fitted again
+    from its points and the bench alone."""
+    fit = fit_one(q, rests=rests, part=True)
+    if np.all((fit.p_WS >= q.min(axis=0) - 0.01) & (fit.p_WS <= q.max(axis=0) + 0.01)):
+        return fit
+    return fit_one(q, rests=rests, part=True, rays=False)
+
+
+def _rms_all(fit: SuperquadricFit, pts, cap_m: float = 0.005) -> float:
+    """RMS surface distance (m) of all the points, each capped at ``cap_m``: the fit's own RMS counts its
+    inliers only, and one superquadric over a jig takes the recess floor's points for outliers."""
+    from lfdia_drake.common.rotations import to_rotation_matrix
+    from lfdia_drake.fields.superquadric import GaugeParams
+    from lfdia_drake.perception.superquadric_fit import _surface_distance
+
+    p_S = (np.asarray(pts, float) - fit.p_WS) @ to_rotation_matrix(fit.q_WS)
+    d = _surface_distance(p_S, GaugeParams(fit.radii, fit.eps))
+    return float(np.sqrt(np.mean(np.minimum(np.abs(d), cap_m) ** 2)))
 
 
 def _frame_take(frame, idx):
@@ -241,9 +276,13 @@ def _box_sse(local, height, up: int, up_sign: float) -> float:
     return float(np.sum(np.minimum(d, 0.005) ** 2))
 
 
-def _fit_object(pts, plane, views, *, support: bool, noise_m: float, gap_m: float, rests=None) -> SuperquadricFit:
+def _fit_object(pts, plane, views, *, support: bool, noise_m: float, gap_m: float, rests=None,
+                part: bool = False) -> SuperquadricFit:
     """One object's fit with the priors the sensor gives: the seen-through space and the bench it stands on
-    (``rests``: whether it stands on it; None: if its lowest point is within ``gap_m`` of it)."""
+    (``rests``: whether it stands on it; None: if its lowest point is within ``gap_m`` of it).
+
+    A whole object's fit keeps a quarter of the rays that end on its own points (on a convex object they say
+    what its points say); a ``part`` keeps them all: the rays to a jig's floor bound its rims' inner faces."""
     n, d = plane
     if rests is None:
         rests = float(np.min(pts @ n - d)) < gap_m
@@ -261,7 +300,8 @@ def _fit_object(pts, plane, views, *, support: bool, noise_m: float, gap_m: floa
         parts = []
         for b_lo, b_hi, max_rays in boxes:
             b_lo[2] = max(b_lo[2], _plane_height(plane, 0.5 * (b_lo + b_hi)))
-            parts.append(free_rays(views, b_lo, b_hi, margin_m=3 * noise_m + 0.002, max_rays=max_rays))
+            parts.append(free_rays(views, b_lo, b_hi, margin_m=3 * noise_m + 0.002, max_rays=max_rays, surface=None if part else pts,
+                                   surface_radius_m=2 * noise_m + 0.002))
         free = FreeRays.concatenated(parts)
     fit = fit_superquadric(pts, noise_m=noise_m, free_space=free, support_plane=plane if rests else None)
     return fit if rests else resting_on(fit, plane, gap_m=gap_m)

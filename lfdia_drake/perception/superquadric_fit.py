@@ -36,6 +36,7 @@ lowest robust cost, measured against the free space at each result, is kept.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -45,8 +46,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from lfdia_drake.common.errors import PointCloudError
-from lfdia_drake.common.rotations import (from_rotation_matrix, left_jacobian, rotation_vector_to_quaternion,
-                                         to_rotation_matrix)
+from lfdia_drake.common.rotations import from_rotation_matrix, left_jacobian
 from lfdia_drake.fields.superquadric import GaugeParams, gauge
 
 # convex shapes, away from the sharp limits where the gauge is stiff; 0.02 so that a box's rounded edges
@@ -87,6 +87,20 @@ class SuperquadricFit:
         return _radial(((np.asarray(p_W, float) - self.p_WS) @ R), GaugeParams(self.radii, self.eps))
 
 
+def one_blas_thread():
+    """Context in which OpenBLAS (NumPy's, SciPy's) runs on one thread.
+
+    A fit's linear algebra is many small SVDs and products (n x 11): spread
+    over threads on a 2-core machine shared with other work they wait on one
+    another, and the fits ran 3 to 4x slower in CPU time than on one thread
+    (measured, OMP_NUM_THREADS unset against 1). ``threadpoolctl`` sets it at
+    run time, after NumPy has loaded, and restores it on exit.
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def superquadric_volume(radii, eps) -> float:
     """Volume (m^3) of a superquadric: ``2 a b c e1 e2 B(e1/2 + 1, e1) B(e2/2, e2/2)`` (Jaklic et al., 2000)."""
     a, b, c = np.asarray(radii, float)
@@ -116,14 +130,40 @@ def _solina(p_S: np.ndarray, params: GaugeParams, radii: np.ndarray) -> np.ndarr
     return np.sqrt(np.prod(radii)) * (rho**2 - 1.0)
 
 
+def _exp_so3(r) -> np.ndarray:
+    """Rotation matrix (3, 3) of the rotation vector ``r`` (rad), Rodrigues' formula in floats: it runs at
+    every residual evaluation, where NumPy's per-call overhead on 3-vectors was a fifth of a fit."""
+    x, y, z = float(r[0]), float(r[1]), float(r[2])
+    a2 = x * x + y * y + z * z
+    if a2 < 1e-12:
+        s, c = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0  # sin(a)/a, (1 - cos a)/a^2
+    else:
+        a = math.sqrt(a2)
+        s, c = math.sin(a) / a, (1.0 - math.cos(a)) / a2
+    return np.array([[1.0 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y],
+                     [c * x * y + s * z, 1.0 - c * (x * x + z * z), c * y * z - s * x],
+                     [c * x * z - s * y, c * y * z + s * x, 1.0 - c * (x * x + y * y)]])
+
+
 def _unpack(x):
-    return np.exp(x[:3]), x[3:5], x[5:8], to_rotation_matrix(rotation_vector_to_quaternion(x[8:11]))
+    return np.exp(x[:3]), x[3:5], x[5:8], _exp_so3(x[8:11])
+
+
+def _params(radii, eps) -> GaugeParams:
+    """GaugeParams of one shape without the input checks (the solver's bounds keep radii and exponents valid)."""
+    out = GaugeParams.__new__(GaugeParams)
+    e1, e2 = float(eps[0]), float(eps[1])
+    out.inv_radii = (1.0 / np.asarray(radii, float))[None]
+    out.p1, out.p2, out.r21, out.h1 = np.array([2.0 / e1]), np.array([2.0 / e2]), np.array([e2 / e1]), np.array([e1 / 2])
+    out.E = np.array([[2.0 / e2, 2.0 / e2, 2.0 / e1]])
+    out.Em = out.E - 1.0
+    return out
 
 
 def _residuals(x, points, weights, kind):
     radii, eps, p, R = _unpack(x)
     p_S = (points - p) @ R
-    params = GaugeParams(radii, eps)
+    params = _params(radii, eps)
     if kind == "distance":
         r = _surface_distance(p_S, params)
     else:
@@ -142,7 +182,7 @@ def _distance_jacobian(x, points, weights):
     """
     radii, eps, p, R = _unpack(x)
     p_S = (points - p) @ R
-    params = GaugeParams(radii, eps)
+    params = _params(radii, eps)
     rho, grad = gauge(p_S, params, with_gradient=True)
     scale = 1.0 / np.maximum(np.linalg.norm(grad, axis=1), 1e-12)
     J = np.empty((len(points), 11))
@@ -151,7 +191,7 @@ def _distance_jacobian(x, points, weights):
         h = 1e-6
         e = eps.copy()
         e[j] += h
-        J[:, 3 + j] = (gauge(p_S, GaugeParams(radii, e)) - rho) / h
+        J[:, 3 + j] = (gauge(p_S, _params(radii, e)) - rho) / h
     J[:, 5:8] = -grad @ R.T
     J[:, 8:11] = np.cross(grad, p_S) @ left_jacobian(x[8:11]).T
     return (np.sqrt(weights) * scale)[:, None] * J
@@ -166,7 +206,7 @@ def _radial_jacobian(x, points, weights, kind):
     """
     radii, eps, p, R = _unpack(x)
     p_S = (points - p) @ R
-    params = GaugeParams(radii, eps)
+    params = _params(radii, eps)
     rho, grad = gauge(p_S, params, with_gradient=True)
     rho = np.maximum(rho, 1e-12)
     n = np.maximum(np.linalg.norm(p_S, axis=1), 1e-12)
@@ -179,7 +219,7 @@ def _radial_jacobian(x, points, weights, kind):
         h = 1e-6
         e = eps.copy()
         e[j] += h
-        J[:, 3 + j] = (n * (1.0 - 1.0 / np.maximum(gauge(p_S, GaugeParams(radii, e)), 1e-12)) - d) / h
+        J[:, 3 + j] = (n * (1.0 - 1.0 / np.maximum(gauge(p_S, _params(radii, e)), 1e-12)) - d) / h
     J[:, 5:8] = -dd_dpS @ R.T
     J[:, 8:11] = np.cross(dd_dpS, p_S) @ left_jacobian(x[8:11]).T
     return np.sqrt(weights)[:, None] * J
@@ -242,15 +282,42 @@ def _resting(x, plane) -> np.ndarray:
 def _numeric_jacobian(x, points, weights) -> np.ndarray:
     """Forward differences (n, 11) of the surface distance: its exact Jacobian needs the gauge's Hessian,
     and the Gauss-Newton one (:func:`_distance_jacobian`) is poor at a box's edges, where the trust region
-    then stalls short of the minimum."""
-    r0 = _residuals(x, points, weights, "distance")
-    J = np.empty((len(points), len(x)))
-    for j in range(len(x)):
-        h = 1e-7 * max(1.0, abs(x[j]))
-        y = x.copy()
-        y[j] += h
-        J[:, j] = (_residuals(y, points, weights, "distance") - r0) / h
-    return J
+    then stalls short of the minimum.
+
+    One gauge evaluation serves the base point and the nine steps of size and pose: the gauge depends
+    on the sizes only through ``p_S / radii``, so a step ``h`` in ``log a_j`` is ``p_S_j exp(-h)`` (and
+    its gradient's component j times ``exp(-h)``), and a step in the position or the rotation vector
+    moves ``p_S``; the two exponents take one evaluation each.
+    """
+    radii, eps, p, R = _unpack(x)
+    n = len(points)
+    d = points - p
+    p_S = d @ R
+    h = 1e-7 * np.maximum(1.0, np.abs(x))
+    stack = np.empty((10, n, 3))
+    stack[0] = p_S
+    for j in range(3):
+        stack[1 + j] = p_S
+        stack[1 + j, :, j] *= np.exp(-h[j])
+        stack[4 + j] = p_S - h[5 + j] * R[j]  # (points - p - h e_j) @ R
+        r = x[8:11].copy()
+        r[j] += h[8 + j]
+        stack[7 + j] = d @ _exp_so3(r)
+    params = _params(radii, eps)
+    rho, grad = gauge(stack.reshape(-1, 3), params, with_gradient=True)
+    grad = grad.reshape(10, n, 3)
+    for j in range(3):  # the chain rule of the scaled coordinate: d/dp_S_j of rho(p_S_j exp(-h))
+        grad[1 + j, :, j] *= np.exp(-h[j])
+    dist = (rho.reshape(10, n) - 1.0) / np.maximum(np.linalg.norm(grad, axis=2), 1e-12)
+    J = np.empty((n, len(x)))
+    order = [0, 1, 2, 5, 6, 7, 8, 9, 10]  # stack rows 1..9 -> parameters
+    J[:, order] = ((dist[1:] - dist[0]) / h[order, None]).T
+    for j in range(2):
+        e = eps.copy()
+        e[j] += h[3 + j]
+        rho_e, grad_e = gauge(p_S, _params(radii, e), with_gradient=True)
+        J[:, 3 + j] = ((rho_e - 1.0) / np.maximum(np.linalg.norm(grad_e, axis=1), 1e-12) - dist[0]) / h[3 + j]
+    return np.sqrt(weights)[:, None] * J
 
 
 def _term_residuals(x, t: _Terms):
@@ -303,7 +370,7 @@ def _active_free(x, free, *, reach_m: float, cap: int, rng) -> np.ndarray | None
         near = free
     else:
         radii, eps, p, R = _unpack(x)
-        params = GaugeParams(radii, eps)
+        params = _params(radii, eps)
         near = free.closest_points(lambda q: gauge((q - p) @ R, params))
     near = near[_residuals(x, near, np.ones(len(near)), "radial") < reach_m]
     if len(near) > cap:
@@ -353,9 +420,11 @@ def _plane_start(points: np.ndarray, plane: tuple, yaw: float = 0.0):
     return np.concatenate([np.log(half), [0.2, 0.5], p, Rotation.from_matrix(R).as_rotvec()])
 
 
-def _bounds(max_radius_m: float = SIZE_BOUNDS_M[1]):
+def _bounds(max_radius_m=SIZE_BOUNDS_M[1]):
+    """Bounds of the parameter vector; ``max_radius_m`` one value (m) or one per half size (a, b, c)."""
+    top = np.minimum(np.broadcast_to(np.asarray(max_radius_m, float), (3,)), SIZE_BOUNDS_M[1])
     lo = np.concatenate([np.log([SIZE_BOUNDS_M[0]] * 3), [EPS_BOUNDS[0]] * 2, [-np.inf] * 6])
-    hi = np.concatenate([np.log([min(max_radius_m, SIZE_BOUNDS_M[1])] * 3), [EPS_BOUNDS[1]] * 2, [np.inf] * 6])
+    hi = np.concatenate([np.log(top), [EPS_BOUNDS[1]] * 2, [np.inf] * 6])
     return lo, hi
 
 
@@ -388,7 +457,8 @@ def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", 
 
     Parameters
     ----------
-    residual : "radial" (m, default) or "solina" (Solina-Bajcsy's ``sqrt(abc)(F^eps1 - 1)``).
+    residual : "distance" (m, the first-order surface distance; default), "radial" (m) or "solina"
+        (Solina-Bajcsy's ``sqrt(abc)(F^eps1 - 1)``).
     outliers : "ems" (inlier weights re-estimated ``em_iterations`` times) or
         "none" (plain least squares).
     noise_m : prior radial noise (m): the robust loss's scale and sigma's floor.
@@ -410,6 +480,15 @@ def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", 
     PointCloudError
         Fewer than :data:`MIN_POINTS` finite points, or an unknown option.
     """
+    with one_blas_thread():
+        return _fit_superquadric(p_W, residual=residual, outliers=outliers, noise_m=noise_m,
+                                 em_iterations=em_iterations, max_points=max_points, seed=seed,
+                                 free_space=free_space, support_plane=support_plane, free_reach_m=free_reach_m)
+
+
+def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_iterations: int, max_points: int,
+                      seed: int, free_space, support_plane, free_reach_m: float) -> SuperquadricFit:
+    """:func:`fit_superquadric` on the threads it was called on."""
     if residual not in ("radial", "distance", "solina"):
         raise PointCloudError(f"residual must be 'radial', 'distance' or 'solina'; got {residual!r}")
     if outliers not in ("ems", "none"):
@@ -488,7 +567,7 @@ def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", 
     r = _residuals(x, points, np.ones(len(points)), "radial")
     inliers = w > 0.5
     rms = float(np.sqrt(np.mean(r[inliers] ** 2))) if inliers.any() else float("inf")
-    dist = _surface_distance((points - p) @ R, GaugeParams(radii, eps))
+    dist = _surface_distance((points - p) @ R, _params(radii, eps))
     rms_d = float(np.sqrt(np.mean(dist[inliers] ** 2))) if inliers.any() else float("inf")
     return SuperquadricFit(radii=radii, eps=np.asarray(eps, float), p_WS=p, q_WS=from_rotation_matrix(R),
                            rms_radial_m=rms, rms_distance_m=rms_d, inlier_fraction=float(inliers.mean()), n_points=len(points),
