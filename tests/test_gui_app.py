@@ -294,3 +294,33 @@ def test_the_arm_status_says_what_the_arm_verification_decided():
     text = arm_summary("127.0.0.9", hw)
     assert "arm verification: REFUSED: gripper: planned close at 7.80 s not measured; workpiece: still held" in text
     assert text.endswith("deviated from the verified plan: tracked obstacle block moved 60 mm")
+
+
+def test_a_tracked_fitted_dynamic_object_moves_at_its_fitted_size(meshcat, tmp_path):
+    """`lfdia gui --scene-from`: the example's block as fitted (a hand-made entry, 11 x 11 x 13 cm) is what
+    the tracker moves: the map's dynamic update gets the fitted size at the tracked pose."""
+    import dataclasses
+
+    from lfdia_drake.apps.fit_scene_job import scenario_with_fitted_dynamic_objects
+    from lfdia_drake.apps.gui.app import GuiApp
+    from lfdia_drake.guidance.poses import DOWN
+    from lfdia_drake.robot.scenario import TaskSpace
+
+    from .gui_fixtures import FixedSource
+
+    meshcat.Delete()
+    meshcat.DeleteAddedControls()
+    space = TaskSpace(lower=[0.2, -0.35, 0.0], upper=[0.7, 0.15, 0.3], step=0.05, orientations=[np.array([0.0, 1, 0, 0])])
+    hand = dataclasses.replace(load_builtin_scenario("pick_place_example"), task_space=space)
+    entry = {"name": "block", "a": 0.055, "b": 0.055, "c": 0.065, "eps1": 0.02, "eps2": 0.02,
+             "position": [0.5, -0.045, 0.062]}
+    scenario, _ = scenario_with_fitted_dynamic_objects(hand, [entry])
+    hap = HandMap(space, lambda p, z: np.zeros(len(p), int))
+    source = FixedSource([0.3, -0.2, 0.4], DOWN, objects={"block": (np.array([0.45, 0.0, 0.062]),
+                                                                    np.array([1.0, 0.0, 0.0, 0.0]))})
+    app = GuiApp(meshcat, scenario=scenario, hap_map=hap, source=source, data_root=tmp_path, show_scene=False,
+                 background_updates=False)
+    app.step()
+    moved = hap.objects["block"]
+    assert moved.size == pytest.approx([0.11, 0.11, 0.13]) and moved.position == pytest.approx([0.45, 0.0, 0.062])
+    app.close()

@@ -480,25 +480,14 @@ def test_the_parts_of_a_split_object_replace_its_hand_written_shape():
     assert "wall" not in names and {"wall_1", "wall_2", "wall_3", "obstacle"} <= set(names)
 
 
-def test_gui_scene_from_gives_reproduce_the_fitted_shapes_and_keeps_the_map_of_the_written_scene(
-        tmp_path, monkeypatch):
-    """`lfdia gui --scene-from`: the app gets the fitted obstacles (a hand-made shapes file), the map is built
-    for the scenario as written; the servers and the map are stood in for (this checks the wiring only)."""
+def _stub_gui(monkeypatch, seen, map_factory=lambda: object()):
+    """`lfdia gui`'s servers, map, source and app stood in for: ``seen`` gets the app's and the map's scenario."""
     import types
-
-    import yaml
 
     import lfdia_drake.apps.gui.app as gui_app
     import lfdia_drake.apps.gui.front as gui_front
     import lfdia_drake.guidance.poses as poses
-    from lfdia_drake.cli import gui_commands, main
-
-    shapes = tmp_path / "shapes.yaml"
-    shapes.write_text(yaml.safe_dump({"schema": {"name": "fitted-scene", "version": 1}, "superquadrics": [
-        {"name": "wall", "a": 0.31, "b": 0.035, "c": 0.09, "eps1": 0.1, "eps2": 0.1, "position": [0.0, -0.35, 0.09]},
-        {"name": "jig_1", "part_of": "jig", "a": 0.075, "b": 0.015, "c": 0.01, "eps1": 0.1, "eps2": 0.1,
-         "position": [-0.31, -0.6, 0.01]}]}))
-    seen = {}
+    from lfdia_drake.cli import gui_commands
 
     class Front:
         def __init__(self, *a, **k):
@@ -511,8 +500,8 @@ def test_gui_scene_from_gives_reproduce_the_fitted_shapes_and_keeps_the_map_of_t
             return False
 
     class App:
-        def __init__(self, controls, *, scenario, **kwargs):
-            seen["app"] = scenario
+        def __init__(self, controls, *, scenario, hap_map, **kwargs):
+            seen["app"], seen["app_map"] = scenario, hap_map
 
         def step(self):
             pass
@@ -522,7 +511,7 @@ def test_gui_scene_from_gives_reproduce_the_fitted_shapes_and_keeps_the_map_of_t
 
     def built_map(scenario, path):
         seen["map"] = scenario
-        return object()
+        return map_factory()
 
     monkeypatch.setattr(gui_commands, "quiet_meshcat", lambda host: types.SimpleNamespace(web_url=lambda: "x"))
     monkeypatch.setattr(gui_commands, "load_or_build_map", built_map)
@@ -532,6 +521,23 @@ def test_gui_scene_from_gives_reproduce_the_fitted_shapes_and_keeps_the_map_of_t
     monkeypatch.setattr(gui_app, "GuiApp", App)
     monkeypatch.setattr(gui_app, "voxel_map_of", lambda m, size: types.SimpleNamespace(centres=None, size=size))
     monkeypatch.setattr(poses, "start_pose", lambda *a: None)
+
+
+def test_gui_scene_from_gives_reproduce_the_fitted_shapes_and_keeps_the_map_of_the_written_scene(
+        tmp_path, monkeypatch):
+    """`lfdia gui --scene-from`: the app gets the fitted obstacles (a hand-made shapes file), the map is built
+    for the scenario as written; the servers and the map are stood in for (this checks the wiring only)."""
+    import yaml
+
+    from lfdia_drake.cli import main
+
+    shapes = tmp_path / "shapes.yaml"
+    shapes.write_text(yaml.safe_dump({"schema": {"name": "fitted-scene", "version": 1}, "superquadrics": [
+        {"name": "wall", "a": 0.31, "b": 0.035, "c": 0.09, "eps1": 0.1, "eps2": 0.1, "position": [0.0, -0.35, 0.09]},
+        {"name": "jig_1", "part_of": "jig", "a": 0.075, "b": 0.015, "c": 0.01, "eps1": 0.1, "eps2": 0.1,
+         "position": [-0.31, -0.6, 0.01]}]}))
+    seen = {}
+    _stub_gui(monkeypatch, seen)
     assert main(["gui", "--scenario", "lfdia_validation", "--scene-from", str(shapes), "--duration", "0"]) == 0
     by_name = {s.name: s for s in seen["app"].superquadrics}
     assert by_name["wall"].a == pytest.approx(0.31) and "jig_1" in by_name  # fitted, replacing by name
@@ -571,3 +577,119 @@ def test_batched_forward_differences_match_central_differences_of_the_surface_di
     J = sf._numeric_jacobian(x, pts, w)
     numeric = approx_derivative(lambda y: sf._residuals(y, pts, w, "distance"), x, method="3-point")
     np.testing.assert_allclose(J, numeric, atol=2e-5 * np.abs(numeric).max())
+
+
+# --- fitted shapes as the GUI's dynamic objects (issue 22, item 3) ----------------------------------------------
+
+
+def _inside_primitive(kind, size, position, quaternion, p_W) -> np.ndarray:
+    """Whether points lie in a DynamicObject primitive, written out per kind (not through the fit's code)."""
+    local = (np.asarray(p_W) - position) @ to_rotation_matrix(np.asarray(quaternion, float))
+    tol = 1e-9
+    if kind == "box":
+        return np.all(np.abs(local) <= np.asarray(size) / 2 + tol, axis=1)
+    if kind == "sphere":
+        return np.linalg.norm(local, axis=1) <= size[0] + tol
+    r, length = size
+    if kind == "cylinder":
+        return (np.hypot(local[:, 0], local[:, 1]) <= r + tol) & (np.abs(local[:, 2]) <= length / 2 + tol)
+    z = np.clip(local[:, 2], -length / 2, length / 2)  # capsule: within r of its segment
+    return np.linalg.norm(local - np.column_stack([0 * z, 0 * z, z]), axis=1) <= r + tol
+
+
+ENCLOSED = [Superquadric.make([0.05, 0.05, 0.06], [0.02, 0.02], [0.5, -0.045, 0.06], from_rpy(0.0, 0.0, 0.3)),
+            Superquadric.make([0.034, 0.034, 0.09], [0.05, 0.98], [-0.05, -0.48, 0.09], from_rpy(0.02, 0.0, 1.0)),
+            Superquadric.make([0.09, 0.03, 0.035], [0.3, 0.6], [0.1, 0.2, 0.3], from_rpy(0.4, -0.3, 0.2)),
+            Superquadric.make([0.04, 0.07, 0.05], [1.4, 1.8], [0.0, 0.0, 0.2], from_rpy(-0.5, 0.8, 0.1))]
+
+
+@pytest.mark.parametrize("kind", ["box", "cylinder", "capsule", "sphere"])
+@pytest.mark.parametrize("k", range(len(ENCLOSED)))
+def test_enclosing_primitive_contains_the_superquadric_and_is_tight(kind, k):
+    """Points of the superquadric (its surface by bisection on the inside-outside function, and inside it)
+    lie in the primitive; the primitive is reached by them within 3 % where it is the least such primitive."""
+    from lfdia_drake.perception.enclosing import enclosing_primitive
+
+    shape = ENCLOSED[k]
+    rng = np.random.default_rng(k)
+    surface = surface_samples(shape, 20000, rng)
+    box = shape.p_WS + (rng.uniform(-1, 1, (20000, 3)) * shape.radii) @ shape.R_WS.T
+    inside = box[shape.inside_outside(box) <= 1.0]
+    size, position, quaternion = enclosing_primitive(kind, shape.radii, shape.eps, shape.p_WS, shape.q_WS)
+    for pts in (surface, inside):
+        assert np.all(_inside_primitive(kind, size, position, quaternion, pts))
+    local = (surface - position) @ to_rotation_matrix(np.asarray(quaternion))
+    if kind == "box":
+        np.testing.assert_allclose(np.abs(local).max(axis=0), np.asarray(size) / 2, rtol=0.03)
+    elif kind == "sphere":
+        assert np.linalg.norm(local, axis=1).max() > 0.97 * size[0]
+    elif kind == "cylinder":
+        assert np.hypot(local[:, 0], local[:, 1]).max() > 0.97 * size[0]
+        assert np.abs(local[:, 2]).max() > 0.97 * size[1] / 2
+
+
+def test_round_section_radius_in_closed_form():
+    from lfdia_drake.perception.enclosing import superellipse_radius
+
+    assert superellipse_radius(0.03, 0.03, 1.0) == pytest.approx(0.03)  # a circle
+    assert superellipse_radius(0.03, 0.03, 1e-6) == pytest.approx(0.03 * np.sqrt(2), rel=1e-5)  # a square's corner
+    # an ellipse: its largest radius is the larger semi-axis (sampled branch)
+    assert superellipse_radius(0.03, 0.05, 1.0) == pytest.approx(0.05, rel=2e-5)
+    assert superellipse_radius(0.03, 0.05, 1e-3) == pytest.approx(np.hypot(0.03, 0.05), rel=1e-3)
+
+
+def test_dynamic_objects_take_the_fitted_shape_of_their_name():
+    from lfdia_drake.apps.fit_scene_job import scenario_with_fitted_dynamic_objects
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    hand = load_builtin_scenario("pick_place_example")  # a dynamic box 'block' 10 x 10 x 12 cm at (0.5, -0.045, 0.06)
+    q = [float(v) for v in from_rpy(0.0, 0.0, 0.2)]
+    entries = [{"name": "block", "a": 0.054, "b": 0.055, "c": 0.064, "eps1": 0.02, "eps2": 0.03,
+                "position": [0.501, -0.044, 0.062], "quaternion": q},
+               {"name": "object_3", "a": 0.02, "b": 0.02, "c": 0.02, "eps1": 1.0, "eps2": 1.0, "position": [0, 0, 0]}]
+    fitted, replaced = scenario_with_fitted_dynamic_objects(hand, entries)
+    (block,) = [o for o in fitted.dynamic_objects if o.name == "block"]
+    assert replaced == [block] and block.shape == "box" and block.enabled
+    np.testing.assert_allclose(block.size, [0.108, 0.11, 0.128])
+    np.testing.assert_allclose(block.position, [0.501, -0.044, 0.062])
+    np.testing.assert_allclose(block.quaternion, q)
+    assert [o.name for o in fitted.dynamic_objects] == [o.name for o in hand.dynamic_objects]  # nothing added
+    # a split object's parts: one box in the written orientation holding every part's box
+    parts = [{"name": f"block_{k}", "part_of": "block", "a": 0.025, "b": 0.05, "c": 0.06, "eps1": 0.1, "eps2": 0.1,
+              "position": [x, -0.045, 0.06]} for k, x in ((1, 0.475), (2, 0.525))]
+    (split,) = scenario_with_fitted_dynamic_objects(hand, parts)[1]
+    np.testing.assert_allclose(split.size, [0.1, 0.1, 0.12], atol=1e-12)
+    np.testing.assert_allclose(split.position, [0.5, -0.045, 0.06], atol=1e-12)
+
+
+def test_gui_scene_from_puts_the_fitted_dynamic_object_in_the_map_and_the_app(tmp_path, monkeypatch, capsys):
+    """The validation cell's dynamic cylinder 'obstacle' (r 0.033 m, 0.18 m) fitted: the map built for the
+    scenario as written takes the enclosing cylinder by its dynamic update, the app gets it in its scenario."""
+    import yaml
+
+    from lfdia_drake.cli import main
+
+    class Map:
+        def __init__(self):
+            self.updates = []
+
+        def set_dynamic_object(self, obj):
+            self.updates.append(obj)
+            return np.zeros(0, int)
+
+    shapes = tmp_path / "shapes.yaml"
+    shapes.write_text(yaml.safe_dump({"schema": {"name": "fitted-scene", "version": 1}, "superquadrics": [
+        {"name": "obstacle", "a": 0.037, "b": 0.037, "c": 0.094, "eps1": 0.02, "eps2": 1.0,
+         "position": [-0.049, -0.481, 0.092], "quaternion": [1.0, 0.0, 0.0, 0.0]}]}))
+    seen = {}
+    _stub_gui(monkeypatch, seen, Map)
+    assert main(["gui", "--scenario", "lfdia_validation", "--scene-from", str(shapes), "--duration", "0"]) == 0
+    assert "dynamic update with the fitted obstacle" in capsys.readouterr().out
+    (written,) = [o for o in seen["map"].dynamic_objects if o.name == "obstacle"]
+    assert written.size == [0.033, 0.18]  # the map was built with the scenario as written ...
+    (update,) = seen["app_map"].updates  # ... and then told of the fitted one
+    (in_app,) = [o for o in seen["app"].dynamic_objects if o.name == "obstacle"]
+    assert update == in_app and in_app.shape == "cylinder"
+    np.testing.assert_allclose(in_app.size, [0.037, 0.188], rtol=1e-6)  # a round section: radius a, length 2c
+    np.testing.assert_allclose(in_app.position, [-0.049, -0.481, 0.092])
+    assert {s.name: s for s in seen["app"].superquadrics}["obstacle"].a == pytest.approx(0.037)  # Reproduce's too

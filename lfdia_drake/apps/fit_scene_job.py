@@ -47,6 +47,39 @@ def scenario_with_fitted_shapes(scenario, entries):
     return dataclasses.replace(scenario, superquadrics=kept + list(fitted.values()))
 
 
+def scenario_with_fitted_dynamic_objects(scenario, entries):
+    """``(scenario, replaced)``: the scenario's dynamic objects that fitted ``entries`` name, in their place.
+
+    A dynamic object is a Drake primitive (the HAP map's run-time checks and
+    the GUI's view take it as it is): the entry of its name becomes the
+    smallest primitive of the object's own kind, in the entry's frame, that
+    contains the fitted (inflated) superquadric
+    (:func:`lfdia_drake.perception.enclosing.enclosing_primitive`); the
+    parts of a split object (``part_of``) together become one in the
+    object's written orientation, holding the corners of every part's box.
+    ``enabled`` stays as written. ``replaced`` lists the new objects.
+    """
+    from lfdia_drake.perception.enclosing import enclosing_primitive, enclosing_union
+
+    out, replaced = [], []
+    for obj in scenario.dynamic_objects:
+        mine = [e for e in entries if e.get("part_of") == obj.name] or [e for e in entries if e["name"] == obj.name]
+        if not mine:
+            out.append(obj)
+            continue
+        shapes = [([float(e["a"]), float(e["b"]), float(e["c"])], [float(e["eps1"]), float(e["eps2"])],
+                   [float(v) for v in e["position"]], [float(v) for v in e.get("quaternion", [1.0, 0.0, 0.0, 0.0])])
+                  for e in mine]
+        if len(shapes) == 1:
+            size, position, quaternion = enclosing_primitive(obj.shape, *shapes[0])
+        else:
+            size, position, quaternion = enclosing_union(obj.shape, shapes, obj.quaternion)
+        new = dataclasses.replace(obj, size=size, position=position, quaternion=quaternion)
+        out.append(new)
+        replaced.append(new)
+    return dataclasses.replace(scenario, dynamic_objects=out), replaced
+
+
 def reference_positions(scenario, collision=None) -> dict:
     """Centres (m, W) of what the scenario puts in the cell, by name: its hand-written obstacle
     superquadrics, its dynamic objects, then (given its ``collision`` model) every model the directives

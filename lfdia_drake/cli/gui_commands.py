@@ -42,8 +42,10 @@ def register(subparsers) -> None:
     p.add_argument("--gains", type=Path, help="field gains YAML for Reproduce (as `lfdia reproduce --gains`)")
     p.add_argument("--robot-ip", help="the UR controller for the Hardware backend (or an `lfdia ur-sim` address)")
     p.add_argument("--scene-from", type=Path, metavar="SHAPES.yaml",
-                   help="the scene's obstacle superquadrics from `lfdia fit-scene` for Reproduce (they replace the "
-                        "scenario's by name, a split object's parts together; the map stays the scenario's)")
+                   help="the scene from `lfdia fit-scene`: its superquadrics replace the scenario's obstacles by "
+                        "name for Reproduce (a split object's parts together), and a dynamic object of the same "
+                        "name becomes the primitive of its kind holding the fitted shape, in the map (by its "
+                        "dynamic update), the view and the tracker's moves")
     p.set_defaults(func=gui_command)
 
 
@@ -105,6 +107,21 @@ def quiet_meshcat(host: str):
         log.setLevel(level)
 
 
+def with_fitted_scene(scenario, fitted, hap_map):
+    """The scenario with the fitted obstacles (for Reproduce) and dynamic objects (for the map, the view and
+    the tracker's moves); the map built for the scenario as written takes the fitted objects by its dynamic
+    update (thesis Section 3.3), as it takes a tracked object's move."""
+    from lfdia_drake.apps.fit_scene_job import scenario_with_fitted_dynamic_objects, scenario_with_fitted_shapes
+
+    scenario, replaced = scenario_with_fitted_dynamic_objects(scenario_with_fitted_shapes(scenario, fitted), fitted)
+    for obj in replaced:
+        if obj.enabled:
+            print(f"map: dynamic update with the fitted {obj.name} ({obj.shape} {[round(v, 4) for v in obj.size]} m)",
+                  flush=True)
+            hap_map.set_dynamic_object(obj)
+    return scenario
+
+
 def gui_command(args) -> int:
     from lfdia_drake.apps.gui.app import GuiApp, voxel_map_of
     from lfdia_drake.apps.gui.front import GuardedControls, GuiFront, check_host, is_loopback
@@ -128,9 +145,7 @@ def gui_command(args) -> int:
     with GuiFront(meshcat.web_url(), host=args.host, port=args.port) as front:  # a busy port fails before the map
         hap_map = load_or_build_map(scenario, args.map)  # the map belongs to the scenario as written
         if fitted is not None:
-            from lfdia_drake.apps.fit_scene_job import scenario_with_fitted_shapes
-
-            scenario = scenario_with_fitted_shapes(scenario, fitted)
+            scenario = with_fitted_scene(scenario, fitted, hap_map)
         controls = GuardedControls(meshcat, front.records)
         voxels = voxel_map_of(hap_map, size=primary_task_space(scenario).step)
         source = make_source(args.source, meshcat=controls, start=start_pose(voxels.centres, voxels.size),
