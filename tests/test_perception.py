@@ -693,3 +693,37 @@ def test_gui_scene_from_puts_the_fitted_dynamic_object_in_the_map_and_the_app(tm
     np.testing.assert_allclose(in_app.size, [0.037, 0.188], rtol=1e-6)  # a round section: radius a, length 2c
     np.testing.assert_allclose(in_app.position, [-0.049, -0.481, 0.092])
     assert {s.name: s for s in seen["app"].superquadrics}["obstacle"].a == pytest.approx(0.037)  # Reproduce's too
+
+
+@pytest.mark.parametrize("scenario_name", ["pick_place_example", "lfdia_validation"])
+def test_one_camera_inflated_shapes_contain_the_true_objects(scenario_name):
+    """With one camera (the far faces unseen) the inflated shapes still contain every true surface point
+    above the centimetre the bench hides: a robot outside them is outside the object, so the exact clearance
+    to the true geometry is >= 0 wherever it is to the written shapes. Truth from the model files and the
+    scenarios (the wall's box, the cylinder, the dice, the block), not from the fit's inputs."""
+    from lfdia_drake.apps.fit_scene_job import run_fit_scene
+    from lfdia_drake.diagrams.depth_cameras import CameraRig, SensorNoise
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    rng = np.random.default_rng(11)
+    u = rng.uniform(-np.pi, np.pi, 3000)
+    cylinder = np.column_stack([-0.05 + 0.033 * np.cos(u), -0.48 + 0.033 * np.sin(u), rng.uniform(0.0, 0.18, 3000)])
+    r = 0.033 * np.sqrt(rng.random(800))
+    v = rng.uniform(-np.pi, np.pi, 800)
+    cylinder = np.concatenate([cylinder, np.column_stack([-0.05 + r * np.cos(v), -0.48 + r * np.sin(v),
+                                                          np.full(800, 0.18)])])
+    truth = {"pick_place_example": {"block": _box_surface([0.5, -0.045, 0.06], [0.10, 0.10, 0.12], rng)},
+             "lfdia_validation": {"wall": _box_surface([0.0, -0.35, 0.0835], [0.6, 0.06, 0.167], rng),
+                                  "obstacle": cylinder,
+                                  "dice": _box_surface([0.2, -0.6, 0.04], [0.08, 0.08, 0.08], rng)}}[scenario_name]
+    result = run_fit_scene(scenario=load_builtin_scenario(scenario_name), rig=CameraRig(n_cameras=1),
+                           noise=SensorNoise(sigma_m=0.001, outliers=0.05, seed=3), progress=lambda m: None)
+    by_name = {o.name: o for o in result.scene.objects}
+    for name, points in truth.items():
+        s = by_name[name].shape
+        shape = Superquadric.make(s.radii, s.eps, s.p_WS, s.q_WS)
+        seen = points[points[:, 2] > 0.01]
+        assert shape.gauge(seen).max() <= 1.0 + 1e-6, name
+        f = by_name[name].fit  # and the fit itself is the object's: not a blown-up shape that trivially contains it
+        true_volume = np.pi * 0.033**2 * 0.18 if name == "obstacle" else float(np.prod(np.ptp(points, axis=0)))
+        assert abs(f.volume_m3 / true_volume - 1.0) < 0.06, name
