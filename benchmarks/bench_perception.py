@@ -15,9 +15,12 @@ under standing objects: ``fit-scene``'s default) and with the points only
 (``--no-priors``), side by side for 1 to 4 cameras. The jig's truth is its
 plate and four rims (models/workcell/jig.sdf).
 
-Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_perception.py`` (a few
-minutes; OpenBLAS threads on a loaded 2-core machine slow the small
-least-squares SVDs by 100x, so the variable must be set before NumPy loads).
+Run: ``python benchmarks/bench_perception.py`` (a few minutes) or
+``python benchmarks/bench_perception.py --short`` (1 and 4 cameras, with
+the priors only, no fit-option table). The fits hold OpenBLAS to one
+thread themselves (threadpoolctl), so OMP_NUM_THREADS no longer matters.
+Fit times are CPU seconds of the process per object; the load average is
+printed before and after.
 """
 
 from __future__ import annotations
@@ -219,17 +222,24 @@ def c3d_row():
     return wall, 1e3 * np.abs(body.positions - p).max(), float(np.degrees(rot.angle_between(body.quaternions, q)).max())
 
 
-def main():
+def main(argv=None):
+    import argparse
     import time as _time
 
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--short", action="store_true",
+                        help="1 and 4 cameras with the priors only; no fit-option table")
+    args = parser.parse_args(argv)
+    cameras, modes = ((1, 4), (True,)) if args.short else ((1, 2, 3, 4), (True, False))
+    t_wall, t_cpu = time.perf_counter(), time.process_time()
     print(f"machine: {os.cpu_count()} cores, load {open('/proc/loadavg').read().split()[:3]}, "
           f"{_time.strftime('%Y-%m-%d %H:%M UTC', _time.gmtime())}")
     print("priors: free space along the camera rays + bench plane (fit-scene's default); "
           "points only: fit-scene --no-priors")
     print(f"{'cams':>4} {'object':<10} {'priors':<11} {'points':>6} {'parts':>5} {'surf mm':>8} {'vol':>6} {'centre mm':>9} "
           f"{'deg':>5} {'fit s':>6} {'contains':>8} | {'hand surf mm':>12} {'hand vol':>8}")
-    for n in (1, 2, 3, 4):
-        for priors in (True, False):
+    for n in cameras:
+        for priors in modes:
             for cams, name, r in scene_rows(n, priors):
                 label = "ray+plane" if priors else "points only"
                 if r is None:
@@ -240,11 +250,14 @@ def main():
                 print(f"{cams:>4} {name:<10} {label:<11} {r['points']:>6} {r['parts']:>5} {r['surface_rms_mm']:>8.2f} "
                       f"{r['volume_ratio']:>6.3f} {r['centre_mm']:>9.2f} {r['angle_deg']:>5.2f} {r['fit_cpu_s']:>6.3f} "
                       f"{str(r['inflated_contains']):>8} | {hand}", flush=True)
-    print("\nfit options on the block (4 cameras, 15 % flying pixels, points only):")
-    for residual, outliers, rms, cpu in method_rows():
-        print(f"  residual {residual:<8} outliers {outliers:<5} surface RMS {rms:6.2f} mm  CPU {cpu:.3f} s")
+    if not args.short:
+        print("\nfit options on the block (4 cameras, 15 % flying pixels, points only):")
+        for residual, outliers, rms, cpu in method_rows():
+            print(f"  residual {residual:<8} outliers {outliers:<5} surface RMS {rms:6.2f} mm  CPU {cpu:.3f} s")
     wall, dp, dq = c3d_row()
     print(f"\nC3D import, 60 s at 100 Hz, 4 markers: {wall:.2f} s wall; max error {dp:.2e} mm, {dq:.2e} deg")
+    print(f"\nwhole run: {time.perf_counter() - t_wall:.0f} s wall, {time.process_time() - t_cpu:.0f} s CPU; "
+          f"load {open('/proc/loadavg').read().split()[:3]}")
 
 
 if __name__ == "__main__":
