@@ -50,6 +50,14 @@ class View:
         length = np.linalg.norm(d, axis=1)
         object.__setattr__(self, "_length", length)
         object.__setattr__(self, "_u", d / np.maximum(length, 1e-12)[:, None])
+        object.__setattr__(self, "_tree", None)
+
+    @property
+    def tree(self) -> cKDTree:
+        """A k-d tree of the view's points, built once: every object's rays ask it for their ends' neighbours."""
+        if self._tree is None:
+            object.__setattr__(self, "_tree", cKDTree(self.p_W))
+        return self._tree
 
 
 def _segment_in_box(c, p, lo, hi, u=None, length=None):
@@ -142,23 +150,30 @@ def free_rays(views, lo, hi, *, margin_m: float = 0.005, neighbour_radius_m: flo
     rng = np.random.default_rng(seed)
     on_surface = None if surface is None or len(surface) == 0 else cKDTree(np.asarray(surface, float))
     parts = []
+    centre, reach = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
     for view in views:
-        c, p = view.p_WC, view.p_W
-        t0, t1, u, length = _segment_in_box(c, p, lo, hi, view._u, view._length)
+        c = view.p_WC
+        # only the rays that pass within the box's bounding sphere can cross it (a dot product per ray,
+        # where the slab test over every pixel of every view was half of a fit's time)
+        s_c = view._u @ (centre - c)
+        near = np.flatnonzero((float((centre - c) @ (centre - c)) - s_c**2 <= reach**2)
+                              & (view._length >= s_c - reach))
+        p, u = view.p_W[near], view._u[near]
+        t0, t1, _, length = _segment_in_box(c, p, lo, hi, u, view._length[near])
         t1 = np.minimum(t1, length - margin_m)
         crosses = np.flatnonzero(t1 > t0)
-        if on_surface is not None and len(crosses):
-            d, _ = on_surface.query(p[crosses], distance_upper_bound=surface_radius_m)
-            ends_on = np.isfinite(d)
-            crosses = crosses[~ends_on | (rng.random(len(crosses)) < surface_fraction)]
         if len(crosses) == 0:
             continue
-        # neighbouring pixels' rays cross the box too: their end points are where a true end has neighbours
-        tree = cKDTree(p[crosses])
+        if on_surface is not None:
+            d, _ = on_surface.query(p[crosses], distance_upper_bound=surface_radius_m)
+            crosses = crosses[~np.isfinite(d) | (rng.random(len(crosses)) < surface_fraction)]
         if len(crosses) > max_rays:
             crosses = rng.choice(crosses, max_rays, replace=False)
-        counts = tree.query_ball_point(p[crosses], neighbour_radius_m, return_length=True) - 1
-        crosses = crosses[counts >= min_neighbours]
+        # a true end point has the neighbouring pixels' points about it; a flying pixel has none
+        # (the min_neighbours + 1 nearest, the point itself among them, within the radius: a count of the ball
+        # would visit the 20 to 70 points a centimetre holds on a dense view)
+        d, _ = view.tree.query(p[crosses], k=min_neighbours + 1, distance_upper_bound=neighbour_radius_m)
+        crosses = crosses[np.isfinite(np.asarray(d).reshape(len(crosses), -1)[:, -1])]
         parts.append((np.broadcast_to(c, (len(crosses), 3)), u[crosses], t0[crosses], t1[crosses]))
     return FreeRays.concatenated(FreeRays(*part) for part in parts)
 

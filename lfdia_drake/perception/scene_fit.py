@@ -119,6 +119,8 @@ def _fit_scene(p_W, *, robot_spheres, references, settings, noise_m, inflate, pr
         p = p[seg.outside_robot(p, *robot_spheres, margin_m=settings.robot_margin_m)]
     counts["outside_robot"] = int(len(p))
     clusters = seg.euclidean_clusters(p, link_m=settings.link_m, min_points=settings.min_points)
+    for view in (views or []) if visibility else []:
+        view.tree  # built once for all the objects' free rays (scene work, like the segmentation)
     counts["objects"] = len(clusters)
     objects, taken = [], set()
     for k, idx in enumerate(clusters):
@@ -303,7 +305,9 @@ def _fit_object(pts, plane, views, *, support: bool, noise_m: float, gap_m: floa
             parts.append(free_rays(views, b_lo, b_hi, margin_m=3 * noise_m + 0.002, max_rays=max_rays, surface=None if part else pts,
                                    surface_radius_m=2 * noise_m + 0.002))
         free = FreeRays.concatenated(parts)
-    fit = fit_superquadric(pts, noise_m=noise_m, free_space=free, support_plane=plane if rests else None)
+    # a whole object on the bench has a box's or a cylinder's section (eps2 <= 1); a part may be a corner's
+    fit = fit_superquadric(pts, noise_m=noise_m, free_space=free, support_plane=plane if rests else None,
+                           max_eps2=1.0 if rests and not part else None)
     return fit if rests else resting_on(fit, plane, gap_m=gap_m)
 
 

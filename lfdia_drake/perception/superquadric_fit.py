@@ -452,7 +452,8 @@ def _inlier_weights(r: np.ndarray, sigma: float, area: float, outlier_density: f
 
 def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", noise_m: float = 0.002,
                      em_iterations: int = 3, max_points: int = 600, seed: int = 0, free_space=None,
-                     support_plane=None, free_reach_m: float = 0.01) -> SuperquadricFit:
+                     support_plane=None, free_reach_m: float = 0.01,
+                     max_eps2: float | None = None) -> SuperquadricFit:
     """Fit one superquadric to the points ``p_W`` (n, 3) m of one object.
 
     Parameters
@@ -474,6 +475,11 @@ def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", 
         normal (its support function) is held on it and its z axis along the
         normal (soft residuals as strong as a tenth of the points); the
         starts have their z axis along the normal.
+    max_eps2 : upper bound of eps2, optional
+        ``fit-scene`` gives 1.0 for a whole object on the bench: a section
+        with eps2 near 2 is a diamond, the same square as a box turned
+        45 deg (which the 45 deg start gives as a box); one camera's box
+        was fitted as that diamond, its axes 45 deg off.
 
     Raises
     ------
@@ -483,11 +489,12 @@ def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", 
     with one_blas_thread():
         return _fit_superquadric(p_W, residual=residual, outliers=outliers, noise_m=noise_m,
                                  em_iterations=em_iterations, max_points=max_points, seed=seed,
-                                 free_space=free_space, support_plane=support_plane, free_reach_m=free_reach_m)
+                                 free_space=free_space, support_plane=support_plane, free_reach_m=free_reach_m,
+                                 max_eps2=max_eps2)
 
 
 def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_iterations: int, max_points: int,
-                      seed: int, free_space, support_plane, free_reach_m: float) -> SuperquadricFit:
+                      seed: int, free_space, support_plane, free_reach_m: float, max_eps2) -> SuperquadricFit:
     """:func:`fit_superquadric` on the threads it was called on."""
     if residual not in ("radial", "distance", "solina"):
         raise PointCloudError(f"residual must be 'radial', 'distance' or 'solina'; got {residual!r}")
@@ -510,6 +517,8 @@ def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_i
     # no half size beyond the points' largest extent (a partial view shows at least half of every side's
     # length, and the one side it cannot see is bounded by the free space; 1 cm for noise)
     bounds = _bounds(max_radius_m=float(np.max(extent)) + 0.01)
+    if max_eps2 is not None:
+        bounds[1][4] = max_eps2
 
     def terms(x, w, shrink=0.0, pts=points, rays=None, exact=False):
         rays = free if rays is None else rays
