@@ -165,6 +165,8 @@ def free_rays(views, lo, hi, *, margin_m: float = 0.005, neighbour_radius_m: flo
         if len(crosses) == 0:
             continue
         if on_surface is not None:
+            if len(crosses) > 4 * max_rays:  # the cap below keeps at most max_rays: ask about a sample only
+                crosses = rng.choice(crosses, 4 * max_rays, replace=False)
             d, _ = on_surface.query(p[crosses], distance_upper_bound=surface_radius_m)
             crosses = crosses[~np.isfinite(d) | (rng.random(len(crosses)) < surface_fraction)]
         if len(crosses) > max_rays:
