@@ -50,6 +50,14 @@ class View:
         length = np.linalg.norm(d, axis=1)
         object.__setattr__(self, "_length", length)
         object.__setattr__(self, "_u", d / np.maximum(length, 1e-12)[:, None])
+        object.__setattr__(self, "_tree", None)
+
+    @property
+    def tree(self) -> cKDTree:
+        """A k-d tree of the view's points, built once: every object's rays ask it for their ends' neighbours."""
+        if self._tree is None:
+            object.__setattr__(self, "_tree", cKDTree(self.p_W))
+        return self._tree
 
 
 def _segment_in_box(c, p, lo, hi, u=None, length=None):
@@ -122,30 +130,52 @@ class FreeRays:
 
 
 def free_rays(views, lo, hi, *, margin_m: float = 0.005, neighbour_radius_m: float = 0.01,
-              min_neighbours: int = 3, max_rays: int = 30000, seed: int = 0) -> FreeRays:
+              min_neighbours: int = 3, max_rays: int = 30000, seed: int = 0, surface=None,
+              surface_radius_m: float = 0.006, surface_fraction: float = 0.25) -> FreeRays:
     """The parts inside the box ``[lo, hi]`` (W, m) of the views' rays, each ending ``margin_m`` short of its point.
 
     Only rays whose end point has at least ``min_neighbours`` other points
     of the same view within ``neighbour_radius_m`` are used (a flying
     pixel's ray would cut through what is there); at most ``max_rays`` per
     view (a seeded subsample: neighbouring pixels see through the same space).
+    With ``surface`` (the object's points (k, 3) m) only ``surface_fraction``
+    of the rays that end within ``surface_radius_m`` of them are kept (a
+    seeded sample): their free part lies in front of a surface the points
+    themselves place, so it is the rays that pass the object that bound what
+    the cameras did not see; the sample keeps a non-convex object's recess
+    free (the rays to a jig's floor). On one camera's view of a box the
+    rays to the box were two thirds of those near it, each searched at every solve.
     """
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     rng = np.random.default_rng(seed)
+    on_surface = None if surface is None or len(surface) == 0 else cKDTree(np.asarray(surface, float))
     parts = []
+    centre, reach = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
     for view in views:
-        c, p = view.p_WC, view.p_W
-        t0, t1, u, length = _segment_in_box(c, p, lo, hi, view._u, view._length)
+        c = view.p_WC
+        # only the rays that pass within the box's bounding sphere can cross it (a dot product per ray,
+        # where the slab test over every pixel of every view was half of a fit's time)
+        s_c = view._u @ (centre - c)
+        near = np.flatnonzero((float((centre - c) @ (centre - c)) - s_c**2 <= reach**2)
+                              & (view._length >= s_c - reach))
+        p, u = view.p_W[near], view._u[near]
+        t0, t1, _, length = _segment_in_box(c, p, lo, hi, u, view._length[near])
         t1 = np.minimum(t1, length - margin_m)
         crosses = np.flatnonzero(t1 > t0)
         if len(crosses) == 0:
             continue
-        # neighbouring pixels' rays cross the box too: their end points are where a true end has neighbours
-        tree = cKDTree(p[crosses])
+        if on_surface is not None:
+            if len(crosses) > 4 * max_rays:  # the cap below keeps at most max_rays: ask about a sample only
+                crosses = rng.choice(crosses, 4 * max_rays, replace=False)
+            d, _ = on_surface.query(p[crosses], distance_upper_bound=surface_radius_m)
+            crosses = crosses[~np.isfinite(d) | (rng.random(len(crosses)) < surface_fraction)]
         if len(crosses) > max_rays:
             crosses = rng.choice(crosses, max_rays, replace=False)
-        counts = tree.query_ball_point(p[crosses], neighbour_radius_m, return_length=True) - 1
-        crosses = crosses[counts >= min_neighbours]
+        # a true end point has the neighbouring pixels' points about it; a flying pixel has none
+        # (the min_neighbours + 1 nearest, the point itself among them, within the radius: a count of the ball
+        # would visit the 20 to 70 points a centimetre holds on a dense view)
+        d, _ = view.tree.query(p[crosses], k=min_neighbours + 1, distance_upper_bound=neighbour_radius_m)
+        crosses = crosses[np.isfinite(np.asarray(d).reshape(len(crosses), -1)[:, -1])]
         parts.append((np.broadcast_to(c, (len(crosses), 3)), u[crosses], t0[crosses], t1[crosses]))
     return FreeRays.concatenated(FreeRays(*part) for part in parts)
 
