@@ -72,3 +72,18 @@ def test_unreachable_scheduler_is_a_clear_error(capsys):
     assert main(["hap", "--scenario", "chapter3_wall", "--out", "/tmp/never.npz",
                  "--scheduler", "tcp://127.0.0.7:9"]) == 2
     assert "cannot connect to the Dask scheduler at tcp://127.0.0.7:9" in capsys.readouterr().err
+
+
+def test_the_command_line_builds_small_maps_in_this_process(monkeypatch):
+    """`lfdia hap` without --workers: one process below POOL_MIN_POSES poses (chapter3_wall's 1,400),
+    a pool per core above it; the pose count covers every nominal direction of the scenario."""
+    from lfdia_drake.cli.hap_commands import _pose_count
+    from lfdia_drake.hap.executor import POOL_MIN_POSES, default_workers
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    wall = load_builtin_scenario("chapter3_wall")
+    ts = wall.task_space
+    assert _pose_count(wall) == len(ts.positions()) * len(ts.quaternions()) < POOL_MIN_POSES
+    assert default_workers(_pose_count(wall)) == 1
+    assert default_workers(POOL_MIN_POSES) == 2

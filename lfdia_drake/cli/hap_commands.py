@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 
@@ -16,8 +15,9 @@ def register(subparsers) -> None:
                     "reference values.")
     p.add_argument("--scenario", required=True, metavar="NAME_OR_FILE", help="built-in scenario name or YAML file")
     p.add_argument("--out", type=Path, required=True, metavar="MAP.npz", help="output map file")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                   help="local worker processes (default: one per core; 1 = in this process)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (1 = in this process; default: 1 below 4,000 task-space "
+                        "poses, where a pool costs more than it saves, else one per core)")
     p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--eps", type=float, help="eps, rad (L-inf joint distance of neighbours; default 1.0)")
     p.add_argument("--ball-radius", type=float, help="neighbour ball radius, m (default 0.16)")
@@ -78,9 +78,17 @@ def _parameters(args, scenario):
         raise InputError(f"{named[0]}: {exc}" if named else str(exc)) from None
 
 
+def _pose_count(scenario) -> int:
+    """Task-space poses of the whole build (every nominal direction's, when it has several)."""
+    from lfdia_drake.hap.task_space import task_space_from
+
+    spaces = scenario.task_spaces or ([scenario.task_space] if scenario.task_space is not None else [])
+    return sum(len(task_space_from(ts)) for ts in spaces)
+
+
 def cmd_hap(args) -> int:
     from lfdia_drake.hap import build_hap_map
-    from lfdia_drake.hap.executor import make_executor
+    from lfdia_drake.hap.executor import default_workers, make_executor
     from lfdia_drake.hap.report import format_report, map_report
     from lfdia_drake.common.outputs import check_not_input, check_output_dir, check_output_file, file_or_none
 
@@ -93,7 +101,8 @@ def cmd_hap(args) -> int:
     params = _parameters(args, scenario)
     from lfdia_drake.common.progress import StageProgress
 
-    executor = make_executor(workers=args.workers, scheduler=args.scheduler)
+    workers = args.workers if args.workers is not None else default_workers(_pose_count(scenario))
+    executor = make_executor(workers=workers, scheduler=args.scheduler)
     bar = StageProgress("map")
     try:
         if scenario.task_spaces:

@@ -182,6 +182,19 @@ class DaskHapExecutor:
             self.client.close()
 
 
+#: Below this many task-space poses a map is built in this process: on chapter3_wall (1,400 poses) a
+#: pool of two cost 1.5-1.7x the CPU (each worker rebuilds the graph and its segment cache, prunes
+#: only against its own runs, and the problem is pickled per task) and took longer by the wall clock;
+#: on an 8,645-pose grid the pool cost 1.06x and halves the wall time on 2 cores.
+POOL_MIN_POSES = 4000
+
+
+def default_workers(n_poses: int) -> int:
+    """Worker processes for a map of ``n_poses`` task-space poses: 1 (this process) below
+    :data:`POOL_MIN_POSES`, else one per core."""
+    return 1 if n_poses < POOL_MIN_POSES else (os.cpu_count() or 1)
+
+
 def make_executor(*, workers: int | None = None, scheduler: str | None = None):
     """The executor for command-line options: Dask if ``scheduler``, a pool if
     ``workers`` > 1, else this process."""
