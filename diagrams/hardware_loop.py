@@ -127,7 +127,7 @@ def run_hardware(simulator, session, *, until: float, period: float = 0.002, spi
     with dedicated_core(cpu), realtime_thread(realtime_priority) as prioritised:
         run = _run(simulator, session, until=until, period=period, spin_s=spin_s, on_tick=on_tick)
     run.timing = {"period_s": period, "spin_s": spin_s, "cpu": cpu, "realtime_priority": realtime_priority,
-                  "realtime_applied": prioritised}
+                  "realtime_applied": prioritised, "command_latency_s": session.config.command_latency_s()}
     return run
 
 
@@ -182,6 +182,7 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
     with keep_off_core(cpu if in_process else None):  # the sender process's core: none of this process's threads
         run = _play_buffered(simulator, session, sender, until=until, on_tick=on_tick)
     run.timing = {"period_s": c.period, "control_period_s": c.control_period, "buffer_delay_s": c.buffer_delay_s,
+                  "command_latency_s": c.command_latency_s(),
                   "spin_s": spin_s, "cpu": cpu, "realtime_priority": realtime_priority,
                   "realtime_applied": sender.realtime_applied, "sender": "process" if in_process else "thread",
                   "slice_s": sender._args["slice_s"] if in_process else None, "slice_applied": sender.slice_applied}

@@ -87,6 +87,17 @@ class RtdeStationConfig:
     # own link or gripper object, which cannot cross to another process)
     sender: str = "process"
 
+    def command_latency_s(self) -> float:
+        """s from the Diagram's command to the arm being there, by design (no stall, no clamp): servoJ's time
+        constant (:func:`~lfdia_drake.hardware.ur_motion.servoj_time_constant`: a follower of a steadily moving
+        target trails it by that time) and one controller cycle; with a control period also the sender's buffer
+        (``buffer_delay_s``: the playback trails the Diagram by it) and the motion generator's ramp over one
+        control period. What the arm run's tracking check allows for (diagrams/hardware_verification.py)."""
+        from lfdia_drake.hardware.ur_motion import servoj_time_constant
+
+        pipeline = 0.0 if self.control_period is None else self.buffer_delay_s + self.control_period
+        return pipeline + servoj_time_constant(self.lookahead_time, self.gain) + self.period
+
     def __post_init__(self):
         for name in ("period", "deadline_s", "stale_s", "controller_watchdog_hz", "connect_timeout_s",
                      "stop_deceleration", "stop_wait_s", "move_speed", "move_acceleration", "start_tolerance"):

@@ -10,8 +10,13 @@ trajectory it was given and sets ``accepted`` with named
   the motion generator never held its command (IK);
 - tracking: the tool (FK of the measured joints) stayed within
   ``max_tool_position_error_m`` / ``max_tool_orientation_error_rad`` of the
-  commanded pose, and the measured joints within ``max_joint_error_rad`` of
-  the joints streamed (servoJ's lag of about v * lookahead is inside these);
+  pose commanded ``hw.timing["command_latency_s"]`` before
+  (:meth:`RtdeStationConfig.command_latency_s`: the sender's buffer, the
+  motion generator's ramp, servoJ's time constant -- where the arm is
+  meant to be; compared with the pose of the same instant, a tool at
+  0.4 m/s would be 80 mm "off" in a run that tracked perfectly; that
+  same-instant figure is reported as ``tool_position_lag_m``), and the
+  measured joints within ``max_joint_error_rad`` of the joints streamed;
 - timing: at most ``max_missed_tick_fraction`` of the 2 ms ticks started a
   whole period late;
 - gripper: the measured gripper closed and opened as the streamed gripper
@@ -96,19 +101,26 @@ def _match_gripper(planned: list, measured: list, tol: float, untimed_after_s: f
     return worst, reasons
 
 
+def command_latency(hw) -> float:
+    """s the arm is meant to trail its command (``hw.timing["command_latency_s"]``, 0 if not known)."""
+    return float((getattr(hw, "timing", None) or {}).get("command_latency_s") or 0.0)
+
+
 def _tracking(station_run, hw, a: ArmAcceptance) -> tuple:
-    dp = np.linalg.norm(station_run.tool_positions - station_run.commanded_positions, axis=1)
-    dq = rot.angle_between(station_run.tool_quaternions, station_run.commanded_quaternions) \
-        if len(dp) else np.zeros(0)
+    latency = command_latency(hw)
+    dp, dq = station_run.tracking_errors(latency_s=latency)
+    lag, _ = station_run.tracking_errors() if latency > 0.0 else (dp, dq)
     stats = (lambda a_: {"p50": float(np.percentile(a_, 50)), "p95": float(np.percentile(a_, 95)),
                          "max": float(a_.max())} if len(a_) else {"p50": None, "p95": None, "max": None})
     tracking = {"tool_position_error_m": stats(dp), "tool_orientation_error_rad": stats(dq),
-                "max_joint_error_rad": float(hw.max_tracking_error_rad)}
+                "max_joint_error_rad": float(hw.max_tracking_error_rad), "command_latency_s": latency,
+                "tool_position_lag_m": stats(lag)}
     reasons = []
     if len(dp) and dp.max() > a.max_tool_position_error_m:
         i = int(np.argmax(dp))
-        reasons.append(f"tracking: tool {dp[i] * 1e3:.1f} mm from the commanded pose at t = "
-                       f"{station_run.t[i]:.2f} s (limit {a.max_tool_position_error_m * 1e3:g} mm)")
+        pose = f"the pose commanded {latency:.2f} s before" if latency > 0.0 else "the commanded pose at"
+        reasons.append(f"tracking: tool {dp[i] * 1e3:.1f} mm from {pose} t = {station_run.t[i]:.2f} s "
+                       f"(limit {a.max_tool_position_error_m * 1e3:g} mm)")
     if len(dq) and dq.max() > a.max_tool_orientation_error_rad:
         reasons.append(f"tracking: tool orientation {np.degrees(dq.max()):.1f} deg from the commanded pose "
                        f"(limit {np.degrees(a.max_tool_orientation_error_rad):.1f} deg)")

@@ -49,12 +49,28 @@ class StationRun:
     html_path: str | None = None
     tracked_poses: dict | None = None  # name -> (n, 7) what a live tracker gave at each t (p m, q wxyz)
 
-    def tracking_error(self, *, skip_s: float = 0.0):
-        """(max position error m, max orientation error rad) after ``skip_s``."""
+    def tracking_error(self, *, skip_s: float = 0.0, latency_s: float = 0.0):
+        """(max position error m, max orientation error rad) after ``skip_s``; see :meth:`tracking_errors`."""
+        dp, dq = self.tracking_errors(latency_s=latency_s)
         keep = self.t >= skip_s
-        dp = np.linalg.norm(self.tool_positions[keep] - self.commanded_positions[keep], axis=1)
-        dq = rot.angle_between(self.tool_quaternions[keep], self.commanded_quaternions[keep])
-        return float(dp.max()), float(dq.max())
+        return float(dp[keep].max()), float(dq[keep].max())
+
+    def tracking_errors(self, *, latency_s: float = 0.0):
+        """Per sample: the tool's distance (m) and angle (rad) from the pose commanded ``latency_s`` s before
+        (the command's designed way to the arm, e.g. ``RtdeStationConfig.command_latency_s()``: the arm is
+        meant to be where it was told that long ago; before the first command, from the first), (n,) each.
+        Positions are interpolated in time, orientations the nearest sample's."""
+        t = np.asarray(self.t, float)
+        if latency_s <= 0.0 or len(t) < 2:
+            p_cmd, q_cmd = self.commanded_positions, self.commanded_quaternions
+        else:
+            before = t - latency_s
+            p_cmd = np.column_stack([np.interp(before, t, self.commanded_positions[:, k]) for k in range(3)])
+            j = np.clip(np.searchsorted(t, before + 0.5 * (t[1] - t[0])) - 1, 0, len(t) - 1)
+            q_cmd = self.commanded_quaternions[j]
+        dp = np.linalg.norm(self.tool_positions - p_cmd, axis=1)
+        dq = rot.angle_between(self.tool_quaternions, q_cmd) if len(dp) else np.zeros(0)
+        return dp, dq
 
 
 def start_configuration(kinematics, p_start, q_start, *, frame, q_near):

@@ -135,3 +135,39 @@ def test_gripper_events_after_a_deviation_count_in_order_not_on_the_plans_clock(
     assert why == [] and worst == pytest.approx(0.05)  # the close, before the deviation, still on time
     worst, why = _match_gripper(planned, late[:1], 0.15, untimed_after_s=10.0)
     assert why == ["gripper: planned open (after the deviation at 10.00 s) not measured in order"]
+
+
+def test_the_tool_is_judged_against_the_pose_commanded_one_latency_before():
+    """A tool that is exactly where the command was 0.2 s before (the sender's buffer and servoJ's lag, by
+    design) tracks perfectly, however fast it goes; the same-instant gap (v * 0.2 s) is reported, not judged.
+    A real deviation on top of the latency is still refused."""
+    v, latency = 0.4, 0.2  # m/s along x, s
+    path = np.c_[0.4 + v * T, np.zeros_like(T), 0.3 * np.ones_like(T)]
+    late = np.c_[0.4 + v * np.maximum(T - latency, 0.0), np.zeros_like(T), 0.3 * np.ones_like(T)]
+
+    def run(tool):
+        return StationRun(t=T, q=np.zeros((len(T), 6)), tool_positions=tool, tool_quaternions=IDENTITY,
+                          commanded_positions=path, commanded_quaternions=IDENTITY, ik_ok=True,
+                          gripper_opening=np.where(PLANNED > 0.5, 0.0, OPEN))
+
+    hw = _hw()
+    hw.timing = {"command_latency_s": latency}
+    ok = _verify(run=run(late), hw=hw)
+    assert ok["accepted"], ok["refused_because"]
+    assert ok["tracking"]["tool_position_error_m"]["max"] < 1e-9 and ok["tracking"]["command_latency_s"] == latency
+    assert ok["tracking"]["tool_position_lag_m"]["max"] == pytest.approx(v * latency)  # 80 mm, reported
+    # the same run judged with no latency allowed: 80 mm off, refused
+    assert not _verify(run=run(late))["accepted"]
+    off = _verify(run=run(late + np.array([0.0, 0.0, 0.06])), hw=hw)
+    assert off["refused_because"] == ["tracking: tool 60.0 mm from the pose commanded 0.20 s before t = 0.00 s "
+                                      "(limit 50 mm)"]
+
+
+def test_the_command_latency_is_the_buffer_the_ramp_and_servoj_lag():
+    from lfdia_drake.diagrams.hardware_station import RtdeStationConfig
+
+    # servoJ's first-order follower (lookahead 0.1 s at gain 300: 0.1 s; gain 600 halves it), a 2 ms cycle,
+    # and with the 10 ms Diagram a 40 ms buffer and one control period of the motion generator's ramp
+    assert RtdeStationConfig().command_latency_s() == pytest.approx(0.1 + 0.002)
+    assert RtdeStationConfig(gain=600.0).command_latency_s() == pytest.approx(0.05 + 0.002)
+    assert RtdeStationConfig(control_period=0.01).command_latency_s() == pytest.approx(0.04 + 0.01 + 0.1 + 0.002)

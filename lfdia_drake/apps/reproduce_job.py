@@ -580,7 +580,9 @@ def play_on_arm(result: Reproduction, scenario, out_dir, *, robot_ip: str, confi
             "robot_ip": robot_ip, "controller": controller, "stop_reason": reason, "detail": detail, "ticks": 0,
             "verification": {"accepted": False, "refused_because": [f"{reason}: {detail}"]}})
         raise
-    dp, dq = station_run.tracking_error()
+    from lfdia_drake.diagrams.hardware_verification import command_latency
+
+    dp, dq = station_run.tracking_error(latency_s=command_latency(hw))  # as the arm verification judges it
     hardware = dict(hw.summary(), robot_ip=robot_ip, controller=controller, max_tool_position_error_m=dp,
                     max_tool_orientation_error_rad=dq)
     hardware["verification"] = _verify_on_arm(result, scenario, station_run, hw, robot_ip, acceptance)

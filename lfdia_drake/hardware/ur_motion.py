@@ -80,14 +80,21 @@ class JointMove:
         return t >= self.profile.duration
 
 
-def servo_step(q_ref, v_ref, target, dt: float, *, lookahead_time: float, gain: float, vmax, amax):
-    """One ``servoj`` tick: first-order tracking of ``target``, velocity and acceleration limited.
+def servoj_time_constant(lookahead_time: float, gain: float) -> float:
+    """servoJ's time constant (s) as :func:`servo_step` models it: ``lookahead_time * 300 / gain``.
 
-    The time constant is ``lookahead_time * 300 / gain`` (s): the UR defaults
-    (0.1 s, gain 300) give 0.1 s; a higher gain tracks more stiffly.
-    Returns (q_ref, v_ref) after ``dt``.
+    The UR defaults (0.1 s, gain 300) give 0.1 s; a higher gain tracks more
+    stiffly. A first-order follower of a target moving at constant speed
+    trails it by this time: the arm is where the target was that long ago.
     """
-    tau = max(lookahead_time * 300.0 / max(gain, 1.0), dt)
+    return lookahead_time * 300.0 / max(gain, 1.0)
+
+
+def servo_step(q_ref, v_ref, target, dt: float, *, lookahead_time: float, gain: float, vmax, amax):
+    """One ``servoj`` tick: first-order tracking of ``target``, velocity and acceleration limited,
+    with the time constant :func:`servoj_time_constant` (at least ``dt``). Returns (q_ref, v_ref) after ``dt``.
+    """
+    tau = max(servoj_time_constant(lookahead_time, gain), dt)
     v_des = (np.asarray(target, float) - q_ref) / tau
     return limited_step(q_ref, v_ref, v_des, dt, vmax=vmax, amax=amax)
 
