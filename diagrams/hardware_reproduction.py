@@ -90,14 +90,16 @@ def run_on_rtde(t, positions, quaternions, scenario, *, robot_ip: str, verificat
 def _collect(logs, root, kin, frame) -> StationRun:
     q_log, pose_log = logs["q"].FindLog(root), logs["pose"].FindLog(root)
     q, poses = q_log.data().T, pose_log.data().T
-    n = min(len(q), len(poses))
+    q_cmd = logs["q_cmd"].FindLog(root).data().T if "q_cmd" in logs else None  # the live loop's joint command
+    n = min(len(q), len(poses), len(q) if q_cmd is None else len(q_cmd))
     tool = [rot.from_rigid_transform(kin.fk(qi, frame)) for qi in q[:n]]
     status = logs["status"].FindLog(root).data()
     return StationRun(t=q_log.sample_times()[:n], q=q[:n], tool_positions=np.array([p for p, _ in tool]).reshape(-1, 3),
                       tool_quaternions=np.array([qq for _, qq in tool]).reshape(-1, 4),
                       commanded_positions=poses[:n, :3], commanded_quaternions=poses[:n, 3:],
                       ik_ok=bool(np.all(status != RunStatus.HALTED)),
-                      gripper_opening=logs["gripper"].FindLog(root).data()[0][:n])
+                      gripper_opening=logs["gripper"].FindLog(root).data()[0][:n],
+                      commanded_q=None if q_cmd is None else q_cmd[:n])
 
 
 #: control period of the live closed loop on the arm (s): the simulated run's, so the same Diagram steps alike
@@ -208,8 +210,8 @@ def run_closed_loop_on_rtde(plan, scenario, verified_run, *, robot_ip: str, veri
     finally:
         session.close()
     logs = parts["logs"]
-    run = _collect({"q": logs["q"], "pose": logs["pose"], "status": logs["status"], "gripper": logs["gripper"]},
-                   root, kin, "tcp")
+    run = _collect({"q": logs["q"], "pose": logs["pose"], "status": logs["status"], "gripper": logs["gripper"],
+                    "q_cmd": logs["q_cmd"]}, root, kin, "tcp")
     if tracker is not None:
         from lfdia_drake.diagrams.closed_loop import tracked_pose_log
 

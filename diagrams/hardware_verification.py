@@ -16,7 +16,9 @@ trajectory it was given and sets ``accepted`` with named
   meant to be; compared with the pose of the same instant, a tool at
   0.4 m/s would be 80 mm "off" in a run that tracked perfectly; that
   same-instant figure is reported as ``tool_position_lag_m``), and the
-  measured joints within ``max_joint_error_rad`` of the joints streamed;
+  measured joints within ``max_joint_error_rad`` of the joints commanded
+  as long before (the Diagram's logged command; without one the sender's
+  same-instant figure, also reported as ``max_joint_lag_rad``);
 - timing: at most ``max_missed_tick_fraction`` of the 2 ms ticks started a
   whole period late;
 - gripper: the measured gripper closed and opened as the streamed gripper
@@ -106,15 +108,25 @@ def command_latency(hw) -> float:
     return float((getattr(hw, "timing", None) or {}).get("command_latency_s") or 0.0)
 
 
+def _joint_error(station_run, hw, latency: float) -> float:
+    """rad: the measured joints' largest distance from the Diagram's joint command of one latency before
+    (less the motion generator's ramp, which the logged command has already had), when it was logged; else
+    the sender's own figure (measured vs sent at the same tick: servoJ's lag v * tau included)."""
+    ramp = float((getattr(hw, "timing", None) or {}).get("control_period_s") or 0.0)
+    e = station_run.joint_errors(latency_s=max(latency - ramp, 0.0)) if latency > 0.0 else None
+    return float(hw.max_tracking_error_rad) if e is None or not len(e) else float(e.max())
+
+
 def _tracking(station_run, hw, a: ArmAcceptance) -> tuple:
     latency = command_latency(hw)
     dp, dq = station_run.tracking_errors(latency_s=latency)
     lag, _ = station_run.tracking_errors() if latency > 0.0 else (dp, dq)
     stats = (lambda a_: {"p50": float(np.percentile(a_, 50)), "p95": float(np.percentile(a_, 95)),
                          "max": float(a_.max())} if len(a_) else {"p50": None, "p95": None, "max": None})
+    joint = _joint_error(station_run, hw, latency)
     tracking = {"tool_position_error_m": stats(dp), "tool_orientation_error_rad": stats(dq),
-                "max_joint_error_rad": float(hw.max_tracking_error_rad), "command_latency_s": latency,
-                "tool_position_lag_m": stats(lag)}
+                "max_joint_error_rad": joint, "command_latency_s": latency, "tool_position_lag_m": stats(lag),
+                "max_joint_lag_rad": float(hw.max_tracking_error_rad)}
     reasons = []
     if len(dp) and dp.max() > a.max_tool_position_error_m:
         i = int(np.argmax(dp))
@@ -124,8 +136,8 @@ def _tracking(station_run, hw, a: ArmAcceptance) -> tuple:
     if len(dq) and dq.max() > a.max_tool_orientation_error_rad:
         reasons.append(f"tracking: tool orientation {np.degrees(dq.max()):.1f} deg from the commanded pose "
                        f"(limit {np.degrees(a.max_tool_orientation_error_rad):.1f} deg)")
-    if hw.max_tracking_error_rad > a.max_joint_error_rad:
-        reasons.append(f"tracking: a measured joint {hw.max_tracking_error_rad:.3f} rad from the joint streamed "
+    if joint > a.max_joint_error_rad:
+        reasons.append(f"tracking: a measured joint {joint:.3f} rad from the joint streamed "
                        f"(limit {a.max_joint_error_rad:g} rad)")
     return tracking, reasons
 

@@ -48,6 +48,7 @@ class StationRun:
     gripper_opening: np.ndarray | None = None
     html_path: str | None = None
     tracked_poses: dict | None = None  # name -> (n, 7) what a live tracker gave at each t (p m, q wxyz)
+    commanded_q: np.ndarray | None = None  # (n, 6) rad the motion generator's joint command at each t, if logged
 
     def tracking_error(self, *, skip_s: float = 0.0, latency_s: float = 0.0):
         """(max position error m, max orientation error rad) after ``skip_s``; see :meth:`tracking_errors`."""
@@ -71,6 +72,16 @@ class StationRun:
         dp = np.linalg.norm(self.tool_positions - p_cmd, axis=1)
         dq = rot.angle_between(self.tool_quaternions, q_cmd) if len(dp) else np.zeros(0)
         return dp, dq
+
+    def joint_errors(self, *, latency_s: float = 0.0):
+        """Per sample: the largest |measured - commanded| joint (rad), the command taken ``latency_s`` s
+        before (interpolated; before the first, the first); None without :attr:`commanded_q`."""
+        if self.commanded_q is None:
+            return None
+        t, c = np.asarray(self.t, float), np.asarray(self.commanded_q, float)
+        if latency_s > 0.0 and len(t) >= 2:
+            c = np.column_stack([np.interp(t - latency_s, t, c[:, k]) for k in range(c.shape[1])])
+        return np.abs(np.asarray(self.q, float) - c).max(axis=1)
 
 
 def start_configuration(kinematics, p_start, q_start, *, frame, q_near):

@@ -171,3 +171,27 @@ def test_the_command_latency_is_the_buffer_the_ramp_and_servoj_lag():
     assert RtdeStationConfig().command_latency_s() == pytest.approx(0.1 + 0.002)
     assert RtdeStationConfig(gain=600.0).command_latency_s() == pytest.approx(0.05 + 0.002)
     assert RtdeStationConfig(control_period=0.01).command_latency_s() == pytest.approx(0.04 + 0.01 + 0.1 + 0.002)
+
+
+def test_the_joints_are_judged_against_the_joint_command_one_latency_before():
+    """The Diagram's joint command, logged, 0.2 s ahead of the measured joints (0.21 s from its pose, less the
+    motion generator's 10 ms ramp the logged command already had): at 1 rad/s the sender's same-instant
+    0.2 rad is servoJ's and the buffer's lag, reported, not refused; 0.2 rad on top of the latency is."""
+    speed, latency, ramp = 1.0, 0.21, 0.01  # rad/s, s, s
+    q_cmd = np.tile(speed * T[:, None], (1, 6))
+    q = np.tile(speed * np.maximum(T - (latency - ramp), 0.0)[:, None], (1, 6))
+
+    def run(q_measured):
+        r = _station_run()
+        r.q, r.commanded_q = q_measured, q_cmd
+        return r
+
+    hw = _hw(joint_error=0.2)
+    hw.timing = {"command_latency_s": latency, "control_period_s": ramp}
+    ok = _verify(run=run(q), hw=hw)
+    assert ok["accepted"], ok["refused_because"]
+    assert ok["tracking"]["max_joint_error_rad"] < 1e-9 and ok["tracking"]["max_joint_lag_rad"] == 0.2
+    off = _verify(run=run(q + np.r_[0.0, 0.0, 0.2, 0.0, 0.0, 0.0]), hw=hw)
+    assert off["refused_because"] == ["tracking: a measured joint 0.200 rad from the joint streamed (limit 0.15 rad)"]
+    # nothing logged to align with: the sender's figure is judged
+    assert not _verify(hw=hw)["accepted"]

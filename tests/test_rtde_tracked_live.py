@@ -6,7 +6,8 @@ path (the verified run's dice would pass 2 cm into it):
 
 - moved by a tracker in another process (``tests/lcm_obstacle_publisher.py``), which the stand-in follows
   too (``--obstacles-from``): the coupling's field follows the block, the arm goes over it, and the stand-in's
-  plant, which measured the arm's and the carried dice's exact clearance every 50 ms, says nothing touched;
+  plant, which measured the arm's and the carried dice's exact clearance every 50 ms of its clock, says
+  nothing touched;
   the dice ends in the jig; report.json says the run deviated from the verified plan, why, and that the tube
   check was suspended;
 - moved by the stand-in itself (``--move ... --move-from servo --publish-tracking``) onto the jig, the goal:
@@ -14,7 +15,9 @@ path (the verified run's dice would pass 2 cm into it):
 - a tracker that goes silent stops the arm (tracker stale, servoStop).
 
 Nothing is asserted at a wall-clock edge; the runs are bounded by their timeouts. Each stand-in has its own
-loopback address (tests/ur_sim_fixtures.py) and each test its own LCM port (ttl=0: this host only).
+loopback address (tests/ur_sim_fixtures.py) and each test its own LCM port (ttl=0: this host only). The
+stand-in runs in a session of its own, as the README's second shell has it (and a controller its own
+machine): with autogroup scheduling the test's load does not starve the simulated arm's clock.
 """
 
 from __future__ import annotations
@@ -47,9 +50,12 @@ TRACKER_STALE_S = 2.0
 #: the tube before the move: widened too (a stand-in stalled by the load once put the tool 20.9 mm off the
 #: verified path before anything moved); the tube exit is test_rtde_live_loop's
 TUBE_M = 0.04
-#: missed 500 Hz sends are benchmarked (bench_rtde_loop), not judged here; the field's lift over the moved
-#: block outruns servoJ (lookahead 0.1 s): the tool lagged the command by 66 mm once, above the default 50 mm
-ACCEPT = ArmAcceptance(max_missed_tick_fraction=1.0, max_tool_position_error_m=0.1)
+#: missed 500 Hz sends are benchmarked (bench_rtde_loop), not judged here; the tool is judged with the default
+#: 50 mm against the pose commanded one designed latency before (buffer, ramp, servoJ's lag: 0.21 s here; the
+#: lift over the moved block reaches 0.41 m/s, so the same-instant gap is 80 mm in a run that tracks)
+ACCEPT = ArmAcceptance(max_missed_tick_fraction=1.0)
+#: the stand-in's plant clearance: a sample every 50 ms of its clock, a step catching up at most 50 ms more
+MAX_CLEARANCE_GAP_S = 0.1
 #: the block (10 x 10 x 12 cm, centre at z = 6 cm on the bench) lifted 5.5 cm and moved 3.5 cm toward the jig:
 #: its top at 17.5 cm, where the verified run's carried dice passes with its bottom at 15.4 cm
 LIFTED = (0.47, -0.01, 0.115)
@@ -110,7 +116,7 @@ def test_an_obstacle_moved_by_a_tracker_in_another_process_is_avoided(verified, 
     url, channel = _lcm()
     start = _block(ex)
     extra = [*ex.stand_in, "--obstacles-from", f"lcm:{channel}", "--lcm-url", url]
-    with ur_sim(SCENARIO, extra=extra) as host:
+    with ur_sim(SCENARIO, extra=extra, own_session=True) as host:
         publisher = subprocess.Popen(
             [sys.executable, "-m", "tests.lcm_obstacle_publisher", "--host", host, "--url", url, "--channel",
              channel, "--name", "block", "--from", ",".join(map(str, start)), "--to", ",".join(map(str, LIFTED)),
@@ -129,7 +135,12 @@ def test_an_obstacle_moved_by_a_tracker_in_another_process_is_avoided(verified, 
     assert state["obstacle_geometry"]["block"]["p"] == pytest.approx(list(LIFTED), abs=1e-6)
     assert state["tracking_followed"] > 100 and not state["protective_stopped"]
     c = state["clearance"]
-    assert c["samples"] > 200 and c["min_arm_m"] > 0.0 and c["min_carried_m"] > 0.0, c
+    assert c["min_arm_m"] > 0.0 and c["min_carried_m"] > 0.0, c
+    # throughout: sampled from the first servoJ to the end (the move and the way round it included), never more
+    # than 100 ms of the stand-in's clock apart, however loaded the machine (the count follows the run's length)
+    assert c["first_t_s"] <= state["servo_t0"] + MAX_CLEARANCE_GAP_S, c
+    assert c["last_t_s"] >= state["t"] - MAX_CLEARANCE_GAP_S and c["max_gap_s"] <= MAX_CLEARANCE_GAP_S + 1e-6, c
+    assert c["samples"] >= (c["last_t_s"] - c["first_t_s"]) / MAX_CLEARANCE_GAP_S, c
     # the dice in the jig, as the stand-in's plant has it
     wp = state["workpiece"]
     assert wp["workpiece_in_jig_error_m"] < 5e-3 and not wp["grasped"]
@@ -155,7 +166,7 @@ def test_an_obstacle_moved_onto_the_goal_ends_in_a_latched_stop_before_contact(v
     onto = p_A + np.array([0.0, 0.0, 0.07])  # the block standing on the jig, over the dice's place
     extra = [*ex.stand_in, "--move", "block@10:" + ",".join(f"{v:.4f}" for v in onto), "--move-from", "servo",
              "--publish-tracking", f"lcm:{channel}", "--lcm-url", url]
-    with ur_sim(SCENARIO, extra=extra) as host:
+    with ur_sim(SCENARIO, extra=extra, own_session=True) as host:
         hardware, _ = play_on_arm(_with_tracker(ex, channel, url), ex.scenario, _out(ex, tmp_path), robot_ip=host,
                                   confirmed=True, rtde_config=RtdeStationConfig(**TOLERANT), acceptance=ACCEPT,
                                   tube_m=TUBE_M)
@@ -178,7 +189,7 @@ def test_a_tracker_that_goes_silent_stops_the_arm(verified, tmp_path):
     ex = verified
     url, channel = _lcm()
     start = _block(ex)
-    with ur_sim(SCENARIO, extra=ex.stand_in) as host:
+    with ur_sim(SCENARIO, extra=ex.stand_in, own_session=True) as host:
         publisher = subprocess.Popen(
             [sys.executable, "-m", "tests.lcm_obstacle_publisher", "--host", host, "--url", url, "--channel",
              channel, "--name", "block", "--from", ",".join(map(str, start)), "--to", ",".join(map(str, start)),

@@ -52,7 +52,7 @@ PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
 FORCES_EVERY = 5  # ticks: joint torques and the tool's wrench at 100 Hz
 GRASP_CHECK_EVERY = 5  # ticks: the grasp weld switches within 10 ms of the fingers closing or opening
-CLEARANCE_EVERY = 25  # ticks: the arm's (and the carried dice's) clearance in the plant every 50 ms
+CLEARANCE_PERIOD_S = 0.05  # the arm's (and the carried dice's) clearance in the plant every 50 ms of its clock
 #: a joint that lags its reference by more than this for BLOCKED_S is blocked: a collision (rad, s)
 BLOCKED_DEVIATION_RAD, BLOCKED_S = 0.05, 0.1
 BLOCKED_SPEED_RAD_S = 0.05  # ... while moving toward it slower than this
@@ -168,7 +168,8 @@ class UrSim:
         from lfdia_drake.apps.ur_sim_tracking import PlantClearance
 
         self.clearance = PlantClearance(self.plant, self._arm_bodies(scenario), self._dice,
-                                        set(self._plant_obstacles.bodies) | set(self._static_obstacles(scenario)))
+                                        set(self._plant_obstacles.bodies) | set(self._static_obstacles(scenario)),
+                                        period_s=CLEARANCE_PERIOD_S)
         self.values = self._step(advance=False)
 
     def _setup_tracking(self, scenario, moves, move_speed, publisher, move_from, follower) -> None:
@@ -235,7 +236,7 @@ class UrSim:
             self.follower.poll()
         for name in self._plant_obstacles.bodies:
             self._plant_obstacles.move(self.plant_context_mutable, name, *self.obstacle_pose(name, t))
-        if self.ticks % CLEARANCE_EVERY == 0:
+        if self.clearance.due(t):  # by the controller's clock: a starved stand-in's steps cover several cycles
             self._note_servo_start()
             self.clearance.sample(self.plant_context, t, grasped=self.latch is not None and
                                   self.latch.active(self.context), since=self.servo_t0)

@@ -200,9 +200,11 @@ class PlantClearance:
     and, while the dice is grasped, of the dice to the obstacles (the carried dice hitting the block is a
     collision too; its contacts with the fingers, the bench and the jig are not). Distances beyond
     :data:`CLEARANCE_RANGE_M` count as that. What counts is what happened after the first servoJ
-    (``since``): the live run, not the moveJ to its start."""
+    (``since``): the live run, not the moveJ to its start. A sample is :meth:`due` every ``period_s`` s of
+    the stand-in's clock (so the count follows the run's length, not the machine's load); the report says
+    which stretch the samples covered and their largest gap."""
 
-    def __init__(self, plant, arm, dice, obstacles):
+    def __init__(self, plant, arm, dice, obstacles, *, period_s: float = 0.05):
         self._plant = plant
         self._arm = {g for b in arm for g in plant.GetCollisionGeometriesForBody(b)}
         self._dice = set() if dice is None else set(plant.GetCollisionGeometriesForBody(dice))
@@ -211,13 +213,22 @@ class PlantClearance:
             instance = plant.GetModelInstanceByName(f"dynamic::{name}")
             for i in plant.GetBodyIndices(instance):
                 self._obstacles.update(plant.GetCollisionGeometriesForBody(plant.get_body(i)))
-        self.samples = 0
+        self.samples, self.period_s = 0, float(period_s)
+        self._next, self.first_t, self.last_t, self.max_gap = -np.inf, None, None, 0.0
         self.min_arm = (CLEARANCE_RANGE_M, None, None)  # (m, t s, pair)
         self.min_carried = (CLEARANCE_RANGE_M, None, None)
+
+    def due(self, t: float) -> bool:
+        """True when a sample is due at stand-in time ``t`` (s): ``period_s`` after the last one."""
+        return t >= self._next
 
     def sample(self, plant_context, t: float, *, grasped: bool, since) -> None:
         if since is None or t < since:
             return
+        if self.last_t is not None:
+            self.max_gap = max(self.max_gap, t - self.last_t)
+        self.first_t = t if self.first_t is None else self.first_t
+        self.last_t, self._next = float(t), t + self.period_s - 1e-9
         query = self._plant.get_geometry_query_input_port().Eval(plant_context)
         inspector = query.inspector()
         arm, carried = self.min_arm, self.min_carried
@@ -237,7 +248,8 @@ class PlantClearance:
 
     def report(self) -> dict:
         """``min_arm_m`` / ``min_carried_m`` (m, capped at the range), when (``*_t_s``) and between what."""
-        return {"samples": self.samples, "range_m": CLEARANCE_RANGE_M,
+        return {"samples": self.samples, "range_m": CLEARANCE_RANGE_M, "period_s": self.period_s,
+                "first_t_s": self.first_t, "last_t_s": self.last_t, "max_gap_s": self.max_gap,
                 "min_arm_m": self.min_arm[0], "min_arm_t_s": self.min_arm[1], "min_arm_pair": self.min_arm[2],
                 "min_carried_m": self.min_carried[0], "min_carried_t_s": self.min_carried[1],
                 "min_carried_pair": self.min_carried[2]}
