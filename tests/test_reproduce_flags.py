@@ -24,7 +24,7 @@ DEFAULTS = {"loop_deadline_s": 0.02, "controller_watchdog_hz": 10.0, "realtime_p
             "stale_s": 0.05, "arm_max_tool_error_m": 0.05, "arm_max_tool_error_rad": 0.1,
             "arm_max_joint_error_rad": 0.15, "arm_max_missed_ticks": 0.02, "track": None, "lcm_url": None,
             "track_stale_s": 0.2, "track_max_speed": 1.0, "arm_tube_m": 0.02, "arm_clearance_margin_m": 0.0,
-            "arm_buffer_s": 0.04}
+            "arm_buffer_s": 0.04, "arm_starve_s": 1.0}
 
 
 def _reproduce_parser():
@@ -42,9 +42,10 @@ def test_help_is_the_flag_by_flag_declarations(monkeypatch):
     ([], {}),
     (["--arm-max-tool-error-m", "0.1", "--arm-max-tool-error-rad", "0.2", "--arm-max-joint-error-rad", "0.3",
       "--arm-max-missed-ticks", "0.5", "--arm-tube-m", "0.03", "--arm-clearance-margin-m", "0.01",
-      "--arm-buffer-s", "0.1"],
+      "--arm-buffer-s", "0.1", "--arm-starve-s", "2"],
      {"arm_max_tool_error_m": 0.1, "arm_max_tool_error_rad": 0.2, "arm_max_joint_error_rad": 0.3,
-      "arm_max_missed_ticks": 0.5, "arm_tube_m": 0.03, "arm_clearance_margin_m": 0.01, "arm_buffer_s": 0.1}),
+      "arm_max_missed_ticks": 0.5, "arm_tube_m": 0.03, "arm_clearance_margin_m": 0.01, "arm_buffer_s": 0.1,
+      "arm_starve_s": 2.0}),
     (["--track", "lcm:X", "--lcm-url", "udpm://a", "--track-stale-s", "1", "--track-max-speed", "2"],
      {"track": "lcm:X", "lcm_url": "udpm://a", "track_stale_s": 1.0, "track_max_speed": 2.0}),
     (["--loop-deadline-s", "0.03", "--controller-watchdog-hz", "20", "--realtime-priority", "50", "--loop-cpu", "1",
@@ -82,6 +83,7 @@ def test_every_dest_is_argparses():
     ("--arm-clearance-margin-m", -1.0, "--arm-clearance-margin-m -1.0 must be in [0, 0.5] m"),
     ("--arm-buffer-s", 1.0, "--arm-buffer-s 1.0 must be in [0.01, 0.5] s (at least one 10 ms control period)"),
     ("--arm-max-missed-ticks", 0.0, "--arm-max-missed-ticks 0.0 must be in (0, 1]"),
+    ("--arm-starve-s", 0.01, "--arm-starve-s 0.01 must be in [0.05, 10] s"),
     ("--loop-deadline-s", 0.002, "--loop-deadline-s 0.002 must be in (0.002, 5] s"),
     ("--stale-s", math.nan, "--stale-s nan must be in (0.002, 5] s"),
     ("--track-stale-s", 11.0, "--track-stale-s 11.0 must be in (0, 10] s"),

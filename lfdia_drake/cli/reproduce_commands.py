@@ -120,6 +120,9 @@ ARM_AND_TRACK_OPTIONS = (
     Option("--arm-clearance-margin-m", float, 0.0,
            _RTDE + "after a tracked object moved, stop the arm when the exact arm clearance predicted for the "
            "next second falls below this (default 0 m: contact)", metavar="M", bounds=Bounds(0.0, 0.5, unit="m")),
+    Option("--arm-starve-s", float, 1.0,
+           _RTDE + "stop the arm when the 100 Hz control Diagram gave the 500 Hz sender no joint target for this "
+           "long (default 1 s)", metavar="S", bounds=Bounds(0.05, 10.0, unit="s")),
     Option("--arm-buffer-s", float, 0.04,
            _RTDE + "how far the 100 Hz control Diagram runs ahead of the 500 Hz servoJ sender (its stall "
            "budget, default 0.04 s)", metavar="S",
@@ -359,7 +362,7 @@ def _run_on_arm(args, scenario, result, controller) -> dict:
     config = RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
                                controller_watchdog_hz=args.controller_watchdog_hz,
                                realtime_priority=args.realtime_priority, loop_cpu=args.loop_cpu,
-                               control_period=0.01, buffer_delay_s=args.arm_buffer_s)
+                               control_period=0.01, buffer_delay_s=args.arm_buffer_s, starve_s=args.arm_starve_s)
     acceptance = ArmAcceptance(max_tool_position_error_m=args.arm_max_tool_error_m,
                                max_tool_orientation_error_rad=args.arm_max_tool_error_rad,
                                max_joint_error_rad=args.arm_max_joint_error_rad,
