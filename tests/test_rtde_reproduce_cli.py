@@ -18,7 +18,8 @@ from lfdia_drake.apps.example_job import BLOCK_GAINS, SCENARIO, relocation_of
 from lfdia_drake.cli import main
 from lfdia_drake.data import example_path
 from lfdia_drake.mtm.task import load_task, yaw_of
-from tests.ur_sim_fixtures import random_loopback, sim_state, ur_sim, wait_until
+from tests.ur_sim_fixtures import (LIFTED_BLOCK, clearance_covered, random_loopback, sim_state, ur_sim,
+                                   wait_until)
 
 pytest.importorskip("rtde_control")
 
@@ -119,6 +120,54 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys, mo
     final = report["skills"][-1]["deviation"]
     assert all(s["deviation"]["max_m"] > 0 for s in report["skills"])
     assert final["reference_object"] == "workpiece_final" and not final["moves_towards_released_object"]
+
+
+#: the tracked run's functional widening on a loaded machine (as tests/test_rtde_tracked_live.py's): the
+#: watchdogs, the tracker's stale time, the sender's starvation and its buffer, the tube before the move; the
+#: tool and joint tracking, the gripper and the stand-in's dice are judged with their defaults
+TRACKED_TOLERANT = ["--loop-deadline-s", "2", "--stale-s", "2", "--controller-watchdog-hz", "0.5",
+                    "--arm-max-missed-ticks", "1", "--track-stale-s", "2", "--arm-starve-s", "2",
+                    "--arm-buffer-s", "0.1", "--arm-tube-m", "0.04"]
+
+
+@pytest.mark.timeout(900)
+def test_a_block_the_stand_in_moves_into_the_path_is_avoided_by_the_tracked_cli_run(tmp_path, learned):
+    """The README's tracked route, live: ``lfdia ur-sim --move block@10:... --move-from servo
+    --publish-tracking lcm:CH`` lifts the block into the verified path 10 s after the first servoJ and
+    publishes every tracked pose; ``lfdia reproduce --backend rtde --track lcm:CH`` verifies in simulation
+    with the block where the stand-in has it, then runs live, tracking it: the field lifts the dice over the
+    block, the stand-in's plant (sampled every 50 ms of its clock all along) says nothing touched, the dice
+    ends in the jig, and the report says the run left the verified plan because the block moved."""
+    import random
+
+    task_file, moved, gains = learned
+    url, channel = f"udpm://239.255.76.67:{random.randint(20000, 60000)}?ttl=0", f"LFDIA_TRACKER_{os.getpid()}"
+    lifted = ",".join(map(str, LIFTED_BLOCK))
+    out = tmp_path / "tracked"
+    stand_in = ["--task", str(task_file), *moved, "--move", f"block@10:{lifted}", "--move-from", "servo",
+                "--publish-tracking", f"lcm:{channel}", "--lcm-url", url]
+    with ur_sim(SCENARIO, extra=stand_in, own_session=True) as host:  # the README's second shell
+        code = main([*_reproduce_args(learned, out, host), "--yes", "--track", f"lcm:{channel}", "--lcm-url", url,
+                     *TRACKED_TOLERANT])
+        state = sim_state(host)
+    hw = json.loads((out / "report.json").read_text())["hardware"]
+    assert code == 0 and hw["stop_reason"] == "finished", (hw["stop_reason"], hw["detail"],
+                                                            hw["verification"]["refused_because"])
+    # the stand-in moved its plant's block into the path and published it; nothing touched, all along
+    assert state["obstacle_geometry"]["block"]["p"] == pytest.approx(list(LIFTED_BLOCK), abs=1e-6)
+    assert state["tracking_published"] > 100 and not state["protective_stopped"]
+    c = state["clearance"]
+    assert c["min_arm_m"] > 0.0 and c["min_carried_m"] > 0.0 and clearance_covered(state) == [], c
+    wp = state["workpiece"]
+    assert wp["workpiece_in_jig_error_m"] < 5e-3 and not wp["grasped"]
+    v = hw["verification"]
+    assert v["accepted"] and v["clearance"]["against"] == "tracked poses" and v["clearance"]["min_clearance_m"] > 0
+    d = hw["deviation"]
+    assert d["deviated_from_verified_plan"] and [m["name"] for m in d["moved"]] == ["block"], d
+    assert d["moved"][0]["kind"] == "obstacle" and "block moved" in d["why"] and "suspended" in d["tube_check"]
+    assert d["moved"][0]["max_distance_m"] == pytest.approx(
+        np.linalg.norm(np.subtract(LIFTED_BLOCK, (0.5, -0.045, 0.06))), abs=2e-3)
+    assert d["max_distance_from_verified_path_after_move_m"] > 0.02  # the dice went over the block
 
 
 def _reproduce_args(learned, out, host):

@@ -40,7 +40,7 @@ from lfdia_drake.apps.reproduce_job import make_tracker, play_on_arm  # noqa: E4
 from lfdia_drake.diagrams.hardware_station import RtdeStationConfig  # noqa: E402
 from lfdia_drake.diagrams.hardware_verification import ArmAcceptance  # noqa: E402
 from lfdia_drake.hardware.safety import StopReason  # noqa: E402
-from tests.ur_sim_fixtures import sim_state, ur_sim  # noqa: E402
+from tests.ur_sim_fixtures import LIFTED_BLOCK, clearance_covered, sim_state, ur_sim  # noqa: E402
 
 #: functional runs on a loaded 2-core machine (other test runs and CPU hogs beside them): the controller clock,
 #: the loop deadline and the sender's starvation widened, they are tested in test_hardware_station.py and
@@ -54,11 +54,7 @@ TUBE_M = 0.04
 #: 50 mm against the pose commanded one designed latency before (buffer, ramp, servoJ's lag: 0.21 s here; the
 #: lift over the moved block reaches 0.41 m/s, so the same-instant gap is 80 mm in a run that tracks)
 ACCEPT = ArmAcceptance(max_missed_tick_fraction=1.0)
-#: the stand-in's plant clearance: a sample every 50 ms of its clock, a step catching up at most 50 ms more
-MAX_CLEARANCE_GAP_S = 0.1
-#: the block (10 x 10 x 12 cm, centre at z = 6 cm on the bench) lifted 5.5 cm and moved 3.5 cm toward the jig:
-#: its top at 17.5 cm, where the verified run's carried dice passes with its bottom at 15.4 cm
-LIFTED = (0.47, -0.01, 0.115)
+LIFTED = LIFTED_BLOCK
 
 
 @pytest.fixture(scope="module")
@@ -138,9 +134,7 @@ def test_an_obstacle_moved_by_a_tracker_in_another_process_is_avoided(verified, 
     assert c["min_arm_m"] > 0.0 and c["min_carried_m"] > 0.0, c
     # throughout: sampled from the first servoJ to the end (the move and the way round it included), never more
     # than 100 ms of the stand-in's clock apart, however loaded the machine (the count follows the run's length)
-    assert c["first_t_s"] <= state["servo_t0"] + MAX_CLEARANCE_GAP_S, c
-    assert c["last_t_s"] >= state["t"] - MAX_CLEARANCE_GAP_S and c["max_gap_s"] <= MAX_CLEARANCE_GAP_S + 1e-6, c
-    assert c["samples"] >= (c["last_t_s"] - c["first_t_s"]) / MAX_CLEARANCE_GAP_S, c
+    assert clearance_covered(state) == [], c
     # the dice in the jig, as the stand-in's plant has it
     wp = state["workpiece"]
     assert wp["workpiece_in_jig_error_m"] < 5e-3 and not wp["grasped"]

@@ -143,3 +143,26 @@ def test_an_obstacle_moved_onto_the_arm_is_a_protective_stop():
         assert wait_until(lambda: sim_state(host)["protective_stopped"], 20.0)
         state = sim_state(host)
     assert any("protective stop: collision of" in e and "block" in e for _, e in state["events"]), state["events"]
+
+
+def test_the_plant_clearance_is_sampled_on_the_stand_ins_clock_however_many_cycles_a_step_covers():
+    """A quiet stand-in steps once per 2 ms cycle; a starved one catches up 25 cycles (50 ms) in one step. Either
+    way the plant's clearance is sampled every 50 ms of its clock (the count follows the run's length, not the
+    load: counted in steps, the starved one sampled 25 times more rarely), never more than 100 ms apart."""
+    from lfdia_drake.apps.example_job import SCENARIO
+    from lfdia_drake.apps.ur_sim import CLEARANCE_PERIOD_S, UrSim
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    sim = UrSim(load_builtin_scenario(SCENARIO), collision_stop=False)  # not started: no sockets, no thread
+    sim.servo_t0 = 0.0  # the live run counts from here (as after a first servoJ)
+    counts = []
+    for cycles, until in ((1, 1.0), (25, 2.0)):
+        before = sim.clearance.samples
+        while sim.controller.t < until - 1e-9:
+            sim._step(cycles=cycles)
+        counts.append(sim.clearance.samples - before)
+    c = sim.clearance.report()
+    assert counts[0] == pytest.approx(1.0 / CLEARANCE_PERIOD_S, abs=1) and counts[1] == pytest.approx(
+        1.0 / CLEARANCE_PERIOD_S, abs=1), counts
+    assert c["first_t_s"] <= 0.01 and c["last_t_s"] >= 1.9 and c["max_gap_s"] <= 2 * CLEARANCE_PERIOD_S + 1e-9
+    assert c["min_arm_m"] > 0.0  # the arm at its start, clear of the bench

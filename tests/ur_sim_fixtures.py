@@ -122,3 +122,25 @@ def wait_until(predicate, timeout_s: float, interval_s: float = 0.02) -> bool:
             return True
         time.sleep(interval_s)
     return predicate()
+
+
+#: the example scenario's block (10 x 10 x 12 cm, centre at z = 6 cm on the bench) lifted 5.5 cm and moved
+#: 3.5 cm toward the jig: its top at 17.5 cm, where the verified run's carried dice passes with its bottom at
+#: 15.4 cm (into the verified path; the field can lift the dice over it)
+LIFTED_BLOCK = (0.47, -0.01, 0.115)
+#: the stand-in's plant clearance: a sample every 50 ms of its clock, a step catching up at most 50 ms more
+MAX_CLEARANCE_GAP_S = 0.1
+
+
+def clearance_covered(state: dict) -> list:
+    """What is wrong with the coverage of the stand-in's plant clearance (``lfdia state``), [] if nothing:
+    sampled from the first servoJ to when the state was read, never more than :data:`MAX_CLEARANCE_GAP_S`
+    of the stand-in's clock apart (load-independent: the count follows the run's length)."""
+    c, wrong = state["clearance"], []
+    if c["first_t_s"] is None or c["first_t_s"] > state["servo_t0"] + MAX_CLEARANCE_GAP_S:
+        wrong.append(f"first sample at {c['first_t_s']} s, the first servoJ at {state['servo_t0']} s")
+    if c["last_t_s"] is None or c["last_t_s"] < state["t"] - MAX_CLEARANCE_GAP_S:
+        wrong.append(f"last sample at {c['last_t_s']} s, the state read at {state['t']} s")
+    if c["max_gap_s"] > MAX_CLEARANCE_GAP_S + 1e-6:
+        wrong.append(f"samples {c['max_gap_s']:.3f} s apart")
+    return wrong
