@@ -7,7 +7,9 @@
 #
 # PYTHON (default .venv/bin/python) runs the suite; each run's full output goes to
 # ${OUT:-/tmp/suite_under_load}/run_K.txt. The hogs are `python3 -c 'while True: pass'`, started before
-# each run and ended (by their pids) after it, also on Ctrl-C.
+# each run and ended (by their pids) after it, also on Ctrl-C; with HOG_SESSION=own each in a session of its
+# own (setsid: other programs, as benchmarks/bench_rtde_loop.py's hogs; with autogroup scheduling a hog in
+# this script's session shares the suite's CPU share instead of competing with it as a program of its own).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
@@ -32,7 +34,12 @@ failed=0
 printf '%-4s %-6s %9s %9s %6s  %s\n' run result wall_s cpu_s load closing_line
 for k in $(seq 1 "$N"); do
     for _ in $(seq 1 "$HOGS"); do
-        python3 -c 'while True: pass' &
+        if [ "${HOG_SESSION:-}" = own ]; then
+            # the hog calls setsid itself: its pid stays $! (not a group leader here: no job control)
+            python3 -c $'import os\ntry:\n    os.setsid()\nexcept OSError:\n    pass\nwhile True:\n    pass' &
+        else
+            python3 -c 'while True: pass' &
+        fi
         hog_pids+=($!)
     done
     log="$OUT/run_$k.txt"
