@@ -143,10 +143,13 @@ def test_an_obstacle_moved_by_a_tracker_in_another_process_is_avoided(verified, 
     assert v["clearance"]["against"] == "tracked poses" and v["clearance"]["min_clearance_m"] > 0.0
     d = report["deviation"]
     assert d["deviated_from_verified_plan"] and [m["name"] for m in d["moved"]] == ["block"]
-    # moved 10 s into the run on the tracker's (wall) clock; the Diagram's clock lags it on a loaded machine
-    assert d["moved"][0]["kind"] == "obstacle" and d["moved"][0]["t_s"] > 5.0
+    # moved 10 s into the run on the tracker's (wall) clock, after the start on the Diagram's: that clock is the
+    # playback's, which pauses for a late Diagram (at a load of 10 the move came at 1.34 s of it), so the two
+    # are compared with the pauses added back, not directly
+    moved_at = d["moved"][0]["t_s"]
+    assert d["moved"][0]["kind"] == "obstacle" and moved_at > 0.5 and moved_at + hardware["paused_s"] > 5.0
     assert d["moved"][0]["max_distance_m"] == pytest.approx(np.linalg.norm(np.subtract(LIFTED, start)), abs=2e-3)
-    assert "suspended" in d["tube_check"] and d["tube_suspended_at_s"] > 5.0 and d["clearance_checks"] > 0
+    assert "suspended" in d["tube_check"] and d["tube_suspended_at_s"] == moved_at and d["clearance_checks"] > 0
     assert d["min_predicted_clearance_m"] > 0.0 and "block moved" in d["why"]
     # the live path left the verified one: the field lifted the dice over the lifted block
     assert d["max_distance_from_verified_path_after_move_m"] > 0.02
