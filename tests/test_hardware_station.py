@@ -135,7 +135,8 @@ def test_on_a_core_of_its_own_the_loop_runs_there_and_ur_rtde_threads_elsewhere(
         run = run_hardware(sim, session, until=0.6, cpu=cpu, on_tick=on_tick)
         assert run.stop_reason == "finished" and run.sent == run.ticks == 300
         assert run.timing == {"period_s": 0.002, "spin_s": 0.002, "cpu": cpu, "realtime_priority": None,
-                              "realtime_applied": False}  # a core of its own busy-waits the period
+                              "realtime_applied": False,  # a core of its own busy-waits the period
+                              "command_latency_s": pytest.approx(0.1 + 0.002)}  # servoJ's lag and a cycle
         assert seen["loop"] == {cpu} and seen["others"] and all(cpu not in a for a in seen["others"])
         assert os.sched_getaffinity(0) == before
 
