@@ -8,7 +8,8 @@
 #
 #   benchmarks/hardware_tests_under_load.sh [N=5] [HOGS=2] [-- extra pytest arguments, e.g. -k tracked]
 #
-# WORKERS (default 0: serial) sets pytest-xdist's -n; PYTHON the interpreter (default .venv/bin/python).
+# WORKERS (default 0: serial) sets pytest-xdist's -n; PYTHON the interpreter (default .venv/bin/python);
+# TESTS (space-separated, globs allowed) other test files, e.g. TESTS=tests/test_rtde_tracked_live.py.
 # Takes about 15 to 25 min a run beside two hogs: a shared machine's other users load it more.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -16,6 +17,7 @@ N=${1:-5}
 HOGS=${2:-2}
 shift $(( $# < 2 ? $# : 2 ))
 [ "${1:-}" = "--" ] && shift
-FILES=(tests/test_rtde_*.py tests/test_hardware_*.py tests/test_ur_sim_*.py)
+# shellcheck disable=SC2206  # word splitting and globbing wanted
+FILES=(${TESTS:-tests/test_rtde_*.py tests/test_hardware_*.py tests/test_ur_sim_*.py})
 HOG_SESSION=own OUT=${OUT:-/tmp/hardware_tests_under_load} \
     exec benchmarks/suite_under_load.sh "$N" "$HOGS" -- -n "${WORKERS:-0}" "${FILES[@]}" "$@"
