@@ -6,7 +6,8 @@ path (the verified run's dice would pass 2 cm into it):
 
 - moved by a tracker in another process (``tests/lcm_obstacle_publisher.py``), which the stand-in follows
   too (``--obstacles-from``): the coupling's field follows the block, the arm goes over it, and the stand-in's
-  plant, which measured the arm's and the carried dice's exact clearance every 50 ms, says nothing touched;
+  plant, which measured the arm's and the carried dice's exact clearance every 50 ms of its clock, says
+  nothing touched;
   the dice ends in the jig; report.json says the run deviated from the verified plan, why, and that the tube
   check was suspended;
 - moved by the stand-in itself (``--move ... --move-from servo --publish-tracking``) onto the jig, the goal:
@@ -14,7 +15,9 @@ path (the verified run's dice would pass 2 cm into it):
 - a tracker that goes silent stops the arm (tracker stale, servoStop).
 
 Nothing is asserted at a wall-clock edge; the runs are bounded by their timeouts. Each stand-in has its own
-loopback address (tests/ur_sim_fixtures.py) and each test its own LCM port (ttl=0: this host only).
+loopback address (tests/ur_sim_fixtures.py) and each test its own LCM port (ttl=0: this host only). The
+stand-in runs in a session of its own, as the README's second shell has it (and a controller its own
+machine): with autogroup scheduling the test's load does not starve the simulated arm's clock.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from lfdia_drake.apps.reproduce_job import make_tracker, play_on_arm  # noqa: E4
 from lfdia_drake.diagrams.hardware_station import RtdeStationConfig  # noqa: E402
 from lfdia_drake.diagrams.hardware_verification import ArmAcceptance  # noqa: E402
 from lfdia_drake.hardware.safety import StopReason  # noqa: E402
-from tests.ur_sim_fixtures import sim_state, ur_sim  # noqa: E402
+from tests.ur_sim_fixtures import LIFTED_BLOCK, clearance_covered, sim_state, ur_sim  # noqa: E402
 
 #: functional runs on a loaded 2-core machine (other test runs and CPU hogs beside them): the controller clock,
 #: the loop deadline and the sender's starvation widened, they are tested in test_hardware_station.py and
@@ -47,12 +50,11 @@ TRACKER_STALE_S = 2.0
 #: the tube before the move: widened too (a stand-in stalled by the load once put the tool 20.9 mm off the
 #: verified path before anything moved); the tube exit is test_rtde_live_loop's
 TUBE_M = 0.04
-#: missed 500 Hz sends are benchmarked (bench_rtde_loop), not judged here; the field's lift over the moved
-#: block outruns servoJ (lookahead 0.1 s): the tool lagged the command by 66 mm once, above the default 50 mm
-ACCEPT = ArmAcceptance(max_missed_tick_fraction=1.0, max_tool_position_error_m=0.1)
-#: the block (10 x 10 x 12 cm, centre at z = 6 cm on the bench) lifted 5.5 cm and moved 3.5 cm toward the jig:
-#: its top at 17.5 cm, where the verified run's carried dice passes with its bottom at 15.4 cm
-LIFTED = (0.47, -0.01, 0.115)
+#: missed 500 Hz sends are benchmarked (bench_rtde_loop), not judged here; the tool is judged with the default
+#: 50 mm against the pose commanded one designed latency before (buffer, ramp, servoJ's lag: 0.21 s here; the
+#: lift over the moved block reaches 0.41 m/s, so the same-instant gap is 80 mm in a run that tracks)
+ACCEPT = ArmAcceptance(max_missed_tick_fraction=1.0)
+LIFTED = LIFTED_BLOCK
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +112,7 @@ def test_an_obstacle_moved_by_a_tracker_in_another_process_is_avoided(verified, 
     url, channel = _lcm()
     start = _block(ex)
     extra = [*ex.stand_in, "--obstacles-from", f"lcm:{channel}", "--lcm-url", url]
-    with ur_sim(SCENARIO, extra=extra) as host:
+    with ur_sim(SCENARIO, extra=extra, own_session=True) as host:
         publisher = subprocess.Popen(
             [sys.executable, "-m", "tests.lcm_obstacle_publisher", "--host", host, "--url", url, "--channel",
              channel, "--name", "block", "--from", ",".join(map(str, start)), "--to", ",".join(map(str, LIFTED)),
@@ -129,7 +131,10 @@ def test_an_obstacle_moved_by_a_tracker_in_another_process_is_avoided(verified, 
     assert state["obstacle_geometry"]["block"]["p"] == pytest.approx(list(LIFTED), abs=1e-6)
     assert state["tracking_followed"] > 100 and not state["protective_stopped"]
     c = state["clearance"]
-    assert c["samples"] > 200 and c["min_arm_m"] > 0.0 and c["min_carried_m"] > 0.0, c
+    assert c["min_arm_m"] > 0.0 and c["min_carried_m"] > 0.0, c
+    # throughout: sampled from the first servoJ to the end (the move and the way round it included), never more
+    # than 100 ms of the stand-in's clock apart, however loaded the machine (the count follows the run's length)
+    assert clearance_covered(state) == [], c
     # the dice in the jig, as the stand-in's plant has it
     wp = state["workpiece"]
     assert wp["workpiece_in_jig_error_m"] < 5e-3 and not wp["grasped"]
@@ -138,10 +143,13 @@ def test_an_obstacle_moved_by_a_tracker_in_another_process_is_avoided(verified, 
     assert v["clearance"]["against"] == "tracked poses" and v["clearance"]["min_clearance_m"] > 0.0
     d = report["deviation"]
     assert d["deviated_from_verified_plan"] and [m["name"] for m in d["moved"]] == ["block"]
-    # moved 10 s into the run on the tracker's (wall) clock; the Diagram's clock lags it on a loaded machine
-    assert d["moved"][0]["kind"] == "obstacle" and d["moved"][0]["t_s"] > 5.0
+    # moved 10 s into the run on the tracker's (wall) clock, after the start on the Diagram's: that clock is the
+    # playback's, which pauses for a late Diagram (at a load of 10 the move came at 1.34 s of it), so the two
+    # are compared with the pauses added back, not directly
+    moved_at = d["moved"][0]["t_s"]
+    assert d["moved"][0]["kind"] == "obstacle" and moved_at > 0.5 and moved_at + hardware["paused_s"] > 5.0
     assert d["moved"][0]["max_distance_m"] == pytest.approx(np.linalg.norm(np.subtract(LIFTED, start)), abs=2e-3)
-    assert "suspended" in d["tube_check"] and d["tube_suspended_at_s"] > 5.0 and d["clearance_checks"] > 0
+    assert "suspended" in d["tube_check"] and d["tube_suspended_at_s"] == moved_at and d["clearance_checks"] > 0
     assert d["min_predicted_clearance_m"] > 0.0 and "block moved" in d["why"]
     # the live path left the verified one: the field lifted the dice over the lifted block
     assert d["max_distance_from_verified_path_after_move_m"] > 0.02
@@ -155,7 +163,7 @@ def test_an_obstacle_moved_onto_the_goal_ends_in_a_latched_stop_before_contact(v
     onto = p_A + np.array([0.0, 0.0, 0.07])  # the block standing on the jig, over the dice's place
     extra = [*ex.stand_in, "--move", "block@10:" + ",".join(f"{v:.4f}" for v in onto), "--move-from", "servo",
              "--publish-tracking", f"lcm:{channel}", "--lcm-url", url]
-    with ur_sim(SCENARIO, extra=extra) as host:
+    with ur_sim(SCENARIO, extra=extra, own_session=True) as host:
         hardware, _ = play_on_arm(_with_tracker(ex, channel, url), ex.scenario, _out(ex, tmp_path), robot_ip=host,
                                   confirmed=True, rtde_config=RtdeStationConfig(**TOLERANT), acceptance=ACCEPT,
                                   tube_m=TUBE_M)
@@ -178,7 +186,7 @@ def test_a_tracker_that_goes_silent_stops_the_arm(verified, tmp_path):
     ex = verified
     url, channel = _lcm()
     start = _block(ex)
-    with ur_sim(SCENARIO, extra=ex.stand_in) as host:
+    with ur_sim(SCENARIO, extra=ex.stand_in, own_session=True) as host:
         publisher = subprocess.Popen(
             [sys.executable, "-m", "tests.lcm_obstacle_publisher", "--host", host, "--url", url, "--channel",
              channel, "--name", "block", "--from", ",".join(map(str, start)), "--to", ",".join(map(str, start)),
