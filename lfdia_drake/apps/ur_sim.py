@@ -48,6 +48,10 @@ from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_lo
                                              serve_script)
 
 MAX_CATCH_UP = 25  # cycles (50 ms) a late tick may catch up before the clock is reset
+#: SCHED_FIFO priority of the controller cycle (``lfdia ur-sim``'s default: a controller's own loop is real-time);
+#: the socket threads run one below it, above every ordinary process, so that none of them is preempted while it
+#: holds the GIL the cycle waits for. Above the client's sender (its default 70): the stand-in is the controller
+DEFAULT_REALTIME_PRIORITY = 80
 PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
 FORCES_EVERY = 5  # ticks: joint torques and the tool's wrench at 100 Hz
@@ -95,8 +99,15 @@ class UrSim:
 
     ``plant_time_step`` (s): the station plant's step; default the
     controller period (one plant step per 2 ms cycle). ``realtime_priority``:
-    run the controller cycles under ``SCHED_FIFO`` (a controller's own loop
-    is real-time; see :mod:`lfdia_drake.hardware.realtime`).
+    run the controller cycles under ``SCHED_FIFO`` at that priority and the
+    socket threads one below (a controller's own loop is real-time; see
+    :mod:`lfdia_drake.hardware.realtime`; ``lfdia ur-sim`` passes
+    :data:`DEFAULT_REALTIME_PRIORITY` unless ``--no-realtime``). Refused
+    (no privilege), the stand-in runs unprioritised with one warning;
+    ``realtime_applied`` says which. Either way it reports honestly when it
+    ran late (:meth:`timing`): its cycles that started a period or more
+    after their slot, and the longest such lag (its RTDE clock stood still
+    that long), in all and since the last control script started.
 
     TCP poses are the flange in the arm's base frame (UR DH frame 0), as a UR
     controller with a zero TCP offset reports them.
@@ -148,6 +159,8 @@ class UrSim:
         self.collision_stop = collision_stop
         self._blocked_s, self._hold = 0.0, False
         self.ticks, self.late_ticks, self.worst_cost_s = 0, 0, 0.0
+        self.worst_lag_s, self.realtime_applied = 0.0, False
+        self._program = {"count": 0, "late_cycles": 0, "worst_lag_s": 0.0, "cycles": 0}
         self._threads, self._sockets = [], []
         self._prev = None
         self._q_port.FixValue(self.context, q0)
@@ -254,11 +267,16 @@ class UrSim:
             for _, s in self._sockets:
                 s.close()
             raise
-        for name, sock in self._sockets:
-            # the dashboard stays reachable while unplugged: the test hooks use it
-            refuse = None if name == "dashboard" else self._unplugged
-            self._spawn(accept_loop, sock, handlers[name], self.stop_event, name, refuse)
-        self._spawn(self._tick_loop)
+        p = self.realtime_priority
+        # the threads started here (and the connection threads they start) inherit SCHED_FIFO one below the cycle
+        with realtime_thread(None if p is None else max(p - 1, 1),
+                             what="the stand-in's controller cycle (it may run late under load)") as applied:
+            self.realtime_applied = applied
+            for name, sock in self._sockets:
+                # the dashboard stays reachable while unplugged: the test hooks use it
+                refuse = None if name == "dashboard" else self._unplugged
+                self._spawn(accept_loop, sock, handlers[name], self.stop_event, name, refuse)
+            self._spawn(self._tick_loop)
         return self
 
     def _spawn(self, target, *args) -> None:
@@ -314,8 +332,30 @@ class UrSim:
 
     # ----- the controller cycle ------------------------------------------------------------
     def _tick_loop(self) -> None:
-        with realtime_thread(self.realtime_priority):
+        with realtime_thread(self.realtime_priority if self.realtime_applied else None):
             self._cycles()
+
+    def _note_late(self, lag: float, cycles: int) -> None:
+        """A cycle that started ``lag`` s after its slot, ``cycles`` owed ones with it: counted, overall and for
+        the running control script (its RTDE clock stood still about that long)."""
+        c, prog = self.controller, self._program
+        if prog["count"] != c.programs_started:  # a new control script: a new client run
+            prog.update(count=c.programs_started, late_cycles=0, worst_lag_s=0.0, cycles=0)
+        prog["cycles"] += cycles
+        self.late_ticks += cycles - 1  # the owed cycles: run now, each after its slot
+        prog["late_cycles"] += cycles - 1
+        self.worst_lag_s = max(self.worst_lag_s, lag)
+        prog["worst_lag_s"] = max(prog["worst_lag_s"], lag)
+
+    def timing(self) -> dict:
+        """How the stand-in kept time: real-time or not, cycles late and the longest lag (s), overall and since
+        the last control script started (``program``: what a client's run saw)."""
+        prog = self._program
+        if prog["count"] != self.controller.programs_started:
+            prog = {"count": self.controller.programs_started, "late_cycles": 0, "worst_lag_s": 0.0, "cycles": 0}
+        return {"realtime_priority": self.realtime_priority if self.realtime_applied else None,
+                "steps": self.ticks, "late_cycles": self.late_ticks, "worst_lag_s": self.worst_lag_s,
+                "program": {k: prog[k] for k in ("cycles", "late_cycles", "worst_lag_s")}}
 
     def _cycles(self) -> None:
         """One controller cycle per period of wall-clock time; a late tick catches up.
@@ -335,11 +375,10 @@ class UrSim:
                 start, done = time.perf_counter() - done * self.period, done
                 continue
             due = int((now - start) / self.period) + 1 - done
+            if due >= 1:
+                self._note_late(now - (start + done * self.period), due)
             if due > MAX_CATCH_UP:
-                self.late_ticks += due - 1
                 start, due = now - done * self.period, 1
-            elif due > 1:
-                self.late_ticks += due - 1
             if due >= 1:
                 for conn in list(self.rtde_connections):
                     conn.poll()
@@ -494,8 +533,10 @@ class UrSim:
                 return f"unplugged {seconds:g} s"
             if words == ["state"]:
                 return json.dumps(self.state())
-            if words == ["targets"]:
-                return json.dumps(self.received_summary())
+            if words == ["targets"]:  # copied under the lock, summarised outside it: the cycle needs the lock
+                received = list(self.controller.received_targets)
+        if words == ["targets"]:
+            return json.dumps(self.received_summary(received))
         return f"could not understand: 'lfdia {command}'"
 
     def state(self) -> dict:
@@ -507,7 +548,7 @@ class UrSim:
                 "program_running": c.program_running, "protective_stopped": c.protective_stopped,
                 "emergency_stopped": c.emergency_stopped, "digital_out": c.digital_out,
                 "gripper_opening": float(g[0]), "ticks": self.ticks, "late_ticks": self.late_ticks,
-                "worst_cost_s": self.worst_cost_s, "events": c.events[-20:], "workpiece": self._workpiece_state(),
+                "worst_cost_s": self.worst_cost_s, "timing": self.timing(), "events": c.events[-20:], "workpiece": self._workpiece_state(),
                 "obstacles": {n: {"p": p.tolist(), "q": q.tolist()} for n, (p, q) in self.tracked_poses().items()
                               if n not in ("workpiece", "assembly_point")},
                 "obstacle_geometry": self._plant_obstacles.poses(self.plant_context),
@@ -528,14 +569,16 @@ class UrSim:
                 "grasp_events": [{"t_s": t, "event": e, "offset_m": o} for t, e, o in self.latch.events],
                 **workpiece_in_jig(p, q, self.workpiece.X_WAssembly)}
 
-    def received_summary(self) -> dict:
-        targets = np.array([q for _, _, q in self.controller.received_targets]).reshape(-1, 6)
+    def received_summary(self, received=None) -> dict:
+        """The joint targets received (``received``: a copy of ``controller.received_targets``; default it)."""
+        received = list(self.controller.received_targets) if received is None else received
+        targets = np.array([q for _, _, q in received]).reshape(-1, 6)
         lo, hi, _, _ = self.controller.limits.arrays()
         excess = 0.0 if len(targets) == 0 else float(max(np.max(targets - hi), np.max(lo - targets), 0.0))
         # the gaps between consecutive servoJ targets in controller time (what the arm saw of a client's stream)
-        t = np.array([t for t, cmd, _ in self.controller.received_targets if cmd == SERVOJ])
+        t = np.array([t for t, cmd, _ in received if cmd == SERVOJ])
         gaps = np.diff(t) if len(t) > 1 else np.zeros(0)
         return {"count": int(len(targets)), "max_beyond_limits_rad": excess,
-                "commands": sorted({int(cmd) for _, cmd, _ in self.controller.received_targets}),
+                "commands": sorted({int(cmd) for _, cmd, _ in received}),
                 "servoj_count": int(len(t)), "servoj_max_gap_s": float(gaps.max()) if len(gaps) else 0.0,
                 "servoj_missed_cycles": int(np.sum(np.maximum(np.round(gaps / 0.002) - 1, 0)))}

@@ -31,8 +31,13 @@ def register(subparsers) -> None:
                         "(relocated) assembly point, grasped when the gripper closes on it; `lfdia state` on "
                         "the dashboard port reports where it is")
     add_relocation_arguments(p, "with --task: ")
-    p.add_argument("--realtime-priority", type=int, metavar="N",
-                   help="run the controller cycles under SCHED_FIFO at priority N (needs root or CAP_SYS_NICE)")
+    p.add_argument("--realtime-priority", type=int, metavar="N", default=None,
+                   help="run the controller cycle under SCHED_FIFO at priority N, its socket threads at N - 1 "
+                        "(default 80: a controller keeps perfect time; needs root, CAP_SYS_NICE or an rtprio limit, "
+                        "else one warning and the stand-in runs unprioritised)")
+    p.add_argument("--no-realtime", action="store_true",
+                   help="run the controller cycle under the ordinary scheduler (it may then run late under load; "
+                        "`lfdia state` and the exit line count its late cycles)")
     p.add_argument("--move", action="append", default=[], metavar="NAME@T:x,y,z[,yaw_deg]",
                    help="move the scenario obstacle NAME from T s of the stand-in's clock to x,y,z m (and yaw "
                         "deg) in a straight line at --move-speed; the plant's collision geometry moves with it "
@@ -117,13 +122,17 @@ def ur_sim_command(args) -> int:
         from lfdia_drake.apps.ur_sim_tracking import ObstacleFollower, obstacle_poses
 
         follower = ObstacleFollower(args.obstacles_from, obstacle_poses(scenario), url=args.lcm_url)
+    priority = _priority(args)
     sim = UrSim(scenario, host=args.host, collision_stop=not args.no_collision_stop, workpiece=workpiece,
-                realtime_priority=args.realtime_priority, log=log, moves=moves, move_speed=args.move_speed,
+                realtime_priority=priority, log=log, moves=moves, move_speed=args.move_speed,
                 publisher=publisher, move_from=args.move_from, follower=follower)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         sim.start()
+        import gc
+
+        gc.freeze()  # the station and pydrake are never garbage: collections in the cycle's thread stay short
         print(f"lfdia ur-sim: scenario '{scenario.name}', listening on {sim.address}", flush=True)
         stop.wait(args.duration)
     finally:
@@ -133,6 +142,31 @@ def ur_sim_command(args) -> int:
         if args.verbose:
             for t, text in sim.controller.events:
                 print(f"ur-sim: t = {t:.3f} s: {text}", file=sys.stderr)
-    state = sim.state()
-    print(f"lfdia ur-sim: stopped after {state['ticks']} cycles ({state['late_ticks']} late)", flush=True)
+    print(f"lfdia ur-sim: stopped after {timing_line(sim.timing())}", flush=True)
     return 0
+
+
+def _priority(args) -> int | None:
+    """The controller cycle's SCHED_FIFO priority: ``--realtime-priority``, the default, or None (``--no-realtime``)."""
+    from lfdia_drake.apps.ur_sim import DEFAULT_REALTIME_PRIORITY
+
+    if args.no_realtime:
+        if args.realtime_priority is not None:
+            raise InputError(f"--realtime-priority {args.realtime_priority} and --no-realtime contradict each other")
+        return None
+    if args.realtime_priority is None:
+        return DEFAULT_REALTIME_PRIORITY
+    if not 1 <= args.realtime_priority <= 99:
+        raise InputError(f"--realtime-priority {args.realtime_priority} must be in 1..99 (SCHED_FIFO)")
+    return args.realtime_priority
+
+
+def timing_line(timing: dict) -> str:
+    """How the stand-in kept time, in one line (its exit line; the client's report quotes the same figures)."""
+    prio = timing["realtime_priority"]
+    how = f"SCHED_FIFO {prio}" if prio is not None else "unprioritised"
+    line = (f"{timing['steps']} steps, {timing['late_cycles']} cycles late, longest lag "
+            f"{1e3 * timing['worst_lag_s']:.1f} ms ({how})")
+    if timing["worst_lag_s"] >= 0.02:
+        line += ": the stand-in fell behind the wall clock, a client's timing against it proves nothing"
+    return line

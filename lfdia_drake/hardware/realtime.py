@@ -33,18 +33,20 @@ def _limits() -> tuple[int, int]:
 
 
 @contextlib.contextmanager
-def realtime_thread(priority: int | None):
+def realtime_thread(priority: int | None, *, what: str = "the loop"):
     """Run the body with the calling thread under ``SCHED_FIFO`` at ``priority`` (None: unchanged).
 
     Yields True when the policy was applied, False when the system refused
-    it (a :class:`LfdiaWarning` says why). The thread's previous policy and
-    priority are restored afterwards.
+    it (a one-line :class:`LfdiaWarning` says why, naming ``what`` runs
+    unprioritised). The thread's previous policy and priority are restored
+    afterwards; threads started inside the body keep the policy (Linux
+    threads inherit their creator's).
     """
     if priority is None:
         yield False
         return
     if not hasattr(os, "SCHED_FIFO"):
-        warnings.warn("real-time scheduling is not available on this system; the loop runs unprioritised",
+        warnings.warn(f"real-time scheduling is not available on this system; {what} runs unprioritised",
                       LfdiaWarning, stacklevel=3)
         yield False
         return
@@ -55,7 +57,7 @@ def realtime_thread(priority: int | None):
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
     except OSError as exc:
-        warnings.warn(f"SCHED_FIFO priority {priority} refused ({exc.strerror}); the loop runs unprioritised "
+        warnings.warn(f"SCHED_FIFO priority {priority} refused ({exc.strerror}); {what} runs unprioritised "
                       "(needs root, CAP_SYS_NICE or an rtprio limit)", LfdiaWarning, stacklevel=3)
         yield False
         return
@@ -63,6 +65,20 @@ def realtime_thread(priority: int | None):
         yield True
     finally:
         os.sched_setscheduler(0, before[0], before[1])
+
+
+def lock_memory() -> bool:
+    """Lock this process's pages in RAM, present and future (``mlockall``), so that a real-time loop never waits
+    for a page fault; True when locked, False when the system refused (too low ``ulimit -l``, no privilege):
+    then nothing changes and the caller runs as before."""
+    import ctypes
+
+    MCL_CURRENT, MCL_FUTURE = 1, 2
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 def rt_throttled() -> bool:

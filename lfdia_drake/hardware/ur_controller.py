@@ -75,6 +75,7 @@ class UrControllerModel:
         self.received_targets = deque(maxlen=300_000)
         self._async = [0, 0]  # write count, operation id
         self.script_error = None  # the last command refused (see refuse_command)
+        self.programs_started = 0  # control scripts started so far (each client's run uploads one)
 
     # ----- inputs from clients -------------------------------------------------------------
     def write_inputs(self, values: dict) -> None:
@@ -109,6 +110,7 @@ class UrControllerModel:
         self.reg_offset = int(m.group(1)) if m else 0
         self.program_running, self.executing, self.busy, self.motion = True, False, None, None
         self.watchdog_period = None
+        self.programs_started += 1
         self.out_int[self.reg_offset] = READY
         self._async_progress(-1)
         self._event(f"control script started (register offset {self.reg_offset})")
