@@ -184,7 +184,8 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
     run.timing = {"period_s": c.period, "control_period_s": c.control_period, "buffer_delay_s": c.buffer_delay_s,
                   "spin_s": spin_s, "cpu": cpu, "realtime_priority": realtime_priority,
                   "realtime_applied": sender.realtime_applied, "sender": "process" if in_process else "thread",
-                  "slice_s": sender._args["slice_s"] if in_process else None, "slice_applied": sender.slice_applied}
+                  "slice_s": sender._args["slice_s"] if in_process else None, "slice_applied": sender.slice_applied,
+                  "memory_locked": bool(getattr(sender, "memory_locked", False))}
     return run
 
 

@@ -375,6 +375,7 @@ def MakeHardwareStation(scenario, *, robot_ip: str, config: RtdeStationConfig | 
 
         sender = SenderConfig(period=config.period, lookahead_time=config.lookahead_time, gain=config.gain,
                               limits=config.limits, deadline_s=config.deadline_s, stale_s=config.stale_s,
+                              realtime_priority=config.realtime_priority,
                               stop_wait_s=config.stop_wait_s)
         link = open_with_sender_process(robot_ip, frequency=1.0 / config.period, timeout_s=config.connect_timeout_s,
                                         config=sender, mapping=mapping)

@@ -24,7 +24,7 @@ DEFAULTS = {"loop_deadline_s": 0.02, "controller_watchdog_hz": 10.0, "realtime_p
             "stale_s": 0.05, "arm_max_tool_error_m": 0.05, "arm_max_tool_error_rad": 0.1,
             "arm_max_joint_error_rad": 0.15, "arm_max_missed_ticks": 0.02, "track": None, "lcm_url": None,
             "track_stale_s": 0.2, "track_max_speed": 1.0, "arm_tube_m": 0.02, "arm_clearance_margin_m": 0.0,
-            "arm_buffer_s": 0.04}
+            "arm_buffer_s": 0.04, "no_realtime": False}
 
 
 def _reproduce_parser():
@@ -51,6 +51,7 @@ def test_help_is_the_flag_by_flag_declarations(monkeypatch):
       "--stale-s", "0.1"],
      {"loop_deadline_s": 0.03, "controller_watchdog_hz": 20.0, "realtime_priority": 50, "loop_cpu": 1,
       "stale_s": 0.1}),
+    (["--no-realtime"], {"no_realtime": True}),
     (["--arm-tube=0.05", "--arm-buf", "0.2", "--track-st", "3"],  # argparse's unique prefixes still work
      {"arm_tube_m": 0.05, "arm_buffer_s": 0.2, "track_stale_s": 3.0}),
 ])
@@ -86,6 +87,8 @@ def test_every_dest_is_argparses():
     ("--stale-s", math.nan, "--stale-s nan must be in (0.002, 5] s"),
     ("--track-stale-s", 11.0, "--track-stale-s 11.0 must be in (0, 10] s"),
     ("--track-max-speed", 0.0, "--track-max-speed 0.0 must be in (0, 100] m/s"),
+    ("--realtime-priority", 0, "--realtime-priority 0 must be in [1, 99]"),
+    ("--realtime-priority", 100, "--realtime-priority 100 must be in [1, 99]"),
 ])
 def test_out_of_range_values_are_refused_with_the_flag_and_its_interval(flag, value, message):
     args = argparse.Namespace(**DEFAULTS)

@@ -597,7 +597,7 @@ def _verify_on_arm(result, scenario, station_run, hw, robot_ip, acceptance) -> d
     from lfdia_drake.diagrams.hardware_verification import verify_arm_run
     from lfdia_drake.hardware.connection import stand_in_state
 
-    workpiece = None
+    workpiece, state = None, None
     if hw.interrupt is None:
         try:
             state = stand_in_state(robot_ip)
@@ -610,9 +610,25 @@ def _verify_on_arm(result, scenario, station_run, hw, robot_ip, acceptance) -> d
     r = result.rollout
     clearance = clearance_along(CollisionModel(scenario), result.plan, station_run.q,
                                 tracked=station_run.tracked_poses) if len(station_run.q) else None
-    return verify_arm_run(station_run, hw, planned_t=r.t - r.t[0], planned_gripper=r.gripper,
-                          open_width_m=scenario.initial_gripper_opening, acceptance=acceptance, workpiece=workpiece,
-                          clearance=clearance, deviated_at_s=(hw.monitor or {}).get("tube_suspended_at_s"))
+    out = verify_arm_run(station_run, hw, planned_t=r.t - r.t[0], planned_gripper=r.gripper,
+                         open_width_m=scenario.initial_gripper_opening, acceptance=acceptance, workpiece=workpiece,
+                         clearance=clearance, deviated_at_s=(hw.monitor or {}).get("tube_suspended_at_s"))
+    return _with_controller_timing(out, state)
+
+
+def _with_controller_timing(verification: dict, state: dict | None) -> dict:
+    """The stand-in's own account of its time keeping during the run (``controller_timing``), and, when it ran
+    late, ``controller_late`` saying so -- first among the reasons of a refused run: a stop on its stale clock or
+    missed sends are then the stand-in's, not the client's. A real controller has no such account (None)."""
+    from lfdia_drake.apps.ur_sim import stand_in_late
+
+    timing = None if state is None else (state.get("timing") or {}).get("program")
+    verification["controller_timing"] = timing
+    late = None if timing is None else stand_in_late(timing)
+    verification["controller_late"] = late
+    if late is not None and not verification["accepted"]:
+        verification["refused_because"].insert(0, late)
+    return verification
 
 
 def _deviation(hw) -> dict | None:

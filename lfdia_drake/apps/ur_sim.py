@@ -50,7 +50,8 @@ from lfdia_drake.apps.ur_sim_servers import (UR_PORTS, RtdeConnection, accept_lo
 MAX_CATCH_UP = 25  # cycles (50 ms) a late tick may catch up before the clock is reset
 #: SCHED_FIFO priority of the controller cycle (``lfdia ur-sim``'s default: a controller's own loop is real-time);
 #: the socket threads run one below it, above every ordinary process, so that none of them is preempted while it
-#: holds the GIL the cycle waits for. Above the client's sender (its default 70): the stand-in is the controller
+#: holds the GIL the cycle waits for. Below the client's sender process (its default 90): on one machine a
+#: sender's short send preempts a stand-in step on its core (the step moves to the other core), never the reverse
 DEFAULT_REALTIME_PRIORITY = 80
 PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
@@ -60,6 +61,21 @@ CLEARANCE_EVERY = 25  # ticks: the arm's (and the carried dice's) clearance in t
 #: a joint that lags its reference by more than this for BLOCKED_S is blocked: a collision (rad, s)
 BLOCKED_DEVIATION_RAD, BLOCKED_S = 0.05, 0.1
 BLOCKED_SPEED_RAD_S = 0.05  # ... while moving toward it slower than this
+
+
+#: the stand-in ran late for a client's run when its clock stood still this long (s; the issue's largest gap at the
+#: controller) or more than this fraction of its cycles started a period late (the issue's missed-send target)
+LATE_LAG_S, LATE_FRACTION = 0.02, 0.005
+
+
+def stand_in_late(program: dict) -> str | None:
+    """One line saying that the stand-in ran late during a client's run (``timing()['program']``), or None."""
+    cycles, late, lag = program.get("cycles", 0), program.get("late_cycles", 0), program.get("worst_lag_s", 0.0)
+    if lag < LATE_LAG_S and late <= LATE_FRACTION * max(cycles, 1):
+        return None
+    return (f"controller: the stand-in ran late, {late} of {cycles} cycles started late and its clock stood "
+            f"still up to {1e3 * lag:.0f} ms (lfdia ur-sim fell behind the wall clock; timing stops and missed "
+            "sends of this run are the stand-in's, not the client's)")
 
 
 def _dh_fk(q):

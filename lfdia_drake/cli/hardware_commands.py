@@ -167,6 +167,8 @@ def timing_line(timing: dict) -> str:
     how = f"SCHED_FIFO {prio}" if prio is not None else "unprioritised"
     line = (f"{timing['steps']} steps, {timing['late_cycles']} cycles late, longest lag "
             f"{1e3 * timing['worst_lag_s']:.1f} ms ({how})")
-    if timing["worst_lag_s"] >= 0.02:
+    from lfdia_drake.apps.ur_sim import LATE_LAG_S
+
+    if timing["worst_lag_s"] >= LATE_LAG_S:
         line += ": the stand-in fell behind the wall clock, a client's timing against it proves nothing"
     return line

@@ -81,8 +81,11 @@ ARM_AND_TRACK_OPTIONS = (
            _RTDE + "the controller stops the program when no command came for 1/HZ s (ur_rtde setWatchdog; "
            "default 10)", bounds=Bounds(0.5, 500.0)),
     Option("--realtime-priority", int, None,
-           _RTDE + "run the 500 Hz sender under SCHED_FIFO at priority N (1..99; needs root, CAP_SYS_NICE or "
-           "an rtprio limit; refused with a warning otherwise)", metavar="N"),
+           _RTDE + "run the 500 Hz sender process (its loop and ur_rtde's receive threads) under SCHED_FIFO at "
+           "priority N, its memory locked (default 90; needs root, CAP_SYS_NICE or an rtprio limit, else one "
+           "warning and it runs unprioritised)", metavar="N", bounds=Bounds(1, 99)),
+    Option("--no-realtime", None, False,
+           _RTDE + "run the 500 Hz sender under the ordinary scheduler (a loaded machine then delays its sends)"),
     Option("--loop-cpu", int, None,
            _RTDE + "give the 500 Hz sender process core N of its own (the Diagram's threads move off it; it "
            "sleeps between sends)", metavar="N"),
@@ -133,6 +136,8 @@ def check_bounds(args, *, tracking: bool) -> None:
         if option.bounds is None or option.tracking != tracking:
             continue
         value = getattr(args, option.dest)
+        if value is None:  # not given, and no default: the flag's absence means something of its own
+            continue
         if value not in option.bounds:
             raise InputError(f"{option.flag} {value} must be in {option.bounds}")
 
@@ -175,6 +180,9 @@ def register(subparsers) -> None:
     p.add_argument("--robot-ip", help="--backend rtde: the UR controller's address")
     p.add_argument("--yes", action="store_true", help="--backend rtde: do not ask before the arm moves")
     for option in ARM_AND_TRACK_OPTIONS:
+        if option.default is False:  # a switch
+            p.add_argument(option.flag, action="store_true", help=option.help)
+            continue
         p.add_argument(option.flag, type=option.type, default=option.default, metavar=option.metavar,
                        help=option.help)
     p.set_defaults(func=cmd_reproduce)
@@ -331,6 +339,17 @@ def _check_arm_first(args) -> dict | None:
         raise HardwareError(f"--robot-ip {args.robot_ip}: {exc}") from None
 
 
+def sender_priority(args) -> int | None:
+    """The sender process's SCHED_FIFO priority: ``--realtime-priority``, its default, or None (``--no-realtime``)."""
+    from lfdia_drake.hardware.servo_process import DEFAULT_PRIORITY
+
+    if args.no_realtime:
+        if args.realtime_priority is not None:
+            raise InputError(f"--realtime-priority {args.realtime_priority} and --no-realtime contradict each other")
+        return None
+    return DEFAULT_PRIORITY if args.realtime_priority is None else args.realtime_priority
+
+
 def _confirm(args) -> bool:
     """The operator's yes, asked on its own line after the summary it is about (or ``--yes``)."""
     import sys
@@ -358,7 +377,7 @@ def _run_on_arm(args, scenario, result, controller) -> dict:
                             f"(the simulated run is in {args.out}/)")
     config = RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
                                controller_watchdog_hz=args.controller_watchdog_hz,
-                               realtime_priority=args.realtime_priority, loop_cpu=args.loop_cpu,
+                               realtime_priority=sender_priority(args), loop_cpu=args.loop_cpu,
                                control_period=0.01, buffer_delay_s=args.arm_buffer_s)
     acceptance = ArmAcceptance(max_tool_position_error_m=args.arm_max_tool_error_m,
                                max_tool_orientation_error_rad=args.arm_max_tool_error_rad,

@@ -193,8 +193,12 @@ class RtdeLink:
 
 
 def open_rtde(host: str, *, frequency: float = 500.0, timeout_s: float = 2.0, control: bool = True,
-              io: bool = True, construct_timeout_s: float = 20.0) -> RtdeLink:
-    """Probe ``host`` and open ur_rtde's receive (at ``frequency`` Hz), control and IO interfaces."""
+              io: bool = True, construct_timeout_s: float = 20.0, variables=None) -> RtdeLink:
+    """Probe ``host`` and open ur_rtde's receive (at ``frequency`` Hz), control and IO interfaces.
+
+    ``variables``: the RTDE output variables the receive interface subscribes to (default: all of them);
+    a reader of a few (the 500 Hz sender) costs its receive thread and the controller less with only those.
+    """
     try:
         import rtde_control
         import rtde_io
@@ -203,7 +207,7 @@ def open_rtde(host: str, *, frequency: float = 500.0, timeout_s: float = 2.0, co
         raise HardwareError("the UR RTDE station needs the ur-rtde package: pip install 'lfdia-drake[rtde]'") from exc
     version = probe_controller(host, timeout_s=timeout_s, script=control)
     with hang_guard(construct_timeout_s, f"ur_rtde receive interface to {host}"):
-        receive = rtde_receive.RTDEReceiveInterface(host, frequency)
+        receive = rtde_receive.RTDEReceiveInterface(host, frequency, list(variables or ()))
     link = RtdeLink(host, version, receive)
     try:
         if control:

@@ -67,6 +67,31 @@ def realtime_thread(priority: int | None, *, what: str = "the loop"):
         os.sched_setscheduler(0, before[0], before[1])
 
 
+@contextlib.contextmanager
+def realtime_process(priority: int | None, *, what: str = "the loop"):
+    """:func:`realtime_thread` for the calling thread, and every other thread of the process (those alive now)
+    under ``SCHED_FIFO`` at the same priority for the body; each thread's policy is restored afterwards.
+
+    For a process that is all real-time loop (the sender process): ur_rtde's
+    receive threads, started when it connected, deliver the state the loop
+    reads; left to the ordinary scheduler they starve beside CPU-bound
+    neighbours and the loop sees a controller clock that stands still.
+    """
+    with realtime_thread(priority, what=what) as applied:
+        saved = {}
+        if applied:
+            for tid in _other_threads():
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    saved[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid))
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(int(priority)))
+        try:
+            yield applied
+        finally:
+            for tid, (policy, param) in saved.items():
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.sched_setscheduler(tid, policy, param)
+
+
 def lock_memory() -> bool:
     """Lock this process's pages in RAM, present and future (``mlockall``), so that a real-time loop never waits
     for a page fault; True when locked, False when the system refused (too low ``ulimit -l``, no privilege):

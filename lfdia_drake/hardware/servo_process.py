@@ -54,9 +54,19 @@ import numpy as np
 from lfdia_drake.common.errors import HardwareError
 from lfdia_drake.hardware.connection import RtdeLink, open_rtde
 from lfdia_drake.hardware.gripper import DigitalOutputGripper, DigitalOutputMapping
+from lfdia_drake.hardware.realtime import lock_memory, realtime_process
 from lfdia_drake.hardware.safety import DeadlineWatchdog, JointLimits, StopReason, read_fault, settled_fault
 from lfdia_drake.hardware.servo_sender import SenderStats, ServoSender
 
+#: the sender process's SCHED_FIFO priority by default (``lfdia reproduce --backend rtde``): above a local
+#: ``lfdia ur-sim``'s 80, so that a stand-in step on the sender's core cannot hold a send back (the stand-in moves to
+#: the other core); its loop and ur_rtde's receive threads run there, its memory locked
+DEFAULT_PRIORITY = 90
+#: what the sender's receive interface subscribes to: what its tick reads (ServoSender._read, read_fault, the
+#: gripper's state), no more -- a full recipe (about 60 variables at 500 Hz) costs its real-time receive thread a
+#: quarter of a core on a small PC
+SENDER_VARIABLES = ("timestamp", "actual_q", "actual_qd", "actual_TCP_pose", "actual_TCP_force", "robot_mode",
+                    "safety_status_bits", "runtime_state", "actual_digital_output_bits")
 #: joint-target slots in the ring: at 100 Hz 2.56 s, far more than the sender's buffer delay lets the Diagram lead
 RING = 256
 _SLOT = 9  # t, q (6), gripper opening, the slot's index (written last)
@@ -97,6 +107,7 @@ class SenderConfig:
     deadline_s: float = 0.02
     stale_s: float = 0.05
     stop_wait_s: float = 1.0
+    realtime_priority: int | None = None  # the stream's SCHED_FIFO priority; set: the memory is locked at connect
 
 
 class _Shared:
@@ -142,6 +153,7 @@ class _ChildSession:
         self.max_tracking_error = 0.0
         self.deceleration = 4.0
         self._stopping = None  # the servoStop call, while the controller has not answered it
+        self.memory_locked = False  # mlockall done (lock_memory), with a real-time stream
 
     def settle(self, timeout_s: float = SETTLE_S) -> None:
         """Wait for an unanswered servoStop before any other command: a stopScript sent meanwhile would
@@ -195,6 +207,11 @@ class _ChildSender(ServoSender):
         super().__init__(session, **kw)
         self.sh, self.parent_pid, self.signalled = session.shared, parent_pid, signalled
         self._next = int(self.sh.f[_W])  # targets already in the ring before the start are not played
+
+    def _realtime(self):
+        """The whole sender process real-time: the loop and ur_rtde's receive threads, which deliver what it reads
+        (ordinary threads starve beside CPU-bound neighbours: the controller clock then seems to stand still)."""
+        return realtime_process(self.realtime_priority, what="the 500 Hz sender process")
 
     def _poll(self):
         f = self.sh.f
@@ -257,12 +274,17 @@ def _child_main(conn, shm_name: str, host: str, frequency: float, timeout_s: flo
     shared = _Shared(shared_memory.SharedMemory(name=shm_name))
     try:
         try:
-            link = open_rtde(host, frequency=frequency, timeout_s=timeout_s, control=True, io=True)
+            link = open_rtde(host, frequency=frequency, timeout_s=timeout_s, control=True, io=True,
+                             variables=SENDER_VARIABLES)
         except HardwareError as exc:
             conn.send((0, "error", str(exc)))
             return
         gripper = DigitalOutputGripper(link.io, link.receive, mapping) if link.io is not None else None
         session = _ChildSession(link, config, gripper, shared)
+        if config.realtime_priority is not None:
+            # now, long before the controller's watchdog is armed (locking takes tens of ms): then no tick of the
+            # real-time loop waits for a page fault
+            session.memory_locked = lock_memory()
         shared.f[_CONNECTED] = 1.0
         conn.send((0, "ok", None))
         try:
@@ -371,6 +393,7 @@ def _stream(session: _ChildSession, parent_pid, signalled, *, t0, q_start, gripp
                               "max_tracking_error_rad": st.max_tracking_error_rad, "cost": list(st.cost),
                               "jitter": list(st.jitter), "max_gap_s": st.max_gap_s,
                               "realtime_applied": sender.realtime_applied, "slice_applied": sender.slice_applied,
+                              "memory_locked": session.memory_locked,
                               "error": None if sender._error is None else repr(sender._error)}
     return True
 
@@ -568,7 +591,7 @@ class ProcessSender:
         self._args = dict(delay=self.delay, starve_s=float(starve_s), max_tracking_error_rad=max_tracking_error_rad,
                           spin_s=float(spin_s), realtime_priority=realtime_priority, cpu=cpu,
                           slice_s=SLICE_S if slice_s is None else slice_s)
-        self.slice_applied = False
+        self.slice_applied = self.memory_locked = False
         self.stats = SenderStats()
         self.realtime_applied = False
         self._last = -np.inf
@@ -672,6 +695,7 @@ class ProcessSender:
         if st is None:
             return
         self.realtime_applied, self.slice_applied = bool(st["realtime_applied"]), bool(st["slice_applied"])
+        self.memory_locked = bool(st.get("memory_locked"))
         self.stats = SenderStats(ticks=st["ticks"], sent=st["sent"], clamped=st["clamped"], missed=st["missed"],
                                  starved=st["starved"], paused_s=st["paused_s"],
                                  max_tracking_error_rad=st["max_tracking_error_rad"], cost=st["cost"],

@@ -188,8 +188,7 @@ class ServoSender:
 
     def _main(self) -> None:
         try:
-            with dedicated_core(self.cpu), realtime_thread(self.realtime_priority) as applied, \
-                    short_slice(self.slice_s) as self.slice_applied:
+            with dedicated_core(self.cpu), self._realtime() as applied, short_slice(self.slice_s) as self.slice_applied:
                 self.realtime_applied = applied
                 self._loop()
         except (RuntimeError, HardwareError) as exc:  # ur_rtde raises on a broken connection
@@ -201,9 +200,12 @@ class ServoSender:
     def _loop(self) -> None:
         s, c = self.session, self.session.config
         period, k, last_send, starved_since = c.period, 0, None, None
+        # under SCHED_FIFO the sleep ends on time (no timer slack, nothing ordinary runs first): a spin would only
+        # spend real-time budget, which Linux caps per core (kernel.sched_rt_runtime_us) for every FIFO thread there
+        spin_s = 0.0 if self.realtime_applied else self.spin_s
         while not self._stop.is_set() and s.stop_reason is None:
             slot = self._start + k * period
-            wait_until(slot, self.spin_s)
+            wait_until(slot, spin_s)
             begin = time.perf_counter()
             k += 1
             st = self.stats
@@ -258,6 +260,10 @@ class ServoSender:
             st.cost.append(time.perf_counter() - begin)
             s.sent_count, s.clamped_count = st.sent, st.clamped
             s.max_tracking_error = st.max_tracking_error_rad
+
+    def _realtime(self):
+        """The real-time context of the loop: this thread alone (the process sender's child: all its threads)."""
+        return realtime_thread(self.realtime_priority, what="the 500 Hz sender")
 
     def _poll(self):
         """Once per tick, before the read: ``(StopReason, detail)`` to stop with, or None (the process sender's
