@@ -134,3 +134,30 @@ def test_check_loop_cpu_needs_another_core_for_the_other_threads(monkeypatch):
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3})
     with pytest.raises(InputError, match="--loop-cpu = 3: the process may use no other core"):
         check_loop_cpu(3, name="--loop-cpu")
+
+
+@needs_fifo
+def test_realtime_process_takes_every_thread_of_the_process_along_and_restores_them():
+    """The sender process's receive threads (here: a helper thread that only waits) get the loop's policy for the
+    body and their own back afterwards; refused, nothing changes and one warning says so."""
+    from lfdia_drake.hardware.realtime import realtime_process
+
+    go, tid = threading.Event(), []
+    helper = threading.Thread(target=lambda: (tid.append(threading.get_native_id()), go.wait(10)), daemon=True)
+    helper.start()
+    while not tid:
+        go.wait(0.001)
+
+    def run():
+        with pytest.warns(LfdiaWarning) if not _may_use_fifo() else contextlib.nullcontext():
+            with realtime_process(12) as applied:
+                inside = os.sched_getscheduler(tid[0]), os.sched_getparam(tid[0]).sched_priority
+        return applied, inside, os.sched_getscheduler(tid[0])
+
+    try:
+        applied, inside, after = _in_thread(run)
+    finally:
+        go.set()
+        helper.join(10)
+    assert after == os.SCHED_OTHER
+    assert inside == ((os.SCHED_FIFO, 12) if applied else (os.SCHED_OTHER, 0))
