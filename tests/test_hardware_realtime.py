@@ -7,7 +7,7 @@ import threading
 import pytest
 
 from lfdia_drake.common.errors import InputError, LfdiaWarning
-from lfdia_drake.hardware.realtime import check_loop_cpu, dedicated_core, realtime_thread
+from lfdia_drake.hardware.realtime import check_loop_cpu, dedicated_core, policy_of, realtime_thread
 
 needs_fifo = pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no POSIX real-time scheduling")
 
@@ -33,16 +33,18 @@ def _in_thread(fn):
 @needs_fifo
 def test_fifo_is_applied_to_the_thread_and_restored_or_refused_with_a_warning():
     def run():
-        before = os.sched_getscheduler(0)
+        before = policy_of(0)
         with pytest.warns(LfdiaWarning) if not _may_use_fifo() else contextlib.nullcontext():
             with realtime_thread(10) as applied:
-                inside = os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
-        return before, applied, inside, os.sched_getscheduler(0)
+                inside = policy_of(0), os.sched_getparam(0).sched_priority
+                forked = _child_policy() if applied else None
+        return before, applied, inside, policy_of(0), forked
 
-    before, applied, inside, after = _in_thread(run)
+    before, applied, inside, after, forked = _in_thread(run)
     assert after == before
     if applied:
         assert inside == (os.SCHED_FIFO, 10)
+        assert forked == os.SCHED_OTHER  # a process started from a real-time loop does not inherit its policy
     else:
         assert inside[0] == before
 
@@ -66,6 +68,16 @@ def test_none_changes_nothing_and_a_bad_priority_is_refused():
     with pytest.raises(InputError, match="realtime_priority = 500"):
         with realtime_thread(500):
             pass
+
+
+def _child_policy() -> int:
+    """The scheduling policy a process started now finds itself under."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"], capture_output=True,
+                         text=True, timeout=60, check=True)
+    return int(out.stdout)
 
 
 def _may_use_fifo() -> bool:
@@ -151,8 +163,8 @@ def test_realtime_process_takes_every_thread_of_the_process_along_and_restores_t
     def run():
         with pytest.warns(LfdiaWarning) if not _may_use_fifo() else contextlib.nullcontext():
             with realtime_process(12) as applied:
-                inside = os.sched_getscheduler(tid[0]), os.sched_getparam(tid[0]).sched_priority
-        return applied, inside, os.sched_getscheduler(tid[0])
+                inside = policy_of(tid[0]), os.sched_getparam(tid[0]).sched_priority
+        return applied, inside, policy_of(tid[0])
 
     try:
         applied, inside, after = _in_thread(run)

@@ -28,6 +28,14 @@ import warnings
 from lfdia_drake.common.errors import InputError, LfdiaWarning
 
 
+_RESET_ON_FORK = getattr(os, "SCHED_RESET_ON_FORK", 0)
+
+
+def policy_of(tid: int = 0) -> int:
+    """The scheduling policy of thread ``tid`` (0: the caller) without the reset-on-fork flag."""
+    return os.sched_getscheduler(tid) & ~_RESET_ON_FORK
+
+
 def _limits() -> tuple[int, int]:
     return os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
 
@@ -55,7 +63,9 @@ def realtime_thread(priority: int | None, *, what: str = "the loop"):
         raise InputError(f"realtime_priority = {priority} must be in {lo}..{hi} (SCHED_FIFO)")
     before = (os.sched_getscheduler(0), os.sched_getparam(0))
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+        # reset on fork: a process started from here (a CPU-bound helper, a compiler) must not inherit a real-time
+        # policy that would let it take a core from everything else; threads started here still inherit it
+        os.sched_setscheduler(0, os.SCHED_FIFO | _RESET_ON_FORK, os.sched_param(int(priority)))
     except OSError as exc:
         warnings.warn(f"SCHED_FIFO priority {priority} refused ({exc.strerror}); {what} runs unprioritised "
                       "(needs root, CAP_SYS_NICE or an rtprio limit)", LfdiaWarning, stacklevel=3)
@@ -83,7 +93,7 @@ def realtime_process(priority: int | None, *, what: str = "the loop"):
             for tid in _other_threads():
                 with contextlib.suppress(ProcessLookupError, PermissionError):
                     saved[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid))
-                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(int(priority)))
+                    os.sched_setscheduler(tid, os.SCHED_FIFO | _RESET_ON_FORK, os.sched_param(int(priority)))
         try:
             yield applied
         finally:

@@ -30,6 +30,7 @@ is 5 ms, more than two ticks).
 from __future__ import annotations
 
 import bisect
+import math
 import sys
 import threading
 import time
@@ -40,6 +41,10 @@ import numpy as np
 from lfdia_drake.common.errors import HardwareError, InputError
 from lfdia_drake.hardware.realtime import dedicated_core, realtime_thread, short_slice
 from lfdia_drake.hardware.safety import StopReason, clamp_joint_command, stop_reason_from_status
+
+
+#: how long after a controller state package arrives the sender's tick starts (s): the receive thread has parsed it
+SYNC_AFTER_S = 0.0001
 
 
 def wait_until(slot: float, spin_s: float) -> None:
@@ -170,7 +175,28 @@ class ServoSender:
             self._targets = [(q_start, float(gripper)), (q_start, float(gripper))]
         self._q_sent, self._v_sent = q_start.copy(), np.zeros(6)
         self._read()
-        self._start = time.perf_counter()
+        self._start = self._aligned_start(time.perf_counter())
+
+    def _aligned_start(self, now: float) -> float:
+        """The first slot, at or after ``now``, just after a controller state package arrives (SYNC_AFTER_S): each
+        servoJ then reaches the controller in the middle of its cycle, not at its edge, where a little jitter
+        would put two sends in one cycle and none in the next (what the controller counts as a missed cycle).
+        The packages' wall-clock phase is taken from a few arrivals, watched for at most 8 periods; ``now`` when
+        none came (a stalled controller: the watchdogs judge that)."""
+        period, r = self.session.config.period, self.session.link.receive
+        arrivals, last, end = [], r.getTimestamp(), now + 8 * period
+        while len(arrivals) < 5 and time.perf_counter() < end:
+            stamp = r.getTimestamp()
+            if stamp != last:
+                arrivals.append(time.perf_counter())
+                last = stamp
+        if not arrivals:
+            return now
+        # the circular mean of the arrival phases (an arrival near the period's wrap must not average to its middle)
+        angles = [2.0 * math.pi * (a % period) / period for a in arrivals]
+        phase = period * (math.atan2(sum(map(math.sin, angles)), sum(map(math.cos, angles))) / (2.0 * math.pi))
+        t = time.perf_counter()
+        return t + (phase + SYNC_AFTER_S - t) % period
 
     def join(self, timeout: float | None = None) -> None:
         """Stop the thread (after the stop the session latched, if any) and restore the switch interval."""
