@@ -163,6 +163,9 @@ class UrSim:
         self.plant_context_mutable = self.plant.GetMyMutableContextFromRoot(self.context)
         self._q_port = self.station.GetInputPort("ur5e.position")
         self._g_port = self.station.GetInputPort("gripper.command")
+        # looked up once: by name it costs a string search every 2 ms cycle
+        self._q_out = self.station.GetOutputPort("ur5e.position_measured")
+        self._qd_out = self.station.GetOutputPort("ur5e.velocity_estimated")
         q0 = np.asarray(scenario.initial_position, float)
         self.controller = UrControllerModel(q0, limits=JointLimits(), dt=period, fk=_dh_fk, ik=_dh_ik)
         self.dashboard = DashboardState()
@@ -427,8 +430,8 @@ class UrSim:
                 if new:
                     c.trigger_protective_stop(f"collision of {sorted(new)[0]}")
                     self._hold = True
-        q = self.station.GetOutputPort("ur5e.position_measured").Eval(self.context).copy()
-        qd = self.station.GetOutputPort("ur5e.velocity_estimated").Eval(self.context).copy()
+        q = self._q_out.Eval(self.context).copy()
+        qd = self._qd_out.Eval(self.context).copy()
         if advance and self.collision_stop:
             self._check_blocked(q, qd, cycles)
         if self._hold:  # after a collision the arm holds where it is, not where it was going

@@ -12,6 +12,7 @@ blocking ``ur_rtde`` constructors.
 
 from __future__ import annotations
 
+import functools
 import re
 import socket
 import struct
@@ -129,8 +130,9 @@ class Recipe:
     names: tuple
     types: tuple
 
-    @property
+    @functools.cached_property
     def layout(self) -> struct.Struct:
+        """The package's struct, built once (the stand-in packs one per client every 2 ms)."""
         return struct.Struct(">B" + "".join(TYPE_FORMATS[t] for t in self.types))
 
     def pack(self, values: dict) -> bytes:
