@@ -67,6 +67,7 @@ from lfdia_drake.diagrams.hardware_loop import wait_until  # noqa: E402
 from lfdia_drake.hardware.realtime import check_loop_cpu, dedicated_core, realtime_thread  # noqa: E402
 
 PERIOD = 0.002
+from lfdia_drake.hardware.servo_process import DEFAULT_PRIORITY  # noqa: E402
 
 
 def _stats(a) -> str:
@@ -128,7 +129,15 @@ def machine_floor(cpu: int, seconds: float):
     return np.array(gaps)
 
 
-def baseline_loop(host: str, seconds: float, spin_s: float, cpu=None):
+def baseline_loop(host: str, seconds: float, spin_s: float, cpu=None, priority=None):
+    """The bare ur_rtde servoJ loop; ``priority``: it and ur_rtde's threads under SCHED_FIFO (as the sender process)."""
+    from lfdia_drake.hardware.realtime import realtime_process
+
+    with realtime_process(priority, what="the bare loop"):
+        return _baseline_loop(host, seconds, spin_s, cpu)
+
+
+def _baseline_loop(host: str, seconds: float, spin_s: float, cpu=None):
     import rtde_control
     import rtde_receive
 
@@ -302,6 +311,15 @@ def _sender_row(name, tg, late, ticks, cost, la, extra="") -> str:
             f"{np.percentile(c, 50):.0f} / {np.percentile(c, 99):.0f} | {extra} | {la:.1f} |")
 
 
+def _stand_in(state: dict) -> str:
+    """The stand-in's own account of the run: its priority, its late cycles and longest lag."""
+    t = state.get("timing") or {}
+    p = t.get("program") or {}
+    prio = t.get("realtime_priority")
+    return (f"{'SCHED_FIFO ' + str(prio) if prio is not None else 'unprioritised'}, {p.get('late_cycles', '?')} "
+            f"cycles late, lag <= {1e3 * p.get('worst_lag_s', float('nan')):.1f} ms")
+
+
 def senders_comparison(seconds_bare: float, load: int, runs: int, tolerant: bool) -> list:
     """Issue 18, side by side under ``load`` CPU hogs: the bare ur_rtde servoJ loop (``seconds_bare``), then the
     live closed loop of the example task ``runs`` times with the sender as a thread and as a process, each against
@@ -315,15 +333,20 @@ def senders_comparison(seconds_bare: float, load: int, runs: int, tolerant: bool
           file=sys.stderr)
     rows = []
     with cpu_hogs(load):
-        with ur_sim("pick_place_example", own_session=True) as host:
-            la0 = os.getloadavg()[0]
-            cost, jitter, _ = baseline_loop(host, seconds_bare, DEFAULT_SPIN)
-            tg = sim_targets(host)
-        rows.append(_sender_row(f"bare ur_rtde servoJ loop, {seconds_bare:g} s", tg, int(np.sum(jitter > PERIOD)),
-                                len(jitter), cost, max(la0, os.getloadavg()[0])))
+        for priority in (None, DEFAULT_PRIORITY):
+            with ur_sim("pick_place_example", own_session=True) as host:
+                la0 = os.getloadavg()[0]
+                cost, jitter, _ = baseline_loop(host, seconds_bare, DEFAULT_SPIN, priority=priority)
+                tg, st = sim_targets(host), sim_state(host)
+            rows.append(_sender_row(f"bare ur_rtde servoJ loop, {seconds_bare:g} s, "
+                                    f"{'unprioritised' if priority is None else f'SCHED_FIFO {priority}'}; stand-in "
+                                    f"{_stand_in(st)}", tg, int(np.sum(jitter > PERIOD)), len(jitter), cost,
+                                    max(la0, os.getloadavg()[0])))
         for sender in ("thread", "process"):
             for i in range(runs):
-                config = RtdeStationConfig(sender=sender, control_period=0.01, **(TOLERANT if tolerant else {}))
+                # the CLI's default priority (lfdia reproduce --backend rtde), for the thread sender's thread too
+                config = RtdeStationConfig(sender=sender, control_period=0.01, realtime_priority=DEFAULT_PRIORITY,
+                                           **(TOLERANT if tolerant else {}))
                 with ur_sim("pick_place_example", extra=stand_in, own_session=True) as host:
                     la0 = os.getloadavg()[0]
                     _, hw = run_closed_loop_on_rtde(res.plan, scenario, res.run, robot_ip=host,
@@ -338,7 +361,8 @@ def senders_comparison(seconds_bare: float, load: int, runs: int, tolerant: bool
                 print(f"{sender} sender run {i + 1}: {what}; {hw.duration_s:.1f} s, paused {hw.paused_s:.3f} s, "
                       f"slice {hw.timing.get('slice_applied')}", file=sys.stderr)
                 name = (f"live closed loop, sender {sender} ({what if hw.stop_reason != 'finished' else 'finished'}"
-                        f"{'' if wp is None else f'; dice {1e3 * wp:.1f} mm from the jig'}; {hw.duration_s:.1f} s)")
+                        f"{'' if wp is None else f'; dice {1e3 * wp:.1f} mm from the jig'}; {hw.duration_s:.1f} s; "
+                        f"stand-in {_stand_in(st)})")
                 rows.append(_sender_row(name, tg, hw.missed_ticks, hw.ticks, hw.tick_cost_s,
                                         max(la0, os.getloadavg()[0]), steps))
     header = ("| loop | servoJ received | late sends at the client | missed 2 ms cycles at the controller | largest "
@@ -356,9 +380,12 @@ README_RTDE = ("lfdia reproduce {task} --scenario pick_place_example --out {out}
 WATCHDOG_STOPS = ("controller state stale (watchdog)", "loop missed its deadline (watchdog)")
 
 
-def readme_runs(n: int, load: int) -> None:
+def readme_runs(n: int, load: int, unprioritised: bool = False) -> None:
     """The README's RTDE line ``n`` times in a row, as written (default watchdogs, the operator's "y" typed at its
-    prompt through a terminal), each against a fresh ``lfdia ur-sim``, while ``load`` CPU hogs run."""
+    prompt through a terminal), each against a fresh ``lfdia ur-sim``, while ``load`` CPU hogs run.
+
+    ``unprioritised``: both lines with ``--no-realtime`` (the stand-in's cycle and the sender process under the
+    ordinary scheduler), the A/B of their real-time defaults."""
     import json
     import pty
     import random
@@ -378,7 +405,8 @@ def readme_runs(n: int, load: int) -> None:
             host = f"127.{random.randint(1, 254)}.{random.randint(0, 254)}.{random.randint(2, 254)}"
             out = tmp / f"arm{i}"
             # the stand-in "in a second shell" (README): a session of its own
-            sim = subprocess.Popen([*lfdia, *shlex.split(README_STAND_IN.format(host=host))[1:]], cwd=root,
+            off = ["--no-realtime"] if unprioritised else []
+            sim = subprocess.Popen([*lfdia, *shlex.split(README_STAND_IN.format(host=host))[1:], *off], cwd=root,
                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                    start_new_session=True)
             for line in sim.stdout:  # wait for the stand-in, then let its output go
@@ -388,8 +416,8 @@ def readme_runs(n: int, load: int) -> None:
             master, slave = pty.openpty()
             la0 = os.getloadavg()[0]
             with open(tmp / f"arm{i}.log", "w") as log:
-                run = subprocess.Popen([*lfdia, *shlex.split(README_RTDE.format(task=task, out=out, host=host))[1:]],
-                                       cwd=root, stdin=slave, stdout=log, stderr=subprocess.STDOUT)
+                run = subprocess.Popen([*lfdia, *shlex.split(README_RTDE.format(task=task, out=out, host=host))[1:],
+                                        *off], cwd=root, stdin=slave, stdout=log, stderr=subprocess.STDOUT)
                 os.close(slave)
                 os.write(master, b"y\n")  # the operator's answer, read at the prompt
                 code = run.wait(1800)
@@ -408,13 +436,17 @@ def readme_runs(n: int, load: int) -> None:
     print(f"\nREADME RTDE line, {n} runs in a row, {load} CPU hogs: {sum(c == 0 for c, _, _ in outcomes)} exit 0, "
           f"{stops} watchdog stops")
     print("| run | exit | stop reason | sends | missed 2 ms cycles at the client | own cost per send p50 / p99 (us) "
-          "| load |\n|---|---|---|---|---|---|---|")
+          "| sender real-time | stand-in late cycles, longest lag (ms) | load |\n|---|---|---|---|---|---|---|---|---|")
     for i, (code, hw, la) in enumerate(outcomes):
         cost = hw.get("tick_cost_us", {})
         why = hw.get("stop_reason") if hw.get("stop_reason") == "finished" else \
             f"{hw.get('stop_reason')}: {hw.get('detail', '')}"
+        ct = (hw.get("verification") or {}).get("controller_timing") or {}
+        late = f"{ct['late_cycles']} of {ct['cycles']}, {1e3 * ct['worst_lag_s']:.1f}" if ct else "-"
+        rt = hw.get("timing", {})
         print(f"| {i + 1} | {code} | {why} | {hw.get('sent', 0)} | {hw.get('missed_ticks', 0)} of {hw.get('ticks', 0)} "
-              f"| {cost.get('p50', 0):.0f} / {cost.get('p99', 0):.0f} | {la:.1f} |")
+              f"| {cost.get('p50', 0):.0f} / {cost.get('p99', 0):.0f} | {rt.get('realtime_priority')} "
+              f"({'applied' if rt.get('realtime_applied') else 'not applied'}) | {late} | {la:.1f} |")
 
 
 DEFAULT_SPIN = 0.0003
@@ -438,6 +470,8 @@ def main() -> None:
                          "hogs; --seconds for the bare loop; --runs live runs of the task per sender)")
     ap.add_argument("--readme-runs", type=int, default=0, metavar="N",
                     help="issue 18: the README's RTDE line N times in a row under --load hogs, watchdog stops counted")
+    ap.add_argument("--unprioritised", action="store_true",
+                    help="--readme-runs: both README lines with --no-realtime (the A/B of their SCHED_FIFO defaults)")
     args = ap.parse_args()
     if args.senders or args.readme_runs:
         print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, kernel "
@@ -446,7 +480,7 @@ def main() -> None:
         if args.senders:
             senders_comparison(args.seconds, args.load, args.runs, args.tolerant)
         if args.readme_runs:
-            readme_runs(args.readme_runs, args.load)
+            readme_runs(args.readme_runs, args.load, args.unprioritised)
         print(f"load average {os.getloadavg()[0]:.2f} at end, {time.strftime('%H:%M UTC', time.gmtime())}")
         return
     if args.live:
