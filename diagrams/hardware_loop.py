@@ -182,7 +182,9 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
     with keep_off_core(cpu if in_process else None):  # the sender process's core: none of this process's threads
         run = _play_buffered(simulator, session, sender, until=until, on_tick=on_tick)
     run.timing = {"period_s": c.period, "control_period_s": c.control_period, "buffer_delay_s": c.buffer_delay_s,
-                  "spin_s": spin_s, "cpu": cpu, "realtime_priority": realtime_priority,
+                  # under SCHED_FIFO the sender does not spin before its slots (ServoSender._loop)
+                  "spin_s": 0.0 if sender.realtime_applied else spin_s, "cpu": cpu,
+                  "realtime_priority": realtime_priority,
                   "realtime_applied": sender.realtime_applied, "sender": "process" if in_process else "thread",
                   "slice_s": sender._args["slice_s"] if in_process else None, "slice_applied": sender.slice_applied,
                   "memory_locked": bool(getattr(sender, "memory_locked", False))}

@@ -114,7 +114,15 @@ def test_reproduce_on_the_stand_in_puts_the_dice_in_the_jig(tmp_path, capsys, mo
     # how the loop was timed: the 500 Hz sender in a process of its own, on its own core, sleeping between sends
     assert hw["timing"]["sender"] == "process" and hw["timing"]["period_s"] == 0.002
     if own_core:
-        assert hw["timing"]["cpu"] == max(cores) and hw["timing"]["spin_s"] == 0.0003
+        assert hw["timing"]["cpu"] == max(cores)
+    # real-time by default where the system allows it (then no spin before a slot), else the 300 us spin
+    from tests.test_hardware_realtime import _may_use_fifo
+
+    assert hw["timing"]["realtime_priority"] == 90 and hw["timing"]["realtime_applied"] == _may_use_fifo()
+    assert hw["timing"]["spin_s"] == (0.0 if hw["timing"]["realtime_applied"] else 0.0003)
+    # the stand-in's own account of this run's control script: it served every cycle of it
+    ct = av["controller_timing"]
+    assert ct is not None and ct["cycles"] * 0.002 >= 0.9 * hw["duration_s"] and ct["late_cycles"] <= ct["cycles"]
     # --demo: each skill's deviation from the demonstration; the final reach does not return to the dice
     final = report["skills"][-1]["deviation"]
     assert all(s["deviation"]["max_m"] > 0 for s in report["skills"])
