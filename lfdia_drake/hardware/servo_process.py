@@ -249,9 +249,11 @@ class _ChildSender(ServoSender):
     def publish(self) -> None:
         """The last read, what was sent, the playback time and the counters, in one write under the seqlock."""
         f, st = self.sh.f, self.stats
-        values = np.concatenate((*self._snapshot, (self._stamp, self.playback_time(), st.ticks, st.sent, st.clamped,
-                                                   st.missed, st.starved, st.paused_s, st.max_tracking_error_rad,
-                                                   st.max_gap_s)))
+        q, qd, tcp, force, status, q_sent, v_sent, g = self._snapshot
+        # one flat list of floats (numpy takes it in one assignment): no small-array concatenation at 500 Hz
+        values = [*q, *qd, *tcp, *force, *status, *q_sent.tolist(), *v_sent.tolist(), *g, self._stamp,
+                  self.playback_time(), st.ticks, st.sent, st.clamped, st.missed, st.starved, st.paused_s,
+                  st.max_tracking_error_rad, st.max_gap_s]
         seq = _OFF["seq"].start
         f[seq] += 1  # odd: being written
         f[seq + 1:_RING0] = values

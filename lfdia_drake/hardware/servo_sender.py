@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import operator
 import sys
 import threading
 import time
@@ -132,8 +133,9 @@ class ServoSender:
                 del self._times[:keep], self._targets[:keep]
 
     def snapshot(self):
-        """The last state read: ``(q, qd, tcp_pose, tcp_force, status (3,), q_sent, v_sent, gripper (2,))``."""
-        return self._snapshot
+        """The last state read: ``(q, qd, tcp_pose, tcp_force, status (3,), q_sent, v_sent, gripper (2,))``, arrays."""
+        raw = self._snapshot
+        return None if raw is None else tuple(np.array(x, float) for x in raw)
 
     def playback_time(self) -> float:
         """The Diagram time the sender plays now (s); before :meth:`start`, ``-inf``."""
@@ -261,7 +263,7 @@ class ServoSender:
             else:
                 starved_since = None
             q, v, clamped = clamp_joint_command(q_target, self._q_sent, self._v_sent, period, c.limits)
-            err = float(np.max(np.abs(self._q - self._q_sent)))
+            err = max(map(abs, map(operator.sub, self._q, self._q_sent.tolist())))  # floats: no small-array ops
             st.max_tracking_error_rad = max(st.max_tracking_error_rad, err)
             if self.max_tracking_error_rad is not None and err > self.max_tracking_error_rad:
                 s.stop(StopReason.TRACKING_ERROR, detail=f"a measured joint {err:.3f} rad from the one sent "
@@ -302,14 +304,16 @@ class ServoSender:
         if not s.link.connected():
             return StopReason.CONNECTION_LOST
         r = s.link.receive
-        self._q = np.asarray(r.getActualQ())
+        # plain lists, as ur_rtde returns them: converted to arrays only when the Diagram asks (snapshot(), 100 Hz),
+        # not at every 500 Hz read (six small-array conversions cost more than the reads themselves)
+        self._q = r.getActualQ()
         qd, tcp, force = r.getActualQd(), r.getActualTCPPose(), r.getActualTCPForce()
         runtime = r.getRuntimeState()  # before the safety bits: see UrRtdeDriver._read
         status = (r.getRobotMode(), r.getSafetyStatusBits(), runtime)
         self._stamp = r.getTimestamp()
         g = s.gripper.state() if s.gripper is not None else (0.0, 0.0)
-        self._snapshot = (self._q, np.asarray(qd), np.asarray(tcp), np.asarray(force), np.asarray(status, float),
-                          self._q_sent.copy(), self._v_sent.copy(), np.asarray(g, float))
+        # q_sent / v_sent are replaced at each send, never changed in place: references suffice
+        self._snapshot = (self._q, qd, tcp, force, status, self._q_sent, self._v_sent, g)
         return stop_reason_from_status(status[1], status[2])
 
     def _target(self):
