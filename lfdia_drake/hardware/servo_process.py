@@ -563,8 +563,10 @@ def open_with_sender_process(host: str, *, frequency: float = 500.0, timeout_s: 
     """
     process = SenderProcess(host, frequency=frequency, timeout_s=timeout_s, config=config or SenderConfig(),
                             mapping=mapping or DigitalOutputMapping())
-    try:  # the parent's receive interface connects while the child starts and connects its own
-        link = open_rtde(host, frequency=frequency, timeout_s=timeout_s, control=False, io=False)
+    try:  # the parent's receive interface connects while the child starts and connects its own; it reads the same
+        # few variables (the station's read, the gripper's state, the start check), so it subscribes to those only
+        link = open_rtde(host, frequency=frequency, timeout_s=timeout_s, control=False, io=False,
+                         variables=SENDER_VARIABLES)
     except BaseException:
         process.close(timeout_s=2.0)
         raise
