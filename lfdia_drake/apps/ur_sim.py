@@ -567,7 +567,8 @@ class UrSim:
                 "program_running": c.program_running, "protective_stopped": c.protective_stopped,
                 "emergency_stopped": c.emergency_stopped, "digital_out": c.digital_out,
                 "gripper_opening": float(g[0]), "ticks": self.ticks, "late_ticks": self.late_ticks,
-                "worst_cost_s": self.worst_cost_s, "timing": self.timing(), "events": c.events[-20:], "workpiece": self._workpiece_state(),
+                "worst_cost_s": self.worst_cost_s, "timing": self.timing(), "events": c.events[-20:],
+                "workpiece": self._workpiece_state(),
                 "obstacles": {n: {"p": p.tolist(), "q": q.tolist()} for n, (p, q) in self.tracked_poses().items()
                               if n not in ("workpiece", "assembly_point")},
                 "obstacle_geometry": self._plant_obstacles.poses(self.plant_context),
