@@ -154,6 +154,7 @@ class _ChildSession:
         self.deceleration = 4.0
         self._stopping = None  # the servoStop call, while the controller has not answered it
         self.memory_locked = False  # mlockall done (lock_memory), with a real-time stream
+        self.realtime_applied = None  # the child under SCHED_FIFO since it connected (None: not asked for)
 
     def settle(self, timeout_s: float = SETTLE_S) -> None:
         """Wait for an unanswered servoStop before any other command: a stopScript sent meanwhile would
@@ -283,16 +284,21 @@ def _child_main(conn, shm_name: str, host: str, frequency: float, timeout_s: flo
             return
         gripper = DigitalOutputGripper(link.io, link.receive, mapping) if link.io is not None else None
         session = _ChildSession(link, config, gripper, shared)
-        if config.realtime_priority is not None:
-            # now, long before the controller's watchdog is armed (locking takes tens of ms): then no tick of the
-            # real-time loop waits for a page fault
-            session.memory_locked = lock_memory()
-        shared.f[_CONNECTED] = 1.0
-        conn.send((0, "ok", None))
-        try:
-            _serve(conn, session, parent_pid, signalled)
-        finally:
-            _end(session)
+        with contextlib.ExitStack() as realtime:
+            if config.realtime_priority is not None:
+                # now, long before the controller's watchdog is armed (locking takes tens of ms): then no tick of
+                # the real-time loop waits for a page fault
+                session.memory_locked = lock_memory()
+                # the whole child real-time from here on, not only its loop: the moveJ, the start of the stream
+                # (placed after a few controller packages, watched for) and ur_rtde's threads; it sleeps otherwise
+                session.realtime_applied = realtime.enter_context(
+                    realtime_process(config.realtime_priority, what="the 500 Hz sender process"))
+            shared.f[_CONNECTED] = 1.0
+            conn.send((0, "ok", None))
+            try:
+                _serve(conn, session, parent_pid, signalled)
+            finally:
+                _end(session)
     finally:
         shared.f[_STATE] = CLOSED
         shared.release()
@@ -374,6 +380,8 @@ def _call(session: _ChildSession, op: str, args, parent_pid: int, signalled: lis
 def _stream(session: _ChildSession, parent_pid, signalled, *, t0, q_start, gripper, delay, starve_s,
             max_tracking_error_rad, spin_s, realtime_priority, cpu, slice_s) -> bool:
     """Stream from the ring until a stop (each one a servoStop); the statistics are kept for the "stats" call."""
+    if session.realtime_applied is False:  # refused when it connected (one warning then): not asked again
+        realtime_priority = None
     sender = _ChildSender(session, parent_pid, signalled, delay=delay, starve_s=starve_s,
                           max_tracking_error_rad=max_tracking_error_rad, spin_s=spin_s,
                           realtime_priority=realtime_priority, cpu=cpu)
