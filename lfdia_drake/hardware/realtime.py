@@ -28,23 +28,33 @@ import warnings
 from lfdia_drake.common.errors import InputError, LfdiaWarning
 
 
+_RESET_ON_FORK = getattr(os, "SCHED_RESET_ON_FORK", 0)
+
+
+def policy_of(tid: int = 0) -> int:
+    """The scheduling policy of thread ``tid`` (0: the caller) without the reset-on-fork flag."""
+    return os.sched_getscheduler(tid) & ~_RESET_ON_FORK
+
+
 def _limits() -> tuple[int, int]:
     return os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
 
 
 @contextlib.contextmanager
-def realtime_thread(priority: int | None):
+def realtime_thread(priority: int | None, *, what: str = "the loop"):
     """Run the body with the calling thread under ``SCHED_FIFO`` at ``priority`` (None: unchanged).
 
     Yields True when the policy was applied, False when the system refused
-    it (a :class:`LfdiaWarning` says why). The thread's previous policy and
-    priority are restored afterwards.
+    it (a one-line :class:`LfdiaWarning` says why, naming ``what`` runs
+    unprioritised). The thread's previous policy and priority are restored
+    afterwards; threads started inside the body keep the policy (Linux
+    threads inherit their creator's).
     """
     if priority is None:
         yield False
         return
     if not hasattr(os, "SCHED_FIFO"):
-        warnings.warn("real-time scheduling is not available on this system; the loop runs unprioritised",
+        warnings.warn(f"real-time scheduling is not available on this system; {what} runs unprioritised",
                       LfdiaWarning, stacklevel=3)
         yield False
         return
@@ -53,9 +63,11 @@ def realtime_thread(priority: int | None):
         raise InputError(f"realtime_priority = {priority} must be in {lo}..{hi} (SCHED_FIFO)")
     before = (os.sched_getscheduler(0), os.sched_getparam(0))
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+        # reset on fork: a process started from here (a CPU-bound helper, a compiler) must not inherit a real-time
+        # policy that would let it take a core from everything else; threads started here still inherit it
+        os.sched_setscheduler(0, os.SCHED_FIFO | _RESET_ON_FORK, os.sched_param(int(priority)))
     except OSError as exc:
-        warnings.warn(f"SCHED_FIFO priority {priority} refused ({exc.strerror}); the loop runs unprioritised "
+        warnings.warn(f"SCHED_FIFO priority {priority} refused ({exc.strerror}); {what} runs unprioritised "
                       "(needs root, CAP_SYS_NICE or an rtprio limit)", LfdiaWarning, stacklevel=3)
         yield False
         return
@@ -63,6 +75,45 @@ def realtime_thread(priority: int | None):
         yield True
     finally:
         os.sched_setscheduler(0, before[0], before[1])
+
+
+@contextlib.contextmanager
+def realtime_process(priority: int | None, *, what: str = "the loop"):
+    """:func:`realtime_thread` for the calling thread, and every other thread of the process (those alive now)
+    under ``SCHED_FIFO`` at the same priority for the body; each thread's policy is restored afterwards.
+
+    For a process that is all real-time loop (the sender process): ur_rtde's
+    receive threads, started when it connected, deliver the state the loop
+    reads; left to the ordinary scheduler they starve beside CPU-bound
+    neighbours and the loop sees a controller clock that stands still.
+    """
+    with realtime_thread(priority, what=what) as applied:
+        saved = {}
+        if applied:
+            for tid in _other_threads():
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    saved[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid))
+                    os.sched_setscheduler(tid, os.SCHED_FIFO | _RESET_ON_FORK, os.sched_param(int(priority)))
+        try:
+            yield applied
+        finally:
+            for tid, (policy, param) in saved.items():
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.sched_setscheduler(tid, policy, param)
+
+
+def lock_memory() -> bool:
+    """Lock this process's pages in RAM, present and future (``mlockall``), so that a real-time loop never waits
+    for a page fault; True when locked, False when the system refused (too low ``ulimit -l``, no privilege):
+    then nothing changes and the caller runs as before."""
+    import ctypes
+
+    MCL_CURRENT, MCL_FUTURE = 1, 2
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 def rt_throttled() -> bool:

@@ -30,6 +30,8 @@ is 5 ms, more than two ticks).
 from __future__ import annotations
 
 import bisect
+import math
+import operator
 import sys
 import threading
 import time
@@ -40,6 +42,10 @@ import numpy as np
 from lfdia_drake.common.errors import HardwareError, InputError
 from lfdia_drake.hardware.realtime import dedicated_core, realtime_thread, short_slice
 from lfdia_drake.hardware.safety import StopReason, clamp_joint_command, stop_reason_from_status
+
+
+#: how long after a controller state package arrives the sender's tick starts (s): the receive thread has parsed it
+SYNC_AFTER_S = 0.0001
 
 
 def wait_until(slot: float, spin_s: float) -> None:
@@ -127,8 +133,9 @@ class ServoSender:
                 del self._times[:keep], self._targets[:keep]
 
     def snapshot(self):
-        """The last state read: ``(q, qd, tcp_pose, tcp_force, status (3,), q_sent, v_sent, gripper (2,))``."""
-        return self._snapshot
+        """The last state read: ``(q, qd, tcp_pose, tcp_force, status (3,), q_sent, v_sent, gripper (2,))``, arrays."""
+        raw = self._snapshot
+        return None if raw is None else tuple(np.array(x, float) for x in raw)
 
     def playback_time(self) -> float:
         """The Diagram time the sender plays now (s); before :meth:`start`, ``-inf``."""
@@ -170,7 +177,28 @@ class ServoSender:
             self._targets = [(q_start, float(gripper)), (q_start, float(gripper))]
         self._q_sent, self._v_sent = q_start.copy(), np.zeros(6)
         self._read()
-        self._start = time.perf_counter()
+        self._start = self._aligned_start(time.perf_counter())
+
+    def _aligned_start(self, now: float) -> float:
+        """The first slot, at or after ``now``, just after a controller state package arrives (SYNC_AFTER_S): each
+        servoJ then reaches the controller in the middle of its cycle, not at its edge, where a little jitter
+        would put two sends in one cycle and none in the next (what the controller counts as a missed cycle).
+        The packages' wall-clock phase is taken from a few arrivals, watched for at most 8 periods; ``now`` when
+        none came (a stalled controller: the watchdogs judge that)."""
+        period, r = self.session.config.period, self.session.link.receive
+        arrivals, last, end = [], r.getTimestamp(), now + 8 * period
+        while len(arrivals) < 5 and time.perf_counter() < end:
+            stamp = r.getTimestamp()
+            if stamp != last:
+                arrivals.append(time.perf_counter())
+                last = stamp
+        if not arrivals:
+            return now
+        # the circular mean of the arrival phases (an arrival near the period's wrap must not average to its middle)
+        angles = [2.0 * math.pi * (a % period) / period for a in arrivals]
+        phase = period * (math.atan2(sum(map(math.sin, angles)), sum(map(math.cos, angles))) / (2.0 * math.pi))
+        t = time.perf_counter()
+        return t + (phase + SYNC_AFTER_S - t) % period
 
     def join(self, timeout: float | None = None) -> None:
         """Stop the thread (after the stop the session latched, if any) and restore the switch interval."""
@@ -188,8 +216,7 @@ class ServoSender:
 
     def _main(self) -> None:
         try:
-            with dedicated_core(self.cpu), realtime_thread(self.realtime_priority) as applied, \
-                    short_slice(self.slice_s) as self.slice_applied:
+            with dedicated_core(self.cpu), self._realtime() as applied, short_slice(self.slice_s) as self.slice_applied:
                 self.realtime_applied = applied
                 self._loop()
         except (RuntimeError, HardwareError) as exc:  # ur_rtde raises on a broken connection
@@ -201,9 +228,12 @@ class ServoSender:
     def _loop(self) -> None:
         s, c = self.session, self.session.config
         period, k, last_send, starved_since = c.period, 0, None, None
+        # under SCHED_FIFO the sleep ends on time (no timer slack, nothing ordinary runs first): a spin would only
+        # spend real-time budget, which Linux caps per core (kernel.sched_rt_runtime_us) for every FIFO thread there
+        spin_s = 0.0 if self.realtime_applied else self.spin_s
         while not self._stop.is_set() and s.stop_reason is None:
             slot = self._start + k * period
-            wait_until(slot, self.spin_s)
+            wait_until(slot, spin_s)
             begin = time.perf_counter()
             k += 1
             st = self.stats
@@ -233,7 +263,7 @@ class ServoSender:
             else:
                 starved_since = None
             q, v, clamped = clamp_joint_command(q_target, self._q_sent, self._v_sent, period, c.limits)
-            err = float(np.max(np.abs(self._q - self._q_sent)))
+            err = max(map(abs, map(operator.sub, self._q, self._q_sent.tolist())))  # floats: no small-array ops
             st.max_tracking_error_rad = max(st.max_tracking_error_rad, err)
             if self.max_tracking_error_rad is not None and err > self.max_tracking_error_rad:
                 s.stop(StopReason.TRACKING_ERROR, detail=f"a measured joint {err:.3f} rad from the one sent "
@@ -259,6 +289,10 @@ class ServoSender:
             s.sent_count, s.clamped_count = st.sent, st.clamped
             s.max_tracking_error = st.max_tracking_error_rad
 
+    def _realtime(self):
+        """The real-time context of the loop: this thread alone (the process sender's child: all its threads)."""
+        return realtime_thread(self.realtime_priority, what="the 500 Hz sender")
+
     def _poll(self):
         """Once per tick, before the read: ``(StopReason, detail)`` to stop with, or None (the process sender's
         child asks its parent and its signals here; the thread has nothing to ask)."""
@@ -270,14 +304,16 @@ class ServoSender:
         if not s.link.connected():
             return StopReason.CONNECTION_LOST
         r = s.link.receive
-        self._q = np.asarray(r.getActualQ())
+        # plain lists, as ur_rtde returns them: converted to arrays only when the Diagram asks (snapshot(), 100 Hz),
+        # not at every 500 Hz read (six small-array conversions cost more than the reads themselves)
+        self._q = r.getActualQ()
         qd, tcp, force = r.getActualQd(), r.getActualTCPPose(), r.getActualTCPForce()
         runtime = r.getRuntimeState()  # before the safety bits: see UrRtdeDriver._read
         status = (r.getRobotMode(), r.getSafetyStatusBits(), runtime)
         self._stamp = r.getTimestamp()
         g = s.gripper.state() if s.gripper is not None else (0.0, 0.0)
-        self._snapshot = (self._q, np.asarray(qd), np.asarray(tcp), np.asarray(force), np.asarray(status, float),
-                          self._q_sent.copy(), self._v_sent.copy(), np.asarray(g, float))
+        # q_sent / v_sent are replaced at each send, never changed in place: references suffice
+        self._snapshot = (self._q, qd, tcp, force, status, self._q_sent, self._v_sent, g)
         return stop_reason_from_status(status[1], status[2])
 
     def _target(self):
