@@ -16,8 +16,10 @@ Run: ``python benchmarks/bench_closed_loop.py [--repeat 3] [--baseline /path/to/
   changes behaviour shows. ``--example`` also times the whole
   ``lfdia example`` job (CPU of the child process and its children, wall)
   for both, each checkout with its own numba and bytecode caches, filled by
-  a first run; ``--cold`` times that first run too (empty caches: a first
-  run after a fresh install).
+  a first run (with ``PYTHONDONTWRITEBYTECODE`` unset for the job: set, the
+  bytecode cache stayed empty and every run compiled all its Python
+  libraries, some 6 s above a user's warm run); ``--cold`` times that first
+  run too (empty caches: a first run after a fresh install).
 - Per control step of the coupled move (block field, carried-dice scene):
   the Drake skill controller (SkillSequencer + SkillCdmpSystem +
   SuperquadricCoupling, Simulator overhead included) against the NumPy
@@ -120,6 +122,10 @@ def run_example(path: Path, caches: Path | None = None) -> dict:
     env = dict(os.environ, PYTHONPATH=str(path))
     if caches is not None:
         env.update(NUMBA_CACHE_DIR=str(caches / "numba"), PYTHONPYCACHEPREFIX=str(caches / "pyc"))
+        # PYTHONDONTWRITEBYTECODE (set in some shells and CI) would leave the prefix empty: every
+        # "warm" run then compiled all of NumPy, SciPy, Matplotlib and pydrake's Python from source
+        # (about 6 s of CPU more than a user's warm run, who has the bytecode pip wrote)
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
     with tempfile.TemporaryDirectory() as tmp:
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
