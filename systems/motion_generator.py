@@ -31,13 +31,15 @@ two periods (ch6-validation: 52 rad/s^2 for 20 ms); the arm cannot follow them.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from lfdia_drake.common.values import check_positive
-from lfdia_drake.robot.kinematics import nearest_equivalent
+from lfdia_drake.robot.kinematics import nearest_equivalent_row
 from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD
 from lfdia_drake.systems.status import RunStatus
 
@@ -126,30 +128,31 @@ class MotionGenerator(LeafSystem):
         return STOP_NAMES[int(self._status(context)[1])]
 
     def _update(self, context, discrete_state):
-        status = self._status(context).copy()
-        if status[0] != RunStatus.RUNNING:
+        # One control step on lists of floats: a few dozen NumPy calls on 6-vectors cost more
+        # than the IK itself at every period (issue 24); the arithmetic is the same.
+        s = self._status(context)
+        if s[0] != RunStatus.RUNNING:
             return EventStatus.DidNothing()
-        x = context.get_discrete_state(self._q).CopyToVector()
-        q_prev = x[:6]
-        measured = self._measured.Eval(context) if self._measured.HasValue(context) else None
+        status = s.tolist()
+        x = context.get_discrete_state(self._q).get_value().tolist()
+        q_prev, t = x[:6], context.get_time()
+        measured = self._measured.Eval(context).tolist() if self._measured.HasValue(context) else None
         reason, target = self._solve(self._pose.Eval(context), q_prev, measured, int(status[4]))
         status[4] += 1
         if reason == OK:
             q = target if self.max_acceleration is None else self._limited(target, x)
-            status[3] = max(status[3], float(np.max(np.abs(q - q_prev))))
-            status[5] = max(status[5], float(np.max(np.abs(target - q))))
-            discrete_state.get_mutable_vector(self._q).SetFromVector(
-                np.concatenate([q, q_prev, [context.get_time()], target]))
+            status[3] = max(status[3], max(abs(a - b) for a, b in zip(q, q_prev)))
+            status[5] = max(status[5], max(abs(a - b) for a, b in zip(target, q)))
+            discrete_state.get_mutable_vector(self._q).SetFromVector(q + q_prev + [t] + target)
         else:
-            discrete_state.get_mutable_vector(self._q).SetFromVector(np.concatenate([q_prev, q_prev,
-                                                                                     [context.get_time()], x[13:]]))
-        if reason != OK:
-            status[:3] = (float(RunStatus.HALTED), reason, context.get_time())
+            discrete_state.get_mutable_vector(self._q).SetFromVector(q_prev + q_prev + [t] + x[13:])
+            status[:3] = (float(RunStatus.HALTED), reason, t)
         discrete_state.get_mutable_vector(self._s).SetFromVector(status)
         return EventStatus.Succeeded()
 
     def _limited(self, target, x):
-        """The next command towards the IK solution ``target`` (6,) rad within the acceleration bound.
+        """The next command towards the IK solution ``target`` (6 floats, rad) within the acceleration
+        bound; ``x`` the command state (:attr:`_q`'s 19 floats).
 
         Per joint: the velocity that reaches the target's path in one period
         (the target's own velocity plus the gap over the period), but closing
@@ -159,29 +162,38 @@ class MotionGenerator(LeafSystem):
         itself; bounded, it overshoots by less than ``a h^2 / 2``.
         """
         h, a = self.period, self.max_acceleration
-        q_prev, v_prev = x[:6], (x[:6] - x[6:12]) / h
-        v_target = (target - x[13:19]) / h
-        gap = target - q_prev - h * v_target
-        g = np.abs(gap)
-        closing = np.minimum(g / h, a * (np.sqrt(0.25 * h * h + 2.0 * g / a) - 0.5 * h))
-        v = v_target + np.sign(gap) * closing
-        return q_prev + h * (v_prev + np.clip(v - v_prev, -a * h, a * h))
+        out = []
+        for j in range(6):
+            q_prev, v_prev = x[j], (x[j] - x[6 + j]) / h
+            v_target = (target[j] - x[13 + j]) / h
+            gap = target[j] - q_prev - h * v_target
+            g = abs(gap)
+            closing = min(g / h, a * (math.sqrt(0.25 * h * h + 2.0 * g / a) - 0.5 * h))
+            v = v_target + (1.0 if gap > 0 else -1.0 if gap < 0 else 0.0) * closing
+            dv = min(max(v - v_prev, -a * h), a * h)
+            out.append(q_prev + h * (v_prev + dv))
+        return out
 
     def _solve(self, X_WT, q_prev, measured, count):
-        """``(reason, q)``: the next command, or why there is none."""
+        """``(reason, q)``: the next command (6 floats), or why there is none (q_prev)."""
         if measured is not None and self.max_tracking_error_rad is not None:
-            if np.max(np.abs(measured - q_prev)) > self.max_tracking_error_rad:
+            if max(abs(a - b) for a, b in zip(measured, q_prev)) > self.max_tracking_error_rad:
                 return TRACKING, q_prev
-        branches = self._kinematics.ik(X_WT, self._frame)
+        branches = self._kinematics.ik_rows(X_WT, self._frame)
         if len(branches) == 0:
             return NO_IK, q_prev
         ref = q_prev if measured is None else measured
         if self._reference is not None:
-            ref = np.asarray(self._reference(X_WT, ref), float)
-        shifted = nearest_equivalent(branches, ref)  # each branch's 2 pi shift nearest ref (choose_branch)
-        q = shifted[int(np.argmin(np.sum((shifted - ref) ** 2, axis=1)))]
-        if np.max(np.abs(q - q_prev)) > self.max_step_rad:
+            ref = np.asarray(self._reference(X_WT, np.array(ref)), float).tolist()
+        q, best = None, math.inf
+        for b in branches:  # each branch's 2 pi shift nearest ref (choose_branch), the nearest of them
+            shifted = nearest_equivalent_row(b, ref)
+            d = sum((u - r) ** 2 for u, r in zip(shifted, ref))
+            if d < best:
+                q, best = shifted, d
+        if max(abs(a - b) for a, b in zip(q, q_prev)) > self.max_step_rad:
             return JOINT_JUMP, q_prev
-        if self._collision is not None and count % self._collision_every == 0 and self._collision.in_collision(q):
+        if self._collision is not None and count % self._collision_every == 0 \
+                and self._collision.in_collision(np.array(q)):
             return COLLISION, q_prev
         return OK, q

@@ -32,8 +32,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from lfdia_drake.common import rotations as rot
-from lfdia_drake.cdmp.state import angular_velocity
-from lfdia_drake.cdmp.rollout import STEP_MAP_ROWS, advance, goal_forcing, step_input, step_map
+from lfdia_drake.cdmp.state import left_jacobian_neg_apply
+from lfdia_drake.cdmp.rollout import STEP_MAP_ROWS, step_map
 from lfdia_drake.common.values import check_positive
 from lfdia_drake.common.errors import InputError
 from lfdia_drake.systems.state_views import span
@@ -66,6 +66,19 @@ def _unit(q):
     return q / math.sqrt(q @ q)
 
 
+def _unit_floats(q) -> list:
+    """:func:`_unit` as a list of floats. The norm stays NumPy's dot product (which rounds
+    differently from a sum of squares in floats): the same bits as the array version."""
+    q = np.asarray(q, dtype=float)
+    n = math.sqrt(q @ q)
+    return [v / n for v in q.tolist()]
+
+
+def _floats(v) -> list:
+    """A vector as a list of floats (a NumPy array or a list already)."""
+    return v.tolist() if isinstance(v, np.ndarray) else list(v)
+
+
 class SkillCdmpSystem(LeafSystem):
     """The CDMPs ``dmps`` (one per skill), one active at a time.
 
@@ -96,8 +109,10 @@ class SkillCdmpSystem(LeafSystem):
         # Forcing tables for the taus the sequencer will send (construction data, not a
         # cache): f at steps j, j + 1/2, j + 1; any other tau evaluates f per step.
         self._tables = [None] * len(self._dmps) if taus is None else [
-            (check_positive(float(tau), name=f"taus[{k}]"), self._forcing_table(dmp, float(tau)))
-            for k, (dmp, tau) in enumerate(zip(self._dmps, taus, strict=True))]
+            (check_positive(float(tau), name=f"taus[{k}]"), table, table.tolist())
+            for k, (dmp, tau) in enumerate(zip(self._dmps, taus, strict=True))
+            for table in (self._forcing_table(dmp, float(tau)),)]
+        self._stiffness = [np.broadcast_to(np.asarray(dmp.stiffness, float), (6,)).tolist() for dmp in self._dmps]
         x0 = CdmpState(np.zeros(STATE_SIZE))
         x0.q_w, x0.s, x0.k = 1.0, 1.0, -1.0
         self._xd = self.DeclareDiscreteState(BasicVector(x0[:]))
@@ -175,33 +190,56 @@ class SkillCdmpSystem(LeafSystem):
         terms[_Y0] = self._dmps[k].initial_error(start[:3], _unit(start[3:]), goal[:3], _unit(goal[3:]))
         return terms
 
-    def step(self, k, x, terms, *, goal, c_acc=None, c_vel=None) -> np.ndarray:
+    def step(self, k, x, terms, *, goal, c_acc=None, c_vel=None) -> list:
         """One control period of skill k from state ``x`` (:data:`CdmpState`) with
-        ``terms`` (:meth:`step_terms`): the new state."""
+        ``terms`` (:meth:`step_terms`): the new state (a list of floats).
+
+        The arithmetic of :func:`~lfdia_drake.cdmp.rollout.goal_forcing`,
+        :func:`~lfdia_drake.cdmp.rollout.step_input` and
+        :func:`~lfdia_drake.cdmp.rollout.advance`, written out per dimension on
+        floats: at every control period some fifty NumPy calls on 6-vectors
+        cost more than the arithmetic (issue 24)."""
         dmp = self._dmps[k]
-        tau, y0, M = terms[0], terms[_Y0], terms[_MAP].reshape(len(STEP_MAP_ROWS), 6)
-        p_goal, q_goal = goal[:3], _unit(goal[3:])
-        y = np.empty(6)
-        y[:3] = x[_P] - p_goal
-        y[3:] = rot.orientation_error(q_goal, _unit(x[_Q]))
+        x, t = _floats(x), _floats(terms)  # the 22 state values and 105 terms as floats
+        tau, y0 = t[0], t[_Y0]
+        M = [t[i:i + 6] for i in range(_MAP.start, _MAP.start + 6 * len(STEP_MAP_ROWS), 6)]
+        p_goal, q_goal = _floats(goal[:3]), _unit_floats(goal[3:])
+        y = [x[0] - p_goal[0], x[1] - p_goal[1], x[2] - p_goal[2],
+             *rot.orientation_error_floats(q_goal, _unit_floats(x[_Q]))]
+        z = x[_Z]
         s = x[_S]
         decay = math.exp(-dmp.alpha_s * self.period / tau)
         phases = (s, s * math.sqrt(decay), s * decay)  # stages k, k + 1/2, k + 1
         table, j = self._tables[k], int(x[_J])
-        if table is not None and table[0] == tau and j < len(table[1]):
-            b = goal_forcing(dmp, phases, y0, forcing=table[1][j])
+        if table is not None and table[0] == tau and j < len(table[2]):
+            forcing = table[2][j]
         else:
-            b = goal_forcing(dmp, phases, y0)
-        b /= tau
-        y_new, z_new = advance(M, y, x[_Z], *step_input(M, b[0], b[1], b[2], c_vel, c_acc))
-        out = x.copy()
-        out[_P] = y_new[:3] + p_goal
-        out[_Q] = _unit(rot.multiply(rot.rotation_vector_to_quaternion(-y_new[3:]), q_goal))
-        out[_Z], out[_S], out[_J] = z_new, s * decay, x[_J] + 1
-        dy = z_new / tau if c_vel is None else (z_new + c_vel) / tau
-        out[_V][:3] = dy[:3]
-        out[_V][3:] = angular_velocity(y_new[3:], dy[3:])
-        return out
+            forcing = dmp.forcing(np.asarray(phases)).tolist()
+        K = self._stiffness[k]
+        # b_i = K (y0 s_i + f(s_i)) / tau at the three stages (goal_forcing / tau)
+        b0, bm, b1 = ([Kd * (si * y0d + fd) / tau for Kd, y0d, fd in zip(K, y0, f)]
+                      for si, f in zip(phases, forcing))
+        M0, M1, M2, M3, M4, M5, M6, M7, M8, M9, M10, M11, M12, M13 = M
+        cv = (0.0,) * 6 if c_vel is None else _floats(c_vel)
+        ca = (0.0,) * 6 if c_acc is None else _floats(c_acc)
+        y_new, z_new = [], []
+        for d in range(6):
+            u_y = M4[d] * b0[d] + M5[d] * bm[d] + M6[d] * b1[d]
+            u_z = M7[d] * b0[d] + M8[d] * bm[d] + M9[d] * b1[d]
+            if c_vel is not None:
+                u_y += M10[d] * cv[d]
+                u_z += M12[d] * cv[d]
+            if c_acc is not None:
+                u_y += M11[d] * ca[d]
+                u_z += M13[d] * ca[d]
+            y_new.append(M0[d] * y[d] + M1[d] * z[d] + u_y)
+            z_new.append(M2[d] * y[d] + M3[d] * z[d] + u_z)
+        p = [y_new[0] + p_goal[0], y_new[1] + p_goal[1], y_new[2] + p_goal[2]]
+        q = _unit_floats(rot.multiply_floats(
+            rot.exp_floats(0.5 * -y_new[3], 0.5 * -y_new[4], 0.5 * -y_new[5]), q_goal))
+        dy = [zd / tau for zd in z_new] if c_vel is None else [(zd + cd) / tau for zd, cd in zip(z_new, cv)]
+        w = left_jacobian_neg_apply(y_new[3:], dy[3:])  # omega = -J_l(-e_q) de_q (angular_velocity)
+        return [*p, *q, *z_new, s * decay, x[_K], *dy[:3], -w[0], -w[1], -w[2], x[_J] + 1]
 
     # -- outputs ----------------------------------------------------------------------
     def _x(self, context):

@@ -181,3 +181,23 @@ def test_drake_ik_input_errors(model):
         model.kinematics.ik(RigidTransform(), "tip")
     with pytest.raises(InputError, match=r"shape \(6,\)"):
         model.kinematics.fk(np.zeros(5))
+
+
+def test_row_forms_give_the_same_numbers_as_the_array_forms(model, random_q):
+    """ik_rows / nearest_equivalent_row (the motion generator's per-step forms, issue 24) equal ik /
+    nearest_equivalent bit for bit, also where a wrap crosses +-pi or a joint limit."""
+    kin = model.kinematics
+    rng = np.random.default_rng(7)
+    for q in random_q[:50]:
+        X = kin.fk(q, "tcp")
+        rows = kin.ik_rows(X, "tcp")
+        assert rows == kin.ik(X, "tcp").tolist()
+        for b in rows:
+            ref = (np.array(b) + rng.choice([-1.0, 0.0, 1.0], 6) * rng.uniform(2.5, 7.0, 6)).tolist()
+            assert K.nearest_equivalent_row(b, ref) == K.nearest_equivalent(b, ref).tolist()
+    # the hand-made cases of test_equivalent_and_nearest_configurations
+    q, ref = [0.5, -1.0, 2.0, 3.0, -3.0, 0.0], [6.0, -1.0, 2.0, -3.0, 3.0, 0.1]
+    np.testing.assert_allclose(K.nearest_equivalent_row(q, ref), [0.5, -1.0, 2.0, 3.0 - 2 * np.pi, -3.0 + 2 * np.pi, 0.0],
+                               atol=1e-12)
+    assert K.nearest_equivalent_row([-0.5, 0, 0, 0, 0, 0], [5.0, 0, 0, 0, 0, 0])[0] == pytest.approx(2 * np.pi - 0.5)
+    assert kin.ik_rows(RigidTransform([5.0, 0.0, 0.0]), "tcp") == []  # out of reach

@@ -80,3 +80,32 @@ def test_a_pose_step_is_followed_within_the_bound_with_a_small_overshoot(kin):
     q_free, lag_free, _ = _run(kin, poses, a_max=None)
     np.testing.assert_allclose(q_free[3], target, atol=1e-9)
     assert lag_free == 0.0 and np.abs(np.diff(q_free, 2, axis=0)).max() / H**2 > 10 * A_MAX
+
+
+def test_each_command_is_the_bounded_step_of_the_docstring(kin):
+    """Every command of a jerky pose sequence against the rule written out here on arrays (the
+    generator computes it on floats, issue 24): the nearest IK branch, then per joint the velocity
+    reaching the target's path, closing the gap no faster than the bound can brake from, the
+    change of velocity clipped to a h."""
+    X0 = _start(kin)
+    rng = np.random.default_rng(3)
+    offsets = np.cumsum(rng.normal(0.0, 0.004, (80, 3)), axis=0)
+    offsets[40:] += [0.0, 0.02, -0.01]  # a step the bound has to spread over several periods
+    poses = [RigidTransform(X0.rotation(), X0.translation() + d) for d in offsets]
+    q, _, reason = _run(kin, poses, a_max=A_MAX)
+    assert reason == "ok"
+    h, a = H, A_MAX
+    q0 = np.array(load_builtin_scenario("chapter3_wall").initial_position)
+    q1, q2, t_prev = q0, q0, q0  # last command, the one before, the last IK solution
+    bounded = 0
+    for X, qk in zip(poses, q):
+        t = _ik_near(kin, X, q1)
+        v_prev, v_t = (q1 - q2) / h, (t - t_prev) / h
+        gap = t - q1 - h * v_t
+        closing = np.minimum(np.abs(gap) / h, a * (np.sqrt(h * h / 4 + 2 * np.abs(gap) / a) - h / 2))
+        dv = v_t + np.sign(gap) * closing - v_prev
+        bounded += bool(np.any(np.abs(dv) > a * h))
+        expected = q1 + h * (v_prev + np.clip(dv, -a * h, a * h))
+        np.testing.assert_allclose(qk, expected, rtol=0, atol=1e-12)
+        q1, q2, t_prev = expected, q1, t
+    assert bounded >= 2  # the bound was active, not only the unbounded path tested

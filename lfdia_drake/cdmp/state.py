@@ -62,20 +62,21 @@ def angular_velocity(e_q, de_q) -> np.ndarray:
     """
     e_q, de_q = np.asarray(e_q, float), np.asarray(de_q, float)
     if e_q.ndim == 1 and de_q.ndim == 1:  # one state (every control step): J_l(-e) v in floats
-        return -_left_jacobian_neg_apply(e_q.tolist(), de_q.tolist())
+        return -np.array(left_jacobian_neg_apply(e_q.tolist(), de_q.tolist()))
     jl = rot.left_jacobian(-e_q)
     return -np.einsum("...ij,...j->...i", jl, de_q)
 
 
-def _left_jacobian_neg_apply(e, v) -> np.ndarray:
-    """``J_l(-e) v`` for one rotation vector: ``v - c1 e x v + c2 e x (e x v)`` with the
-    coefficients of :func:`lfdia_drake.common.rotations.left_jacobian`."""
+def left_jacobian_neg_apply(e, v) -> tuple:
+    """``J_l(-e) v`` for one rotation vector ``e`` and vector ``v`` (3 floats each), as 3 floats:
+    ``v - c1 e x v + c2 e x (e x v)`` with the coefficients of
+    :func:`lfdia_drake.common.rotations.left_jacobian`."""
     ex, ey, ez = e
     vx, vy, vz = v
     c1, c2 = rot.left_jacobian_coefficients(ex * ex + ey * ey + ez * ez)
     cx, cy, cz = ey * vz - ez * vy, ez * vx - ex * vz, ex * vy - ey * vx  # e x v
     dx, dy, dz = ey * cz - ez * cy, ez * cx - ex * cz, ex * cy - ey * cx  # e x (e x v)
-    return np.array([vx - c1 * cx + c2 * dx, vy - c1 * cy + c2 * dy, vz - c1 * cz + c2 * dz])
+    return vx - c1 * cx + c2 * dx, vy - c1 * cy + c2 * dy, vz - c1 * cz + c2 * dz
 
 
 @dataclass

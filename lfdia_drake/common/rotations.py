@@ -88,10 +88,7 @@ def multiply(p, q) -> np.ndarray:
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
     if p.ndim == 1 and q.ndim == 1:  # single quaternions: skip the broadcasting machinery
-        pw, px, py, pz = p.tolist()
-        qw, qx, qy, qz = q.tolist()
-        return np.array([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
-                         pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw])
+        return np.array(multiply_floats(p.tolist(), q.tolist()))
     pw, px, py, pz = np.moveaxis(p, -1, 0)
     qw, qx, qy, qz = np.moveaxis(q, -1, 0)
     return np.stack(
@@ -103,6 +100,22 @@ def multiply(p, q) -> np.ndarray:
         ],
         axis=-1,
     )
+
+
+def multiply_floats(p, q) -> tuple:
+    """:func:`multiply` of two quaternions given as 4 floats each (w, x, y, z): a tuple of 4
+    floats, for a control step's arithmetic without arrays."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return (pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw)
+
+
+def unit_floats(q) -> tuple:
+    """``q / |q|`` for a quaternion given as 4 floats (no zero-norm check: a state's quaternion)."""
+    w, x, y, z = q
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    return w / n, x / n, y / n, z / n
 
 
 def log(q) -> np.ndarray:
@@ -131,13 +144,17 @@ def exp(r) -> np.ndarray:
     """Quaternion exponential of a pure (half-angle) vector, (..., 3) -> (..., 4)."""
     r = np.asarray(r, dtype=float)
     if r.ndim == 1:
-        x, y, z = r.tolist()
-        a = math.sqrt(x * x + y * y + z * z)
-        sinc = math.sin(a) / a if a > _SMALL else 1.0 - a * a / 6.0
-        return np.array([math.cos(a), x * sinc, y * sinc, z * sinc])
+        return np.array(exp_floats(*r.tolist()))
     a = np.linalg.norm(r, axis=-1)
     sinc = np.where(a > _SMALL, np.sin(a) / np.where(a > _SMALL, a, 1.0), 1.0 - a * a / 6.0)
     return np.concatenate([np.cos(a)[..., None], r * sinc[..., None]], axis=-1)
+
+
+def exp_floats(x: float, y: float, z: float) -> tuple:
+    """:func:`exp` of one pure vector given as 3 floats: a tuple of 4 floats (w, x, y, z)."""
+    a = math.sqrt(x * x + y * y + z * z)
+    sinc = math.sin(a) / a if a > _SMALL else 1.0 - a * a / 6.0
+    return math.cos(a), x * sinc, y * sinc, z * sinc
 
 
 def shortest(q) -> np.ndarray:
@@ -167,18 +184,23 @@ def orientation_error(q_goal, q) -> np.ndarray:
     q_goal = np.asarray(q_goal, dtype=float)
     q = np.asarray(q, dtype=float)
     if q_goal.ndim == 1 and q.ndim == 1:  # one pair (every control step): the same product in floats
-        pw, px, py, pz = q_goal.tolist()
-        qw, qx, qy, qz = q.tolist()
-        w = pw * qw + px * qx + py * qy + pz * qz
-        x = -pw * qx + px * qw - py * qz + pz * qy
-        y = -pw * qy + px * qz + py * qw - pz * qx
-        z = -pw * qz - px * qy + py * qx + pz * qw
-        if w < 0.0:
-            w, x, y, z = -w, -x, -y, -z
-        nv = math.sqrt(x * x + y * y + z * z)
-        scale = 2.0 * (math.atan2(nv, w) / nv if nv > _SMALL else (1.0 / w if w != 0 else 1.0))
-        return np.array([x * scale, y * scale, z * scale])
+        return np.array(orientation_error_floats(q_goal.tolist(), q.tolist()))
     return 2.0 * log(shortest(multiply(q_goal, conjugate(q))))
+
+
+def orientation_error_floats(q_goal, q) -> tuple:
+    """:func:`orientation_error` of one pair of quaternions given as 4 floats each: a tuple of 3 floats."""
+    pw, px, py, pz = q_goal
+    qw, qx, qy, qz = q
+    w = pw * qw + px * qx + py * qy + pz * qz
+    x = -pw * qx + px * qw - py * qz + pz * qy
+    y = -pw * qy + px * qz + py * qw - pz * qx
+    z = -pw * qz - px * qy + py * qx + pz * qw
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    nv = math.sqrt(x * x + y * y + z * z)
+    scale = 2.0 * (math.atan2(nv, w) / nv if nv > _SMALL else (1.0 / w if w != 0 else 1.0))
+    return x * scale, y * scale, z * scale
 
 
 def make_continuous(q) -> np.ndarray:

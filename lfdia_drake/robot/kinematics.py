@@ -139,25 +139,38 @@ def closed_form_ik(X_BF) -> np.ndarray:
         (wrist_2 = 0, stretched elbow, wrist centre on the shoulder axis)
         the coinciding branches are returned once.
     """
-    from ur_analytic_ik import ur5e
+    rows = closed_form_ik_rows(_as_matrix(X_BF))
+    return np.array(rows) if rows else np.empty((0, 6))
 
-    M = _as_matrix(X_BF)
+
+_UR5E = None  # ur_analytic_ik.ur5e, imported at the first IK
+
+
+def closed_form_ik_rows(M: np.ndarray) -> list:
+    """:func:`closed_form_ik` of a (4, 4) array as a list of k lists of 6 floats (rad): the same
+    numbers, without the array operations a control step per period cannot afford (issue 24)."""
+    global _UR5E
+    if _UR5E is None:
+        from ur_analytic_ik import ur5e
+
+        _UR5E = ur5e
     best = None
     for delta, R in zip(_ROLLS, _ROLL_M):
-        sols = ur5e.inverse_kinematics(np.ascontiguousarray(M @ R))
+        sols = _UR5E.inverse_kinematics(np.ascontiguousarray(M @ R))
         if best is None or len(sols) > len(best[1]):
             best = (delta, sols)
         if len(sols) == 8:
             break
     delta, sols = best
-    if not sols:
-        return np.empty((0, 6))
-    Q = np.array(sols)
-    q6 = Q[:, 5] - delta
-    q6[q6 <= -math.pi] += 2 * math.pi
-    q6[q6 > math.pi] -= 2 * math.pi
-    Q[:, 5] = q6
-    return Q
+    rows = [s.tolist() for s in sols]
+    for r in rows:  # undo the roll on theta6, back into (-pi, pi]
+        q6 = r[5] - delta
+        if q6 <= -math.pi:
+            q6 += 2 * math.pi
+        if q6 > math.pi:
+            q6 -= 2 * math.pi
+        r[5] = q6
+    return rows
 
 
 def wrap_to_pi(q) -> np.ndarray:
@@ -188,6 +201,24 @@ def nearest_equivalent(q, q_ref, lower=JOINT_LOWER, upper=JOINT_UPPER) -> np.nda
     # runs on every branch at every control step)
     out[out > upper] -= 2 * math.pi
     out[out < lower] += 2 * math.pi
+    return out
+
+
+_TWO_PI = 2 * math.pi
+_LOWER, _UPPER = JOINT_LOWER.tolist(), JOINT_UPPER.tolist()
+
+
+def nearest_equivalent_row(q, q_ref) -> list:
+    """:func:`nearest_equivalent` of one branch ``q`` (6 floats) near ``q_ref`` (6 floats) within
+    the UR5e's joint limits, as a list: the same operations on floats (issue 24)."""
+    out = []
+    for qi, ri, lo, hi in zip(q, q_ref, _LOWER, _UPPER):
+        o = ri + (-((-(qi - ri) + math.pi) % _TWO_PI) + math.pi)
+        if o > hi:
+            o -= _TWO_PI
+        if o < lo:
+            o += _TWO_PI
+        out.append(o)
     return out
 
 
@@ -291,14 +322,18 @@ class RobotKinematics:
         Returns (k, 6) rad, k in 0..8, angles in (-pi, pi] and inside the
         plant's joint limits; no branch (k = 0) when X_WT is unreachable.
         """
+        rows = self.ik_rows(X_WT, frame)
+        return np.array(rows) if rows else np.empty((0, 6))
+
+    def ik_rows(self, X_WT, frame: str = "flange") -> list:
+        """:meth:`ik` as a list of k lists of 6 floats (a control step's cheaper form)."""
         if frame not in self._X_TF:
             self.tool_transform(frame)  # raises with the known names
-        X_BF = self._X_BW @ _as_matrix(X_WT) @ self._X_TF[frame]
-        Q = closed_form_ik(X_BF)
-        if len(Q) and not self._limits_hold_all_branches:
-            inside = np.all((Q >= self.lower - 1e-12) & (Q <= self.upper + 1e-12), axis=1)
-            Q = Q[inside]
-        return Q
+        rows = closed_form_ik_rows(self._X_BW @ _as_matrix(X_WT) @ self._X_TF[frame])
+        if rows and not self._limits_hold_all_branches:
+            lo, hi = (self.lower - 1e-12).tolist(), (self.upper + 1e-12).tolist()
+            rows = [r for r in rows if all(a <= v <= b for v, a, b in zip(r, lo, hi))]
+        return rows
 
     # -- Drake IK -------------------------------------------------------------
 
