@@ -58,6 +58,22 @@ _Y0, _GOAL, _START = (span(StepTerms, n, c) for n, c in (("y0_0", 6), ("goal_0",
 _MAP = slice(StepTerms.get_fields().index("p_yy_0"), len(StepTerms.get_fields()))
 
 
+#: The state output ports and the state entries each copies, in order.
+_STATE_VIEWS = (("pose_vector", (_P, _Q)), ("velocity", (_V,)), ("phase", (_S,)), ("skill_index", (_K,)),
+                ("clock", (_K, _S, _J)))
+
+
+def _view(x, parts) -> list:
+    """The entries ``parts`` (indices or slices) of the state ``x`` (a list or array), as one list."""
+    out = []
+    for part in parts:
+        if isinstance(part, slice):
+            out.extend(x[part])
+        else:
+            out.append(x[part])
+    return list(out)
+
+
 #: Length of the forcing tables, in multiples of tau (a braked skill runs on past tau).
 _TABLE_TAUS = 2.5
 
@@ -124,10 +140,13 @@ class SkillCdmpSystem(LeafSystem):
         state = {self.discrete_state_ticket(self._xd)}
         self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
                                        prerequisites_of_calc=state)
-        for name, n, calc in (("pose_vector", 7, self._calc_pose_vector), ("velocity", 6, self._calc_velocity),
-                              ("phase", 1, self._calc_phase), ("skill_index", 1, self._calc_index),
-                              ("clock", 3, self._calc_clock)):
-            self.DeclareVectorOutputPort(name, n, calc, prerequisites_of_calc=state)
+        # Outputs that are parts of the state come from copies of those parts, written with the state
+        # (state output ports: Drake copies them without calling Python, issue 24).
+        self._views = []
+        for name, parts in _STATE_VIEWS:
+            group = self.DeclareDiscreteState(BasicVector(_view(x0[:], parts)))
+            self._views.append((group, parts))
+            self.DeclareStateOutputPort(name, group)
         self.DeclareVectorOutputPort("error_state", 12, self._calc_error_state,
                                      prerequisites_of_calc=state | {vec["goal_pose"].ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
@@ -152,7 +171,13 @@ class SkillCdmpSystem(LeafSystem):
         start = self._in["start_pose"].Eval(context)
         x[_P], x[_Q], x[_Z], x[_V] = start[:3], _unit(start[3:]), 0.0, 0.0
         x.s, x.j = 1.0, 0.0
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(x[:])
+        self._set_state(discrete_state, x[:].tolist())
+
+    def _set_state(self, discrete_state, x: list) -> None:
+        """Write the state (:data:`CdmpState`, a list) and its copies for the state output ports."""
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+        for group, parts in self._views:
+            discrete_state.get_mutable_vector(group).SetFromVector(_view(x, parts))
 
     def _update(self, context, discrete_state):
         x = context.get_discrete_state(self._xd).get_value().copy()
@@ -171,7 +196,7 @@ class SkillCdmpSystem(LeafSystem):
                 or start.tolist() != terms[_START].tolist():
             terms = self.step_terms(k, tau, goal, start, None if switched else terms)
             discrete_state.get_mutable_vector(self._terms).SetFromVector(terms)
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(self.step(
+        self._set_state(discrete_state, self.step(
             k, x, terms, goal=goal, c_acc=self._vector("coupling_acceleration", context, None),
             c_vel=self._vector("coupling_velocity", context, None)))
 
@@ -248,22 +273,6 @@ class SkillCdmpSystem(LeafSystem):
     def _calc_pose(self, context, output):
         x = self._x(context)
         output.set_value(RigidTransform(Quaternion(_unit(x[_Q])), x[_P]))
-
-    def _calc_pose_vector(self, context, output):
-        output.SetFromVector(self._x(context)[:7])
-
-    def _calc_velocity(self, context, output):
-        output.SetFromVector(self._x(context)[_V])
-
-    def _calc_phase(self, context, output):
-        output.SetAtIndex(0, CdmpState(self._x(context)).s)
-
-    def _calc_index(self, context, output):
-        output.SetAtIndex(0, CdmpState(self._x(context)).k)
-
-    def _calc_clock(self, context, output):
-        x = CdmpState(self._x(context))
-        output.SetFromVector([x.k, x.s, x.j])
 
     def _calc_error_state(self, context, output):
         x = self._x(context)

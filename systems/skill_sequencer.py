@@ -108,6 +108,8 @@ class _Decision:
     log: np.ndarray
     reason: int = PENDING
     dist: float = np.nan
+    goal: np.ndarray | None = None  # outputs goal_pose and gripper_opening (m), formed once per decision
+    opening: float = 0.0
 
 
 class SkillSequencer(LeafSystem):
@@ -190,7 +192,18 @@ class SkillSequencer(LeafSystem):
         return float(clock[1]), int(round(clock[2]))
 
     def _decide(self, context) -> _Decision:
-        """The state after this control instant (``log`` entries get their times in the update)."""
+        """The state after this control instant (``log`` entries get their times in the update) and
+        the outputs that need more than it (the goal, the gripper opening), formed once for all
+        the ports reading them."""
+        d = self._next_state(context)
+        d.goal = self.goal_of(d.k, context)
+        grip = d.grip if d.status != RUNNING else self._gripper_after(d.k, d.grip, self._clock(context, d.k)[0])
+        cfg = self.settings
+        d.opening = cfg.closed_width_m if grip >= 0.5 else cfg.open_width_m
+        return d
+
+    def _next_state(self, context) -> _Decision:
+        """The state after this control instant (see :meth:`_decide`)."""
         x = context.get_discrete_state(self._xd).get_value()
         d = _Decision(int(x[0]), float(x[1]), float(x[2]), float(x[3]), x[4:11], x[11:])
         d.reason = PENDING
@@ -245,16 +258,13 @@ class SkillSequencer(LeafSystem):
         out.SetAtIndex(0, self._steps[self._decision(context).k].tau_s)
 
     def _calc_goal(self, context, out):
-        out.SetFromVector(self.goal_of(self._decision(context).k, context))
+        out.SetFromVector(self._decision(context).goal)
 
     def _calc_start(self, context, out):
         out.SetFromVector(self._decision(context).start)
 
     def _calc_gripper(self, context, out):
-        d = self._decision(context)
-        grip = d.grip if d.status != RUNNING else self._gripper_after(d.k, d.grip, self._clock(context, d.k)[0])
-        cfg = self.settings
-        out.SetAtIndex(0, cfg.closed_width_m if grip >= 0.5 else cfg.open_width_m)
+        out.SetAtIndex(0, self._decision(context).opening)
 
     def _calc_scene(self, context, out):
         out.SetAtIndex(0, self._steps[self._decision(context).k].scene)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lfdia_drake.common.errors import InputError
@@ -13,7 +15,7 @@ def check_positive(value, *, name: str) -> float:
         v = float(value)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a number; got {show(value)}") from None
-    if not np.isfinite(v) or v <= 0.0:
+    if not math.isfinite(v) or v <= 0.0:  # math, not NumPy: this runs at every control step
         raise InputError(f"{name} must be finite and > 0; got {show(value)}")
     return v
 
