@@ -39,12 +39,13 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from lfdia_drake.common.values import check_positive
-from lfdia_drake.robot.kinematics import nearest_equivalent_row
+from lfdia_drake.robot.kinematics import nearest_branch
 from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD
 from lfdia_drake.systems.status import RunStatus
 
 #: Stop reasons (output ``stop_reason``).
 OK, NO_IK, JOINT_JUMP, COLLISION, TRACKING = 0, 1, 2, 3, 4
+_RUNNING, _HALTED = float(RunStatus.RUNNING), float(RunStatus.HALTED)  # as stored (an enum lookup costs)
 STOP_NAMES = {OK: "ok", NO_IK: "no IK solution", JOINT_JUMP: "joint jump beyond the limit",
               COLLISION: "command in collision", TRACKING: "arm does not follow the command"}
 
@@ -131,7 +132,7 @@ class MotionGenerator(LeafSystem):
         # One control step on lists of floats: a few dozen NumPy calls on 6-vectors cost more
         # than the IK itself at every period (issue 24); the arithmetic is the same.
         s = self._status(context)
-        if s[0] != RunStatus.RUNNING:
+        if s[0] != _RUNNING:
             return EventStatus.DidNothing()
         status = s.tolist()
         x = context.get_discrete_state(self._q).get_value().tolist()
@@ -146,7 +147,7 @@ class MotionGenerator(LeafSystem):
             discrete_state.get_mutable_vector(self._q).SetFromVector(q + q_prev + [t] + target)
         else:
             discrete_state.get_mutable_vector(self._q).SetFromVector(q_prev + q_prev + [t] + x[13:])
-            status[:3] = (float(RunStatus.HALTED), reason, t)
+            status[:3] = (_HALTED, reason, t)
         discrete_state.get_mutable_vector(self._s).SetFromVector(status)
         return EventStatus.Succeeded()
 
@@ -185,12 +186,7 @@ class MotionGenerator(LeafSystem):
         ref = q_prev if measured is None else measured
         if self._reference is not None:
             ref = np.asarray(self._reference(X_WT, np.array(ref)), float).tolist()
-        q, best = None, math.inf
-        for b in branches:  # each branch's 2 pi shift nearest ref (choose_branch), the nearest of them
-            shifted = nearest_equivalent_row(b, ref)
-            d = sum((u - r) ** 2 for u, r in zip(shifted, ref))
-            if d < best:
-                q, best = shifted, d
+        q = nearest_branch(branches, ref)  # each branch's 2 pi shift nearest ref, the nearest of them
         if max(abs(a - b) for a, b in zip(q, q_prev)) > self.max_step_rad:
             return JOINT_JUMP, q_prev
         if self._collision is not None and count % self._collision_every == 0 \

@@ -195,9 +195,14 @@ def test_row_forms_give_the_same_numbers_as_the_array_forms(model, random_q):
         for b in rows:
             ref = (np.array(b) + rng.choice([-1.0, 0.0, 1.0], 6) * rng.uniform(2.5, 7.0, 6)).tolist()
             assert K.nearest_equivalent_row(b, ref) == K.nearest_equivalent(b, ref).tolist()
+        # the branch the motion generator keeps: argmin over the shifted branches on arrays
+        ref = np.array(q) + rng.normal(0.0, 0.3, 6)
+        shifted = K.nearest_equivalent(np.array(rows), ref)
+        assert K.nearest_branch(rows, ref.tolist()) == shifted[np.argmin(np.sum((shifted - ref) ** 2, axis=1))].tolist()
     # the hand-made cases of test_equivalent_and_nearest_configurations
     q, ref = [0.5, -1.0, 2.0, 3.0, -3.0, 0.0], [6.0, -1.0, 2.0, -3.0, 3.0, 0.1]
     np.testing.assert_allclose(K.nearest_equivalent_row(q, ref), [0.5, -1.0, 2.0, 3.0 - 2 * np.pi, -3.0 + 2 * np.pi, 0.0],
                                atol=1e-12)
     assert K.nearest_equivalent_row([-0.5, 0, 0, 0, 0, 0], [5.0, 0, 0, 0, 0, 0])[0] == pytest.approx(2 * np.pi - 0.5)
     assert kin.ik_rows(RigidTransform([5.0, 0.0, 0.0]), "tcp") == []  # out of reach
+    assert K.nearest_branch([], [0.0] * 6) is None

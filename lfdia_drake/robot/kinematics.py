@@ -222,6 +222,29 @@ def nearest_equivalent_row(q, q_ref) -> list:
     return out
 
 
+def nearest_branch(rows, q_ref):
+    """The branch of ``rows`` (lists of 6 floats) whose 2 pi shift nearest ``q_ref`` (joint by joint,
+    within the UR5e's limits: :func:`nearest_equivalent_row`) is nearest to ``q_ref`` (squared
+    distance; the first of equal ones), as that shift (a list); None without rows. What
+    :func:`lfdia_drake.robot.motion.choose_branch` picks, on floats for a control step."""
+    pi, two = math.pi, _TWO_PI
+    best, out = math.inf, None
+    for q in rows:
+        shifted, d = [], 0.0
+        for qi, ri, lo, hi in zip(q, q_ref, _LOWER, _UPPER):
+            o = ri + (-((-(qi - ri) + pi) % two) + pi)
+            if o > hi:
+                o -= two
+            if o < lo:
+                o += two
+            shifted.append(o)
+            e = o - ri
+            d += e * e
+        if d < best:
+            best, out = d, shifted
+    return out
+
+
 def _as_matrix(X) -> np.ndarray:
     if hasattr(X, "GetAsMatrix4"):
         return X.GetAsMatrix4()
