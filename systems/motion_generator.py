@@ -96,7 +96,11 @@ class MotionGenerator(LeafSystem):
         deps = {self.discrete_state_ticket(self._q)} | ({self.time_ticket()} if interpolate else set())
         self.DeclareVectorOutputPort("position", 6, self._calc_position, prerequisites_of_calc=deps)
         state = {self.discrete_state_ticket(self._s)}
-        for name, i in (("status", 0), ("stop_reason", 1), ("max_step", 3), ("max_lag", 5)):
+        # the status read at every step is a copy of status[0] written with it: a state output port,
+        # which Drake copies without calling Python (issue 24)
+        self._status_copy = self.DeclareDiscreteState(BasicVector([float(RunStatus.RUNNING)]))
+        self.DeclareStateOutputPort("status", self._status_copy)
+        for name, i in (("stop_reason", 1), ("max_step", 3), ("max_lag", 5)):
             self.DeclareVectorOutputPort(name, 1, lambda c, o, i=i: o.SetAtIndex(0, self._status(c)[i]),
                                          prerequisites_of_calc=state)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
@@ -124,6 +128,7 @@ class MotionGenerator(LeafSystem):
             q = np.asarray(q, float)
             context.SetDiscreteState(self._q, np.concatenate([q, q, [context.get_time()], q]))
         context.SetDiscreteState(self._s, [float(RunStatus.RUNNING), OK, np.nan, 0.0, 0.0, 0.0])
+        context.SetDiscreteState(self._status_copy, [float(RunStatus.RUNNING)])
 
     def stop_reason(self, context) -> str:
         return STOP_NAMES[int(self._status(context)[1])]
@@ -149,6 +154,7 @@ class MotionGenerator(LeafSystem):
             discrete_state.get_mutable_vector(self._q).SetFromVector(q_prev + q_prev + [t] + x[13:])
             status[:3] = (_HALTED, reason, t)
         discrete_state.get_mutable_vector(self._s).SetFromVector(status)
+        discrete_state.get_mutable_vector(self._status_copy).SetAtIndex(0, status[0])
         return EventStatus.Succeeded()
 
     def _limited(self, target, x):
