@@ -101,6 +101,7 @@ def child() -> None:
     print(json.dumps({
         "numpy_cpu_s": c1 - c0, "numpy_wall_s": w1 - w0, "numpy_simulated_s": ref.duration,
         "cpu_s": c3 - c2, "wall_s": w3 - w2, "loop_wall_s": run.wall_s, "simulated_s": float(run.t[-1]),
+        "loop_cpu_s": getattr(run, "cpu_s", None),  # the simulation without the build (None: older checkouts)
         "plant_time_step_s": plant_dt, "status": run.status,
         "end_distance_mm": [None if s["end_distance_m"] is None else 1e3 * s["end_distance_m"] for s in run.skills],
         "grasp_offsets_mm": [1e3 * e[2] for e in run.grasp_events],
@@ -202,6 +203,9 @@ def compare(baseline: Path, repeat: int, example: bool, cold: bool = False) -> N
     print(f"| real-time factor by least CPU | {sim / a:.1f}x | {sim / b:.1f}x | {a / b:.2f} |")
     a, b = sim / med("baseline", "wall_s"), sim / med("this", "wall_s")
     print(f"| real-time factor by wall | {a:.1f}x | {b:.1f}x | {b / a:.2f} |")
+    loop = {name: [r["loop_cpu_s"] for r in v if r.get("loop_cpu_s") is not None] for name, v in rows.items()}
+    cells = [f"{statistics.median(v):.2f} ({sim / statistics.median(v):.1f}x)" if v else "n/a" for v in loop.values()]
+    print(f"| simulation alone (no build), CPU, median (s; real-time factor) | {cells[0]} | {cells[1]} | |")
     print("\n| verification (last run) | baseline | this checkout |")
     print("|---|---|---|")
     A, B = rows["baseline"][-1], rows["this"][-1]

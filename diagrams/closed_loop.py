@@ -148,7 +148,8 @@ class ClosedLoopRun:
     ``status`` "done", "halted" (stop latched, ``stop_reason``),
     "timeout" (``max_time_s`` reached); ``grasp_events``; ``workpiece``
     dict (``t`` (m,), ``p`` (m, 3), ``q`` (m, 4): the dice's measured pose
-    every chunk) or None; ``wall_s`` wall time of the simulation.
+    every chunk) or None; ``wall_s`` wall time and ``cpu_s`` this process's CPU time of the
+    simulation (s; the Diagram's build not included).
     """
 
     t: np.ndarray
@@ -167,6 +168,7 @@ class ClosedLoopRun:
     max_command_lag_rad: float = 0.0  # largest distance of a command from its IK solution (acceleration bound)
     workpiece: dict | None = None
     wall_s: float = 0.0
+    cpu_s: float = 0.0  # CPU time (s) of this process during the simulation (time.process_time), as wall_s
     html_path: str | None = None
     link_distances: np.ndarray | None = None  # (n, links x obstacles) m, with link repulsion
     tracked_poses: dict | None = None  # name -> (n, 7) p m, q wxyz: what a tracker gave at each t, or None
@@ -244,7 +246,7 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     recording = meshcat is not None and html_path is not None
     if recording:
         meshcat.StartRecording(frames_per_second=32.0, set_visualizations_while_recording=False)
-    wall, t, t_done, status, stop_reason = time.perf_counter(), 0.0, None, "timeout", None
+    wall, cpu, t, t_done, status, stop_reason = time.perf_counter(), time.process_time(), 0.0, None, "timeout", None
     try:
         simulator.Initialize()
         while t < max_time_s - 1e-9:
@@ -272,13 +274,14 @@ def simulate_closed_loop(plan, scenario, *, kinematics=None, q_near=None, period
     finally:
         if recording:
             meshcat.StopRecording()
-    wall = time.perf_counter() - wall
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     if recording:
         from lfdia_drake.diagrams.meshcat_tools import write_static_html
 
         meshcat.PublishRecording()
         write_static_html(meshcat, html_path)
     run = _collect(parts, root, status, latch, dice, wall, html_path)
+    run.cpu_s = cpu
     if stop_reason is not None:
         run.stop_reason = stop_reason
     return run

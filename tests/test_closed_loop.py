@@ -263,7 +263,12 @@ def test_without_the_gripper_command_the_dice_stays_on_the_bench(example):
                      skill_scenes={i: 0 for i in avoid}, X_FT=kin.tool_transform("tcp"), workpiece=True,
                      open_width_m=scenario.initial_gripper_opening)
     plan.steps[:] = [dataclasses.replace(s, gripper=()) for s in plan.steps]
+    import time
+
+    c0 = time.process_time()
     run = simulate_closed_loop(plan, scenario, kinematics=kin, plant_time_step=0.005, max_time_s=13.0)
+    # the run's CPU time: spent, and within this process's CPU time of the whole call (build included)
+    assert 0.0 < run.cpu_s <= time.process_time() - c0
     assert run.grasp_events == []
     assert np.all(run.gripper_opening > 0.09)
     p = run.workpiece["p"]
