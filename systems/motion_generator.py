@@ -112,8 +112,9 @@ class MotionGenerator(LeafSystem):
             out.SetFromVector(x[:6])
             return
         # ramp from the previous command (at the last update, time x[12]) to the new one
+        x = x.tolist()
         a = min(1.0, max(0.0, (context.get_time() - x[12]) / self.period))
-        out.SetFromVector(x[6:12] + a * (x[:6] - x[6:12]))
+        out.SetFromVector([p + a * (q - p) for q, p in zip(x[:6], x[6:12])])
 
     def _status(self, context):
         return context.get_discrete_state(self._s).get_value()

@@ -277,5 +277,6 @@ class SkillCdmpSystem(LeafSystem):
     def _calc_error_state(self, context, output):
         x = self._x(context)
         goal = self._in["goal_pose"].Eval(context)
-        y = np.concatenate([x[_P] - goal[:3], rot.orientation_error(_unit(goal[3:]), _unit(x[_Q]))])
-        output.SetFromVector(np.concatenate([y, x[_Z]]))
+        xl, g = x.tolist(), goal.tolist()  # floats: the same operations as on arrays, fewer calls
+        output.SetFromVector([xl[0] - g[0], xl[1] - g[1], xl[2] - g[2],
+                              *rot.orientation_error_floats(_unit_floats(goal[3:]), _unit_floats(x[_Q])), *xl[_Z]])
