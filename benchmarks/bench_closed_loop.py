@@ -16,8 +16,10 @@ Run: ``python benchmarks/bench_closed_loop.py [--repeat 3] [--baseline /path/to/
   changes behaviour shows. ``--example`` also times the whole
   ``lfdia example`` job (CPU of the child process and its children, wall)
   for both, each checkout with its own numba and bytecode caches, filled by
-  a first run; ``--cold`` times that first run too (empty caches: a first
-  run after a fresh install).
+  a first run (with ``PYTHONDONTWRITEBYTECODE`` unset for the job: set, the
+  bytecode cache stayed empty and every run compiled all its Python
+  libraries, some 6 s above a user's warm run); ``--cold`` times that first
+  run too (empty caches: a first run after a fresh install).
 - Per control step of the coupled move (block field, carried-dice scene):
   the Drake skill controller (SkillSequencer + SkillCdmpSystem +
   SuperquadricCoupling, Simulator overhead included) against the NumPy
@@ -99,6 +101,7 @@ def child() -> None:
     print(json.dumps({
         "numpy_cpu_s": c1 - c0, "numpy_wall_s": w1 - w0, "numpy_simulated_s": ref.duration,
         "cpu_s": c3 - c2, "wall_s": w3 - w2, "loop_wall_s": run.wall_s, "simulated_s": float(run.t[-1]),
+        "loop_cpu_s": getattr(run, "cpu_s", None),  # the simulation without the build (None: older checkouts)
         "plant_time_step_s": plant_dt, "status": run.status,
         "end_distance_mm": [None if s["end_distance_m"] is None else 1e3 * s["end_distance_m"] for s in run.skills],
         "grasp_offsets_mm": [1e3 * e[2] for e in run.grasp_events],
@@ -120,6 +123,10 @@ def run_example(path: Path, caches: Path | None = None) -> dict:
     env = dict(os.environ, PYTHONPATH=str(path))
     if caches is not None:
         env.update(NUMBA_CACHE_DIR=str(caches / "numba"), PYTHONPYCACHEPREFIX=str(caches / "pyc"))
+        # PYTHONDONTWRITEBYTECODE (set in some shells and CI) would leave the prefix empty: every
+        # "warm" run then compiled all of NumPy, SciPy, Matplotlib and pydrake's Python from source
+        # (about 6 s of CPU more than a user's warm run, who has the bytecode pip wrote)
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
     with tempfile.TemporaryDirectory() as tmp:
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
@@ -196,6 +203,9 @@ def compare(baseline: Path, repeat: int, example: bool, cold: bool = False) -> N
     print(f"| real-time factor by least CPU | {sim / a:.1f}x | {sim / b:.1f}x | {a / b:.2f} |")
     a, b = sim / med("baseline", "wall_s"), sim / med("this", "wall_s")
     print(f"| real-time factor by wall | {a:.1f}x | {b:.1f}x | {b / a:.2f} |")
+    loop = {name: [r["loop_cpu_s"] for r in v if r.get("loop_cpu_s") is not None] for name, v in rows.items()}
+    cells = [f"{statistics.median(v):.2f} ({sim / statistics.median(v):.1f}x)" if v else "n/a" for v in loop.values()]
+    print(f"| simulation alone (no build), CPU, median (s; real-time factor) | {cells[0]} | {cells[1]} | |")
     print("\n| verification (last run) | baseline | this checkout |")
     print("|---|---|---|")
     A, B = rows["baseline"][-1], rows["this"][-1]

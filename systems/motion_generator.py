@@ -31,18 +31,21 @@ two periods (ch6-validation: 52 rad/s^2 for 20 ms); the arm cannot follow them.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from lfdia_drake.common.values import check_positive
-from lfdia_drake.robot.kinematics import nearest_equivalent
+from lfdia_drake.robot.kinematics import nearest_branch
 from lfdia_drake.robot.motion import MAX_JOINT_STEP_RAD
 from lfdia_drake.systems.status import RunStatus
 
 #: Stop reasons (output ``stop_reason``).
 OK, NO_IK, JOINT_JUMP, COLLISION, TRACKING = 0, 1, 2, 3, 4
+_RUNNING, _HALTED = float(RunStatus.RUNNING), float(RunStatus.HALTED)  # as stored (an enum lookup costs)
 STOP_NAMES = {OK: "ok", NO_IK: "no IK solution", JOINT_JUMP: "joint jump beyond the limit",
               COLLISION: "command in collision", TRACKING: "arm does not follow the command"}
 
@@ -93,7 +96,11 @@ class MotionGenerator(LeafSystem):
         deps = {self.discrete_state_ticket(self._q)} | ({self.time_ticket()} if interpolate else set())
         self.DeclareVectorOutputPort("position", 6, self._calc_position, prerequisites_of_calc=deps)
         state = {self.discrete_state_ticket(self._s)}
-        for name, i in (("status", 0), ("stop_reason", 1), ("max_step", 3), ("max_lag", 5)):
+        # the status read at every step is a copy of status[0] written with it: a state output port,
+        # which Drake copies without calling Python (issue 24)
+        self._status_copy = self.DeclareDiscreteState(BasicVector([float(RunStatus.RUNNING)]))
+        self.DeclareStateOutputPort("status", self._status_copy)
+        for name, i in (("stop_reason", 1), ("max_step", 3), ("max_lag", 5)):
             self.DeclareVectorOutputPort(name, 1, lambda c, o, i=i: o.SetAtIndex(0, self._status(c)[i]),
                                          prerequisites_of_calc=state)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
@@ -105,8 +112,9 @@ class MotionGenerator(LeafSystem):
             out.SetFromVector(x[:6])
             return
         # ramp from the previous command (at the last update, time x[12]) to the new one
+        x = x.tolist()
         a = min(1.0, max(0.0, (context.get_time() - x[12]) / self.period))
-        out.SetFromVector(x[6:12] + a * (x[:6] - x[6:12]))
+        out.SetFromVector([p + a * (q - p) for q, p in zip(x[:6], x[6:12])])
 
     def _status(self, context):
         return context.get_discrete_state(self._s).get_value()
@@ -121,35 +129,38 @@ class MotionGenerator(LeafSystem):
             q = np.asarray(q, float)
             context.SetDiscreteState(self._q, np.concatenate([q, q, [context.get_time()], q]))
         context.SetDiscreteState(self._s, [float(RunStatus.RUNNING), OK, np.nan, 0.0, 0.0, 0.0])
+        context.SetDiscreteState(self._status_copy, [float(RunStatus.RUNNING)])
 
     def stop_reason(self, context) -> str:
         return STOP_NAMES[int(self._status(context)[1])]
 
     def _update(self, context, discrete_state):
-        status = self._status(context).copy()
-        if status[0] != RunStatus.RUNNING:
+        # One control step on lists of floats: a few dozen NumPy calls on 6-vectors cost more
+        # than the IK itself at every period (issue 24); the arithmetic is the same.
+        s = self._status(context)
+        if s[0] != _RUNNING:
             return EventStatus.DidNothing()
-        x = context.get_discrete_state(self._q).CopyToVector()
-        q_prev = x[:6]
-        measured = self._measured.Eval(context) if self._measured.HasValue(context) else None
+        status = s.tolist()
+        x = context.get_discrete_state(self._q).get_value().tolist()
+        q_prev, t = x[:6], context.get_time()
+        measured = self._measured.Eval(context).tolist() if self._measured.HasValue(context) else None
         reason, target = self._solve(self._pose.Eval(context), q_prev, measured, int(status[4]))
         status[4] += 1
         if reason == OK:
             q = target if self.max_acceleration is None else self._limited(target, x)
-            status[3] = max(status[3], float(np.max(np.abs(q - q_prev))))
-            status[5] = max(status[5], float(np.max(np.abs(target - q))))
-            discrete_state.get_mutable_vector(self._q).SetFromVector(
-                np.concatenate([q, q_prev, [context.get_time()], target]))
+            status[3] = max(status[3], max(abs(a - b) for a, b in zip(q, q_prev)))
+            status[5] = max(status[5], max(abs(a - b) for a, b in zip(target, q)))
+            discrete_state.get_mutable_vector(self._q).SetFromVector(q + q_prev + [t] + target)
         else:
-            discrete_state.get_mutable_vector(self._q).SetFromVector(np.concatenate([q_prev, q_prev,
-                                                                                     [context.get_time()], x[13:]]))
-        if reason != OK:
-            status[:3] = (float(RunStatus.HALTED), reason, context.get_time())
+            discrete_state.get_mutable_vector(self._q).SetFromVector(q_prev + q_prev + [t] + x[13:])
+            status[:3] = (_HALTED, reason, t)
         discrete_state.get_mutable_vector(self._s).SetFromVector(status)
+        discrete_state.get_mutable_vector(self._status_copy).SetAtIndex(0, status[0])
         return EventStatus.Succeeded()
 
     def _limited(self, target, x):
-        """The next command towards the IK solution ``target`` (6,) rad within the acceleration bound.
+        """The next command towards the IK solution ``target`` (6 floats, rad) within the acceleration
+        bound; ``x`` the command state (:attr:`_q`'s 19 floats).
 
         Per joint: the velocity that reaches the target's path in one period
         (the target's own velocity plus the gap over the period), but closing
@@ -159,29 +170,33 @@ class MotionGenerator(LeafSystem):
         itself; bounded, it overshoots by less than ``a h^2 / 2``.
         """
         h, a = self.period, self.max_acceleration
-        q_prev, v_prev = x[:6], (x[:6] - x[6:12]) / h
-        v_target = (target - x[13:19]) / h
-        gap = target - q_prev - h * v_target
-        g = np.abs(gap)
-        closing = np.minimum(g / h, a * (np.sqrt(0.25 * h * h + 2.0 * g / a) - 0.5 * h))
-        v = v_target + np.sign(gap) * closing
-        return q_prev + h * (v_prev + np.clip(v - v_prev, -a * h, a * h))
+        out = []
+        for j in range(6):
+            q_prev, v_prev = x[j], (x[j] - x[6 + j]) / h
+            v_target = (target[j] - x[13 + j]) / h
+            gap = target[j] - q_prev - h * v_target
+            g = abs(gap)
+            closing = min(g / h, a * (math.sqrt(0.25 * h * h + 2.0 * g / a) - 0.5 * h))
+            v = v_target + (1.0 if gap > 0 else -1.0 if gap < 0 else 0.0) * closing
+            dv = min(max(v - v_prev, -a * h), a * h)
+            out.append(q_prev + h * (v_prev + dv))
+        return out
 
     def _solve(self, X_WT, q_prev, measured, count):
-        """``(reason, q)``: the next command, or why there is none."""
+        """``(reason, q)``: the next command (6 floats), or why there is none (q_prev)."""
         if measured is not None and self.max_tracking_error_rad is not None:
-            if np.max(np.abs(measured - q_prev)) > self.max_tracking_error_rad:
+            if max(abs(a - b) for a, b in zip(measured, q_prev)) > self.max_tracking_error_rad:
                 return TRACKING, q_prev
-        branches = self._kinematics.ik(X_WT, self._frame)
+        branches = self._kinematics.ik_rows(X_WT, self._frame)
         if len(branches) == 0:
             return NO_IK, q_prev
         ref = q_prev if measured is None else measured
         if self._reference is not None:
-            ref = np.asarray(self._reference(X_WT, ref), float)
-        shifted = nearest_equivalent(branches, ref)  # each branch's 2 pi shift nearest ref (choose_branch)
-        q = shifted[int(np.argmin(np.sum((shifted - ref) ** 2, axis=1)))]
-        if np.max(np.abs(q - q_prev)) > self.max_step_rad:
+            ref = np.asarray(self._reference(X_WT, np.array(ref)), float).tolist()
+        q = nearest_branch(branches, ref)  # each branch's 2 pi shift nearest ref, the nearest of them
+        if max(abs(a - b) for a, b in zip(q, q_prev)) > self.max_step_rad:
             return JOINT_JUMP, q_prev
-        if self._collision is not None and count % self._collision_every == 0 and self._collision.in_collision(q):
+        if self._collision is not None and count % self._collision_every == 0 \
+                and self._collision.in_collision(np.array(q)):
             return COLLISION, q_prev
         return OK, q

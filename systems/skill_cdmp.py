@@ -32,8 +32,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from lfdia_drake.common import rotations as rot
-from lfdia_drake.cdmp.state import angular_velocity
-from lfdia_drake.cdmp.rollout import STEP_MAP_ROWS, advance, goal_forcing, step_input, step_map
+from lfdia_drake.cdmp.state import left_jacobian_neg_apply
+from lfdia_drake.cdmp.rollout import STEP_MAP_ROWS, step_map
 from lfdia_drake.common.values import check_positive
 from lfdia_drake.common.errors import InputError
 from lfdia_drake.systems.state_views import span
@@ -58,12 +58,41 @@ _Y0, _GOAL, _START = (span(StepTerms, n, c) for n, c in (("y0_0", 6), ("goal_0",
 _MAP = slice(StepTerms.get_fields().index("p_yy_0"), len(StepTerms.get_fields()))
 
 
+#: The state output ports and the state entries each copies, in order.
+_STATE_VIEWS = (("pose_vector", (_P, _Q)), ("velocity", (_V,)), ("phase", (_S,)), ("skill_index", (_K,)),
+                ("clock", (_K, _S, _J)))
+
+
+def _view(x, parts) -> list:
+    """The entries ``parts`` (indices or slices) of the state ``x`` (a list or array), as one list."""
+    out = []
+    for part in parts:
+        if isinstance(part, slice):
+            out.extend(x[part])
+        else:
+            out.append(x[part])
+    return list(out)
+
+
 #: Length of the forcing tables, in multiples of tau (a braked skill runs on past tau).
 _TABLE_TAUS = 2.5
 
 
 def _unit(q):
     return q / math.sqrt(q @ q)
+
+
+def _unit_floats(q) -> list:
+    """:func:`_unit` as a list of floats. The norm stays NumPy's dot product (which rounds
+    differently from a sum of squares in floats): the same bits as the array version."""
+    q = np.asarray(q, dtype=float)
+    n = math.sqrt(q @ q)
+    return [v / n for v in q.tolist()]
+
+
+def _floats(v) -> list:
+    """A vector as a list of floats (a NumPy array or a list already)."""
+    return v.tolist() if isinstance(v, np.ndarray) else list(v)
 
 
 class SkillCdmpSystem(LeafSystem):
@@ -96,8 +125,10 @@ class SkillCdmpSystem(LeafSystem):
         # Forcing tables for the taus the sequencer will send (construction data, not a
         # cache): f at steps j, j + 1/2, j + 1; any other tau evaluates f per step.
         self._tables = [None] * len(self._dmps) if taus is None else [
-            (check_positive(float(tau), name=f"taus[{k}]"), self._forcing_table(dmp, float(tau)))
-            for k, (dmp, tau) in enumerate(zip(self._dmps, taus, strict=True))]
+            (check_positive(float(tau), name=f"taus[{k}]"), table, table.tolist())
+            for k, (dmp, tau) in enumerate(zip(self._dmps, taus, strict=True))
+            for table in (self._forcing_table(dmp, float(tau)),)]
+        self._stiffness = [np.broadcast_to(np.asarray(dmp.stiffness, float), (6,)).tolist() for dmp in self._dmps]
         x0 = CdmpState(np.zeros(STATE_SIZE))
         x0.q_w, x0.s, x0.k = 1.0, 1.0, -1.0
         self._xd = self.DeclareDiscreteState(BasicVector(x0[:]))
@@ -109,10 +140,13 @@ class SkillCdmpSystem(LeafSystem):
         state = {self.discrete_state_ticket(self._xd)}
         self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
                                        prerequisites_of_calc=state)
-        for name, n, calc in (("pose_vector", 7, self._calc_pose_vector), ("velocity", 6, self._calc_velocity),
-                              ("phase", 1, self._calc_phase), ("skill_index", 1, self._calc_index),
-                              ("clock", 3, self._calc_clock)):
-            self.DeclareVectorOutputPort(name, n, calc, prerequisites_of_calc=state)
+        # Outputs that are parts of the state come from copies of those parts, written with the state
+        # (state output ports: Drake copies them without calling Python, issue 24).
+        self._views = []
+        for name, parts in _STATE_VIEWS:
+            group = self.DeclareDiscreteState(BasicVector(_view(x0[:], parts)))
+            self._views.append((group, parts))
+            self.DeclareStateOutputPort(name, group)
         self.DeclareVectorOutputPort("error_state", 12, self._calc_error_state,
                                      prerequisites_of_calc=state | {vec["goal_pose"].ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
@@ -137,7 +171,13 @@ class SkillCdmpSystem(LeafSystem):
         start = self._in["start_pose"].Eval(context)
         x[_P], x[_Q], x[_Z], x[_V] = start[:3], _unit(start[3:]), 0.0, 0.0
         x.s, x.j = 1.0, 0.0
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(x[:])
+        self._set_state(discrete_state, x[:].tolist())
+
+    def _set_state(self, discrete_state, x: list) -> None:
+        """Write the state (:data:`CdmpState`, a list) and its copies for the state output ports."""
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+        for group, parts in self._views:
+            discrete_state.get_mutable_vector(group).SetFromVector(_view(x, parts))
 
     def _update(self, context, discrete_state):
         x = context.get_discrete_state(self._xd).get_value().copy()
@@ -156,7 +196,7 @@ class SkillCdmpSystem(LeafSystem):
                 or start.tolist() != terms[_START].tolist():
             terms = self.step_terms(k, tau, goal, start, None if switched else terms)
             discrete_state.get_mutable_vector(self._terms).SetFromVector(terms)
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(self.step(
+        self._set_state(discrete_state, self.step(
             k, x, terms, goal=goal, c_acc=self._vector("coupling_acceleration", context, None),
             c_vel=self._vector("coupling_velocity", context, None)))
 
@@ -175,33 +215,56 @@ class SkillCdmpSystem(LeafSystem):
         terms[_Y0] = self._dmps[k].initial_error(start[:3], _unit(start[3:]), goal[:3], _unit(goal[3:]))
         return terms
 
-    def step(self, k, x, terms, *, goal, c_acc=None, c_vel=None) -> np.ndarray:
+    def step(self, k, x, terms, *, goal, c_acc=None, c_vel=None) -> list:
         """One control period of skill k from state ``x`` (:data:`CdmpState`) with
-        ``terms`` (:meth:`step_terms`): the new state."""
+        ``terms`` (:meth:`step_terms`): the new state (a list of floats).
+
+        The arithmetic of :func:`~lfdia_drake.cdmp.rollout.goal_forcing`,
+        :func:`~lfdia_drake.cdmp.rollout.step_input` and
+        :func:`~lfdia_drake.cdmp.rollout.advance`, written out per dimension on
+        floats: at every control period some fifty NumPy calls on 6-vectors
+        cost more than the arithmetic (issue 24)."""
         dmp = self._dmps[k]
-        tau, y0, M = terms[0], terms[_Y0], terms[_MAP].reshape(len(STEP_MAP_ROWS), 6)
-        p_goal, q_goal = goal[:3], _unit(goal[3:])
-        y = np.empty(6)
-        y[:3] = x[_P] - p_goal
-        y[3:] = rot.orientation_error(q_goal, _unit(x[_Q]))
+        x, t = _floats(x), _floats(terms)  # the 22 state values and 105 terms as floats
+        tau, y0 = t[0], t[_Y0]
+        M = [t[i:i + 6] for i in range(_MAP.start, _MAP.start + 6 * len(STEP_MAP_ROWS), 6)]
+        p_goal, q_goal = _floats(goal[:3]), _unit_floats(goal[3:])
+        y = [x[0] - p_goal[0], x[1] - p_goal[1], x[2] - p_goal[2],
+             *rot.orientation_error_floats(q_goal, _unit_floats(x[_Q]))]
+        z = x[_Z]
         s = x[_S]
         decay = math.exp(-dmp.alpha_s * self.period / tau)
         phases = (s, s * math.sqrt(decay), s * decay)  # stages k, k + 1/2, k + 1
         table, j = self._tables[k], int(x[_J])
-        if table is not None and table[0] == tau and j < len(table[1]):
-            b = goal_forcing(dmp, phases, y0, forcing=table[1][j])
+        if table is not None and table[0] == tau and j < len(table[2]):
+            forcing = table[2][j]
         else:
-            b = goal_forcing(dmp, phases, y0)
-        b /= tau
-        y_new, z_new = advance(M, y, x[_Z], *step_input(M, b[0], b[1], b[2], c_vel, c_acc))
-        out = x.copy()
-        out[_P] = y_new[:3] + p_goal
-        out[_Q] = _unit(rot.multiply(rot.rotation_vector_to_quaternion(-y_new[3:]), q_goal))
-        out[_Z], out[_S], out[_J] = z_new, s * decay, x[_J] + 1
-        dy = z_new / tau if c_vel is None else (z_new + c_vel) / tau
-        out[_V][:3] = dy[:3]
-        out[_V][3:] = angular_velocity(y_new[3:], dy[3:])
-        return out
+            forcing = dmp.forcing(np.asarray(phases)).tolist()
+        K = self._stiffness[k]
+        # b_i = K (y0 s_i + f(s_i)) / tau at the three stages (goal_forcing / tau)
+        b0, bm, b1 = ([Kd * (si * y0d + fd) / tau for Kd, y0d, fd in zip(K, y0, f)]
+                      for si, f in zip(phases, forcing))
+        M0, M1, M2, M3, M4, M5, M6, M7, M8, M9, M10, M11, M12, M13 = M
+        cv = (0.0,) * 6 if c_vel is None else _floats(c_vel)
+        ca = (0.0,) * 6 if c_acc is None else _floats(c_acc)
+        y_new, z_new = [], []
+        for d in range(6):
+            u_y = M4[d] * b0[d] + M5[d] * bm[d] + M6[d] * b1[d]
+            u_z = M7[d] * b0[d] + M8[d] * bm[d] + M9[d] * b1[d]
+            if c_vel is not None:
+                u_y += M10[d] * cv[d]
+                u_z += M12[d] * cv[d]
+            if c_acc is not None:
+                u_y += M11[d] * ca[d]
+                u_z += M13[d] * ca[d]
+            y_new.append(M0[d] * y[d] + M1[d] * z[d] + u_y)
+            z_new.append(M2[d] * y[d] + M3[d] * z[d] + u_z)
+        p = [y_new[0] + p_goal[0], y_new[1] + p_goal[1], y_new[2] + p_goal[2]]
+        q = _unit_floats(rot.multiply_floats(
+            rot.exp_floats(0.5 * -y_new[3], 0.5 * -y_new[4], 0.5 * -y_new[5]), q_goal))
+        dy = [zd / tau for zd in z_new] if c_vel is None else [(zd + cd) / tau for zd, cd in zip(z_new, cv)]
+        w = left_jacobian_neg_apply(y_new[3:], dy[3:])  # omega = -J_l(-e_q) de_q (angular_velocity)
+        return [*p, *q, *z_new, s * decay, x[_K], *dy[:3], -w[0], -w[1], -w[2], x[_J] + 1]
 
     # -- outputs ----------------------------------------------------------------------
     def _x(self, context):
@@ -211,24 +274,9 @@ class SkillCdmpSystem(LeafSystem):
         x = self._x(context)
         output.set_value(RigidTransform(Quaternion(_unit(x[_Q])), x[_P]))
 
-    def _calc_pose_vector(self, context, output):
-        output.SetFromVector(self._x(context)[:7])
-
-    def _calc_velocity(self, context, output):
-        output.SetFromVector(self._x(context)[_V])
-
-    def _calc_phase(self, context, output):
-        output.SetAtIndex(0, CdmpState(self._x(context)).s)
-
-    def _calc_index(self, context, output):
-        output.SetAtIndex(0, CdmpState(self._x(context)).k)
-
-    def _calc_clock(self, context, output):
-        x = CdmpState(self._x(context))
-        output.SetFromVector([x.k, x.s, x.j])
-
     def _calc_error_state(self, context, output):
         x = self._x(context)
         goal = self._in["goal_pose"].Eval(context)
-        y = np.concatenate([x[_P] - goal[:3], rot.orientation_error(_unit(goal[3:]), _unit(x[_Q]))])
-        output.SetFromVector(np.concatenate([y, x[_Z]]))
+        xl, g = x.tolist(), goal.tolist()  # floats: the same operations as on arrays, fewer calls
+        output.SetFromVector([xl[0] - g[0], xl[1] - g[1], xl[2] - g[2],
+                              *rot.orientation_error_floats(_unit_floats(goal[3:]), _unit_floats(x[_Q])), *xl[_Z]])
