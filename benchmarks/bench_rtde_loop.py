@@ -169,12 +169,10 @@ def _baseline_loop(host: str, seconds: float, spin_s: float, cpu=None):
 def station_loop(scenario, host: str, seconds: float, spin_s: float, realtime_priority=None, cpu=None):
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
-    from pydrake.trajectories import PiecewisePolynomial
-
     from lfdia_drake.diagrams.hardware_loop import run_hardware
     from lfdia_drake.diagrams.hardware_station import RtdeStationConfig, station_session
     from lfdia_drake.diagrams.station import MakeStation
+    from lfdia_drake.diagrams.joint_playback import station_on_joint_trajectory
 
     station = MakeStation(scenario, hardware=True, robot_ip=host,
                           rtde_config=RtdeStationConfig(deadline_s=0.5, stale_s=0.5))
@@ -183,11 +181,7 @@ def station_loop(scenario, host: str, seconds: float, spin_s: float, realtime_pr
     t = np.linspace(0.0, seconds, 50)
     knots = q0[:, None] + 0.05 * np.sin(t)[None, :]
     b = DiagramBuilder()
-    st = b.AddSystem(station)
-    src = b.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(t, knots)))
-    b.Connect(src.get_output_port(), st.GetInputPort("ur5e.position"))
-    g = b.AddSystem(ConstantVectorSource([scenario.initial_gripper_opening]))
-    b.Connect(g.get_output_port(), st.GetInputPort("gripper.command"))
+    station_on_joint_trajectory(b, station, t, knots, scenario.initial_gripper_opening)
     sim = Simulator(b.Build())
     sim.Initialize()
     session.move_to_start(q0, verification={"passed": True}, confirmed=True)

@@ -8,7 +8,7 @@ diagrams do not care which one they drive. The ports are listed in
 
 Simulated station
 -----------------
-- MultibodyPlant (discrete, ``scenario.plant_time_step``, SAP "lagged"
+- MultibodyPlant (discrete, ``scenario.plant_time_step``, point contact, SAP "lagged"
   contact approximation) + SceneGraph built from the scenario's
   directives; enabled dynamic objects become anchored scene geometry.
 - The arm is position-commanded with Drake's PD-controlled joint actuators
@@ -184,7 +184,11 @@ def MakeStation(scenario: Scenario, *, meshcat=None, hardware: bool = False, wor
 
     validate_scenario(scenario, where=f"scenario '{scenario.name}'")
     builder = DiagramBuilder()
-    config = MultibodyPlantConfig(time_step=scenario.plant_time_step, discrete_contact_approximation="lagged")
+    # point contact said outright: no model declares hydroelastic properties, so Drake's default
+    # (hydroelastic with fallback) computed the same point contacts bit for bit, at 0.3-0.8 s more
+    # CPU per 29 s example run (its hydroelastic pass over every geometry pair)
+    config = MultibodyPlantConfig(time_step=scenario.plant_time_step, discrete_contact_approximation="lagged",
+                                  contact_model="point")
     plant, scene_graph = AddMultibodyPlant(config, builder)
     instances = add_scenario_models(scenario, plant, Parser(plant))
     _add_dynamic_objects(scenario, plant, movable=movable)

@@ -36,11 +36,11 @@ DIAGRAM = textwrap.dedent('''
     import numpy as np
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
-    from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource, VectorLogSink
-    from pydrake.trajectories import PiecewisePolynomial
+    from pydrake.systems.primitives import VectorLogSink
     from lfdia_drake.diagrams.hardware_station import RtdeStationConfig, station_session
     from lfdia_drake.diagrams.station import MakeStation
     from lfdia_drake.robot.scenario import load_builtin_scenario
+    from lfdia_drake.diagrams.joint_playback import station_on_joint_trajectory
 
 
     class Stall(LeafSystem):
@@ -73,11 +73,7 @@ DIAGRAM = textwrap.dedent('''
         t = np.array([0.0, ramp_s, ramp_s + hold_s])
         knots = np.stack([q0, q0 + np.r_[ramp, np.zeros(5)], q0 + np.r_[ramp, np.zeros(5)]], axis=1)
         b = DiagramBuilder()
-        st = b.AddSystem(station)
-        src = b.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(t, knots)))
-        b.Connect(src.get_output_port(), st.GetInputPort("ur5e.position"))
-        g = b.AddSystem(ConstantVectorSource([scenario.initial_gripper_opening]))
-        b.Connect(g.get_output_port(), st.GetInputPort("gripper.command"))
+        st = station_on_joint_trajectory(b, station, t, knots, scenario.initial_gripper_opening)
         log = b.AddSystem(VectorLogSink(6, 0.01))
         b.Connect(st.GetOutputPort("ur5e.position_measured"), log.get_input_port())
         sent = b.AddSystem(VectorLogSink(6, 0.01))
