@@ -97,6 +97,25 @@ class FreeRays:
     def take(self, index) -> "FreeRays":
         return FreeRays(self.origins[index], self.directions[index], self.t_near[index], self.t_far[index])
 
+    def in_frame(self, p_WS, R_WS) -> "FreeRays":
+        """The segments expressed in the frame S at ``p_WS`` (3,) m, orientation ``R_WS`` (3, 3)."""
+        return FreeRays((self.origins - p_WS) @ R_WS, self.directions @ R_WS, self.t_near, self.t_far)
+
+    def crossing_box(self, half) -> np.ndarray:
+        """Mask (k,) of the segments that meet the box ``|x_i| <= half_i`` (m) centred at the frame's origin.
+
+        A vectorised slab test: a superquadric with half sizes ``radii`` lies in the box ``radii``, and a
+        point's radial distance to it is at least its distance to that box, so a segment that misses the box
+        grown by ``reach`` has no point within ``reach`` of the shape.
+        """
+        half = np.asarray(half, float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta, tb = (-half - self.origins) / self.directions, (half - self.origins) / self.directions
+        # a direction component of 0 gives +-inf (inside that slab) or nan (on its face): nan is ignored
+        t_in = np.fmax(np.nanmax(np.minimum(ta, tb), axis=1), self.t_near)
+        t_out = np.fmin(np.nanmin(np.maximum(ta, tb), axis=1), self.t_far)
+        return t_in <= t_out
+
     def closest_points(self, gauge_of, iterations: int = 16) -> np.ndarray:
         """On each segment the point (k, 3) m where ``gauge_of`` (points (k, 3) -> (k,)) is least.
 

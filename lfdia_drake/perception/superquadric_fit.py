@@ -371,7 +371,12 @@ def _active_free(x, free, *, reach_m: float, cap: int, rng) -> np.ndarray | None
     else:
         radii, eps, p, R = _unpack(x)
         params = _params(radii, eps)
-        near = free.closest_points(lambda q: gauge((q - p) @ R, params))
+        rays = free.in_frame(p, R)  # the golden-section search in the shape's frame: no transform per step
+        if np.isfinite(reach_m):  # only the rays that meet the shape's box grown by the reach can come that near
+            rays = rays.take(rays.crossing_box(radii + reach_m))
+            if len(rays) == 0:
+                return None
+        near = p + rays.closest_points(lambda q: gauge(q, params)) @ R.T
     near = near[_residuals(x, near, np.ones(len(near)), "radial") < reach_m]
     if len(near) > cap:
         near = near[rng.choice(len(near), cap, replace=False)]
