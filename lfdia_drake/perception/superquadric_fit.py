@@ -367,20 +367,31 @@ def _active_free(x, free, *, reach_m: float, cap: int, rng) -> np.ndarray | None
     if free is None or len(free) == 0:
         return None
     if isinstance(free, np.ndarray):
-        near = free
+        near = free[_residuals(x, free, np.ones(len(free)), "radial") < reach_m]
     else:
-        radii, eps, p, R = _unpack(x)
-        params = _params(radii, eps)
-        rays = free.in_frame(p, R)  # the golden-section search in the shape's frame: no transform per step
-        if np.isfinite(reach_m):  # only the rays that meet the shape's box grown by the reach can come that near
-            rays = rays.take(rays.crossing_box(radii + reach_m))
-            if len(rays) == 0:
-                return None
-        near = p + rays.closest_points(lambda q: gauge(q, params)) @ R.T
-    near = near[_residuals(x, near, np.ones(len(near)), "radial") < reach_m]
+        near = _deepest_free(x, free, reach_m)[1]
     if len(near) > cap:
         near = near[rng.choice(len(near), cap, replace=False)]
-    return near
+    return near if len(near) else None
+
+
+def _deepest_free(x, free, reach_m: float):
+    """(indices (k,), points (k, 3) m in W) of the free rays whose point deepest in the shape of ``x`` has a
+    radial distance below ``reach_m`` (m) to it, and those points.
+
+    The golden-section search runs in the shape's frame (no transform per step) and only on the segments
+    that meet the shape's box grown by the reach: the shape lies in its box and a point's radial distance
+    is at least its distance to it, so the others could not come that near.
+    """
+    radii, eps, p, R = _unpack(x)
+    params = _params(radii, eps)
+    rays = free.in_frame(p, R)
+    idx = np.flatnonzero(rays.crossing_box(radii + reach_m)) if np.isfinite(reach_m) else np.arange(len(rays))
+    if len(idx) == 0:
+        return idx, np.zeros((0, 3))
+    near_S = rays.take(idx).closest_points(lambda q: gauge(q, params))
+    keep = _radial(near_S, params) < reach_m
+    return idx[keep], p + near_S[keep] @ R.T
 
 
 def _starts(points: np.ndarray):
@@ -557,8 +568,7 @@ def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_i
     best = min((solve(np.clip(x0, *bounds), np.ones(len(sub["pts"])), 15, **sub) for x0 in starts),
                key=lambda sol: objective(sol.x))
     if free is not None and not isinstance(free, np.ndarray):  # the shape moves a little from here: far rays stay far
-        near = _active_free(best.x, free, reach_m=np.inf, cap=len(free), rng=rng)
-        free = free.take(_residuals(best.x, near, np.ones(len(near)), "radial") < 2 * free_reach_m + 0.005)
+        free = free.take(_deepest_free(best.x, free, 2 * free_reach_m + 0.005)[0])
     x, w = solve(best.x, weights, 150).x, weights
     if free is not None:
         x = solve(x, weights, 60).x  # the active set of the free space follows the moved shape
