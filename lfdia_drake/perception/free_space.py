@@ -45,12 +45,17 @@ class View:
         p = p[np.all(np.isfinite(p), axis=1)]
         object.__setattr__(self, "p_W", p)
         object.__setattr__(self, "p_WC", c)
-        # every ray's unit direction and length, once: each object's box tests all of them
-        d = p - c
+        # every ray's end, unit direction and length, once, in a seeded random order: each object's boxes
+        # test them, and a box that a few thousand rays of a view's hundred thousands cross enough tests a
+        # prefix of them (a uniform sample) instead of all
+        shuffled = p[np.random.default_rng(0).permutation(len(p))]
+        d = shuffled - c
         length = np.linalg.norm(d, axis=1)
+        object.__setattr__(self, "_p", shuffled)
         object.__setattr__(self, "_length", length)
         object.__setattr__(self, "_u", d / np.maximum(length, 1e-12)[:, None])
         object.__setattr__(self, "_tree", None)
+        object.__setattr__(self, "_solid", {})
 
     @property
     def tree(self) -> cKDTree:
@@ -58,6 +63,34 @@ class View:
         if self._tree is None:
             object.__setattr__(self, "_tree", cKDTree(self.p_W))
         return self._tree
+
+    def ends_have_neighbours(self, index, count: int, radius_m: float) -> np.ndarray:
+        """Mask: has the end of each ray ``index`` (into the shuffled rays) at least ``count`` other points
+        of the view within ``radius_m``? Asked once per ray and remembered: the fits of one object (a
+        split jig's ten) and of its neighbours ask about the same rays."""
+        known = self._solid.setdefault((count, radius_m), np.full(len(self._p), -1, np.int8))
+        ask = index[known[index] < 0]
+        if len(ask):
+            # the count + 1 nearest (the point itself among them) within the radius: a count of the ball
+            # would visit the 20 to 70 points a centimetre holds on a dense view
+            d, _ = self.tree.query(self._p[ask], k=count + 1, distance_upper_bound=radius_m)
+            known[ask] = np.isfinite(np.asarray(d).reshape(len(ask), -1)[:, -1])
+        return known[index] == 1
+
+    def crossing(self, lo, hi, margin_m: float, prefix: int):
+        """(index, t0, t1) of the first ``prefix`` shuffled rays whose part ``margin_m`` short of its end
+        crosses the box ``[lo, hi]`` (W, m), with that part's ray parameters (m)."""
+        c = self.p_WC
+        centre, reach = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+        u, length = self._u[:prefix], self._length[:prefix]
+        # only the rays that pass within the box's bounding sphere can cross it (a dot product per ray,
+        # where the slab test over every pixel of every view was half of a fit's time)
+        s_c = u @ (centre - c)
+        near = np.flatnonzero((float((centre - c) @ (centre - c)) - s_c**2 <= reach**2) & (length >= s_c - reach))
+        t0, t1, _, _ = _segment_in_box(c, self._p[near], lo, hi, u[near], length[near])
+        t1 = np.minimum(t1, length[near] - margin_m)
+        keep = t1 > t0
+        return near[keep], t0[keep], t1[keep]
 
 
 def _segment_in_box(c, p, lo, hi, u=None, length=None):
@@ -168,34 +201,32 @@ def free_rays(views, lo, hi, *, margin_m: float = 0.005, neighbour_radius_m: flo
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     rng = np.random.default_rng(seed)
     on_surface = None if surface is None or len(surface) == 0 else cKDTree(np.asarray(surface, float))
+    # the surface sample below keeps about a quarter of the rays that end on the object: ask for 4x the cap
+    need = (4 if on_surface is not None else 1) * max_rays
     parts = []
-    centre, reach = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
     for view in views:
-        c = view.p_WC
-        # only the rays that pass within the box's bounding sphere can cross it (a dot product per ray,
-        # where the slab test over every pixel of every view was half of a fit's time)
-        s_c = view._u @ (centre - c)
-        near = np.flatnonzero((float((centre - c) @ (centre - c)) - s_c**2 <= reach**2)
-                              & (view._length >= s_c - reach))
-        p, u = view.p_W[near], view._u[near]
-        t0, t1, _, length = _segment_in_box(c, p, lo, hi, u, view._length[near])
-        t1 = np.minimum(t1, length - margin_m)
-        crosses = np.flatnonzero(t1 > t0)
+        n = len(view._p)
+        # a 64th, an 8th or all of the (shuffled) rays: the first that holds enough crossing rays, so that a
+        # box most rays cross (the wide box around a 60 cm wall) is not tested ray by ray to keep 750
+        for prefix in (n // 64, n // 8, n):
+            if prefix < need and prefix < n:
+                continue
+            crosses, t0, t1 = view.crossing(lo, hi, margin_m, prefix)
+            if len(crosses) >= need:
+                break
         if len(crosses) == 0:
             continue
+        pick = np.arange(len(crosses))
         if on_surface is not None:
-            if len(crosses) > 4 * max_rays:  # the cap below keeps at most max_rays: ask about a sample only
-                crosses = rng.choice(crosses, 4 * max_rays, replace=False)
-            d, _ = on_surface.query(p[crosses], distance_upper_bound=surface_radius_m)
-            crosses = crosses[~np.isfinite(d) | (rng.random(len(crosses)) < surface_fraction)]
-        if len(crosses) > max_rays:
-            crosses = rng.choice(crosses, max_rays, replace=False)
+            if len(pick) > need:  # the cap below keeps at most max_rays: ask about a sample only
+                pick = rng.choice(pick, need, replace=False)
+            d, _ = on_surface.query(view._p[crosses[pick]], distance_upper_bound=surface_radius_m)
+            pick = pick[~np.isfinite(d) | (rng.random(len(pick)) < surface_fraction)]
+        if len(pick) > max_rays:
+            pick = rng.choice(pick, max_rays, replace=False)
         # a true end point has the neighbouring pixels' points about it; a flying pixel has none
-        # (the min_neighbours + 1 nearest, the point itself among them, within the radius: a count of the ball
-        # would visit the 20 to 70 points a centimetre holds on a dense view)
-        d, _ = view.tree.query(p[crosses], k=min_neighbours + 1, distance_upper_bound=neighbour_radius_m)
-        crosses = crosses[np.isfinite(np.asarray(d).reshape(len(crosses), -1)[:, -1])]
-        parts.append((np.broadcast_to(c, (len(crosses), 3)), u[crosses], t0[crosses], t1[crosses]))
+        pick = pick[view.ends_have_neighbours(crosses[pick], min_neighbours, neighbour_radius_m)]
+        parts.append((np.broadcast_to(view.p_WC, (len(pick), 3)), view._u[crosses[pick]], t0[pick], t1[pick]))
     return FreeRays.concatenated(FreeRays(*part) for part in parts)
 
 
