@@ -543,12 +543,12 @@ def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_i
         return _Terms(pts, w, residual, free=active, plane=plane, plane_weight=float(np.sqrt(0.1 * len(pts))),
                       shrink=shrink, exact=exact)
 
-    def solve(x0, w, nfev, robust=True, shrink=0.0, exact=False, **subset):
+    def solve(x0, w, nfev, robust=True, shrink=0.0, exact=False, ftol=1e-8, **subset):
         # the Gauss-Newton Jacobian of the surface distance gets near the minimum; the last solves, exact
         t = terms(x0, w, shrink, exact=exact, **subset)
         kw = dict(loss="soft_l1", f_scale=_scale(residual, noise_m, x0)) if robust else {}
         return least_squares(_term_residuals, x0, jac=_term_jacobian, args=(t,), bounds=bounds, x_scale="jac",
-                             max_nfev=nfev, **kw)
+                             max_nfev=nfev, ftol=ftol, **kw)
 
     weights = np.ones(len(points))
     # an object standing on the plane stands on a face: its z axis along the normal, its yaw from the
@@ -573,9 +573,14 @@ def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_i
     if free is not None:
         x = solve(x, weights, 60).x  # the active set of the free space follows the moved shape
     if outliers == "ems":
-        w_out = 0.1
+        w_out, r_last = 0.1, None
         for _ in range(em_iterations):
             r = _residuals(x, points, np.ones(len(points)), "distance" if residual == "distance" else "radial")
+            # the last solve moved no inlier's distance by a 50th of the noise: the weights would be those it
+            # had, and another solve would not move it (a box's third solve moved its faces by 1 um)
+            if r_last is not None and float(np.max(np.abs(r - r_last)[w > 0.5], initial=0.0)) < 0.02 * noise_m:
+                break
+            r_last = r
             sigma = max(noise_m / 2, float(np.sqrt(np.sum(w * r**2) / max(np.sum(w), 1.0))))
             radii, eps = _unpack(x)[:2]
             w_new = _inlier_weights(r, sigma, surface_area_estimate(radii, eps), outlier_density, w_out)
@@ -586,7 +591,10 @@ def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_i
             # Occam: of the shapes the points and the free space allow, the smallest (a face nobody saw
             # is where the last seen point is, not where noise on the seen faces would put it)
             shrink = float(np.sum(w)) * sigma**2 / float(np.mean(radii)) if free is not None else 0.0
-            x = solve(x, w, 30, robust=False, shrink=shrink, exact=True).x
+            # ftol 1e-5: a step that lowers the cost (about n sigma^2 / 2) by less moves the shape by about
+            # sigma / 300; with 1e-8 these solves crept on (a cylinder's yaw, which no point sees) to the
+            # 30-evaluation cap, and 1e-5 changed the bench's block, wall, cylinder and dice by <= 0.01 mm
+            x = solve(x, w, 30, robust=False, shrink=shrink, exact=True, ftol=1e-5).x
     radii, eps, p, R = _unpack(x)
     r = _residuals(x, points, np.ones(len(points)), "radial")
     inliers = w > 0.5
