@@ -77,12 +77,14 @@ class View:
             known[ask] = np.isfinite(np.asarray(d).reshape(len(ask), -1)[:, -1])
         return known[index] == 1
 
-    def crossing(self, lo, hi, margin_m: float, prefix: int):
-        """(index, t0, t1) of the first ``prefix`` shuffled rays whose part ``margin_m`` short of its end
-        crosses the box ``[lo, hi]`` (W, m), with that part's ray parameters (m)."""
+    def crossing(self, lo, hi, margin_m: float, count: int, start: int = 0):
+        """(index, t0, t1) of the shuffled rays ``start`` to ``start + count`` (cyclic) whose part ``margin_m``
+        short of its end crosses the box ``[lo, hi]`` (W, m), with that part's ray parameters (m)."""
         c = self.p_WC
         centre, reach = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
-        u, length = self._u[:prefix], self._length[:prefix]
+        n = len(self._p)
+        window = np.arange(n) if count >= n else (start + np.arange(count)) % n
+        u, length = self._u[window], self._length[window]
         # only the rays that pass within the box's bounding sphere can cross it (a dot product per ray,
         # where the slab test over every pixel of every view was half of a fit's time)
         s_c = u @ (centre - c)
@@ -90,7 +92,7 @@ class View:
         t0, t1, _, _ = _segment_in_box(c, self._p[near], lo, hi, u[near], length[near])
         t1 = np.minimum(t1, length[near] - margin_m)
         keep = t1 > t0
-        return near[keep], t0[keep], t1[keep]
+        return window[near[keep]], t0[keep], t1[keep]
 
 
 def _segment_in_box(c, p, lo, hi, u=None, length=None):
@@ -206,12 +208,15 @@ def free_rays(views, lo, hi, *, margin_m: float = 0.005, neighbour_radius_m: flo
     parts = []
     for view in views:
         n = len(view._p)
-        # a 64th, an 8th or all of the (shuffled) rays: the first that holds enough crossing rays, so that a
-        # box most rays cross (the wide box around a 60 cm wall) is not tested ray by ray to keep 750
-        for prefix in (n // 64, n // 8, n):
-            if prefix < need and prefix < n:
+        # a 64th, an 8th or all of the (shuffled) rays from a seeded start: the first that holds enough
+        # crossing rays, so that a box most rays cross (the wide box around a 60 cm wall) is not tested ray by
+        # ray to keep 750; the start differs per call, as the samples of the full search did (one fixed
+        # window for all of a split jig's fits left its 4-camera surface error 1-2 mm worse in 4 of 4 seeds)
+        start = int(rng.integers(max(n, 1)))
+        for count in (n // 64, n // 8, n):
+            if count < need and count < n:
                 continue
-            crosses, t0, t1 = view.crossing(lo, hi, margin_m, prefix)
+            crosses, t0, t1 = view.crossing(lo, hi, margin_m, count, start)
             if len(crosses) >= need:
                 break
         if len(crosses) == 0:
