@@ -434,6 +434,36 @@ def test_closest_points_on_free_rays_against_dense_sampling():
     assert np.all(shape.gauge(q) < g_dense + 0.01)
 
 
+def test_segments_that_miss_the_grown_box_come_no_nearer_than_the_reach():
+    """The slab test keeps every ray whose densely sampled segment comes within the reach of a shape (radial
+    distance, from the gauge), and the rays a view remembers as having neighbours are those a brute-force
+    count of the view's points says."""
+    from scipy.spatial.distance import cdist
+
+    from lfdia_drake.perception.free_space import FreeRays, View
+
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 1.0, 2001)
+    for shape in SHAPES.values():
+        k, reach = 400, 0.01
+        origins = shape.p_WS + rng.normal(size=(k, 3)) * 0.3
+        d = shape.p_WS + rng.normal(size=(k, 3)) * 0.08 - origins
+        length = np.linalg.norm(d, axis=1)
+        rays = FreeRays(origins, d / length[:, None], np.zeros(k), length)
+        dense = origins[:, None] + d[:, None] * t[None, :, None]
+        radial = np.linalg.norm(dense - shape.p_WS, axis=2) * (1.0 - 1.0 / shape.gauge(dense))
+        comes_near = radial.min(axis=1) < reach
+        kept = rays.in_frame(shape.p_WS, shape.R_WS).crossing_box(shape.radii + reach)
+        assert comes_near.any() and not kept.all()
+        assert np.all(kept[comes_near])
+    p = rng.uniform(-0.05, 0.05, (300, 3))
+    view = View(p, np.array([0.0, 0.0, 1.0]))
+    index = np.arange(0, 300, 3)
+    counts = (cdist(view._p[index], p) <= 0.01).sum(axis=1) - 1
+    for _ in range(2):  # asked, then remembered
+        np.testing.assert_array_equal(view.ends_have_neighbours(index, 3, 0.01), counts >= 3)
+
+
 def test_half_width_is_the_support_function():
     from lfdia_drake.fields.exact_distance import support
 
