@@ -514,9 +514,7 @@ def make_tracker(plan, task, relocation, *, channel: str, url: str | None = None
                  max_speed_m_s: float = 1.0, lcm=None):
     """An :class:`~lfdia_drake.systems.tracked_poses.LcmTrackedPoses` for ``plan``: the task's workpiece and
     assembly point at the relocation's (or demonstrated) poses, the field's superquadrics at the scenario's."""
-    from pydrake.lcm import DrakeLcm
-
-    from lfdia_drake.common.errors import InputError
+    from lfdia_drake.common.lcm_links import open_lcm
     from lfdia_drake.systems.tracked_poses import LcmTrackedPoses
 
     objects = {}
@@ -526,10 +524,7 @@ def make_tracker(plan, task, relocation, *, channel: str, url: str | None = None
             objects[name] = pose
     shapes = [] if plan.field is None else [(s.name, s.shape.p_WS, s.shape.q_WS) for s in plan.field.shapes]
     if lcm is None:
-        try:
-            lcm = DrakeLcm() if url is None else DrakeLcm(url)
-        except RuntimeError as exc:
-            raise InputError(f"--lcm-url {url}: {exc}") from None
+        lcm = open_lcm(url)
     return LcmTrackedPoses(lcm, channel, objects=objects, shapes=shapes, stale_s=stale_s, max_speed_m_s=max_speed_m_s,
                            period=CONTROL_PERIOD_S)
 

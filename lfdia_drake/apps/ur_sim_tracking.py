@@ -136,15 +136,10 @@ class TrackingPublisher:
     """Publishes the stand-in's tracked poses on an LCM channel (``lcm:CHANNEL``)."""
 
     def __init__(self, spec: str, *, url: str | None = None):
-        from pydrake.lcm import DrakeLcm
+        from lfdia_drake.common.lcm_links import lcm_channel, open_lcm
 
-        kind, _, self.channel = spec.partition(":")
-        if kind != "lcm" or not self.channel:
-            raise InputError(f"--publish-tracking {spec!r}: expected lcm:CHANNEL")
-        try:
-            self.lcm = DrakeLcm() if url is None else DrakeLcm(url)
-        except RuntimeError as exc:
-            raise InputError(f"--lcm-url {url}: {exc}") from None
+        self.channel = lcm_channel(spec, option="--publish-tracking")
+        self.lcm = open_lcm(url)
         self.published = 0
 
     def publish(self, poses: dict, t_s: float) -> None:
@@ -163,15 +158,10 @@ class ObstacleFollower:
     for ``lfdia reproduce --track`` and in the plant that measures the arm's clearance."""
 
     def __init__(self, spec: str, names, *, url: str | None = None):
-        from pydrake.lcm import DrakeLcm
+        from lfdia_drake.common.lcm_links import lcm_channel, open_lcm
 
-        kind, _, self.channel = spec.partition(":")
-        if kind != "lcm" or not self.channel:
-            raise InputError(f"--obstacles-from {spec!r}: expected lcm:CHANNEL")
-        try:
-            self.lcm = DrakeLcm() if url is None else DrakeLcm(url)
-        except RuntimeError as exc:
-            raise InputError(f"--lcm-url {url}: {exc}") from None
+        self.channel = lcm_channel(spec, option="--obstacles-from")
+        self.lcm = open_lcm(url)
         self.names, self.poses, self.received = set(names), {}, 0
         self.lcm.Subscribe(self.channel, self._receive)
 

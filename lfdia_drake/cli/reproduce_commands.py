@@ -197,9 +197,9 @@ def parse_track(args) -> dict | None:
         if args.lcm_url is not None:
             raise InputError("--lcm-url applies to --track lcm:CHANNEL only")
         return None
-    kind, _, channel = args.track.partition(":")
-    if kind != "lcm" or not channel:
-        raise InputError(f"--track {args.track!r}: expected lcm:CHANNEL")
+    from lfdia_drake.common.lcm_links import lcm_channel
+
+    channel = lcm_channel(args.track, option="--track")
     check_bounds(args, tracking=True)
     return {"channel": channel, "url": args.lcm_url, "stale_s": args.track_stale_s,
             "max_speed_m_s": args.track_max_speed}
