@@ -203,8 +203,9 @@ def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
             assert time.monotonic() < deadline and proc.poll() is None, "lfdia gui did not start"
             line = proc.stdout.readline()
         proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=90)  # generous: a loaded 2-core machine
-        err = proc.stderr.read()
+        # communicate, not wait: the GUI's output must keep draining, or a full pipe blocks its exit
+        _, err = proc.communicate(timeout=90)  # generous: a loaded 2-core machine
+        code = proc.returncode
         assert code == 130 and "lfdia gui: interrupted" in err, err
     finally:
         if proc.poll() is None:
