@@ -197,9 +197,10 @@ def parse_track(args) -> dict | None:
         if args.lcm_url is not None:
             raise InputError("--lcm-url applies to --track lcm:CHANNEL only")
         return None
-    from lfdia_drake.common.lcm_links import lcm_channel
+    from lfdia_drake.common.lcm_links import check_lcm_url, lcm_channel
 
     channel = lcm_channel(args.track, option="--track")
+    check_lcm_url(args.lcm_url)  # before the verification's minutes, not when the arm is about to start
     check_bounds(args, tracking=True)
     return {"channel": channel, "url": args.lcm_url, "stale_s": args.track_stale_s,
             "max_speed_m_s": args.track_max_speed}

@@ -70,9 +70,9 @@ class LcmSource:
     """
 
     def __init__(self, channel: str = DEFAULT_CHANNEL, *, url: str | None = None, fallback: tuple | None = None):
-        from pydrake.lcm import DrakeLcm
+        from lfdia_drake.common.lcm_links import open_lcm
 
-        self.lcm = DrakeLcm() if url is None else DrakeLcm(url)
+        self.lcm = open_lcm(url)
         self.channel = channel
         self.latest: dict = {}
         self.timestamp_ms: int | None = None
