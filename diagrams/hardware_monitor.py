@@ -45,12 +45,24 @@ checks it every control step:
   ``margin_m``. A field that keeps the arm clear passes; one that lets it
   close in on the obstacle is stopped before contact.
 
+  The obstacle moves in real time, the Diagram's clock does not: a
+  Diagram late on a loaded machine pauses the playback (the arm holds)
+  while the tracked obstacle goes on. So its speed is measured on the
+  wall clock (``clock``) between two checks, and its travel counts the
+  wall time the checks currently take beyond the Diagram's time besides
+  the stopping time (the Diagram's clock would make a block lifted at
+  0.1 m/s look three times as fast to a Diagram at a third of real time).
+  The arm's braking itself stays on the Diagram's clock: the arm moves
+  only as the playback does.
+
 A stop goes through :meth:`RtdeSession.stop` (servoStop, latched, the
 reason reported as the run's stop reason); what the monitor saw is
 :meth:`VerifiedPathMonitor.report` (``hardware.monitor`` in report.json).
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
@@ -96,7 +108,8 @@ class VerifiedPathMonitor(LeafSystem):
     ``{name: (p, q)}`` where the verified run had the tracked objects;
     ``collision``: a :class:`~lfdia_drake.robot.collision.CollisionModel`
     (its dynamic objects are moved to the tracked poses of the same name)
-    or None (no clearance check).
+    or None (no clearance check). ``clock``: the wall clock (s) a moving obstacle's speed is measured
+    on, called once per clearance check (tests script it).
     """
 
     def __init__(self, kinematics, verified_path, session, *, period: float, tube_m: float = TUBE_M,
@@ -104,7 +117,8 @@ class VerifiedPathMonitor(LeafSystem):
                  horizon_samples: int = 6, clearance_every: int = 5, moved_m: float = 0.005,
                  moved_rad: float = 0.035, limits: JointLimits | None = None, verified_t=None, verified_q=None,
                  shape_names=(), goal_names=("workpiece", "assembly_point"), reaction_s: float = 0.25,
-                 stop_deceleration: float = 4.0, carried=None, closed_below_m: float | None = None):
+                 stop_deceleration: float = 4.0, carried=None, closed_below_m: float | None = None,
+                 clock=time.monotonic):
         super().__init__()
         check_positive(tube_m, name="tube_m (--arm-tube-m)")
         if not (np.isfinite(margin_m) and margin_m >= 0.0):
@@ -127,7 +141,10 @@ class VerifiedPathMonitor(LeafSystem):
         self._goals = set(goal_names)
         self.reaction_s, self.stop_deceleration = float(reaction_s), check_positive(
             stop_deceleration, name="stop_deceleration")
-        self._last_seen = {}  # obstacle name -> (t s, p (3,) m) at the previous clearance check
+        self._clock = clock
+        self._last_seen = {}  # obstacle name -> (wall s, p (3,) m) at the previous clearance check
+        self._last_check = None  # (Diagram s, wall s) of the previous clearance check
+        self.max_check_lag_s = 0.0  # the most wall time a check interval took beyond the Diagram's (s)
         # the carried workpiece (a CarriedClearance at the TCP) counts against moved obstacles while the
         # measured gripper opening is below closed_below_m
         self._carried, self._closed_below = carried, closed_below_m
@@ -202,16 +219,18 @@ class VerifiedPathMonitor(LeafSystem):
         poses = self.tracked_poses(context)
         travel = {}  # how far each moved obstacle may come within the prediction's time (m)
         obstacles = [n for n in self.moved if n not in self._goals]
+        wall = float(self._clock())
+        lag = self._check_lag(t, wall)
         for name in self.moved:
             x = poses[name]
             if name in present:
                 model.move_dynamic_object(name, x[:3], x[3:])
             if name in obstacles:
                 last = self._last_seen.get(name)
-                if last is not None and t > last[0]:
-                    speed = float(np.linalg.norm(x[:3] - last[1])) / (t - last[0])
-                    travel[name] = speed * self.stopping_time(context)
-                self._last_seen[name] = (t, x[:3].copy())
+                if last is not None and wall > last[0]:
+                    speed = float(np.linalg.norm(x[:3] - last[1])) / (wall - last[0])  # m/s of real time
+                    travel[name] = speed * (self.stopping_time(context) + lag)
+                self._last_seen[name] = (wall, x[:3].copy())
         configs = self.predicted_stop(context, q) if obstacles else self.predicted(context, q)
         worst, what_ = min((self._arm_clearance(qp, travel) for qp in configs), default=(np.inf, "arm"))
         if self._carried is not None and self._carrying(context) and obstacles:
@@ -232,6 +251,16 @@ class VerifiedPathMonitor(LeafSystem):
             self.session.stop(StopReason.CLEARANCE,
                               detail=f"at t = {t:.2f} s after {', '.join(self.moved)} moved: {what} (margin "
                                      f"{self.margin_m * 1e3:g} mm)")
+
+    def _check_lag(self, t: float, wall: float) -> float:
+        """s of wall time the last check interval took beyond its Diagram time (0 for a Diagram keeping real
+        time): the obstacle's extra travel before the next check can stop the arm."""
+        last, self._last_check = self._last_check, (t, wall)
+        if last is None:
+            return 0.0
+        lag = max(0.0, (wall - last[1]) - (t - last[0]))
+        self.max_check_lag_s = max(self.max_check_lag_s, lag)
+        return lag
 
     def _arm_clearance(self, q, travel: dict) -> tuple:
         """``(m, what)``: the arm's clearance at ``q`` (to a moving obstacle less the distance it may come,
@@ -280,7 +309,8 @@ class VerifiedPathMonitor(LeafSystem):
     def report(self) -> dict:
         """What the monitor saw: tube radius and largest distance from the verified path (m) while nothing
         moved, the tracked objects that moved (the run deviated from the verified plan because of them),
-        clearance checks and the smallest predicted clearance (m, None without a check)."""
+        clearance checks, the smallest predicted clearance (m, None without a check) and the most wall time a
+        check interval took beyond the Diagram's (``max_check_lag_s``, s: how late the Diagram ran)."""
         return {"tube_m": self.tube_m, "max_distance_from_verified_path_m": self.max_tube_m,
                 "steps": self.steps, "moved": list(self.moved), "deviated_from_verified_plan": bool(self.moved),
                 "max_distance_from_verified_path_whole_run_m": self.max_deviation_m,
@@ -289,6 +319,7 @@ class VerifiedPathMonitor(LeafSystem):
                 "prediction": "braking" if any(n not in self._goals for n in self.moved) else
                 ("verified motion" if self.moved else None),
                 "clearance_checks": self.clearance_checks, "margin_m": self.margin_m,
+                "max_check_lag_s": self.max_check_lag_s,
                 "min_predicted_clearance_m": None if not np.isfinite(self.min_clearance_m)
                 else float(self.min_clearance_m),
                 "min_predicted_clearance_at": None if self.min_clearance_at is None else

@@ -148,17 +148,68 @@ def test_a_moving_obstacles_travel_counts_against_it_not_against_the_bench():
             return min(d for _, _, d in self.closest_pairs(q))
 
     session, model = _FakeSession(), Model()
+    mon = _box_run(Box(), model, session, wall_per_check_s=0.01)  # a Diagram keeping real time
+    assert session.stop_reason is None and mon.clearance_checks > 3
+    assert mon.min_clearance_m == pytest.approx(0.01)  # the bench; the box is 0.85 - 0.25 m away at least
+
+
+class _ScriptedWall:
+    """A wall clock advancing ``step`` s at each reading (the monitor reads it once per clearance check)."""
+
+    def __init__(self, step):
+        self.step, self.now = step, 0.0
+
+    def __call__(self):
+        self.now += self.step
+        return self.now
+
+
+def _box_run(box, model, session, *, wall_per_check_s, margin_m=0.005, until=0.1):
     mon = VerifiedPathMonitor(_Kin(), np.array([[0.0, 0, 0], [0.5, 0, 0]]), session, period=0.01,
                               tracked=("box",), verified_poses={"box": ([1.2, 0, 0], [1.0, 0, 0, 0])},
-                              collision=model, margin_m=0.005, clearance_every=1, goal_names=())
+                              collision=model, margin_m=margin_m, clearance_every=1, goal_names=(),
+                              clock=_ScriptedWall(wall_per_check_s))
     b = DiagramBuilder()
-    m, box = b.AddSystem(mon), b.AddSystem(Box())
+    m, box = b.AddSystem(mon), b.AddSystem(box)
     b.Connect(box.get_output_port(), m.GetInputPort("box_pose"))
     for port, value in (("position_measured", [0.25, 0, 0, 0, 0, 0]), ("velocity_estimated", np.zeros(6))):
         b.Connect(b.AddSystem(ConstantVectorSource(np.asarray(value, float))).get_output_port(), m.GetInputPort(port))
-    Simulator(b.Build()).AdvanceTo(0.1)
+    Simulator(b.Build()).AdvanceTo(until)
+    return mon
+
+
+def test_a_late_diagram_measures_a_moving_obstacle_on_the_wall_clock():
+    """A Diagram at a fifth of real time (each 10 ms check interval takes 50 ms of wall clock; the playback
+    pauses the rest) and a box coming at 0.5 m/s of real time: 2.5 m/s on the Diagram's clock, which would take
+    2.5 * 0.25 = 0.625 m off its distance. On the wall clock it is 0.5 m/s over the 0.25 s stop plus the 40 ms
+    the next check comes later than the Diagram's clock says: 0.145 m."""
+    from pydrake.systems.framework import LeafSystem
+
+    class Box(LeafSystem):  # 2.5 m/s of Diagram time = 0.5 m/s of the scripted wall clock
+        def __init__(self):
+            super().__init__()
+            self.DeclareVectorOutputPort("pose", 7, lambda ctx, out: out.SetFromVector(
+                [1.2 - 2.5 * ctx.get_time(), 0, 0, 1, 0, 0, 0]))
+
+    class Model:
+        dynamic_objects = ["box"]
+
+        def move_dynamic_object(self, name, p, q):
+            self.box_x = float(p[0])
+
+        def closest_pairs(self, q, max_distance=0.25):
+            return [("tool", "dynamic::box", self.box_x - q[0])]
+
+    session = _FakeSession()
+    mon = _box_run(Box(), Model(), session, wall_per_check_s=0.05, margin_m=0.1)
+    last = 0.01 * (mon.steps - 1)  # the Diagram time of the last check (one every 10 ms from t = 0)
     assert session.stop_reason is None and mon.clearance_checks > 3
-    assert mon.min_clearance_m == pytest.approx(0.01)  # the bench; the box is 0.85 - 0.25 m away at least
+    assert mon.min_clearance_m == pytest.approx((1.2 - 2.5 * last - 0.25) - 0.5 * (0.25 + 0.04))
+    assert mon.report()["max_check_lag_s"] == pytest.approx(0.04)
+    # the same run on the Diagram's clock (a wall clock as slow as it): the box's 0.625 m stop the arm
+    session = _FakeSession()
+    _box_run(Box(), Model(), session, wall_per_check_s=0.01, margin_m=0.1)
+    assert session.stop_reason is StopReason.CLEARANCE and "box moved" in session.stop_detail
 
 
 def test_monitor_stops_when_the_predicted_clearance_falls_below_the_margin():
