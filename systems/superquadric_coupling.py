@@ -24,6 +24,10 @@ from lfdia_drake.common.errors import InputError
 from lfdia_drake.fields.potential_fields import PotentialField
 from lfdia_drake.fields.radial_distance import EndEffectorShape
 
+#: the scene fields kept per coupling, by shape poses and switches (a moving tracked shape makes a new entry
+#: every step; shapes standing still reuse theirs)
+SCENE_FIELDS_KEPT = 8
+
 
 @dataclass(frozen=True)
 class CouplingScene:
@@ -103,6 +107,7 @@ class SuperquadricCoupling(LeafSystem):
             prerequisites_of_calc={self.all_parameters_ticket(),
                                    self.input_port_ticket(self._shape_poses.get_index())})
         self._scene_fields = scene_fields.Eval
+        self._memo = {}  # (shape_poses bytes, enabled bytes) -> scene fields, oldest first
         self._size = 12 + 7 * n
         if period is None:
             deps = {self.all_input_ports_ticket(), self.all_parameters_ticket()}
@@ -156,7 +161,22 @@ class SuperquadricCoupling(LeafSystem):
 
     def _calc_scene_fields(self, context) -> list:
         """Per scene ``(mask, field of the shapes switched on or None, their rows in names, the field of
-        all shapes)`` for the ``enabled`` parameter and the ``shape_poses`` input."""
+        all shapes)`` for the ``enabled`` parameter and the ``shape_poses`` input.
+
+        A pure function of those two values, memoised by them (:data:`SCENE_FIELDS_KEPT` entries): a tracker
+        rewrites ``shape_poses`` every step, which invalidates the cache entry although the shapes mostly stand
+        still, and building the fields anew each time was half a live Diagram step's cost."""
+        poses = self._shape_poses.Eval(context).tobytes() if self._shape_poses.HasValue(context) else None
+        key = (poses, context.get_numeric_parameter(self._enabled).get_value().tobytes())
+        out = self._memo.pop(key, None)
+        if out is None:
+            out = self._build_scene_fields(context)
+            if len(self._memo) >= SCENE_FIELDS_KEPT:
+                self._memo.pop(next(iter(self._memo)))
+        self._memo[key] = out  # the newest last
+        return out
+
+    def _build_scene_fields(self, context) -> list:
         moved = self._shapes_at(context)
         base = self._shapes if moved is None else moved
         out = []

@@ -1,5 +1,6 @@
 """Fields and systems hold no state across rollouts, contexts or simulations."""
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -109,3 +110,42 @@ def test_each_simulation_of_a_sampled_coupling_reports_penetration(period):
 
     assert len(_clamp_warnings(simulate)) == 1  # once per simulation, not at each of the 11 updates
     assert len(_clamp_warnings(simulate)) == 1  # and again in a new simulation
+
+
+def test_a_tracker_rewriting_the_same_shape_poses_does_not_rebuild_the_fields(monkeypatch):
+    """A tracker writes ``shape_poses`` every step; the same poses again reuse the fields built for them (a
+    count of the PotentialFields the coupling builds), new poses build new ones, and two contexts at
+    different poses each get the field of theirs (the closed form: a PotentialField of the moved shapes)."""
+    import lfdia_drake.systems.superquadric_coupling as coupling_module
+
+    built = []
+
+    class Counted(PotentialField):
+        def __init__(self, *args, **kwargs):
+            built.append(1)
+            super().__init__(*args, **kwargs)
+
+    system = SuperquadricCoupling(PotentialField(EE, _shapes()), period=None)
+    monkeypatch.setattr(coupling_module, "PotentialField", Counted)
+    nominal = np.concatenate([np.r_[s.shape.p_WS, s.shape.q_WS] for s in _shapes()])
+    moved = nominal.copy()
+    moved[0:3] += [-0.1, 0.05, 0.0]  # the block 11 cm nearer the tool
+    c1, c2 = system.CreateDefaultContext(), system.CreateDefaultContext()
+    case = (np.array([0.25, 0.02, 0.0]), rot.from_axis_angle([0, 0, 1], 0.3), np.array([1.0, 0.1, 0, 0, 0, 0.2]), 5.0)
+    y = {id(c): _set_inputs(system, c, *case) for c in (c1, c2)}
+    out = system.GetOutputPort("coupling_acceleration")
+    for _ in range(5):  # a tracker's steps: the values written again, the cache entry invalidated each time
+        system.GetInputPort("shape_poses").FixValue(c1, nominal.copy())
+        system.GetInputPort("shape_poses").FixValue(c2, moved.copy())
+        a1, a2 = out.Eval(c1), out.Eval(c2)
+    # once per poses, not per step: at the nominal poses the field of the shapes switched on (that of all of
+    # them is the coupling's own), at the moved ones both (15 without the memo)
+    assert len(built) == 1 + 2
+    p, q, z, tau = case
+    shapes = _shapes()
+    ref_moved = PotentialField(EE, [dataclasses.replace(shapes[0], shape=shapes[0].shape.moved(moved[0:3], moved[3:7])),
+                                    shapes[1]])
+    for a, ref in ((a1, PotentialField(EE, shapes)), (a2, ref_moved)):
+        want = ref.evaluate(p, rot.to_rotation_matrix(q), y[id(c1)][3:], z / tau, tau)
+        np.testing.assert_allclose(a, want.c_acc, rtol=1e-12, atol=1e-9)
+    assert not np.allclose(a1, a2)  # the move mattered
