@@ -216,6 +216,11 @@ def test_carried_clearance_is_the_exact_box_distance_to_the_named_objects_only()
     assert c.distance(turned, at) == pytest.approx(0.2 - 0.05 - 0.04 * np.sqrt(2), abs=1e-6)
     assert c.distance(RigidTransform([0.3, 0.2, 0.06 + 0.09]), at) == 0.0  # overlapping boxes: contact, no depth
     assert c.distance(RigidTransform([0.3, 0.2, 0.06]), {}) == float("inf")
+    # beyond max_distance (0.5 m by default) nothing is measured, as SceneGraph measures nothing further; just
+    # inside it the exact distance: 0.52 - 0.04 - 0.05 = 0.43 m face to face (bounding spheres 0.36 m apart)
+    beside = RigidTransform([0.3 + 0.52, 0.2, 0.06])
+    assert c.distance(beside, at) == pytest.approx(0.52 - 0.04 - 0.05, abs=1e-9)
+    assert c.distance(beside, at, max_distance=0.2) == float("inf")
 
 
 def test_box_box_distance_against_dense_surface_samples():

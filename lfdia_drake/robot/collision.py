@@ -350,16 +350,22 @@ class CarriedClearance:
         self.names = [o.name for o in objects]
         self._half = 0.5 * np.asarray(size, float)
         self._boxes = {o.name: 0.5 * np.asarray(o.size, float) for o in objects if o.shape == "box"}
+        self._radius = float(np.linalg.norm(self._half))  # bounding spheres' radii (m)
+        self._radii = {name: float(np.linalg.norm(h)) for name, h in self._boxes.items()}
 
     def distance(self, X_WC, poses: dict, *, max_distance: float = 0.5) -> float:
         """Smallest signed distance (m) of the carried box at ``X_WC`` (RigidTransform) to the objects at
         ``poses`` (name -> (p, q)); objects without a pose are left out (inf when none is near). Box objects
         are measured by :func:`box_box_distance` alone (0 when touching or overlapping: no depth), the others
-        by SceneGraph."""
+        by SceneGraph; a box whose bounding sphere is further than ``max_distance`` from the carried box's is
+        left out as SceneGraph leaves out what is further (the live monitor asks six times a check)."""
         R, p_C = X_WC.rotation().matrix(), X_WC.translation()
         out = math.inf
         for name in self._boxes:
             if name in poses:
+                p_B = np.asarray(poses[name][0], float)
+                if np.linalg.norm(p_B - p_C) - self._radius - self._radii[name] > max_distance:
+                    continue  # a lower bound of the distance beyond max_distance
                 X = to_rigid_transform(*poses[name])
                 out = min(out, box_box_distance(R, p_C, self._half, X.rotation().matrix(), X.translation(),
                                                 self._boxes[name]))
@@ -393,6 +399,7 @@ def _far_pose():
 
 _CUBE = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 _EDGES = [(i, j) for i in range(8) for j in range(i + 1, 8) if np.sum(_CUBE[i] != _CUBE[j]) == 1]
+_EDGE_I, _EDGE_J = (np.array(k) for k in zip(*_EDGES))
 
 
 def box_box_distance(R_A, p_A, half_A, R_B, p_B, half_B) -> float:
@@ -414,10 +421,7 @@ def box_box_distance(R_A, p_A, half_A, R_B, p_B, half_B) -> float:
         return np.linalg.norm(local - np.clip(local, -half, half), axis=1).min()
 
     best = min(to_box(V_A, R_B, p_B, np.asarray(half_B, float)), to_box(V_B, R_A, p_A, np.asarray(half_A, float)))
-    a0 = np.array([V_A[i] for i, _ in _EDGES])
-    a1 = np.array([V_A[j] for _, j in _EDGES])
-    b0 = np.array([V_B[i] for i, _ in _EDGES])
-    b1 = np.array([V_B[j] for _, j in _EDGES])
+    a0, a1, b0, b1 = V_A[_EDGE_I], V_A[_EDGE_J], V_B[_EDGE_I], V_B[_EDGE_J]
     return float(min(best, _segment_distances(a0[:, None], a1[:, None], b0[None], b1[None]).min()))
 
 
