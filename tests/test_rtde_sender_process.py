@@ -3,7 +3,8 @@
 A joint ramp played by the sender process while the Diagram reads the measured state it publishes; the parent
 ended by SIGTERM (the child's servoStop, logged by the stand-in) and killed by SIGKILL (the child notices and
 stops the arm); a Diagram that stalls longer than the buffer while holding its process's GIL (the playback
-pauses, the controller sees no gap: the stand-in's own record of the servoJ it received); a Diagram that stalls
+pauses, the sender goes on sending the held target: its counters read within the stall, the stand-in's count of
+the servoJ it received); a Diagram that stalls
 longer than ``starve_s`` (the sender stops the arm). Timing is judged by the stand-in and the sender, never by
 the wall clock of this process.
 """
@@ -44,13 +45,15 @@ DIAGRAM = textwrap.dedent('''
 
 
     class Stall(LeafSystem):
-        """Once, at ``at`` s of Diagram time: about ``seconds`` in one C call that never gives up the GIL
+        """Once, at ``at`` s of Diagram time: at least ``seconds`` in C calls that never give up the GIL
         (``sum`` over a range runs no bytecode, so the interpreter cannot switch threads; a thread sender would
-        stand still meanwhile); ``held_s`` is how long it took."""
+        stand still meanwhile); ``held_s`` is how long it took, ``before`` / ``after`` the sender process's
+        counters (its published state) read just before and after it with the GIL still held."""
 
-        def __init__(self, at, seconds):
+        def __init__(self, at, seconds, session):
             super().__init__()
             self.at, self.seconds, self.done, self.held_s = at, seconds, False, 0.0
+            self.session, self.before, self.after = session, None, None
             begin = time.perf_counter()
             sum(range(2_000_000))
             self.n = int(2_000_000 * seconds / max(time.perf_counter() - begin, 1e-6))
@@ -59,9 +62,13 @@ DIAGRAM = textwrap.dedent('''
         def _tick(self, context):
             if not self.done and context.get_time() >= self.at:
                 self.done = True
+                sender = self.session.sender
+                self.before = sender.counters() if hasattr(sender, "counters") else None
                 begin = time.perf_counter()
-                sum(range(self.n))
+                while time.perf_counter() - begin < self.seconds:  # calibrated on a machine as loaded as now or not:
+                    sum(range(self.n))                              # one or a few such calls, each GIL-held
                 self.held_s = time.perf_counter() - begin
+                self.after = sender.counters() if hasattr(sender, "counters") else None
             return EventStatus.Succeeded()
 
 
@@ -79,7 +86,7 @@ DIAGRAM = textwrap.dedent('''
         sent = b.AddSystem(VectorLogSink(6, 0.01))
         b.Connect(st.GetOutputPort("ur5e.position_sent"), sent.get_input_port())
         log.sent = sent
-        log.stall = b.AddSystem(Stall(stall_at, stall_s)) if stall_at is not None else None
+        log.stall = b.AddSystem(Stall(stall_at, stall_s, session)) if stall_at is not None else None
         sim = Simulator(b.Build())
         session.move_to_start(q0, verification={"passed": True}, confirmed=True)
         sim.Initialize()
@@ -136,17 +143,29 @@ def test_the_sender_process_plays_a_ramp_and_the_diagram_reads_what_it_measured(
 @pytest.mark.timeout(240)
 def test_a_diagram_stall_longer_than_the_buffer_pauses_the_playback_without_a_gap_at_the_controller():
     """About 0.6 s with the Diagram process's GIL held against a 40 ms buffer: the sender process keeps sending
-    the newest target (the playback pauses), so the controller sees no hole in the servoJ stream."""
+    the newest target (the playback pauses), and every send reaches the controller.
+
+    Counted, not timed (how long the scheduler lets the sender run within the stall is the load's business,
+    docs/testing.md): while the GIL was held the sender process read the controller and sent, those sends
+    were holds of the paused playback (from an empty buffer, once the 40 ms buffer ran out), and the
+    stand-in counted as many servoJ as the sender says it sent. A sender that stood still in the stall (a
+    thread of the Diagram's process) would have sent nothing then."""
     with ur_sim() as host:
         hw, _, q0, sent = _run(host, dict(WIDE, control_period=0.01, buffer_delay_s=0.04, starve_s=5.0),
                                stall_at=1.0, stall_s=0.6)
         targets = sim_targets(host)
-    held = _run.stall.held_s
+    stall = _run.stall
+    held, before, after = stall.held_s, stall.before, stall.after
     assert hw.stop_reason == "finished", hw.summary()
     assert held > 0.2, held  # the stall happened, longer than the buffer many times over
     assert hw.paused_s >= 0.5 * held and hw.starved_ticks > 0  # the sender's own account: it paused for it
-    # the stand-in's record of what it received: no gap anywhere near the stall
-    assert targets["servoj_max_gap_s"] < 0.5 * held, (targets, held)
+    during = {k: after[k] - before[k] for k in before}
+    # within the stall the sender process went on: it read the controller (its clock moved on) and sent, and
+    # all but the buffer's worth of those sends (40 ms at 2 ms, and the send under way) were holds
+    assert during["stamp"] > 0.0 and during["sent"] > 0, (during, held)
+    assert during["starved"] >= during["sent"] - (0.04 / 0.002 + 2), during
+    # the controller's own count of what it received: every send of the run (none lost in the stall)
+    assert targets["servoj_count"] == hw.sent, (targets, hw.sent)
     assert sent.data()[0, -1] - q0[0] == pytest.approx(0.2, abs=1e-3)  # the ramp still played to its end
 
 

@@ -649,6 +649,13 @@ class ProcessSender:
         return tuple(b[_OFF[n]].copy() for n in ("q", "qd", "tcp", "force", "status", "q_sent", "v_sent",
                                                   "gripper"))
 
+    def counters(self) -> dict:
+        """What the sender process has done so far, from its published state (no call: readable while this
+        process holds its GIL): ``sent`` and ``starved`` sends (from an empty buffer: the playback paused),
+        ``ticks``, and ``stamp``, the controller's clock (s) at its last read."""
+        b = self._published()
+        return {name: float(b[_OFF[name]][0]) for name in ("sent", "starved", "ticks", "stamp")}
+
     def playback_time(self) -> float:
         if not self._streaming or self.process.shared is None:
             return -np.inf
