@@ -190,23 +190,47 @@ def test_tracker_bridge_over_lcm_moves_a_dynamic_object_and_redraws(meshcat, tmp
     app.close()
 
 
+@pytest.mark.timeout(720)
 def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
+    """Ctrl-C (SIGINT) ends ``lfdia gui`` with 130 and its one line. Its output is drained all along (an
+    undrained pipe that fills blocks a process's writes, and its exit's flush); the start (a HAP map built
+    first) may take minutes on a loaded machine, so it is waited for generously, and a process still alive
+    90 s after the SIGINT is made to dump its threads' stacks (faulthandler on SIGABRT) for the failure."""
     import signal
+    import threading
     import time
 
-    proc = subprocess.Popen([sys.executable, "-m", "lfdia_drake.cli", "gui", "--scenario", "chapter3_wall", "--host",
-                             "127.0.0.35", "--port", str(free_port("127.0.0.35")), "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "lfdia_drake.cli", "gui", "--scenario",
+                             "chapter3_wall", "--host", "127.0.0.35", "--port", str(free_port("127.0.0.35")),
+                             "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err, started = [], [], threading.Event()
+
+    def drain(stream, lines):
+        for line in stream:
+            lines.append(line)
+            if "LfD-IA interface" in line:
+                started.set()
+
+    readers = [threading.Thread(target=drain, args=(stream, lines), daemon=True)
+               for stream, lines in ((proc.stdout, out), (proc.stderr, err))]
+    for r in readers:
+        r.start()
     try:
-        deadline = time.monotonic() + 120
-        line = ""
-        while "LfD-IA interface" not in line:
-            assert time.monotonic() < deadline and proc.poll() is None, "lfdia gui did not start"
-            line = proc.stdout.readline()
+        deadline = time.monotonic() + 480  # the map of chapter3_wall built first: a minute alone, minutes loaded
+        while not started.wait(0.5):
+            assert time.monotonic() < deadline and proc.poll() is None, ("lfdia gui did not start", "".join(err))
         proc.send_signal(signal.SIGINT)
-        # communicate, not wait: the GUI's output must keep draining, or a full pipe blocks its exit
-        _, err = proc.communicate(timeout=90)  # generous: a loaded 2-core machine
-        code = proc.returncode
-        assert code == 130 and "lfdia gui: interrupted" in err, err
+        try:
+            code = proc.wait(timeout=90)  # generous: a loaded 2-core machine
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGABRT)  # -X faulthandler: every thread's stack on stderr, then the end
+            proc.wait(timeout=30)
+            for r in readers:
+                r.join(10)
+            pytest.fail("lfdia gui still alive 90 s after SIGINT; its stacks:\n" + "".join(err)[-8000:])
+        for r in readers:
+            r.join(10)
+        assert code == 130 and "lfdia gui: interrupted" in "".join(err), "".join(err)
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -129,3 +129,23 @@ def test_lfdia_gui_serves_a_saved_hap_map_with_csv_playback(tmp_path):
                             str(path), "--host", "127.0.0.39", "--port", "0", "--duration", "0.5"],
                            capture_output=True, text=True, timeout=120)
     assert other.returncode == 2 and "lfdia gui: error:" in other.stderr  # a map of another scenario is refused
+
+
+def test_the_map_updater_stops_even_with_its_lock_left_held():
+    """A Ctrl-C that lands between a ``with`` statement's acquire and its block (the frame loop polls the
+    updater 30 times a second) leaves the updater's lock held: closing it must still end its worker, not
+    wait for the lock (the shutdown the Ctrl-C asked for would hang)."""
+    from lfdia_drake.apps.gui.dynamic import MapUpdater
+
+    class Map:
+        status = np.zeros(3)
+
+        def set_dynamic_object(self, obj):
+            return []
+
+    updater = MapUpdater(Map())
+    assert updater._lock.acquire(timeout=5)  # as an interrupted `with updater._lock:` leaves it
+    closing = threading.Thread(target=updater.close, kwargs={"timeout_s": 30.0}, daemon=True)
+    closing.start()
+    closing.join(20)  # the worker wakes, sees the stop and ends without the lock
+    assert not closing.is_alive() and not updater._thread.is_alive()

@@ -50,6 +50,8 @@ class MapUpdater:
     def _run(self) -> None:
         while True:
             self._wake.wait()
+            if self._stop:
+                return
             with self._lock:
                 if self._stop:
                     return
@@ -67,8 +69,13 @@ class MapUpdater:
                     self._result = (np.array(self.map.status, copy=True), changed, error)
                 self.busy = False
 
-    def close(self) -> None:
-        with self._lock:
-            self._stop = True
+    def close(self, timeout_s: float = 30.0) -> None:
+        """Stop the worker (after the update it runs, at most ``timeout_s``; it is a daemon thread).
+
+        Without the lock: the frame loop takes it 30 times a second, and a Ctrl-C that lands between a
+        ``with`` statement's acquire and its block leaves it held (CPython's with statement is not atomic
+        against signals), which would hang the shutdown the Ctrl-C asked for. A flag written alone needs no
+        lock; the worker reads it under the lock or after waking."""
+        self._stop = True
         self._wake.set()
-        self._thread.join(timeout=30)
+        self._thread.join(timeout=timeout_s)
