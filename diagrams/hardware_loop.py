@@ -168,8 +168,10 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
 
     The Diagram computes its target for time t only once the sender's
     playback is within ``buffer_delay_s`` of t (it never runs further
-    ahead); between steps this thread sleeps. The sender, not this loop,
-    is real-time: its thread gets the core (``cpu``) and the priority.
+    ahead); between steps this thread sleeps. The sender is real-time: its
+    thread gets the core (``cpu``) and the priority; this thread runs at
+    ``config.diagram_priority`` (SCHED_FIFO, below the sender's) when set,
+    so that CPU-bound neighbours do not make the Diagram lag real time.
     """
     from lfdia_drake.hardware.servo_process import ProcessSender, sender_process_of
     from lfdia_drake.hardware.servo_sender import ServoSender
@@ -179,7 +181,12 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
     kind = ProcessSender if in_process else ServoSender
     sender = kind(session, delay=c.buffer_delay_s, starve_s=c.starve_s, max_tracking_error_rad=c.max_tracking_error_rad,
                   spin_s=spin_s, realtime_priority=realtime_priority, cpu=cpu)
-    with keep_off_core(cpu if in_process else None):  # the sender process's core: none of this process's threads
+    if c.diagram_priority is not None and (realtime_priority is None or c.diagram_priority >= realtime_priority):
+        raise InputError(f"diagram_priority {c.diagram_priority} needs a sender's realtime_priority above it (have "
+                         f"{realtime_priority}): a late Diagram must never hold a send back")
+    with keep_off_core(cpu if in_process else None), \
+            realtime_thread(c.diagram_priority, what="the control Diagram") as diagram_rt:
+        # the sender process's core: none of this process's threads; this thread at the Diagram's priority
         run = _play_buffered(simulator, session, sender, until=until, on_tick=on_tick)
     run.timing = {"period_s": c.period, "control_period_s": c.control_period, "buffer_delay_s": c.buffer_delay_s,
                   "command_latency_s": c.command_latency_s(),
@@ -188,7 +195,8 @@ def _run_buffered(simulator, session, *, until, spin_s, realtime_priority, cpu, 
                   "realtime_priority": realtime_priority,
                   "realtime_applied": sender.realtime_applied, "sender": "process" if in_process else "thread",
                   "slice_s": sender._args["slice_s"] if in_process else None, "slice_applied": sender.slice_applied,
-                  "memory_locked": bool(getattr(sender, "memory_locked", False))}
+                  "memory_locked": bool(getattr(sender, "memory_locked", False)),
+                  "diagram_priority": c.diagram_priority, "diagram_realtime_applied": diagram_rt}
     return run
 
 

@@ -86,6 +86,11 @@ class RtdeStationConfig:
     # lfdia_drake/hardware/servo_process.py) or "thread" (in this process; used when the caller hands in its
     # own link or gripper object, which cannot cross to another process)
     sender: str = "process"
+    # with a control period: SCHED_FIFO priority of the Diagram's own thread (None: not), below the sender's. A
+    # Diagram at the CPU share of an ordinary process falls behind real time beside CPU-bound neighbours (the
+    # playback pauses, the arm waits, a tracked obstacle does not); at a real-time priority its steps come first
+    # and the sends still before them (docs/ur_rtde.md)
+    diagram_priority: int | None = None
 
     def command_latency_s(self) -> float:
         """s from the Diagram's command to the arm being there, by design (no stall, no clamp): servoJ's time

@@ -109,3 +109,11 @@ def test_interval_ends():
     closed = Bounds(0.5, 500.0)
     assert 0.5 in closed and 500.0 in closed and math.nan not in closed and math.inf not in closed
     assert str(Bounds(0.01, 0.5, hi_open=True, unit="s")) == "[0.01, 0.5) s"
+
+
+@pytest.mark.parametrize("sender, diagram", [(90, 40), (41, 40), (30, 29), (2, 1), (1, None), (None, None)])
+def test_the_control_diagrams_priority_stays_below_the_senders(sender, diagram):
+    from lfdia_drake.cli.reproduce_commands import diagram_priority
+
+    assert diagram_priority(sender) == diagram
+    assert diagram is None or 1 <= diagram < sender

@@ -472,3 +472,60 @@ def test_a_tracked_goal_that_moves_is_followed_live_and_checked_by_clearance(ver
     late_live = station_run.commanded_positions[station_run.t >= 10.0, 2].min()
     late_verified = res.run.pose[res.run.t >= 10.0, 2].min()
     assert late_live - late_verified == pytest.approx(0.02, abs=0.006)
+
+
+def _probe_diagram():
+    """A Diagram whose one system records, at each 10 ms step, the scheduling policy and priority of the thread
+    that runs it."""
+    import os
+
+    from pydrake.systems.framework import LeafSystem
+
+    class Probe(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.seen = []
+            self.DeclarePeriodicPublishEvent(0.01, 0.0, self._look)
+
+        def _look(self, context):
+            policy = os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+            self.seen.append((policy, os.sched_getparam(0).sched_priority))
+
+    b = DiagramBuilder()
+    probe = b.AddSystem(Probe())
+    sim = Simulator(b.Build())
+    sim.Initialize()
+    probe.seen.clear()  # the publish at t = 0 of Initialize, on this thread before the run
+    return sim, probe
+
+
+@pytest.mark.timeout(60)
+def test_the_control_diagram_runs_at_its_priority_below_the_senders_and_is_restored():
+    import dataclasses
+    import os
+    import warnings
+
+    from lfdia_drake.common.errors import InputError
+    from lfdia_drake.diagrams.hardware_loop import run_hardware
+
+    session = _fake_session(np.zeros(6))
+    session.config = dataclasses.replace(session.config, diagram_priority=40, starve_s=0.3)
+    sim, _ = _probe_diagram()
+    with pytest.raises(InputError, match="diagram_priority 40 needs a sender's realtime_priority above it"):
+        run_hardware(sim, session, until=0.05, period=0.002, realtime_priority=None)
+    with pytest.raises(InputError, match="diagram_priority 40 needs"):
+        run_hardware(sim, session, until=0.05, period=0.002, realtime_priority=40)
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    session = _fake_session(np.zeros(6))
+    session.config = dataclasses.replace(session.config, diagram_priority=40, starve_s=0.3)
+    sim, probe = _probe_diagram()
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        hw = run_hardware(sim, session, until=0.05, period=0.002, realtime_priority=60)
+    assert probe.seen  # the Diagram stepped (then the sender, given no targets, stopped the run)
+    if hw.timing["diagram_realtime_applied"]:
+        assert set(probe.seen) == {(os.SCHED_FIFO, 40)}
+    else:  # the system refused real-time scheduling (no root, CAP_SYS_NICE or rtprio limit): one warning
+        assert {p for p, _ in probe.seen} == {before[0]}
+    assert hw.timing["diagram_priority"] == 40
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before  # restored

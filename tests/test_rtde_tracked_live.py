@@ -45,7 +45,8 @@ from tests.ur_sim_fixtures import LIFTED_BLOCK, clearance_covered, sim_state, ur
 #: functional runs on a loaded 2-core machine (other test runs and CPU hogs beside them): the controller clock,
 #: the loop deadline and the sender's starvation widened, they are tested in test_hardware_station.py and
 #: test_rtde_live_loop.py; the tracker's stale time likewise, but in the test of it
-TOLERANT = dict(deadline_s=1.0, stale_s=1.0, controller_watchdog_hz=1.0, buffer_delay_s=0.1, starve_s=2.0)
+TOLERANT = dict(deadline_s=1.0, stale_s=1.0, controller_watchdog_hz=1.0, buffer_delay_s=0.1, starve_s=2.0,
+                realtime_priority=90, diagram_priority=40)  # the scheduling `lfdia reproduce --backend rtde` asks for
 TRACKER_STALE_S = 2.0
 #: the tube before the move: widened too (a stand-in stalled by the load once put the tool 20.9 mm off the
 #: verified path before anything moved); the tube exit is test_rtde_live_loop's

@@ -82,8 +82,9 @@ ARM_AND_TRACK_OPTIONS = (
            "default 10)", bounds=Bounds(0.5, 500.0)),
     Option("--realtime-priority", int, None,
            _RTDE + "run the 500 Hz sender process (its loop and ur_rtde's receive threads) under SCHED_FIFO at "
-           "priority N, its memory locked (default 90; needs root, CAP_SYS_NICE or an rtprio limit, else one "
-           "warning and it runs unprioritised)", metavar="N", bounds=Bounds(1, 99)),
+           "priority N, its memory locked (default 90), and the control Diagram's thread at min(40, N - 1), "
+           "below it (needs root, CAP_SYS_NICE or an rtprio limit, else one warning each and they run "
+           "unprioritised)", metavar="N", bounds=Bounds(1, 99)),
     Option("--no-realtime", None, False,
            _RTDE + "run the 500 Hz sender under the ordinary scheduler (a loaded machine then delays its sends)"),
     Option("--loop-cpu", int, None,
@@ -354,6 +355,18 @@ def sender_priority(args) -> int | None:
     return DEFAULT_PRIORITY if args.realtime_priority is None else args.realtime_priority
 
 
+#: the control Diagram's SCHED_FIFO priority under the sender's default 90 (and under a local stand-in's 80)
+DIAGRAM_PRIORITY = 40
+
+
+def diagram_priority(sender: int | None) -> int | None:
+    """The control Diagram's SCHED_FIFO priority for a sender at ``sender``: :data:`DIAGRAM_PRIORITY`, below the
+    sender's; None with an unprioritised sender (``--no-realtime``) or one at the lowest priority."""
+    if sender is None or sender <= 1:
+        return None
+    return min(DIAGRAM_PRIORITY, sender - 1)
+
+
 def _confirm(args) -> bool:
     """The operator's yes, asked on its own line after the summary it is about (or ``--yes``)."""
     import sys
@@ -382,7 +395,8 @@ def _run_on_arm(args, scenario, result, controller) -> dict:
     config = RtdeStationConfig(deadline_s=args.loop_deadline_s, stale_s=args.stale_s,
                                controller_watchdog_hz=args.controller_watchdog_hz,
                                realtime_priority=sender_priority(args), loop_cpu=args.loop_cpu,
-                               control_period=0.01, buffer_delay_s=args.arm_buffer_s, starve_s=args.arm_starve_s)
+                               control_period=0.01, buffer_delay_s=args.arm_buffer_s, starve_s=args.arm_starve_s,
+                               diagram_priority=diagram_priority(sender_priority(args)))
     acceptance = ArmAcceptance(max_tool_position_error_m=args.arm_max_tool_error_m,
                                max_tool_orientation_error_rad=args.arm_max_tool_error_rad,
                                max_joint_error_rad=args.arm_max_joint_error_rad,
