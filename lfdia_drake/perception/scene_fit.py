@@ -25,6 +25,10 @@ from lfdia_drake.perception.superquadric_fit import (SuperquadricFit, fit_superq
                                                      one_blas_thread)
 
 SCHEMA = {"name": "fitted-scene", "version": 1}
+#: fit_stepped's defaults: one assignment of the points (a second, to the fitted surfaces, moved the jig's
+#: surface error by under 0.1 mm at twice the time) and at most 300 points per part
+ROUNDS = 1
+MAX_POINTS = 300
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,16 +135,17 @@ def _fit_scene(p_W, *, robot_spheres, references, settings, noise_m, inflate, pr
             return _fit_object(q, plane, views if visibility and rays else None, support=support, noise_m=noise_m,
                                gap_m=settings.plane_clearance_m + 3 * noise_m, rests=rests, part=part)
 
-        whole = fit_one(pts)
-        if settings.max_parts > 1 and views and visibility and _rms_all(whole, pts) > settings.split_rms_m:
-            # one superquadric does not explain it: a non-convex object, whose own rays (to a recess's floor)
-            # say what its points do not; fitted again with all of them, in whose frame it is cut
-            whole = fit_one(pts, part=True)
-        parts = [(whole, pts)]
-        if settings.max_parts > 1:
-            parts = split_object(pts, whole, fit_one, plane=plane, rms_m=settings.split_rms_m,
-                                 max_parts=settings.max_parts, min_points=settings.min_points)
-        name = _name(whole.p_WS, references or {}, taken) or f"object_{k + 1}"
+        # an object on the bench whose top has several levels (a jig's rim and recess floor) is cut at them
+        # into prisms; else one superquadric, split recursively if it does not explain the points
+        stepped = _stepped(pts, plane, settings, noise_m) if support and settings.max_parts > 1 else None
+        if stepped is not None:
+            parts = fit_stepped(pts, stepped, plane, views if visibility else None, noise_m=noise_m,
+                                gap_m=settings.plane_clearance_m + 3 * noise_m)
+            centre = np.mean(pts, axis=0)
+        else:
+            whole, parts = _fit_or_split(pts, fit_one, plane, settings, split_rays=bool(views and visibility))
+            centre = whole.p_WS
+        name = _name(centre, references or {}, taken) or f"object_{k + 1}"
         taken.add(name)
         seconds = (time.process_time() - t0) / len(parts)
         for j, (fit, q) in enumerate(parts):
@@ -152,6 +157,112 @@ def _fit_scene(p_W, *, robot_spheres, references, settings, noise_m, inflate, pr
             rms = np.sqrt(np.mean([f.rms_distance_m**2 for f, _ in parts]))
             progress(f"fitted {name}: {len(pts)} points, {len(parts)} superquadric(s), RMS {rms * 1e3:.1f} mm")
     return SceneFit(objects=objects, plane=plane, counts=counts)
+
+
+def _fit_or_split(pts, fit_one, plane, settings, *, split_rays: bool) -> list:
+    """(the whole object's fit, [(fit, points)]): one superquadric, or the parts :func:`split_object` cuts it
+    into."""
+    whole = fit_one(pts)
+    if settings.max_parts > 1 and split_rays and _rms_all(whole, pts) > settings.split_rms_m:
+        # one superquadric does not explain it: a non-convex object, whose own rays (to a recess's floor)
+        # say what its points do not; fitted again with all of them, in whose frame it is cut
+        whole = fit_one(pts, part=True)
+    if settings.max_parts <= 1:
+        return whole, [(whole, pts)]
+    return whole, split_object(pts, whole, fit_one, plane=plane, rms_m=settings.split_rms_m,
+                               max_parts=settings.max_parts, min_points=settings.min_points)
+
+
+def _stepped(pts, plane, settings, noise_m):
+    """The prisms of :func:`lfdia_drake.perception.stepped_parts.stepped_parts` for an object standing on
+    the bench (its lowest point within the plane clearance and 3 noise of it), else None."""
+    from lfdia_drake.perception.stepped_parts import stepped_parts
+
+    n, d = plane
+    if float(np.min(pts @ n - d)) > settings.plane_clearance_m + 3 * noise_m or len(pts) < 3 * settings.min_points:
+        return None
+    return stepped_parts(pts, plane, noise_m=noise_m, min_points=settings.min_points, max_parts=settings.max_parts)
+
+
+def fit_stepped(pts, prisms, plane, views, *, noise_m: float, gap_m: float, rounds: int = ROUNDS,
+                max_points: int = MAX_POINTS) -> list:
+    """(fit, points) per prism of a stepped object (:mod:`lfdia_drake.perception.stepped_parts`).
+
+    Each point goes to the prisms whose faces are nearest it (hard EM
+    assignment, as the multi-superquadric EMS assigns points to the shape
+    that explains them best); each prism's superquadric is fitted to its
+    points from the prism's box, standing on the bench, with the free space
+    of the rays near it; then the points are assigned again to the fitted
+    surfaces and the fits run again from where they are (``rounds``).
+    """
+    from lfdia_drake.perception.stepped_parts import assign_points
+
+    cell = 0.006
+    # the rays about the whole object, gathered once; each prism takes those that pass within 3 cm of its box
+    free = _free_rays_about(pts, plane, views, noise_m=noise_m, part=True, far=False) if views else None
+    distances = np.array([prism.box_distance(pts) for prism in prisms])
+    members = assign_points(pts, distances, tie_m=noise_m, reach_m=cell + 3 * noise_m)
+    starts = [prism.start() for prism in prisms]
+    fits = [None] * len(prisms)
+    for r in range(rounds):
+        for k, idx in enumerate(members):
+            if len(idx) < 30:  # a prism without points of its own (a hidden corner) keeps its box
+                continue
+            mine = None if free is None else free.take(np.flatnonzero(
+                prisms[k].rays_near(free, 0.03) if fits[k] is None else _rays_near_fit(free, fits[k], 0.03)))
+            fits[k] = _fit_object(pts[idx], plane, views, support=True, noise_m=noise_m, gap_m=gap_m, rests=True,
+                                  part=True, start=starts[k] if fits[k] is None else _as_start(fits[k]),
+                                  max_eps2=1.0, max_points=max_points, free=mine, em_iterations=2)
+        if r + 1 < rounds:
+            distances = np.array([_distances(f, pts) if f is not None else prism.box_distance(pts)
+                                  for f, prism in zip(fits, prisms)])
+            members = assign_points(pts, distances, tie_m=noise_m, reach_m=3 * noise_m + 0.002)
+    if free is not None:
+        # a face is seen when any of the object's points lie on it (a rim's end on the jig's outer face went
+        # to the rim across it)
+        fits = [f if f is None else _unseen_faces_halfway(f, pts, free, noise_m) for f in fits]
+    return [(f, pts[idx]) for f, idx in zip(fits, members) if f is not None]
+
+
+def _unseen_faces_halfway(fit: SuperquadricFit, pts, free, noise_m: float) -> SuperquadricFit:
+    """The fit with each side face no point lies on moved out halfway to the free space
+    (:func:`lfdia_drake.perception.stepped_parts.unseen_face_offsets`)."""
+    from lfdia_drake.common.rotations import to_rotation_matrix
+    from lfdia_drake.perception.stepped_parts import unseen_face_offsets
+
+    R = to_rotation_matrix(fit.q_WS)
+    near = free.take(np.flatnonzero(_rays_near_fit(free, fit, 0.01)))
+    moves = unseen_face_offsets(fit.radii, (pts - fit.p_WS) @ R, near.in_frame(fit.p_WS, R), noise_m=noise_m)
+    radii, centre = fit.radii.copy(), np.zeros(3)
+    for axis in range(2):
+        radii[axis] += 0.5 * (moves[axis, 0] + moves[axis, 1])
+        centre[axis] = 0.5 * (moves[axis, 1] - moves[axis, 0])
+    return dataclasses.replace(fit, radii=radii, p_WS=fit.p_WS + R @ centre)
+
+
+def _rays_near_fit(free, fit: SuperquadricFit, reach_m: float) -> np.ndarray:
+    """Mask of the free rays that pass within ``reach_m`` of the box of a fit (its half sizes)."""
+    from lfdia_drake.common.rotations import to_rotation_matrix
+
+    return free.in_frame(fit.p_WS, to_rotation_matrix(fit.q_WS)).crossing_box(fit.radii + reach_m)
+
+
+def _as_start(fit: SuperquadricFit) -> np.ndarray:
+    from lfdia_drake.common.rotations import to_rotation_matrix
+    from scipy.spatial.transform import Rotation
+
+    return np.concatenate([np.log(fit.radii), fit.eps, fit.p_WS,
+                           Rotation.from_matrix(to_rotation_matrix(fit.q_WS)).as_rotvec()])
+
+
+def _distances(fit: SuperquadricFit, pts) -> np.ndarray:
+    """First-order surface distance (m, + outside) of points to a fit."""
+    from lfdia_drake.common.rotations import to_rotation_matrix
+    from lfdia_drake.fields.superquadric import GaugeParams
+    from lfdia_drake.perception.superquadric_fit import _surface_distance
+
+    p_S = (np.asarray(pts, float) - fit.p_WS) @ to_rotation_matrix(fit.q_WS)
+    return _surface_distance(p_S, GaugeParams(fit.radii, fit.eps))
 
 
 def split_object(pts, fit: SuperquadricFit, fit_one, *, plane, rms_m: float, max_parts: int,
@@ -279,7 +390,8 @@ def _box_sse(local, height, up: int, up_sign: float) -> float:
 
 
 def _fit_object(pts, plane, views, *, support: bool, noise_m: float, gap_m: float, rests=None,
-                part: bool = False) -> SuperquadricFit:
+                part: bool = False, start=None, max_eps2=None, max_points: int = 600, free=None,
+                em_iterations: int = 3) -> SuperquadricFit:
     """One object's fit with the priors the sensor gives: the seen-through space and the bench it stands on
     (``rests``: whether it stands on it; None: if its lowest point is within ``gap_m`` of it).
 
@@ -289,26 +401,35 @@ def _fit_object(pts, plane, views, *, support: bool, noise_m: float, gap_m: floa
     if rests is None:
         rests = float(np.min(pts @ n - d)) < gap_m
     rests = support and rests
-    free = None
-    if views:
-        from lfdia_drake.perception.free_space import FreeRays, free_rays
-
-        # every ray that passes near the object (a shape deeper than the object cuts those that graze its
-        # unseen edges: the points' box grown by 3 cm), and a sample of those through the space a fit could
-        # reach at all (grown by the points' extent, the largest half size a fit may take); not below the bench
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        boxes = [(lo - 0.03, hi + 0.03, 24000 // len(views)),
-                 (lo - np.max(hi - lo) - 0.01, hi + np.max(hi - lo) + 0.01, 3000 // len(views))]
-        parts = []
-        for b_lo, b_hi, max_rays in boxes:
-            b_lo[2] = max(b_lo[2], _plane_height(plane, 0.5 * (b_lo + b_hi)))
-            parts.append(free_rays(views, b_lo, b_hi, margin_m=3 * noise_m + 0.002, max_rays=max_rays, surface=None if part else pts,
-                                   surface_radius_m=2 * noise_m + 0.002))
-        free = FreeRays.concatenated(parts)
+    if free is None and views:
+        free = _free_rays_about(pts, plane, views, noise_m=noise_m, part=part)
     # a whole object on the bench has a box's or a cylinder's section (eps2 <= 1); a part may be a corner's
     fit = fit_superquadric(pts, noise_m=noise_m, free_space=free, support_plane=plane if rests else None,
-                           max_eps2=1.0 if rests and not part else None)
+                           max_eps2=1.0 if rests and not part else max_eps2, start=start, max_points=max_points,
+                           em_iterations=em_iterations)
     return fit if rests else resting_on(fit, plane, gap_m=gap_m)
+
+
+def _free_rays_about(pts, plane, views, *, noise_m: float, part: bool, far: bool = True):
+    """The free rays (:class:`lfdia_drake.perception.free_space.FreeRays`) a fit of the points ``pts`` uses.
+
+    Every ray that passes near the object (a shape deeper than the object cuts those that graze its unseen
+    edges: the points' box grown by 3 cm), and (``far``) a sample of those through the space a fit could
+    reach at all (grown by the points' extent, the largest half size a fit may take); not below the bench.
+    A whole object keeps a quarter of the rays that end on its own points, a ``part`` all of them.
+    """
+    from lfdia_drake.perception.free_space import FreeRays, free_rays
+
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    boxes = [(lo - 0.03, hi + 0.03, 24000 // len(views))]
+    if far:
+        boxes.append((lo - np.max(hi - lo) - 0.01, hi + np.max(hi - lo) + 0.01, 3000 // len(views)))
+    parts = []
+    for b_lo, b_hi, max_rays in boxes:
+        b_lo[2] = max(b_lo[2], _plane_height(plane, 0.5 * (b_lo + b_hi)))
+        parts.append(free_rays(views, b_lo, b_hi, margin_m=3 * noise_m + 0.002, max_rays=max_rays,
+                               surface=None if part else pts, surface_radius_m=2 * noise_m + 0.002))
+    return FreeRays.concatenated(parts)
 
 
 def _plane_height(plane, p) -> float:

@@ -469,7 +469,7 @@ def _inlier_weights(r: np.ndarray, sigma: float, area: float, outlier_density: f
 def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", noise_m: float = 0.002,
                      em_iterations: int = 3, max_points: int = 600, seed: int = 0, free_space=None,
                      support_plane=None, free_reach_m: float = 0.01,
-                     max_eps2: float | None = None) -> SuperquadricFit:
+                     max_eps2: float | None = None, start=None) -> SuperquadricFit:
     """Fit one superquadric to the points ``p_W`` (n, 3) m of one object.
 
     Parameters
@@ -496,6 +496,10 @@ def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", 
         with eps2 near 2 is a diamond, the same square as a box turned
         45 deg (which the 45 deg start gives as a box); one camera's box
         was fitted as that diamond, its axes 45 deg off.
+    start : parameter vector (11,), optional
+        (log a, log b, log c, eps1, eps2, centre (3,) m, rotation vector (3,)): the one start, in place of
+        the principal axes' or the footprint's (a split object's part starts from its prism,
+        :meth:`lfdia_drake.perception.stepped_parts.Part.start`).
 
     Raises
     ------
@@ -506,11 +510,12 @@ def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", 
         return _fit_superquadric(p_W, residual=residual, outliers=outliers, noise_m=noise_m,
                                  em_iterations=em_iterations, max_points=max_points, seed=seed,
                                  free_space=free_space, support_plane=support_plane, free_reach_m=free_reach_m,
-                                 max_eps2=max_eps2)
+                                 max_eps2=max_eps2, start=start)
 
 
 def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_iterations: int, max_points: int,
-                      seed: int, free_space, support_plane, free_reach_m: float, max_eps2) -> SuperquadricFit:
+                      seed: int, free_space, support_plane, free_reach_m: float, max_eps2,
+                      start=None) -> SuperquadricFit:
     """:func:`fit_superquadric` on the threads it was called on."""
     if residual not in ("radial", "distance", "solina"):
         raise PointCloudError(f"residual must be 'radial', 'distance' or 'solina'; got {residual!r}")
@@ -565,13 +570,18 @@ def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_i
         r = _term_residuals(x, t) / _scale(residual, noise_m, x)
         return float(np.sum(np.sqrt(1.0 + r**2) - 1.0))
 
-    best = min((solve(np.clip(x0, *bounds), np.ones(len(sub["pts"])), 15, **sub) for x0 in starts),
-               key=lambda sol: objective(sol.x))
+    if start is None:
+        x0 = min((solve(np.clip(x0, *bounds), np.ones(len(sub["pts"])), 15, **sub) for x0 in starts),
+                 key=lambda sol: objective(sol.x)).x
+    else:
+        x0 = np.clip(np.asarray(start, float), *bounds)
     if free is not None and not isinstance(free, np.ndarray):  # the shape moves a little from here: far rays stay far
-        free = free.take(_deepest_free(best.x, free, 2 * free_reach_m + 0.005)[0])
-    x, w = solve(best.x, weights, 150).x, weights
-    if free is not None:
-        x = solve(x, weights, 60).x  # the active set of the free space follows the moved shape
+        free = free.take(_deepest_free(x0, free, 2 * free_reach_m + 0.005)[0])
+    x, w = solve(x0, weights, 150).x, weights
+    if free is not None and start is None:
+        # the active set of the free space follows the moved shape (from a given start the shape moves
+        # little, and each EMS solve below renews the set)
+        x = solve(x, weights, 60).x
     if outliers == "ems":
         w_out, r_last = 0.1, None
         for _ in range(em_iterations):
