@@ -131,7 +131,27 @@ def as_superquadric(entry_or_fit):
     return Superquadric.make(f.radii, f.eps, f.p_WS, f.q_WS)
 
 
-def scene_rows(n_cameras, priors=True):
+def union_metrics(shapes, kind, centre, size, step=0.001):
+    """(volume ratio, centre error m) of the union of ``shapes`` (Superquadric) against the true object, on
+    a grid of ``step`` (m) over the true object's box grown by 2 cm: the volume is the grid's cells inside
+    any shape, the centre their mean, each against the same of the true object's cells."""
+    if kind == "jig":
+        boxes = [(np.asarray(c, float) + [-0.25, -0.6, 0.0], np.asarray(s, float)) for c, s in JIG_BOXES]
+        lo, hi = np.array([-0.325, -0.675, 0.0]), np.array([-0.175, -0.525, 0.02])
+    else:
+        boxes = [(np.asarray(centre, float), np.asarray(size, float))]
+        lo, hi = boxes[0][0] - boxes[0][1] / 2, boxes[0][0] + boxes[0][1] / 2
+    axes = [np.arange(a - 0.02, b + 0.02, step) + step / 2 for a, b in zip(lo, hi)]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    g = g[g[:, 2] > 0.0]  # the bench
+    truth = np.zeros(len(g), bool)
+    for c, s in boxes:
+        truth |= np.all(np.abs(g - c) <= s / 2, axis=1)
+    inside = np.min([s.gauge(g) for s in shapes], axis=0) <= 1.0
+    return inside.sum() / truth.sum(), float(np.linalg.norm(g[inside].mean(axis=0) - g[truth].mean(axis=0)))
+
+
+def scene_rows(n_cameras, priors=True, seed=1, objects=None, aimed=False):
     from lfdia_drake.apps.fit_scene_job import run_fit_scene
     from lfdia_drake.diagrams.depth_cameras import CameraRig, SensorNoise
     from lfdia_drake.perception.superquadric_fit import superquadric_volume
@@ -139,13 +159,20 @@ def scene_rows(n_cameras, priors=True):
 
     rng = np.random.default_rng(0)
     rows, fits = [], {}
-    for scenario_name in sorted({t[0] for t in TRUTH}):
+    truth_rows = [t for t in TRUTH if objects is None or t[1] in objects]
+    # one render of each scenario, or (aimed) one per object with the one camera's rig centred on it: the
+    # default rig's first camera, aimed at (0.4, -0.3), has part of the jig outside its image
+    for scenario_name, name, kind, centre, size in truth_rows:
+        key = (scenario_name, name if aimed else None)
+        if key in fits:
+            continue
         s = load_builtin_scenario(scenario_name)
-        result = run_fit_scene(scenario=s, rig=CameraRig(n_cameras=n_cameras), priors=priors,
-                               noise=SensorNoise(sigma_m=0.001, outliers=0.05, seed=1), progress=lambda m: None)
-        fits[scenario_name] = (s, result.scene.objects)
-    for scenario_name, name, kind, centre, size in TRUTH:
-        s, objects = fits[scenario_name]
+        rig = CameraRig(n_cameras=n_cameras, target=tuple(centre)) if aimed else CameraRig(n_cameras=n_cameras)
+        result = run_fit_scene(scenario=s, rig=rig, priors=priors,
+                               noise=SensorNoise(sigma_m=0.001, outliers=0.05, seed=seed), progress=lambda m: None)
+        fits[key] = (s, result.scene.objects)
+    for scenario_name, name, kind, centre, size in truth_rows:
+        s, objects = fits[(scenario_name, name if aimed else None)]
         parts = [o for o in objects if o.part_of == name]  # an object split into several superquadrics
         obj = min(objects, key=lambda o: np.linalg.norm(o.fit.p_WS[:2] - centre[:2]), default=None)
         if not parts and (obj is None or np.linalg.norm(obj.fit.p_WS[:2] - centre[:2]) > 0.05):
@@ -155,13 +182,16 @@ def scene_rows(n_cameras, priors=True):
         truth = true_surface(kind, np.asarray(centre, float), size, rng)
         fitted = [as_superquadric(o.fit) for o in parts]
         hand = next((h for h in s.superquadrics if h.name == name and h.role == "obstacle"), None)
-        n_points = sum(len(o.points) for o in parts)
+        n_points = len(np.unique(np.concatenate([o.points for o in parts]), axis=0))
+        # a split object's parts overlap: its volume and centre are its union's (on a 1 mm grid), its angle
+        # the worst part's (each part of a jig is a box along the jig's axes)
+        union = union_metrics(fitted, kind, centre, size) if len(parts) > 1 else None
         rows.append((n_cameras, name, {
             "points": n_points, "parts": len(parts), "surface_rms_mm": 1e3 * surface_rms(fitted, truth),
-            # a split object's parts overlap: its volume and pose are not one shape's
-            "volume_ratio": obj.fit.volume_m3 / true_volume(kind, size) if len(parts) == 1 else float("nan"),
-            "centre_mm": 1e3 * float(np.linalg.norm(obj.fit.p_WS - centre)) if len(parts) == 1 else float("nan"),
-            "angle_deg": orientation_error_deg(kind, obj.fit.q_WS) if len(parts) == 1 else float("nan"),
+            "volume_ratio": obj.fit.volume_m3 / true_volume(kind, size) if union is None else union[0],
+            "centre_mm": 1e3 * float(np.linalg.norm(obj.fit.p_WS - centre)) if union is None else 1e3 * union[1],
+            "angle_deg": max(orientation_error_deg(kind, o.fit.q_WS) for o in parts),
+            # the object's CPU time: a split object's segmentation into parts and all their fits
             "fit_cpu_s": sum(o.seconds for o in parts),
             "inflated_contains": bool(np.min([as_superquadric(o.shape).gauge(truth) for o in parts], axis=0).max()
                                       <= 1.0 + 1e-6),
@@ -222,6 +252,28 @@ def c3d_row():
     return wall, 1e3 * np.abs(body.positions - p).max(), float(np.degrees(rot.angle_between(body.quaternions, q)).max())
 
 
+def _print_row(tag, name, label, r):
+    hand = (f"{r['hand_surface_rms_mm']:>12.2f} {r['hand_volume_ratio']:>8.3f}"
+            if r.get("hand_surface_rms_mm") is not None else f"{'-':>12} {'-':>8}")
+    print(f"{tag:>8} {name:<10} {label:<11} {r['points']:>6} {r['parts']:>5} {r['surface_rms_mm']:>8.2f} "
+          f"{r['volume_ratio']:>6.3f} {r['centre_mm']:>9.2f} {r['angle_deg']:>5.2f} {r['fit_cpu_s']:>6.3f} "
+          f"{str(r['inflated_contains']):>8} | {hand}", flush=True)
+
+
+def _combine(rows, how):
+    """The mean, or the worst (largest error; the volume ratio farthest from 1), of several seeds' rows."""
+    out = {}
+    for key in ("points", "parts", "surface_rms_mm", "centre_mm", "angle_deg", "fit_cpu_s"):
+        values = [r[key] for r in rows]
+        out[key] = np.mean(values) if how == "mean" else max(values)
+    vols = [r["volume_ratio"] for r in rows]
+    out["volume_ratio"] = np.mean(vols) if how == "mean" else max(vols, key=lambda v: abs(v - 1))
+    out["points"], out["parts"] = int(round(out["points"])), int(round(out["parts"]))
+    out["inflated_contains"] = all(r["inflated_contains"] for r in rows)
+    out["hand_surface_rms_mm"] = None
+    return out
+
+
 def main(argv=None):
     import argparse
     import time as _time
@@ -229,27 +281,39 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", action="store_true",
                         help="1 and 4 cameras with the priors only; no fit-option table")
+    parser.add_argument("--seeds", default="1", help="sensor-noise seeds, comma-separated (default 1); with "
+                        "several, each row is given per seed and then as mean and worst")
+    parser.add_argument("--objects", default=None, help="only these objects (comma-separated, e.g. jig)")
     args = parser.parse_args(argv)
-    cameras, modes = ((1, 4), (True,)) if args.short else ((1, 2, 3, 4), (True, False))
+    seeds = [int(v) for v in args.seeds.split(",")]
+    objects = None if args.objects is None else set(args.objects.split(","))
+    cameras, modes = ((1, "1*", 4), (True,)) if args.short else ((1, "1*", 2, 3, 4), (True, False))
     t_wall, t_cpu = time.perf_counter(), time.process_time()
     print(f"machine: {os.cpu_count()} cores, load {open('/proc/loadavg').read().split()[:3]}, "
           f"{_time.strftime('%Y-%m-%d %H:%M UTC', _time.gmtime())}")
     print("priors: free space along the camera rays + bench plane (fit-scene's default); "
           "points only: fit-scene --no-priors")
-    print(f"{'cams':>4} {'object':<10} {'priors':<11} {'points':>6} {'parts':>5} {'surf mm':>8} {'vol':>6} {'centre mm':>9} "
+    print(f"{'cams':>8} {'object':<10} {'priors':<11} {'points':>6} {'parts':>5} {'surf mm':>8} {'vol':>6} {'centre mm':>9} "
           f"{'deg':>5} {'fit s':>6} {'contains':>8} | {'hand surf mm':>12} {'hand vol':>8}")
+    print("cams 1*: one camera aimed at the object (the default rig's first camera, aimed at (0.4, -0.3), "
+          "has part of the jig outside its image); seed: sensor noise")
     for n in cameras:
         for priors in modes:
-            for cams, name, r in scene_rows(n, priors):
-                label = "ray+plane" if priors else "points only"
-                if r is None:
-                    print(f"{cams:>4} {name:<10} {label:<11} not found")
-                    continue
-                hand = (f"{r['hand_surface_rms_mm']:>12.2f} {r['hand_volume_ratio']:>8.3f}"
-                        if r["hand_surface_rms_mm"] is not None else f"{'-':>12} {'-':>8}")
-                print(f"{cams:>4} {name:<10} {label:<11} {r['points']:>6} {r['parts']:>5} {r['surface_rms_mm']:>8.2f} "
-                      f"{r['volume_ratio']:>6.3f} {r['centre_mm']:>9.2f} {r['angle_deg']:>5.2f} {r['fit_cpu_s']:>6.3f} "
-                      f"{str(r['inflated_contains']):>8} | {hand}", flush=True)
+            summary = {}
+            for seed in seeds:
+                for cams, name, r in scene_rows(1 if n == "1*" else n, priors, seed=seed, objects=objects,
+                                                aimed=n == "1*"):
+                    label = "ray+plane" if priors else "points only"
+                    tag = f"{n}" + (f" s{seed}" if len(seeds) > 1 else "")
+                    if r is None:
+                        print(f"{tag:>6} {name:<10} {label:<11} not found")
+                        continue
+                    summary.setdefault(name, []).append(r)
+                    _print_row(tag, name, label, r)
+            if len(seeds) > 1:
+                for name, rs in summary.items():
+                    for how in ("mean", "worst"):
+                        _print_row(f"{n} {how}", name, label, _combine(rs, how))
     if not args.short:
         print("\nfit options on the block (4 cameras, 15 % flying pixels, points only):")
         for residual, outliers, rms, cpu in method_rows():

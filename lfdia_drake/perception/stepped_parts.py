@@ -226,9 +226,10 @@ def stepped_parts(p_W, plane, *, noise_m: float, cell_m: float = 0.006, min_poin
             if rect is None:
                 break
             r0, r1, c0, c1 = rect
+            new = int(wanted[r0:r1, c0:c1].sum())
             covered[r0:r1, c0:c1] = True
-            if (r1 - r0) * (c1 - c0) < min_cells or min(r1 - r0, c1 - c0) < 2:
-                continue  # a sliver of one cell: an edge of the height map, not a part
+            if new < min_cells or new < 0.1 * (r1 - r0) * (c1 - c0) or min(r1 - r0, c1 - c0) < 2:
+                continue  # a sliver, or a rectangle over what others cover: a ragged edge of the height map
             box_lo = np.array([lo[0] + r0 * cell_m, lo[1] + c0 * cell_m, 0.0])
             box_hi = np.array([lo[0] + r1 * cell_m, lo[1] + c1 * cell_m, levels[k]])
             parts.append(Part(lo=box_lo, hi=box_hi, R_WF=R, p_WF=p_WF, level=levels[k]))

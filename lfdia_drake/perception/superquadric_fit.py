@@ -279,6 +279,22 @@ def _resting(x, plane) -> np.ndarray:
     return np.concatenate([[bottom], (R[:, 2] - n) * radii[2]])
 
 
+def _resting_floats(x, n, d) -> list:
+    """:func:`_resting` on floats (``x`` a list, ``n`` a 3-tuple): its forward differences run 12 times per
+    Jacobian, where NumPy's overhead on 3-vectors made them a tenth of a split jig's fit."""
+    radii = [math.exp(v) for v in x[:3]]
+    e1 = min(max(x[3], EPS_BOUNDS[0]), EPS_BOUNDS[1])
+    e2 = min(max(x[4], EPS_BOUNDS[0]), EPS_BOUNDS[1])
+    R = _exp_so3(x[8:11]).tolist()
+    u = [R[0][k] * n[0] + R[1][k] * n[1] + R[2][k] * n[2] for k in range(3)]  # R^T n
+    q1, q2 = 2.0 / (2.0 - e1), 2.0 / (2.0 - e2)
+    w = [abs(radii[k] * u[k]) + 1e-300 for k in range(3)]
+    xy = (w[0] ** q2 + w[1] ** q2) ** (1.0 / q2)
+    support = (xy ** q1 + w[2] ** q1) ** (1.0 / q1)
+    bottom = n[0] * x[5] + n[1] * x[6] + n[2] * x[7] - support - d
+    return [bottom] + [(R[k][2] - n[k]) * radii[2] for k in range(3)]
+
+
 def _numeric_jacobian(x, points, weights) -> np.ndarray:
     """Forward differences (n, 11) of the surface distance: its exact Jacobian needs the gauge's Hessian,
     and the Gauss-Newton one (:func:`_distance_jacobian`) is poor at a box's edges, where the trust region
@@ -347,12 +363,14 @@ def _term_jacobian(x, t: _Terms):
         inside = _residuals(x, t.free, ones, t.kind) < 0.0
         rows.append(t.free_weight * inside[:, None] * jacobian(t.free, ones))
     if t.plane is not None:
-        g0, block = _resting(x, t.plane), np.empty((4, len(x)))
+        n, d = tuple(float(v) for v in t.plane[0]), float(t.plane[1])
+        xs = [float(v) for v in x]
+        g0, block = _resting_floats(xs, n, d), np.empty((4, len(x)))
         for j in range(len(x)):
-            h = 1e-7 * max(1.0, abs(x[j]))
-            y = x.copy()
+            h = 1e-7 * max(1.0, abs(xs[j]))
+            y = list(xs)
             y[j] += h
-            block[:, j] = (_resting(y, t.plane) - g0) / h
+            block[:, j] = [(a - b) / h for a, b in zip(_resting_floats(y, n, d), g0)]
         rows.append(t.plane_weight * block)
     if t.shrink > 0:
         radii, row = np.exp(x[:3]), np.zeros((1, len(x)))
@@ -577,7 +595,8 @@ def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_i
         x0 = np.clip(np.asarray(start, float), *bounds)
     if free is not None and not isinstance(free, np.ndarray):  # the shape moves a little from here: far rays stay far
         free = free.take(_deepest_free(x0, free, 2 * free_reach_m + 0.005)[0])
-    x, w = solve(x0, weights, 150).x, weights
+    # from a given start (a part's prism, within a few mm) 40 evaluations reach what 150 did
+    x, w = solve(x0, weights, 150 if start is None else 40).x, weights
     if free is not None and start is None:
         # the active set of the free space follows the moved shape (from a given start the shape moves
         # little, and each EMS solve below renews the set)
