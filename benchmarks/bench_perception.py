@@ -284,10 +284,14 @@ def main(argv=None):
     parser.add_argument("--seeds", default="1", help="sensor-noise seeds, comma-separated (default 1); with "
                         "several, each row is given per seed and then as mean and worst")
     parser.add_argument("--objects", default=None, help="only these objects (comma-separated, e.g. jig)")
+    parser.add_argument("--cameras", default=None, help="only these rigs (comma-separated of 1, 1*, 2, 3, 4; "
+                        "1*: one camera aimed at the object)")
     args = parser.parse_args(argv)
     seeds = [int(v) for v in args.seeds.split(",")]
     objects = None if args.objects is None else set(args.objects.split(","))
     cameras, modes = ((1, "1*", 4), (True,)) if args.short else ((1, "1*", 2, 3, 4), (True, False))
+    if args.cameras is not None:
+        cameras = tuple(v if v == "1*" else int(v) for v in args.cameras.split(","))
     t_wall, t_cpu = time.perf_counter(), time.process_time()
     print(f"machine: {os.cpu_count()} cores, load {open('/proc/loadavg').read().split()[:3]}, "
           f"{_time.strftime('%Y-%m-%d %H:%M UTC', _time.gmtime())}")

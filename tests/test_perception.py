@@ -309,7 +309,13 @@ def test_the_non_convex_jig_is_split_into_superquadrics_that_follow_it(validatio
     fits = [o.fit for o in VALIDATION_SCENE[0].objects if o.part_of == "jig"]
     raw = [Superquadric.make(f.radii, f.eps, f.p_WS, f.q_WS) for f in fits]
     d = np.min([sf._surface_distance(s.to_shape_frame(truth), s.params) for s in raw], axis=0)
-    assert np.sqrt(np.mean(d**2)) < 0.004  # 3.5 mm at this seed, 2.0 mm at the benchmark's; not yet the 2 mm target
+    assert np.sqrt(np.mean(d**2)) < 0.002  # issue 22's target (one superquadric: 6.5 mm)
+    # the volume of their union, on a 1 mm grid over the jig's box, within 5 % of the plate and rim's
+    axes = [np.arange(-0.33, -0.17, 0.001) + 5e-4, np.arange(-0.68, -0.52, 0.001) + 5e-4, np.arange(0, 0.025, 0.001) + 5e-4]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    volume = np.count_nonzero(np.min([s.gauge(grid) for s in raw], axis=0) <= 1.0) * 1e-9
+    true_volume = 0.15 * 0.15 * 0.01 + 2 * 0.03 * 0.15 * 0.01 + 2 * 0.09 * 0.03 * 0.01
+    assert abs(volume / true_volume - 1.0) < 0.05
 
 
 def test_fit_scene_report_and_cloud_file_path(validation_fit, tmp_path, capsys):

@@ -177,7 +177,7 @@ def _largest_rectangle(allowed: np.ndarray, wanted: np.ndarray, slack: float = 0
 
 
 def stepped_parts(p_W, plane, *, noise_m: float, cell_m: float = 0.006, min_points: int = 40,
-                  min_cells: int = 8, max_parts: int = 8) -> list | None:
+                  min_cells: int = 8, max_parts: int = 8, probe_points: int = 800) -> list | None:
     """Prisms (:class:`Part`) under the levels of the top of an object standing on the plane, or None
     when its top has one level (a convex object's) or no rectangle is left.
 
@@ -190,6 +190,14 @@ def stepped_parts(p_W, plane, *, noise_m: float, cell_m: float = 0.006, min_poin
     n, d = plane
     p = np.asarray(p_W, float)
     height = p @ np.asarray(n, float) - d
+    if len(p) > 2 * probe_points:
+        # most objects are convex, with one level: a seeded sample tells (a 60 cm wall's 8,000 points took
+        # 50 ms), the whole cloud then places the levels
+        probe = np.random.default_rng(0).choice(len(p), probe_points, replace=False)
+        scale = probe_points / len(p)
+        if len(top_levels(height[probe][facing_up(p[probe], n)], noise_m=noise_m,
+                          min_points=max(10, int(min_points * scale)))) < 2:
+            return None
     up = facing_up(p, n)
     levels = top_levels(height[up], noise_m=noise_m, min_points=min_points)
     if len(levels) < 2:
