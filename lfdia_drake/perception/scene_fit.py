@@ -159,7 +159,7 @@ def _fit_scene(p_W, *, robot_spheres, references, settings, noise_m, inflate, pr
     return SceneFit(objects=objects, plane=plane, counts=counts)
 
 
-def _fit_or_split(pts, fit_one, plane, settings, *, split_rays: bool) -> list:
+def _fit_or_split(pts, fit_one, plane, settings, *, split_rays: bool) -> tuple:
     """(the whole object's fit, [(fit, points)]): one superquadric, or the parts :func:`split_object` cuts it
     into."""
     whole = fit_one(pts)
@@ -195,9 +195,9 @@ def fit_stepped(pts, prisms, plane, views, *, noise_m: float, gap_m: float, roun
     of the rays near it; then the points are assigned again to the fitted
     surfaces and the fits run again from where they are (``rounds``).
     """
-    from lfdia_drake.perception.stepped_parts import assign_points
+    from lfdia_drake.perception.stepped_parts import CELL_M, assign_points
 
-    cell = 0.006
+    cell = CELL_M
     # the rays about the whole object, gathered once; each prism takes those that pass within 3 cm of its box
     free = _free_rays_about(pts, plane, views, noise_m=noise_m, part=True, far=False) if views else None
     distances = np.array([prism.box_distance(pts) for prism in prisms])
@@ -206,7 +206,7 @@ def fit_stepped(pts, prisms, plane, views, *, noise_m: float, gap_m: float, roun
     fits = [None] * len(prisms)
     for r in range(rounds):
         for k, idx in enumerate(members):
-            if len(idx) < 30:  # a prism without points of its own (a hidden corner) keeps its box
+            if len(idx) < 30:  # a prism with too few points of its own to fit (a hidden corner) is dropped
                 continue
             mine = None if free is None else free.take(np.flatnonzero(
                 prisms[k].rays_near(free, 0.03) if fits[k] is None else _rays_near_fit(free, fits[k], 0.03)))

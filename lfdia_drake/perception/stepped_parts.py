@@ -36,6 +36,9 @@ import numpy as np
 
 from lfdia_drake.common.rotations import from_rotation_matrix
 
+#: the height map's cell (m): a 4 mm voxel grid turned against it leaves no 6 mm cell of a seen top empty
+CELL_M = 0.006
+
 
 @dataclasses.dataclass(frozen=True)
 class Part:
@@ -176,7 +179,7 @@ def _largest_rectangle(allowed: np.ndarray, wanted: np.ndarray, slack: float = 0
     return best if best_key[0] > 0 else None
 
 
-def stepped_parts(p_W, plane, *, noise_m: float, cell_m: float = 0.006, min_points: int = 40,
+def stepped_parts(p_W, plane, *, noise_m: float, cell_m: float = CELL_M, min_points: int = 40,
                   min_cells: int = 8, max_parts: int = 8, probe_points: int = 800) -> list | None:
     """Prisms (:class:`Part`) under the levels of the top of an object standing on the plane, or None
     when its top has one level (a convex object's) or no rectangle is left.
