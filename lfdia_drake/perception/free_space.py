@@ -179,6 +179,10 @@ class FreeRays:
             a, b = a_new, b_new
         return self.at(0.5 * (lo + hi))
 
+    def at_index(self, index, t) -> np.ndarray:
+        """Points (k, 3) m at ray parameters ``t`` (k,) m on the segments ``index`` (k,)."""
+        return self.origins[index] + self.directions[index] * np.asarray(t)[:, None]
+
     def at(self, t) -> np.ndarray:
         return self.origins + self.directions * np.asarray(t)[:, None]
 

@@ -137,10 +137,19 @@ def _fit_scene(p_W, *, robot_spheres, references, settings, noise_m, inflate, pr
 
         # an object on the bench whose top has several levels (a jig's rim and recess floor) is cut at them
         # into prisms; else one superquadric, split recursively if it does not explain the points
-        stepped = _stepped(pts, plane, settings, noise_m) if support and settings.max_parts > 1 else None
+        rays = {}
+
+        def object_rays(q=pts):  # the free rays about the object, gathered once (only if it is cut)
+            if "free" not in rays:
+                rays["free"] = (_free_rays_about(q, plane, views, noise_m=noise_m, part=True, far=False)
+                                if views and visibility else None)
+            return rays["free"]
+
+        stepped = (_stepped(pts, plane, settings, noise_m, object_rays) if support and settings.max_parts > 1
+                   else None)
         if stepped is not None:
             parts = fit_stepped(pts, stepped, plane, views if visibility else None, noise_m=noise_m,
-                                gap_m=settings.plane_clearance_m + 3 * noise_m)
+                                gap_m=settings.plane_clearance_m + 3 * noise_m, free=object_rays())
             centre = np.mean(pts, axis=0)
         else:
             whole, parts = _fit_or_split(pts, fit_one, plane, settings, split_rays=bool(views and visibility))
@@ -173,7 +182,7 @@ def _fit_or_split(pts, fit_one, plane, settings, *, split_rays: bool) -> tuple:
                                max_parts=settings.max_parts, min_points=settings.min_points)
 
 
-def _stepped(pts, plane, settings, noise_m):
+def _stepped(pts, plane, settings, noise_m, free=None):
     """The prisms of :func:`lfdia_drake.perception.stepped_parts.stepped_parts` for an object standing on
     the bench (its lowest point within the plane clearance and 3 noise of it), else None."""
     from lfdia_drake.perception.stepped_parts import stepped_parts
@@ -181,11 +190,12 @@ def _stepped(pts, plane, settings, noise_m):
     n, d = plane
     if float(np.min(pts @ n - d)) > settings.plane_clearance_m + 3 * noise_m or len(pts) < 3 * settings.min_points:
         return None
-    return stepped_parts(pts, plane, noise_m=noise_m, min_points=settings.min_points, max_parts=settings.max_parts)
+    return stepped_parts(pts, plane, noise_m=noise_m, min_points=settings.min_points, max_parts=settings.max_parts,
+                         free=free)
 
 
 def fit_stepped(pts, prisms, plane, views, *, noise_m: float, gap_m: float, rounds: int = ROUNDS,
-                max_points: int = MAX_POINTS) -> list:
+                max_points: int = MAX_POINTS, free=None) -> list:
     """(fit, points) per prism of a stepped object (:mod:`lfdia_drake.perception.stepped_parts`).
 
     Each point goes to the prisms whose faces are nearest it (hard EM
@@ -199,7 +209,8 @@ def fit_stepped(pts, prisms, plane, views, *, noise_m: float, gap_m: float, roun
 
     cell = CELL_M
     # the rays about the whole object, gathered once; each prism takes those that pass within 3 cm of its box
-    free = _free_rays_about(pts, plane, views, noise_m=noise_m, part=True, far=False) if views else None
+    if free is None and views:
+        free = _free_rays_about(pts, plane, views, noise_m=noise_m, part=True, far=False)
     distances = np.array([prism.box_distance(pts) for prism in prisms])
     members = assign_points(pts, distances, tie_m=noise_m, reach_m=cell + 3 * noise_m)
     starts = [prism.start() for prism in prisms]

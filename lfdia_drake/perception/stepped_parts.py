@@ -155,7 +155,8 @@ def top_levels(height, *, noise_m: float, min_points: int, bin_m: float = 0.001,
     return sorted(float(np.median(h[np.abs(h - centres[i]) <= smooth_m + 0.5 * bin_m])) for i in kept)
 
 
-def _largest_rectangle(allowed: np.ndarray, wanted: np.ndarray, slack: float = 0.05):
+def _largest_rectangle(allowed: np.ndarray, wanted: np.ndarray, slack: float = 0.05, unknown=None,
+                       unknown_cost: float = 0.5):
     """(r0, r1, c0, c1) (half-open cell ranges) of the rectangle with the most ``wanted`` cells (the larger on a
     tie) of those whose cells are ``allowed`` but for a ``slack`` fraction (a ragged edge of the height map),
     or None; every rectangle is tried through 2-D prefix sums."""
@@ -166,21 +167,25 @@ def _largest_rectangle(allowed: np.ndarray, wanted: np.ndarray, slack: float = 0
         s[1:, 1:] = np.cumsum(np.cumsum(m, axis=0), axis=1)
         return s
 
-    A, W = prefix(allowed.astype(float)), prefix((wanted & allowed).astype(float))
+    unknown = np.zeros_like(allowed) if unknown is None else unknown & ~allowed
+    A, W, U = prefix(allowed.astype(float)), prefix((wanted & allowed).astype(float)), prefix(unknown.astype(float))
     r0, r1 = np.triu_indices(rows + 1, 1)
     c0, c1 = np.triu_indices(cols + 1, 1)
     a, b, c, d = r0[:, None], r1[:, None], c0[None], c1[None]  # every row range against every column range
     area = (b - a) * (d - c)
-    bad = area - (A[b, d] - A[a, d] - A[b, c] + A[a, c])
+    unseen = U[b, d] - U[a, d] - U[b, c] + U[a, c]
+    bad = area - (A[b, d] - A[a, d] - A[b, c] + A[a, c]) - unseen
     ok = bad <= slack * area
-    got = np.where(ok, W[b, d] - W[a, d] - W[b, c] + W[a, c] - bad, -1.0)
+    # a cell no camera saw (neither a point nor a ray through it) may lie inside, at a cost: a rim's stretch
+    # that every view missed is bridged, but no rectangle reaches out into what nobody saw for nothing
+    got = np.where(ok, W[b, d] - W[a, d] - W[b, c] + W[a, c] - bad - unknown_cost * unseen, -1.0)
     i, j = np.unravel_index(int(np.argmax(got * 1e6 + area * ok)), got.shape)
     best, best_key = (int(r0[i]), int(r1[i]), int(c0[j]), int(c1[j])), (float(got[i, j]), 0.0)
     return best if best_key[0] > 0 else None
 
 
 def stepped_parts(p_W, plane, *, noise_m: float, cell_m: float = CELL_M, min_points: int = 40,
-                  min_cells: int = 8, max_parts: int = 8, probe_points: int = 800) -> list | None:
+                  min_cells: int = 8, max_parts: int = 8, probe_points: int = 800, free=None) -> list | None:
     """Prisms (:class:`Part`) under the levels of the top of an object standing on the plane, or None
     when its top has one level (a convex object's) or no rectangle is left.
 
@@ -224,6 +229,10 @@ def stepped_parts(p_W, plane, *, noise_m: float, cell_m: float = CELL_M, min_poi
     # a closing bridges the cells the voxels' grid, rotated against this one, left empty
     footprint = binary_fill_holes(binary_closing(np.pad(occupied, 1), np.ones((3, 3)))[1:-1, 1:-1] | occupied)
     label = _filled(label, footprint)
+    unknown = None
+    if free is not None:
+        rays = free() if callable(free) else free
+        unknown = ~footprint & ~_crossed_low(rays, R, p_WF, lo, cell_m, shape, levels[0] - 2 * noise_m)
     # what is left of a level after its rectangles is a ragged edge when fewer than 4 % of the footprint's cells
     min_cells = max(min_cells, int(0.04 * footprint.sum()))
     parts, covered = [], np.zeros(shape, bool)
@@ -233,7 +242,7 @@ def stepped_parts(p_W, plane, *, noise_m: float, cell_m: float = CELL_M, min_poi
             wanted = allowed & ~covered
             if wanted.sum() < min_cells:
                 break
-            rect = _largest_rectangle(allowed, wanted)
+            rect = _largest_rectangle(allowed, wanted, unknown=unknown)
             if rect is None:
                 break
             r0, r1, c0, c1 = rect
@@ -246,6 +255,26 @@ def stepped_parts(p_W, plane, *, noise_m: float, cell_m: float = CELL_M, min_poi
             parts.append(Part(lo=box_lo, hi=box_hi, R_WF=R, p_WF=p_WF, level=levels[k]))
     stepped_parts.last_label = label  # for the plots and tests
     return parts if len(parts) >= 2 else None
+
+
+def _crossed_low(rays, R, p_WF, lo, cell_m: float, shape, height_m: float, samples: int = 6) -> np.ndarray:
+    """Mask of the grid's cells that a free ray crosses below ``height_m`` (m above the bench): seen empty."""
+    crossed = np.zeros(shape, bool)
+    if rays is None or len(rays) == 0 or height_m <= 0:
+        return crossed
+    local = rays.in_frame(p_WF, R)
+    oz, uz = local.origins[:, 2], local.directions[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (height_m - oz) / uz, (0.0 - oz) / uz
+    t0 = np.fmax(np.fmin(ta, tb), local.t_near)
+    t1 = np.fmin(np.fmax(ta, tb), local.t_far)
+    keep = np.flatnonzero(t1 > t0)
+    for f in (np.arange(samples) + 0.5) / samples:
+        q = local.at_index(keep, t0[keep] + f * (t1[keep] - t0[keep]))
+        cells = np.floor((q[:, :2] - lo) / cell_m).astype(int)
+        inside = np.all((cells >= 0) & (cells < np.array(shape)), axis=1)
+        crossed[cells[inside, 0], cells[inside, 1]] = True
+    return crossed
 
 
 def _filled(label: np.ndarray, footprint: np.ndarray) -> np.ndarray:
