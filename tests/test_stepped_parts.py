@@ -182,3 +182,31 @@ def test_fit_scene_recovers_the_jig_as_the_union_of_its_prisms():
         assert np.degrees(np.arccos(min(1.0, cos.min()))) < 3.0
     # the inflated shapes together hold the jig
     assert np.min([s.gauge(truth) for s in _shapes([o.shape for o in scene.objects])], axis=0).max() <= 1.0 + 1e-6
+
+
+def test_a_rectangle_bridges_what_no_camera_saw_but_not_what_was_seen_empty():
+    side = np.zeros((20, 20), bool)
+    side[:, :4] = True
+    side[8:12, :4] = False  # a 4-cell stretch of the rim without points
+    gap = ~side
+    gap[:, 4:] = False
+    # unseen (no ray crossed it low): one rectangle over the whole side, its 16 unseen cells at half cost
+    assert sp._largest_rectangle(side, side, unknown=gap) == (0, 20, 0, 4)
+    # seen empty (the rays reached the bench there): the larger of the two pieces only
+    r0, r1, c0, c1 = sp._largest_rectangle(side, side)
+    assert (c0, c1) == (0, 4) and (r1 - r0) == 8 and side[r0:r1, c0:c1].all()
+    # nothing wanted beyond the rim: no rectangle reaches into unseen cells around it
+    around = np.zeros((20, 20), bool)
+    around[:, 4:8] = True
+    assert sp._largest_rectangle(side, side, unknown=gap | around)[2:] == (0, 4)
+
+
+def test_cells_crossed_low_by_a_free_ray_are_seen_empty():
+    # one ray down through the cell (2, 3) of a 6 mm grid from (0, 0), to the bench
+    x, y = 2.5 * 0.006, 3.5 * 0.006
+    rays = FreeRays(np.array([[x, y, 0.5]]), np.array([[0.0, 0.0, -1.0]]), np.zeros(1), np.full(1, 0.5))
+    crossed = sp._crossed_low(rays, np.eye(3), np.zeros(3), np.zeros(2), 0.006, (6, 6), 0.008)
+    assert crossed.sum() == 1 and crossed[2, 3]
+    # ending above the height (on a rim's top at 20 mm), it says nothing about the cells below 8 mm
+    rays = FreeRays(np.array([[x, y, 0.5]]), np.array([[0.0, 0.0, -1.0]]), np.zeros(1), np.full(1, 0.48))
+    assert not sp._crossed_low(rays, np.eye(3), np.zeros(3), np.zeros(2), 0.006, (6, 6), 0.008).any()
