@@ -279,6 +279,22 @@ def _resting(x, plane) -> np.ndarray:
     return np.concatenate([[bottom], (R[:, 2] - n) * radii[2]])
 
 
+def _resting_floats(x, n, d) -> list:
+    """:func:`_resting` on floats (``x`` a list, ``n`` a 3-tuple): its forward differences run 12 times per
+    Jacobian, where NumPy's overhead on 3-vectors made them a tenth of a split jig's fit."""
+    radii = [math.exp(v) for v in x[:3]]
+    e1 = min(max(x[3], EPS_BOUNDS[0]), EPS_BOUNDS[1])
+    e2 = min(max(x[4], EPS_BOUNDS[0]), EPS_BOUNDS[1])
+    R = _exp_so3(x[8:11]).tolist()
+    u = [R[0][k] * n[0] + R[1][k] * n[1] + R[2][k] * n[2] for k in range(3)]  # R^T n
+    q1, q2 = 2.0 / (2.0 - e1), 2.0 / (2.0 - e2)
+    w = [abs(radii[k] * u[k]) + 1e-300 for k in range(3)]
+    xy = (w[0] ** q2 + w[1] ** q2) ** (1.0 / q2)
+    support = (xy ** q1 + w[2] ** q1) ** (1.0 / q1)
+    bottom = n[0] * x[5] + n[1] * x[6] + n[2] * x[7] - support - d
+    return [bottom] + [(R[k][2] - n[k]) * radii[2] for k in range(3)]
+
+
 def _numeric_jacobian(x, points, weights) -> np.ndarray:
     """Forward differences (n, 11) of the surface distance: its exact Jacobian needs the gauge's Hessian,
     and the Gauss-Newton one (:func:`_distance_jacobian`) is poor at a box's edges, where the trust region
@@ -347,12 +363,14 @@ def _term_jacobian(x, t: _Terms):
         inside = _residuals(x, t.free, ones, t.kind) < 0.0
         rows.append(t.free_weight * inside[:, None] * jacobian(t.free, ones))
     if t.plane is not None:
-        g0, block = _resting(x, t.plane), np.empty((4, len(x)))
+        n, d = tuple(float(v) for v in t.plane[0]), float(t.plane[1])
+        xs = [float(v) for v in x]
+        g0, block = _resting_floats(xs, n, d), np.empty((4, len(x)))
         for j in range(len(x)):
-            h = 1e-7 * max(1.0, abs(x[j]))
-            y = x.copy()
+            h = 1e-7 * max(1.0, abs(xs[j]))
+            y = list(xs)
             y[j] += h
-            block[:, j] = (_resting(y, t.plane) - g0) / h
+            block[:, j] = [(a - b) / h for a, b in zip(_resting_floats(y, n, d), g0)]
         rows.append(t.plane_weight * block)
     if t.shrink > 0:
         radii, row = np.exp(x[:3]), np.zeros((1, len(x)))
@@ -469,7 +487,7 @@ def _inlier_weights(r: np.ndarray, sigma: float, area: float, outlier_density: f
 def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", noise_m: float = 0.002,
                      em_iterations: int = 3, max_points: int = 600, seed: int = 0, free_space=None,
                      support_plane=None, free_reach_m: float = 0.01,
-                     max_eps2: float | None = None) -> SuperquadricFit:
+                     max_eps2: float | None = None, start=None) -> SuperquadricFit:
     """Fit one superquadric to the points ``p_W`` (n, 3) m of one object.
 
     Parameters
@@ -496,6 +514,10 @@ def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", 
         with eps2 near 2 is a diamond, the same square as a box turned
         45 deg (which the 45 deg start gives as a box); one camera's box
         was fitted as that diamond, its axes 45 deg off.
+    start : parameter vector (11,), optional
+        (log a, log b, log c, eps1, eps2, centre (3,) m, rotation vector (3,)): the one start, in place of
+        the principal axes' or the footprint's (a split object's part starts from its prism,
+        :meth:`lfdia_drake.perception.stepped_parts.Part.start`).
 
     Raises
     ------
@@ -506,11 +528,12 @@ def fit_superquadric(p_W, *, residual: str = "distance", outliers: str = "ems", 
         return _fit_superquadric(p_W, residual=residual, outliers=outliers, noise_m=noise_m,
                                  em_iterations=em_iterations, max_points=max_points, seed=seed,
                                  free_space=free_space, support_plane=support_plane, free_reach_m=free_reach_m,
-                                 max_eps2=max_eps2)
+                                 max_eps2=max_eps2, start=start)
 
 
 def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_iterations: int, max_points: int,
-                      seed: int, free_space, support_plane, free_reach_m: float, max_eps2) -> SuperquadricFit:
+                      seed: int, free_space, support_plane, free_reach_m: float, max_eps2,
+                      start=None) -> SuperquadricFit:
     """:func:`fit_superquadric` on the threads it was called on."""
     if residual not in ("radial", "distance", "solina"):
         raise PointCloudError(f"residual must be 'radial', 'distance' or 'solina'; got {residual!r}")
@@ -565,13 +588,19 @@ def _fit_superquadric(p_W, *, residual: str, outliers: str, noise_m: float, em_i
         r = _term_residuals(x, t) / _scale(residual, noise_m, x)
         return float(np.sum(np.sqrt(1.0 + r**2) - 1.0))
 
-    best = min((solve(np.clip(x0, *bounds), np.ones(len(sub["pts"])), 15, **sub) for x0 in starts),
-               key=lambda sol: objective(sol.x))
+    if start is None:
+        x0 = min((solve(np.clip(x0, *bounds), np.ones(len(sub["pts"])), 15, **sub) for x0 in starts),
+                 key=lambda sol: objective(sol.x)).x
+    else:
+        x0 = np.clip(np.asarray(start, float), *bounds)
     if free is not None and not isinstance(free, np.ndarray):  # the shape moves a little from here: far rays stay far
-        free = free.take(_deepest_free(best.x, free, 2 * free_reach_m + 0.005)[0])
-    x, w = solve(best.x, weights, 150).x, weights
-    if free is not None:
-        x = solve(x, weights, 60).x  # the active set of the free space follows the moved shape
+        free = free.take(_deepest_free(x0, free, 2 * free_reach_m + 0.005)[0])
+    # from a given start (a part's prism, within a few mm) 40 evaluations reach what 150 did
+    x, w = solve(x0, weights, 150 if start is None else 40).x, weights
+    if free is not None and start is None:
+        # the active set of the free space follows the moved shape (from a given start the shape moves
+        # little, and each EMS solve below renews the set)
+        x = solve(x, weights, 60).x
     if outliers == "ems":
         w_out, r_last = 0.1, None
         for _ in range(em_iterations):
