@@ -141,6 +141,16 @@ def learned(tmp_path_factory):
     return task_file, gains, sorted(BLOCK_GAINS)
 
 
+def _first_skills(task_file, n, out):
+    """The learned task cut to its first ``n`` skills, as a task file: a tracked run is paced to real time (and
+    a stand-in beside it runs its 500 Hz plant all along), so a run of what a test needs costs a fraction of the
+    whole task's 29 s."""
+    task = json.loads(task_file.read_text())
+    task["skills"] = task["skills"][:n]
+    out.write_text(json.dumps(task))
+    return out
+
+
 @pytest.mark.timeout(600)
 def test_reproduce_with_a_tracked_obstacle_field_follows_it(tmp_path, learned):
     """The block tracked 6 cm from its scenario pose: the Diagram's logged distances to it are the radial
@@ -154,7 +164,8 @@ def test_reproduce_with_a_tracked_obstacle_field_follows_it(tmp_path, learned):
     from lfdia_drake.robot.collision import CollisionModel
 
     task_file, gains_file, names = learned
-    task, scenario = load_task(task_file), _scenario(SCENARIO)
+    # reach, grasp, move: move is the first skill coupled to the block (its scene has it)
+    task, scenario = load_task(_first_skills(task_file, 3, tmp_path / "task.json")), _scenario(SCENARIO)
     gains = yaml.safe_load(gains_file.read_text())
     field, scenes, skill_scenes = scenes_from_scenario(task, scenario, CollisionModel(scenario).kinematics, gains)
     name = names[0]
@@ -176,6 +187,7 @@ def test_reproduce_with_a_tracked_obstacle_field_follows_it(tmp_path, learned):
     run, plan = result.run, result.plan
     j = [s.name for s in plan.field.shapes].index(name)
     k = next(iter(skill_scenes))  # a coupled skill: its scene's end-effector and shapes
+    assert task.skills[k].role == "move"
     moved = PotentialField(plan.field.end_effector, [dataclasses.replace(s, shape=s.shape.moved(moved_p))
                                                      if s.name == name else s for s in plan.field.shapes],
                            d_min=plan.field.d_min)
@@ -219,6 +231,7 @@ def test_the_stand_in_is_the_tracker_of_a_reproduction(tmp_path, learned):
     from tests.ur_sim_fixtures import sim_state, ur_sim
 
     task_file, gains_file, names = learned
+    task_file = _first_skills(task_file, 1, tmp_path / "task.json")  # the reach: the tracker is used from the start
     url, channel = _url(), f"TRACK_{random.randint(0, 10**6)}"
     with ur_sim(SCENARIO, extra=["--move", "block@0:0.5,0.015,0.06", "--publish-tracking", f"lcm:{channel}",
                                  "--lcm-url", url]) as host:
