@@ -3,11 +3,16 @@
 The hardware twin of the example job's station run: the same reproduction
 (learned from the shipped demonstration, relocated, with the block field)
 goes through :func:`run_on_rtde` to ``lfdia ur-sim`` via the real ur_rtde
-client, after the example job's own arm-path check passed: the whole task
-plays to its end on the arm, tool on the reproduced path, gripper signal
-through the tool output. (The dice carried into the jig over RTDE, with the
-stand-in simulating it, is tests/test_rtde_reproduce_cli.py.)
+client, after the example job's own arm-path check passed: its reach, grasp
+and move play to their end on the arm, tool on the reproduced path, gripper
+signal through the tool output. (The first three skills: 16.7 s of the
+task's 29.3 s; the run is real time, and the stand-in's 500 Hz plant runs
+all along. The whole task live, the dice carried into the jig with the
+stand-in simulating it, is tests/test_rtde_live_loop.py and
+tests/test_rtde_reproduce_cli.py.)
 """
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -48,6 +53,8 @@ TOLERANT = RtdeStationConfig(deadline_s=0.5, stale_s=0.5, controller_watchdog_hz
 
 def test_learned_example_task_runs_to_its_end_on_the_stand_in():
     task = learn_task(read_demonstration(example_path("pick_and_place.csv")), segmentation="auto")
+    task = dataclasses.replace(task, skills=task.skills[:3])
+    assert [s.role for s in task.skills] == ["reach", "grasp", "move"]  # the gripper closes; move is avoiding
     scenario = load_builtin_scenario(SCENARIO)
     model = CollisionModel(scenario)
     field = block_field(scenario, model.kinematics)
