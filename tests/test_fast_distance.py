@@ -1,9 +1,11 @@
 """The compiled exact distance against the reference implementation and dense surface sampling.
 
 1,000 random pairs from round to box-like (eps 0.1 to 2), separated and
-overlapping; containment pairs likewise. Tolerances: 1e-7 m between the
-two implementations (both converge to 1e-9 m gaps where separated), the
-sampling resolution against dense surface samples.
+overlapping; containment pairs likewise. The reference is about 50x slower
+than the compiled code: it is compared on the first 300 of the signed-distance
+pairs and 100 of the containment pairs (both cases exercised in each). Tolerances:
+1e-7 m between the two implementations (both converge to 1e-9 m gaps where
+separated), the sampling resolution against dense surface samples.
 """
 
 import numpy as np
@@ -16,6 +18,8 @@ from lfdia_drake.fields.superquadric import Superquadric
 from lfdia_drake.fields.exact_distance import containment_clearance, fibonacci_sphere, signed_distance
 
 N_PAIRS = 1000
+#: pairs compared against the reference implementation (25 ms a pair on this machine)
+N_REFERENCE = 300
 
 
 def _shape(rng, scale=1.0, spread=0.3):
@@ -44,12 +48,15 @@ def sd_results():
     return pairs, fast
 
 
-def test_fast_signed_distance_equals_the_reference_on_1000_pairs(sd_results):
+def test_fast_signed_distance_is_finite_on_1000_pairs_and_equals_the_reference_on_300(sd_results):
     pairs, fast = sd_results
-    n_sep = 0
-    for (A, B), f in zip(pairs, fast):
-        r = signed_distance(A, B, backend="reference")
+    for f in fast:
         assert np.isfinite(f.distance) and np.all(np.isfinite(f.normal))
+        assert f.distance <= 0.0 or 0.0 <= f.gap <= 1e-8
+    assert 0.3 * N_PAIRS < sum(f.distance > 0 for f in fast) < 0.95 * N_PAIRS  # both cases are exercised
+    n_sep = 0
+    for (A, B), f in zip(pairs[:N_REFERENCE], fast):
+        r = signed_distance(A, B, backend="reference")
         if r.distance > 0 or f.distance > 0:
             n_sep += 1
             assert f.distance == pytest.approx(r.distance, abs=1e-7)
@@ -58,7 +65,7 @@ def test_fast_signed_distance_equals_the_reference_on_1000_pairs(sd_results):
             # both maximise the same dual bound: the fast one is at least as good
             assert r.distance - 1e-7 <= f.distance <= 0.0
             assert f.distance == pytest.approx(r.distance, abs=1e-6)
-    assert 0.3 * N_PAIRS < n_sep < 0.95 * N_PAIRS  # both cases are exercised
+    assert 0.3 * N_REFERENCE < n_sep < 0.95 * N_REFERENCE  # both cases are compared
 
 
 def test_separated_distance_is_certified_by_dense_surface_sampling(sd_results):
