@@ -20,6 +20,67 @@ rtde_control = pytest.importorskip("rtde_control")
 rtde_io = pytest.importorskip("rtde_io")
 
 
+# -- each with a stand-in of its own: first, before the shared one below starts (a stand-in steps its plant at
+# 500 Hz also while idle, about a third of a core on a loaded machine, and the module's lives until the module
+# ends) ----------------------------------------------------------------------------------------------------------
+
+_STREAMER = """
+import sys, time, numpy as np, rtde_control, rtde_receive
+host = sys.argv[1]
+c = rtde_control.RTDEControlInterface(host, 500.0)
+r = rtde_receive.RTDEReceiveInterface(host, 500.0)
+q0 = np.array(r.getActualQ())
+print("streaming", flush=True)
+i = 0
+while True:
+    t0 = c.initPeriod()
+    c.servoJ((q0 + np.array([0.8, 0, 0, 0, 0, 0]) * min(i * 0.002, 3.0) / 3.0).tolist(), 0.5, 0.5, 0.002, 0.1, 300)
+    c.waitPeriod(t0)
+    i += 1
+"""
+
+
+def test_client_dropped_mid_trajectory_stops_the_arm():
+    """A client killed while streaming: the script connection drops, the program stops and the arm
+    comes to rest within 0.5 s (controller stop at 10 rad/s^2 from ~0.27 rad/s takes 0.03 s + plant lag)."""
+    with ur_sim() as h:
+        proc = subprocess.Popen([sys.executable, "-c", _STREAMER, h], stdout=subprocess.PIPE, text=True)
+        try:
+            assert proc.stdout.readline().strip() == "streaming"
+            assert wait_until(lambda: abs(sim_state(h)["qd"][0]) > 0.1, 5.0)
+        finally:
+            proc.kill()
+            proc.wait(10)
+        t_kill = time.perf_counter()
+        assert wait_until(lambda: max(abs(v) for v in sim_state(h)["qd"]) < 1e-3, 3.0)
+        assert time.perf_counter() - t_kill < 0.5 + 0.3  # plus polling and a loaded machine
+        state = sim_state(h)
+        assert not state["program_running"]
+        assert any("closed" in text for _, text in state["events"])
+
+
+def test_upper_range_registers_and_async_movej_progress():
+    """ur_rtde with FLAG_UPPER_RANGE_REGISTERS (registers 24..47) and an asynchronous moveJ whose
+    progress register reports running, then finished."""
+    F = rtde_control.RTDEControlInterface
+    with ur_sim() as h:
+        c = F(h, 500.0, F.FLAGS_DEFAULT | F.FLAG_UPPER_RANGE_REGISTERS)
+        r = rtde_receive.RTDEReceiveInterface(h, 125.0, [], False, True)
+        try:
+            q = np.array(r.getActualQ()) + 0.1
+            assert c.moveJ(q.tolist(), 1.0, 2.0)
+            assert wait_until(lambda: np.abs(np.array(r.getActualQ()) - q).max() < 5e-3, 1.0)
+            assert c.moveJ((q - 0.1).tolist(), 1.0, 2.0, True)  # returns at once
+            assert wait_until(lambda: c.getAsyncOperationProgressEx().isAsyncOperationRunning(), 0.5)
+            assert wait_until(lambda: not c.getAsyncOperationProgressEx().isAsyncOperationRunning(), 3.0)
+            assert wait_until(lambda: np.abs(np.array(r.getActualQ()) - (q - 0.1)).max() < 5e-3, 1.0)
+        finally:
+            c.disconnect()
+            r.disconnect()
+
+
+# -- against one shared stand-in ------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def host():
@@ -206,58 +267,3 @@ def test_collision_with_the_bench_is_a_protective_stop(host, control):
         assert any("collision" in text for _, text in state["events"])
         assert np.abs(np.array(state["q_ref"]) - np.array(state["q"])).max() < 0.01  # holds where it hit
         assert dashboard(host, "unlock protective stop") == "Protective stop releasing"
-
-
-_STREAMER = """
-import sys, time, numpy as np, rtde_control, rtde_receive
-host = sys.argv[1]
-c = rtde_control.RTDEControlInterface(host, 500.0)
-r = rtde_receive.RTDEReceiveInterface(host, 500.0)
-q0 = np.array(r.getActualQ())
-print("streaming", flush=True)
-i = 0
-while True:
-    t0 = c.initPeriod()
-    c.servoJ((q0 + np.array([0.8, 0, 0, 0, 0, 0]) * min(i * 0.002, 3.0) / 3.0).tolist(), 0.5, 0.5, 0.002, 0.1, 300)
-    c.waitPeriod(t0)
-    i += 1
-"""
-
-
-def test_client_dropped_mid_trajectory_stops_the_arm():
-    """A client killed while streaming: the script connection drops, the program stops and the arm
-    comes to rest within 0.5 s (controller stop at 10 rad/s^2 from ~0.27 rad/s takes 0.03 s + plant lag)."""
-    with ur_sim() as h:
-        proc = subprocess.Popen([sys.executable, "-c", _STREAMER, h], stdout=subprocess.PIPE, text=True)
-        try:
-            assert proc.stdout.readline().strip() == "streaming"
-            assert wait_until(lambda: abs(sim_state(h)["qd"][0]) > 0.1, 5.0)
-        finally:
-            proc.kill()
-            proc.wait(10)
-        t_kill = time.perf_counter()
-        assert wait_until(lambda: max(abs(v) for v in sim_state(h)["qd"]) < 1e-3, 3.0)
-        assert time.perf_counter() - t_kill < 0.5 + 0.3  # plus polling and a loaded machine
-        state = sim_state(h)
-        assert not state["program_running"]
-        assert any("closed" in text for _, text in state["events"])
-
-
-def test_upper_range_registers_and_async_movej_progress():
-    """ur_rtde with FLAG_UPPER_RANGE_REGISTERS (registers 24..47) and an asynchronous moveJ whose
-    progress register reports running, then finished."""
-    F = rtde_control.RTDEControlInterface
-    with ur_sim() as h:
-        c = F(h, 500.0, F.FLAGS_DEFAULT | F.FLAG_UPPER_RANGE_REGISTERS)
-        r = rtde_receive.RTDEReceiveInterface(h, 125.0, [], False, True)
-        try:
-            q = np.array(r.getActualQ()) + 0.1
-            assert c.moveJ(q.tolist(), 1.0, 2.0)
-            assert wait_until(lambda: np.abs(np.array(r.getActualQ()) - q).max() < 5e-3, 1.0)
-            assert c.moveJ((q - 0.1).tolist(), 1.0, 2.0, True)  # returns at once
-            assert wait_until(lambda: c.getAsyncOperationProgressEx().isAsyncOperationRunning(), 0.5)
-            assert wait_until(lambda: not c.getAsyncOperationProgressEx().isAsyncOperationRunning(), 3.0)
-            assert wait_until(lambda: np.abs(np.array(r.getActualQ()) - (q - 0.1)).max() < 5e-3, 1.0)
-        finally:
-            c.disconnect()
-            r.disconnect()
