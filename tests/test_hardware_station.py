@@ -80,65 +80,8 @@ def _connect(scenario, host, **config):
     return MakeStation(scenario, hardware=True, robot_ip=host, rtde_config=RtdeStationConfig(**config))
 
 
-def test_ports_are_those_of_the_simulated_station_and_nothing_moves_unverified(scenario, host):
-    with _session(scenario, host) as (station, session, q0):
-        for name, (direction, size, _) in STATION_PORTS.items():
-            port = station.GetInputPort(name) if direction == "input" else station.GetOutputPort(name)
-            assert port.size() == size
-        before = sim_targets(host)["count"]
-        sim = _diagram(station, ([0.0, 1.0], np.c_[q0 + 0.5, q0 + 0.5]))
-        sim.AdvanceTo(0.2)  # not armed: the driver reads, never sends
-        out = station.GetOutputPort("ur5e.position_measured").Eval(
-            station.GetMyContextFromRoot(sim.get_context()))
-        assert np.allclose(out, q0, atol=1e-6)
-        ctx = station.GetMyContextFromRoot(sim.get_context())
-        status = station.GetOutputPort("ur5e.status").Eval(ctx)
-        assert status.tolist() == [7, 1, 2]  # running, normal safety, control script playing
-        from lfdia_drake.hardware.ur_outputs import pose_vector, ur5e_flange_pose
-        tcp = station.GetOutputPort("ur5e.tcp_pose_measured").Eval(ctx)
-        assert np.allclose(tcp, pose_vector(*ur5e_flange_pose(q0)), atol=1e-6)  # the stand-in's flange FK
-        with pytest.raises(HardwareError, match="verification failed"):
-            session.move_to_start(q0 + 0.1, verification={"passed": False, "reasons": "clearance"}, confirmed=True)
-        with pytest.raises(HardwareError, match="operator"):
-            session.move_to_start(q0 + 0.1, verification=PASSED, confirmed=False)
-        assert sim_targets(host)["count"] == before and session.sent_count == 0
-
-
-def test_streams_a_trajectory_and_ends_on_target(scenario, host):
-    with _session(scenario, host) as (station, session, q0):
-        q1 = q0 + np.array([0.15, -0.1, 0.1, 0.1, 0.1, -0.1])
-        q2 = q1 + np.array([0.2, 0.1, -0.1, 0.0, 0.2, 0.2])
-        sim = _diagram(station, ([0.0, 1.5], np.c_[q1, q2]), opening=0.0)
-        session.move_to_start(q1, verification=PASSED, confirmed=True)
-        run = run_hardware(sim, session, until=2.0)
-        assert run.stop_reason == "finished" and run.sent == run.ticks > 900
-        assert wait_until(lambda: np.abs(np.array(sim_state(host)["q"]) - q2).max() < 5e-3, 2.0)
-        assert run.max_tracking_error_rad < 0.1
-        assert wait_until(lambda: sim_state(host)["gripper_opening"] < 0.01, 2.0)  # opening 0 -> tool out 0 high
-
-
-@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two usable cores")
-def test_on_a_core_of_its_own_the_loop_runs_there_and_ur_rtde_threads_elsewhere(scenario, host):
-    cpu = max(os.sched_getaffinity(0))
-    seen = {}
-
-    def on_tick(k):
-        if k == 100:  # mid-run: where this thread may run, and ur_rtde's threads (all but this one)
-            me = threading.get_native_id()
-            seen["loop"] = os.sched_getaffinity(0)
-            seen["others"] = [os.sched_getaffinity(int(t)) for t in os.listdir("/proc/self/task") if int(t) != me]
-
-    with _session(scenario, host) as (station, session, q0):
-        before = os.sched_getaffinity(0)
-        sim = _diagram(station, ([0.0, 0.5], np.c_[q0, q0 + 0.05]))
-        session.move_to_start(q0, verification=PASSED, confirmed=True)
-        run = run_hardware(sim, session, until=0.6, cpu=cpu, on_tick=on_tick)
-        assert run.stop_reason == "finished" and run.sent == run.ticks == 300
-        assert run.timing == {"period_s": 0.002, "spin_s": 0.002, "cpu": cpu, "realtime_priority": None,
-                              "realtime_applied": False,  # a core of its own busy-waits the period
-                              "command_latency_s": pytest.approx(0.1 + 0.002)}  # servoJ's lag and a cycle
-        assert seen["loop"] == {cpu} and seen["others"] and all(cpu not in a for a in seen["others"])
-        assert os.sched_getaffinity(0) == before
+# -- without the module's shared stand-in: first, before it starts (a stand-in steps its plant at 500 Hz also
+# while idle, about a third of a core on a loaded machine, and the module's lives until the module ends) ------
 
 
 def test_targets_beyond_the_limits_are_never_sent(scenario):
@@ -187,29 +130,6 @@ def test_server_stall_trips_the_station_watchdog(scenario):
     with _faulted_run(scenario, "lfdia stall 2.0", stale_s=0.6) as (_, _, _, run):
         assert run.stop_reason == "controller state stale (watchdog)", run.summary()
         assert 1.0 < run.duration_s < 3.0
-
-
-class _SlowOnce(LeafSystem):
-    """A Diagram computation that takes 0.6 s once, at t = 0.4 s (far past the test's 0.25 s deadline, which no
-    scheduler delay of a loaded machine reaches on its own)."""
-
-    def __init__(self):
-        super().__init__()
-        self.DeclarePeriodicPublishEvent(0.002, 0.0, self._publish)
-
-    def _publish(self, context):
-        if abs(context.get_time() - 0.4) < 1e-9:
-            time.sleep(0.6)
-
-
-def test_a_missed_deadline_trips_the_loop_watchdog(scenario, host):
-    with _session(scenario, host, deadline_s=0.25) as (station, session, q0):
-        sim = _diagram(station, ([0.0, 2.0], np.c_[q0, q0]), extra=[_SlowOnce()])
-        session.move_to_start(q0, verification=PASSED, confirmed=True)
-        run = run_hardware(sim, session, until=2.0)
-        assert run.stop_reason == "loop missed its deadline (watchdog)"
-        assert run.ticks * 0.002 == pytest.approx(0.404, abs=0.01) and run.missed_ticks >= 1
-        assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
 
 
 def _settled_count(host) -> int:
@@ -295,6 +215,93 @@ def test_a_silent_peer_times_out_instead_of_hanging(scenario):
         server.close()
         for c in accepted:
             c.close()
+
+
+# -- against the module's shared stand-in --------------------------------------------------------------------
+
+
+def test_ports_are_those_of_the_simulated_station_and_nothing_moves_unverified(scenario, host):
+    with _session(scenario, host) as (station, session, q0):
+        for name, (direction, size, _) in STATION_PORTS.items():
+            port = station.GetInputPort(name) if direction == "input" else station.GetOutputPort(name)
+            assert port.size() == size
+        before = sim_targets(host)["count"]
+        sim = _diagram(station, ([0.0, 1.0], np.c_[q0 + 0.5, q0 + 0.5]))
+        sim.AdvanceTo(0.2)  # not armed: the driver reads, never sends
+        out = station.GetOutputPort("ur5e.position_measured").Eval(
+            station.GetMyContextFromRoot(sim.get_context()))
+        assert np.allclose(out, q0, atol=1e-6)
+        ctx = station.GetMyContextFromRoot(sim.get_context())
+        status = station.GetOutputPort("ur5e.status").Eval(ctx)
+        assert status.tolist() == [7, 1, 2]  # running, normal safety, control script playing
+        from lfdia_drake.hardware.ur_outputs import pose_vector, ur5e_flange_pose
+        tcp = station.GetOutputPort("ur5e.tcp_pose_measured").Eval(ctx)
+        assert np.allclose(tcp, pose_vector(*ur5e_flange_pose(q0)), atol=1e-6)  # the stand-in's flange FK
+        with pytest.raises(HardwareError, match="verification failed"):
+            session.move_to_start(q0 + 0.1, verification={"passed": False, "reasons": "clearance"}, confirmed=True)
+        with pytest.raises(HardwareError, match="operator"):
+            session.move_to_start(q0 + 0.1, verification=PASSED, confirmed=False)
+        assert sim_targets(host)["count"] == before and session.sent_count == 0
+
+
+def test_streams_a_trajectory_and_ends_on_target(scenario, host):
+    with _session(scenario, host) as (station, session, q0):
+        q1 = q0 + np.array([0.15, -0.1, 0.1, 0.1, 0.1, -0.1])
+        q2 = q1 + np.array([0.2, 0.1, -0.1, 0.0, 0.2, 0.2])
+        sim = _diagram(station, ([0.0, 1.5], np.c_[q1, q2]), opening=0.0)
+        session.move_to_start(q1, verification=PASSED, confirmed=True)
+        run = run_hardware(sim, session, until=2.0)
+        assert run.stop_reason == "finished" and run.sent == run.ticks > 900
+        assert wait_until(lambda: np.abs(np.array(sim_state(host)["q"]) - q2).max() < 5e-3, 2.0)
+        assert run.max_tracking_error_rad < 0.1
+        assert wait_until(lambda: sim_state(host)["gripper_opening"] < 0.01, 2.0)  # opening 0 -> tool out 0 high
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two usable cores")
+def test_on_a_core_of_its_own_the_loop_runs_there_and_ur_rtde_threads_elsewhere(scenario, host):
+    cpu = max(os.sched_getaffinity(0))
+    seen = {}
+
+    def on_tick(k):
+        if k == 100:  # mid-run: where this thread may run, and ur_rtde's threads (all but this one)
+            me = threading.get_native_id()
+            seen["loop"] = os.sched_getaffinity(0)
+            seen["others"] = [os.sched_getaffinity(int(t)) for t in os.listdir("/proc/self/task") if int(t) != me]
+
+    with _session(scenario, host) as (station, session, q0):
+        before = os.sched_getaffinity(0)
+        sim = _diagram(station, ([0.0, 0.5], np.c_[q0, q0 + 0.05]))
+        session.move_to_start(q0, verification=PASSED, confirmed=True)
+        run = run_hardware(sim, session, until=0.6, cpu=cpu, on_tick=on_tick)
+        assert run.stop_reason == "finished" and run.sent == run.ticks == 300
+        assert run.timing == {"period_s": 0.002, "spin_s": 0.002, "cpu": cpu, "realtime_priority": None,
+                              "realtime_applied": False,  # a core of its own busy-waits the period
+                              "command_latency_s": pytest.approx(0.1 + 0.002)}  # servoJ's lag and a cycle
+        assert seen["loop"] == {cpu} and seen["others"] and all(cpu not in a for a in seen["others"])
+        assert os.sched_getaffinity(0) == before
+
+
+class _SlowOnce(LeafSystem):
+    """A Diagram computation that takes 0.6 s once, at t = 0.4 s (far past the test's 0.25 s deadline, which no
+    scheduler delay of a loaded machine reaches on its own)."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclarePeriodicPublishEvent(0.002, 0.0, self._publish)
+
+    def _publish(self, context):
+        if abs(context.get_time() - 0.4) < 1e-9:
+            time.sleep(0.6)
+
+
+def test_a_missed_deadline_trips_the_loop_watchdog(scenario, host):
+    with _session(scenario, host, deadline_s=0.25) as (station, session, q0):
+        sim = _diagram(station, ([0.0, 2.0], np.c_[q0, q0]), extra=[_SlowOnce()])
+        session.move_to_start(q0, verification=PASSED, confirmed=True)
+        run = run_hardware(sim, session, until=2.0)
+        assert run.stop_reason == "loop missed its deadline (watchdog)"
+        assert run.ticks * 0.002 == pytest.approx(0.404, abs=0.01) and run.missed_ticks >= 1
+        assert wait_until(lambda: max(abs(v) for v in sim_state(host)["qd"]) < 1e-3, 2.0)
 
 
 def test_emergency_stop_mid_run_ends_the_run_with_the_reason(scenario, host):
