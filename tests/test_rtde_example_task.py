@@ -45,10 +45,11 @@ def _arm_path_check(model, run, stride: int = 5) -> dict:
     jt = poses_to_joint_trajectory(kin, run.t[idx], poses, q_start=q0, frame="tcp")
     clearance = min(model.clearance(q) for q in jt.q)
     return {"collision_free": bool(clearance > 0.0), "min_arm_clearance_m": float(clearance)}
-# a functional test of a 30 s real-time run on a shared machine: the watchdogs are tested elsewhere,
-# here they are widened so that a starved process (load averages of 8 on 2 cores were seen) does not
-# end the run
-TOLERANT = RtdeStationConfig(deadline_s=0.5, stale_s=0.5, controller_watchdog_hz=2.0)
+# a functional test of a real-time run on a shared machine: the watchdogs are tested elsewhere
+# (test_hardware_station.py), here they are widened so that a starved process does not end the run (load
+# averages of 8 on 2 cores were seen; at 11 to 13 the controller's 0.5 s watchdog of 2 Hz stopped it): the
+# values of the other functional runs (test_hardware_station.py, test_rtde_live_loop.py)
+TOLERANT = RtdeStationConfig(deadline_s=1.0, stale_s=1.0, controller_watchdog_hz=1.0)
 
 
 def test_learned_example_task_runs_to_its_end_on_the_stand_in():
