@@ -260,6 +260,8 @@ def test_files_that_appear_during_the_run_stop_the_swap(tmp_path):
 def test_sigterm_and_sighup_raise_terminated_once_in_the_main_thread():
     before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
+        for s in before:  # the defaults, as a terminal's shell starts a command (nohup passes SIG_IGN on)
+            signal.signal(s, signal.SIG_DFL)
         for sig in (signal.SIGTERM, signal.SIGHUP):
             with pytest.raises(Terminated) as caught:
                 with signals_as_interrupts():
@@ -271,14 +273,14 @@ def test_sigterm_and_sighup_raise_terminated_once_in_the_main_thread():
                         os.kill(os.getpid(), signal.SIGHUP)
                         raise
             assert caught.value.signum == sig and isinstance(caught.value, KeyboardInterrupt)
-            assert {s: signal.getsignal(s) for s in before} == before  # handlers restored
+            assert all(signal.getsignal(s) == signal.SIG_DFL for s in before)  # handlers restored
         with signals_as_interrupts():  # a forked child (a HAP pool worker) dies on SIGTERM as before
             pid = os.fork()
             if pid == 0:
                 os._exit(0 if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL else 1)
             _, status = os.waitpid(pid, 0)
             assert os.waitstatus_to_exitcode(status) == 0
-            assert signal.getsignal(signal.SIGTERM) != before[signal.SIGTERM]  # not in this process
+            assert signal.getsignal(signal.SIGTERM) != signal.SIG_DFL  # not in this process
         signal.signal(signal.SIGHUP, signal.SIG_IGN)  # as under nohup: stays ignored
         with signals_as_interrupts():
             os.kill(os.getpid(), signal.SIGHUP)

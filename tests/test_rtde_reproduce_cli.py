@@ -251,7 +251,9 @@ def test_sigterm_mid_run_stops_the_arm_and_writes_the_report(tmp_path, learned):
 
 def test_sighup_is_handled_like_ctrl_c_with_exit_129(tmp_path):
     """A command that SIGHUP interrupts ends with 129 and one line, not the default death by signal."""
+    # SIGHUP's default, as a terminal's shell starts a command (a suite run under nohup passes SIG_IGN on)
     script = ("import os, signal, sys, time\n"
+              "signal.signal(signal.SIGHUP, signal.SIG_DFL)\n"
               "import lfdia_drake.cli.reproduce_commands as rc\n"
               "def command(args):\n"
               "    os.kill(os.getpid(), signal.SIGHUP)\n"
