@@ -173,3 +173,37 @@ def test_realtime_process_takes_every_thread_of_the_process_along_and_restores_t
         helper.join(10)
     assert after == os.SCHED_OTHER
     assert inside == ((os.SCHED_FIFO, 12) if applied else (os.SCHED_OTHER, 0))
+
+
+@needs_fifo
+def test_a_thread_started_from_a_real_time_thread_starts_ordinary_unless_its_target_is_made_real_time():
+    """Linux applies SCHED_RESET_ON_FORK to every task cloned from the thread, threads too: a real-time process's
+    other threads are ordinary (and a GIL they hold is preempted by any CPU-bound neighbour) unless each sets its
+    own policy, as :func:`realtime_target` makes it do, with the reset-on-fork flag kept."""
+    from lfdia_drake.hardware.realtime import realtime_target
+
+    if not _may_use_fifo():
+        pytest.skip("SCHED_FIFO not allowed here")
+
+    def policy_in_new_thread(target):
+        out = []
+        t = threading.Thread(target=target, args=(out,))
+        t.start()
+        t.join(10)
+        return out[0]
+
+    def report(out):
+        raw = os.sched_getscheduler(0)
+        out.append((policy_of(0), os.sched_getparam(0).sched_priority, bool(raw & os.SCHED_RESET_ON_FORK)))
+
+    def run():
+        with realtime_thread(10) as applied:
+            plain = policy_in_new_thread(report)
+            made = policy_in_new_thread(realtime_target(11, report))
+        return applied, plain, made
+
+    applied, plain, made = _in_thread(run)
+    assert applied
+    assert plain == (os.SCHED_OTHER, 0, False)
+    assert made == (os.SCHED_FIFO, 11, True)
+    assert realtime_target(None, report) is report  # None changes nothing

@@ -127,3 +127,83 @@ def test_the_stand_in_runs_its_cycle_real_time_by_default_where_allowed():
         timing = sim_state(host)["timing"]
     assert timing["realtime_priority"] == (DEFAULT_REALTIME_PRIORITY if _may_use_fifo() else None)
     assert set(timing["program"]) == {"cycles", "late_cycles", "worst_lag_s"}
+
+
+def _policy(tid: int) -> tuple:
+    """(policy without the reset-on-fork flag, priority, reset-on-fork kept) of thread ``tid``, from the kernel."""
+    raw = os.sched_getscheduler(tid)
+    reset = getattr(os, "SCHED_RESET_ON_FORK", 0)
+    return raw & ~reset, os.sched_getparam(tid).sched_priority, bool(raw & reset)
+
+
+def _connect(host: str, port: int):
+    import socket
+
+    s = socket.create_connection((host, port), timeout=10)
+    return s
+
+
+@pytest.mark.timeout(180)
+def test_every_thread_of_a_real_time_stand_in_is_real_time_with_reset_on_fork():
+    """No thread of a real-time stand-in is ordinary: an ordinary one holding the GIL (or the stand-in's lock) is
+    preempted by every CPU-bound neighbour and the real-time cycle waits for it (stop 27: 41-60 ms lags under
+    SCHED_FIFO 80). The cycle at the priority, the accepting threads and one thread per connection (a thread
+    started by a real-time thread does not inherit its policy) one below; none passes it on to a process."""
+    import sys
+    import threading
+
+    from tests.test_hardware_realtime import _may_use_fifo
+    from lfdia_drake.robot.scenario import load_builtin_scenario
+
+    if not _may_use_fifo():
+        pytest.skip("SCHED_FIFO not allowed here")
+    switch = sys.getswitchinterval()
+    before = {t.native_id for t in threading.enumerate()}
+    host = random_loopback()
+    sim = UrSim(load_builtin_scenario("pick_place_example"), host=host, realtime_priority=DEFAULT_REALTIME_PRIORITY)
+    sim.start()
+    sockets = []
+    try:
+        sockets = [_connect(host, 30004), _connect(host, 29999)]  # an RTDE and a dashboard client
+        ours = lambda: [t.native_id for t in threading.enumerate()  # noqa: E731
+                        if t.native_id is not None and t.native_id not in before]
+        deadline = time.monotonic() + 60.0
+        while len(ours()) < 6 and time.monotonic() < deadline:  # 3 accepting, the cycle, 2 connections
+            time.sleep(0.01)
+        policies = [_policy(tid) for tid in ours()]
+        inside = sys.getswitchinterval()
+    finally:
+        for s in sockets:
+            s.close()
+        sim.close()
+    assert len(policies) >= 6
+    assert sorted(p[1] for p in policies).count(DEFAULT_REALTIME_PRIORITY) == 1  # the cycle
+    assert all(p == (os.SCHED_FIFO, DEFAULT_REALTIME_PRIORITY - 1, True) for p in policies
+               if p[1] != DEFAULT_REALTIME_PRIORITY), policies
+    assert (os.SCHED_FIFO, DEFAULT_REALTIME_PRIORITY, True) in policies
+    assert inside <= 0.001 < switch  # a socket thread holding the GIL yields it to the cycle within 1 ms ...
+    assert sys.getswitchinterval() == switch  # ... and the interpreter's own is back after close
+
+
+@pytest.mark.timeout(180)
+def test_the_stand_in_commands_main_thread_is_real_time_too():
+    """``lfdia ur-sim``'s main thread (it waits, and takes the GIL for a signal) runs one below the cycle."""
+    from tests.test_hardware_realtime import _may_use_fifo
+    from tests.ur_sim_fixtures import ur_sim
+
+    if not _may_use_fifo():
+        pytest.skip("SCHED_FIFO not allowed here")
+    with ur_sim() as host:
+        pids = [int(p) for p in os.listdir("/proc") if p.isdigit() and _cmdline(int(p)).endswith(f"--host\0{host}\0")]
+        assert len(pids) == 1
+        threads = {int(t): _policy(int(t)) for t in os.listdir(f"/proc/{pids[0]}/task")}
+    assert threads[pids[0]] == (os.SCHED_FIFO, DEFAULT_REALTIME_PRIORITY - 1, True)
+    assert [p[1] for p in threads.values()].count(DEFAULT_REALTIME_PRIORITY) == 1
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline") as f:
+            return f.read()
+    except OSError:
+        return ""

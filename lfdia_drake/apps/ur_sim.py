@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import socket
+import sys
 import threading
 import time
 
@@ -39,7 +40,7 @@ import numpy as np
 
 from lfdia_drake.common.errors import HardwareError, InputError
 from lfdia_drake.hardware.gripper import DigitalOutputMapping
-from lfdia_drake.hardware.realtime import realtime_thread
+from lfdia_drake.hardware.realtime import realtime_target, realtime_thread
 from lfdia_drake.hardware.safety import JointLimits
 from lfdia_drake.hardware.ur_controller import SERVOJ, UrControllerModel
 from lfdia_drake.hardware.ur_dashboard import DashboardState
@@ -53,6 +54,9 @@ MAX_CATCH_UP = 25  # cycles (50 ms) a late tick may catch up before the clock is
 #: holds the GIL the cycle waits for. Below the client's sender process (its default 90): on one machine a
 #: sender's short send preempts a stand-in step on its core (the step moves to the other core), never the reverse
 DEFAULT_REALTIME_PRIORITY = 80
+#: the interpreter's switch interval while the stand-in runs real-time (s): a socket thread holding the GIL (a
+#: dashboard reply, say) yields it to a waiting cycle within this time (Python's default, 5 ms, is 2.5 cycles)
+SWITCH_INTERVAL_S = 0.0005
 PENETRATION_STOP_M = 0.0002
 COLLISION_CHECK_EVERY = 10  # ticks
 FORCES_EVERY = 5  # ticks: joint torques and the tool's wrench at 100 Hz
@@ -181,6 +185,7 @@ class UrSim:
         self.worst_lag_s, self.realtime_applied = 0.0, False
         self._program = {"count": 0, "late_cycles": 0, "worst_lag_s": 0.0, "cycles": 0}
         self._threads, self._sockets = [], []
+        self._switch_interval = None  # the interpreter's, while the stand-in runs real-time
         self._prev = None
         self._q_port.FixValue(self.context, q0)
         self._g_port.FixValue(self.context, [self.gripper.opening_for(0)])
@@ -288,19 +293,37 @@ class UrSim:
                 s.close()
             raise
         p = self.realtime_priority
-        # the threads started here (and the connection threads they start) inherit SCHED_FIFO one below the cycle
-        with realtime_thread(None if p is None else max(p - 1, 1),
+        # asked once here (one warning when refused); every thread then sets its own policy when it starts (a
+        # thread does not inherit SCHED_FIFO with reset-on-fork): the socket threads one below the cycle, so that
+        # none of them is preempted by an ordinary process while it holds the GIL or the lock the cycle waits for
+        with realtime_thread(None if p is None else self.socket_priority,
                              what="the stand-in's controller cycle (it may run late under load)") as applied:
             self.realtime_applied = applied
-            for name, sock in self._sockets:
-                # the dashboard stays reachable while unplugged: the test hooks use it
-                refuse = None if name == "dashboard" else self._unplugged
-                self._spawn(accept_loop, sock, handlers[name], self.stop_event, name, refuse)
-            self._spawn(self._tick_loop)
+        if applied:
+            self._switch_interval = sys.getswitchinterval()
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
+        for name, sock in self._sockets:
+            # the dashboard stays reachable while unplugged: the test hooks use it
+            refuse = None if name == "dashboard" else self._unplugged
+            self._spawn(accept_loop, sock, self.realtime_target(handlers[name]), self.stop_event, name, refuse)
+        self._spawn(self._tick_loop, priority=p)
         return self
 
-    def _spawn(self, target, *args) -> None:
-        t = threading.Thread(target=target, args=args, daemon=True)
+    @property
+    def socket_priority(self) -> int | None:
+        """The socket threads' SCHED_FIFO priority, one below the cycle's (None: not real-time)."""
+        return None if self.realtime_priority is None else max(self.realtime_priority - 1, 1)
+
+    def realtime_target(self, target, priority: int | None = None):
+        """``target`` as the body of a stand-in thread: under SCHED_FIFO ``priority`` (default the socket threads')
+        when the stand-in is real-time, unchanged otherwise."""
+        if not self.realtime_applied:
+            return target
+        return realtime_target(self.socket_priority if priority is None else priority, target,
+                               what="a thread of the stand-in")
+
+    def _spawn(self, target, *args, priority: int | None = None) -> None:
+        t = threading.Thread(target=self.realtime_target(target, priority), args=args, daemon=True)
         t.start()
         self._threads.append(t)
 
@@ -310,6 +333,9 @@ class UrSim:
             conn.close()
         for t in self._threads:
             t.join(timeout=2.0)
+        if self._switch_interval is not None:
+            sys.setswitchinterval(self._switch_interval)
+            self._switch_interval = None
 
     def __enter__(self):
         return self.start()
@@ -352,8 +378,7 @@ class UrSim:
 
     # ----- the controller cycle ------------------------------------------------------------
     def _tick_loop(self) -> None:
-        with realtime_thread(self.realtime_priority if self.realtime_applied else None):
-            self._cycles()
+        self._cycles()
 
     def _note_late(self, lag: float, cycles: int) -> None:
         """A cycle that started ``lag`` s after its slot, ``cycles`` owed ones with it: counted, overall and for

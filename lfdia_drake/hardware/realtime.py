@@ -21,6 +21,7 @@ off it, so nothing of ours competes for that core.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import threading
 import warnings
@@ -47,8 +48,10 @@ def realtime_thread(priority: int | None, *, what: str = "the loop"):
     Yields True when the policy was applied, False when the system refused
     it (a one-line :class:`LfdiaWarning` says why, naming ``what`` runs
     unprioritised). The thread's previous policy and priority are restored
-    afterwards; threads started inside the body keep the policy (Linux
-    threads inherit their creator's).
+    afterwards. Threads started inside the body do *not* keep the policy:
+    it is set with ``SCHED_RESET_ON_FORK``, which Linux applies to every task
+    cloned from the thread, threads as well as processes; a thread of a
+    real-time process sets its own (:func:`realtime_target`).
     """
     if priority is None:
         yield False
@@ -64,7 +67,7 @@ def realtime_thread(priority: int | None, *, what: str = "the loop"):
     before = (os.sched_getscheduler(0), os.sched_getparam(0))
     try:
         # reset on fork: a process started from here (a CPU-bound helper, a compiler) must not inherit a real-time
-        # policy that would let it take a core from everything else; threads started here still inherit it
+        # policy that would let it take a core from everything else; threads started here start SCHED_OTHER too
         os.sched_setscheduler(0, os.SCHED_FIFO | _RESET_ON_FORK, os.sched_param(int(priority)))
     except OSError as exc:
         warnings.warn(f"SCHED_FIFO priority {priority} refused ({exc.strerror}); {what} runs unprioritised "
@@ -75,6 +78,28 @@ def realtime_thread(priority: int | None, *, what: str = "the loop"):
         yield True
     finally:
         os.sched_setscheduler(0, before[0], before[1])
+
+
+def realtime_target(priority: int | None, target, *, what: str = "a thread"):
+    """``target`` wrapped to run under :func:`realtime_thread` ``(priority)`` in the thread that calls it (None:
+    ``target`` itself): the body of each thread a real-time process starts.
+
+    The threads of a real-time process must all be real-time, not only its
+    loop: a thread under the ordinary scheduler that holds the GIL (or a
+    lock the loop takes) is preempted by every CPU-bound neighbour, and the
+    loop waits for it as long (a priority inversion through the GIL). A
+    thread started from a real-time thread does not inherit its policy
+    (``SCHED_RESET_ON_FORK``), so each sets its own when it starts.
+    """
+    if priority is None:
+        return target
+
+    @functools.wraps(target)
+    def run(*args, **kwargs):
+        with realtime_thread(priority, what=what):
+            return target(*args, **kwargs)
+
+    return run
 
 
 @contextlib.contextmanager
