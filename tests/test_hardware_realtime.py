@@ -207,3 +207,36 @@ def test_a_thread_started_from_a_real_time_thread_starts_ordinary_unless_its_tar
     assert plain == (os.SCHED_OTHER, 0, False)
     assert made == (os.SCHED_FIFO, 11, True)
     assert realtime_target(None, report) is report  # None changes nothing
+
+
+@needs_fifo
+def test_the_sender_process_sends_its_servo_stop_from_a_real_time_thread():
+    """The child's servoStop is sent from a worker thread (its wait for the answer is bounded); started from the
+    real-time loop it would be ordinary (reset-on-fork) and wait behind every CPU hog. Here it runs under the
+    stream's priority when the child is real-time, and unchanged when it is not."""
+    import types
+
+    import numpy as np
+
+    from lfdia_drake.hardware import servo_process as sp
+    from lfdia_drake.hardware.safety import StopReason
+
+    if not _may_use_fifo():
+        pytest.skip("SCHED_FIFO not allowed here")
+
+    def stop_policy(applied):
+        seen = []
+
+        def servo_stop(deceleration):
+            seen.append((policy_of(0), os.sched_getparam(0).sched_priority))
+            return True
+
+        link = types.SimpleNamespace(control=types.SimpleNamespace(servoStop=servo_stop))
+        shared = types.SimpleNamespace(f=np.zeros(sp._FLOATS), write_detail=lambda text: None)
+        session = sp._ChildSession(link, sp.SenderConfig(realtime_priority=13), None, shared)
+        session.armed, session.realtime_applied = True, applied
+        session.stop(StopReason.INTERRUPTED, "test")
+        return seen[0], shared.f[sp._STOP_ACK]
+
+    assert _in_thread(lambda: stop_policy(True)) == ((os.SCHED_FIFO, 13), 1.0)
+    assert _in_thread(lambda: stop_policy(False)) == ((os.SCHED_OTHER, 0), 1.0)

@@ -54,7 +54,7 @@ import numpy as np
 from lfdia_drake.common.errors import HardwareError
 from lfdia_drake.hardware.connection import RtdeLink, open_rtde
 from lfdia_drake.hardware.gripper import DigitalOutputGripper, DigitalOutputMapping
-from lfdia_drake.hardware.realtime import lock_memory, realtime_process
+from lfdia_drake.hardware.realtime import lock_memory, realtime_process, realtime_target
 from lfdia_drake.hardware.safety import DeadlineWatchdog, JointLimits, StopReason, read_fault, settled_fault
 from lfdia_drake.hardware.servo_sender import SenderStats, ServoSender
 
@@ -178,8 +178,12 @@ class _ChildSession:
         acked = -1.0
         if was_armed and reason is not StopReason.CONNECTION_LOST:
             done = []
-            worker = threading.Thread(target=lambda: done.append(_quiet(self.link.control.servoStop,
-                                                                        self.deceleration)), daemon=True)
+            # real-time like the loop that asks for it (a thread does not inherit SCHED_FIFO with reset-on-fork):
+            # an ordinary thread would wait behind every CPU hog before the stop even left for the controller
+            priority = self.config.realtime_priority if self.realtime_applied else None
+            worker = threading.Thread(target=realtime_target(
+                priority, lambda: done.append(_quiet(self.link.control.servoStop, self.deceleration)),
+                what="the sender's servoStop"), daemon=True)
             worker.start()
             self._stopping = worker
             worker.join(self.config.stop_wait_s)
