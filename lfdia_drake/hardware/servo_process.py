@@ -24,7 +24,10 @@ Between the two processes (one writer per field, no locks):
   and a detail text;
 - everything else (moveJ to the start, setWatchdog, start streaming, the
   statistics, stopScript, disconnect) is a call over a ``Pipe``, made only
-  from the parent's main thread, answered in order.
+  from the parent's main thread, answered in order. From setWatchdog to the
+  stream the child kicks the controller's watchdog (kickWatchdog, every
+  20 ms at most): the parent prepares its Diagram meanwhile, and an ordinary
+  process beside CPU hogs can take longer than the watchdog's period.
 
 The child stops the arm (servoStop, latched, reported) when the parent asks,
 when the parent ends streaming, when SIGTERM or SIGHUP reaches the child,
@@ -74,6 +77,8 @@ _STOPS = list(StopReason)
 _DETAIL_BYTES = 512
 #: the longest wait (s) for a servoStop's answer before the script is stopped all the same
 SETTLE_S = 10.0
+#: how often (s) the child kicks the controller's RTDE watchdog between setWatchdog and the stream (at most)
+WATCHDOG_KICK_S = 0.02
 #: the scheduler slice (s) the sender process's loop asks for (realtime.short_slice): shorter than a CPU-bound
 #: neighbour's, longer than a tick's own work, so a tick starts when its sleep ends and is rarely cut
 SLICE_S = 0.0002
@@ -155,6 +160,8 @@ class _ChildSession:
         self._stopping = None  # the servoStop call, while the controller has not answered it
         self.memory_locked = False  # mlockall done (lock_memory), with a real-time stream
         self.realtime_applied = None  # the child under SCHED_FIFO since it connected (None: not asked for)
+        self.kick_period_s = None  # set with the controller's watchdog: how often it is kicked while not streaming
+        self._last_kick = 0.0
 
     def settle(self, timeout_s: float = SETTLE_S) -> None:
         """Wait for an unanswered servoStop before any other command: a stopScript sent meanwhile would
@@ -164,6 +171,18 @@ class _ChildSession:
 
     def read_fault(self):
         return read_fault(self.link)
+
+    def keep_watchdog(self, now: float) -> None:
+        """Kick the controller's RTDE watchdog while armed and not streaming (between setWatchdog and the first
+        servoJ, every servoJ kicks it): the Diagram's process prepares its stream meanwhile, and it is ordinary;
+        beside CPU hogs it took longer than the watchdog's period and the controller stopped the program before
+        the first servoJ. This process is the control client the watchdog watches, and it is alive."""
+        if self.kick_period_s is None or now - self._last_kick < self.kick_period_s:
+            return
+        with self.command_lock:
+            if self.armed and self.stop_reason is None:
+                self.link.control.kickWatchdog()
+                self._last_kick = now
 
     def settled_fault(self, wait_s: float = 0.02):
         return settled_fault(self.link, self.config.period, wait_s)
@@ -338,6 +357,7 @@ def _serve(conn, session: _ChildSession, parent_pid: int, signalled: list) -> No
             session.stop(StopReason.INTERRUPTED, "stop requested by the control process")
         f[_CONNECTED] = 1.0 if session.link.connected() else 0.0
         f[_BEAT] = time.perf_counter()
+        session.keep_watchdog(f[_BEAT])
         try:
             if not conn.poll(0.01):
                 continue
@@ -365,6 +385,8 @@ def _call(session: _ChildSession, op: str, args, parent_pid: int, signalled: lis
     if op == "setWatchdog":
         ok = bool(c.setWatchdog(*args))
         session.armed = session.armed or ok  # the parent arms streaming once the controller's watchdog is set
+        if ok and args[0] > 0:  # kicked (until the stream) five times per watchdog period, at most every poll
+            session.kick_period_s, session._last_kick = min(WATCHDOG_KICK_S, 0.2 / float(args[0])), time.perf_counter()
         return ok
     if op == "stream":
         return _stream(session, parent_pid, signalled, **args)
