@@ -252,3 +252,36 @@ def test_the_stand_ins_status_decodes_to_its_own_state():
     assert status_values(c, d)["robot_mode"] == 5 and dashboard_reply("robotmode", c, d) == "Robotmode: IDLE"
     d.powered = False
     assert status_values(c, d)["robot_mode"] == 3 and status_values(c, d)["robot_status_bits"] & 1 == 0
+
+
+def _clamp_reference(q_cmd, q_prev, v_prev, dt, limits):
+    """The clamp's bounds written out in numpy from its docstring (position, acceleration, speed, braking
+    distance v <= a (sqrt(dt^2 + 2 d / a) - dt) to each limit), every bound always evaluated."""
+    lo, hi, vmax, amax = limits.arrays()
+    v = (np.clip(q_cmd, lo, hi) - q_prev) / dt
+    v = np.clip(v, v_prev - amax * dt, v_prev + amax * dt)
+    v = np.clip(v, -vmax, vmax)
+    v_up = amax * (np.sqrt(dt * dt + 2.0 * np.maximum(hi - q_prev, 0.0) / amax) - dt)
+    v_lo = amax * (np.sqrt(dt * dt + 2.0 * np.maximum(q_prev - lo, 0.0) / amax) - dt)
+    v = np.minimum(v, np.maximum(v_up, v_prev - amax * dt))
+    v = np.maximum(v, np.minimum(-v_lo, v_prev + amax * dt))
+    return np.clip(q_prev + v * dt, lo, hi)
+
+
+def test_clamp_matches_every_bound_evaluated_near_and_far_from_the_limits_seeded_property():
+    """The clamp skips the braking bound where it cannot bind (far from both limits): the same commands as with
+    every bound evaluated, bit for bit, on random states near the limits, at the threshold and far from them."""
+    rng = np.random.default_rng(7)
+    limits = JointLimits()
+    lo, hi, vmax, amax = limits.arrays()
+    for dt in (0.002, 0.01):
+        threshold = vmax ** 2 / (2 * amax) + vmax * dt  # where the braking bound reaches the speed limit
+        for _ in range(3000):
+            near = rng.choice([0.0, 1.0, 2.0])
+            room = threshold * rng.uniform(0.0, 1.0) if near == 0 else (
+                threshold + rng.uniform(-1e-6, 1e-6) if near == 1 else rng.uniform(threshold, 3.0))
+            q = np.where(rng.random(6) < 0.5, hi - room, lo + room)
+            v = rng.uniform(-vmax, vmax)
+            cmd = q + rng.normal(0.0, 0.5, 6)
+            got, _, _ = clamp_joint_command(cmd, q, v, dt, limits)
+            assert np.array_equal(got, _clamp_reference(cmd, q, v, dt, limits))

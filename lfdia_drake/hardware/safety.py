@@ -55,6 +55,18 @@ class JointLimits:
         return JointLimits(self.lower, self.upper, tuple(v * velocity_scale), tuple(a * acceleration_scale))
 
 
+def _braking_free(limits: JointLimits, dt: float) -> tuple:
+    """Per joint, the room to a position limit (rad) from which the braking bound of :func:`clamp_joint_command`
+    is at or above the joint's speed limit: ``a (sqrt(dt^2 + 2 d / a) - dt) >= v`` for ``d >= v^2 / (2 a) + v dt``
+    (with a margin for rounding), cached per ``dt``."""
+    cache = limits.__dict__.setdefault("_braking_free", {})
+    free = cache.get(dt)
+    if free is None:
+        free = tuple(v * v / (2.0 * a) + v * dt + 1e-6 for _, _, v, a in limits.as_floats())
+        cache[dt] = free
+    return free
+
+
 def _floats(values) -> list:
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
@@ -86,7 +98,8 @@ def clamp_joint_command(q_cmd, q_prev, v_prev, dt: float, limits: JointLimits):
     q : (6,) rad, position to send; v : (6,) rad/s; clamped : bool, True if any bound acted.
     """
     q_cmd = q_cmd.tolist() if isinstance(q_cmd, np.ndarray) and q_cmd.ndim == 1 else [float(x) for x in q_cmd]
-    if len(q_cmd) != 6 or not all(math.isfinite(x) for x in q_cmd):
+    # one sum, not six isfinite calls: NaN and inf propagate through it (joint values cannot overflow it)
+    if len(q_cmd) != 6 or not math.isfinite(sum(q_cmd)):
         raise HardwareError(f"joint command {q_cmd} must be 6 finite values, rad")
     dt = float(dt)
     if not dt > 0.0:
@@ -95,22 +108,24 @@ def clamp_joint_command(q_cmd, q_prev, v_prev, dt: float, limits: JointLimits):
     # numpy expression, and this runs every 2 ms
     q_out, v_out = [0.0] * 6, [0.0] * 6
     clamped = False
-    for i, (qc, qp, vp, (lo, hi, vmax, amax)) in enumerate(zip(q_cmd, _floats(q_prev), _floats(v_prev),
-                                                                   limits.as_floats())):
+    for i, (qc, qp, vp, (lo, hi, vmax, amax), free) in enumerate(zip(q_cmd, _floats(q_prev), _floats(v_prev),
+                                                                         limits.as_floats(), _braking_free(limits, dt))):
         # conditional expressions, not min/max calls: half the cost of this loop
         target = lo if qc < lo else (hi if qc > hi else qc)
         dv = amax * dt
         v, v_min, v_max = (target - qp) / dt, vp - dv, vp + dv
         v = v_min if v < v_min else (v_max if v > v_max else v)
         v = -vmax if v < -vmax else (vmax if v > vmax else v)
-        # braking-distance bound toward the limit in the direction of motion
+        # braking-distance bound toward the limit in the direction of motion; it cannot bind (its bound is above
+        # vmax, which |v| is already within) while the joint has ``free`` rad of room to both limits: skipped then
         room_up, room_lo = hi - qp, qp - lo
-        v_up = amax * (math.sqrt(dt * dt + 2.0 * (room_up if room_up > 0.0 else 0.0) / amax) - dt)
-        v_lo = amax * (math.sqrt(dt * dt + 2.0 * (room_lo if room_lo > 0.0 else 0.0) / amax) - dt)
-        cap = v_up if v_up > v_min else v_min
-        v = cap if cap < v else v
-        floor = -v_lo if -v_lo < v_max else v_max
-        v = floor if floor > v else v
+        if room_up < free or room_lo < free:
+            v_up = amax * (math.sqrt(dt * dt + 2.0 * (room_up if room_up > 0.0 else 0.0) / amax) - dt)
+            v_lo = amax * (math.sqrt(dt * dt + 2.0 * (room_lo if room_lo > 0.0 else 0.0) / amax) - dt)
+            cap = v_up if v_up > v_min else v_min
+            v = cap if cap < v else v
+            floor = -v_lo if -v_lo < v_max else v_max
+            v = floor if floor > v else v
         q = qp + v * dt
         q = lo if q < lo else (hi if q > hi else q)
         q_out[i], v_out[i] = q, (q - qp) / dt
