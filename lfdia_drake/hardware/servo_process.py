@@ -48,6 +48,7 @@ import dataclasses
 import multiprocessing
 import os
 import signal
+import struct
 import threading
 import time
 from multiprocessing import shared_memory
@@ -99,6 +100,7 @@ for _name, _size in _FIELDS:
     _n += _size
 _RING0 = _n
 _FLOATS = _RING0 + RING * _SLOT
+_PUBLISHED = struct.Struct(f"={_RING0 - _OFF['seq'].start - 1}d")  # what publish() writes after the seq word
 
 
 @dataclasses.dataclass(frozen=True)
@@ -280,7 +282,9 @@ class _ChildSender(ServoSender):
                   st.max_tracking_error_rad, st.max_gap_s]
         seq = _OFF["seq"].start
         f[seq] += 1  # odd: being written
-        f[seq + 1:_RING0] = values
+        # packed straight into the shared block (native float64, the array's layout): a third of the cost of
+        # numpy's conversion of a list into the slice
+        _PUBLISHED.pack_into(self.sh.shm.buf, 8 * (seq + 1), *values)
         f[seq] += 1
         f[_BEAT] = time.perf_counter()
 
