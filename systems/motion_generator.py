@@ -46,6 +46,7 @@ from lfdia_drake.systems.status import RunStatus
 #: Stop reasons (output ``stop_reason``).
 OK, NO_IK, JOINT_JUMP, COLLISION, TRACKING = 0, 1, 2, 3, 4
 _RUNNING, _HALTED = float(RunStatus.RUNNING), float(RunStatus.HALTED)  # as stored (an enum lookup costs)
+_SUCCEEDED = EventStatus.Succeeded()  # an immutable value: made once, not at every step
 STOP_NAMES = {OK: "ok", NO_IK: "no IK solution", JOINT_JUMP: "joint jump beyond the limit",
               COLLISION: "command in collision", TRACKING: "arm does not follow the command"}
 
@@ -146,17 +147,18 @@ class MotionGenerator(LeafSystem):
         measured = self._measured.Eval(context).tolist() if self._measured.HasValue(context) else None
         reason, target = self._solve(self._pose.Eval(context), q_prev, measured, int(status[4]))
         status[4] += 1
+        # set_value per group: one binding call instead of two (issue 24)
         if reason == OK:
             q = target if self.max_acceleration is None else self._limited(target, x)
             status[3] = max(status[3], max(abs(a - b) for a, b in zip(q, q_prev)))
             status[5] = max(status[5], max(abs(a - b) for a, b in zip(target, q)))
-            discrete_state.get_mutable_vector(self._q).SetFromVector(q + q_prev + [t] + target)
+            discrete_state.set_value(self._q, q + q_prev + [t] + target)
         else:
-            discrete_state.get_mutable_vector(self._q).SetFromVector(q_prev + q_prev + [t] + x[13:])
+            discrete_state.set_value(self._q, q_prev + q_prev + [t] + x[13:])
             status[:3] = (_HALTED, reason, t)
-        discrete_state.get_mutable_vector(self._s).SetFromVector(status)
-        discrete_state.get_mutable_vector(self._status_copy).SetAtIndex(0, status[0])
-        return EventStatus.Succeeded()
+        discrete_state.set_value(self._s, status)
+        discrete_state.set_value(self._status_copy, status[:1])
+        return _SUCCEEDED
 
     def _limited(self, target, x):
         """The next command towards the IK solution ``target`` (6 floats, rad) within the acceleration

@@ -95,6 +95,16 @@ def _floats(v) -> list:
     return v.tolist() if isinstance(v, np.ndarray) else list(v)
 
 
+_MEMO_SIZE = 16  # entries a memo keeps (a tracked goal moving at every step must not grow it)
+
+
+def _remember(memo: dict, key, value) -> None:
+    """Store ``value`` under ``key``, dropping the oldest entry beyond :data:`_MEMO_SIZE`."""
+    if len(memo) >= _MEMO_SIZE:
+        del memo[next(iter(memo))]
+    memo[key] = value
+
+
 class SkillCdmpSystem(LeafSystem):
     """The CDMPs ``dmps`` (one per skill), one active at a time.
 
@@ -129,6 +139,8 @@ class SkillCdmpSystem(LeafSystem):
             for k, (dmp, tau) in enumerate(zip(self._dmps, taus, strict=True))
             for table in (self._forcing_table(dmp, float(tau)),)]
         self._stiffness = [np.broadcast_to(np.asarray(dmp.stiffness, float), (6,)).tolist() for dmp in self._dmps]
+        # pure-function memos of the step's per-skill constants (see _prepared); not state
+        self._prepared_memo, self._goal_memo, self._error_memo = {}, {}, (None, None)
         x0 = CdmpState(np.zeros(STATE_SIZE))
         x0.q_w, x0.s, x0.k = 1.0, 1.0, -1.0
         self._xd = self.DeclareDiscreteState(BasicVector(x0[:]))
@@ -174,13 +186,14 @@ class SkillCdmpSystem(LeafSystem):
         self._set_state(discrete_state, x[:].tolist())
 
     def _set_state(self, discrete_state, x: list) -> None:
-        """Write the state (:data:`CdmpState`, a list) and its copies for the state output ports."""
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+        """Write the state (:data:`CdmpState`, a list) and its copies for the state output ports
+        (``set_value`` per group: one binding call instead of two, issue 24)."""
+        discrete_state.set_value(self._xd, x)
         for group, parts in self._views:
-            discrete_state.get_mutable_vector(group).SetFromVector(_view(x, parts))
+            discrete_state.set_value(group, _view(x, parts))
 
     def _update(self, context, discrete_state):
-        x = context.get_discrete_state(self._xd).get_value().copy()
+        x = context.get_discrete_state(self._xd).get_value().tolist()
         terms = context.get_discrete_state(self._terms).get_value()
         k = int(round(self._in["skill_index"].Eval(context)[0]))
         if not 0 <= k < len(self._dmps):
@@ -188,14 +201,15 @@ class SkillCdmpSystem(LeafSystem):
         tau = float(self._in["tau"].Eval(context)[0])
         goal = self._in["goal_pose"].Eval(context)
         start = self._in["start_pose"].Eval(context)
+        g, st = goal.tolist(), start.tolist()
         switched = k != int(x[_K])
         if switched:
-            x[_P], x[_Q], x[_Z], x[_S], x[_K], x[_J] = start[:3], _unit(start[3:]), 0.0, 1.0, k, 0
+            x[0:3], x[3:7], x[7:13] = st[:3], _unit_floats(start[3:]), [0.0] * 6
+            x[_S], x[_K], x[_J] = 1.0, float(k), 0.0
         # lists compare as np.array_equal does (a NaN is unequal), without its NumPy overhead per step
-        if switched or tau != terms[0] or goal.tolist() != terms[_GOAL].tolist() \
-                or start.tolist() != terms[_START].tolist():
+        if switched or tau != terms[0] or g != terms[_GOAL].tolist() or st != terms[_START].tolist():
             terms = self.step_terms(k, tau, goal, start, None if switched else terms)
-            discrete_state.get_mutable_vector(self._terms).SetFromVector(terms)
+            discrete_state.set_value(self._terms, terms)
         self._set_state(discrete_state, self.step(
             k, x, terms, goal=goal, c_acc=self._vector("coupling_acceleration", context, None),
             c_vel=self._vector("coupling_velocity", context, None)))
@@ -215,6 +229,41 @@ class SkillCdmpSystem(LeafSystem):
         terms[_Y0] = self._dmps[k].initial_error(start[:3], _unit(start[3:]), goal[:3], _unit(goal[3:]))
         return terms
 
+    def _prepared(self, k: int, terms) -> tuple:
+        """``(tau, y0, the 14 step-map rows, decay, sqrt(decay))`` of skill k's ``terms`` as floats.
+
+        A pure function of the terms (they change only when the skill, tau, goal or start
+        does), remembered for the last few: converting 105 terms and forming the decay at
+        every control step cost more than the step's arithmetic (issue 24)."""
+        key = (k, terms.tobytes() if isinstance(terms, np.ndarray) else tuple(terms))
+        hit = self._prepared_memo.get(key)
+        if hit is None:
+            t = _floats(terms)
+            tau = t[0]
+            M = tuple(tuple(t[i:i + 6]) for i in range(_MAP.start, _MAP.start + 6 * len(STEP_MAP_ROWS), 6))
+            decay = math.exp(-self._dmps[k].alpha_s * self.period / tau)
+            hit = (tau, tuple(t[_Y0]), M, decay, math.sqrt(decay))
+            _remember(self._prepared_memo, key, hit)
+        return hit
+
+    def _goal_floats(self, goal) -> tuple:
+        """``(p (3 floats), unit q (4 floats))`` of a goal pose (7), remembered for the last few goals."""
+        key = tuple(_floats(goal))
+        hit = self._goal_memo.get(key)
+        if hit is None:
+            hit = (key[:3], tuple(_unit_floats(key[3:])))
+            _remember(self._goal_memo, key, hit)
+        return hit
+
+    def _orientation_error(self, goal, q) -> tuple:
+        """``e_q`` (3 floats) of the state's quaternion ``q`` (4, unnormalised) to the goal pose's:
+        computed by the ``error_state`` output and again by the step at the same state and goal,
+        so the last one is remembered (a pure function of the two quaternions)."""
+        key = (*_floats(goal[3:]), *_floats(q))
+        if key != self._error_memo[0]:
+            self._error_memo = (key, rot.orientation_error_floats(self._goal_floats(goal)[1], _unit_floats(key[4:])))
+        return self._error_memo[1]
+
     def step(self, k, x, terms, *, goal, c_acc=None, c_vel=None) -> list:
         """One control period of skill k from state ``x`` (:data:`CdmpState`) with
         ``terms`` (:meth:`step_terms`): the new state (a list of floats).
@@ -225,16 +274,13 @@ class SkillCdmpSystem(LeafSystem):
         floats: at every control period some fifty NumPy calls on 6-vectors
         cost more than the arithmetic (issue 24)."""
         dmp = self._dmps[k]
-        x, t = _floats(x), _floats(terms)  # the 22 state values and 105 terms as floats
-        tau, y0 = t[0], t[_Y0]
-        M = [t[i:i + 6] for i in range(_MAP.start, _MAP.start + 6 * len(STEP_MAP_ROWS), 6)]
-        p_goal, q_goal = _floats(goal[:3]), _unit_floats(goal[3:])
-        y = [x[0] - p_goal[0], x[1] - p_goal[1], x[2] - p_goal[2],
-             *rot.orientation_error_floats(q_goal, _unit_floats(x[_Q]))]
+        x = _floats(x)
+        tau, y0, M, decay, phase_factor = self._prepared(k, terms)
+        p_goal, q_goal = self._goal_floats(goal)
+        y = [x[0] - p_goal[0], x[1] - p_goal[1], x[2] - p_goal[2], *self._orientation_error(goal, x[_Q])]
         z = x[_Z]
         s = x[_S]
-        decay = math.exp(-dmp.alpha_s * self.period / tau)
-        phases = (s, s * math.sqrt(decay), s * decay)  # stages k, k + 1/2, k + 1
+        phases = (s, s * phase_factor, s * decay)  # stages k, k + 1/2, k + 1
         table, j = self._tables[k], int(x[_J])
         if table is not None and table[0] == tau and j < len(table[2]):
             forcing = table[2][j]
@@ -275,8 +321,8 @@ class SkillCdmpSystem(LeafSystem):
         output.set_value(RigidTransform(Quaternion(_unit(x[_Q])), x[_P]))
 
     def _calc_error_state(self, context, output):
-        x = self._x(context)
+        xl = self._x(context).tolist()
         goal = self._in["goal_pose"].Eval(context)
-        xl, g = x.tolist(), goal.tolist()  # floats: the same operations as on arrays, fewer calls
-        output.SetFromVector([xl[0] - g[0], xl[1] - g[1], xl[2] - g[2],
-                              *rot.orientation_error_floats(_unit_floats(goal[3:]), _unit_floats(x[_Q])), *xl[_Z]])
+        g = goal.tolist()  # floats: the same operations as on arrays, fewer calls
+        output.SetFromVector([xl[0] - g[0], xl[1] - g[1], xl[2] - g[2], *self._orientation_error(g, xl[_Q]),
+                              *xl[_Z]])

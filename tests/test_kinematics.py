@@ -206,3 +206,24 @@ def test_row_forms_give_the_same_numbers_as_the_array_forms(model, random_q):
     assert K.nearest_equivalent_row([-0.5, 0, 0, 0, 0, 0], [5.0, 0, 0, 0, 0, 0])[0] == pytest.approx(2 * np.pi - 0.5)
     assert kin.ik_rows(RigidTransform([5.0, 0.0, 0.0]), "tcp") == []  # out of reach
     assert K.nearest_branch([], [0.0] * 6) is None
+
+
+def test_nearest_branch_against_a_full_argmin_with_ties_and_nan_rows():
+    """nearest_branch stops summing a branch once it is no nearer (issue 24): on random rows with
+    duplicates (ties: the first wins) and NaN rows (never chosen) it picks what np.argmin over the
+    full squared distances of nearest_equivalent picks."""
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        rows = rng.uniform(-np.pi, np.pi, (int(rng.integers(1, 9)), 6))
+        if rng.random() < 0.3:
+            rows = np.vstack([rows, rows[int(rng.integers(len(rows)))]])  # an exact tie
+        if rng.random() < 0.3:
+            rows[int(rng.integers(len(rows))), int(rng.integers(6))] = np.nan
+        ref = rng.uniform(-7.0, 7.0, 6)
+        shifted = K.nearest_equivalent(rows, ref)
+        d = np.sum((shifted - ref) ** 2, axis=1)
+        got = K.nearest_branch(rows.tolist(), ref.tolist())
+        if np.all(np.isnan(d)):
+            assert got is None
+        else:
+            assert got == shifted[np.nanargmin(d)].tolist()

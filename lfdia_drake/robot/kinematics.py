@@ -240,8 +240,11 @@ def nearest_branch(rows, q_ref):
             shifted.append(o)
             e = o - ri
             d += e * e
-        if d < best:
-            best, out = d, shifted
+            if d >= best:  # the sum only grows: this branch cannot be nearer (the first of equal ones wins)
+                break
+        else:
+            if d < best:  # (a NaN row never is)
+                best, out = d, shifted
     return out
 
 
