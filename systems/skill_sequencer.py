@@ -144,6 +144,9 @@ class SkillSequencer(LeafSystem):
                 raise InputError(f"steps[{i}] ('{s.name}'): goal_frame {s.goal_frame!r} needs X_FGoal")
         self.settings = settings
         self.period = check_positive(period, name="period")
+        # per skill: the control steps after which its phase has run out and it times out (fixed)
+        self._run_steps = [max(1, int(round(s.tau_s / self.period))) for s in self._steps]
+        self._timeout_steps = [int(round(settings.timeout_s(s.tau_s) / self.period)) for s in self._steps]
         n = self.n = len(self._steps)
         self._goals = np.array([np.concatenate([s.goal[0], rot.normalize(s.goal[1])]) for s in self._steps])
         p0, q0 = start_pose
@@ -184,9 +187,10 @@ class SkillSequencer(LeafSystem):
                 return np.concatenate([p, q / np.linalg.norm(q)])
         return self._goals[k]
 
-    def _clock(self, context, k):
-        """(phase, steps) of skill k from the CDMP: (1, 0) until the CDMP runs it."""
-        clock = self._input("cdmp_clock", context)
+    @staticmethod
+    def _clock(clock, k):
+        """(phase, steps) of skill k from the CDMP's clock (input ``cdmp_clock``, or None): (1, 0)
+        until the CDMP runs it."""
         if clock is None or int(round(clock[0])) != k:
             return 1.0, 0
         return float(clock[1]), int(round(clock[2]))
@@ -195,15 +199,16 @@ class SkillSequencer(LeafSystem):
         """The state after this control instant (``log`` entries get their times in the update) and
         the outputs that need more than it (the goal, the gripper opening), formed once for all
         the ports reading them."""
-        d = self._next_state(context)
+        clock = self._input("cdmp_clock", context)  # read once for the hand-over and the gripper
+        d = self._next_state(context, clock)
         d.goal = self.goal_of(d.k, context)
-        grip = d.grip if d.status != RUNNING else self._gripper_after(d.k, d.grip, self._clock(context, d.k)[0])
+        grip = d.grip if d.status != RUNNING else self._gripper_after(d.k, d.grip, self._clock(clock, d.k)[0])
         cfg = self.settings
         d.opening = cfg.closed_width_m if grip >= 0.5 else cfg.open_width_m
         return d
 
-    def _next_state(self, context) -> _Decision:
-        """The state after this control instant (see :meth:`_decide`)."""
+    def _next_state(self, context, clock) -> _Decision:
+        """The state after this control instant (see :meth:`_decide`); ``clock`` the ``cdmp_clock`` input."""
         x = context.get_discrete_state(self._xd).get_value()
         d = _Decision(int(x[0]), float(x[1]), float(x[2]), float(x[3]), x[4:11], x[11:])
         d.reason = PENDING
@@ -214,12 +219,14 @@ class SkillSequencer(LeafSystem):
         if motion is not None and int(round(motion[0])) == HALTED:
             d.reason, d.dist, d.status = STOPPED, np.nan, HALTED
             return d
-        pose = self._input("cdmp_pose", context)
-        _, steps = self._clock(context, k)
+        _, steps = self._clock(clock, k)
         # the phase has run out after the NumPy rollout's max(1, round(tau / dt)) steps
-        ran_out = steps >= max(1, int(round(step.tau_s / self.period)))
-        timed_out = steps >= int(round(cfg.timeout_s(step.tau_s) / self.period))
-        if pose is None or not (ran_out or timed_out):
+        ran_out = steps >= self._run_steps[k]
+        timed_out = steps >= self._timeout_steps[k]
+        if not (ran_out or timed_out):
+            return d
+        pose = self._input("cdmp_pose", context)  # read only when a hand-over is possible
+        if pose is None:
             return d
         dp = pose[:3] - self.goal_of(k, context)[:3]
         dist = float(np.sqrt(dp @ dp))
