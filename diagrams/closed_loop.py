@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.diagrams.reproduction import start_configuration
@@ -119,12 +119,47 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     if tracker is not None:  # what the tracker gave, for verification against the poses of the time (item 2)
         sources += [(f"tracked.{port}", tracker.GetOutputPort(port)) for port in
                     [*(f"{n}_pose" for n in TRACKED_FRAMES), "shape_poses"] if tracker.HasOutputPort(port)]
-    for name, port in sources:
-        logs[name] = b.AddNamedSystem(f"log.{name}", VectorLogSink(port.size(), log_period))
-        b.Connect(port, logs[name].get_input_port())
+    # one sink behind a multiplexer instead of one per signal: a publish event, its next-update-time
+    # query and a log append per signal and step were about 2 % of the loop (issue 24); the logged
+    # values are the same (the multiplexer copies its inputs)
+    mux = b.AddNamedSystem("log.signals", Multiplexer([port.size() for _, port in sources]))
+    sink = b.AddNamedSystem("log", VectorLogSink(mux.get_output_port().size(), log_period))
+    b.Connect(mux.get_output_port(), sink.get_input_port())
+    start = 0
+    for i, (name, port) in enumerate(sources):
+        b.Connect(port, mux.get_input_port(i))
+        logs[name] = LogRows(sink, start, start + port.size())
+        start += port.size()
     diagram = b.Build()
     return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
                          logs=logs, links=links, monitor=monitor, tracker=tracker)
+
+
+class LogRows:
+    """One signal of the closed loop's log: rows ``[start, stop)`` of a VectorLogSink's log.
+
+    ``FindLog(root)`` gives what a VectorLogSink's does for that signal alone
+    (``data()`` (size, n), ``sample_times()``, ``num_samples()``)."""
+
+    def __init__(self, sink, start: int, stop: int):
+        self.sink, self.start, self.stop = sink, start, stop
+
+    def FindLog(self, root) -> _LogRowsView:  # noqa: N802 (VectorLogSink's name)
+        return _LogRowsView(self.sink.FindLog(root), self.start, self.stop)
+
+
+class _LogRowsView:
+    def __init__(self, log, start: int, stop: int):
+        self._log, self._rows = log, slice(start, stop)
+
+    def data(self) -> np.ndarray:
+        return self._log.data()[self._rows]
+
+    def sample_times(self) -> np.ndarray:
+        return self._log.sample_times()
+
+    def num_samples(self) -> int:
+        return self._log.num_samples()
 
 
 def _connect_tracker(b, tracker, seq, coupling) -> None:
