@@ -43,7 +43,8 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
                       meshcat=None, collision=None, tracked=(), reference=None, link_repulsion=None,
                       tracker=None, station=None, monitor=None):
     """The Diagram and a dict of its parts (``station``, ``sequencer``,
-    ``cdmp``, ``coupling`` or None, ``motion_generator``, the logs).
+    ``cdmp``, ``coupling`` or None, ``motion_generator``, ``logs``: signal
+    name -> :class:`LogRows`, its rows of the one log sink).
 
     ``link_repulsion``: a :class:`~lfdia_drake.robot.link_repulsion.LinkRepulsion`
     whose term adds to the coupling's (:mod:`lfdia_drake.diagrams.link_repulsion_loop`;
@@ -107,7 +108,6 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
                 port = name if name == "shape_poses" else f"{name}_pose"
                 if tracker.HasOutputPort(port) and monitor.HasInputPort(port) and name not in tracked:
                     b.Connect(tracker.GetOutputPort(port), monitor.GetInputPort(port))
-    logs = {}
     sources = [("q", station.GetOutputPort("ur5e.position_measured")),
                ("v", station.GetOutputPort("ur5e.velocity_estimated")), ("q_cmd", mg.GetOutputPort("position")),
                ("pose", cdmp.GetOutputPort("pose_vector")), ("skill", cdmp.GetOutputPort("skill_index")),
@@ -119,20 +119,28 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     if tracker is not None:  # what the tracker gave, for verification against the poses of the time (item 2)
         sources += [(f"tracked.{port}", tracker.GetOutputPort(port)) for port in
                     [*(f"{n}_pose" for n in TRACKED_FRAMES), "shape_poses"] if tracker.HasOutputPort(port)]
-    # one sink behind a multiplexer instead of one per signal: a publish event, its next-update-time
-    # query and a log append per signal and step were about 2 % of the loop (issue 24); the logged
-    # values are the same (the multiplexer copies its inputs)
+    logs = add_signal_log(b, sources, log_period)
+    diagram = b.Build()
+    return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
+                         logs=logs, links=links, monitor=monitor, tracker=tracker)
+
+
+def add_signal_log(b, sources, period: float) -> dict:
+    """Log the output ports ``sources`` (``(name, port)`` pairs) every ``period`` s through one
+    Multiplexer into one VectorLogSink; returns name -> :class:`LogRows`.
+
+    One sink instead of one per signal: each sink costs a publish event, a next-update-time query
+    and a log append per step (about 2 % of the example's loop, issue 24); the logged values are
+    the same (the multiplexer copies its inputs)."""
     mux = b.AddNamedSystem("log.signals", Multiplexer([port.size() for _, port in sources]))
-    sink = b.AddNamedSystem("log", VectorLogSink(mux.get_output_port().size(), log_period))
+    sink = b.AddNamedSystem("log", VectorLogSink(mux.get_output_port().size(), period))
     b.Connect(mux.get_output_port(), sink.get_input_port())
-    start = 0
+    logs, start = {}, 0
     for i, (name, port) in enumerate(sources):
         b.Connect(port, mux.get_input_port(i))
         logs[name] = LogRows(sink, start, start + port.size())
         start += port.size()
-    diagram = b.Build()
-    return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
-                         logs=logs, links=links, monitor=monitor, tracker=tracker)
+    return logs
 
 
 class LogRows:

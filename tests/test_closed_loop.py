@@ -296,3 +296,36 @@ def test_in_region_fraction_is_the_share_of_poses_nearest_to_r_star_poses():
     expected = np.mean(hap.in_r_star[np.argmin(cost, axis=1)])
     assert in_region_fraction(hap, p, q) == pytest.approx(expected)
     assert in_region_fraction(None, p, q) is None
+
+
+def test_the_one_signal_log_gives_each_signal_as_its_own_sink_would():
+    """add_signal_log (one Multiplexer and one VectorLogSink for all the closed loop's signals,
+    issue 24): each LogRows view equals a VectorLogSink on that port alone, sample for sample."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import VectorLogSink
+    from pydrake.trajectories import PiecewisePolynomial
+    from pydrake.systems.primitives import TrajectorySource
+
+    from lfdia_drake.diagrams.closed_loop import add_signal_log
+
+    b = DiagramBuilder()
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 1.0, 11)
+    ports = []
+    for name, size in (("a", 3), ("b", 1), ("c", 6)):
+        src = b.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(t, rng.normal(size=(size, len(t))))))
+        ports.append((name, src.get_output_port()))
+    logs = add_signal_log(b, ports, 0.01)
+    alone = {}
+    for name, port in ports:
+        alone[name] = b.AddSystem(VectorLogSink(port.size(), 0.01))
+        b.Connect(port, alone[name].get_input_port())
+    sim = Simulator(b.Build())
+    sim.AdvanceTo(0.73)
+    root = sim.get_context()
+    for name, _ in ports:
+        mine, ref = logs[name].FindLog(root), alone[name].FindLog(root)
+        assert mine.num_samples() == ref.num_samples() > 70
+        np.testing.assert_array_equal(mine.sample_times(), ref.sample_times())
+        np.testing.assert_array_equal(mine.data(), ref.data())
