@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from lfdia_drake.common import rotations as rot
 from lfdia_drake.diagrams.reproduction import start_configuration
@@ -43,7 +43,8 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
                       meshcat=None, collision=None, tracked=(), reference=None, link_repulsion=None,
                       tracker=None, station=None, monitor=None):
     """The Diagram and a dict of its parts (``station``, ``sequencer``,
-    ``cdmp``, ``coupling`` or None, ``motion_generator``, the logs).
+    ``cdmp``, ``coupling`` or None, ``motion_generator``, ``logs``: signal
+    name -> :class:`LogRows`, its rows of the one log sink).
 
     ``link_repulsion``: a :class:`~lfdia_drake.robot.link_repulsion.LinkRepulsion`
     whose term adds to the coupling's (:mod:`lfdia_drake.diagrams.link_repulsion_loop`;
@@ -107,7 +108,6 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
                 port = name if name == "shape_poses" else f"{name}_pose"
                 if tracker.HasOutputPort(port) and monitor.HasInputPort(port) and name not in tracked:
                     b.Connect(tracker.GetOutputPort(port), monitor.GetInputPort(port))
-    logs = {}
     sources = [("q", station.GetOutputPort("ur5e.position_measured")),
                ("v", station.GetOutputPort("ur5e.velocity_estimated")), ("q_cmd", mg.GetOutputPort("position")),
                ("pose", cdmp.GetOutputPort("pose_vector")), ("skill", cdmp.GetOutputPort("skill_index")),
@@ -119,12 +119,55 @@ def build_closed_loop(plan, scenario, kinematics, *, q_initial, period: float = 
     if tracker is not None:  # what the tracker gave, for verification against the poses of the time (item 2)
         sources += [(f"tracked.{port}", tracker.GetOutputPort(port)) for port in
                     [*(f"{n}_pose" for n in TRACKED_FRAMES), "shape_poses"] if tracker.HasOutputPort(port)]
-    for name, port in sources:
-        logs[name] = b.AddNamedSystem(f"log.{name}", VectorLogSink(port.size(), log_period))
-        b.Connect(port, logs[name].get_input_port())
+    logs = add_signal_log(b, sources, log_period)
     diagram = b.Build()
     return diagram, dict(station=station, sequencer=seq, cdmp=cdmp, coupling=coupling, motion_generator=mg,
                          logs=logs, links=links, monitor=monitor, tracker=tracker)
+
+
+def add_signal_log(b, sources, period: float) -> dict:
+    """Log the output ports ``sources`` (``(name, port)`` pairs) every ``period`` s through one
+    Multiplexer into one VectorLogSink; returns name -> :class:`LogRows`.
+
+    One sink instead of one per signal: each sink costs a publish event, a next-update-time query
+    and a log append per step (about 2 % of the example's loop, issue 24); the logged values are
+    the same (the multiplexer copies its inputs)."""
+    mux = b.AddNamedSystem("log.signals", Multiplexer([port.size() for _, port in sources]))
+    sink = b.AddNamedSystem("log", VectorLogSink(mux.get_output_port().size(), period))
+    b.Connect(mux.get_output_port(), sink.get_input_port())
+    logs, start = {}, 0
+    for i, (name, port) in enumerate(sources):
+        b.Connect(port, mux.get_input_port(i))
+        logs[name] = LogRows(sink, start, start + port.size())
+        start += port.size()
+    return logs
+
+
+class LogRows:
+    """One signal of the closed loop's log: rows ``[start, stop)`` of a VectorLogSink's log.
+
+    ``FindLog(root)`` gives what a VectorLogSink's does for that signal alone
+    (``data()`` (size, n), ``sample_times()``, ``num_samples()``)."""
+
+    def __init__(self, sink, start: int, stop: int):
+        self.sink, self.start, self.stop = sink, start, stop
+
+    def FindLog(self, root) -> _LogRowsView:  # noqa: N802 (VectorLogSink's name)
+        return _LogRowsView(self.sink.FindLog(root), self.start, self.stop)
+
+
+class _LogRowsView:
+    def __init__(self, log, start: int, stop: int):
+        self._log, self._rows = log, slice(start, stop)
+
+    def data(self) -> np.ndarray:
+        return self._log.data()[self._rows]
+
+    def sample_times(self) -> np.ndarray:
+        return self._log.sample_times()
+
+    def num_samples(self) -> int:
+        return self._log.num_samples()
 
 
 def _connect_tracker(b, tracker, seq, coupling) -> None:
