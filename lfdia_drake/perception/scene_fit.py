@@ -20,6 +20,7 @@ import yaml
 
 from lfdia_drake.common.atomic_io import atomic_write_text
 from lfdia_drake.common.errors import PointCloudError, SchemaError
+from lfdia_drake.fields.superquadric import Superquadric
 from lfdia_drake.perception import segmentation as seg
 from lfdia_drake.perception.superquadric_fit import (SuperquadricFit, fit_superquadric, inflated_to_contain,
                                                      one_blas_thread)
@@ -29,6 +30,11 @@ SCHEMA = {"name": "fitted-scene", "version": 1}
 #: surface error by under 0.1 mm at twice the time) and at most 300 points per part
 ROUNDS = 1
 MAX_POINTS = 300
+
+
+# the smallest exponent of a fitted shape in a scene: that of the scenarios' hand-written boxes (block,
+# wall, post, bar), whose fields the example task's gains were tuned on
+FIELD_MIN_EPS = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,14 +164,32 @@ def _fit_scene(p_W, *, robot_spheres, references, settings, noise_m, inflate, pr
         taken.add(name)
         seconds = (time.process_time() - t0) / len(parts)
         for j, (fit, q) in enumerate(parts):
-            # at least the prior noise plus 2 mm: where no camera looked, the face is at the last point seen
-            shape = inflated_to_contain(fit, q, min_offset_m=noise_m + 0.002) if inflate else fit
+            shape = scene_shape(fit, q, noise_m=noise_m) if inflate else fit
             objects.append(FittedObject(name=name if len(parts) == 1 else f"{name}_{j + 1}", fit=fit, shape=shape,
                                         points=q, seconds=seconds, part_of=None if len(parts) == 1 else name))
         if progress is not None:
             rms = np.sqrt(np.mean([f.rms_distance_m**2 for f, _ in parts]))
             progress(f"fitted {name}: {len(pts)} points, {len(parts)} superquadric(s), RMS {rms * 1e3:.1f} mm")
     return SceneFit(objects=objects, plane=plane, counts=counts)
+
+
+def scene_shape(fit: SuperquadricFit, p_W, *, noise_m: float) -> SuperquadricFit:
+    """The superquadric a scene uses for ``fit`` of the points ``p_W`` (n, 3) m: the fit inflated until it
+    contains the points, by at least the prior noise ``noise_m`` plus 2 mm (where no camera looked, the
+    face is at the last point seen). An exponent below :data:`FIELD_MIN_EPS` is rounded up to it first,
+    and the rounded shape grown until it contains the sharp fit's surface as well (its corners stand for
+    the object's, which the points may not reach).
+
+    A box's fit comes out at eps near 0.02, whose field turns its normal across an edge within a
+    millimetre; the coupling then holds a carried part back at the edge (the example's ``move`` stalled
+    136 mm from its goal beside the fitted block, not beside the same block at eps 0.1).
+    """
+    floor = noise_m + 0.002
+    if np.all(fit.eps >= FIELD_MIN_EPS):
+        return inflated_to_contain(fit, p_W, min_offset_m=floor)
+    corners = Superquadric.make(fit.radii, fit.eps, fit.p_WS, fit.q_WS).surface_points().reshape(-1, 3)
+    rounded = dataclasses.replace(fit, eps=np.maximum(fit.eps, FIELD_MIN_EPS))
+    return inflated_to_contain(rounded, p_W, min_offset_m=floor, must_contain=corners)
 
 
 def _fit_or_split(pts, fit_one, plane, settings, *, split_rays: bool) -> tuple:

@@ -644,7 +644,7 @@ def _scale(residual: str, noise_m: float, x0) -> float:
 
 
 def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.0, dense_radius_m: float = 0.01,
-                        dense_neighbours: int = 5, min_offset_m: float = 0.0) -> SuperquadricFit:
+                        dense_neighbours: int = 5, min_offset_m: float = 0.0, must_contain=None) -> SuperquadricFit:
     """The fit with every radius grown by one offset ``delta`` (m) so that the object's points lie inside it.
 
     Points farther outside than ``outlier_sigmas`` times the fit's RMS
@@ -656,7 +656,9 @@ def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.
     starts from the largest distance of the covered points and grows until each of
     them is on or inside the surface (gauge <= 1), and is at least
     ``min_offset_m`` (an unseen face is placed at the last point seen, which
-    may be short of the true face by a pixel's footprint).
+    may be short of the true face by a pixel's footprint). ``must_contain``
+    (m, 3) m: points in W covered however far out they lie (another shape's
+    surface that this one must enclose).
     """
     points = np.asarray(p_W, float)
     R = Rotation.from_quat(np.roll(fit.q_WS, -1)).as_matrix()
@@ -672,6 +674,10 @@ def inflated_to_contain(fit: SuperquadricFit, p_W, *, outlier_sigmas: float = 4.
         crowd = cKDTree(points[far]).query_ball_point(points[far], dense_radius_m, return_length=True)
         is_covered[far[crowd > dense_neighbours]] = True
     covered = p_S[is_covered]
+    if must_contain is not None:
+        extra = (np.asarray(must_contain, float).reshape(-1, 3) - fit.p_WS) @ R
+        covered = np.vstack([covered, extra])
+        r, is_covered = np.concatenate([r, _surface_distance(extra, params)]), np.r_[is_covered, np.ones(len(extra), bool)]
     delta = max(float(r[is_covered].max(initial=0.0)), min_offset_m)
     for _ in range(40):
         if len(covered) == 0 or gauge(covered, GaugeParams(fit.radii + delta, fit.eps)).max() <= 1.0:
