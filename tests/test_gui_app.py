@@ -202,7 +202,10 @@ def test_lfdia_gui_stops_cleanly_on_ctrl_c(tmp_path):
 
     proc = subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "lfdia_drake.cli", "gui", "--scenario",
                              "chapter3_wall", "--host", "127.0.0.35", "--port", str(free_port("127.0.0.35")),
-                             "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--data", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # SIGINT's default, as a terminal starts a command: a suite started in the background
+                            # of a shell without job control passes SIGINT on ignored, and Python keeps it so
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     out, err, started = [], [], threading.Event()
 
     def drain(stream, lines):
