@@ -133,9 +133,14 @@ def ur_sim_command(args) -> int:
         import gc
 
         gc.freeze()  # the station and pydrake are never garbage: collections in the cycle's thread stay short
-        print(f"lfdia ur-sim: scenario '{scenario.name}', listening on {sim.address}", flush=True)
-        # the main thread too (it takes the GIL for a signal): no thread of a real-time stand-in is ordinary
-        sim.realtime_target(stop.wait)(args.duration)
+
+        def serve():
+            print(f"lfdia ur-sim: scenario '{scenario.name}', listening on {sim.address}", flush=True)
+            stop.wait(args.duration)
+
+        # the main thread too (it takes the GIL for a signal): no thread of a real-time stand-in is ordinary,
+        # from before it says it listens
+        sim.realtime_target(serve)()
     finally:
         sim.close()
         for s, handler in previous.items():
