@@ -32,6 +32,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from lfdia_drake.common import rotations as rot
+from lfdia_drake.common.memo import BoundedMemo
 from lfdia_drake.cdmp.state import left_jacobian_neg_apply
 from lfdia_drake.cdmp.rollout import STEP_MAP_ROWS, step_map
 from lfdia_drake.common.values import check_positive
@@ -98,13 +99,6 @@ def _floats(v) -> list:
 _MEMO_SIZE = 16  # entries a memo keeps (a tracked goal moving at every step must not grow it)
 
 
-def _remember(memo: dict, key, value) -> None:
-    """Store ``value`` under ``key``, dropping the oldest entry beyond :data:`_MEMO_SIZE`."""
-    if len(memo) >= _MEMO_SIZE:
-        del memo[next(iter(memo))]
-    memo[key] = value
-
-
 class SkillCdmpSystem(LeafSystem):
     """The CDMPs ``dmps`` (one per skill), one active at a time.
 
@@ -140,7 +134,8 @@ class SkillCdmpSystem(LeafSystem):
             for table in (self._forcing_table(dmp, float(tau)),)]
         self._stiffness = [np.broadcast_to(np.asarray(dmp.stiffness, float), (6,)).tolist() for dmp in self._dmps]
         # pure-function memos of the step's per-skill constants (see _prepared); not state
-        self._prepared_memo, self._goal_memo, self._error_memo = {}, {}, (None, None)
+        self._prepared_memo, self._goal_memo = BoundedMemo(_MEMO_SIZE), BoundedMemo(_MEMO_SIZE)
+        self._error_memo = (None, None)
         x0 = CdmpState(np.zeros(STATE_SIZE))
         x0.q_w, x0.s, x0.k = 1.0, 1.0, -1.0
         self._xd = self.DeclareDiscreteState(BasicVector(x0[:]))
@@ -236,24 +231,19 @@ class SkillCdmpSystem(LeafSystem):
         does), remembered for the last few: converting 105 terms and forming the decay at
         every control step cost more than the step's arithmetic (issue 24)."""
         key = (k, terms.tobytes() if isinstance(terms, np.ndarray) else tuple(terms))
-        hit = self._prepared_memo.get(key)
-        if hit is None:
+
+        def make():
             t = _floats(terms)
-            tau = t[0]
             M = tuple(tuple(t[i:i + 6]) for i in range(_MAP.start, _MAP.start + 6 * len(STEP_MAP_ROWS), 6))
-            decay = math.exp(-self._dmps[k].alpha_s * self.period / tau)
-            hit = (tau, tuple(t[_Y0]), M, decay, math.sqrt(decay))
-            _remember(self._prepared_memo, key, hit)
-        return hit
+            decay = math.exp(-self._dmps[k].alpha_s * self.period / t[0])
+            return t[0], tuple(t[_Y0]), M, decay, math.sqrt(decay)
+
+        return self._prepared_memo.get(key, make)
 
     def _goal_floats(self, goal) -> tuple:
         """``(p (3 floats), unit q (4 floats))`` of a goal pose (7), remembered for the last few goals."""
         key = tuple(_floats(goal))
-        hit = self._goal_memo.get(key)
-        if hit is None:
-            hit = (key[:3], tuple(_unit_floats(key[3:])))
-            _remember(self._goal_memo, key, hit)
-        return hit
+        return self._goal_memo.get(key, lambda: (key[:3], tuple(_unit_floats(key[3:]))))
 
     def _orientation_error(self, goal, q) -> tuple:
         """``e_q`` (3 floats) of the state's quaternion ``q`` (4, unnormalised) to the goal pose's:

@@ -21,6 +21,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from lfdia_drake.cdmp.basis import check_positive
 from lfdia_drake.common.errors import InputError
+from lfdia_drake.common.memo import BoundedMemo
 from lfdia_drake.fields.potential_fields import PotentialField
 from lfdia_drake.fields.radial_distance import EndEffectorShape
 
@@ -107,7 +108,7 @@ class SuperquadricCoupling(LeafSystem):
             prerequisites_of_calc={self.all_parameters_ticket(),
                                    self.input_port_ticket(self._shape_poses.get_index())})
         self._scene_fields = scene_fields.Eval
-        self._memo = {}  # (shape_poses bytes, enabled bytes) -> scene fields, oldest first
+        self._memo = BoundedMemo(SCENE_FIELDS_KEPT)  # (shape_poses bytes, enabled bytes) -> scene fields
         self._size = 12 + 7 * n
         if period is None:
             deps = {self.all_input_ports_ticket(), self.all_parameters_ticket()}
@@ -168,13 +169,7 @@ class SuperquadricCoupling(LeafSystem):
         still, and building the fields anew each time was half a live Diagram step's cost."""
         poses = self._shape_poses.Eval(context).tobytes() if self._shape_poses.HasValue(context) else None
         key = (poses, context.get_numeric_parameter(self._enabled).get_value().tobytes())
-        out = self._memo.pop(key, None)
-        if out is None:
-            out = self._build_scene_fields(context)
-            if len(self._memo) >= SCENE_FIELDS_KEPT:
-                self._memo.pop(next(iter(self._memo)))
-        self._memo[key] = out  # the newest last
-        return out
+        return self._memo.get(key, lambda: self._build_scene_fields(context))
 
     def _build_scene_fields(self, context) -> list:
         moved = self._shapes_at(context)
